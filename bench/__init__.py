@@ -1,0 +1,1 @@
+"""Benchmarks written to BENCHMARKS.md by `make bench` (never timed unit tests)."""

@@ -1,0 +1,218 @@
+"""Emit C99 sources, headers and the manifest for a plant (``make codegen``).
+
+Output, in ``<out>/<model>/``:
+
+- ``<model>.c`` / ``<model>.h``: the controller-model kernels (see
+  :mod:`codegen.kernels`), everything an embedded controller needs;
+- ``<model>_plant.c`` / ``<model>_plant.h``: the true-plant simulator step,
+  kept in its own files so a controller build never links the truth model;
+- ``manifest.json``: names, argument order, shapes, units, θ, ε, Ts, CasADi
+  version and a content hash (:mod:`rkctl.manifest`).
+
+The output is deterministic: no time stamps or absolute paths, so running the
+generator twice gives identical files.
+"""
+
+from __future__ import annotations
+
+import re
+import tempfile
+from pathlib import Path
+from typing import Sequence
+
+import casadi as ca
+
+from rkctl.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
+
+from .kernels import Kernel, controller_kernels, model_symbols, plant_kernel
+from .plant import Parameter, Plant, Signal
+from .validate import check_identifier, validate
+
+__all__ = ["GENERATOR", "generate", "DEFAULT_KMAX", "DEFAULT_NSUB"]
+
+GENERATOR = "rkctl codegen 0.1.0"
+DEFAULT_KMAX = 5
+DEFAULT_NSUB = 40
+
+# CasADi emits work-vector parameters that some functions do not use; -Wextra
+# -Werror would reject them. Mark them used, so the file is warning-free with
+# any C99 compiler (no pragmas).
+_FN_DEF = re.compile(
+    r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, "
+    r"casadi_int\* iw, casadi_real\* w, int mem\) \{)$",
+    re.M,
+)
+_RELEASE = re.compile(r"^(CASADI_SYMBOL_EXPORT void \w+_release\(int mem\) \{)$", re.M)
+
+
+def _banner(model: str, what: str, source: str) -> str:
+    return (
+        "/*\n"
+        f" * {what}\n"
+        " *\n"
+        f" * GENERATED FILE - DO NOT EDIT. Produced by {GENERATOR} with CasADi {ca.__version__}\n"
+        f" * from the plant declaration {source}. Regenerate with `make codegen`.\n"
+        " *\n"
+        f" * Every exported symbol starts with '{model}_'. All arrays are dense,\n"
+        " * column-major doubles (casadi_real; define casadi_real=float for single\n"
+        " * precision). No dynamic allocation; work sizes are the _SZ_* macros.\n"
+        " */\n"
+    )
+
+
+def _doc_block(kernels: Sequence[Kernel]) -> str:
+    lines = ["/*", " * Functions. Call as  int f(const casadi_real** arg, casadi_real** res,",
+             " *   casadi_int* iw, casadi_real* w, int mem)  with arg/res arrays of",
+             " *   f_SZ_ARG/f_SZ_RES pointers, iw/w of f_SZ_IW/f_SZ_W elements, mem = 0.",
+             " *   Returns 0 on success. A NULL res[i] skips that output.", " *"]
+    for k in kernels:
+        lines.append(f" * {k.symbol}: {k.doc}")
+        for i, p in enumerate(k.inputs):
+            lines.append(f" *   arg[{i}] {p.name:<8} {p.rows}x{p.cols:<4} [{p.unit}]  {p.description}")
+        for i, p in enumerate(k.outputs):
+            lines.append(f" *   res[{i}] {p.name:<8} {p.rows}x{p.cols:<4} [{p.unit}]  {p.description}")
+        lines.append(" *")
+    lines.append(" */")
+    return "\n".join(lines) + "\n"
+
+
+def _casadi_sources(basename: str, kernels: Sequence[Kernel]) -> tuple[str, str]:
+    cg = ca.CodeGenerator(f"{basename}.c", {"with_header": True})
+    for k in kernels:
+        cg.add(k.function)
+    with tempfile.TemporaryDirectory() as tmp:
+        cg.generate(tmp + "/")
+        c = Path(tmp, f"{basename}.c").read_text()
+        h = Path(tmp, f"{basename}.h").read_text()
+    return c, h
+
+
+def _postprocess_c(c: str, banner: str, basename: str) -> str:
+    c = _FN_DEF.sub(r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", c)
+    c = _RELEASE.sub(r"\1\n  (void)mem;", c)
+    return banner + f'\n#include "{basename}.h"\n\n' + c
+
+
+def _postprocess_h(h: str, banner: str, basename: str, macros: dict[str, str], docs: str) -> str:
+    guard = f"{basename.upper()}_H"
+    mac = "".join(f"#define {k} {v}\n" for k, v in macros.items())
+    return f"{banner}\n#ifndef {guard}\n#define {guard}\n\n{mac}\n{docs}\n{h}\n#endif /* {guard} */\n"
+
+
+def _signal(s: Signal) -> dict:
+    from rkctl.manifest import SignalInfo
+
+    return SignalInfo(s.name, s.unit, float(s.lo), float(s.hi), s.description).to_dict()
+
+
+def _param(q: Parameter) -> dict:
+    from rkctl.manifest import ParameterInfo
+
+    return ParameterInfo(q.name, q.unit, float(q.lo), float(q.hi), q.description, float(q.value)).to_dict()
+
+
+def _write_if_changed(path: Path, text: str) -> None:
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)
+
+
+def generate(
+    plant: Plant,
+    out_root: Path | str,
+    *,
+    theta: Sequence[str] | None = None,
+    eps: float | None = None,
+    kmax: int = DEFAULT_KMAX,
+    n_sub: int = DEFAULT_NSUB,
+    source: str = "",
+) -> Path:
+    """Generate C kernels, the plant simulator and the manifest for ``plant``.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant declaration (validated first; nothing is written on error).
+    out_root : path
+        Folder that receives ``<plant.name>/``.
+    theta : sequence of str, optional
+        Uncertain parameters θ (default: ``plant.theta``).
+    eps : float, optional
+        Smoothing width ε of the controller model [state units] (default:
+        ``plant.eps``; 0 gives the exact, non-smooth model).
+    kmax : int
+        Generate prediction kernels for K = 1..kmax [samples].
+    n_sub : int
+        RK4 sub-steps per sample of the true-plant simulator.
+    source : str
+        Where the declaration came from, recorded in headers and manifest.
+
+    Returns
+    -------
+    Path
+        The model folder.
+    """
+    theta = list(plant.theta if theta is None else theta)
+    eps = float(plant.eps if eps is None else eps)
+    validate(plant, theta)
+    if eps < 0 or eps != eps:
+        raise ValueError(f"eps: smoothing width must be >= 0 [state units], got {eps}")
+    if not isinstance(n_sub, int) or n_sub < 1:
+        raise ValueError(f"n_sub: simulator sub-steps per sample must be an integer >= 1, got {n_sub!r}")
+    name = check_identifier(plant.name, "name")
+    src = source or plant.source or f"<{name}>"
+
+    ms = model_symbols(plant, theta, eps)
+    kernels = controller_kernels(ms, kmax)
+    sim = [plant_kernel(plant, n_sub)]
+
+    out = Path(out_root) / name
+    out.mkdir(parents=True, exist_ok=True)
+    files: dict[str, str] = {}
+    groups = {
+        "kernels": (name, kernels, f"Runge-Kutta controller-model kernels of plant '{name}' (eps = {eps:g}, theta = {', '.join(theta)})."),
+        "plant": (f"{name}_plant", sim, f"True-plant simulator of '{name}' (exact ODE, {n_sub} RK4 sub-steps). For simulation and testing only."),
+    }
+    prefix = name.upper()
+    for group, (base, ks, what) in groups.items():
+        c, h = _casadi_sources(base, ks)
+        banner = _banner(name, what, src)
+        macros = {f"{prefix}_NX": str(plant.nx), f"{prefix}_NU": str(plant.nu)}
+        if group == "kernels":
+            macros.update({
+                f"{prefix}_NY": str(plant.ny), f"{prefix}_NM": str(plant.nm),
+                f"{prefix}_NTHETA": str(len(theta)), f"{prefix}_KMAX": str(kmax),
+                f"{prefix}_TS": repr(float(plant.Ts)), f"{prefix}_EPS": repr(eps),
+            })
+        else:
+            macros[f"{prefix}_NP"] = str(len(plant.parameters))
+        files[f"{base}.c"] = _postprocess_c(c, banner, base)
+        files[f"{base}.h"] = _postprocess_h(h, banner, base, macros, _doc_block(ks))
+
+    manifest = {
+        "format": FORMAT,
+        "model": name,
+        "description": plant.description,
+        "generator": GENERATOR,
+        "plant_source": src,
+        "casadi_version": ca.__version__,
+        "Ts": float(plant.Ts),
+        "eps": eps,
+        "kmax": kmax,
+        "n_sub_plant": n_sub,
+        "theta": theta,
+        "states": [_signal(s) for s in plant.states],
+        "inputs": [_signal(s) for s in plant.inputs],
+        "outputs": [_signal(s) for s in plant.outputs],
+        "measurements": [_signal(s) for s in plant.measurements],
+        "parameters": [_param(q) for q in plant.parameters],
+        "x_nominal": [float(v) for v in plant.x_nominal],
+        "u_nominal": [float(v) for v in plant.u_nominal],
+        "sources": {g: {"c": f"{b}.c", "h": f"{b}.h"} for g, (b, _, _) in groups.items()},
+        "kernels": {k.key: k.as_dict() for k in kernels},
+        "plant_kernel": sim[0].as_dict(),
+    }
+    manifest["content_hash"] = content_hash(manifest, {k: v.encode() for k, v in files.items()})
+    for fname, text in files.items():
+        _write_if_changed(out / fname, text)
+    _write_if_changed(out / MANIFEST_NAME, dumps(manifest))
+    return out

@@ -1,0 +1,1 @@
+"""Plants shipped with rkctl; each module defines ``PLANT``."""
