@@ -24,7 +24,7 @@ import casadi as ca
 
 from rkctl.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
 
-from .kernels import Kernel, controller_kernels, model_symbols, plant_kernel
+from .kernels import Kernel, controller_kernels, model_symbols, plant_kernels
 from .plant import Parameter, Plant, Signal
 from .validate import check_identifier, validate
 
@@ -163,7 +163,7 @@ def generate(
 
     ms = model_symbols(plant, theta, eps)
     kernels = controller_kernels(ms, kmax)
-    sim = [plant_kernel(plant, n_sub)]
+    sim = plant_kernels(plant, n_sub)
 
     out = Path(out_root) / name
     out.mkdir(parents=True, exist_ok=True)
@@ -207,9 +207,12 @@ def generate(
         "parameters": [_param(q) for q in plant.parameters],
         "x_nominal": [float(v) for v in plant.x_nominal],
         "u_nominal": [float(v) for v in plant.u_nominal],
+        "tuning": dict(plant.tuning),
+        "scenarios": {k: dict(v) for k, v in plant.scenarios.items()},
+        "default_scenario": next(iter(plant.scenarios), None),
         "sources": {g: {"c": f"{b}.c", "h": f"{b}.h"} for g, (b, _, _) in groups.items()},
         "kernels": {k.key: k.as_dict() for k in kernels},
-        "plant_kernel": sim[0].as_dict(),
+        "plant_kernels": {k.key: k.as_dict() for k in sim},
     }
     manifest["content_hash"] = content_hash(manifest, {k: v.encode() for k, v in files.items()})
     for fname, text in files.items():

@@ -35,7 +35,7 @@ import casadi as ca
 from .plant import Plant, Signal
 from .rk4 import rk4_step, rk4_step_sensitivity, rk4_substeps
 
-__all__ = ["Port", "Kernel", "ModelSymbols", "model_symbols", "controller_kernels", "plant_kernel"]
+__all__ = ["Port", "Kernel", "ModelSymbols", "model_symbols", "controller_kernels", "plant_kernel", "plant_kernels"]
 
 
 @dataclass(frozen=True)
@@ -75,13 +75,33 @@ class Kernel:
     def symbol(self) -> str:
         return self.function.name()
 
+    def constant_outputs(self) -> dict[str, list[float]]:
+        """Outputs that do not depend on any input (e.g. H = I), with their values.
+
+        The runtime folds these into its traced algebra (structural zeros and
+        ones then cost nothing).
+        """
+        f = self.function
+        out: dict[str, list[float]] = {}
+        ins = f.sx_in()
+        exprs = f.call(ins)
+        for i, p in enumerate(self.outputs):
+            if not any(ca.depends_on(exprs[i], v) for v in ins if v.numel() > 0):
+                val = ca.Function("c", ins, [exprs[i]])(*[ca.DM.zeros(v.sparsity()) for v in ins])
+                out[p.name] = [float(v) for v in ca.DM(val).full().ravel(order="F")]
+        return out
+
     def as_dict(self) -> dict:
-        return {
+        d = {
             "symbol": self.symbol,
             "doc": self.doc,
             "inputs": [p.as_dict() for p in self.inputs],
             "outputs": [p.as_dict() for p in self.outputs],
         }
+        const = self.constant_outputs()
+        if const:
+            d["constant_outputs"] = const
+        return d
 
 
 def _unit(signals: Sequence[Signal]) -> str:
@@ -245,6 +265,22 @@ def controller_kernels(ms: ModelSymbols, kmax: int) -> list[Kernel]:
             [Y, dY],
         )
     return kernels
+
+
+def plant_kernels(plant: Plant, n_sub: int) -> list[Kernel]:
+    """The true-plant kernels: :func:`plant_kernel` and the output/measurement map."""
+    x = ca.SX.sym("x", plant.nx)
+    u = ca.SX.sym("u", plant.nu)
+    ins = (
+        Port("x", plant.nx, 1, _unit(plant.states), "true state"),
+        Port("u", plant.nu, 1, _unit(plant.inputs), "input"),
+    )
+    outs = (
+        Port("y", plant.ny, 1, _unit(plant.outputs), "controlled outputs g(x, u)"),
+        Port("m", plant.nm, 1, _unit(plant.measurements), "noise-free measurements h(x, u)"),
+    )
+    f = ca.Function(f"{plant.name}_plant_output", [x, u], [plant.g(x, u), plant.h(x, u)], [p.name for p in ins], [p.name for p in outs])
+    return [plant_kernel(plant, n_sub), Kernel("plant_output", f, ins, outs, "True outputs and noise-free measurements.")]
 
 
 def plant_kernel(plant: Plant, n_sub: int) -> Kernel:

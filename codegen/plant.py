@@ -182,6 +182,13 @@ class Plant:
         An operating point; the ODE must be finite there (checked).
     description : str
         One paragraph for the manifest and the generated header.
+    tuning : mapping
+        Default controller settings for this plant, copied into the manifest:
+        ``lam`` (one per input), ``Q``, ``R``, ``P0``, ``theta0``, ``mu``,
+        ``delta`` (see :mod:`rkctl.settings`).
+    scenarios : mapping
+        Named closed-loop scenarios (JSON data: steps, x0, u_init, reference,
+        cases); the first is the default (see :mod:`rkctl.scenario`).
     """
 
     name: str
@@ -199,6 +206,8 @@ class Plant:
     x_nominal: Sequence[float]
     u_nominal: Sequence[float]
     description: str = ""
+    tuning: Mapping[str, object] = field(default_factory=dict)
+    scenarios: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     source: str = field(default="", compare=False)
 
     # -- sizes -------------------------------------------------------------

@@ -6,6 +6,7 @@ the field, so a user editing a plant file knows where to look.
 
 from __future__ import annotations
 
+import json
 import keyword
 import math
 import re
@@ -118,6 +119,11 @@ def validate(plant: Plant, theta: Sequence[str] | None = None) -> None:
         raise PlantError(f"theta: duplicate names in {th}")
     for name in th:
         plant.parameter(name)
+    for field_name in ("tuning", "scenarios"):
+        try:
+            json.dumps(getattr(plant, field_name), allow_nan=False)
+        except (TypeError, ValueError) as exc:
+            raise PlantError(f"{field_name}: must be JSON data with finite numbers ({exc})") from None
     x0 = _check_vector("x_nominal", plant.x_nominal, plant.nx, "state units")
     u0 = _check_vector("u_nominal", plant.u_nominal, plant.nu, "input units")
 

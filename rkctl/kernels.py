@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import struct
 from pathlib import Path
-from typing import NamedTuple, Sequence
+from typing import TYPE_CHECKING, Callable, NamedTuple, Sequence
 
 import casadi as ca
 import numpy as np
@@ -24,13 +24,20 @@ import numpy as np
 from .manifest import Manifest, SignalInfo
 from .validation import as_vector
 
+if TYPE_CHECKING:
+    from .trace import Tracer
+
 __all__ = ["KernelCall", "Kernels", "StepJacobians", "EkfPrediction"]
 
 
-def _fast_call(pack, inbytes, evaluate, tolist):
-    """A closure over the bound buffers: the cheapest call Python can make."""
+def _fast_call(pack, inbytes, evaluate, tolist, owner):
+    """A closure over the bound buffers: the cheapest call Python can make.
 
-    def fast(*values: float) -> list[float]:
+    ``owner`` (the KernelCall) is captured so the FunctionBuffer, the Function
+    and the numpy buffers live as long as the closure does.
+    """
+
+    def fast(*values: float, _owner: object = owner) -> list[float]:
         pack(inbytes, 0, *values)
         evaluate()
         return tolist()
@@ -77,7 +84,7 @@ class KernelCall:
             off += n
         self._inbytes = memoryview(self._in).cast("B")
         self._pack = struct.Struct(f"={self.n_in}d").pack_into
-        self.fast = _fast_call(self._pack, self._inbytes, self._eval, self._out.tolist)
+        self.fast = _fast_call(self._pack, self._inbytes, self._eval, self._out.tolist, self)
 
     def __call__(self, *values: float) -> list[float]:
         """Pack inputs, run the C, return all outputs as one flat list."""
@@ -163,6 +170,25 @@ class Kernels:
             return self._calls[key]
         except KeyError:
             raise ValueError(f"kernel: model '{self.model}' has no kernel {key!r} (has {', '.join(self._calls)})") from None
+
+    def constants(self, key: str) -> dict[int, float]:
+        """Flat output indices of kernel ``key`` whose value is fixed (from the manifest), e.g. H = I."""
+        info = self.manifest.raw["kernels"][key]
+        const = info.get("constant_outputs", {})
+        out: dict[int, float] = {}
+        off = 0
+        for port in info["outputs"]:
+            size = port["shape"][0] * port["shape"][1]
+            if port["name"] in const:
+                for i, v in enumerate(const[port["name"]]):
+                    out[off + i] = float(v)
+            off += size
+        return out
+
+    def traced(self, tracer: "Tracer", key: str) -> Callable[..., list]:
+        """Kernel ``key`` wrapped for :func:`rkctl.trace.compile_traced` (constants folded)."""
+        c = self.call(key)
+        return tracer.kernel(c.fast, c.n_out, self.constants(key))
 
     def predict_call(self, K: int) -> KernelCall:
         """The K-step prediction kernel; ``ValueError`` if K is not in 1..kmax."""

@@ -16,6 +16,8 @@ Assumptions (SPEC.md):
 
 from __future__ import annotations
 
+import math
+
 from casadi import sqrt
 
 from codegen.plant import Parameter, Plant, Signal
@@ -51,6 +53,89 @@ def measure(x, u):
 
 
 _LEVEL = dict(unit="m", lo=0.0, hi=0.6)
+PARAMETERS = [
+    Parameter("az13", 0.52, "-", 0.05, 1.5, "outflow coefficient, tank 1 -> tank 3"),
+    Parameter("az32", 0.55, "-", 0.05, 1.5, "outflow coefficient, tank 3 -> tank 2"),
+    Parameter("az10", 0.26, "-", 0.05, 1.5, "outflow coefficient, tank 1 -> reservoir"),
+    Parameter("az20", 0.28, "-", 0.05, 1.5, "outflow coefficient, tank 2 -> reservoir"),
+    Parameter("az30", 0.45, "-", 0.05, 1.5, "outflow coefficient, tank 3 -> reservoir"),
+    Parameter("A", 0.0154, "m^2", 1e-3, 1.0, "tank cross section"),
+    Parameter("Sn", 5e-5, "m^2", 1e-6, 1e-3, "cross section of the connecting pipes"),
+    Parameter("g", 9.81, "m/s^2", 9.0, 10.0, "gravitational acceleration"),
+    Parameter("S_leak", 0.0, "m^2", 0.0, 1e-4, "fault: area of a leak hole in tank 1"),
+    Parameter("k_p1", 1.0, "-", 0.0, 1.5, "fault: efficiency of pump 1"),
+    Parameter("k_p2", 1.0, "-", 0.0, 1.5, "fault: efficiency of pump 2"),
+]
+_P = {q.name: q.value for q in PARAMETERS}
+
+
+def steady_state(h1: float, h2: float) -> tuple[list[float], list[float]]:
+    """Exact steady state (eq. 43-44, nominal Table 1) holding h1, h2 [m].
+
+    Tank 3 settles where Q13 = Q32 + Q30 (bisection on h3 in (h2, h1));
+    then u1 = Q13 + Q10 and u2 = Q20 - Q32 [m^3/s].
+    """
+    c = _P["Sn"] * math.sqrt(2 * _P["g"])
+
+    def balance(h3: float) -> float:
+        return _P["az13"] * math.sqrt(h1 - h3) - _P["az32"] * math.sqrt(h3 - h2) - _P["az30"] * math.sqrt(h3)
+
+    lo, hi = h2, h1
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if balance(mid) > 0 else (lo, mid)
+    h3 = 0.5 * (lo + hi)
+    q13 = _P["az13"] * c * math.sqrt(h1 - h3)
+    q32 = _P["az32"] * c * math.sqrt(h3 - h2)
+    u = [q13 + _P["az10"] * c * math.sqrt(h1), _P["az20"] * c * math.sqrt(h2) - q32]
+    return [h1, h2, h3], u
+
+
+_X0, _U0 = steady_state(0.29, 0.14)
+_TS_OVER_A = 1.0 / _P["A"]
+
+#: SPEC.md defaults, found by a grid search in an independent prototype on TTS-A.
+TUNING = {
+    "lam": [10 * _TS_OVER_A**2] * 2,  # move penalty lambda_r = 10 (Ts/A)^2 [(m/(m^3/s))^2]
+    "Q": (1e-4) ** 2,  # EKF process noise [m^2]
+    "R": (1e-4) ** 2,  # EKF measurement noise [m^2] (0.03^2 in the noise case)
+    "P0": (1e-3) ** 2,  # initial covariance [m^2]
+    "theta0": [0.52],  # initial az13 estimate [-]
+    "mu": 0.5,  # estimator step size [-]
+    "delta": 1e-7,  # estimator regularisation
+    "horizon": 1,
+    "iterations": 1,
+}
+
+#: Benchmark scenario TTS-A (SPEC.md): x0 is the exact steady state of r(0).
+SCENARIOS = {
+    "TTS-A": {
+        "description": "SPEC.md benchmark: alternating level steps inside the feasible wedge",
+        "steps": 1200,
+        "x0": _X0,
+        "u_init": _U0,
+        "reference": {
+            "initial": [0.29, 0.14],
+            "changes": [
+                [100, "y1", 0.32], [200, "y2", 0.155], [300, "y1", 0.35], [400, "y2", 0.17],
+                [500, "y1", 0.33], [600, "y2", 0.15], [700, "y1", 0.30], [800, "y2", 0.135],
+                [900, "y1", 0.27], [1000, "y2", 0.125],
+            ],
+        },
+        "cases": {
+            "nominal": {"description": "nominal plant, exact measurements"},
+            "noise": {
+                "description": "N(0, 0.03^2) m noise on y1 and y2",
+                "noise_std": {"m1": 0.03, "m2": 0.03},
+                "tuning": {"R": [0.03**2, 0.03**2, 0.03**2]},
+            },
+            "param": {
+                "description": "az13(t) = 0.52 + 0.28 sin(0.0133 pi t) in the true plant",
+                "true_params": {"az13": {"sine": {"offset": 0.52, "amplitude": 0.28, "omega": 0.0133 * math.pi}}},
+            },
+        },
+    },
+}
 
 PLANT = Plant(
     name="tts",
@@ -64,19 +149,7 @@ PLANT = Plant(
         Signal("u1", "m^3/s", 0.0, UMAX, "flow of pump 1 into tank 1"),
         Signal("u2", "m^3/s", 0.0, UMAX, "flow of pump 2 into tank 2"),
     ],
-    parameters=[
-        Parameter("az13", 0.52, "-", 0.05, 1.5, "outflow coefficient, tank 1 -> tank 3"),
-        Parameter("az32", 0.55, "-", 0.05, 1.5, "outflow coefficient, tank 3 -> tank 2"),
-        Parameter("az10", 0.26, "-", 0.05, 1.5, "outflow coefficient, tank 1 -> reservoir"),
-        Parameter("az20", 0.28, "-", 0.05, 1.5, "outflow coefficient, tank 2 -> reservoir"),
-        Parameter("az30", 0.45, "-", 0.05, 1.5, "outflow coefficient, tank 3 -> reservoir"),
-        Parameter("A", 0.0154, "m^2", 1e-3, 1.0, "tank cross section"),
-        Parameter("Sn", 5e-5, "m^2", 1e-6, 1e-3, "cross section of the connecting pipes"),
-        Parameter("g", 9.81, "m/s^2", 9.0, 10.0, "gravitational acceleration"),
-        Parameter("S_leak", 0.0, "m^2", 0.0, 1e-4, "fault: area of a leak hole in tank 1"),
-        Parameter("k_p1", 1.0, "-", 0.0, 1.5, "fault: efficiency of pump 1"),
-        Parameter("k_p2", 1.0, "-", 0.0, 1.5, "fault: efficiency of pump 2"),
-    ],
+    parameters=PARAMETERS,
     ode=ode,
     outputs=[Signal("y1", description="level of tank 1", **_LEVEL), Signal("y2", description="level of tank 2", **_LEVEL)],
     output=output,
@@ -89,6 +162,8 @@ PLANT = Plant(
     theta=["az13"],
     Ts=1.0,
     eps=1e-3,
-    x_nominal=[0.29, 0.14, 0.1429],
-    u_nominal=[0.752 * UMAX, 0.167 * UMAX],
+    x_nominal=_X0,
+    u_nominal=_U0,
+    tuning=TUNING,
+    scenarios=SCENARIOS,
 )
