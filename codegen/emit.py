@@ -208,7 +208,12 @@ def generate(
         "x_nominal": [float(v) for v in plant.x_nominal],
         "u_nominal": [float(v) for v in plant.u_nominal],
         "tuning": dict(plant.tuning),
-        "scenarios": {k: dict(v) for k, v in plant.scenarios.items()},
+        # cases as a list: JSON objects are written with sorted keys, and the
+        # declared order of cases is the order of the tables and figures
+        "scenarios": {
+            k: {**dict(v), "cases": [{"name": c, **dict(cv)} for c, cv in dict(v.get("cases", {"nominal": {}})).items()]}
+            for k, v in plant.scenarios.items()
+        },
         "default_scenario": next(iter(plant.scenarios), None),
         "sources": {g: {"c": f"{b}.c", "h": f"{b}.h"} for g, (b, _, _) in groups.items()},
         "kernels": {k.key: k.as_dict() for k in kernels},

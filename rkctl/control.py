@@ -150,7 +150,7 @@ class PredictiveController:
                 raise ValueError(f"u_init: {s.name} = {u0[j]} [{s.unit}] outside its bounds [{s.lo}, {s.hi}]")
         self.u_prev: list[float] = u0
         self.last: ControlStep | None = None
-        self._step_fn: Callable[..., list[float]] | None = None
+        self._step_fn = self._compile()
 
     def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
         """Where the correction starts: (u_start, G ill-conditioned flag); traced."""
@@ -192,8 +192,6 @@ class PredictiveController:
         nu = self.kernels.nu
         if len(r_preview) != self.K * self.kernels.ny:
             raise ValueError(f"r_preview: expected K*ny = {self.K * self.kernels.ny} values (r[n+1..n+{self.K}]), got {len(r_preview)}")
-        if self._step_fn is None:
-            self._step_fn = self._compile()
         out = self._step_fn(*x_hat, *theta, *self.u_prev, *r_preview)
         u = out[:nu]
         self.last = ControlStep(

@@ -77,8 +77,8 @@ class NarmaL2Controller(PredictiveController):
             )
         if expand_about not in ("zero", "previous"):
             raise ValueError(f"expand_about: expected 'zero' or 'previous', got {expand_about!r}")
-        super().__init__(kernels, **settings)
         self.expand_about = expand_about
+        super().__init__(kernels, **settings)
 
     def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
         k = self.kernels

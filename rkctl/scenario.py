@@ -159,7 +159,8 @@ def scenario_from_manifest(manifest: Manifest, name: str | None = None) -> Scena
         ref[n:, names.index(out)] = float(value)
         changes.append(float(t))
     _check_reference(ref, outputs, f"scenario {name}")
-    cases = {k: Case.from_dict(k, v) for k, v in d.get("cases", {"nominal": {}}).items()}
+    raw_cases = d.get("cases") or [{"name": "nominal"}]
+    cases = {c["name"]: Case.from_dict(c["name"], c) for c in raw_cases}
     return Scenario(name, steps, [float(v) for v in d["x0"]], [float(v) for v in d["u_init"]], ref, changes, cases, str(d.get("description", "")))
 
 
