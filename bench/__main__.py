@@ -11,6 +11,10 @@ import sys
 import casadi
 
 
+#: Benchmark sections, in order: each is a module bench/<name>.py with run() -> Markdown.
+SECTIONS = ["kernels", "controller", "embedded"]
+
+
 def _cpu() -> str:
     try:
         for line in open("/proc/cpuinfo"):
@@ -26,15 +30,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="BENCHMARKS.md")
     ap.add_argument("--only", nargs="*", default=None, help="section names to run")
     args = ap.parse_args(argv)
-    from . import kernels as kernels_section
+    import importlib
 
-    sections = [("kernels", kernels_section.run)]
-    try:
-        from . import controller as controller_section  # added with the controllers
-
-        sections.append(("controller", controller_section.run))
-    except ImportError:
-        pass
+    sections = []
+    for name in SECTIONS:
+        try:
+            module = importlib.import_module(f"bench.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"bench.{name}":
+                raise
+            continue
+        sections.append((name, module.run))
     head = [
         "# Benchmarks",
         "",

@@ -215,6 +215,7 @@ def generate(
             for k, v in plant.scenarios.items()
         },
         "default_scenario": next(iter(plant.scenarios), None),
+        "faults": {k: dict(v) for k, v in plant.faults.items()},
         "sources": {g: {"c": f"{b}.c", "h": f"{b}.h"} for g, (b, _, _) in groups.items()},
         "kernels": {k.key: k.as_dict() for k in kernels},
         "plant_kernels": {k.key: k.as_dict() for k in sim},

@@ -189,6 +189,9 @@ class Plant:
     scenarios : mapping
         Named closed-loop scenarios (JSON data: steps, x0, u_init, reference,
         cases); the first is the default (see :mod:`rkctl.scenario`).
+    faults : mapping
+        Named fault scenarios (JSON data), copied into the manifest for
+        ``rkctl run --fault`` (see :mod:`rkctl.faults`).
     """
 
     name: str
@@ -208,6 +211,7 @@ class Plant:
     description: str = ""
     tuning: Mapping[str, object] = field(default_factory=dict)
     scenarios: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
+    faults: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     source: str = field(default="", compare=False)
 
     # -- sizes -------------------------------------------------------------

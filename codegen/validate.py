@@ -119,7 +119,7 @@ def validate(plant: Plant, theta: Sequence[str] | None = None) -> None:
         raise PlantError(f"theta: duplicate names in {th}")
     for name in th:
         plant.parameter(name)
-    for field_name in ("tuning", "scenarios"):
+    for field_name in ("tuning", "scenarios", "faults"):
         try:
             json.dumps(getattr(plant, field_name), allow_nan=False)
         except (TypeError, ValueError) as exc:
