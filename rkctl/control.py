@@ -149,7 +149,7 @@ class PredictiveController:
             if not s.lo <= u0[j] <= s.hi:
                 raise ValueError(f"u_init: {s.name} = {u0[j]} [{s.unit}] outside its bounds [{s.lo}, {s.hi}]")
         self.u_prev: list[float] = u0
-        self.last: ControlStep | None = None
+        self._raw: list[float] | None = None
         self._step_fn = self._compile()
 
     def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
@@ -193,11 +193,20 @@ class PredictiveController:
         if len(r_preview) != self.K * self.kernels.ny:
             raise ValueError(f"r_preview: expected K*ny = {self.K * self.kernels.ny} values (r[n+1..n+{self.K}]), got {len(r_preview)}")
         out = self._step_fn(*x_hat, *theta, *self.u_prev, *r_preview)
+        self._raw = out
+        self.u_prev = u = out[:nu]
+        return u
+
+    @property
+    def last(self) -> ControlStep | None:
+        """Diagnostics of the last step (built on access, off the hot path)."""
+        out = self._raw
+        if out is None:
+            return None
+        nu = self.kernels.nu
         u = out[:nu]
-        self.last = ControlStep(
+        return ControlStep(
             tuple(u), tuple(out[nu:2 * nu]), tuple(out[2 * nu:3 * nu]),
             tuple(v <= lo or v >= hi for v, lo, hi in zip(u, self.lo, self.hi)),
             bool(out[3 * nu]), not out[3 * nu + 1],
         )
-        self.u_prev = u
-        return u

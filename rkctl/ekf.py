@@ -269,7 +269,7 @@ class RKEKF:
         self._ones = [1.0] * nm
         self._predict_fn, self._update_fn, self._H_const = self._compile()
         self.prediction: Prediction | None = None
-        self.last: EkfUpdate | None = None
+        self._raw_flags: tuple[list[float], list[float]] | None = None
 
     def _compile(self) -> tuple[Callable[..., list[float]], Callable[..., list[float]], list[float] | None]:
         """Trace predict and update into straight-line Python (:mod:`rkctl.trace`)."""
@@ -349,15 +349,22 @@ class RKEKF:
         nx = k.nx
         self._x = out[:nx]
         self._P = out[nx:nx + nx * nx]
-        f = out[nx + nx * nx:]
+        self._raw_flags = (out[nx + nx * nx:], mk)
+        return self._x
+
+    @property
+    def last(self) -> EkfUpdate | None:
+        """Diagnostics of the last update (built on access, off the hot path)."""
+        if self._raw_flags is None:
+            return None
+        f, mk = self._raw_flags
         acc, why = [], []
-        for i in range(k.nm):
+        for i in range(self.kernels.nm):
             fin, rng, gate = f[3 * i], f[3 * i + 1], f[3 * i + 2]
             ok = bool(mk[i] and fin and rng and gate)
             acc.append(ok)
             why.append("ok" if ok else "missing" if not (fin and mk[i]) else "range" if not rng else "gate")
-        self.last = EkfUpdate(tuple(acc), tuple(why))
-        return self._x
+        return EkfUpdate(tuple(acc), tuple(why))
 
     def make_step(self, z: Sequence[float], u_prev: Sequence[float], theta: Sequence[float]) -> list[float]:
         """``predict(u_prev, theta)`` then ``update(z)``: x̂[n] from y[n]."""

@@ -137,7 +137,7 @@ class RKEstimator:
             raise ValueError(f"hold_tol: must be finite and >= 0 [(state unit/theta unit)^2], got {hold_tol!r}")
         self.theta: list[float] = th
         self.mu, self.delta, self.hold_tol = float(mu), float(delta), float(hold_tol)
-        self.last: EstimatorUpdate | None = None
+        self._held: list[float] | None = None
         n, nth = kernels.nx, nth
         consts = (self.mu, self.delta, self.hold_tol, self._lo, self._hi)
 
@@ -163,5 +163,12 @@ class RKEstimator:
         out = self._update_fn(*self.theta, *x_hat, *x_pred, *dtheta)
         new, held = out[:nth], out[nth:]
         self.theta = new
-        self.last = EstimatorUpdate(tuple(bool(h) for h in held), tuple(v <= lo or v >= hi for v, lo, hi in zip(new, self._lo, self._hi)))
+        self._held = held
         return new
+
+    @property
+    def last(self) -> EstimatorUpdate | None:
+        """Diagnostics of the last update (built on access, off the hot path)."""
+        if self._held is None:
+            return None
+        return EstimatorUpdate(tuple(bool(h) for h in self._held), tuple(v <= lo or v >= hi for v, lo, hi in zip(self.theta, self._lo, self._hi)))

@@ -66,18 +66,21 @@ def timing_stats(t_us: np.ndarray) -> dict[str, float]:
 
 
 def tracking_after_steps(
-    t: np.ndarray, r: np.ndarray, y: np.ndarray, changes: Sequence[float], *, settle: float = 60.0, tail: float = 20.0
+    t: np.ndarray, r: np.ndarray, y: np.ndarray, changes: Sequence[float], *, settle: float = 60.0, tail: float = 20.0, lead: float = 0.0
 ) -> dict[str, float]:
     """Worst |r − y| from ``settle`` s after each change until the next, and steady-state error.
 
-    The windows are [0, first change) (after ``settle`` s from the start) and
-    [c + settle, next change) for each change c. The steady-state error is the
-    largest |mean(r − y)| over the last ``tail`` s of each window. Units: output units.
+    The windows are [settle, first change − lead) and [c + settle, next change
+    − lead) for each change c; ``lead`` [s] excludes the samples in which a
+    controller with preview (K > 1) already moves towards the next step. The
+    steady-state error is the largest |mean(r − y)| over the last ``tail`` s
+    of each window. Units: output units.
     """
     t = np.asarray(t, float)
     bounds = [0.0, *sorted(changes), float(t[-1]) + (t[1] - t[0] if len(t) > 1 else 1.0)]
     worst, steady = 0.0, 0.0
     for a, b in zip(bounds[:-1], bounds[1:]):
+        b = b - lead
         win = (t >= a + settle) & (t < b)
         if np.any(win):
             e = np.asarray(r)[win] - np.asarray(y)[win]

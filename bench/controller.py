@@ -1,0 +1,92 @@
+"""Per-step controller time: the Python runtime on compiled kernels vs calling SX Functions."""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import casadi as ca
+import numpy as np
+
+import rkctl
+from codegen import load_plant
+from codegen.kernels import controller_kernels, model_symbols
+from rkctl.control import corrected_input, safe_command
+from rkctl.ekf import predict_covariance, update_sequential
+from rkctl.estimator import estimator_update
+from rkctl.narma_l2 import narma_candidate
+from rkctl.ops import FLOAT
+from rkctl.runner import RunConfig, run_closed_loop
+
+from .timing import fmt_ns
+
+
+def _sx_provider(fn: ca.Function):
+    """A kernel callable on flat floats that evaluates the SX Function (the naive path)."""
+    sizes = [fn.nnz_in(i) for i in range(fn.n_in())]
+
+    def call(*vals: float) -> list[float]:
+        args, off = [], 0
+        for n in sizes:
+            args.append(np.array(vals[off:off + n]))
+            off += n
+        return np.concatenate([np.asarray(o).ravel(order="F") for o in fn(*args)]).tolist()
+
+    return call
+
+
+def _naive_step_us(kernels: rkctl.Kernels, repeats: int = 300) -> float:
+    """Median time of one full NARMA-L2 step with SX Functions and the plain loop algebra [µs]."""
+    plant = load_plant(kernels.model)
+    sx = {k.key: _sx_provider(k.function) for k in controller_kernels(model_symbols(plant, list(kernels.theta_names), kernels.eps), kernels.kmax)}
+    x = [0.29, 0.14, 0.1429]
+    u = [0.752e-4, 0.167e-4]
+    th = [0.52]
+    P = [1e-6, 0, 0, 0, 1e-6, 0, 0, 0, 1e-6]
+    Q = [1e-8, 0, 0, 0, 1e-8, 0, 0, 0, 1e-8]
+    lam = list(kernels.manifest.raw["tuning"]["lam"])
+    lo, hi = list(kernels.u_lo), list(kernels.u_hi)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter_ns()
+        out = sx["ekf_predict"](*x, *u, *th)
+        Pp = predict_covariance(out[3:12], P, Q, 3)
+        xh, Pu, _ = update_sequential(FLOAT, out[:3], Pp, out[15:18], out[18:27], x, [1, 1, 1], [1e-8] * 3, [-1] * 3, [1] * 3, float("inf"), 3, 3)
+        th2, _ = estimator_update(FLOAT, th, xh, out[:3], out[12:15], 0.5, 1e-7, 1e-9, [0.05], [1.5], 3, 1)
+        us, _ = narma_candidate(FLOAT, sx["predict_1"], xh, th2, [0.0, 0.0], [0.3, 0.145], lo, hi, 2, 2)
+        un, _ = corrected_input(FLOAT, sx["predict_1"], xh, th2, us, u, [0.3, 0.145], lam, 1, 1, lo, hi, 2, 2)
+        safe_command(FLOAT, un, u, lo, hi)
+        times.append((time.perf_counter_ns() - t0) * 1e-3)
+    return statistics.median(times)
+
+
+def run(model: str = "tts") -> str:
+    kernels = rkctl.load(model)
+    rows = []
+    for ctrl in ("narma-l2", "gpc"):
+        # three closed-loop runs; per-sample step times are measured inside the runner
+        t = np.concatenate([run_closed_loop(RunConfig(model=model, controller=ctrl, case="nominal"), kernels=kernels).data["t_ctrl_us"][1:] for _ in range(3)])
+        rows.append((ctrl, float(np.median(t)), float(np.percentile(t, 99)), float(np.max(t))))
+    naive = _naive_step_us(kernels)
+    n_med = rows[0][1]
+    out = [
+        "## Controller step (issue 4)",
+        "",
+        "Full step per sample = EKF predict + update + estimator + controller (candidate + Gauss-Newton",
+        "correction + clipping), measured inside the closed loop of TTS-A nominal (3 x 1199 samples), in µs.",
+        "Python runtime: the algebra traced once into straight-line Python on floats (`rkctl/trace.py`),",
+        "three compiled-kernel calls per NARMA-L2 step (two for GPC).",
+        "",
+        "| controller | median | p99 | max |",
+        "|---|---:|---:|---:|",
+        *[f"| {c} | {fmt_ns(m)} | {fmt_ns(p)} | {fmt_ns(x)} |" for c, m, p, x in rows],
+        "",
+        f"Naive path for comparison (same algebra as plain loops, kernels as CasADi SX Functions called with numpy "
+        f"arrays): median **{naive:,.0f} µs** per NARMA-L2 step, **{naive / n_med:.0f} x** the runtime's {n_med:.1f} µs.",
+        "",
+        f"Targets (issue 4): median <= 10 µs: **{'met' if n_med <= 10 else 'NOT met'}** ({n_med:.1f} µs); "
+        f"p99 <= 20 µs: **{'met' if rows[0][2] <= 20 else 'NOT met'}** ({rows[0][2]:.1f} µs) for the object runtime on this machine. "
+        "The fused generated C step (see the embedded section) is the fast path.",
+        "",
+    ]
+    return "\n".join(out)

@@ -1,0 +1,115 @@
+"""The rkctl command line: files written, read back, and one-line errors (issue 4)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rkctl.cli import main
+from rkctl.metrics import performance_index
+from rkctl.results import read_trajectory_csv
+from tests.conftest import REPO
+
+COLUMNS = ["t", "r1", "r2", "y1", "y2", "y3", "m1", "m2", "m3", "u1", "u2", "ustar1", "ustar2", "du1", "du2",
+           "xhat1", "xhat2", "xhat3", "theta_hat", "theta_true", "t_ctrl_us"]
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(cache_dir, monkeypatch):
+    monkeypatch.setenv("RKCTL_CACHE_DIR", str(cache_dir))
+
+
+def test_run_writes_trajectory_summary_and_figures(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["run", "--controller", "narma-l2", "--case", "param", "--steps", "250", "--seed", "3", "--out", str(out), "--quiet"])
+    assert rc == 0
+    assert "J = " in capsys.readouterr().out
+    cols = read_trajectory_csv(out / "trajectory.csv")
+    assert all(c in cols for c in COLUMNS)
+    assert len(cols["t"]) == 250 and cols["t"][1] - cols["t"][0] == 1.0
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("J", "J_track", "J_du", "J_theta", "share", "t_ctrl_median_us", "t_ctrl_p99_us", "t_ctrl_max_us", "settings"):
+        assert key in s
+    assert s["steps"] == 250 and s["seed"] == 3 and s["case"] == "param" and s["controller"] == "narma-l2"
+    # J recomputed from the CSV equals the summary's
+    r = np.column_stack([cols["r1"], cols["r2"]])
+    y = np.column_stack([cols["y1"], cols["y2"]])
+    u = np.column_stack([cols["u1"], cols["u2"]])
+    J = performance_index(r, y, u, [1e-4, 1e-4], cols["theta_true"][:, None], cols["theta_hat"][:, None])
+    assert J["J"] == pytest.approx(s["J"], rel=1e-12)
+    assert np.ptp(cols["theta_true"]) > 0.1  # the param case varied az13
+    assert (out / "tracking.png").stat().st_size > 10_000 and (out / "share.png").is_file()
+
+
+def test_run_with_reference_file(tmp_path):
+    ref = tmp_path / "ref.csv"
+    ref.write_text("t,r1,r2\n0,0.29,0.14\n50,0.31,0.15\n")
+    out = tmp_path / "run"
+    assert main(["run", "--controller", "gpc", "--case", "nominal", "--reference", str(ref), "--steps", "150", "--out", str(out), "--no-plots", "--quiet"]) == 0
+    cols = read_trajectory_csv(out / "trajectory.csv")
+    assert np.all(cols["r1"][:50] == 0.29) and np.all(cols["r1"][50:] == 0.31)
+    assert abs(cols["y1"][-1] - 0.31) < 2e-3 and abs(cols["y2"][-1] - 0.15) < 2e-3
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["run", "--controller", "narma-l2", "--case", "windy"], "case: unknown case 'windy'"),
+        (["run", "--controller", "pid", "--case", "nominal"], "invalid choice"),
+        (["run", "--controller", "gpc", "--case", "nominal", "--horizon", "9"], "K: prediction horizon must be an integer in 1..5"),
+        (["run", "--controller", "gpc", "--case", "nominal", "--steps", "-3"], "expected an integer >= 1"),
+        (["run", "--controller", "gpc", "--case", "nominal", "--reference", "missing.csv"], "does not exist"),
+        (["run", "--controller", "gpc", "--case", "nominal", "--model", "nope"], "model: unknown model 'nope'"),
+        (["reproduce", "--seed", "x"], "expected an integer"),
+        ([], "a command is required"),
+    ],
+)
+def test_bad_arguments_one_line_exit_2(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("rkctl: error: ") and message in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "content,message",
+    [
+        ("t,r1,r2\n0,0.29,abc\n", "non-numeric"),
+        ("t,r1,r2\n0,0.29,nan\n", "non-finite"),
+        ("t,r1,r2\n0,0.29,0.0\n", "must be > 0"),
+        ("t,r1,r2\n0,0.29,-0.1\n", "must be > 0"),
+        ("t,r1\n0,0.29\n", "needs columns t, r1, r2"),
+        ("t,r1,r2\n5,0.29,0.14\n", "must be at t <= 0"),
+        ("t,r1,r2\n0,0.29,0.14\n0,0.3,0.14\n", "strictly increasing"),
+    ],
+)
+def test_malformed_reference_file(tmp_path, content, message, capsys):
+    ref = tmp_path / "ref.csv"
+    ref.write_text(content)
+    assert main(["run", "--controller", "gpc", "--case", "nominal", "--reference", str(ref), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+
+
+def test_reproduce_writes_tables_and_figures(tmp_path):
+    out = tmp_path / "rep"
+    assert main(["reproduce", "--out", str(out), "--steps", "120", "--quiet"]) == 0
+    tables = (out / "tables.md").read_text()
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary) == {f"{c}_{k}" for c in ("narma-l2", "gpc") for k in ("nominal", "noise", "param")}
+    for key, s in summary.items():
+        assert f"{s['J']:.4f}" in tables, key  # the table shows the measured numbers
+    for n in range(4, 15):
+        assert list(out.glob(f"fig{n:02d}_*.png")), n
+    assert "216.9048" in tables  # the paper's Table 2 beside ours
+
+
+def test_module_entry_point_and_console_script():
+    proc = subprocess.run([sys.executable, "-m", "rkctl", "models"], capture_output=True, text=True, cwd=REPO)
+    assert proc.returncode == 0 and "tts" in proc.stdout.split()
+    proc = subprocess.run([sys.executable, "-m", "rkctl", "run", "--case", "nominal"], capture_output=True, text=True, cwd=REPO)
+    assert proc.returncode == 2 and proc.stderr.startswith("rkctl: error:") and proc.stderr.count("\n") == 1
