@@ -26,6 +26,14 @@ __all__ = ["plot_tracking", "plot_share", "plot_times", "CONTROLLER_LABEL"]
 CONTROLLER_LABEL = {"narma-l2": "RK-NARMA-L2", "gpc": "RK-GPC"}
 
 
+def _save(fig: plt.Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _label(result: RunResult) -> str:
     return f"{CONTROLLER_LABEL.get(result.config.controller, result.config.controller)}, {result.config.case} case"
 
@@ -86,11 +94,7 @@ def plot_tracking(result: RunResult, path: str | Path) -> Path:
         ax.set_xlabel("time [s]")
     fig.suptitle(_label(result), fontsize=11)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_share(result: RunResult, path: str | Path) -> Path:
@@ -112,11 +116,7 @@ def plot_share(result: RunResult, path: str | Path) -> Path:
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"Control task share: {_label(result)}", fontsize=11)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_times(results: Sequence[RunResult], path: str | Path) -> Path:
@@ -133,8 +133,4 @@ def plot_times(results: Sequence[RunResult], path: str | Path) -> Path:
     label = CONTROLLER_LABEL.get(results[0].config.controller, results[0].config.controller) if results else ""
     fig.suptitle(f"Computation time per controller step: {label}", fontsize=11)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
