@@ -17,6 +17,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .baselines import BASELINE_FACTORIES, BASELINE_TUNING_KEYS
 from .ekf import RKEKF
 from .estimator import RKEstimator
 from .gpc import GPCController
@@ -46,6 +47,7 @@ TUNING_KEYS = {
     "expand_about": "NARMA-L2 Taylor point: 'zero' or 'previous'",
     "gate_sigma": "EKF innovation gate [standard deviations] or None",
     "hold_tol": "estimator observability threshold",
+    **BASELINE_TUNING_KEYS,
 }
 
 
@@ -149,8 +151,8 @@ def run_closed_loop(
     -------
     RunResult
     """
-    if config.controller not in CONTROLLERS:
-        raise ValueError(f"controller: expected one of {', '.join(CONTROLLERS)}, got {config.controller!r}")
+    if config.controller not in CONTROLLERS and config.controller not in BASELINE_FACTORIES:
+        raise ValueError(f"controller: expected one of {', '.join([*CONTROLLERS, *BASELINE_FACTORIES])}, got {config.controller!r}")
     k = kernels if kernels is not None else load(config.model, cache_dir=cache_dir)
     man = k.manifest
     sc = scenario_from_manifest(man, config.scenario)
@@ -161,15 +163,19 @@ def run_closed_loop(
     elif config.steps is not None:
         sc = sc.with_steps(config.steps)
     st = resolve_tuning(k, case.tuning, config.tuning)
-    K = k.check_horizon(st["horizon"])
+    K = k.check_horizon(st["horizon"]) if config.controller in CONTROLLERS else None  # baselines check their own
 
     params = case.param_functions()
     params.update(plant_params or {})
     sim = PlantSimulator(man, sc.x0, params=params, cache_dir=cache_dir)
     sensors = Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults)
-    ctrl_cls = CONTROLLERS[config.controller]
-    extra = {"expand_about": st["expand_about"]} if ctrl_cls is NarmaL2Controller else {}
-    ctrl = ctrl_cls(k, u_init=sc.u_init, lam=st["lam"], horizon=K, iterations=st["iterations"], **extra)
+    if config.controller in BASELINE_FACTORIES:  # PI, NMPC, ablations (rkctl.baselines)
+        ctrl = BASELINE_FACTORIES[config.controller](k, sc, st)
+        K = ctrl.K
+    else:
+        ctrl_cls = CONTROLLERS[config.controller]
+        extra = {"expand_about": st["expand_about"]} if ctrl_cls is NarmaL2Controller else {}
+        ctrl = ctrl_cls(k, u_init=sc.u_init, lam=st["lam"], horizon=K, iterations=st["iterations"], **extra)
     est = RKEstimator(k, theta0=st["theta0"], mu=st["mu"], delta=st["delta"], hold_tol=st["hold_tol"])
 
     N, nx, nu, ny, nm, nth = sc.steps, k.nx, k.nu, k.ny, k.nm, k.ntheta
