@@ -7,13 +7,15 @@ STAMP  := $(VENV)/.rkctl-installed
 CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
-.PHONY: all venv codegen test demo bench example clean help
+.PHONY: all venv codegen test demo bench example clean help report compare
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
 	@echo "make test     run the test suite"
 	@echo "make codegen  regenerate the C kernels in generated/"
 	@echo "make bench    measure kernels and controller steps into BENCHMARKS.md"
+	@echo "make compare  RK-NARMA-L2, RK-GPC, PI and NMPC on every case into results/compare/"
+	@echo "make report   the full study (minutes): regenerate docs/reproduction.md and docs/figures/"
 	@echo "make example  build and run the plain-C kernel example"
 
 $(STAMP): pyproject.toml
@@ -32,6 +34,13 @@ test: $(STAMP)
 
 demo: $(STAMP)
 	$(PY) -m rkctl reproduce --out results
+
+compare: $(STAMP)
+	$(PY) -m rkctl compare --out results/compare
+
+# Not part of `make test`: runs ~250 closed loops and IPOPT at every sample of several of them.
+report: $(STAMP)
+	$(PY) -m rkctl report --out docs/reproduction.md
 
 bench: $(STAMP)
 	$(PY) -m bench --out BENCHMARKS.md

@@ -69,7 +69,7 @@ def _parser() -> _Parser:
 
     run = sub.add_parser("run", help="one closed-loop run: trajectory CSV, JSON summary, figures")
     model_arg(run)
-    run.add_argument("--controller", required=True, choices=["narma-l2", "gpc"])
+    run.add_argument("--controller", required=True, choices=["narma-l2", "gpc", "pi", "nmpc"])
     run.add_argument("--case", required=True, help="a case of the scenario (TTS-A: nominal, noise, param)")
     run.add_argument("--scenario", default=None, help="declared scenario name (default: the plant's first)")
     run.add_argument("--reference", default=None, help="CSV file with columns t, r1, r2, ... replacing the scenario's reference")
@@ -88,6 +88,19 @@ def _parser() -> _Parser:
     rep.add_argument("--steps", type=_positive_int, default=None, help="number of samples per run")
     rep.add_argument("--seed", type=_nonneg_int, default=0)
     rep.add_argument("--quiet", action="store_true")
+
+    cmp_ = sub.add_parser("compare", help="RK-NARMA-L2, RK-GPC, PI and NMPC on every case: Tables 2-3 with baseline rows, figures")
+    model_arg(cmp_)
+    cmp_.add_argument("--out", default="results/compare", help="output folder (default: results/compare)")
+    cmp_.add_argument("--steps", type=_positive_int, default=None, help="number of samples per run")
+    cmp_.add_argument("--seed", type=_nonneg_int, default=0)
+    cmp_.add_argument("--quiet", action="store_true")
+
+    rpt = sub.add_parser("report", help="run the whole study and write docs/reproduction.md from its template")
+    model_arg(rpt)
+    rpt.add_argument("--out", default="docs/reproduction.md", help="report file; figures go to <its folder>/figures/")
+    rpt.add_argument("--steps", type=_positive_int, default=None, help="number of samples per run (default: the scenario's)")
+    rpt.add_argument("--quiet", action="store_true")
 
     cg = sub.add_parser("codegen", help="generate C kernels for a plant file (or a shipped plant)")
     cg.add_argument("plant", help="plant .py file or shipped plant name")
@@ -149,6 +162,27 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import compare
+
+    prog = _Progress(args.quiet)
+    res = compare(args.model, args.out, steps=args.steps, seed=args.seed, progress=prog)
+    for (ctrl, case), r in res.items():
+        print(f"{ctrl:9s} {case:8s} J = {r.summary['J']:.4f}  median step {r.summary['t_ctrl_median_us'] / 1e3:.3f} ms")
+    print(f"tables and figures in {args.out}/ (tables.md)")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .models import load
+    from .reproduction import ReportConfig, generate_report
+
+    say = (lambda s: None) if args.quiet else (lambda s: print(f"  {s}", file=sys.stderr))
+    generate_report(load(args.model), args.out, cfg=ReportConfig(steps=args.steps), progress=say)
+    print(f"report written to {args.out} (figures in {Path(args.out).parent / 'figures'}/)")
+    return 0
+
+
 def _cmd_codegen(args: argparse.Namespace) -> int:
     from codegen import DEFAULT_KMAX, generate, load_plant
 
@@ -180,6 +214,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _parser().parse_args(argv)
         if args.command is None:
             raise CliError("a command is required: run, reproduce, codegen or models (see rkctl --help)")
+        if args.command in ("compare", "report"):  # issue 5: baselines and the reproduction report
+            return {"compare": _cmd_compare, "report": _cmd_report}[args.command](args)
         return {"run": _cmd_run, "reproduce": _cmd_reproduce, "codegen": _cmd_codegen, "models": _cmd_models}[args.command](args)
     except (CliError, ValueError, PlantError, CompilerNotFoundError, BuildError, RuntimeError, FileNotFoundError) as exc:
         msg = " ".join(str(exc).split())

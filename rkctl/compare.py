@@ -32,6 +32,8 @@ __all__ = ["COMPARED", "LABEL", "compare", "run_comparison", "comparison_table2"
 COMPARED = ("narma-l2", "gpc", "pi", "nmpc")
 LABEL = {"narma-l2": "RK-NARMA-L2", "gpc": "RK-GPC", "pi": "PI (SIMC, decentralised)", "nmpc": "NMPC (IPOPT, exact min of eq. 37)"}
 _PAPER_COL = {"narma-l2": 0, "gpc": 1}
+#: Line styles: the three model-based controllers nearly coincide, so they differ in dash and width.
+_STYLE = {"narma-l2": dict(lw=2.2, ls="-"), "gpc": dict(lw=1.4, ls="--"), "nmpc": dict(lw=1.0, ls=":"), "pi": dict(lw=1.0, ls="-")}
 
 
 def run_comparison(
@@ -132,18 +134,18 @@ def plot_comparison(results: Sequence[RunResult], path: str | Path) -> Path:
         ax = axes[0][j]
         ax.plot(t, results[0].data["r"][:, j], "k--", lw=1.0, label="reference")
         for res in results:
-            ax.plot(t, res.data["y"][:, j], lw=0.9, label=LABEL.get(res.config.controller, res.config.controller))
+            ax.plot(t, res.data["y"][:, j], label=LABEL.get(res.config.controller, res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.9}))
         ax.set_title(f"output {k.outputs[j].name} [{k.outputs[j].unit}]", fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
     for j in range(k.nu):
         ax = axes[1][j]
         for res in results:
-            ax.plot(t, res.data["u"][:, j], lw=0.7, label=LABEL.get(res.config.controller, res.config.controller))
+            ax.plot(t, res.data["u"][:, j], label=LABEL.get(res.config.controller, res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.7}))
         ax.set_title(f"input {k.inputs[j].name} [{k.inputs[j].unit}]", fontsize=9)
         ax.grid(alpha=0.3)
         ax.set_xlabel("time [s]")
-    fig.suptitle(f"{results[0].scenario.name}, {results[0].config.case} case: all controllers, same loop", fontsize=11)
+    fig.suptitle(f"{results[0].scenario.name}, {results[0].config.case} case: all controllers, same loop (the model-based three nearly coincide)", fontsize=10)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -28,7 +28,7 @@ from .kernels import Kernels
 from .narma_l2 import NarmaL2Controller
 from .runner import RunConfig, RunResult, run_closed_loop
 
-__all__ = ["GridConfig", "chattering", "row_of", "run_grid", "gn_mechanism", "Mechanism", "summarize_mechanism"]
+__all__ = ["GridConfig", "chattering", "settling_error_before_preview", "row_of", "run_grid", "gn_mechanism", "Mechanism", "summarize_mechanism"]
 
 
 def chattering(u: np.ndarray, u_max: Sequence[float], start: int = 1) -> dict[str, float]:
@@ -62,6 +62,9 @@ def row_of(res: RunResult) -> dict[str, Any]:
         "J": s["J"], "J_track": s["J_track"], "J_du": s["J_du"], "J_theta": s["J_theta"],
         "settle_err": s["worst_error_60s_after_step_m"],
         "steady_err": s["steady_state_error_m"],
+        "settle_err_before_preview": settling_error_before_preview(
+            res.data["t"], res.data["r"], res.data["y"], res.scenario.changes, float(st["horizon"]) * res.kernels.Ts
+        ),
         **chattering(res.data["u"], res.kernels.u_hi),
         "t_median_us": s["t_ctrl_median_us"],
         "t_p99_us": s["t_ctrl_p99_us"],
@@ -205,3 +208,21 @@ def summarize_mechanism(m: Mechanism) -> dict[str, float]:
         "end_clipped_fraction": float(np.mean(m.end_clipped)),
         "samples": int(len(m.start_gap)),
     }
+
+
+def settling_error_before_preview(t: np.ndarray, r: np.ndarray, y: np.ndarray, changes: Sequence[float], lead: float, *, settle: float = 60.0) -> float:
+    """Worst |r − y| from ``settle`` s after each change until ``lead`` s before the next [output units].
+
+    :func:`rkctl.metrics.tracking_after_steps` closes each window at the next
+    change; a controller with a K-sample reference preview starts moving
+    K·Ts before it, which that metric counts as tracking error. This variant
+    stops the window ``lead`` s early (lead = K·Ts) to separate the two.
+    """
+    t = np.asarray(t, float)
+    bounds = [0.0, *sorted(changes), float(t[-1]) + (t[1] - t[0] if len(t) > 1 else 1.0)]
+    worst = 0.0
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        win = (t >= a + settle) & (t < b - lead)
+        if np.any(win):
+            worst = max(worst, float(np.max(np.abs(np.asarray(r)[win] - np.asarray(y)[win]))))
+    return worst
