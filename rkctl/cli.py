@@ -70,7 +70,7 @@ def _parser() -> _Parser:
     run = sub.add_parser("run", help="one closed-loop run: trajectory CSV, JSON summary, figures")
     model_arg(run)
     run.add_argument("--controller", required=True, choices=["narma-l2", "gpc", "pi", "nmpc"])
-    run.add_argument("--case", required=True, help="a case of the scenario (TTS-A: nominal, noise, param)")
+    run.add_argument("--case", required=True, help="a case of the plant's scenario (e.g. nominal, noise, param: the plant file declares them)")
     run.add_argument("--scenario", default=None, help="declared scenario name (default: the plant's first)")
     run.add_argument("--reference", default=None, help="CSV file with columns t, r1, r2, ... replacing the scenario's reference")
     run.add_argument("--steps", type=_positive_int, default=None, help="number of samples")

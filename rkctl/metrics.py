@@ -74,11 +74,12 @@ def tracking_after_steps(
     − lead) for each change c; ``lead`` [s] excludes the samples in which a
     controller with preview (K > 1) already moves towards the next step. The
     steady-state error is the largest |mean(r − y)| over the last ``tail`` s
-    of each window. Units: output units.
+    of each window. Units: output units; ``steady_state_error_rel`` is the same
+    relative to |mean(r)| over that tail [-].
     """
     t = np.asarray(t, float)
     bounds = [0.0, *sorted(changes), float(t[-1]) + (t[1] - t[0] if len(t) > 1 else 1.0)]
-    worst, steady = 0.0, 0.0
+    worst, steady, steady_rel = 0.0, 0.0, 0.0
     for a, b in zip(bounds[:-1], bounds[1:]):
         b = b - lead
         win = (t >= a + settle) & (t < b)
@@ -87,5 +88,8 @@ def tracking_after_steps(
             worst = max(worst, float(np.max(np.abs(e))))
             tw = win & (t >= b - tail)
             if np.any(tw):
-                steady = max(steady, float(np.max(np.abs(np.mean(np.asarray(r)[tw] - np.asarray(y)[tw], axis=0)))))
-    return {"worst_error_after_settle": worst, "steady_state_error": steady}
+                mean_e = np.abs(np.mean(np.asarray(r)[tw] - np.asarray(y)[tw], axis=0))
+                steady = max(steady, float(np.max(mean_e)))
+                with np.errstate(divide="ignore", invalid="ignore"):  # r = 0 gives inf, not a warning
+                    steady_rel = max(steady_rel, float(np.max(mean_e / np.abs(np.mean(np.asarray(r)[tw], axis=0)))))
+    return {"worst_error_after_settle": worst, "steady_state_error": steady, "steady_state_error_rel": steady_rel}

@@ -43,6 +43,11 @@ def find_model(model: str | os.PathLike) -> Path:
         return path.parent
     if (path / MANIFEST_NAME).is_file():
         return path
+    if path.suffix == ".py":
+        raise ValueError(
+            f"model: {os.fspath(model)!r} is a plant declaration, not a generated model; generate it first with "
+            f"'rkctl codegen {os.fspath(model)} --out DIR' and load DIR/<name> (or its name, without --out)"
+        )
     named = generated_root() / os.fspath(model)
     if os.sep not in os.fspath(model) and (named / MANIFEST_NAME).is_file():
         return named

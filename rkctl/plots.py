@@ -57,7 +57,9 @@ def plot_tracking(result: RunResult, path: str | Path) -> Path:
             s = k.outputs[j]
             ax.plot(t, d["r"][:, j], "k--", lw=1.0, label=f"r{j + 1}")
             ax.plot(t, d["y"][:, j], lw=1.2, label=f"y{j + 1}")
-            if np.any(d["m"][:, j] != d["y_meas_true"][:, j]):
+            # measured points only where measurement channel j is output j (not true in general)
+            same = j < k.nm and np.array_equal(d["y_meas_true"][:, j], d["y"][:, j])
+            if same and np.any(d["m"][:, j] != d["y_meas_true"][:, j]):
                 ax.plot(t, d["m"][:, j], ".", ms=1.0, alpha=0.25, color="gray", label="measured")
             ax.set_ylabel(f"{s.name} [{s.unit}]")
             ax.set_title(f"({letter}) output {s.name}: {s.description}".rstrip(": "), fontsize=9)

@@ -78,16 +78,18 @@ def reproduce(
 
     Writes into ``out``: ``<controller>_<case>.csv`` and ``.json`` per run,
     ``summary.json`` (all runs), ``tables.md`` (Tables 2 and 3), and PNG
-    figures: for the three-tank system ``fig04``-``fig14`` in the paper's
-    numbering, for other plants ``<controller>_<case>_{tracking,share}.png``
-    and ``<controller>_times.png``.
+    figures: ``fig04``-``fig14`` in the paper's numbering, with the paper's
+    numbers beside ours, when the plant declares its scenario as the paper's
+    benchmark (``"paper": True`` in the scenario, as the three-tank TTS-A
+    does); for any other scenario ``<controller>_<case>_{tracking,share}.png``
+    and ``<controller>_times.png``. Nothing here depends on the plant's name.
     """
     k = kernels if kernels is not None else load(model)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sc = scenario_from_manifest(k.manifest)
     cases = list(sc.cases)
-    paper = k.model == "tts" and sc.name == "TTS-A"
+    paper = bool(k.manifest.raw["scenarios"][sc.name].get("paper", False))
     results: dict[tuple[str, str], RunResult] = {}
     for ctrl in ("narma-l2", "gpc"):
         for case in cases:

@@ -237,6 +237,11 @@ def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Mappi
         "theta_rmse": [float(v) for v in np.sqrt(np.mean(th_err**2, axis=0))],
         "worst_error_60s_after_step_m": err["worst_error_after_settle"],
         "steady_state_error_m": err["steady_state_error"],
+        # the two keys above are named for the TTS (metres); these hold the same in any plant's output units
+        "worst_error_after_settle": err["worst_error_after_settle"],
+        "steady_state_error": err["steady_state_error"],
+        "steady_state_error_rel": err["steady_state_error_rel"],
+        "output_units": [s.unit for s in k.outputs],
         "saturated_fraction": [float(v) for v in rec["saturated"].mean(axis=0)],
         "ill_conditioned_samples": int(rec["ill_conditioned"].sum()),
         "fallback_samples": int(rec["fallback"].sum()),

@@ -111,6 +111,7 @@ TUNING = {
 SCENARIOS = {
     "TTS-A": {
         "description": "SPEC.md benchmark: alternating level steps inside the feasible wedge",
+        "paper": True,  # the paper's benchmark: rkctl reproduce numbers figures and tables as the paper does
         "steps": 1200,
         "x0": _X0,
         "u_init": _U0,
