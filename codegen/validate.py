@@ -1,22 +1,36 @@
 """Checks on a :class:`~codegen.plant.Plant` before any C is emitted.
 
-Every failure raises :class:`~codegen.plant.PlantError` with a message that names
-the field, so a user editing a plant file knows where to look.
+Every failure raises :class:`~codegen.plant.PlantError` with a message that
+starts with the offending field (``states[2].name: ...``,
+``scenarios.QT-A.x0: ...``), so a user editing a plant file knows where to
+look. The rules, in the order they are checked:
+
+1. required fields present (``None`` counts as missing), of the right kind;
+2. names are valid C identifiers (and Python attribute names), unique in
+   their group; bounds are numbers with lo <= hi; actuator bounds finite;
+3. θ names declared, unique, and appearing in the ODE;
+4. nominal point of the right dimensions and inside the bounds;
+5. the maps evaluate symbolically: a parameter, state or input used but not
+   declared, a wrong number of returned expressions, a Python function that
+   cannot take CasADi symbols (``math.sqrt``) are reported with the map's name;
+6. ODE (smoothed and exact), outputs and measurements finite at the nominal
+   point, and the smoothed ODE's Jacobian finite there (the EKF needs it);
+7. tuning and scenarios: JSON data with finite numbers and the plant's
+   dimensions (:mod:`codegen.validate_data`).
 """
 
 from __future__ import annotations
 
-import json
 import keyword
 import math
 import re
-from typing import Sequence
+from typing import Any, Sequence
 
 import casadi as ca
 
 from .plant import Parameter, Plant, PlantError, Signal
 
-__all__ = ["validate", "check_identifier"]
+__all__ = ["validate", "check_identifier", "REQUIRED_FIELDS"]
 
 _C_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _C_KEYWORDS = frozenset(
@@ -25,19 +39,33 @@ _C_KEYWORDS = frozenset(
     "union unsigned void volatile while _Bool _Complex _Imaginary".split()
 )
 
+#: Fields every plant declares (the others have defaults).
+REQUIRED_FIELDS = (
+    "name", "states", "inputs", "parameters", "ode", "outputs", "output", "measurements", "measure",
+    "theta", "Ts", "eps", "x_nominal", "u_nominal",
+)
+
 
 def check_identifier(value: object, field: str) -> str:
     """Return ``value`` if it is a valid C identifier (and Python name), else raise."""
     if not isinstance(value, str) or not _C_IDENT.match(value):
-        raise PlantError(f"{field}: {value!r} is not a valid C identifier")
+        raise PlantError(f"{field}: {value!r} is not a valid C identifier (letters, digits, '_'; not starting with a digit)")
     if value in _C_KEYWORDS or keyword.iskeyword(value):
         raise PlantError(f"{field}: {value!r} is a reserved word in C or Python")
+    if value.startswith("__"):
+        raise PlantError(f"{field}: {value!r} starts with '__' (reserved in C and for Python internals)")
     return value
 
 
-def _check_signals(group: str, signals: Sequence[Signal], *, min_len: int = 1) -> None:
-    if signals is None or len(signals) < min_len:
-        raise PlantError(f"{group}: at least {min_len} entr{'y' if min_len == 1 else 'ies'} required")
+def _is_number(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_signals(group: str, signals: object) -> None:
+    if isinstance(signals, (str, Signal)) or not isinstance(signals, (list, tuple)):
+        raise PlantError(f"{group}: expected a list of codegen.Signal, got {type(signals).__name__}")
+    if len(signals) < 1:
+        raise PlantError(f"{group}: at least 1 entry required")
     seen: set[str] = set()
     for i, s in enumerate(signals):
         if not isinstance(s, Signal):
@@ -50,13 +78,24 @@ def _check_signals(group: str, signals: Sequence[Signal], *, min_len: int = 1) -
             raise PlantError(f"{group}.{s.name}.unit: a unit string is required (use '-' if dimensionless)")
         for bound in ("lo", "hi"):
             v = getattr(s, bound)
-            if not isinstance(v, (int, float)) or math.isnan(v):
-                raise PlantError(f"{group}.{s.name}.{bound}: must be a number, got {v!r}")
+            if not _is_number(v) or math.isnan(v):
+                raise PlantError(f"{group}.{s.name}.{bound}: must be a number [{s.unit}], got {v!r}")
         if s.lo > s.hi:
             raise PlantError(f"{group}.{s.name}: bounds lo={s.lo} > hi={s.hi} [{s.unit}]")
 
 
-def _check_parameters(params: Sequence[Parameter]) -> None:
+def _check_inputs(inputs: Sequence[Signal]) -> None:
+    for s in inputs:
+        if not (math.isfinite(s.lo) and math.isfinite(s.hi)) or not s.lo < s.hi:
+            raise PlantError(
+                f"inputs.{s.name}: actuator bounds must be finite with lo < hi [{s.unit}], got [{s.lo}, {s.hi}] "
+                "(commands are clipped to them and the index J normalises moves by them)"
+            )
+
+
+def _check_parameters(params: object) -> None:
+    if isinstance(params, (str, Parameter)) or not isinstance(params, (list, tuple)):
+        raise PlantError(f"parameters: expected a list of codegen.Parameter, got {type(params).__name__}")
     seen: set[str] = set()
     for i, q in enumerate(params):
         if not isinstance(q, Parameter):
@@ -65,26 +104,108 @@ def _check_parameters(params: Sequence[Parameter]) -> None:
         if q.name in seen:
             raise PlantError(f"parameters: duplicate name '{q.name}'")
         seen.add(q.name)
-        if not isinstance(q.value, (int, float)) or not math.isfinite(q.value):
+        if not isinstance(q.unit, str) or not q.unit:
+            raise PlantError(f"parameters.{q.name}.unit: a unit string is required (use '-' if dimensionless)")
+        if not _is_number(q.value) or not math.isfinite(q.value):
             raise PlantError(f"parameters.{q.name}.value: must be a finite number [{q.unit}], got {q.value!r}")
+        for bound in ("lo", "hi"):
+            v = getattr(q, bound)
+            if not _is_number(v) or math.isnan(v):
+                raise PlantError(f"parameters.{q.name}.{bound}: must be a number [{q.unit}], got {v!r}")
         if q.lo > q.hi:
             raise PlantError(f"parameters.{q.name}: bounds lo={q.lo} > hi={q.hi} [{q.unit}]")
         if not q.lo <= q.value <= q.hi:
-            raise PlantError(
-                f"parameters.{q.name}.value: {q.value} [{q.unit}] lies outside its bounds [{q.lo}, {q.hi}]"
-            )
+            raise PlantError(f"parameters.{q.name}.value: {q.value} [{q.unit}] lies outside its bounds [{q.lo}, {q.hi}]")
 
 
-def _check_vector(name: str, values: Sequence[float], n: int, unit_hint: str) -> list[float]:
+def _check_point(name: str, values: object, signals: Sequence[Signal]) -> list[float]:
+    n = len(signals)
+    names = ", ".join(s.name for s in signals)
     try:
-        vals = [float(v) for v in values]
+        vals = [float(v) for v in values]  # type: ignore[union-attr]
     except (TypeError, ValueError):
-        raise PlantError(f"{name}: expected {n} numbers [{unit_hint}]") from None
+        raise PlantError(f"{name}: expected {n} numbers ({names}), got {values!r}") from None
     if len(vals) != n:
-        raise PlantError(f"{name}: has {len(vals)} entries, expected {n} [{unit_hint}]")
-    if not all(math.isfinite(v) for v in vals):
-        raise PlantError(f"{name}: entries must be finite [{unit_hint}]")
+        raise PlantError(f"{name}: has {len(vals)} entries, expected {n} ({names})")
+    for s, v in zip(signals, vals):
+        if not math.isfinite(v):
+            raise PlantError(f"{name}: {s.name} = {v} must be finite [{s.unit}]")
+        if not s.lo <= v <= s.hi:
+            raise PlantError(f"{name}: {s.name} = {v} [{s.unit}] lies outside its bounds [{s.lo}, {s.hi}]")
     return vals
+
+
+def _check_theta(plant: Plant, theta: object) -> list[str]:
+    if isinstance(theta, str) or not isinstance(theta, (list, tuple)):
+        raise PlantError(f"theta: expected a list of parameter names, e.g. ['{theta}'], got {theta!r}")
+    th = list(theta)
+    if not th:
+        raise PlantError("theta: at least one uncertain parameter is required")
+    if len(set(th)) != len(th):
+        raise PlantError(f"theta: duplicate names in {th}")
+    for name in th:
+        if not isinstance(name, str):
+            raise PlantError(f"theta: names must be strings, got {name!r}")
+        plant.parameter(name)
+    return th
+
+
+def _evaluate(label: str, build: Any) -> ca.SX:
+    """Build a map's expression; turn any failure into a PlantError naming the map."""
+    try:
+        return build()
+    except PlantError as exc:
+        msg = str(exc)
+        raise PlantError(msg if msg.startswith(f"{label}:") else f"{label}: {msg}") from None
+    except Exception as exc:  # a user function that cannot take CasADi symbols
+        hint = " (use casadi functions such as casadi.sqrt, not math.*)" if "SX" in str(exc) or "must be real" in str(exc) else ""
+        raise PlantError(f"{label}: raised {type(exc).__name__}: {exc}{hint}") from None
+
+
+def _nan_hint(expr: ca.SX) -> str:
+    """Python's math functions turn a CasADi symbol into a NaN constant: say so."""
+    if "nan" in str(expr):
+        return "; it holds a NaN constant: math.* on a CasADi symbol gives NaN, use casadi functions (casadi.sqrt, ...)"
+    return ""
+
+
+def _bad(values: Any, names: Sequence[str]) -> list[str]:
+    return [names[i] for i, v in enumerate(ca.DM(values).full().ravel(order="F")) if not math.isfinite(v)]
+
+
+def _check_maps(plant: Plant, theta: Sequence[str], x0: list[float], u0: list[float]) -> None:
+    x = ca.SX.sym("x", plant.nx)
+    u = ca.SX.sym("u", plant.nu)
+    p = {q.name: ca.SX.sym(q.name) for q in plant.parameters}
+    pv = ca.vertcat(*p.values())
+    pnom = [q.value for q in plant.parameters]
+    xnames = [s.name for s in plant.states]
+    for eps, label in ((plant.eps, "smoothed"), (0.0, "exact")):
+        rhs = _evaluate("ode", lambda: plant.f(x, u, p, eps))
+        if rhs.shape != (plant.nx, 1):
+            raise PlantError(f"ode: must return {plant.nx} scalar expressions (one per state), got shape {rhs.shape}")
+        bad = _bad(ca.Function("f", [x, u, pv], [rhs])(x0, u0, pnom), xnames)
+        if bad:
+            raise PlantError(f"ode: the {label} model is not finite at the nominal point (d{', d'.join(bad)}/dt){_nan_hint(rhs)}")
+        if label == "smoothed":
+            jac = ca.jacobian(rhs, ca.vertcat(x, u, pv))
+            val = ca.Function("J", [x, u, pv], [jac])(x0, u0, pnom).full()
+            rows = [xnames[i] for i in range(plant.nx) if not all(math.isfinite(v) for v in val[i])]
+            if rows:
+                raise PlantError(
+                    f"ode: the Jacobian of the smoothed model is not finite at the nominal point (rows d{', d'.join(rows)}/dt); "
+                    "use sm.ssqrt/sm.sqrt_abs for square roots, or eps > 0"
+                )
+            for name in theta:
+                if not ca.depends_on(rhs, p[name]):
+                    raise PlantError(f"theta: '{name}' does not appear in the ODE, so df/dtheta = 0 and it cannot be estimated")
+    for label, fn, sigs in (("output", plant.g, plant.outputs), ("measure", plant.h, plant.measurements)):
+        expr = _evaluate(label, lambda fn=fn: fn(x, u))
+        if expr.shape != (len(sigs), 1):
+            raise PlantError(f"{label}: must return {len(sigs)} scalar expressions, got shape {expr.shape}")
+        bad = _bad(ca.Function("g", [x, u], [expr])(x0, u0), [s.name for s in sigs])
+        if bad:
+            raise PlantError(f"{label}: not finite at the nominal point ({', '.join(bad)}){_nan_hint(expr)}")
 
 
 def validate(plant: Plant, theta: Sequence[str] | None = None) -> None:
@@ -97,52 +218,31 @@ def validate(plant: Plant, theta: Sequence[str] | None = None) -> None:
     theta : sequence of str, optional
         θ chosen at generation time (default: ``plant.theta``).
     """
+    from .validate_data import check_faults, check_scenarios, check_tuning
+
     if not isinstance(plant, Plant):
         raise PlantError(f"PLANT: expected a codegen.Plant, got {type(plant).__name__}")
+    for field_name in REQUIRED_FIELDS:
+        if getattr(plant, field_name, None) is None:
+            raise PlantError(f"{field_name}: required field is missing")
     check_identifier(plant.name, "name")
-    _check_signals("states", plant.states)
-    _check_signals("inputs", plant.inputs)
-    _check_signals("outputs", plant.outputs)
-    _check_signals("measurements", plant.measurements)
+    for group in ("states", "inputs", "outputs", "measurements"):
+        _check_signals(group, getattr(plant, group))
+    _check_inputs(plant.inputs)
     _check_parameters(plant.parameters)
     for fn in ("ode", "output", "measure"):
         if not callable(getattr(plant, fn)):
             raise PlantError(f"{fn}: must be a function")
-    if not isinstance(plant.Ts, (int, float)) or not math.isfinite(plant.Ts) or plant.Ts <= 0:
+    if not _is_number(plant.Ts) or not math.isfinite(plant.Ts) or plant.Ts <= 0:
         raise PlantError(f"Ts: sample time must be a positive finite number [s], got {plant.Ts!r}")
-    if not isinstance(plant.eps, (int, float)) or not math.isfinite(plant.eps) or plant.eps < 0:
+    if not _is_number(plant.eps) or not math.isfinite(plant.eps) or plant.eps < 0:
         raise PlantError(f"eps: smoothing width must be finite and >= 0 [state units], got {plant.eps!r}")
-    th = list(plant.theta if theta is None else theta)
-    if not th:
-        raise PlantError("theta: at least one uncertain parameter is required")
-    if len(set(th)) != len(th):
-        raise PlantError(f"theta: duplicate names in {th}")
-    for name in th:
-        plant.parameter(name)
-    for field_name in ("tuning", "scenarios", "faults"):
-        try:
-            json.dumps(getattr(plant, field_name), allow_nan=False)
-        except (TypeError, ValueError) as exc:
-            raise PlantError(f"{field_name}: must be JSON data with finite numbers ({exc})") from None
-    x0 = _check_vector("x_nominal", plant.x_nominal, plant.nx, "state units")
-    u0 = _check_vector("u_nominal", plant.u_nominal, plant.nu, "input units")
-
-    # Evaluate the maps symbolically once: this catches undeclared names
-    # (Namespace raises), wrong output counts, and non-finite values.
-    x = ca.SX.sym("x", plant.nx)
-    u = ca.SX.sym("u", plant.nu)
-    p = {q.name: ca.SX.sym(q.name) for q in plant.parameters}
-    for eps, label in ((plant.eps, "smoothed"), (0.0, "exact")):
-        rhs = plant.f(x, u, p, eps)
-        fun = ca.Function("f", [x, u, ca.vertcat(*p.values())], [rhs])
-        val = fun(x0, u0, [q.value for q in plant.parameters]).full().ravel()
-        bad = [plant.states[i].name for i, v in enumerate(val) if not math.isfinite(v)]
-        if bad:
-            raise PlantError(
-                f"ode: the {label} model is not finite at the nominal point (d{', d'.join(bad)}/dt)"
-            )
-    for label, expr, sigs in (("output", plant.g(x, u), plant.outputs), ("measure", plant.h(x, u), plant.measurements)):
-        val = ca.Function("g", [x, u], [expr])(x0, u0).full().ravel()
-        bad = [sigs[i].name for i, v in enumerate(val) if not math.isfinite(v)]
-        if bad:
-            raise PlantError(f"{label}: not finite at the nominal point ({', '.join(bad)})")
+    th = _check_theta(plant, plant.theta if theta is None else theta)
+    if theta is not None:
+        _check_theta(plant, plant.theta)
+    x0 = _check_point("x_nominal", plant.x_nominal, plant.states)
+    u0 = _check_point("u_nominal", plant.u_nominal, plant.inputs)
+    _check_maps(plant, th, x0, u0)
+    check_tuning(plant, plant.tuning, "tuning", theta_default=list(th) == list(plant.theta))
+    check_scenarios(plant, th)
+    check_faults(plant)

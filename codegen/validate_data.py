@@ -1,0 +1,190 @@
+"""Checks on the data a plant file declares: tuning, scenarios and faults.
+
+Part of :func:`codegen.validate.validate`: the same values reach the
+manifest and, at run time, :mod:`rkctl.runner` / :mod:`rkctl.scenario`, so a
+wrong dimension is reported here, at generation time, with the field's path
+(``scenarios.QT-A.cases.noise.noise_std``), instead of deep inside a run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .plant import Plant, PlantError, Signal
+
+__all__ = ["check_tuning", "check_scenarios", "check_faults"]
+
+_CASE_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
+
+
+def _json(value: object, where: str) -> None:
+    try:
+        json.dumps(value, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise PlantError(f"{where}: must be JSON data (dicts, lists, strings, finite numbers) ({exc})") from None
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _mapping(value: object, where: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise PlantError(f"{where}: expected a dict, got {type(value).__name__}")
+    return value
+
+
+def _covariance(value: object, n: int, where: str, unit: str, *, diagonal: bool) -> None:
+    """Scalar, (n,) variances or an (n, n) matrix; positive (definite)."""
+    arr = np.asarray(value, dtype=float)
+    shapes = f"a scalar, {n} variances" + ("" if diagonal else f" or an {n}x{n} matrix")
+    if arr.ndim == 0 or arr.shape == (n,):
+        if np.any(arr <= 0):
+            raise PlantError(f"{where}: variances must be > 0 [{unit}], got {np.ravel(arr).tolist()}")
+    elif arr.shape == (n, n) and not diagonal:
+        if not np.allclose(arr, arr.T, rtol=1e-12, atol=0.0) or np.linalg.eigvalsh(0.5 * (arr + arr.T)).min() <= 0:
+            raise PlantError(f"{where}: the {n}x{n} matrix must be symmetric positive definite [{unit}]")
+    else:
+        raise PlantError(f"{where}: expected {shapes} [{unit}], got shape {arr.shape}")
+
+
+def _vector(value: object, n: int, where: str, unit: str) -> list[float]:
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.shape != (n,):
+        raise PlantError(f"{where}: expected a scalar or {n} values [{unit}], got shape {arr.shape}")
+    return arr.tolist()
+
+
+def _unit(signals: Sequence[Signal]) -> str:
+    units = sorted({s.unit for s in signals})
+    return units[0] if len(units) == 1 else "/".join(units)
+
+
+def check_tuning(plant: Plant, tuning: object, where: str, *, theta_default: bool, theta: Sequence[str] | None = None) -> None:
+    """Dimensions and ranges of the tuning keys rkctl knows (others pass through).
+
+    ``theta0`` is checked only when θ is the plant's default (``theta_default``):
+    with another θ chosen at generation time the caller passes its own.
+    """
+    t = _mapping(tuning, where)
+    _json(t, where)
+    try:
+        if "lam" in t:
+            lam = _vector(t["lam"], plant.nu, f"{where}.lam", "(output unit/input unit)^2") if np.ndim(t["lam"]) else [float(t["lam"])] * plant.nu
+            if not all(v > 0 for v in lam):
+                raise PlantError(f"{where}.lam: move penalties must be > 0, got {lam}")
+        for key, n, unit in (("Q", plant.nx, _unit(plant.states)), ("P0", plant.nx, _unit(plant.states))):
+            if key in t:
+                _covariance(t[key], n, f"{where}.{key}", f"({unit})^2", diagonal=False)
+        if "R" in t:
+            _covariance(t["R"], plant.nm, f"{where}.R", f"({_unit(plant.measurements)})^2", diagonal=True)
+        if "theta0" in t and theta_default:
+            names = list(plant.theta if theta is None else theta)
+            th0 = _vector(t["theta0"], len(names), f"{where}.theta0", "parameter units")
+            for name, v in zip(names, th0):
+                q = plant.parameter(name)
+                if not q.lo <= v <= q.hi:
+                    raise PlantError(f"{where}.theta0: {name} = {v} [{q.unit}] lies outside its bounds [{q.lo}, {q.hi}]")
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, PlantError):
+            raise
+        raise PlantError(f"{where}: malformed numbers ({exc})") from None
+    if "mu" in t and not (_is_number(t["mu"]) and 0 < t["mu"] <= 1):
+        raise PlantError(f"{where}.mu: estimator step size must be in (0, 1], got {t['mu']!r}")
+    if "delta" in t and not (_is_number(t["delta"]) and t["delta"] >= 0):
+        raise PlantError(f"{where}.delta: estimator regularisation must be >= 0, got {t['delta']!r}")
+    for key in ("horizon", "iterations"):
+        if key in t and not (isinstance(t[key], int) and not isinstance(t[key], bool) and t[key] >= 1):
+            raise PlantError(f"{where}.{key}: must be an integer >= 1, got {t[key]!r}")
+
+
+def _positive_reference(values: Sequence[Any], where: str, outputs: Sequence[Signal]) -> None:
+    for s, v in zip(outputs, values):
+        if not _is_number(v) or v <= 0:
+            raise PlantError(f"{where}: {s.name} = {v!r} [{s.unit}] must be a finite number > 0 (the index J of eq. 45 divides by r)")
+
+
+def _check_point(values: object, signals: Sequence[Signal], where: str) -> None:
+    from .validate import _check_point as check
+
+    check(where, values, signals)
+
+
+def _check_case(plant: Plant, name: str, case: object, where: str, theta: Sequence[str]) -> None:
+    from rkctl.scenario import param_function  # the run-time parser: one definition of the forms
+
+    c = _mapping(case, where)
+    if "description" in c and not isinstance(c["description"], str):
+        raise PlantError(f"{where}.description: must be a string")
+    channels = {s.name: s for s in plant.measurements}
+    for ch, sigma in _mapping(c.get("noise_std", {}), f"{where}.noise_std").items():
+        if ch not in channels:
+            raise PlantError(f"{where}.noise_std: unknown measurement channel {ch!r} (channels: {', '.join(channels)})")
+        if not _is_number(sigma) or sigma < 0:
+            raise PlantError(f"{where}.noise_std.{ch}: standard deviation must be a finite number >= 0 [{channels[ch].unit}], got {sigma!r}")
+    params = {q.name for q in plant.parameters}
+    for pname, spec in _mapping(c.get("true_params", {}), f"{where}.true_params").items():
+        if pname not in params:
+            raise PlantError(f"{where}.true_params: {pname!r} is not a declared parameter (declared: {', '.join(sorted(params))})")
+        try:
+            param_function(pname, spec)
+        except ValueError as exc:
+            raise PlantError(f"{where}.{exc}") from None
+    if "tuning" in c:
+        check_tuning(plant, c["tuning"], f"{where}.tuning", theta_default=list(theta) == list(plant.theta))
+
+
+def check_scenarios(plant: Plant, theta: Sequence[str]) -> None:
+    """Every declared scenario: steps, x0, u_init, reference and cases fit the plant."""
+    scenarios = _mapping(plant.scenarios, "scenarios")
+    _json(scenarios, "scenarios")
+    outputs = {s.name: s for s in plant.outputs}
+    for name, sc in scenarios.items():
+        where = f"scenarios.{name}"
+        if not isinstance(name, str) or not name:
+            raise PlantError(f"scenarios: names must be non-empty strings, got {name!r}")
+        d = _mapping(sc, where)
+        for key in ("steps", "x0", "u_init", "reference"):
+            if key not in d:
+                raise PlantError(f"{where}.{key}: required field is missing")
+        steps = d["steps"]
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 3:
+            raise PlantError(f"{where}.steps: number of samples must be an integer >= 3, got {steps!r}")
+        _check_point(d["x0"], plant.states, f"{where}.x0")
+        _check_point(d["u_init"], plant.inputs, f"{where}.u_init")
+        ref = _mapping(d["reference"], f"{where}.reference")
+        if "initial" not in ref:
+            raise PlantError(f"{where}.reference.initial: required field is missing ({plant.ny} values, one per output)")
+        init = ref["initial"]
+        if not isinstance(init, (list, tuple)) or len(init) != plant.ny:
+            raise PlantError(f"{where}.reference.initial: expected {plant.ny} values ({', '.join(outputs)}), got {init!r}")
+        _positive_reference(init, f"{where}.reference.initial", plant.outputs)
+        for i, ch in enumerate(ref.get("changes", [])):
+            cw = f"{where}.reference.changes[{i}]"
+            if not isinstance(ch, (list, tuple)) or len(ch) != 3:
+                raise PlantError(f"{cw}: expected [time [s], output name, value], got {ch!r}")
+            t, out, value = ch
+            if not _is_number(t) or not 0 <= t < steps * plant.Ts:
+                raise PlantError(f"{cw}: time {t!r} must be in [0, {steps * plant.Ts:g}) s (steps * Ts)")
+            if out not in outputs:
+                raise PlantError(f"{cw}: unknown output {out!r} (outputs: {', '.join(outputs)})")
+            _positive_reference([value], cw, [outputs[out]])
+        if "paper" in d and not isinstance(d["paper"], bool):
+            raise PlantError(f"{where}.paper: must be True or False")
+        cases = _mapping(d.get("cases", {"nominal": {}}), f"{where}.cases")
+        if not cases:
+            raise PlantError(f"{where}.cases: at least one case is required (e.g. {{'nominal': {{}}}})")
+        for cname, case in cases.items():
+            if not isinstance(cname, str) or not _CASE_NAME.match(cname):
+                raise PlantError(f"{where}.cases: case name {cname!r} must be letters, digits, '_', '.', '-' (it names files)")
+            _check_case(plant, cname, case, f"{where}.cases.{cname}", theta)
+
+
+def check_faults(plant: Plant) -> None:
+    """Faults are JSON data (their kinds are checked at run time by :mod:`rkctl.faults`)."""
+    _json(_mapping(plant.faults, "faults"), "faults")
