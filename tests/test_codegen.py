@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import rkctl
-from codegen import generate, load_plant
+from codegen import generate, load_plant, shipped_plants
 from rkctl.build import CompilerNotFoundError, build_library
 from rkctl.manifest import read_manifest
 from tests.conftest import GENERATED, REPO
@@ -24,15 +24,17 @@ def _tree(d: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(d.iterdir()) if p.is_file()}
 
 
-def test_generation_is_deterministic_and_committed_is_current(tmp_path):
-    plant = load_plant("tts")
+@pytest.mark.parametrize("name", shipped_plants())
+def test_generation_is_deterministic_and_committed_is_current(tmp_path, name):
+    plant = load_plant(name)
     a = generate(plant, tmp_path / "a")
     b = generate(plant, tmp_path / "b")
     assert _tree(a) == _tree(b)
-    committed = _tree(GENERATED / "tts")
+    committed = _tree(GENERATED / name)
     fresh = _tree(a)
     stale = sorted(k for k in fresh if committed.get(k) != fresh[k])
-    assert not stale, f"generated/tts is stale ({stale}): run 'make codegen' and commit"
+    assert not stale, f"generated/{name} is stale ({stale}): run 'make codegen' and commit"
+    assert sorted(committed) == sorted(fresh), f"generated/{name} has extra or missing files"
 
 
 def test_manifest_contract():
