@@ -6,6 +6,10 @@ Output, in ``<out>/<model>/``:
   :mod:`codegen.kernels`), everything an embedded controller needs;
 - ``<model>_plant.c`` / ``<model>_plant.h``: the true-plant simulator step,
   kept in its own files so a controller build never links the truth model;
+- ``<model>_ctrl.c`` / ``<model>_ctrl.h``: the whole controller sample step
+  (EKF, estimator, NARMA-L2 or GPC, correction, safety) as one fused function
+  per controller (:mod:`codegen.fused`), for ``embedded/rkctl_ctrl.h`` and the
+  runtime's fast mode (:mod:`rkctl.fused`);
 - ``manifest.json``: names, argument order, shapes, units, θ, ε, Ts, CasADi
   version and a content hash (:mod:`rkctl.manifest`).
 
@@ -24,6 +28,7 @@ import casadi as ca
 
 from rkctl.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
 
+from .fused import fused_kernels, fused_settings, header_block, manifest_section
 from .kernels import Kernel, controller_kernels, model_symbols, plant_kernels
 from .plant import Parameter, Plant, Signal
 from .validate import check_identifier, validate
@@ -164,6 +169,8 @@ def generate(
     ms = model_symbols(plant, theta, eps)
     kernels = controller_kernels(ms, kmax)
     sim = plant_kernels(plant, n_sub)
+    ctrl_settings = fused_settings(plant, kmax)
+    fused = fused_kernels(ms, kernels, ctrl_settings)
 
     out = Path(out_root) / name
     out.mkdir(parents=True, exist_ok=True)
@@ -172,11 +179,21 @@ def generate(
         "kernels": (name, kernels, f"Runge-Kutta controller-model kernels of plant '{name}' (eps = {eps:g}, theta = {', '.join(theta)})."),
         "plant": (f"{name}_plant", sim, f"True-plant simulator of '{name}' (exact ODE, {n_sub} RK4 sub-steps). For simulation and testing only."),
     }
+    if fused:
+        groups["controller"] = (
+            f"{name}_ctrl", fused,
+            f"Fused controller steps of plant '{name}': EKF + estimator + controller + correction + safety in one call "
+            f"(K = {ctrl_settings.horizon}, {ctrl_settings.iterations} Gauss-Newton iteration(s)). Use with embedded/rkctl_ctrl.h.",
+        )
     prefix = name.upper()
     for group, (base, ks, what) in groups.items():
         c, h = _casadi_sources(base, ks)
         banner = _banner(name, what, src)
         macros = {f"{prefix}_NX": str(plant.nx), f"{prefix}_NU": str(plant.nu)}
+        if group == "controller":
+            files[f"{base}.c"] = _postprocess_c(c, banner, base)
+            files[f"{base}.h"] = _postprocess_h(h, banner, base, {}, header_block(plant, theta, ctrl_settings, ks) + "\n" + _doc_block(ks))
+            continue
         if group == "kernels":
             macros.update({
                 f"{prefix}_NY": str(plant.ny), f"{prefix}_NM": str(plant.nm),
@@ -220,6 +237,8 @@ def generate(
         "kernels": {k.key: k.as_dict() for k in kernels},
         "plant_kernels": {k.key: k.as_dict() for k in sim},
     }
+    if fused:
+        manifest["controller"] = manifest_section(plant, theta, ctrl_settings, fused)
     manifest["content_hash"] = content_hash(manifest, {k: v.encode() for k, v in files.items()})
     for fname, text in files.items():
         _write_if_changed(out / fname, text)

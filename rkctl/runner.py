@@ -72,6 +72,11 @@ class RunConfig:
         Measurement noise seed.
     tuning : mapping
         Overrides of :data:`TUNING_KEYS` entries.
+    mode : {"object", "fused"}
+        ``"object"``: EKF, estimator and controller objects (traced Python
+        around the kernels). ``"fused"``: the whole step in one generated C
+        call (:class:`rkctl.fused.FusedController`, the code of
+        ``embedded/``); same results to the last bit, ~10x faster.
     """
 
     model: str = "tts"
@@ -82,6 +87,7 @@ class RunConfig:
     steps: int | None = None
     seed: int = 0
     tuning: Mapping[str, Any] = field(default_factory=dict)
+    mode: str = "object"
 
 
 @dataclass
@@ -190,6 +196,7 @@ def run_closed_loop(
     y, m_true = sim.outputs(u_prev)
     m = sensors.measure(0.0, m_true)
     ekf = RKEKF(k, Q=st["Q"], R=st["R"], P0=st["P0"], x0=_initial_estimate(k, m, sc.x0), gate_sigma=st["gate_sigma"])
+    fused = _fused_controller(config, k, st, sc, cache_dir)
     for n in range(N):
         t = n * k.Ts
         if n > 0:
@@ -198,22 +205,27 @@ def run_closed_loop(
         r_prev = sc.preview(n, K)
         t0 = time.perf_counter_ns()
         # --- one controller step: EKF (eq. 20-21) -> estimator (eq. 29) -> controller (eq. 10, 41)
-        if n > 0:
+        if fused is not None:  # the same step in one generated C call (rkctl.fused)
+            u = fused.make_step(m, r_prev)
+            x_hat, theta = fused.x_hat, fused.theta
+        elif n > 0:
             pred = ekf.predict(u_prev, est.theta)
             x_hat = ekf.update(m)
             theta = est.update(x_hat, pred.x_pred, pred.dtheta)
         else:
             x_hat, theta = ekf._x, est.theta
-        u = ctrl.make_step(x_hat, theta, r_prev)
+        if fused is None:
+            u = ctrl.make_step(x_hat, theta, r_prev)
         t_ctrl = (time.perf_counter_ns() - t0) * 1e-3
         # --- record
-        cs = ctrl.last
+        cs = ctrl.last if fused is None else fused.last
         rec["y"][n], rec["y_meas_true"][n], rec["m"][n] = y, m_true, m
         rec["u"][n], rec["ustar"][n], rec["du"][n] = u, cs.ustar, cs.du
         rec["xhat"][n], rec["x"][n], rec["theta_hat"][n] = x_hat, sim._x, theta
         rec["theta_true"][n] = [sim.param(name, t) for name in k.theta_names]
         rec["t_ctrl_us"][n] = t_ctrl
-        rec["accepted"][n] = ekf.last.accepted if (n > 0 and ekf.last) else [True] * nm
+        upd = ekf.last if fused is None else fused.ekf_last
+        rec["accepted"][n] = upd.accepted if (n > 0 and upd) else [True] * nm
         rec["saturated"][n], rec["ill_conditioned"][n], rec["fallback"][n] = cs.saturated, cs.ill_conditioned, cs.fallback
         sim.make_step(u)
         u_prev = u
@@ -221,6 +233,19 @@ def run_closed_loop(
             progress(n + 1, N)
     summary = summarize(rec, k, sc, st, config)
     return RunResult(config, st, k, sc, rec, summary)
+
+
+def _fused_controller(config: RunConfig, k: Kernels, st: Mapping[str, Any], sc: Scenario, cache_dir: str | Path | None) -> Any:
+    """The fast-mode step for ``config.mode == "fused"`` (None in object mode)."""
+    if config.mode == "object":
+        return None
+    if config.mode != "fused":
+        raise ValueError(f"mode: expected 'object' or 'fused', got {config.mode!r}")
+    from .fused import FUSED_KEYS, FusedController
+
+    if config.controller not in FUSED_KEYS:
+        raise ValueError(f"mode: 'fused' exists for {', '.join(FUSED_KEYS)}, not for controller {config.controller!r}")
+    return FusedController.from_settings(k, config.controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
 
 
 def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Mapping[str, Any], config: RunConfig) -> dict[str, Any]:

@@ -1,0 +1,399 @@
+"""The whole controller sample step as one generated C function per controller.
+
+The EKF, estimator and controller algebra of the runtime is written once on
+scalars with a back end (:mod:`rkctl.ops`): :mod:`rkctl.ekf`
+(``predict_covariance``, ``update_sequential``), :mod:`rkctl.estimator`
+(``estimator_update``), :mod:`rkctl.narma_l2` (``narma_candidate``) and
+:mod:`rkctl.control` (``corrected_input``, ``safe_command``). The Python
+runtime traces those functions into straight-line Python; here the *same
+functions* run on CasADi SX scalars, with the controller-model kernels of
+:mod:`codegen.kernels` called symbolically (their expressions are inlined),
+and CasADi writes one C function per controller that does a whole sample, in
+the order of :func:`rkctl.runner.run_closed_loop`:
+
+1. EKF prediction from x̂[n−1], u[n−1], θ̂ (eq. 20, 22-28; ``ekf_predict``);
+2. EKF update with y[n], channel by channel, skipping non-finite, masked,
+   implausible or gated values (eq. 21);
+3. estimator step on θ̂ (eq. 29-33);
+4. NARMA-L2 candidate u* (eq. 5-10) — or u[n−1] for GPC;
+5. Gauss-Newton correction and clipping (eq. 37-42);
+6. non-finite fallback to the previous command.
+
+On the first sample (``first`` = 1) steps 1-3 are replaced by the runner's
+initial estimate (``rkctl.runner._initial_estimate``): x̂[0] = y[0] where the
+states are measured directly and y[0] lies within the state's declared
+bounds, else the given x̂; θ̂ and P pass through.
+
+Settings are inputs (the vector ``p``, layout :func:`param_layout`), so
+retuning needs no regeneration. Fixed per generated function: the horizon
+K, the number of Gauss-Newton iterations and NARMA-L2's Taylor point, taken
+from the plant's declared tuning (default K = 1, one iteration, about 0).
+
+The scalars are :class:`codegen.sxops.SXScalar`: they fold exactly what the
+runtime's tracer folds and build everything else with CasADi's algebraic
+simplification off, so the generated C performs the runtime's operations in
+the runtime's order and gives the same bits (``tests/test_fused.py``);
+``min``/``max`` keep Python's NaN semantics, so a non-finite command reaches
+the same fallback as in Python.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import casadi as ca
+
+from rkctl.control import as_penalty, corrected_input, safe_command
+from rkctl.ekf import as_covariance, as_diagonal, predict_covariance, update_sequential
+from rkctl.estimator import estimator_update
+from rkctl.narma_l2 import narma_candidate
+
+from .kernels import Kernel, ModelSymbols, Port, _ratio, _unit
+from .plant import Plant
+from .sxops import SX_EXACT, SXScalar, SymbolicSetting, column, exact_sx, sx_kernel
+
+__all__ = [
+    "CONTROLLERS",
+    "FusedSettings",
+    "fused_settings",
+    "param_layout",
+    "status_layout",
+    "default_parameters",
+    "fused_kernels",
+    "header_block",
+    "manifest_section",
+]
+
+#: Controllers with a fused step: key in symbols -> runtime name (rkctl.runner.CONTROLLERS).
+CONTROLLERS = {"narma_l2": "narma-l2", "gpc": "gpc"}
+
+#: Defaults of the runtime (rkctl.runner.resolve_tuning) before the plant's tuning applies;
+#: tests/test_fused.py checks that the generated defaults equal the runtime's resolved ones.
+RUNTIME_DEFAULTS: dict[str, Any] = {
+    "horizon": 1, "iterations": 1, "expand_about": "zero", "gate_sigma": None,
+    "hold_tol": 1e-9, "mu": 0.5, "delta": 1e-7,
+}
+#: Default of RKEKF(range_margin=...): plausible measurement range = bounds ± 25 % of the span.
+RANGE_MARGIN = 0.25
+
+
+@dataclass(frozen=True)
+class FusedSettings:
+    """What is fixed in a generated fused step (everything else is in ``p``).
+
+    Attributes
+    ----------
+    horizon : int
+        Prediction horizon K [samples].
+    iterations : int
+        Gauss-Newton iterations per sample.
+    expand_about : {"zero", "previous"}
+        NARMA-L2 Taylor point.
+    """
+
+    horizon: int
+    iterations: int
+    expand_about: str
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"horizon": self.horizon, "iterations": self.iterations, "expand_about": self.expand_about}
+
+
+def fused_settings(plant: Plant, kmax: int) -> FusedSettings:
+    """K, iterations and Taylor point from the plant's tuning (runtime defaults otherwise)."""
+    t = {**RUNTIME_DEFAULTS, **dict(plant.tuning)}
+    K, it, ea = t["horizon"], t["iterations"], t["expand_about"]
+    if isinstance(K, bool) or not isinstance(K, int) or not 1 <= K <= kmax:
+        raise ValueError(f"tuning.horizon: the fused step needs an integer K in 1..kmax={kmax} [samples], got {K!r}")
+    if isinstance(it, bool) or not isinstance(it, int) or it < 1:
+        raise ValueError(f"tuning.iterations: Gauss-Newton iterations must be an integer >= 1, got {it!r}")
+    if ea not in ("zero", "previous"):
+        raise ValueError(f"tuning.expand_about: expected 'zero' or 'previous', got {ea!r}")
+    return FusedSettings(K, it, ea)
+
+
+def param_layout(plant: Plant, theta: Sequence[str]) -> list[Port]:
+    """Blocks of the settings vector ``p``, in order (each dense, column-major)."""
+    nx, nu, nm, nth = plant.nx, plant.nu, plant.nm, len(theta)
+    ux, uu, um = _unit(plant.states), _unit(plant.inputs), _unit(plant.measurements)
+    uth = ", ".join(plant.parameter(n).unit for n in theta)
+    uy = _unit(plant.outputs)
+    return [
+        Port("Q", nx, nx, f"({ux})^2", "EKF process noise covariance (symmetric)"),
+        Port("R", nm, 1, f"({um})^2", "EKF measurement noise variances (> 0)"),
+        Port("meas_lo", nm, 1, um, "plausible measurement range, lower end (a value below is rejected)"),
+        Port("meas_hi", nm, 1, um, "plausible measurement range, upper end"),
+        Port("gate2", 1, 1, "-", "squared innovation gate [standard deviations^2]; inf = no gate"),
+        Port("mu", 1, 1, "-", "estimator step size in (0, 1]"),
+        Port("delta", 1, 1, f"({_ratio(ux, uth)})^2", "estimator regularisation of J0'J0 (>= 0)"),
+        Port("hold_tol", 1, 1, f"({_ratio(ux, uth)})^2", "hold a parameter while (J0'J0)_jj is below this"),
+        Port("theta_lo", nth, 1, uth, "parameter estimate lower bounds"),
+        Port("theta_hi", nth, 1, uth, "parameter estimate upper bounds"),
+        Port("lam", nu, 1, f"({_ratio(uy, uu)})^2", "move penalties lambda_r (> 0, eq. 37)"),
+        Port("u_lo", nu, 1, uu, "input lower bounds (commands are clipped)"),
+        Port("u_hi", nu, 1, uu, "input upper bounds"),
+    ]
+
+
+def status_layout(plant: Plant, theta: Sequence[str]) -> list[str]:
+    """Names of the entries of the ``status`` output, in order (each 0 or 1)."""
+    names = ["ill_conditioned", "all_finite"]
+    for s in plant.measurements:
+        names += [f"{s.name}_finite", f"{s.name}_in_range", f"{s.name}_in_gate"]
+    names += [f"{n}_held" for n in theta]
+    return names
+
+
+def _inputs(port: Port) -> tuple[ca.SX, list[SXScalar]]:
+    sym = ca.SX.sym(port.name, port.size)
+    return sym, [SXScalar(sym[i]) for i in range(port.size)]
+
+
+def _identity_measurement(plant: Plant, kernels: Mapping[str, Kernel]) -> bool:
+    """True when m = x (H = I, constant): then x̂[0] = y[0] (rkctl.runner._initial_estimate)."""
+    if plant.nm != plant.nx:
+        return False
+    H = kernels["measure"].constant_outputs().get("H")
+    n = plant.nx
+    return H is not None and all(H[j * n + i] == (1.0 if i == j else 0.0) for i in range(n) for j in range(n))
+
+
+def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], controller: str, settings: FusedSettings) -> Kernel:
+    """The fused sample step of ``controller`` ("narma_l2" or "gpc") as a :class:`Kernel`."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    ks = {k.key: k for k in kernels}
+    nx, nu, ny, nm, nth = plant.nx, plant.nu, plant.ny, plant.nm, len(theta)
+    K, iters = settings.horizon, settings.iterations
+    ops = SX_EXACT
+    layout = param_layout(plant, theta)
+    ux, uu, um, uy = _unit(plant.states), _unit(plant.inputs), _unit(plant.measurements), _unit(plant.outputs)
+    uth = ", ".join(plant.parameter(n).unit for n in theta)
+    ins = [
+        Port("x_prev", nx, 1, ux, "x_hat[n-1] (at the first sample: the fallback initial estimate)"),
+        Port("P_prev", nx, nx, f"({ux})^2", "EKF covariance P[n-1] (at the first sample: P0)"),
+        Port("theta_prev", nth, 1, uth, "parameter estimate theta_hat[n-1] (" + ", ".join(theta) + ")"),
+        Port("u_prev", nu, 1, uu, "u[n-1], the command applied over the last sample"),
+        Port("m", nm, 1, um, "measurements y[n]; NaN or inf marks a missing value"),
+        Port("mask", nm, 1, "-", "1 to use a measurement channel, 0 to skip it"),
+        Port("r", K * ny, 1, uy, f"reference preview r[n+1..n+K] (K = {K}), k-major"),
+        Port("p", sum(b.size for b in layout), 1, "mixed", "settings vector (layout: manifest controller.params)"),
+        Port("first", 1, 1, "-", "1 at the first sample (initial estimate, no EKF/estimator step), else 0"),
+    ]
+    outs = [
+        Port("x_hat", nx, 1, ux, "x_hat[n] after the EKF update"),
+        Port("P", nx, nx, f"({ux})^2", "EKF covariance P[n]"),
+        Port("theta", nth, 1, uth, "parameter estimate theta_hat[n]"),
+        Port("u", nu, 1, uu, "command u[n]: finite and within [u_lo, u_hi]"),
+        Port("ustar", nu, 1, uu, "where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)"),
+        Port("du", nu, 1, uu, "total Gauss-Newton correction (eq. 41)"),
+        Port("status", 2 + 3 * nm + nth, 1, "-", "0/1 flags: " + ", ".join(status_layout(plant, theta))),
+    ]
+    with exact_sx():
+        syms, (x_prev, P_prev, th_prev, u_prev, m, mask, r, pv, (first,)) = zip(*[_inputs(p) for p in ins])
+        pb, off = {}, 0
+        for b in layout:
+            pb[b.name] = pv[off:off + b.size]
+            off += b.size
+        gate2 = SymbolicSetting(pb["gate2"][0].sx)
+
+        # 1-3: EKF predict (eq. 20) + update (eq. 21) + estimator (eq. 29), as RKEKF / RKEstimator.
+        o1, o2 = nx + nx * nx, nx + nx * nx + nx * nth
+        o3 = o2 + nm
+        pred = sx_kernel(ks["ekf_predict"])(*x_prev, *u_prev, *th_prev)
+        x_pred, A, dth, m_pred, H = pred[:nx], pred[nx:o1], pred[o1:o2], pred[o2:o3], pred[o3:]
+        P_pred = predict_covariance(A, P_prev, pb["Q"], nx)
+        x_upd, P_upd, flags = update_sequential(
+            ops, x_pred, P_pred, m_pred, H, m, mask, pb["R"], pb["meas_lo"], pb["meas_hi"], gate2, nx, nm
+        )
+        th_upd, held = estimator_update(
+            ops, th_prev, x_upd, x_pred, dth, pb["mu"][0], pb["delta"][0], pb["hold_tol"][0],
+            pb["theta_lo"], pb["theta_hi"], nx, nth,
+        )
+
+        # first sample: the runner's initial estimate, no EKF or estimator step
+        if _identity_measurement(plant, ks):  # y[0] where it lies within the state's declared bounds (NaN does not)
+            x_init = [ops.if_else((m[i] >= s.lo) * (m[i] <= s.hi), m[i], x_prev[i]) for i, s in enumerate(plant.states)]
+        else:
+            x_init = list(x_prev)
+        x_hat = [ops.if_else(first, x_init[i], x_upd[i]) for i in range(nx)]
+        P = [ops.if_else(first, P_prev[i], P_upd[i]) for i in range(nx * nx)]
+        th = [ops.if_else(first, th_prev[j], th_upd[j]) for j in range(nth)]
+        flag_out = [ops.if_else(first, 1.0, f) for fl in flags for f in fl]
+        held_out = [ops.if_else(first, 0.0, h) for h in held]
+
+        # 4-6: controller (NarmaL2Controller / GPCController._start, PredictiveController._compile)
+        lo, hi = pb["u_lo"], pb["u_hi"]
+        if controller == "narma_l2":
+            u0 = [0.0] * nu if settings.expand_about == "zero" else list(u_prev)
+            ustar, ok = narma_candidate(ops, sx_kernel(ks["predict_1"]), x_hat, th, u0, r[:ny], lo, hi, ny, nu)
+            ill: Any = 1 - ok
+        else:
+            ustar, ill = list(u_prev), False
+        u, du = corrected_input(ops, sx_kernel(ks[f"predict_{K}"]), x_hat, th, ustar, u_prev, r, pb["lam"], K, iters, lo, hi, ny, nu)
+        u, finite = safe_command(ops, u, u_prev, lo, hi)
+        status = [ill, finite, *flag_out, *held_out]
+        out_ex = [column(v) for v in (x_hat, P, th, u, ustar, du, status)]
+        name = f"{plant.name}_ctrl_{controller}"
+        fn = ca.Function(name, list(syms), out_ex, [p.name for p in ins], [p.name for p in outs], {"cse": True})
+    title = "RK-NARMA-L2" if controller == "narma_l2" else "RK-GPC"
+    start = "the NARMA-L2 candidate u* (eq. 5-10)" if controller == "narma_l2" else "u[n-1]"
+    doc = (
+        f"{title}, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), "
+        f"Gauss-Newton correction from {start} (eq. 37-42; K = {K}, {iters} iteration(s)), clipping, "
+        "non-finite fallback to u[n-1]."
+    )
+    return Kernel(controller, fn, tuple(ins), tuple(outs), doc)
+
+
+def fused_kernels(ms: ModelSymbols, kernels: Sequence[Kernel], settings: FusedSettings) -> list[Kernel]:
+    """The fused steps this plant supports: NARMA-L2 (needs ny == nu) and GPC (ny >= nu)."""
+    plant, theta = ms.plant, ms.theta_names
+    out = []
+    if plant.ny == plant.nu:
+        out.append(fused_step(plant, theta, kernels, "narma_l2", settings))
+    if plant.ny >= plant.nu:
+        out.append(fused_step(plant, theta, kernels, "gpc", settings))
+    return out
+
+
+def default_parameters(plant: Plant, theta: Sequence[str]) -> dict[str, list[float]]:
+    """Default values of the C parameter struct: the runtime's resolved tuning of the plant.
+
+    Settings the plant does not declare (and the runtime has no default for)
+    are NaN, which ``<model>_ctrl_init`` rejects naming the field; θ̂[0]
+    defaults to the parameters' nominal values when the declared ``theta0``
+    does not fit the chosen θ.
+    """
+    from rkctl.manifest import SignalInfo
+
+    t = {**RUNTIME_DEFAULTS, **dict(plant.tuning)}
+    nx, nu, nm, nth = plant.nx, plant.nu, plant.nm, len(theta)
+    nan = math.nan
+    ux, um = _unit(plant.states), _unit(plant.measurements)
+    Q = as_covariance(t["Q"], nx, "Q", f"{ux}^2") if "Q" in t else [nan] * (nx * nx)
+    P0 = as_covariance(t["P0"], nx, "P0", f"{ux}^2") if "P0" in t else [nan] * (nx * nx)
+    R = as_diagonal(t["R"], nm, "R", f"{um}^2") if "R" in t else [nan] * nm
+    inputs = [SignalInfo(s.name, s.unit, s.lo, s.hi, s.description) for s in plant.inputs]
+    lam = as_penalty(t["lam"], nu, inputs) if "lam" in t else [nan] * nu
+    th0 = [float(v) for v in (t["theta0"] if "theta0" in t else [])]
+    if len(th0) != nth:  # not declared for this choice of theta: the parameters' nominal values
+        th0 = [float(plant.parameter(n).value) for n in theta]
+    lo, hi = [], []
+    for s in plant.measurements:
+        span = (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0
+        lo.append(s.lo - RANGE_MARGIN * span)
+        hi.append(s.hi + RANGE_MARGIN * span)
+    gs = t["gate_sigma"]
+    return {
+        "Q": Q, "R": R, "P0": P0,
+        "x0": [float(v) for v in plant.x_nominal],
+        "theta0": th0,
+        "u_init": [float(v) for v in plant.u_nominal],
+        "meas_lo": lo, "meas_hi": hi,
+        "gate_sigma": [0.0 if gs is None else float(gs)],
+        "mu": [float(t["mu"])], "delta": [float(t["delta"])], "hold_tol": [float(t["hold_tol"])],
+        "theta_lo": [float(plant.parameter(n).lo) for n in theta],
+        "theta_hi": [float(plant.parameter(n).hi) for n in theta],
+        "lam": [float(v) for v in lam],
+        "u_lo": [float(s.lo) for s in plant.inputs],
+        "u_hi": [float(s.hi) for s in plant.inputs],
+    }
+
+
+def _c_num(v: float) -> str:
+    if math.isnan(v):
+        return "NAN"
+    if math.isinf(v):
+        return "INFINITY" if v > 0 else "(-INFINITY)"
+    return repr(float(v))  # shortest round-trip form; always has '.' or 'e'
+
+
+def _c_max(names: Sequence[str]) -> str:
+    """A constant expression for the largest of some integer macros."""
+    out = names[0]
+    for n in names[1:]:
+        out = f"({out} > {n} ? {out} : {n})"
+    return out
+
+
+def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fused: Sequence[Kernel]) -> str:
+    """Macros of ``<model>_ctrl.h``: sizes, ``p`` layout, status layout, defaults, library binding."""
+    name = plant.name
+    P = f"{name.upper()}_CTRL"
+    nth = len(theta)
+    layout = param_layout(plant, theta)
+    status = status_layout(plant, theta)
+    defaults = default_parameters(plant, theta)
+    L = [
+        "#include <math.h> /* INFINITY, NAN in the defaults below */",
+        "",
+        "/* Sizes. */",
+        f"#define {P}_NX {plant.nx}",
+        f"#define {P}_NU {plant.nu}",
+        f"#define {P}_NY {plant.ny}",
+        f"#define {P}_NM {plant.nm}",
+        f"#define {P}_NTHETA {nth}",
+        f"#define {P}_K {settings.horizon} /* prediction horizon [samples], fixed in the generated step */",
+        f"#define {P}_ITERATIONS {settings.iterations} /* Gauss-Newton iterations per sample, fixed */",
+        f"#define {P}_EXPAND_ABOUT_PREVIOUS {int(settings.expand_about == 'previous')} /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */",
+        f"#define {P}_TS {_c_num(plant.Ts)} /* sample time [s] */",
+        f"#define {P}_NP {sum(b.size for b in layout)} /* length of the settings vector p */",
+        f"#define {P}_NSTATUS {len(status)} /* length of the status output */",
+        "",
+        "/* Layout of the settings vector p (offset, then length): */",
+    ]
+    off = 0
+    for b in layout:
+        L.append(f"#define {P}_P_{b.name.upper()} {off} /* {b.size}: {b.description} [{b.unit}] */")
+        off += b.size
+    L += ["", "/* Layout of the status output (each entry 0 or 1): */"]
+    for i, s in enumerate(status):
+        L.append(f"#define {P}_S_{s.upper()} {i}")
+    L += ["", "/* Defaults: the plant's declared tuning as the Python runtime resolves it (NAN: not declared, must be set). */"]
+    for key, vals in defaults.items():
+        L.append(f"#define {P}_DEFAULT_{key.upper()} {{{', '.join(_c_num(v) for v in vals)}}}")
+    have = {k.key for k in fused}
+    L += [
+        "",
+        "/*",
+        " * Binding for the controller library embedded/rkctl_ctrl.h (one model per",
+        " * translation unit): its types and functions get the prefix '" + name + "_'.",
+        " */",
+        "#ifndef RKCTL_MODEL",
+        f'#define RKCTL_MODEL "{name}"',
+        f"#define RKCTL_PREFIX(id) {name}_##id",
+        *[f"#define RKCTL_{s} {P}_{s}" for s in ("NX", "NU", "NY", "NM", "NTHETA", "K", "NP", "NSTATUS")],
+        *[f"#define RKCTL_P_{b.name.upper()} {P}_P_{b.name.upper()}" for b in layout],
+        *[f"#define RKCTL_DEFAULT_{key.upper()} {P}_DEFAULT_{key.upper()}" for key in defaults],
+        f"#define RKCTL_S_ILL_CONDITIONED {P}_S_ILL_CONDITIONED",
+        f"#define RKCTL_S_ALL_FINITE {P}_S_ALL_FINITE",
+        f"#define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */",
+        f"#define RKCTL_S_HELD {2 + 3 * plant.nm}",
+        *[f"#define RKCTL_SZ_{w} {_c_max([f'{k.symbol}_SZ_{w}' for k in fused])} /* largest over the fused steps */"
+          for w in ("ARG", "RES", "IW", "W")],
+        f"#define RKCTL_HAS_NARMA_L2 {int('narma_l2' in have)}",
+        f"#define RKCTL_HAS_GPC {int('gpc' in have)}",
+    ]
+    for key in ("narma_l2", "gpc"):
+        if key in have:
+            L.append(f"#define RKCTL_{key.upper()}_FN {name}_ctrl_{key}")
+    L += ["#endif /* RKCTL_MODEL */"]
+    return "\n".join(L) + "\n"
+
+
+def manifest_section(plant: Plant, theta: Sequence[str], settings: FusedSettings, fused: Sequence[Kernel]) -> dict[str, Any]:
+    """The manifest's ``controller`` entry: fixed settings, p and status layouts, defaults, functions."""
+    layout, off = [], 0
+    for b in param_layout(plant, theta):
+        layout.append({**b.as_dict(), "offset": off, "size": b.size})
+        off += b.size
+    return {
+        **settings.as_dict(),
+        "params": layout,
+        "status": status_layout(plant, theta),
+        "defaults": {k: [v if math.isfinite(v) else str(v) for v in vals] for k, vals in default_parameters(plant, theta).items()},
+        "functions": {k.key: k.as_dict() for k in fused},
+    }
