@@ -237,10 +237,15 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
         v["paper_ratio"] = f"{PAPER_TABLE2[first_case(cases)][0] / comp[('narma-l2', first_case(cases))].summary['J']:.0f}"
     for case in cases:
         v[f"compare_fig.{case}"] = f"figures/compare_{case}.png"
+    worst_ms = 0.0
     for ctrl in ("narma-l2", "gpc"):
         v[f"tmax_all_ms.{ctrl}"] = f"{max(comp[(ctrl, c)].summary['t_ctrl_max_after_first_us'] for c in cases) / 1e3:.3f}"
+        v[f"tp99_all_ms.{ctrl}"] = f"{max(comp[(ctrl, c)].summary['t_ctrl_p99_us'] for c in cases) / 1e3:.3f}"
+        worst_ms = max(worst_ms, max(comp[(ctrl, c)].data["t_ctrl_us"].max() for c in cases) / 1e3)
         v[f"tfirst_ms.{ctrl}"] = f"{max(comp[(ctrl, c)].data['t_ctrl_us'][0] for c in cases) / 1e3:.3f}"
+    v["t5_verdict"] = "holds for every sample" if worst_ms < 5.0 else f"holds for 99 % of the samples but not for the single worst one ({worst_ms:.2f} ms)"
     v["tmed_ms.nmpc"] = f"{max(comp[('nmpc', c)].summary['t_ctrl_median_us'] for c in cases) / 1e3:.2f}"
+    v["nmpc_ratio"] = f"{comp[('nmpc', first_case(cases))].summary['t_ctrl_median_us'] / comp[('narma-l2', first_case(cases))].summary['t_ctrl_median_us']:.0f}"
     v["tmax_ms.nmpc"] = f"{max(comp[('nmpc', c)].summary['t_ctrl_max_after_first_us'] for c in cases) / 1e3:.2f}"
     if paper:
         v["paper_tmax_ms"] = f"{max(max(p) for p in PAPER_TABLE3.values())}"
