@@ -191,6 +191,9 @@ def generate(
         banner = _banner(name, what, src)
         macros = {f"{prefix}_NX": str(plant.nx), f"{prefix}_NU": str(plant.nu)}
         if group == "controller":
+            # type-generic sqrt/fabs (C99 <tgmath.h>): sqrtf when casadi_real is float, so a
+            # single-precision build never falls back to (software) double on an FPU-less-double MCU
+            c = c.replace("#include <math.h>\n", "#include <math.h>\n#include <tgmath.h>\n", 1)
             files[f"{base}.c"] = _postprocess_c(c, banner, base)
             files[f"{base}.h"] = _postprocess_h(h, banner, base, {}, header_block(plant, theta, ctrl_settings, ks) + "\n" + _doc_block(ks))
             continue

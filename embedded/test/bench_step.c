@@ -1,0 +1,119 @@
+/*
+ * Host timing of one controller step. For each run of RKCTL_CASES_HEADER (see
+ * closed_loop.c) the closed loop is run once against the C plant to record the
+ * measurements; then the controller alone replays them (init + every sample),
+ * which repeats exactly the closed loop's controller computations, ROUNDS times.
+ *
+ *   bench_step [ROUNDS]      prints: <run name> <median ns/step> <min ns/step> <steps>
+ *
+ * With ROUNDS = 1 it is the workload for callgrind's instruction count
+ * (--toggle-collect=<model>_narma_l2_step).
+ */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include "plant_sim.h"
+#include "rkctl_ctrl.h"
+
+typedef struct {
+  const char *name;
+  int gpc;
+  int steps;
+  const double *settings;
+  const double *x0;
+  const double *plant_p;
+  int plant_p_rows;
+  const double *noise;
+  const double *ref;
+} case_run;
+
+#include RKCTL_CASES_HEADER
+
+#define MAX_STEPS 5000
+typedef RKCTL_PREFIX(ctrl) ctrl_t;
+typedef RKCTL_PREFIX(ctrl_params) params_t;
+typedef int (*step_fn)(ctrl_t *, const casadi_real *, const casadi_real *, casadi_real *);
+
+static ctrl_t ctrl;
+static casadi_real M[MAX_STEPS][RKCTL_NM], R[MAX_STEPS][RKCTL_K * RKCTL_NY];
+
+static double now_ns(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return (double)t.tv_sec * 1e9 + (double)t.tv_nsec;
+}
+
+static int cmp(const void *a, const void *b) {
+  double d = *(const double *)a - *(const double *)b;
+  return (d > 0) - (d < 0);
+}
+
+static void load_params(params_t *p, const double *s) {
+  casadi_real *fields[] = {p->Q, p->R, p->P0, p->x0, p->theta0, p->u_init, p->meas_lo, p->meas_hi, &p->gate_sigma,
+                           &p->mu, &p->delta, &p->hold_tol, p->theta_lo, p->theta_hi, p->lam, p->u_lo, p->u_hi};
+  int sizes[] = {RKCTL_NX * RKCTL_NX, RKCTL_NM, RKCTL_NX * RKCTL_NX, RKCTL_NX, RKCTL_NTHETA, RKCTL_NU, RKCTL_NM, RKCTL_NM,
+                 1, 1, 1, 1, RKCTL_NTHETA, RKCTL_NTHETA, RKCTL_NU, RKCTL_NU, RKCTL_NU};
+  int f, i;
+  for (f = 0; f < (int)(sizeof sizes / sizeof sizes[0]); ++f) {
+    for (i = 0; i < sizes[f]; ++i) fields[f][i] = (casadi_real)*s++;
+  }
+}
+
+static step_fn pick(int gpc) {
+#if RKCTL_HAS_NARMA_L2 && RKCTL_HAS_GPC
+  return gpc ? RKCTL_PREFIX(gpc_step) : RKCTL_PREFIX(narma_l2_step);
+#elif RKCTL_HAS_GPC
+  (void)gpc;
+  return RKCTL_PREFIX(gpc_step);
+#else
+  (void)gpc;
+  return RKCTL_PREFIX(narma_l2_step);
+#endif
+}
+
+int main(int argc, char **argv) {
+  int rounds = argc > 1 ? atoi(argv[1]) : 15, c;
+  static double t[1000];
+  if (rounds < 1 || rounds > 1000) return 2;
+  for (c = 0; c < CASES_NRUNS; ++c) {
+    const case_run *cr = &CASES[c];
+    step_fn step = pick(cr->gpc);
+    params_t p;
+    double x[RKCTL_NX], xn[RKCTL_NX], y[RKCTL_NY], mt[RKCTL_NM], ud[RKCTL_NU];
+    casadi_real u[RKCTL_NU];
+    int n, i, k, rd, N = cr->steps < MAX_STEPS ? cr->steps : MAX_STEPS;
+    volatile double sink = 0;
+    RKCTL_PREFIX(ctrl_default_params)(&p);
+    load_params(&p, cr->settings);
+    if (RKCTL_PREFIX(ctrl_init)(&ctrl, &p)) return 1;
+    for (i = 0; i < RKCTL_NX; ++i) x[i] = cr->x0[i];
+    for (i = 0; i < RKCTL_NU; ++i) ud[i] = (double)p.u_init[i];
+    for (n = 0; n < N; ++n) { /* record the closed loop's measurements and references */
+      plant_sim_output(x, ud, y, mt);
+      for (i = 0; i < RKCTL_NM; ++i) M[n][i] = (casadi_real)(cr->noise ? mt[i] + cr->noise[n * RKCTL_NM + i] : mt[i]);
+      for (k = 1; k <= RKCTL_K; ++k) {
+        int row = n + k < cr->steps ? n + k : cr->steps - 1;
+        for (i = 0; i < RKCTL_NY; ++i) R[n][(k - 1) * RKCTL_NY + i] = (casadi_real)cr->ref[row * RKCTL_NY + i];
+      }
+      step(&ctrl, M[n], R[n], u);
+      for (i = 0; i < RKCTL_NU; ++i) ud[i] = (double)u[i];
+      plant_sim_step(x, ud, cr->plant_p + (cr->plant_p_rows > 1 ? n : 0) * CASES_NPLANT, xn);
+      for (i = 0; i < RKCTL_NX; ++i) x[i] = xn[i];
+    }
+    for (rd = 0; rd < rounds; ++rd) { /* replay: the controller alone */
+      double t0;
+      RKCTL_PREFIX(ctrl_init)(&ctrl, &p);
+      t0 = now_ns();
+      for (n = 0; n < N; ++n) {
+        step(&ctrl, M[n], R[n], u);
+        sink += (double)u[0];
+      }
+      t[rd] = (now_ns() - t0) / N;
+    }
+    qsort(t, (size_t)rounds, sizeof t[0], cmp);
+    printf("%s %.1f %.1f %d\n", cr->name, t[rounds / 2], t[0], N);
+  }
+  return 0;
+}

@@ -1,0 +1,248 @@
+"""The C controller library (embedded/) in closed loop: host, sanitizers, valgrind, emulated Cortex-M4.
+
+The reference is the Python runtime (object mode) on the TTS-A cases; the C
+test program simulates the true plant in C (generated tts_plant.c), so a
+controller computing a different u would drive the plant elsewhere. Required:
+u, θ̂, x̂ within 1e-9 relative over all 1200 samples (measured: bit-equal on
+the host and on the emulated Cortex-M4 in double precision).
+
+The Cortex-M4 tests need Debian's gcc-arm-none-eabi, libnewlib-arm-none-eabi
+and qemu-system-arm (`make embedded-deps`, which CI runs); they skip, saying
+so, only when those are not installed.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import subprocess
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from embedded import harness as H
+from rkctl.fused import FusedController
+from rkctl.metrics import performance_index
+from rkctl.runner import resolve_tuning
+from rkctl.scenario import scenario_from_manifest
+
+RTOL = 1e-9
+KEYS = ("u", "xhat", "theta_hat")
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def build(tmp_path_factory):
+    return tmp_path_factory.mktemp("embedded")
+
+
+@pytest.fixture(scope="module")
+def runs(kernels, cache_dir):
+    return H.python_runs(kernels, cache_dir=cache_dir)
+
+
+@pytest.fixture(scope="module")
+def cases(runs, build):
+    return H.write_cases(build / "cases.h", runs)
+
+
+def _scales(kernels):
+    """Per-signal scale for the relative deviation near zero (1e-9 of the range)."""
+    return {"u": 1e-9 * np.asarray(kernels.u_hi), "xhat": 1e-12, "theta_hat": 1e-12, "y": 1e-12}
+
+
+def _assert_matches(kernels, out, runs, what):
+    sc = _scales(kernels)
+    for r in runs:
+        c = H.columns(kernels, out[r.name])
+        assert len(c["u"]) == len(r.result.data["u"]) == 1200, r.name
+        for key in (*KEYS, "y"):
+            dev = H.max_rel_dev(c[key], r.result.data[key], sc[key])
+            assert dev <= RTOL, f"{what} {r.name} {key}: {dev:.3g} > {RTOL}"
+
+
+# ------------------------------------------------------------------ host
+def test_library_is_strict_c99_with_wconversion_and_uses_only_math(build):
+    """Hand-written parts: -Wall -Wextra -Werror -pedantic -Wconversion, double and float."""
+    H.make("check-strict", build)
+    allowed = {"tts_ctrl_narma_l2", "tts_ctrl_gpc", "_GLOBAL_OFFSET_TABLE_", "memcpy", "memset"}  # GCC may emit mem*
+    math_fns = {"sqrt", "sqrtf", "fabs", "fabsf", "memcpy", "memset", "_GLOBAL_OFFSET_TABLE_"}
+    for obj, ok in (("d.o", allowed), ("f.o", allowed), ("gd.o", math_fns), ("gf.o", math_fns)):
+        path = build / "strict" / obj
+        undef = subprocess.run(["nm", "-u", str(path)], capture_output=True, text=True, check=True).stdout.split()
+        undef = {u for u in undef if u != "U"}
+        assert undef <= ok, f"{obj} needs {undef - ok}"
+        defined = subprocess.run(["nm", "-g", "--defined-only", str(path)], capture_output=True, text=True, check=True).stdout
+        names = [line.split()[-1] for line in defined.splitlines() if line.strip()]
+        assert names and all(n.startswith("tts_") for n in names), names
+
+
+def test_host_closed_loop_matches_python(kernels, build, cases, runs):
+    H.make("host", build, cases)
+    proc = H.run_host(build / "host" / "closed_loop")
+    assert proc.returncode == 0, proc.stderr
+    _assert_matches(kernels, H.parse_output(proc.stdout), runs, "host")
+
+
+def _script(kernels, cache_dir):
+    """Bad inputs: dropouts, inf, implausible values, masked channels, NaN and unreachable references."""
+    sc = scenario_from_manifest(kernels.manifest)
+    st = {**resolve_tuning(kernels, {}, {}), "gate_sigma": 3.0}
+    rng = np.random.default_rng(11)
+    N, nm = 150, kernels.nm
+    m = np.asarray(sc.x0) + rng.normal(0, 0.01, (N, nm))
+    r = np.column_stack([0.29 + 0.05 * rng.random(N), 0.14 + 0.03 * rng.random(N)])
+    mask = np.ones((N, nm))
+    for n in range(N):
+        kind = n % 10
+        if kind == 1:
+            m[n, 0] = math.nan
+        elif kind == 2:
+            m[n, 1] = math.inf
+        elif kind == 3:
+            m[n, 2] = -5.0
+        elif kind == 4:
+            m[n] = math.nan
+        elif kind == 5:
+            r[n, 0] = math.nan
+        elif kind == 6:
+            r[n] = [5.0, 5.0]
+        elif kind == 7:
+            mask[n, 1] = 0.0
+        elif kind == 8:
+            m[n, 0] += 0.2  # a jump: beyond the 3-sigma gate
+    return sc, st, m, r, mask
+
+
+def _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir):
+    f = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    reason = {"ok": 0, "missing": 1, "range": 2, "gate": 3}
+    lines = []
+    for n in range(len(m)):
+        f.mask = mask[n].tolist()
+        u = f.make_step(m[n].tolist(), r[n].tolist())
+        cs, ek, es = f.last, f.ekf_last, f.estimator_last
+        flags = (1 * cs.fallback | 2 * cs.ill_conditioned | 4 * any(cs.saturated)
+                 | 8 * bool(ek and not all(ek.accepted)) | 16 * bool(es and any(es.held))
+                 | 32 * any(v <= lo or v >= hi for v, lo, hi in zip(f.theta, f.c_settings()["theta_lo"], f.c_settings()["theta_hi"])))
+        meas = [reason[w] for w in ek.reason] if ek else [0] * kernels.nm
+        held = [int(h) for h in es.held] if es else [0] * kernels.ntheta
+        lines.append([n, *u, *f.x_hat, *f.theta, flags, *meas, *held])
+    return np.array(lines)
+
+
+EXPECTED_INIT = {
+    "Q_nan": -10, "Q_indefinite": -10, "Q_asymmetric": -10, "R_zero": -11, "P0_indefinite": -12, "x0_inf": -13,
+    "theta_bounds": -14, "theta0_out": -15, "u_bounds": -16, "u_init_out": -17, "meas_range": -18, "gate_negative": -19,
+    "mu_zero": -20, "mu_big": -20, "delta_negative": -21, "hold_tol_nan": -22, "lam_zero": -23, "good": 0,
+}
+
+
+@pytest.mark.parametrize("controller", ["narma-l2", "gpc"])
+def test_c_api_behaves_as_python_on_bad_inputs(kernels, build, cache_dir, controller):
+    """Settings checks, misuse, and a sequence of bad inputs: C lines equal the Python runtime's."""
+    sc, st, m, r, mask = _script(kernels, cache_dir)
+    f = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    script = H.write_script(build / f"script-{controller}.h", f.c_settings(), m, r, mask, controller == "gpc")
+    sub = build / f"api-{controller}"
+    H.make("host-api", sub, script=script)
+    proc = H.run_host(sub / "host" / "api_check")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[-1] == "done"
+    init = {ln.split()[1]: int(ln.split()[2]) for ln in lines if ln.startswith("init ")}
+    assert init == EXPECTED_INIT
+    misuse = {ln.split()[1]: (int(ln.split()[2]), int(ln.split()[3])) for ln in lines if ln.startswith("misuse ")}
+    assert misuse == {"before_init": (-2, 1), "null_y": (-1, 1), "null_r": (-1, 1), "null_u": (-1, 1), "samples": (0, 1)}
+    got = np.array([[float(v) for v in ln.split()] for ln in lines if ln[0].isdigit()])
+    want = _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir)
+    np.testing.assert_array_equal(got, want)  # bit for bit, flags and per-channel reasons included
+    flags = got[:, 1 + kernels.nu + kernels.nx + kernels.ntheta].astype(int)
+    reasons = got[:, 2 + kernels.nu + kernels.nx + kernels.ntheta:][:, : kernels.nm]
+    assert (flags & 1).any() and (flags & 4).any() and (flags & 8).any()  # fallback, saturation, rejection happened
+    assert {1, 2, 3} <= set(reasons.ravel().astype(int).tolist())  # missing, range and gate all seen
+    u = got[:, 1:1 + kernels.nu]
+    assert np.all(np.isfinite(u)) and np.all(u >= np.asarray(kernels.u_lo)) and np.all(u <= np.asarray(kernels.u_hi))
+    # the same invalid settings are refused by the Python runtime too
+    bad = [{"Q": [[1e-8, 0, 0], [0, -1e-8, 0], [0, 0, 1e-8]]}, {"R": [0.0, 1e-8, 1e-8]}, {"P0": -1e-6}, {"mu": 0.0},
+           {"mu": 1.5}, {"lam": [0.0, 1.0]}, {"gate_sigma": -1.0}, {"delta": -1.0}, {"theta0": [99.0]}]
+    for over in bad:
+        with pytest.raises(ValueError):
+            FusedController.from_settings(kernels, controller, {**st, **over}, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+
+
+# ------------------------------------------------------------------ safety
+def test_sanitizers_address_and_undefined_are_clean(kernels, build, cases, runs, cache_dir):
+    H.make("asan", build, cases)
+    env = {"ASAN_OPTIONS": "detect_leaks=1:halt_on_error=1:abort_on_error=0", "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1",
+           "PATH": "/usr/bin:/bin"}
+    proc = H.run_host(build / "asan" / "closed_loop", env=env)
+    assert proc.returncode == 0 and "runtime error" not in proc.stderr and "Sanitizer" not in proc.stderr, proc.stderr[-3000:]
+    _assert_matches(kernels, H.parse_output(proc.stdout), runs, "asan")
+    sc, st, m, r, mask = _script(kernels, cache_dir)
+    f = FusedController.from_settings(kernels, "narma-l2", st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    script = H.write_script(build / "script-asan.h", f.c_settings(), m, r, mask, False)
+    H.make("asan-api", build / "api-asan", script=script)
+    proc = H.run_host(build / "api-asan" / "asan" / "api_check", env=env)
+    assert proc.returncode == 0 and "runtime error" not in proc.stderr and "Sanitizer" not in proc.stderr, proc.stderr[-3000:]
+
+
+def test_valgrind_memcheck_is_clean(kernels, build, cases, runs):
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind not installed (make embedded-deps installs it)")
+    H.make("host", build, cases)
+    vg = ["valgrind", "--error-exitcode=99", "--leak-check=full", "--show-leak-kinds=all", "--errors-for-leak-kinds=all"]
+    proc = H.run_host(build / "host" / "closed_loop", wrapper=vg)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors from 0 contexts" in proc.stderr
+    assert "All heap blocks were freed" in proc.stderr or "no leaks are possible" in proc.stderr
+    _assert_matches(kernels, H.parse_output(proc.stdout), runs, "valgrind")
+
+
+# ------------------------------------------------------------------ Cortex-M4
+@pytest.fixture(scope="module")
+def toolchain():
+    ok, why = H.toolchain()
+    if not ok:
+        pytest.skip(why)
+
+
+def test_cortex_m4_size_report(build, toolchain):
+    out = H.make("size", build).stdout
+    for variant in ("double", "float"):
+        block = out.split(f"casadi_real = {variant}")[1].split("==")[0]
+        total = re.search(r"^\s*(\d+)\s+(\d+)\s+(\d+)\s+\d+\s+\w+\s+\(TOTALS\)", block, re.M)
+        assert total, block
+        assert int(total.group(1)) > 1000 and int(total.group(2)) == 0 and int(total.group(3)) == 0  # code only, no static data
+        assert re.search(r"controller struct \(tts_ctrl, static RAM\): \d+ bytes", block)
+        assert "tts_ctrl_narma_l2" in block and "tts_ctrl_gpc" in block
+
+
+def test_cortex_m4_closed_loop_on_qemu(kernels, build, cases, runs, toolchain):
+    """The same closed loop on an emulated Cortex-M4 (mps2-an386): double equals the host; float is close."""
+    H.make("host", build, cases)
+    host = H.parse_output(H.run_host(build / "host" / "closed_loop").stdout)
+    H.make("m4-double", build, cases)
+    H.make("m4-float", build, cases)
+    with ThreadPoolExecutor(2) as pool:  # the two emulations in parallel (~20 s each)
+        procs = dict(zip(("double", "float"), pool.map(lambda v: H.run_qemu(build / f"m4-{v}" / "closed_loop.elf", timeout=900),
+                                                         ("double", "float"))))
+    for v, p in procs.items():
+        assert p.returncode == 0, f"{v}: {p.stderr[-2000:]}"
+    double, single = H.parse_output(procs["double"].stdout), H.parse_output(procs["float"].stdout)
+    _assert_matches(kernels, double, runs, "cortex-m4 double")
+    sc = _scales(kernels)
+    for r in runs:
+        a, b = H.columns(kernels, double[r.name]), H.columns(kernels, host[r.name])
+        for key in KEYS:
+            assert H.max_rel_dev(a[key], b[key], sc[key]) <= RTOL, (r.name, key)
+        # single precision: commands within 1e-3 of the input range, and the index J within 1 %
+        f, d = H.columns(kernels, single[r.name]), r.result.data
+        umax = np.asarray(kernels.u_hi)
+        assert np.all(np.isfinite(f["u"])) and np.all(f["u"] >= 0) and np.all(f["u"] <= umax)
+        assert np.max(np.abs(f["u"] - d["u"]) / umax) < 1e-3, r.name
+        J = performance_index(d["r"], f["y"], f["u"], kernels.u_hi, d["theta_true"], f["theta_hat"])["J"]
+        assert J == pytest.approx(r.result.summary["J"], rel=0.01), r.name
