@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.rkctl-installed
 CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
-.PHONY: all venv codegen test demo bench example clean help report compare
+.PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
@@ -17,6 +17,8 @@ help:
 	@echo "make compare  RK-NARMA-L2, RK-GPC, PI and NMPC on every case into results/compare/"
 	@echo "make report   the full study (minutes): regenerate docs/reproduction.md and docs/figures/"
 	@echo "make example  build and run the plain-C kernel example"
+	@echo "make embedded flash/RAM of the C controller library on a Cortex-M4 (docs/embedding.md)"
+	@echo "make embedded-deps  install the Cortex-M4 toolchain, QEMU and valgrind (Debian, as root)"
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -51,6 +53,27 @@ build/tts_example: examples/c/tts_example.c generated/tts/tts.c generated/tts/tt
 
 example: build/tts_example
 	./build/tts_example
+
+# The Cortex-M4 cross toolchain (with newlib), QEMU for the emulated target, valgrind
+# (tests/test_embedded.py). Installed with apt-get when missing and possible; never
+# fails: without them the Cortex-M tests skip and say why.
+EMBEDDED_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind
+embedded-deps:
+	@if command -v arm-none-eabi-gcc >/dev/null && command -v qemu-system-arm >/dev/null && command -v valgrind >/dev/null \
+	    && arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -print-file-name=librdimon.a | grep -q /; then \
+	  echo "embedded-deps: toolchain present"; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  echo "embedded-deps: apt-get install $(EMBEDDED_PKGS)"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(EMBEDDED_PKGS) >/dev/null) \
+	    || echo "embedded-deps: WARNING: could not install $(EMBEDDED_PKGS); the Cortex-M4 tests will be skipped"; \
+	else \
+	  echo "embedded-deps: WARNING: not root or no apt-get; install $(EMBEDDED_PKGS) to run the Cortex-M4 tests"; \
+	fi
+
+embedded: $(STAMP) embedded-deps
+	@if command -v arm-none-eabi-gcc >/dev/null; then \
+	  $(MAKE) -s -C embedded size BUILD=$(CURDIR)/build/embedded; \
+	else echo "make embedded: arm-none-eabi-gcc not found (make embedded-deps)"; exit 1; fi
 
 clean:
 	rm -rf build results .pytest_cache

@@ -122,11 +122,11 @@ size: $(BUILD)/m4-double/lib.stamp $(BUILD)/m4-float/lib.stamp
 	  d=$(BUILD)/m4-$$v; \
 	  echo "== Cortex-M4 ($(M4)), casadi_real = $$v, $(OPT)"; \
 	  $(ARM_SIZE) -t $$d/rkctl_ctrl.o $$d/ctrl.o; \
-	  echo "per function (bytes of code):"; \
-	  $(ARM_SIZE) -A $$d/rkctl_ctrl.o $$d/ctrl.o | awk '$$1 ~ /^\.text\./ && $$2 > 0 { sub(/^\.text\./, "", $$1); printf "  %-36s %7d\n", $$1, $$2 }'; \
-	  echo "controller struct ($(MODEL)_ctrl, static RAM): $$($(ARM_SIZE) -A $$d/size_probe.o | awk '$$1 ~ /^\.bss/ { s += $$2 } END { print s }') bytes"; \
-	  echo "stack (bytes, -fstack-usage):"; \
-	  cat $$d/rkctl_ctrl.su $$d/ctrl.su | awk -F'\t' '$$2 > 0 { n = split($$1, a, ":"); printf "  %-36s %7d %s\n", a[n], $$2, $$3 }'; \
+	  echo "largest functions (bytes of flash; a firmware linked with --gc-sections keeps only the step it calls):"; \
+	  $(ARM_SIZE) -A $$d/rkctl_ctrl.o $$d/ctrl.o | awk '$$1 ~ /^\.text\./ && $$2 >= 100 { sub(/^\.text\./, "", $$1); printf "  %-28s %7d\n", $$1, $$2 }'; \
+	  echo "RAM: controller struct ($(MODEL)_ctrl, static) $$($(ARM_SIZE) -A $$d/size_probe.o | awk '$$1 ~ /^\.bss/ { s += $$2 } END { print s }') bytes"; \
+	  echo "stack (bytes, -fstack-usage; a step needs the generated function's plus step's and the wrapper's):"; \
+	  cat $$d/rkctl_ctrl.su $$d/ctrl.su | awk -F'\t' '$$2 >= 16 { n = split($$1, a, ":"); printf "  %-28s %7d\n", a[n], $$2 }'; \
 	done
 
 clean:

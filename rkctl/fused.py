@@ -169,6 +169,14 @@ class FusedController:
             iterations=settings["iterations"], cache_dir=cache_dir, **extra,
         )
 
+    def reset(self) -> None:
+        """Back to the initial state: x̂ = x0, P = P0, θ̂ = θ0, u[n−1] = u_init, first sample next."""
+        s = self._settings
+        self._bind.set_state(s["x0"], s["P0"], s["theta0"], s["u_init"])
+        self.samples = 0
+        self._first = True
+        self._hot = [*s["u_init"], *s["x0"], *s["theta0"]]
+
     # -- state ------------------------------------------------------------------
     @property
     def u_prev(self) -> list[float]:

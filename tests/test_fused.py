@@ -295,3 +295,15 @@ def test_generation_is_deterministic_with_the_controller_group(tmp_path):
     b = generate(load_plant("tts"), tmp_path / "b")
     for name in ("tts_ctrl.c", "tts_ctrl.h", "manifest.json"):
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_reset_repeats_the_same_trajectory(kernels, tts_setup):
+    sc, st = tts_setup
+    fused = FusedController.from_settings(kernels, "gpc", st, x0=sc.x0, u_init=sc.u_init)
+    rng = np.random.default_rng(5)
+    seq = [(list(np.asarray(sc.x0) + rng.normal(0, 0.002, 3)), [0.3, 0.15]) for _ in range(30)]
+    first = [fused.make_step(m, r) for m, r in seq]
+    x_end = fused.x_hat
+    fused.reset()
+    assert fused.samples == 0 and fused.u_prev == list(sc.u_init) and fused.x_hat == list(sc.x0)
+    assert [fused.make_step(m, r) for m, r in seq] == first and fused.x_hat == x_end
