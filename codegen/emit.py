@@ -28,7 +28,8 @@ import casadi as ca
 
 from rkctl.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
 
-from .fused import fused_kernels, fused_settings, header_block, manifest_section
+from .fused import fused_kernels, fused_settings
+from .fused_header import header_block, manifest_section
 from .kernels import Kernel, controller_kernels, model_symbols, plant_kernels
 from .plant import Parameter, Plant, Signal
 from .validate import check_identifier, validate

@@ -45,8 +45,8 @@ from typing import Any, Mapping, Sequence
 
 import casadi as ca
 
-from rkctl.control import as_penalty, corrected_input, safe_command
-from rkctl.ekf import as_covariance, as_diagonal, predict_covariance, update_sequential
+from rkctl.control import corrected_input, safe_command
+from rkctl.ekf import predict_covariance, update_sequential
 from rkctl.estimator import estimator_update
 from rkctl.narma_l2 import narma_candidate
 
@@ -54,17 +54,7 @@ from .kernels import Kernel, ModelSymbols, Port, _ratio, _unit
 from .plant import Plant
 from .sxops import SX_EXACT, SXScalar, SymbolicSetting, column, exact_sx, sx_kernel
 
-__all__ = [
-    "CONTROLLERS",
-    "FusedSettings",
-    "fused_settings",
-    "param_layout",
-    "status_layout",
-    "default_parameters",
-    "fused_kernels",
-    "header_block",
-    "manifest_section",
-]
+__all__ = ["CONTROLLERS", "FusedSettings", "fused_settings", "param_layout", "status_layout", "fused_step", "fused_kernels"]
 
 #: Controllers with a fused step: key in symbols -> runtime name (rkctl.runner.CONTROLLERS).
 CONTROLLERS = {"narma_l2": "narma-l2", "gpc": "gpc"}
@@ -257,143 +247,3 @@ def fused_kernels(ms: ModelSymbols, kernels: Sequence[Kernel], settings: FusedSe
     if plant.ny >= plant.nu:
         out.append(fused_step(plant, theta, kernels, "gpc", settings))
     return out
-
-
-def default_parameters(plant: Plant, theta: Sequence[str]) -> dict[str, list[float]]:
-    """Default values of the C parameter struct: the runtime's resolved tuning of the plant.
-
-    Settings the plant does not declare (and the runtime has no default for)
-    are NaN, which ``<model>_ctrl_init`` rejects naming the field; θ̂[0]
-    defaults to the parameters' nominal values when the declared ``theta0``
-    does not fit the chosen θ.
-    """
-    from rkctl.manifest import SignalInfo
-
-    t = {**RUNTIME_DEFAULTS, **dict(plant.tuning)}
-    nx, nu, nm, nth = plant.nx, plant.nu, plant.nm, len(theta)
-    nan = math.nan
-    ux, um = _unit(plant.states), _unit(plant.measurements)
-    Q = as_covariance(t["Q"], nx, "Q", f"{ux}^2") if "Q" in t else [nan] * (nx * nx)
-    P0 = as_covariance(t["P0"], nx, "P0", f"{ux}^2") if "P0" in t else [nan] * (nx * nx)
-    R = as_diagonal(t["R"], nm, "R", f"{um}^2") if "R" in t else [nan] * nm
-    inputs = [SignalInfo(s.name, s.unit, s.lo, s.hi, s.description) for s in plant.inputs]
-    lam = as_penalty(t["lam"], nu, inputs) if "lam" in t else [nan] * nu
-    th0 = [float(v) for v in (t["theta0"] if "theta0" in t else [])]
-    if len(th0) != nth:  # not declared for this choice of theta: the parameters' nominal values
-        th0 = [float(plant.parameter(n).value) for n in theta]
-    lo, hi = [], []
-    for s in plant.measurements:
-        span = (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0
-        lo.append(s.lo - RANGE_MARGIN * span)
-        hi.append(s.hi + RANGE_MARGIN * span)
-    gs = t["gate_sigma"]
-    return {
-        "Q": Q, "R": R, "P0": P0,
-        "x0": [float(v) for v in plant.x_nominal],
-        "theta0": th0,
-        "u_init": [float(v) for v in plant.u_nominal],
-        "meas_lo": lo, "meas_hi": hi,
-        "gate_sigma": [0.0 if gs is None else float(gs)],
-        "mu": [float(t["mu"])], "delta": [float(t["delta"])], "hold_tol": [float(t["hold_tol"])],
-        "theta_lo": [float(plant.parameter(n).lo) for n in theta],
-        "theta_hi": [float(plant.parameter(n).hi) for n in theta],
-        "lam": [float(v) for v in lam],
-        "u_lo": [float(s.lo) for s in plant.inputs],
-        "u_hi": [float(s.hi) for s in plant.inputs],
-    }
-
-
-def _c_num(v: float) -> str:
-    if math.isnan(v):
-        return "NAN"
-    if math.isinf(v):
-        return "INFINITY" if v > 0 else "(-INFINITY)"
-    return repr(float(v))  # shortest round-trip form; always has '.' or 'e'
-
-
-def _c_max(names: Sequence[str]) -> str:
-    """A constant expression for the largest of some integer macros."""
-    out = names[0]
-    for n in names[1:]:
-        out = f"({out} > {n} ? {out} : {n})"
-    return out
-
-
-def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fused: Sequence[Kernel]) -> str:
-    """Macros of ``<model>_ctrl.h``: sizes, ``p`` layout, status layout, defaults, library binding."""
-    name = plant.name
-    P = f"{name.upper()}_CTRL"
-    nth = len(theta)
-    layout = param_layout(plant, theta)
-    status = status_layout(plant, theta)
-    defaults = default_parameters(plant, theta)
-    L = [
-        "#include <math.h> /* INFINITY, NAN in the defaults below */",
-        "",
-        "/* Sizes. */",
-        f"#define {P}_NX {plant.nx}",
-        f"#define {P}_NU {plant.nu}",
-        f"#define {P}_NY {plant.ny}",
-        f"#define {P}_NM {plant.nm}",
-        f"#define {P}_NTHETA {nth}",
-        f"#define {P}_K {settings.horizon} /* prediction horizon [samples], fixed in the generated step */",
-        f"#define {P}_ITERATIONS {settings.iterations} /* Gauss-Newton iterations per sample, fixed */",
-        f"#define {P}_EXPAND_ABOUT_PREVIOUS {int(settings.expand_about == 'previous')} /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */",
-        f"#define {P}_TS {_c_num(plant.Ts)} /* sample time [s] */",
-        f"#define {P}_NP {sum(b.size for b in layout)} /* length of the settings vector p */",
-        f"#define {P}_NSTATUS {len(status)} /* length of the status output */",
-        "",
-        "/* Layout of the settings vector p (offset, then length): */",
-    ]
-    off = 0
-    for b in layout:
-        L.append(f"#define {P}_P_{b.name.upper()} {off} /* {b.size}: {b.description} [{b.unit}] */")
-        off += b.size
-    L += ["", "/* Layout of the status output (each entry 0 or 1): */"]
-    for i, s in enumerate(status):
-        L.append(f"#define {P}_S_{s.upper()} {i}")
-    L += ["", "/* Defaults: the plant's declared tuning as the Python runtime resolves it (NAN: not declared, must be set). */"]
-    for key, vals in defaults.items():
-        L.append(f"#define {P}_DEFAULT_{key.upper()} {{{', '.join(_c_num(v) for v in vals)}}}")
-    have = {k.key for k in fused}
-    L += [
-        "",
-        "/*",
-        " * Binding for the controller library embedded/rkctl_ctrl.h (one model per",
-        " * translation unit): its types and functions get the prefix '" + name + "_'.",
-        " */",
-        "#ifndef RKCTL_MODEL",
-        f'#define RKCTL_MODEL "{name}"',
-        f"#define RKCTL_PREFIX(id) {name}_##id",
-        *[f"#define RKCTL_{s} {P}_{s}" for s in ("NX", "NU", "NY", "NM", "NTHETA", "K", "NP", "NSTATUS")],
-        *[f"#define RKCTL_P_{b.name.upper()} {P}_P_{b.name.upper()}" for b in layout],
-        *[f"#define RKCTL_DEFAULT_{key.upper()} {P}_DEFAULT_{key.upper()}" for key in defaults],
-        f"#define RKCTL_S_ILL_CONDITIONED {P}_S_ILL_CONDITIONED",
-        f"#define RKCTL_S_ALL_FINITE {P}_S_ALL_FINITE",
-        f"#define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */",
-        f"#define RKCTL_S_HELD {2 + 3 * plant.nm}",
-        *[f"#define RKCTL_SZ_{w} {_c_max([f'{k.symbol}_SZ_{w}' for k in fused])} /* largest over the fused steps */"
-          for w in ("ARG", "RES", "IW", "W")],
-        f"#define RKCTL_HAS_NARMA_L2 {int('narma_l2' in have)}",
-        f"#define RKCTL_HAS_GPC {int('gpc' in have)}",
-    ]
-    for key in ("narma_l2", "gpc"):
-        if key in have:
-            L.append(f"#define RKCTL_{key.upper()}_FN {name}_ctrl_{key}")
-    L += ["#endif /* RKCTL_MODEL */"]
-    return "\n".join(L) + "\n"
-
-
-def manifest_section(plant: Plant, theta: Sequence[str], settings: FusedSettings, fused: Sequence[Kernel]) -> dict[str, Any]:
-    """The manifest's ``controller`` entry: fixed settings, p and status layouts, defaults, functions."""
-    layout, off = [], 0
-    for b in param_layout(plant, theta):
-        layout.append({**b.as_dict(), "offset": off, "size": b.size})
-        off += b.size
-    return {
-        **settings.as_dict(),
-        "params": layout,
-        "status": status_layout(plant, theta),
-        "defaults": {k: [v if math.isfinite(v) else str(v) for v in vals] for k, vals in default_parameters(plant, theta).items()},
-        "functions": {k.key: k.as_dict() for k in fused},
-    }
