@@ -70,7 +70,7 @@ embedded-deps:
 	  echo "embedded-deps: WARNING: not root or no apt-get; install $(EMBEDDED_PKGS) to run the Cortex-M4 tests"; \
 	fi
 
-embedded: $(STAMP) embedded-deps
+embedded: embedded-deps
 	@if command -v arm-none-eabi-gcc >/dev/null; then \
 	  $(MAKE) -s -C embedded size BUILD=$(CURDIR)/build/embedded; \
 	else echo "make embedded: arm-none-eabi-gcc not found (make embedded-deps)"; exit 1; fi
