@@ -100,12 +100,12 @@ def _callgrind_ir(build: Path, cases: Path, fn: str, steps: int) -> float | None
     return total / steps
 
 
-def _qemu_float(kernels: rkctl.Kernels, build: Path, cases: Path, runs: list[H.CRun]) -> list[str]:
+def _qemu_float(kernels: rkctl.Kernels, build: Path, cases: Path, runs: list[H.CRun], model: str) -> list[str]:
     ok, why = H.toolchain()
     if not ok:
         return [f"Float vs double on the emulated Cortex-M4: not measured ({why})."]
-    H.make("m4-double", build, cases)
-    H.make("m4-float", build, cases)
+    H.make("m4-double", build, cases, model=model)
+    H.make("m4-float", build, cases, model=model)
     t0 = time.perf_counter()
     with ThreadPoolExecutor(2) as pool:
         procs = list(pool.map(lambda v: H.run_qemu(build / f"m4-{v}" / "closed_loop.elf", timeout=1800), ("double", "float")))
@@ -133,11 +133,11 @@ def _qemu_float(kernels: rkctl.Kernels, build: Path, cases: Path, runs: list[H.C
     return lines
 
 
-def _size_lines(build: Path) -> list[str]:
+def _size_lines(build: Path, model: str) -> list[str]:
     ok, why = H.toolchain()
     if not ok:
         return [f"Cortex-M4 flash/RAM: not measured ({why})."]
-    out = H.make("size", build).stdout
+    out = H.make("size", build, model=model).stdout
     lines = ["| casadi_real | library (rkctl_ctrl.o) | NARMA-L2 step | GPC step | both objects (text) | controller struct (RAM) | stack of a NARMA-L2 step |",
              "|---|---:|---:|---:|---:|---:|---:|"]
     for v in ("double", "float"):
@@ -147,8 +147,8 @@ def _size_lines(build: Path) -> list[str]:
         fn = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\s+(\w+)\s+(\d+)$", block.split("RAM:")[0], re.M)}
         stack = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\s+(\w+)\s+(\d+)$", block.split("stack (bytes")[1], re.M)}
         ram = int(re.search(r"static\) (\d+) bytes", block).group(1))
-        st = stack["tts_ctrl_narma_l2"] + stack["step"] + stack["tts_narma_l2_step"]
-        lines.append(f"| {v} | {lib:,} B | {fn['tts_ctrl_narma_l2']:,} B | {fn['tts_ctrl_gpc']:,} B | {total:,} B | {ram} B | {st} B |")
+        st = stack[f"{model}_ctrl_narma_l2"] + stack["step"] + stack[f"{model}_narma_l2_step"]
+        lines.append(f"| {v} | {lib:,} B | {fn[f'{model}_ctrl_narma_l2']:,} B | {fn[f'{model}_ctrl_gpc']:,} B | {total:,} B | {ram} B | {st} B |")
     return lines
 
 
@@ -158,8 +158,7 @@ def run(model: str = "tts") -> str:
     with tempfile.TemporaryDirectory() as tmp:
         build = Path(tmp)
         cases = H.write_cases(build / "cases.h", runs)
-        H.make("bench", build, cases)
-        H.make("host", build, cases)
+        H.make("bench", build, cases, model=model)
         out = subprocess.run([str(build / "host" / "bench_step"), str(ROUNDS)], capture_output=True, text=True, check=True).stdout
         c_ns = {line.split()[0]: float(line.split()[1]) for line in out.splitlines()}
         rows = []
@@ -170,11 +169,11 @@ def run(model: str = "tts") -> str:
             only = [r for r in runs if r.name == f"{ctl}/nominal"]
             sub = build / f"cg-{ctl}"
             cg_cases = H.write_cases(sub / "cases.h", only)
-            H.make("bench", sub, cg_cases)
+            H.make("bench", sub, cg_cases, model=model)
             build_fn = f"{model}_{STEP_FN[ctl]}"
             one[ctl] = _callgrind_ir(sub, cg_cases, build_fn, 2 * len(only[0].ref))  # record pass + one replay
-        sizes = _size_lines(build)
-        qemu = _qemu_float(kernels, build, cases, runs)
+        sizes = _size_lines(build, model)
+        qemu = _qemu_float(kernels, build, cases, runs, model)
     lines = [
         "## Embedded controller step (issue 6)",
         "",

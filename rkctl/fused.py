@@ -236,12 +236,7 @@ class FusedController:
                 f"m, r_preview: expected {self._nm} measurements and K*ny = {self._nr} reference values "
                 f"(r[n+1..n+{self.K}]), got {len(m)} and {len(r_preview)}"
             )
-        bind = self._bind
-        b = bind.cur
-        bind.pack(bind.bytes[b], 0, *m, *r_preview, 1.0 if self._first else 0.0)
-        bind.eval[b]()
-        bind.cur = 1 - b
-        self._hot = hot = bind.tolist[b]()
+        self._hot = hot = self._bind.step(m, r_preview, 1.0 if self._first else 0.0)
         self._was_first = self._first
         self._first = False
         self.samples += 1
@@ -342,6 +337,26 @@ class _Binding:
             self._bufs.append(buf)
             self.eval.append(ev)
         self.cur = 0
+        self.step = self._steps()[0]
+
+    def _steps(self) -> tuple[Any, Any]:
+        """The per-sample calls of the two buffers, each a closure over its locals (the hot path)."""
+        pack, ev, by, tl = self.pack, self.eval, self.bytes, self.tolist
+        me = self
+
+        def step0(m: Sequence[float], r: Sequence[float], first: float, _p=pack, _b=by[0], _e=ev[0], _t=tl[0]) -> list[float]:
+            _p(_b, 0, *m, *r, first)
+            _e()
+            me.cur, me.step = 1, step1
+            return _t()
+
+        def step1(m: Sequence[float], r: Sequence[float], first: float, _p=pack, _b=by[1], _e=ev[1], _t=tl[1]) -> list[float]:
+            _p(_b, 0, *m, *r, first)
+            _e()
+            me.cur, me.step = 0, step0
+            return _t()
+
+        return step0, step1
 
     def set_state(self, x: Sequence[float], P: Sequence[float], theta: Sequence[float], u: Sequence[float]) -> None:
         """x̂, P, θ̂, u[n−1] for the next step."""

@@ -18,15 +18,19 @@ import re
 import shutil
 import subprocess
 from concurrent.futures import ThreadPoolExecutor
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+import rkctl
+from codegen import generate
 from embedded import harness as H
 from rkctl.fused import FusedController
 from rkctl.metrics import performance_index
 from rkctl.runner import resolve_tuning
 from rkctl.scenario import scenario_from_manifest
+from tests.test_fused import _toy_plant
 
 RTOL = 1e-9
 KEYS = ("u", "xhat", "theta_hat")
@@ -246,3 +250,32 @@ def test_cortex_m4_closed_loop_on_qemu(kernels, build, cases, runs, toolchain):
         assert np.max(np.abs(f["u"] - d["u"]) / umax) < 1e-3, r.name
         J = performance_index(d["r"], f["y"], f["u"], kernels.u_hi, d["theta_true"], f["theta_hat"])["J"]
         assert J == pytest.approx(r.result.summary["J"], rel=0.01), r.name
+
+
+def test_c_library_is_generic_in_plant_sizes(build, tmp_path):
+    """Another plant (nx=2, nu=ny=nm=1, two θ, H != I, K = 2): the same library, same lines as Python."""
+    gen = generate(_toy_plant(), tmp_path / "gen", kmax=3)
+    k = rkctl.load(gen, cache_dir=tmp_path / "cache")
+    st = resolve_tuning(k, {}, {})
+    x0, u0 = [0.4, 0.2], [1.2e-4]
+    rng = np.random.default_rng(2)
+    N = 80
+    m = 0.6 + 0.05 * np.sin(0.1 * np.arange(N))[:, None] + 0.001 * rng.normal(size=(N, 1))
+    m[::13] = math.nan
+    r = np.column_stack([0.42 + 0.02 * rng.random(N), np.full(N, 0.43)])
+    r[40] = math.nan
+    mask = np.ones((N, 1))
+    for controller in ("narma-l2", "gpc"):
+        f = FusedController.from_settings(k, controller, st, x0=x0, u_init=u0, cache_dir=tmp_path / "cache")
+        script = H.write_script(build / f"toy-{controller}.h", f.c_settings(), m, r, mask, controller == "gpc")
+        sub = build / f"toy-{controller}"
+        H.make("host-api", sub, script=script, model="toy", generated=gen)
+        H.make("check-strict", sub, model="toy", generated=gen)
+        proc = H.run_host(sub / "host" / "api_check")
+        assert proc.returncode == 0, proc.stderr
+        lines = proc.stdout.splitlines()
+        init = {ln.split()[1]: int(ln.split()[2]) for ln in lines if ln.startswith("init ")}
+        assert init == EXPECTED_INIT
+        got = np.array([[float(v) for v in ln.split()] for ln in lines if ln[0].isdigit()])
+        want = _python_script_lines(k, SimpleNamespace(x0=x0, u_init=u0), st, m, r, mask, controller, tmp_path / "cache")
+        np.testing.assert_array_equal(got, want)
