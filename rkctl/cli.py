@@ -60,6 +60,17 @@ _positive_int = _int_at_least(1)
 _nonneg_int = _int_at_least(0)
 
 
+def _nonneg_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 <= v < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return v
+
+
 def _parser() -> _Parser:
     ap = _Parser(prog="rkctl", description="Runge-Kutta model-based adaptive control: runs, reproduction, code generation.")
     sub = ap.add_subparsers(dest="command", parser_class=_Parser)
@@ -78,6 +89,8 @@ def _parser() -> _Parser:
     run.add_argument("--horizon", type=_positive_int, default=None, help="prediction horizon K [samples]")
     run.add_argument("--iterations", type=_positive_int, default=None, help="Gauss-Newton iterations per sample")
     run.add_argument("--lam", type=float, default=None, help="move penalty lambda for every input")
+    run.add_argument("--fault", default=None, help="inject a fault the plant declares (list them: rkctl faults --list)")
+    run.add_argument("--fault-time", type=_nonneg_float, default=None, help="fault onset [s] (default: the declared one)")
     run.add_argument("--out", default=None, help="output folder (default: results/run-<controller>-<case>)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
     run.add_argument("--quiet", action="store_true", help="no progress output")
@@ -109,6 +122,15 @@ def _parser() -> _Parser:
     cg.add_argument("--theta", nargs="+", default=None, help="uncertain parameter names (default: the plant's)")
     cg.add_argument("--eps", type=float, default=None, help="smoothing width of the controller model [state units]")
 
+    flt = sub.add_parser("faults", help="list the plant's declared faults, or run the fault benchmark into a document")
+    model_arg(flt)
+    flt.add_argument("--list", action="store_true", help="list the declared faults and exit")
+    flt.add_argument("--doc", default="docs/faults.md", help="document whose marked table block is rewritten; figures go to <its folder>/faults/")
+    flt.add_argument("--case", action="append", default=None, help="case to run, repeatable (default: nominal and noise)")
+    flt.add_argument("--steps", type=_positive_int, default=None, help="number of samples per run")
+    flt.add_argument("--no-extended", action="store_true", help="skip the reruns with the faulted parameter added to theta")
+    flt.add_argument("--quiet", action="store_true")
+
     sub.add_parser("models", help="list the generated models")
     return ap
 
@@ -134,10 +156,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     cfg = RunConfig(
         model=args.model, controller=args.controller, case=args.case, scenario=args.scenario,
         reference_file=args.reference, steps=args.steps, seed=args.seed, tuning=_tuning(args),
+        fault=args.fault, fault_time=args.fault_time,
     )
     prog = _Progress(args.quiet)
     res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N))
-    out = Path(args.out or f"results/run-{args.controller}-{args.case}")
+    out = Path(args.out or f"results/run-{args.controller}-{args.case}" + (f"-{args.fault}" if args.fault else ""))
     write_trajectory_csv(res, out / "trajectory.csv")
     write_summary_json(res.summary, out / "summary.json")
     if not args.no_plots:
@@ -204,6 +227,24 @@ def _cmd_models(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_faults(args: argparse.Namespace) -> int:
+    from .fault_report import write_fault_report
+    from .faults import declared_faults
+    from .models import load_manifest
+
+    if args.list:
+        faults = declared_faults(load_manifest(args.model))
+        for f in faults.values():
+            print(f"{f.name:12s} {f.kind:15s} {f.target:8s} t = {f.time:g} s  {f.description}")
+        if not faults:
+            print(f"model {args.model!r} declares no faults", file=sys.stderr)
+        return 0
+    say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", file=sys.stderr))
+    runs = write_fault_report(args.doc, args.model, cases=args.case or ("nominal", "noise"), steps=args.steps, extended=not args.no_extended, progress=say)
+    print(f"faults: {len(runs)} runs; table in {args.doc}, figures and faults.json in {Path(args.doc).parent / 'faults'}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rkctl`` console script; returns the exit status."""
     from codegen.plant import PlantError
@@ -216,7 +257,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise CliError("a command is required: run, reproduce, codegen or models (see rkctl --help)")
         if args.command in ("compare", "report"):  # issue 5: baselines and the reproduction report
             return {"compare": _cmd_compare, "report": _cmd_report}[args.command](args)
-        return {"run": _cmd_run, "reproduce": _cmd_reproduce, "codegen": _cmd_codegen, "models": _cmd_models}[args.command](args)
+        return {"run": _cmd_run, "reproduce": _cmd_reproduce, "codegen": _cmd_codegen, "models": _cmd_models, "faults": _cmd_faults}[args.command](args)
     except (CliError, ValueError, PlantError, CompilerNotFoundError, BuildError, RuntimeError, FileNotFoundError) as exc:
         msg = " ".join(str(exc).split())
         print(f"rkctl: error: {msg}", file=sys.stderr)

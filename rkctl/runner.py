@@ -20,6 +20,7 @@ import numpy as np
 from .baselines import BASELINE_FACTORIES, BASELINE_TUNING_KEYS
 from .ekf import RKEKF
 from .estimator import RKEstimator
+from .faults import fault_from_manifest
 from .gpc import GPCController
 from .kernels import Kernels
 from .metrics import performance_index, task_share, timing_stats, tracking_after_steps
@@ -72,6 +73,10 @@ class RunConfig:
         Measurement noise seed.
     tuning : mapping
         Overrides of :data:`TUNING_KEYS` entries.
+    fault : str, optional
+        A fault the plant declares (``manifest["faults"]``, :mod:`rkctl.faults`).
+    fault_time : float, optional
+        Onset of ``fault`` [s] (default: the declared one).
     mode : {"object", "fused"}
         ``"object"``: EKF, estimator and controller objects (traced Python
         around the kernels). ``"fused"``: the whole step in one generated C
@@ -87,6 +92,8 @@ class RunConfig:
     steps: int | None = None
     seed: int = 0
     tuning: Mapping[str, Any] = field(default_factory=dict)
+    fault: str | None = None
+    fault_time: float | None = None
     mode: str = "object"
 
 
@@ -173,6 +180,12 @@ def run_closed_loop(
 
     params = case.param_functions()
     params.update(plant_params or {})
+    if config.fault_time is not None and config.fault is None:
+        raise ValueError("fault_time: an onset [s] was given without a fault")
+    fault = fault_from_manifest(man, config.fault, time=config.fault_time) if config.fault is not None else None
+    if fault is not None:  # issue 8: true-plant parameter change or sensor fault (rkctl.faults)
+        params = fault.plant_params(params, {p.name: p.value for p in man.parameters})
+        sensor_faults = [*sensor_faults, *fault.sensor_faults(k.measurements)]
     sim = PlantSimulator(man, sc.x0, params=params, cache_dir=cache_dir)
     sensors = Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults)
     if config.controller in BASELINE_FACTORIES:  # PI, NMPC, ablations (rkctl.baselines)
@@ -232,6 +245,7 @@ def run_closed_loop(
         if progress is not None and (n % 100 == 99 or n == N - 1):
             progress(n + 1, N)
     summary = summarize(rec, k, sc, st, config)
+    summary["fault"] = fault.to_dict() if fault is not None else None
     return RunResult(config, st, k, sc, rec, summary)
 
 

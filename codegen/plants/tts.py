@@ -138,6 +138,38 @@ SCENARIOS = {
     },
 }
 
+#: Named faults (issue 8) for ``rkctl run --fault NAME``; the kinds are in rkctl/faults.py.
+#: Onset 150 s: 50 s before the next set-point change of TTS-A, after the first one has settled.
+LEAK_DIAMETER = 2e-3  # [m]: a round 2 mm hole in the bottom of tank 1
+FAULT_TIME = 150.0  # [s]
+FAULTS = {
+    "leak1": {
+        "kind": "parameter", "parameter": "S_leak", "value": math.pi * (LEAK_DIAMETER / 2) ** 2, "time": FAULT_TIME,
+        "description": "leak in tank 1: a 2 mm hole, S_leak = pi (1 mm)^2 = 3.14e-6 m^2, extra outflow "
+        "Q_leak = S_leak sqrt(2 g h1) (7.5e-6 m^3/s = 10 % of u1 at h1 = 0.29 m)",
+    },
+    "clog13": {
+        "kind": "parameter", "parameter": "az13", "fraction": 0.4, "time": FAULT_TIME,
+        "description": "pipe 1-3 partly clogged: az13 steps to 40 % of nominal (0.52 -> 0.208), Q13 falls by 60 %",
+    },
+    "pump1": {
+        "kind": "actuator", "parameter": "k_p1", "value": 0.7, "time": FAULT_TIME,
+        "description": "pump 1 delivers 70 % of its command: inflow k_p1 u1 with k_p1 = 0.7",
+    },
+    "bias_h2": {
+        "kind": "sensor_bias", "channel": "m2", "bias": 0.02, "time": FAULT_TIME,
+        "description": "level sensor of tank 2 reads 2 cm too high (offset fault)",
+    },
+    "dropout_h1": {
+        "kind": "sensor_dropout", "channel": "m1", "duration": 30.0, "time": FAULT_TIME,
+        "description": "level sensor of tank 1 delivers no value (NaN) for 30 s",
+    },
+    "stuck_h2": {
+        "kind": "sensor_stuck", "channel": "m2", "time": FAULT_TIME,
+        "description": "level sensor of tank 2 freezes at its last reading",
+    },
+}
+
 PLANT = Plant(
     name="tts",
     description="Three-tank system DTS200 (Table 1, eq. 43-44)",
@@ -167,4 +199,5 @@ PLANT = Plant(
     u_nominal=_U0,
     tuning=TUNING,
     scenarios=SCENARIOS,
+    faults=FAULTS,
 )
