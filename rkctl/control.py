@@ -12,6 +12,7 @@ both are reported in :class:`ControlStep`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
@@ -27,6 +28,8 @@ __all__ = ["ControlStep", "PredictiveController", "corrected_input", "safe_comma
 
 Scalar = Any
 KernelFn = Callable[..., Sequence[Scalar]]
+#: Upper limit on Gauss-Newton iterations per sample: each is unrolled into the traced step.
+MAX_ITERATIONS = 100
 
 
 def corrected_input(
@@ -72,10 +75,19 @@ def safe_command(ops: Ops, u: Sequence[Scalar], u_prev: Sequence[Scalar], lo: Se
 
 def as_penalty(value: object, nu: int, inputs: Sequence[Any]) -> list[float]:
     """λ: scalar or one per input, finite and > 0 [(output unit / input unit)²]."""
-    lam = as_vector(np.broadcast_to(np.asarray(value, float), (nu,)) if np.ndim(value) == 0 else value, nu, "lam", None)
+    unit = f"(output unit/{inputs[0].unit})^2" if inputs else "(output unit/input unit)^2"
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"lam: expected a number or {nu} numbers, one per input [{unit}], got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(nu, float(arr))
+    if arr.shape != (nu,):
+        raise ValueError(f"lam: expected a scalar or {nu} move penalties, one per input [{unit}], got shape {arr.shape}")
+    lam = arr.tolist()
     for j, v in enumerate(lam):
-        if not v > 0:
-            raise ValueError(f"lam: move penalty for {inputs[j].name} must be > 0 [(output unit/{inputs[j].unit})^2], got {v}")
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"lam: move penalty for {inputs[j].name} must be > 0 and finite [(output unit/{inputs[j].unit})^2], got {v}")
     return lam
 
 
@@ -137,10 +149,15 @@ class PredictiveController:
     name = "controller"
 
     def __init__(self, kernels: Kernels, *, u_init: object, lam: object, horizon: int = 1, iterations: int = 1):
+        if not isinstance(kernels, Kernels):
+            raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         self.kernels = kernels
         self.K = kernels.check_horizon(horizon)
-        if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
-            raise ValueError(f"iterations: Gauss-Newton iterations per sample must be an integer >= 1, got {iterations!r}")
+        if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or not 1 <= iterations <= MAX_ITERATIONS:
+            raise ValueError(
+                f"iterations: Gauss-Newton iterations per sample must be an integer in 1..{MAX_ITERATIONS} [-] "
+                f"(each one is unrolled into the traced step), got {iterations!r}"
+            )
         self.iterations = int(iterations)
         self.lam = as_penalty(lam, kernels.nu, kernels.inputs)
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)

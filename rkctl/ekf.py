@@ -150,7 +150,7 @@ def as_covariance(value: object, n: int, name: str, unit: str) -> list[float]:
     eig = np.linalg.eigvalsh(arr)
     if eig.min() <= 0:
         raise ValueError(f"{name}: covariance must be positive definite [{unit}], smallest eigenvalue {eig.min():.3g}")
-    return [float(v) for v in (0.5 * (arr + arr.T)).ravel()]
+    return [float(v) for v in (0.5 * arr + 0.5 * arr.T).ravel()]  # halves first: no overflow near the largest double
 
 
 def as_diagonal(value: object, n: int, name: str, unit: str) -> list[float]:
@@ -169,6 +169,27 @@ def as_diagonal(value: object, n: int, name: str, unit: str) -> list[float]:
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ValueError(f"{name}: variances must be finite and > 0 [{unit}], got {arr.tolist()}")
     return [float(v) for v in arr]
+
+
+#: Standard deviations allowed in Q, R and P0, as multiples of the declared range of the state
+#: or channel (1 in its unit when unbounded). Below, products of P underflow into denormals and
+#: the update divides by nothing; above, the Joseph update cancels every digit of R.
+SIGMA_RANGE = (1e-12, 1e3)
+
+
+def _span(s: Any) -> float:
+    d = s.hi - s.lo
+    return d if math.isfinite(d) and d > 0 else 1.0
+
+
+def _check_variance_scale(eig: Sequence[float], span_lo: float, span_hi: float, name: str, unit: str, what: str) -> None:
+    lo, hi = (SIGMA_RANGE[0] * span_lo) ** 2, (SIGMA_RANGE[1] * span_hi) ** 2
+    for v in eig:
+        if not lo <= v <= hi:
+            raise ValueError(
+                f"{name}: variance {v:.3g} [{unit}] outside the numerically safe range [{lo:.3g}, {hi:.3g}] "
+                f"(standard deviations {SIGMA_RANGE[0]:g} to {SIGMA_RANGE[1]:g} times the {what} range)"
+            )
 
 
 # --------------------------------------------------------------------------- filter
@@ -213,7 +234,8 @@ class RKEKF:
     P0 : float, array_like (nx,) or (nx, nx)
         Initial covariance [state unit²].
     x0 : array_like (nx,)
-        Initial estimate x̂[0] [state units] (SPEC: x̂[0] = y[0]).
+        Initial estimate x̂[0] [state units] (SPEC: x̂[0] = y[0]); must lie in
+        the plausible range (declared state bounds widened by ``range_margin``).
     gate_sigma : float or None
         Reject a channel whose innovation exceeds ``gate_sigma`` standard
         deviations of its predicted innovation (None: no gate). Off by default:
@@ -243,6 +265,8 @@ class RKEKF:
         gate_sigma: float | None = None,
         range_margin: float = 0.25,
     ):
+        if not isinstance(kernels, Kernels):
+            raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         self.kernels = kernels
         nx, nm = kernels.nx, kernels.nm
         xu = kernels.states[0].unit if len({s.unit for s in kernels.states}) == 1 else "state units"
@@ -250,15 +274,21 @@ class RKEKF:
         self._Q = as_covariance(Q, nx, "Q", f"{xu}^2")
         self._R = as_diagonal(R, nm, "R", f"{mu}^2")
         self._P = as_covariance(P0, nx, "P0", f"{xu}^2")
+        spans = [_span(s) for s in kernels.states]
+        for flat, name in ((self._Q, "Q"), (self._P, "P0")):
+            eig = np.linalg.eigvalsh(np.array(flat).reshape(nx, nx)) if all(map(math.isfinite, flat)) else [math.inf]
+            _check_variance_scale(eig, min(spans), max(spans), name, f"{xu}^2", "state")
+        for i, s in enumerate(kernels.measurements):
+            _check_variance_scale([self._R[i]], _span(s), _span(s), f"R[{s.name}]", f"{s.unit}^2", "channel")
         self._x = as_vector(x0, nx, "x0", kernels.states)
         if gate_sigma is None:
             self._gate2 = math.inf
         else:
-            g = float(gate_sigma)
+            g = float(gate_sigma) if isinstance(gate_sigma, (int, float)) and not isinstance(gate_sigma, bool) else math.nan
             if not math.isfinite(g) or g <= 0:
                 raise ValueError(f"gate_sigma: must be a finite number > 0 [innovation standard deviations] or None, got {gate_sigma!r}")
             self._gate2 = g * g
-        m = float(range_margin)
+        m = float(range_margin) if isinstance(range_margin, (int, float)) and not isinstance(range_margin, bool) else math.nan
         if not math.isfinite(m) or m < 0:
             raise ValueError(f"range_margin: must be finite and >= 0 [fraction of the range], got {range_margin!r}")
         self._lo, self._hi = [], []
@@ -266,6 +296,13 @@ class RKEKF:
             span = (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0
             self._lo.append(s.lo - m * span)
             self._hi.append(s.hi + m * span)
+        for i, s in enumerate(kernels.states):  # the same plausible range for the initial estimate
+            span = (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0
+            if not s.lo - m * span <= self._x[i] <= s.hi + m * span:
+                raise ValueError(
+                    f"x0: {s.name} = {self._x[i]} [{s.unit}] lies outside its plausible range "
+                    f"[{s.lo - m * span:g}, {s.hi + m * span:g}] (declared bounds widened by range_margin)"
+                )
         self._ones = [1.0] * nm
         self._predict_fn, self._update_fn, self._H_const = self._compile()
         self.prediction: Prediction | None = None

@@ -47,7 +47,8 @@ def estimator_update(
     ``x_pred``. With J0 = −∂F/∂θ, −J0ᵀe = (∂F/∂θ)ᵀe, so the step is
     Δθ = μ (J0ᵀJ0 + δI)⁻¹ (∂F/∂θ)ᵀ e. Parameter j is held when
     (J0ᵀJ0)_jj < ``hold_tol``: its row and column are replaced by the identity
-    and its right-hand side by 0, so Δθ_j = 0 exactly.
+    and its right-hand side by 0, so Δθ_j = 0 exactly. A non-finite Δθ_j (NaN or
+    inf in the inputs) leaves θ̂_j unchanged, so θ̂ is always finite and within bounds.
     """
     e = [x_hat[i] - x_pred[i] for i in range(n)]
     M = normal_equations(dF_dtheta_cm, n, nth)
@@ -61,7 +62,9 @@ def estimator_update(
                 M[j * nth + k] = keep * (1 - held[k]) * M[j * nth + k]
         M[j * nth + j] = ops.if_else(held[j], 1.0, M[j * nth + j] + delta)
     step, _ = spd_solve(ops, M, g, nth, 1e-14)
-    out = [ops.fmin(ops.fmax(theta[j] + mu * step[j], lo[j]), hi[j]) for j in range(nth)]
+    # A non-finite step (NaN/inf in e or ∂F/∂θ) leaves θ̂ where it is: clipping alone would let a
+    # NaN through (Python's max/min return the NaN), and an inf would slam θ̂ onto a bound.
+    out = [ops.if_else(ops.is_finite(step[j]), ops.fmin(ops.fmax(theta[j] + mu * step[j], lo[j]), hi[j]), theta[j]) for j in range(nth)]
     return out, held
 
 
@@ -110,6 +113,8 @@ class RKEstimator:
         bounds: tuple[object, object] | None = None,
         hold_tol: float = 1e-9,
     ):
+        if not isinstance(kernels, Kernels):
+            raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         self.kernels = kernels
         nth = kernels.ntheta
         info = kernels.theta_info
@@ -129,7 +134,7 @@ class RKEstimator:
         for j, p in enumerate(info):
             if not lo[j] <= th[j] <= hi[j]:
                 raise ValueError(f"theta0: {p.name} = {th[j]} [{p.unit}] lies outside its bounds [{lo[j]}, {hi[j]}]")
-        if not (isinstance(mu, (int, float)) and 0 < mu <= 1):
+        if isinstance(mu, bool) or not (isinstance(mu, (int, float)) and 0 < mu <= 1):
             raise ValueError(f"mu: step size must be in (0, 1] [-], got {mu!r}")
         if not (isinstance(delta, (int, float)) and math.isfinite(delta) and delta >= 0):
             raise ValueError(f"delta: regularisation must be finite and >= 0 [(state unit/theta unit)^2], got {delta!r}")

@@ -31,6 +31,8 @@ class GPCController(PredictiveController):
     name = "gpc"
 
     def __init__(self, kernels: Kernels, **settings: Any):
+        if not isinstance(kernels, Kernels):
+            raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         if kernels.ny < kernels.nu:
             raise ValueError(
                 f"kernels: GPC needs at least as many controlled outputs as inputs; "

@@ -47,7 +47,10 @@ def spd_solve(ops: Ops, M: Sequence[Scalar], b: Sequence[Scalar], n: int, rel_fl
     trace = M[0]
     for i in range(1, n):
         trace = trace + M[i * n + i]
-    floor = ops.fmax(trace, 0.0) * (rel_floor / n) + 2.2250738585072014e-308
+    # fmax(0, trace), not fmax(trace, 0): a NaN trace then gives the tiny floor in both back ends
+    # (Python's max returns its first argument when the other is NaN, C's fmax the non-NaN one),
+    # so no pivot can be 0 or negative: no ZeroDivisionError or sqrt domain error on NaN input.
+    floor = ops.fmax(0.0, trace) * (rel_floor / n) + 2.2250738585072014e-308
     L = [0.0] * (n * n)
     inv: list[Scalar] = [0.0] * n  # 1 / L[j][j]
     ok: Scalar = True

@@ -70,6 +70,8 @@ class NarmaL2Controller(PredictiveController):
     name = "narma-l2"
 
     def __init__(self, kernels: Kernels, *, expand_about: str = "zero", **settings: Any):
+        if not isinstance(kernels, Kernels):
+            raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         if kernels.ny != kernels.nu:
             raise ValueError(
                 f"kernels: NARMA-L2 needs a square G (as many controlled outputs as inputs); "

@@ -114,6 +114,8 @@ def resolve_tuning(kernels: Kernels, case_tuning: Mapping[str, Any], overrides: 
     out: dict[str, Any] = {"horizon": 1, "iterations": 1, "expand_about": "zero", "gate_sigma": None, "hold_tol": 1e-9, "mu": 0.5, "delta": 1e-7}
     out.update(kernels.manifest.raw.get("tuning", {}))
     for src, what in ((case_tuning, "case tuning"), (overrides, "tuning")):
+        if not isinstance(src, Mapping):
+            raise ValueError(f"{what}: expected a mapping of setting names to values, got {type(src).__name__}")
         for key, value in src.items():
             if key not in TUNING_KEYS:
                 raise ValueError(f"{what}: unknown setting {key!r} (known: {', '.join(TUNING_KEYS)})")
@@ -126,13 +128,17 @@ def resolve_tuning(kernels: Kernels, case_tuning: Mapping[str, Any], overrides: 
 
 
 def _initial_estimate(kernels: Kernels, m0: Sequence[float], x0: Sequence[float]) -> list[float]:
-    """x̂[0] = y[0] when the states are measured directly (H = I), else the scenario's x0."""
+    """x̂[0] = y[0] when the states are measured directly (H = I), else the scenario's x0.
+
+    A reading that is missing or outside the state's declared bounds (a faulty
+    first sample, e.g. 1e300) is replaced by the scenario's x0 for that state.
+    """
     const = kernels.constants("measure")
     nx, nm = kernels.nx, kernels.nm
     off = nm
     H = [const.get(off + i) for i in range(nm * nx)]
     if nm == nx and all(v is not None for v in H) and all(H[j * nm + i] == (1.0 if i == j else 0.0) for i in range(nm) for j in range(nx)):
-        return [m if math.isfinite(m) else x for m, x in zip(m0, x0)]
+        return [m if s.lo <= m <= s.hi else x for m, x, s in zip(m0, x0, kernels.states)]  # NaN fails the test
     return list(x0)
 
 

@@ -37,17 +37,26 @@ def param_function(name: str, spec: Any) -> float | Callable[[float], float]:
     if not isinstance(spec, Mapping) or len(spec) != 1:
         raise ValueError(f"true_params.{name}: expected a number or one of {{'constant', 'sine', 'step', 'ramp'}}, got {spec!r}")
     kind, a = next(iter(spec.items()))
+
+    def num(key: str | None, unit: str) -> float:
+        v = a if key is None else a[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{key or kind} must be a finite number [{unit}], got {v!r}")
+        return float(v)
+
     try:
         if kind == "constant":
-            return float(a)
+            return num(None, "parameter unit")
         if kind == "sine":
-            off, amp, om = float(a["offset"]), float(a["amplitude"]), float(a["omega"])
+            off, amp, om = num("offset", "parameter unit"), num("amplitude", "parameter unit"), num("omega", "rad/s")
             return lambda t: off + amp * math.sin(om * t)
         if kind == "step":
-            b0, b1, ts = float(a["before"]), float(a["after"]), float(a["time"])
+            b0, b1, ts = num("before", "parameter unit"), num("after", "parameter unit"), num("time", "s")
             return lambda t: b1 if t >= ts else b0
         if kind == "ramp":
-            v0, v1, t0, t1 = float(a["from"]), float(a["to"]), float(a["start"]), float(a["end"])
+            v0, v1, t0, t1 = num("from", "parameter unit"), num("to", "parameter unit"), num("start", "s"), num("end", "s")
+            if t1 < t0:
+                raise ValueError(f"end = {t1} [s] must be >= start = {t0} [s]")
             return lambda t: v0 if t <= t0 else v1 if t >= t1 else v0 + (v1 - v0) * (t - t0) / (t1 - t0)
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"true_params.{name}: malformed {kind!r} specification ({exc})") from None
@@ -138,6 +147,12 @@ def _check_reference(ref: np.ndarray, outputs: list[Any], what: str) -> None:
             f"{what}: reference {outputs[j].name} = {ref[i, j]} [{outputs[j].unit}] at sample {i} must be > 0 "
             "(the index J of eq. 45 divides by r)"
         )
+    for j, s in enumerate(outputs):  # a set point the output can never reach (a level above the tank) is a typo
+        bad = np.flatnonzero((ref[:, j] < s.lo) | (ref[:, j] > s.hi))
+        if bad.size:
+            raise ValueError(
+                f"{what}: reference {s.name} = {ref[bad[0], j]} [{s.unit}] at sample {bad[0]} lies outside the output's range [{s.lo}, {s.hi}]"
+            )
 
 
 def scenario_from_manifest(manifest: Manifest, name: str | None = None) -> Scenario:
@@ -151,10 +166,18 @@ def scenario_from_manifest(manifest: Manifest, name: str | None = None) -> Scena
     d = scenarios[name]
     outputs = list(manifest.signals("outputs"))
     names = [s.name for s in outputs]
-    steps = int(d["steps"])
+    steps = d["steps"]
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 3:
+        raise ValueError(f"scenario {name}: steps must be an integer >= 3 [samples], got {steps!r}")
     ref = np.tile(np.asarray(d["reference"]["initial"], float), (steps, 1))
+    if ref.shape != (steps, len(names)):
+        raise ValueError(f"scenario {name}: reference.initial needs {len(names)} values ({', '.join(names)}), got {d['reference']['initial']!r}")
     changes = []
     for t, out, value in sorted(d["reference"].get("changes", []), key=lambda c: c[0]):
+        if out not in names:
+            raise ValueError(f"scenario {name}: reference change at t = {t} s names unknown output {out!r} (outputs: {', '.join(names)})")
+        if not 0 <= float(t) < math.inf:
+            raise ValueError(f"scenario {name}: reference change time must be finite and >= 0 [s], got {t!r}")
         n = int(round(float(t) / manifest.Ts))
         ref[n:, names.index(out)] = float(value)
         changes.append(float(t))

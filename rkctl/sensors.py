@@ -34,20 +34,31 @@ class Sensors:
     """
 
     def __init__(self, channels: Sequence[SignalInfo], noise_std: Mapping[str, float] | None = None, *, seed: int = 0, faults: Sequence[SensorFault] = ()):
+        if isinstance(channels, (str, bytes)) or not all(hasattr(c, "name") and hasattr(c, "unit") for c in channels) or not channels:
+            raise ValueError("channels: expected a non-empty sequence of measurement channels with name and unit (Kernels.measurements)")
         names = [c.name for c in channels]
         self.sigma = [0.0] * len(names)
+        if noise_std is not None and not isinstance(noise_std, Mapping):
+            raise ValueError(f"noise_std: expected a mapping of channel name to sigma [channel unit], got {type(noise_std).__name__}")
         for name, s in (noise_std or {}).items():
             if name not in names:
                 raise ValueError(f"noise_std: unknown measurement channel {name!r} (channels: {', '.join(names)})")
-            s = float(s)
+            raw = s
+            try:
+                s = float(s) if not isinstance(s, bool) else math.nan
+            except (TypeError, ValueError):
+                s = math.nan
             if not math.isfinite(s) or s < 0:
-                raise ValueError(f"noise_std: {name} must be finite and >= 0 [{channels[names.index(name)].unit}], got {s}")
+                raise ValueError(f"noise_std: {name} must be finite and >= 0 [{channels[names.index(name)].unit}], got {raw!r}")
             self.sigma[names.index(name)] = s
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
         self._rng = np.random.default_rng(int(seed))
         self._noisy = [(i, s) for i, s in enumerate(self.sigma) if s > 0]
         self.faults = list(faults)
+        for i, f in enumerate(self.faults):
+            if not callable(f):
+                raise ValueError(f"faults: entry {i} is not callable (expected f(t [s], values) -> values), got {type(f).__name__}")
 
     def measure(self, t: float, m_true: Sequence[float]) -> list[float]:
         """Measured values at time t [s] from the true noise-free measurements."""

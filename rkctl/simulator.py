@@ -79,17 +79,30 @@ class PlantSimulator:
         self.parameter_names = [p.name for p in self.manifest.parameters]
         self._nominal = {p.name: p.value for p in self.manifest.parameters}
         self._params: dict[str, ParamValue] = dict(self._nominal)
+        if params is not None and not isinstance(params, Mapping):
+            raise ValueError(f"params: expected a mapping of parameter names to values or functions of t [s], got {type(params).__name__}")
         for name, value in (params or {}).items():
             if name not in self._nominal:
                 raise ValueError(f"params: unknown parameter {name!r} (known: {', '.join(self.parameter_names)})")
             if not callable(value):
-                v = float(value)
+                try:
+                    v = float(value) if not isinstance(value, bool) else math.nan
+                except (TypeError, ValueError):
+                    v = math.nan
                 if not math.isfinite(v):
-                    raise ValueError(f"params: {name} must be finite, got {value!r}")
+                    unit = next(p.unit for p in self.manifest.parameters if p.name == name)
+                    raise ValueError(f"params: {name} must be a finite number [{unit}] or a function of t [s], got {value!r}")
                 value = v
             self._params[name] = value
         self._x = as_vector(x0, self.nx, "x0", self.states)
-        self.t = float(t0)
+        for i, s in enumerate(self.states):
+            if not s.lo <= self._x[i] <= s.hi:
+                raise ValueError(f"x0: {s.name} = {self._x[i]} [{s.unit}] lies outside its bounds [{s.lo}, {s.hi}]")
+        t = float(t0) if isinstance(t0, (int, float)) and not isinstance(t0, bool) else math.nan
+        if not math.isfinite(t):
+            raise ValueError(f"t0: time of x0 must be a finite number [s], got {t0!r}")
+        self.t = t
+        self.params_at(self.t + 0.5 * self.Ts)  # a parameter function that is broken at the start fails here, not in the loop
 
     @property
     def x(self) -> np.ndarray:
@@ -102,7 +115,8 @@ class PlantSimulator:
             v = self._params[name]
             val = float(v(t)) if callable(v) else v
             if not math.isfinite(val):
-                raise ValueError(f"params: {name}(t={t}) is not finite ({val})")
+                unit = next(p.unit for p in self.manifest.parameters if p.name == name)
+                raise ValueError(f"params: {name}(t={t} s) is not finite ({val}) [{unit}]")
             out.append(val)
         return out
 
