@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.rkctl-installed
 CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
-.PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps
+.PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps faults soak
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
@@ -17,6 +17,8 @@ help:
 	@echo "make compare  RK-NARMA-L2, RK-GPC, PI and NMPC on every case into results/compare/"
 	@echo "make report   the full study (minutes): regenerate docs/reproduction.md and docs/figures/"
 	@echo "make example  build and run the plain-C kernel example"
+	@echo "make faults   the fault benchmark: regenerate docs/faults.md's tables and docs/faults/"
+	@echo "make soak     10^6-sample soak runs of both controllers, object mode and fused C (~2 min)"
 	@echo "make embedded flash/RAM of the C controller library on a Cortex-M4 (docs/embedding.md)"
 	@echo "make embedded-deps  install the Cortex-M4 toolchain, QEMU and valgrind (Debian, as root)"
 
@@ -43,6 +45,14 @@ compare: $(STAMP)
 # Not part of `make test`: runs ~250 closed loops and IPOPT at every sample of several of them.
 report: $(STAMP)
 	$(PY) -m rkctl report --out docs/reproduction.md
+
+# Issue 8: every declared fault, both controllers, nominal and noise cases (~30 s).
+faults: $(STAMP)
+	$(PY) -m rkctl faults --doc docs/faults.md
+
+# The long soaks; `make test` runs the RK-NARMA-L2 ones (object mode and fused C).
+soak: $(STAMP)
+	RKCTL_SOAK=1 $(PY) -m pytest -q tests/test_soak.py
 
 bench: $(STAMP)
 	$(PY) -m bench --out BENCHMARKS.md
