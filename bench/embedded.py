@@ -133,6 +133,24 @@ def _qemu_float(kernels: rkctl.Kernels, build: Path, cases: Path, runs: list[H.C
     return lines
 
 
+def _m4_instructions(build: Path, runs: list[H.CRun], model: str) -> list[str]:
+    """Instructions per step on the emulated Cortex-M4 (QEMU -icount; SysTick calibrated on 100,000 nop)."""
+    ok, why = H.toolchain()
+    if not ok:
+        return [f"Cortex-M4 instruction counts: not measured ({why})."]
+    only = [r for r in runs if r.case == "nominal"]
+    cases = H.write_cases(build / "m4bench" / "cases.h", only)
+    H.make("m4-bench", build / "m4bench", cases, model=model)
+    lines = ["| casadi_real | " + " | ".join(f"{r.controller} [instructions/step]" for r in only) + " |",
+             "|---|" + "---:|" * len(only)]
+    for v in ("double", "float"):
+        out = H.run_qemu(build / "m4bench" / f"m4-{v}" / "bench_step.elf", icount=True, timeout=1800).stdout.splitlines()
+        per_tick = 100_000 / float(out[0].split()[1])
+        ticks = {ln.split()[0]: float(ln.split()[1]) for ln in out[1:] if ln.strip()}
+        lines.append(f"| {v} | " + " | ".join(f"{ticks[r.name] * per_tick:,.0f}" for r in only) + " |")
+    return lines
+
+
 def _size_lines(build: Path, model: str) -> list[str]:
     ok, why = H.toolchain()
     if not ok:
@@ -174,6 +192,7 @@ def run(model: str = "tts") -> str:
             one[ctl] = _callgrind_ir(sub, cg_cases, build_fn, 2 * len(only[0].ref))  # record pass + one replay
         sizes = _size_lines(build, model)
         qemu = _qemu_float(kernels, build, cases, runs, model)
+        m4_insn = _m4_instructions(build, runs, model)
     lines = [
         "## Embedded controller step (issue 6)",
         "",
@@ -202,6 +221,13 @@ def run(model: str = "tts") -> str:
         "stack: generated step + library step + wrapper, from -fstack-usage). Double is software floating point on this FPU.",
         "",
         *sizes,
+        "",
+        "Instructions per step executed on the emulated Cortex-M4 (QEMU `-icount shift=0`: one virtual ns per instruction,",
+        "read with SysTick and calibrated on 100,000 `nop`; TTS-A nominal replay). Instructions, not cycles: QEMU models no",
+        "timing, and on silicon VDIV/VSQRT take 14 cycles and flash adds wait states; double is software floating point here",
+        "(newlib's bit-by-bit sqrt dominates), so use casadi_real = float on an M4F.",
+        "",
+        *m4_insn,
         "",
         *qemu,
         "",

@@ -7,6 +7,7 @@
 #   make -C embedded host-api asan-api SCRIPT=...   API checks (settings, misuse, bad inputs)
 #   make -C embedded m4-double m4-float CASES=...   ELF files for QEMU mps2-an386
 #   make -C embedded bench CASES=...      host timing of the step
+#   make -C embedded m4-bench CASES=...   instruction count of the step on QEMU (-icount)
 #
 # CASES (the closed-loop runs) and SCRIPT (a sequence of bad inputs) are headers
 # written by embedded/harness.py (the pytest tests and `make bench` do that). Nothing is built into the source tree:
@@ -35,7 +36,7 @@ TEST_DEFS  := $(CTRL_DEFS) -Itest -I$(dir $(CASES)) -DRKCTL_CASES_HEADER='"$(not
 LIB_SRC  := rkctl_ctrl.c $(GEN)/$(MODEL)_ctrl.c
 DEPS     := rkctl_ctrl.h $(LIB_SRC) $(GEN)/$(MODEL)_ctrl.h
 
-.PHONY: all host asan host-api asan-api m4-double m4-float size bench check-strict clean
+.PHONY: all host asan host-api asan-api m4-double m4-float m4-bench size bench check-strict clean
 
 all: size
 
@@ -106,6 +107,12 @@ $(BUILD)/m4-$(1)/closed_loop.elf: $(BUILD)/m4-$(1)/lib.stamp test/closed_loop.c 
 	$(ARM_CC) $(M4) --specs=rdimon.specs -nostartfiles -Wl,--gc-sections -Ttarget/mps2_an386.ld \
 	  $$(@D)/startup.o $$(@D)/closed_loop.o $$(@D)/rkctl_ctrl.o $$(@D)/ctrl.o $$(@D)/plant_sim.o $$(@D)/plant.o \
 	  -lm -lc -lrdimon -o $$@
+
+$(BUILD)/m4-$(1)/bench_step.elf: $(BUILD)/m4-$(1)/closed_loop.elf test/bench_step.c
+	$(ARM_CC) $(STRICT) $(ARM_FLAGS) $(2) $(TEST_DEFS) -DBENCH_SYSTICK -c test/bench_step.c -o $$(@D)/bench_step.o
+	$(ARM_CC) $(M4) --specs=rdimon.specs -nostartfiles -Wl,--gc-sections -Ttarget/mps2_an386.ld \
+	  $$(@D)/startup.o $$(@D)/bench_step.o $$(@D)/rkctl_ctrl.o $$(@D)/ctrl.o $$(@D)/plant_sim.o $$(@D)/plant.o \
+	  -lm -lc -lrdimon -o $$@
 endef
 
 $(eval $(call m4_prog,double,))
@@ -113,6 +120,7 @@ $(eval $(call m4_prog,float,-Dcasadi_real=float))
 
 m4-double: $(BUILD)/m4-double/closed_loop.elf
 m4-float: $(BUILD)/m4-float/closed_loop.elf
+m4-bench: $(BUILD)/m4-double/bench_step.elf $(BUILD)/m4-float/bench_step.elf
 
 # Flash and RAM of the controller library on a Cortex-M4 (no test program, no libc):
 # text+data go to flash, data+bss to RAM; the controller struct itself is the

@@ -165,9 +165,14 @@ def run_host(exe: Path, *, wrapper: Sequence[str] = (), timeout: float = 600, en
     return subprocess.run([*wrapper, str(exe)], capture_output=True, text=True, timeout=timeout, env=env)
 
 
-def run_qemu(elf: Path, *, timeout: float = 600) -> subprocess.CompletedProcess:
-    """Run a Cortex-M4 ELF on QEMU's mps2-an386 board; semihosting carries stdout."""
+def run_qemu(elf: Path, *, timeout: float = 600, icount: bool = False) -> subprocess.CompletedProcess:
+    """Run a Cortex-M4 ELF on QEMU's mps2-an386 board; semihosting carries stdout.
+
+    ``icount``: ``-icount shift=0``, the virtual clock advances one step per
+    executed instruction (for ``bench_step.elf``'s instruction counts).
+    """
     cmd = ["qemu-system-arm", "-M", QEMU_MACHINE, "-nographic", "-monitor", "none", "-serial", "none",
+           *(["-icount", "shift=0"] if icount else []),
            "-semihosting-config", "enable=on,target=native", "-kernel", str(elf)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
 

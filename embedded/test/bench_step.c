@@ -8,11 +8,19 @@
  *
  * With ROUNDS = 1 it is the workload for callgrind's instruction count
  * (--toggle-collect=<model>_narma_l2_step).
+ *
+ * Built with -DBENCH_SYSTICK for a Cortex-M (QEMU mps2-an386), it counts SysTick
+ * ticks (processor clock) instead, one round, and first prints
+ * "calibration <ticks for 100000 nop>"; under `qemu -icount shift=0` the
+ * virtual clock advances one step per instruction, so ticks * 100000 / calibration
+ * is the number of instructions executed (not cycles: QEMU models no timing).
  */
+#ifndef BENCH_SYSTICK
 #define _POSIX_C_SOURCE 199309L
+#include <time.h>
+#endif
 #include <stdio.h>
 #include <stdlib.h>
-#include <time.h>
 
 #include "plant_sim.h"
 #include "rkctl_ctrl.h"
@@ -39,11 +47,32 @@ typedef int (*step_fn)(ctrl_t *, const casadi_real *, const casadi_real *, casad
 static ctrl_t ctrl;
 static casadi_real M[MAX_STEPS][RKCTL_NM], R[MAX_STEPS][RKCTL_K * RKCTL_NY];
 
+#ifdef BENCH_SYSTICK
+#define SYST_CSR (*(volatile unsigned long *)0xE000E010ul)
+#define SYST_RVR (*(volatile unsigned long *)0xE000E014ul)
+#define SYST_CVR (*(volatile unsigned long *)0xE000E018ul)
+static unsigned long ticks_hi; /* 24-bit down-counter unwrapped by polling often enough */
+static unsigned long last_cvr;
+static double now_ns(void) { /* SysTick ticks, not ns */
+  unsigned long v = SYST_CVR;
+  ticks_hi += (last_cvr - v) & 0xFFFFFFul;
+  last_cvr = v;
+  return (double)ticks_hi;
+}
+static void timer_start(void) {
+  SYST_RVR = 0xFFFFFFul;
+  SYST_CVR = 0;
+  SYST_CSR = 5; /* enable, processor clock, no interrupt */
+  last_cvr = SYST_CVR;
+  ticks_hi = 0;
+}
+#else
 static double now_ns(void) {
   struct timespec t;
   clock_gettime(CLOCK_MONOTONIC, &t);
   return (double)t.tv_sec * 1e9 + (double)t.tv_nsec;
 }
+#endif
 
 static int cmp(const void *a, const void *b) {
   double d = *(const double *)a - *(const double *)b;
@@ -73,9 +102,21 @@ static step_fn pick(int gpc) {
 #endif
 }
 
+#ifdef BENCH_SYSTICK
+int main(void) {
+  int rounds = 1, c;
+  static double t[1000];
+  double c0;
+  volatile int k;
+  timer_start();
+  c0 = now_ns();
+  for (k = 0; k < 100; ++k) __asm volatile(".rept 1000\n\tnop\n\t.endr" ::: "memory");
+  printf("calibration %.0f\n", now_ns() - c0); /* 100,000 nop (+ ~0.5 % loop) */
+#else
 int main(int argc, char **argv) {
   int rounds = argc > 1 ? atoi(argv[1]) : 15, c;
   static double t[1000];
+#endif
   if (rounds < 1 || rounds > 1000) return 2;
   for (c = 0; c < CASES_NRUNS; ++c) {
     const case_run *cr = &CASES[c];
@@ -109,6 +150,9 @@ int main(int argc, char **argv) {
       for (n = 0; n < N; ++n) {
         step(&ctrl, M[n], R[n], u);
         sink += (double)u[0];
+#ifdef BENCH_SYSTICK
+        (void)now_ns(); /* unwrap the counter every step */
+#endif
       }
       t[rd] = (now_ns() - t0) / N;
     }
