@@ -221,7 +221,7 @@ def test_cortex_m4_size_report(build, toolchain):
         total = re.search(r"^\s*(\d+)\s+(\d+)\s+(\d+)\s+\d+\s+\w+\s+\(TOTALS\)", block, re.M)
         assert total, block
         assert int(total.group(1)) > 1000 and int(total.group(2)) == 0 and int(total.group(3)) == 0  # code only, no static data
-        assert re.search(r"controller struct \(tts_ctrl, static RAM\): \d+ bytes", block)
+        assert re.search(r"RAM: controller struct \(tts_ctrl, static\) \d+ bytes", block)
         assert "tts_ctrl_narma_l2" in block and "tts_ctrl_gpc" in block
 
 
