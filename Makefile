@@ -48,7 +48,7 @@ report: $(STAMP)
 
 # Issue 8: every declared fault, both controllers, nominal and noise cases (~30 s).
 faults: $(STAMP)
-	$(PY) -m rkctl faults --doc docs/faults.md
+	$(PY) -m rkctl faults --case nominal --case noise --doc docs/faults.md
 
 # The long soaks; `make test` runs the RK-NARMA-L2 ones (object mode and fused C).
 soak: $(STAMP)

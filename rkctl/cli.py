@@ -126,7 +126,7 @@ def _parser() -> _Parser:
     model_arg(flt)
     flt.add_argument("--list", action="store_true", help="list the declared faults and exit")
     flt.add_argument("--doc", default="docs/faults.md", help="document whose marked table block is rewritten; figures go to <its folder>/faults/")
-    flt.add_argument("--case", action="append", default=None, help="case to run, repeatable (default: nominal and noise)")
+    flt.add_argument("--case", action="append", default=None, help="case to run, repeatable (default: every case of the scenario)")
     flt.add_argument("--steps", type=_positive_int, default=None, help="number of samples per run")
     flt.add_argument("--no-extended", action="store_true", help="skip the reruns with the faulted parameter added to theta")
     flt.add_argument("--quiet", action="store_true")
@@ -240,7 +240,7 @@ def _cmd_faults(args: argparse.Namespace) -> int:
             print(f"model {args.model!r} declares no faults", file=sys.stderr)
         return 0
     say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", file=sys.stderr))
-    runs = write_fault_report(args.doc, args.model, cases=args.case or ("nominal", "noise"), steps=args.steps, extended=not args.no_extended, progress=say)
+    runs = write_fault_report(args.doc, args.model, cases=args.case, steps=args.steps, extended=not args.no_extended, progress=say)
     print(f"faults: {len(runs)} runs; table in {args.doc}, figures and faults.json in {Path(args.doc).parent / 'faults'}")
     return 0
 

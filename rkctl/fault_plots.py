@@ -18,10 +18,11 @@ def plot_fault(runs: Sequence["FaultRun"], baseline: Sequence["FaultRun"], path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .fault_report import CONTROLLER_LABEL, TOL
+    from .fault_report import CONTROLLER_LABEL, TOL, length_scale
 
     f = runs[0].fault
     k = runs[0].result.kernels
+    scale, unit = length_scale(k)
     fig, axes = plt.subplots(3, 2, figsize=(10, 7.5), sharex=True)
     styles = {"narma-l2": dict(lw=1.3), "gpc": dict(lw=1.0, ls="--")}
     for fr in baseline[:1]:
@@ -32,7 +33,7 @@ def plot_fault(runs: Sequence["FaultRun"], baseline: Sequence["FaultRun"], path:
         d, lab, st = fr.result.data, CONTROLLER_LABEL.get(fr.controller, fr.controller), styles.get(fr.controller, {})
         for j in range(min(2, k.ny)):
             axes[0][j].plot(d["t"], d["y"][:, j], label=lab, **st)
-            axes[1][j].plot(d["t"], 1e3 * (d["r"][:, j] - d["y"][:, j]), label=lab, **st)
+            axes[1][j].plot(d["t"], scale * (d["r"][:, j] - d["y"][:, j]), label=lab, **st)
         for j in range(min(2, k.nu)):
             axes[2][0].plot(d["t"], d["u"][:, j], label=f"{k.inputs[j].name}, {lab}", **st)
         axes[2][1].plot(d["t"], d["theta_hat"][:, 0], label=f"estimate, {lab}", **st)
@@ -44,8 +45,8 @@ def plot_fault(runs: Sequence["FaultRun"], baseline: Sequence["FaultRun"], path:
             axes[0][j].plot(d0["t"], d0["m"][:, j], ".", ms=1.5, color="tab:red", alpha=0.5, label="measured (faulty)")
         axes[0][j].set_ylabel(f"{s.name} [{s.unit}]")
         axes[0][j].set_title(f"({'ab'[j]}) {s.name}: {s.description}", fontsize=9)
-        axes[1][j].axhspan(-1e3 * TOL, 1e3 * TOL, color="tab:green", alpha=0.12, label="±5 mm")
-        axes[1][j].set_ylabel(f"r{j + 1} − {s.name} [m{s.unit}]")
+        axes[1][j].axhspan(-scale * TOL, scale * TOL, color="tab:green", alpha=0.12, label=f"±{scale * TOL:g} {unit}")
+        axes[1][j].set_ylabel(f"r{j + 1} − {s.name} [{unit}]")
         axes[1][j].set_title(f"({'cd'[j]}) tracking error of {s.name}", fontsize=9)
     axes[2][0].axhline(k.inputs[0].hi, color="r", lw=0.6, ls=":")
     axes[2][0].set_ylabel(f"u [{k.inputs[0].unit}]")

@@ -7,15 +7,15 @@ writes the table between the markers ``<!-- fault-table:begin -->`` and
 ``<!-- fault-table:end -->`` of the document, and the figures next to it.
 Every number in the table comes from that run.
 
-Measures (output units; TTS: m, printed in mm):
+Measures (output units; levels in m are printed in mm):
 
 - J of eq. (45) over the whole run (y = true levels).
 - Maximum error: max over outputs of |r − y| at the *checked* samples, i.e.
   from the fault onset t_f on, leaving out the ``settle`` = 60 s after each
   set-point change (a set-point transient is not a fault effect; the same
   convention as :func:`rkctl.metrics.tracking_after_steps`).
-- Back within 5 mm: the time from t_f to the first checked sample after the
-  last checked sample with an error above 5 mm; "not recovered" when the
+- Back within ``tol`` (5 mm by default): the time from t_f to the first checked
+  sample after the last checked sample with an error above ``tol``; "not recovered" when the
   last checked sample is still above; 0 when the error never left the band.
   When the last excursion runs into a set-point change, the next checked
   sample is 60 s after that change, so the time is an upper bound.
@@ -41,10 +41,11 @@ from .kernels import Kernels
 from .metrics import performance_index
 from .models import load
 from .runner import RunConfig, RunResult, run_closed_loop
+from .scenario import scenario_from_manifest
 
 __all__ = ["fault_response", "FaultRun", "run_fault_benchmark", "extended_theta_runs", "fault_table", "write_fault_report", "TOL", "SETTLE", "CONTROLLER_LABEL"]
 
-TOL = 5e-3  #: recovery band [output units] (5 mm for the TTS)
+TOL = 5e-3  #: default recovery band [output units] (issue 8: 5 mm for tank levels)
 SETTLE = 60.0  #: samples this long after a set-point change are not checked [s]
 BEGIN, END = "<!-- fault-table:begin -->", "<!-- fault-table:end -->"
 CONTROLLER_LABEL = {"narma-l2": "RK-NARMA-L2", "gpc": "RK-GPC"}
@@ -110,26 +111,28 @@ class FaultRun:
         return self.fault.name if self.fault else "none (baseline)"
 
 
-def _measure(res: RunResult, fault: Fault | None, t_fault: float, n_theta: int | None = None) -> tuple[float, float, dict[str, Any]]:
+def _measure(res: RunResult, fault: Fault | None, t_fault: float, n_theta: int | None = None, tol: float = TOL) -> tuple[float, float, dict[str, Any]]:
     d, k = res.data, res.kernels
     th = slice(0, n_theta)
     J = performance_index(d["r"], d["y"], d["u"], k.u_hi, d["theta_true"][:, th], d["theta_hat"][:, th])
-    return J["J"], J["J_theta"], fault_response(d["t"], d["r"], d["y"], t_fault, res.scenario.changes)
+    return J["J"], J["J_theta"], fault_response(d["t"], d["r"], d["y"], t_fault, res.scenario.changes, tol=tol)
 
 
 def run_fault_benchmark(
     model: str = "tts",
     *,
-    case: str = "nominal",
+    case: str | None = None,
     controllers: Sequence[str] = ("narma-l2", "gpc"),
     faults: Sequence[str] | None = None,
     steps: int | None = None,
     kernels: Kernels | None = None,
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
+    tol: float = TOL,
 ) -> list[FaultRun]:
-    """Baseline and every declared fault (or ``faults``) for each controller."""
+    """Baseline and every declared fault (or ``faults``) for each controller, in ``case`` (default: the scenario's first)."""
     k = kernels if kernels is not None else load(model, cache_dir=cache_dir)
+    case = case or next(iter(scenario_from_manifest(k.manifest).cases))
     declared = declared_faults(k.manifest)
     names = sorted(declared, key=lambda n: list(KINDS).index(declared[n].kind)) if faults is None else list(faults)
     unknown = [n for n in names if n not in declared]
@@ -143,7 +146,7 @@ def run_fault_benchmark(
                 progress(f"{name or 'baseline'} / {ctrl}")
             res = run_closed_loop(RunConfig(model=model, controller=ctrl, case=case, steps=steps, fault=name), kernels=k, cache_dir=cache_dir)
             f = declared[name] if name else None
-            J, Jt, resp = _measure(res, f, f.time if f else onset)
+            J, Jt, resp = _measure(res, f, f.time if f else onset, tol=tol)
             runs.append(FaultRun(f, ctrl, res, J, Jt, resp))
     return runs
 
@@ -151,7 +154,7 @@ def run_fault_benchmark(
 def extended_theta_runs(
     model: str = "tts",
     *,
-    case: str = "nominal",
+    case: str | None = None,
     controllers: Sequence[str] = ("narma-l2", "gpc"),
     faults: Sequence[str] | None = None,
     steps: int | None = None,
@@ -159,6 +162,7 @@ def extended_theta_runs(
     work_dir: str | Path,
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
+    tol: float = TOL,
 ) -> list[FaultRun]:
     """Parameter/actuator faults outside θ, rerun with kernels generated for θ + the faulted parameter.
 
@@ -168,6 +172,7 @@ def extended_theta_runs(
     from codegen import generate, load_plant
 
     k = kernels if kernels is not None else load(model, cache_dir=cache_dir)
+    case = case or next(iter(scenario_from_manifest(k.manifest).cases))
     declared = declared_faults(k.manifest)
     names = list(declared) if faults is None else list(faults)
     base_theta = list(k.theta_names)
@@ -190,37 +195,43 @@ def extended_theta_runs(
             cfg = RunConfig(model=str(folder), controller=ctrl, case=case, steps=steps, fault=name)
             with np.errstate(divide="ignore", invalid="ignore"):  # the run's own J divides by a true S_leak = 0
                 res = run_closed_loop(cfg, kernels=kx, cache_dir=cache_dir)
-            J, Jt, resp = _measure(res, f, f.time, n_theta=len(base_theta))
+            J, Jt, resp = _measure(res, f, f.time, n_theta=len(base_theta), tol=tol)
             runs.append(FaultRun(f, ctrl, res, J, Jt, resp, theta=", ".join(theta)))
     return runs
 
 
 # --------------------------------------------------------------------------- table
-def _mm(v: float) -> str:
-    return f"{1e3 * v:.1f}"
+def length_scale(k: Kernels) -> tuple[float, str]:
+    """(factor, unit) to print output errors: mm for outputs in m, else the outputs' own unit."""
+    units = {s.unit for s in k.outputs}
+    if units == {"m"}:
+        return 1e3, "mm"
+    return 1.0, units.pop() if len(units) == 1 else "output units"
 
 
-def _recovery(resp: dict[str, Any]) -> str:
+def _recovery(resp: dict[str, Any], f: float, unit: str) -> str:
     if resp["never_left"]:
         return "0 (never left)"
     if resp["recovery_s"] is None:
-        return f"not recovered ({_mm(resp['end_error'])} mm at the end)"
+        return f"not recovered ({f * resp['end_error']:.1f} {unit} at the end)"
     return f"{resp['recovery_s']:.0f} s"
 
 
-def fault_table(runs: Sequence[FaultRun], *, extended: bool = False) -> str:
+def fault_table(runs: Sequence[FaultRun], *, extended: bool = False, tol: float = TOL) -> str:
     """Markdown table of the runs (one row per fault and controller)."""
     k = runs[0].result.kernels
     th = k.theta_info[0]
+    f, unit = length_scale(k)
     head = ["fault", "kind", "controller"] + (["estimated θ"] if extended else [])
-    head += ["J", "J_θ", "max error [mm]", "back within 5 mm", f"final {th.name} estimate (true)", "final estimate of the faulted parameter (true)" if extended else "inputs at a bound [%]"]
+    head += ["J", "J_θ", f"max error [{unit}]", f"back within {f * tol:g} {unit}", f"final {th.name} estimate (true)",
+             "final estimate of the faulted parameter (true)" if extended else "inputs at a bound [%]"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for fr in runs:
         d = fr.result.data
         row = [fr.label, fr.fault.kind if fr.fault else "-", CONTROLLER_LABEL.get(fr.controller, fr.controller)]
         if extended:
             row.append(fr.theta)
-        row += [f"{fr.J:.3f}", f"{fr.J_theta:.3f}", _mm(fr.response["max_error"]), _recovery(fr.response),
+        row += [f"{fr.J:.3f}", f"{fr.J_theta:.3f}", f"{f * fr.response['max_error']:.1f}", _recovery(fr.response, f, unit),
                 f"{d['theta_hat'][-1, 0]:.3f} ({d['theta_true'][-1, 0]:.3f})"]
         if extended:
             j = fr.result.kernels.theta_names.index(fr.fault.target)
@@ -255,13 +266,14 @@ def write_fault_report(
     doc: str | Path,
     model: str = "tts",
     *,
-    cases: Sequence[str] = ("nominal", "noise"),
+    cases: Sequence[str] | None = None,
     steps: int | None = None,
     extended: bool = True,
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> list[FaultRun]:
-    """Run the benchmark for each case; figures into ``<doc folder>/faults/``, tables into ``doc``.
+    """Run the benchmark for each case (default: every case of the scenario); figures into
+    ``<doc folder>/faults/``, tables into ``doc``.
 
     Only the part of ``doc`` between the markers is replaced (a missing
     ``doc`` is created with just the markers); the raw numbers also go to
@@ -275,6 +287,7 @@ def write_fault_report(
     text = doc.read_text() if doc.exists() else f"# Faults\n\n{BEGIN}\n{END}\n"
     _replace_block(text, "")  # fail before the runs if the markers are missing
     k = load(model, cache_dir=cache_dir)
+    cases = list(cases) if cases else list(scenario_from_manifest(k.manifest).cases)
     fig_dir = doc.parent / "faults"
     parts, every = [], []
     with tempfile.TemporaryDirectory(prefix="rkctl-faults-") as tmp:
@@ -303,10 +316,12 @@ def write_fault_report(
             if ext:
                 parts += [f"Parameter and actuator faults with the faulted parameter added to θ (case `{case}`; J counts only "
                           f"{', '.join(k.theta_names)}, as above):", "", fault_table(ext, extended=True), ""]
-    head = (f"Generated by `make faults` (`rkctl faults --doc {doc.as_posix()}`). Max error and recovery over the samples from "
-            f"the fault onset on, without the {SETTLE:.0f} s after each set-point change; band ±{1e3 * TOL:.0f} mm.")
+    f, unit = length_scale(k)
+    cmd = " ".join(["rkctl faults", *(f"--case {c}" for c in cases), f"--doc {doc.as_posix()}"])
+    head = (f"Generated by `make faults` (`{cmd}`). Max error and recovery over the samples from "
+            f"the fault onset on, without the {SETTLE:.0f} s after each set-point change; band ±{f * TOL:g} {unit}.")
     doc.parent.mkdir(parents=True, exist_ok=True)
     doc.write_text(_replace_block(text, "\n".join([head, "", *parts])))
     rows = [{"case": fr.result.config.case, **_json_row(fr)} for fr in every]
-    (fig_dir / "faults.json").write_text(json.dumps({"model": k.model, "tol_m": TOL, "settle_s": SETTLE, "runs": rows}, indent=1, allow_nan=False) + "\n")
+    (fig_dir / "faults.json").write_text(json.dumps({"model": k.model, "tol": TOL, "settle_s": SETTLE, "runs": rows}, indent=1, allow_nan=False) + "\n")
     return every

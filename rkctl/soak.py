@@ -44,7 +44,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .ekf import RKEKF
+from .ekf import RKEKF, as_covariance
 from .estimator import RKEstimator
 from .kernels import Kernels
 from .models import load
@@ -99,6 +99,7 @@ class SoakReport:
     not_pd_samples: int = 0
     min_cholesky_pivot: float = math.inf
     max_P_diagonal: float = 0.0
+    P_bound: float = math.inf  #: what "bounded" means: max(P0 diagonal, (largest state range)²)
     P_eig_min: float = math.inf
     P_eig_max: float = 0.0
     theta_min: list[float] = field(default_factory=list)
@@ -140,7 +141,7 @@ class SoakReport:
             return None
         return self.rss_at_end_bytes - self.rss_after_warmup_bytes
 
-    def problems(self, *, max_traced_growth: int = 16 * 1024, max_block_growth: int = 200, max_rss_growth: int = 4 * 2**20, max_P: float = 1.0) -> list[str]:
+    def problems(self, *, max_traced_growth: int = 16 * 1024, max_block_growth: int = 200, max_rss_growth: int = 4 * 2**20, max_P: float | None = None) -> list[str]:
         """What went wrong, one line each (empty: the soak passed).
 
         Parameters
@@ -151,14 +152,16 @@ class SoakReport:
             Allowed growth of CPython's allocated blocks over the whole run (after the warm-up).
         max_rss_growth : int
             Allowed growth of the resident set size over the whole run [bytes].
-        max_P : float
-            Bound on the diagonal of P [state unit²] (1 m² for levels in [0, 0.6] m is far beyond plausible).
+        max_P : float, optional
+            Bound on the diagonal of P [state unit²] (default :attr:`P_bound`: a variance above the
+            squared range of a state means the filter has lost it).
         """
         out = []
         if self.nonfinite_samples:
             out.append(f"{self.nonfinite_samples} samples with a non-finite value (first at n = {self.first_nonfinite})")
         if self.not_pd_samples:
             out.append(f"P not positive definite in {self.not_pd_samples} samples")
+        max_P = self.P_bound if max_P is None else max_P
         if not self.max_P_diagonal <= max_P:
             out.append(f"P diagonal reached {self.max_P_diagonal:.3g} > {max_P:.3g}")
         if self.theta_out_of_bounds:
@@ -190,7 +193,7 @@ def soak(
     model: str = "tts",
     *,
     controller: str = "narma-l2",
-    case: str = "noise",
+    case: str | None = None,
     samples: int = 10**6,
     seed: int = 0,
     kernels: Kernels | None = None,
@@ -206,7 +209,8 @@ def soak(
     Parameters
     ----------
     model, controller, case, seed
-        As in :class:`rkctl.runner.RunConfig` (tuning: the plant's, with the case's overrides).
+        As in :class:`rkctl.runner.RunConfig` (tuning: the plant's, with the case's overrides);
+        default case: the scenario's first with measurement noise (else its first).
     samples : int
         Number of samples (>= 1).
     warmup : int
@@ -239,6 +243,8 @@ def soak(
     k = kernels if kernels is not None else load(model, cache_dir=cache_dir)
     man = k.manifest
     sc = scenario_from_manifest(man)
+    if case is None:
+        case = next((c.name for c in sc.cases.values() if any(v > 0 for v in c.noise_std.values())), next(iter(sc.cases)))
     cs = sc.case(case)
     st = resolve_tuning(k, cs.tuning, {})
     K = k.check_horizon(st["horizon"])
@@ -256,6 +262,9 @@ def soak(
     trace_from = samples - trace_window if trace_window else -1
     trace_base = trace_from + trace_window // 5 if trace_window else -1
     th_min, th_max = [math.inf] * nth, [-math.inf] * nth
+    spans = [s.hi - s.lo for s in k.states if math.isfinite(s.hi - s.lo)]
+    P0 = np.array(as_covariance(st["P0"], nx, "P0", "state unit^2")).reshape(nx, nx)
+    rep.P_bound = max(float(P0.diagonal().max()), max(spans, default=1.0) ** 2)
     Ts = k.Ts
 
     u_prev = list(sc.u_init)

@@ -28,6 +28,7 @@ def _assert_clean(rep: SoakReport, samples: int) -> None:
     # the numbers behind the verdict, against independent expectations
     assert rep.nonfinite_samples == 0 and rep.first_nonfinite is None
     assert rep.not_pd_samples == 0 and rep.min_cholesky_pivot > 0
+    assert rep.P_bound == pytest.approx(0.6**2) and rep.max_P_diagonal <= rep.P_bound  # levels span [0, 0.6] m
     assert 0 < rep.P_eig_min <= rep.P_eig_max <= 1e-6 + 1e-18  # P0 = (1 mm)^2 I is the largest P ever seen
     assert all(0.05 <= lo <= hi <= 1.5 for lo, hi in zip(rep.theta_min, rep.theta_max))
     assert rep.u_out_of_bounds == 0 and rep.fallback_samples == 0
@@ -105,7 +106,7 @@ def test_soak_detects_a_leak(kernels, monkeypatch):
 
 def test_soak_detects_nonfinite_and_bounds():
     """The verdict lists each violated invariant."""
-    rep = SoakReport("tts", "narma-l2", "noise", 10, 0, nonfinite_samples=2, first_nonfinite=7, not_pd_samples=1, max_P_diagonal=2.0,
+    rep = SoakReport("tts", "narma-l2", "noise", 10, 0, nonfinite_samples=2, first_nonfinite=7, not_pd_samples=1, max_P_diagonal=2.0, P_bound=1.0,
                      theta_out_of_bounds=3, u_out_of_bounds=1, fallback_samples=1)
     text = " | ".join(rep.problems())
     for word in ("non-finite value (first at n = 7)", "not positive definite", "P diagonal reached 2", "theta outside", "u outside", "replaced by the previous"):
