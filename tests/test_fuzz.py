@@ -309,6 +309,23 @@ def _harness_source(manifest: dict, headers: list[str]) -> tuple[str, int]:
     return "\n".join(out) + "\n", width
 
 
+SANITIZE = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-g", "-O0", "-fno-omit-frame-pointer",
+            "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
+
+
+@pytest.mark.parametrize("body,report", [
+    ("double a[4] = {0}; volatile int i = 4; const double *p = a; printf(\"%g\\n\", p[i]);", "AddressSanitizer: stack-buffer-overflow"),
+    ("volatile int x = INT_MAX; printf(\"%d\\n\", x + 1);", "runtime error"),
+])
+def test_sanitizers_catch_a_planted_bug(cc, tmp_path, body, report):
+    """The harness's flags really detect an out-of-bounds read and a signed overflow here."""
+    (tmp_path / "bug.c").write_text(f"#include <limits.h>\n#include <stdio.h>\nint main(void) {{ {body} return 0; }}\n")
+    done = subprocess.run([cc, *SANITIZE, str(tmp_path / "bug.c"), "-o", str(tmp_path / "bug")], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    run = subprocess.run([str(tmp_path / "bug")], capture_output=True, text=True, timeout=60)
+    assert run.returncode != 0 and report in run.stderr
+
+
 @pytest.fixture(scope="module")
 def sanitized_harness(cc, tmp_path_factory):
     import json
@@ -322,9 +339,7 @@ def sanitized_harness(cc, tmp_path_factory):
     d = tmp_path_factory.mktemp("asan")
     (d / "harness.c").write_text(src)
     exe = d / "harness"
-    flags = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-g", "-O0", "-fno-omit-frame-pointer",
-             "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
-    cmd = [cc, *flags, "-I", str(gen), str(d / "harness.c"), *[str(gen / manifest["sources"][g]["c"]) for g in groups], "-lm", "-o", str(exe)]
+    cmd = [cc, *SANITIZE, "-I", str(gen), str(d / "harness.c"), *[str(gen / manifest["sources"][g]["c"]) for g in groups], "-lm", "-o", str(exe)]
     done = subprocess.run(cmd, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     return exe, width
