@@ -1,0 +1,241 @@
+/*
+ * Fused controller steps of plant 'quadruple_tank': EKF + estimator + controller + correction + safety in one call (K = 1, 1 Gauss-Newton iteration(s)). Use with embedded/rkctl_ctrl.h.
+ *
+ * GENERATED FILE - DO NOT EDIT. Produced by rkctl codegen 0.1.0 with CasADi 3.8.2
+ * from the plant declaration codegen/plants/quadruple_tank.py. Regenerate with `make codegen`.
+ *
+ * Every exported symbol starts with 'quadruple_tank_'. All arrays are dense,
+ * column-major doubles (casadi_real; define casadi_real=float for single
+ * precision). No dynamic allocation; work sizes are the _SZ_* macros.
+ */
+
+#ifndef QUADRUPLE_TANK_CTRL_H
+#define QUADRUPLE_TANK_CTRL_H
+
+
+#include <math.h> /* INFINITY, NAN in the defaults below */
+
+/* Sizes. */
+#define QUADRUPLE_TANK_CTRL_NX 4
+#define QUADRUPLE_TANK_CTRL_NU 2
+#define QUADRUPLE_TANK_CTRL_NY 2
+#define QUADRUPLE_TANK_CTRL_NM 2
+#define QUADRUPLE_TANK_CTRL_NTHETA 1
+#define QUADRUPLE_TANK_CTRL_K 1 /* prediction horizon [samples], fixed in the generated step */
+#define QUADRUPLE_TANK_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
+#define QUADRUPLE_TANK_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
+#define QUADRUPLE_TANK_CTRL_TS 1.0 /* sample time [s] */
+#define QUADRUPLE_TANK_CTRL_NP 34 /* length of the settings vector p */
+#define QUADRUPLE_TANK_CTRL_NSTATUS 9 /* length of the status output */
+
+/* Layout of the settings vector p (offset, then length): */
+#define QUADRUPLE_TANK_CTRL_P_Q 0 /* 16: EKF process noise covariance (symmetric) [(cm)^2] */
+#define QUADRUPLE_TANK_CTRL_P_R 16 /* 2: EKF measurement noise variances (> 0) [(V)^2] */
+#define QUADRUPLE_TANK_CTRL_P_MEAS_LO 18 /* 2: plausible measurement range, lower end (a value below is rejected) [V] */
+#define QUADRUPLE_TANK_CTRL_P_MEAS_HI 20 /* 2: plausible measurement range, upper end [V] */
+#define QUADRUPLE_TANK_CTRL_P_GATE2 22 /* 1: squared innovation gate [standard deviations^2]; inf = no gate [-] */
+#define QUADRUPLE_TANK_CTRL_P_MU 23 /* 1: estimator step size in (0, 1] [-] */
+#define QUADRUPLE_TANK_CTRL_P_DELTA 24 /* 1: estimator regularisation of J0'J0 (>= 0) [(cm/cm^2)^2] */
+#define QUADRUPLE_TANK_CTRL_P_HOLD_TOL 25 /* 1: hold a parameter while (J0'J0)_jj is below this [(cm/cm^2)^2] */
+#define QUADRUPLE_TANK_CTRL_P_THETA_LO 26 /* 1: parameter estimate lower bounds [cm^2] */
+#define QUADRUPLE_TANK_CTRL_P_THETA_HI 27 /* 1: parameter estimate upper bounds [cm^2] */
+#define QUADRUPLE_TANK_CTRL_P_LAM 28 /* 2: move penalties lambda_r (> 0, eq. 37) [(V/V)^2] */
+#define QUADRUPLE_TANK_CTRL_P_U_LO 30 /* 2: input lower bounds (commands are clipped) [V] */
+#define QUADRUPLE_TANK_CTRL_P_U_HI 32 /* 2: input upper bounds [V] */
+
+/* Layout of the status output (each entry 0 or 1): */
+#define QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED 0
+#define QUADRUPLE_TANK_CTRL_S_ALL_FINITE 1
+#define QUADRUPLE_TANK_CTRL_S_M1_FINITE 2
+#define QUADRUPLE_TANK_CTRL_S_M1_IN_RANGE 3
+#define QUADRUPLE_TANK_CTRL_S_M1_IN_GATE 4
+#define QUADRUPLE_TANK_CTRL_S_M2_FINITE 5
+#define QUADRUPLE_TANK_CTRL_S_M2_IN_RANGE 6
+#define QUADRUPLE_TANK_CTRL_S_M2_IN_GATE 7
+#define QUADRUPLE_TANK_CTRL_S_A1_HELD 8
+
+/* Defaults: the plant's declared tuning as the Python runtime resolves it (NAN: not declared, must be set). */
+#define QUADRUPLE_TANK_CTRL_DEFAULT_Q {1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_R {1e-06, 1e-06}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_P0 {0.0001, 0.0, 0.0, 0.0, 0.0, 0.0001, 0.0, 0.0, 0.0, 0.0, 0.0001, 0.0, 0.0, 0.0, 0.0, 0.0001}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_X0 {12.262967519550697, 12.78315840300897, 1.633941132256779, 1.409044702533737}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_THETA0 {0.071}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_U_INIT {3.0, 3.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_LO {-2.5, -2.5}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_HI {12.5, 12.5}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_GATE_SIGMA {0.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_MU {0.5}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_DELTA {1e-06}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_HOLD_TOL {1e-09}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_THETA_LO {0.01}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_THETA_HI {0.2}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_LAM {0.017326406250000002, 0.009863525390624997}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_U_LO {0.0, 0.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_U_HI {10.0, 10.0}
+
+/*
+ * Binding for the controller library embedded/rkctl_ctrl.h (one model per
+ * translation unit): its types and functions get the prefix 'quadruple_tank_'.
+ */
+#ifndef RKCTL_MODEL
+#define RKCTL_MODEL "quadruple_tank"
+#define RKCTL_PREFIX(id) quadruple_tank_##id
+#define RKCTL_NX QUADRUPLE_TANK_CTRL_NX
+#define RKCTL_NU QUADRUPLE_TANK_CTRL_NU
+#define RKCTL_NY QUADRUPLE_TANK_CTRL_NY
+#define RKCTL_NM QUADRUPLE_TANK_CTRL_NM
+#define RKCTL_NTHETA QUADRUPLE_TANK_CTRL_NTHETA
+#define RKCTL_K QUADRUPLE_TANK_CTRL_K
+#define RKCTL_NP QUADRUPLE_TANK_CTRL_NP
+#define RKCTL_NSTATUS QUADRUPLE_TANK_CTRL_NSTATUS
+#define RKCTL_P_Q QUADRUPLE_TANK_CTRL_P_Q
+#define RKCTL_P_R QUADRUPLE_TANK_CTRL_P_R
+#define RKCTL_P_MEAS_LO QUADRUPLE_TANK_CTRL_P_MEAS_LO
+#define RKCTL_P_MEAS_HI QUADRUPLE_TANK_CTRL_P_MEAS_HI
+#define RKCTL_P_GATE2 QUADRUPLE_TANK_CTRL_P_GATE2
+#define RKCTL_P_MU QUADRUPLE_TANK_CTRL_P_MU
+#define RKCTL_P_DELTA QUADRUPLE_TANK_CTRL_P_DELTA
+#define RKCTL_P_HOLD_TOL QUADRUPLE_TANK_CTRL_P_HOLD_TOL
+#define RKCTL_P_THETA_LO QUADRUPLE_TANK_CTRL_P_THETA_LO
+#define RKCTL_P_THETA_HI QUADRUPLE_TANK_CTRL_P_THETA_HI
+#define RKCTL_P_LAM QUADRUPLE_TANK_CTRL_P_LAM
+#define RKCTL_P_U_LO QUADRUPLE_TANK_CTRL_P_U_LO
+#define RKCTL_P_U_HI QUADRUPLE_TANK_CTRL_P_U_HI
+#define RKCTL_DEFAULT_Q QUADRUPLE_TANK_CTRL_DEFAULT_Q
+#define RKCTL_DEFAULT_R QUADRUPLE_TANK_CTRL_DEFAULT_R
+#define RKCTL_DEFAULT_P0 QUADRUPLE_TANK_CTRL_DEFAULT_P0
+#define RKCTL_DEFAULT_X0 QUADRUPLE_TANK_CTRL_DEFAULT_X0
+#define RKCTL_DEFAULT_THETA0 QUADRUPLE_TANK_CTRL_DEFAULT_THETA0
+#define RKCTL_DEFAULT_U_INIT QUADRUPLE_TANK_CTRL_DEFAULT_U_INIT
+#define RKCTL_DEFAULT_MEAS_LO QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_LO
+#define RKCTL_DEFAULT_MEAS_HI QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_HI
+#define RKCTL_DEFAULT_GATE_SIGMA QUADRUPLE_TANK_CTRL_DEFAULT_GATE_SIGMA
+#define RKCTL_DEFAULT_MU QUADRUPLE_TANK_CTRL_DEFAULT_MU
+#define RKCTL_DEFAULT_DELTA QUADRUPLE_TANK_CTRL_DEFAULT_DELTA
+#define RKCTL_DEFAULT_HOLD_TOL QUADRUPLE_TANK_CTRL_DEFAULT_HOLD_TOL
+#define RKCTL_DEFAULT_THETA_LO QUADRUPLE_TANK_CTRL_DEFAULT_THETA_LO
+#define RKCTL_DEFAULT_THETA_HI QUADRUPLE_TANK_CTRL_DEFAULT_THETA_HI
+#define RKCTL_DEFAULT_LAM QUADRUPLE_TANK_CTRL_DEFAULT_LAM
+#define RKCTL_DEFAULT_U_LO QUADRUPLE_TANK_CTRL_DEFAULT_U_LO
+#define RKCTL_DEFAULT_U_HI QUADRUPLE_TANK_CTRL_DEFAULT_U_HI
+#define RKCTL_S_ILL_CONDITIONED QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED
+#define RKCTL_S_ALL_FINITE QUADRUPLE_TANK_CTRL_S_ALL_FINITE
+#define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */
+#define RKCTL_S_HELD 8
+#define RKCTL_SZ_ARG (quadruple_tank_ctrl_narma_l2_SZ_ARG > quadruple_tank_ctrl_gpc_SZ_ARG ? quadruple_tank_ctrl_narma_l2_SZ_ARG : quadruple_tank_ctrl_gpc_SZ_ARG) /* largest over the fused steps */
+#define RKCTL_SZ_RES (quadruple_tank_ctrl_narma_l2_SZ_RES > quadruple_tank_ctrl_gpc_SZ_RES ? quadruple_tank_ctrl_narma_l2_SZ_RES : quadruple_tank_ctrl_gpc_SZ_RES) /* largest over the fused steps */
+#define RKCTL_SZ_IW (quadruple_tank_ctrl_narma_l2_SZ_IW > quadruple_tank_ctrl_gpc_SZ_IW ? quadruple_tank_ctrl_narma_l2_SZ_IW : quadruple_tank_ctrl_gpc_SZ_IW) /* largest over the fused steps */
+#define RKCTL_SZ_W (quadruple_tank_ctrl_narma_l2_SZ_W > quadruple_tank_ctrl_gpc_SZ_W ? quadruple_tank_ctrl_narma_l2_SZ_W : quadruple_tank_ctrl_gpc_SZ_W) /* largest over the fused steps */
+#define RKCTL_HAS_NARMA_L2 1
+#define RKCTL_HAS_GPC 1
+#define RKCTL_NARMA_L2_FN quadruple_tank_ctrl_narma_l2
+#define RKCTL_GPC_FN quadruple_tank_ctrl_gpc
+#endif /* RKCTL_MODEL */
+
+/*
+ * Functions. Call as  int f(const casadi_real** arg, casadi_real** res,
+ *   casadi_int* iw, casadi_real* w, int mem)  with arg/res arrays of
+ *   f_SZ_ARG/f_SZ_RES pointers, iw/w of f_SZ_IW/f_SZ_W elements, mem = 0.
+ *   Returns 0 on success. A NULL res[i] skips that output.
+ *
+ * quadruple_tank_ctrl_narma_l2: RK-NARMA-L2, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from the NARMA-L2 candidate u* (eq. 5-10) (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
+ *   arg[0] x_prev   4x1    [cm]  x_hat[n-1] (at the first sample: the fallback initial estimate)
+ *   arg[1] P_prev   4x4    [(cm)^2]  EKF covariance P[n-1] (at the first sample: P0)
+ *   arg[2] theta_prev 1x1    [cm^2]  parameter estimate theta_hat[n-1] (a1)
+ *   arg[3] u_prev   2x1    [V]  u[n-1], the command applied over the last sample
+ *   arg[4] m        2x1    [V]  measurements y[n]; NaN or inf marks a missing value
+ *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
+ *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K] (K = 1), k-major
+ *   arg[7] p        34x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
+ *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
+ *   res[1] P        4x4    [(cm)^2]  EKF covariance P[n]
+ *   res[2] theta    1x1    [cm^2]  parameter estimate theta_hat[n]
+ *   res[3] u        2x1    [V]  command u[n]: finite and within [u_lo, u_hi]
+ *   res[4] ustar    2x1    [V]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
+ *   res[5] du       2x1    [V]  total Gauss-Newton correction (eq. 41)
+ *   res[6] status   9x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, a1_held
+ *
+ * quadruple_tank_ctrl_gpc: RK-GPC, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from u[n-1] (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
+ *   arg[0] x_prev   4x1    [cm]  x_hat[n-1] (at the first sample: the fallback initial estimate)
+ *   arg[1] P_prev   4x4    [(cm)^2]  EKF covariance P[n-1] (at the first sample: P0)
+ *   arg[2] theta_prev 1x1    [cm^2]  parameter estimate theta_hat[n-1] (a1)
+ *   arg[3] u_prev   2x1    [V]  u[n-1], the command applied over the last sample
+ *   arg[4] m        2x1    [V]  measurements y[n]; NaN or inf marks a missing value
+ *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
+ *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K] (K = 1), k-major
+ *   arg[7] p        34x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
+ *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
+ *   res[1] P        4x4    [(cm)^2]  EKF covariance P[n]
+ *   res[2] theta    1x1    [cm^2]  parameter estimate theta_hat[n]
+ *   res[3] u        2x1    [V]  command u[n]: finite and within [u_lo, u_hi]
+ *   res[4] ustar    2x1    [V]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
+ *   res[5] du       2x1    [V]  total Gauss-Newton correction (eq. 41)
+ *   res[6] status   9x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, a1_held
+ *
+ */
+
+/* This file was automatically generated by CasADi 3.8.2.
+ *  It consists of: 
+ *   1) content generated by CasADi runtime: not copyrighted
+ *   2) template code copied from CasADi source: permissively licensed (MIT-0)
+ *   3) user code: owned by the user
+ *
+ */
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#ifndef casadi_real
+#define casadi_real double
+#endif
+
+#ifndef casadi_int
+#define casadi_int long long int
+#endif
+
+int quadruple_tank_ctrl_narma_l2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int quadruple_tank_ctrl_narma_l2_checkout(void);
+void quadruple_tank_ctrl_narma_l2_release(int mem);
+void quadruple_tank_ctrl_narma_l2_incref(void);
+void quadruple_tank_ctrl_narma_l2_decref(void);
+casadi_int quadruple_tank_ctrl_narma_l2_n_in(void);
+casadi_int quadruple_tank_ctrl_narma_l2_n_out(void);
+casadi_real quadruple_tank_ctrl_narma_l2_default_in(casadi_int i);
+const char* quadruple_tank_ctrl_narma_l2_name_in(casadi_int i);
+const char* quadruple_tank_ctrl_narma_l2_name_out(casadi_int i);
+const casadi_int* quadruple_tank_ctrl_narma_l2_sparsity_in(casadi_int i);
+const casadi_int* quadruple_tank_ctrl_narma_l2_sparsity_out(casadi_int i);
+int quadruple_tank_ctrl_narma_l2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int quadruple_tank_ctrl_narma_l2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define quadruple_tank_ctrl_narma_l2_SZ_ARG 9
+#define quadruple_tank_ctrl_narma_l2_SZ_RES 7
+#define quadruple_tank_ctrl_narma_l2_SZ_IW 0
+#define quadruple_tank_ctrl_narma_l2_SZ_W 0
+int quadruple_tank_ctrl_gpc(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int quadruple_tank_ctrl_gpc_checkout(void);
+void quadruple_tank_ctrl_gpc_release(int mem);
+void quadruple_tank_ctrl_gpc_incref(void);
+void quadruple_tank_ctrl_gpc_decref(void);
+casadi_int quadruple_tank_ctrl_gpc_n_in(void);
+casadi_int quadruple_tank_ctrl_gpc_n_out(void);
+casadi_real quadruple_tank_ctrl_gpc_default_in(casadi_int i);
+const char* quadruple_tank_ctrl_gpc_name_in(casadi_int i);
+const char* quadruple_tank_ctrl_gpc_name_out(casadi_int i);
+const casadi_int* quadruple_tank_ctrl_gpc_sparsity_in(casadi_int i);
+const casadi_int* quadruple_tank_ctrl_gpc_sparsity_out(casadi_int i);
+int quadruple_tank_ctrl_gpc_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int quadruple_tank_ctrl_gpc_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define quadruple_tank_ctrl_gpc_SZ_ARG 9
+#define quadruple_tank_ctrl_gpc_SZ_RES 7
+#define quadruple_tank_ctrl_gpc_SZ_IW 0
+#define quadruple_tank_ctrl_gpc_SZ_W 0
+void quadruple_tank_ctrl_casadi_version(int* major, int* minor, int* patch);
+int quadruple_tank_ctrl_casadi_int_size(void);
+int quadruple_tank_ctrl_casadi_real_size(void);
+#ifdef __cplusplus
+} /* extern "C" */
+#endif
+
+#endif /* QUADRUPLE_TANK_CTRL_H */

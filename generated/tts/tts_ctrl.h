@@ -1,0 +1,244 @@
+/*
+ * Fused controller steps of plant 'tts': EKF + estimator + controller + correction + safety in one call (K = 1, 1 Gauss-Newton iteration(s)). Use with embedded/rkctl_ctrl.h.
+ *
+ * GENERATED FILE - DO NOT EDIT. Produced by rkctl codegen 0.1.0 with CasADi 3.8.2
+ * from the plant declaration codegen/plants/tts.py. Regenerate with `make codegen`.
+ *
+ * Every exported symbol starts with 'tts_'. All arrays are dense,
+ * column-major doubles (casadi_real; define casadi_real=float for single
+ * precision). No dynamic allocation; work sizes are the _SZ_* macros.
+ */
+
+#ifndef TTS_CTRL_H
+#define TTS_CTRL_H
+
+
+#include <math.h> /* INFINITY, NAN in the defaults below */
+
+/* Sizes. */
+#define TTS_CTRL_NX 3
+#define TTS_CTRL_NU 2
+#define TTS_CTRL_NY 2
+#define TTS_CTRL_NM 3
+#define TTS_CTRL_NTHETA 1
+#define TTS_CTRL_K 1 /* prediction horizon [samples], fixed in the generated step */
+#define TTS_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
+#define TTS_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
+#define TTS_CTRL_TS 1.0 /* sample time [s] */
+#define TTS_CTRL_NP 30 /* length of the settings vector p */
+#define TTS_CTRL_NSTATUS 12 /* length of the status output */
+
+/* Layout of the settings vector p (offset, then length): */
+#define TTS_CTRL_P_Q 0 /* 9: EKF process noise covariance (symmetric) [(m)^2] */
+#define TTS_CTRL_P_R 9 /* 3: EKF measurement noise variances (> 0) [(m)^2] */
+#define TTS_CTRL_P_MEAS_LO 12 /* 3: plausible measurement range, lower end (a value below is rejected) [m] */
+#define TTS_CTRL_P_MEAS_HI 15 /* 3: plausible measurement range, upper end [m] */
+#define TTS_CTRL_P_GATE2 18 /* 1: squared innovation gate [standard deviations^2]; inf = no gate [-] */
+#define TTS_CTRL_P_MU 19 /* 1: estimator step size in (0, 1] [-] */
+#define TTS_CTRL_P_DELTA 20 /* 1: estimator regularisation of J0'J0 (>= 0) [(m/-)^2] */
+#define TTS_CTRL_P_HOLD_TOL 21 /* 1: hold a parameter while (J0'J0)_jj is below this [(m/-)^2] */
+#define TTS_CTRL_P_THETA_LO 22 /* 1: parameter estimate lower bounds [-] */
+#define TTS_CTRL_P_THETA_HI 23 /* 1: parameter estimate upper bounds [-] */
+#define TTS_CTRL_P_LAM 24 /* 2: move penalties lambda_r (> 0, eq. 37) [(m/(m^3/s))^2] */
+#define TTS_CTRL_P_U_LO 26 /* 2: input lower bounds (commands are clipped) [m^3/s] */
+#define TTS_CTRL_P_U_HI 28 /* 2: input upper bounds [m^3/s] */
+
+/* Layout of the status output (each entry 0 or 1): */
+#define TTS_CTRL_S_ILL_CONDITIONED 0
+#define TTS_CTRL_S_ALL_FINITE 1
+#define TTS_CTRL_S_M1_FINITE 2
+#define TTS_CTRL_S_M1_IN_RANGE 3
+#define TTS_CTRL_S_M1_IN_GATE 4
+#define TTS_CTRL_S_M2_FINITE 5
+#define TTS_CTRL_S_M2_IN_RANGE 6
+#define TTS_CTRL_S_M2_IN_GATE 7
+#define TTS_CTRL_S_M3_FINITE 8
+#define TTS_CTRL_S_M3_IN_RANGE 9
+#define TTS_CTRL_S_M3_IN_GATE 10
+#define TTS_CTRL_S_AZ13_HELD 11
+
+/* Defaults: the plant's declared tuning as the Python runtime resolves it (NAN: not declared, must be set). */
+#define TTS_CTRL_DEFAULT_Q {1e-08, 0.0, 0.0, 0.0, 1e-08, 0.0, 0.0, 0.0, 1e-08}
+#define TTS_CTRL_DEFAULT_R {1e-08, 1e-08, 1e-08}
+#define TTS_CTRL_DEFAULT_P0 {1e-06, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 1e-06}
+#define TTS_CTRL_DEFAULT_X0 {0.29, 0.14, 0.14285482378199055}
+#define TTS_CTRL_DEFAULT_THETA0 {0.52}
+#define TTS_CTRL_DEFAULT_U_INIT {7.51862559445808e-05, 1.669449768027751e-05}
+#define TTS_CTRL_DEFAULT_MEAS_LO {-0.15, -0.15, -0.15}
+#define TTS_CTRL_DEFAULT_MEAS_HI {0.75, 0.75, 0.75}
+#define TTS_CTRL_DEFAULT_GATE_SIGMA {0.0}
+#define TTS_CTRL_DEFAULT_MU {0.5}
+#define TTS_CTRL_DEFAULT_DELTA {1e-07}
+#define TTS_CTRL_DEFAULT_HOLD_TOL {1e-09}
+#define TTS_CTRL_DEFAULT_THETA_LO {0.05}
+#define TTS_CTRL_DEFAULT_THETA_HI {1.5}
+#define TTS_CTRL_DEFAULT_LAM {42165.62658121099, 42165.62658121099}
+#define TTS_CTRL_DEFAULT_U_LO {0.0, 0.0}
+#define TTS_CTRL_DEFAULT_U_HI {0.0001, 0.0001}
+
+/*
+ * Binding for the controller library embedded/rkctl_ctrl.h (one model per
+ * translation unit): its types and functions get the prefix 'tts_'.
+ */
+#ifndef RKCTL_MODEL
+#define RKCTL_MODEL "tts"
+#define RKCTL_PREFIX(id) tts_##id
+#define RKCTL_NX TTS_CTRL_NX
+#define RKCTL_NU TTS_CTRL_NU
+#define RKCTL_NY TTS_CTRL_NY
+#define RKCTL_NM TTS_CTRL_NM
+#define RKCTL_NTHETA TTS_CTRL_NTHETA
+#define RKCTL_K TTS_CTRL_K
+#define RKCTL_NP TTS_CTRL_NP
+#define RKCTL_NSTATUS TTS_CTRL_NSTATUS
+#define RKCTL_P_Q TTS_CTRL_P_Q
+#define RKCTL_P_R TTS_CTRL_P_R
+#define RKCTL_P_MEAS_LO TTS_CTRL_P_MEAS_LO
+#define RKCTL_P_MEAS_HI TTS_CTRL_P_MEAS_HI
+#define RKCTL_P_GATE2 TTS_CTRL_P_GATE2
+#define RKCTL_P_MU TTS_CTRL_P_MU
+#define RKCTL_P_DELTA TTS_CTRL_P_DELTA
+#define RKCTL_P_HOLD_TOL TTS_CTRL_P_HOLD_TOL
+#define RKCTL_P_THETA_LO TTS_CTRL_P_THETA_LO
+#define RKCTL_P_THETA_HI TTS_CTRL_P_THETA_HI
+#define RKCTL_P_LAM TTS_CTRL_P_LAM
+#define RKCTL_P_U_LO TTS_CTRL_P_U_LO
+#define RKCTL_P_U_HI TTS_CTRL_P_U_HI
+#define RKCTL_DEFAULT_Q TTS_CTRL_DEFAULT_Q
+#define RKCTL_DEFAULT_R TTS_CTRL_DEFAULT_R
+#define RKCTL_DEFAULT_P0 TTS_CTRL_DEFAULT_P0
+#define RKCTL_DEFAULT_X0 TTS_CTRL_DEFAULT_X0
+#define RKCTL_DEFAULT_THETA0 TTS_CTRL_DEFAULT_THETA0
+#define RKCTL_DEFAULT_U_INIT TTS_CTRL_DEFAULT_U_INIT
+#define RKCTL_DEFAULT_MEAS_LO TTS_CTRL_DEFAULT_MEAS_LO
+#define RKCTL_DEFAULT_MEAS_HI TTS_CTRL_DEFAULT_MEAS_HI
+#define RKCTL_DEFAULT_GATE_SIGMA TTS_CTRL_DEFAULT_GATE_SIGMA
+#define RKCTL_DEFAULT_MU TTS_CTRL_DEFAULT_MU
+#define RKCTL_DEFAULT_DELTA TTS_CTRL_DEFAULT_DELTA
+#define RKCTL_DEFAULT_HOLD_TOL TTS_CTRL_DEFAULT_HOLD_TOL
+#define RKCTL_DEFAULT_THETA_LO TTS_CTRL_DEFAULT_THETA_LO
+#define RKCTL_DEFAULT_THETA_HI TTS_CTRL_DEFAULT_THETA_HI
+#define RKCTL_DEFAULT_LAM TTS_CTRL_DEFAULT_LAM
+#define RKCTL_DEFAULT_U_LO TTS_CTRL_DEFAULT_U_LO
+#define RKCTL_DEFAULT_U_HI TTS_CTRL_DEFAULT_U_HI
+#define RKCTL_S_ILL_CONDITIONED TTS_CTRL_S_ILL_CONDITIONED
+#define RKCTL_S_ALL_FINITE TTS_CTRL_S_ALL_FINITE
+#define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */
+#define RKCTL_S_HELD 11
+#define RKCTL_SZ_ARG (tts_ctrl_narma_l2_SZ_ARG > tts_ctrl_gpc_SZ_ARG ? tts_ctrl_narma_l2_SZ_ARG : tts_ctrl_gpc_SZ_ARG) /* largest over the fused steps */
+#define RKCTL_SZ_RES (tts_ctrl_narma_l2_SZ_RES > tts_ctrl_gpc_SZ_RES ? tts_ctrl_narma_l2_SZ_RES : tts_ctrl_gpc_SZ_RES) /* largest over the fused steps */
+#define RKCTL_SZ_IW (tts_ctrl_narma_l2_SZ_IW > tts_ctrl_gpc_SZ_IW ? tts_ctrl_narma_l2_SZ_IW : tts_ctrl_gpc_SZ_IW) /* largest over the fused steps */
+#define RKCTL_SZ_W (tts_ctrl_narma_l2_SZ_W > tts_ctrl_gpc_SZ_W ? tts_ctrl_narma_l2_SZ_W : tts_ctrl_gpc_SZ_W) /* largest over the fused steps */
+#define RKCTL_HAS_NARMA_L2 1
+#define RKCTL_HAS_GPC 1
+#define RKCTL_NARMA_L2_FN tts_ctrl_narma_l2
+#define RKCTL_GPC_FN tts_ctrl_gpc
+#endif /* RKCTL_MODEL */
+
+/*
+ * Functions. Call as  int f(const casadi_real** arg, casadi_real** res,
+ *   casadi_int* iw, casadi_real* w, int mem)  with arg/res arrays of
+ *   f_SZ_ARG/f_SZ_RES pointers, iw/w of f_SZ_IW/f_SZ_W elements, mem = 0.
+ *   Returns 0 on success. A NULL res[i] skips that output.
+ *
+ * tts_ctrl_narma_l2: RK-NARMA-L2, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from the NARMA-L2 candidate u* (eq. 5-10) (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
+ *   arg[0] x_prev   3x1    [m]  x_hat[n-1] (at the first sample: the fallback initial estimate)
+ *   arg[1] P_prev   3x3    [(m)^2]  EKF covariance P[n-1] (at the first sample: P0)
+ *   arg[2] theta_prev 1x1    [-]  parameter estimate theta_hat[n-1] (az13)
+ *   arg[3] u_prev   2x1    [m^3/s]  u[n-1], the command applied over the last sample
+ *   arg[4] m        3x1    [m]  measurements y[n]; NaN or inf marks a missing value
+ *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
+ *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
+ *   arg[7] p        30x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
+ *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
+ *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
+ *   res[2] theta    1x1    [-]  parameter estimate theta_hat[n]
+ *   res[3] u        2x1    [m^3/s]  command u[n]: finite and within [u_lo, u_hi]
+ *   res[4] ustar    2x1    [m^3/s]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
+ *   res[5] du       2x1    [m^3/s]  total Gauss-Newton correction (eq. 41)
+ *   res[6] status   12x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, m3_finite, m3_in_range, m3_in_gate, az13_held
+ *
+ * tts_ctrl_gpc: RK-GPC, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from u[n-1] (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
+ *   arg[0] x_prev   3x1    [m]  x_hat[n-1] (at the first sample: the fallback initial estimate)
+ *   arg[1] P_prev   3x3    [(m)^2]  EKF covariance P[n-1] (at the first sample: P0)
+ *   arg[2] theta_prev 1x1    [-]  parameter estimate theta_hat[n-1] (az13)
+ *   arg[3] u_prev   2x1    [m^3/s]  u[n-1], the command applied over the last sample
+ *   arg[4] m        3x1    [m]  measurements y[n]; NaN or inf marks a missing value
+ *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
+ *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
+ *   arg[7] p        30x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
+ *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
+ *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
+ *   res[2] theta    1x1    [-]  parameter estimate theta_hat[n]
+ *   res[3] u        2x1    [m^3/s]  command u[n]: finite and within [u_lo, u_hi]
+ *   res[4] ustar    2x1    [m^3/s]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
+ *   res[5] du       2x1    [m^3/s]  total Gauss-Newton correction (eq. 41)
+ *   res[6] status   12x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, m3_finite, m3_in_range, m3_in_gate, az13_held
+ *
+ */
+
+/* This file was automatically generated by CasADi 3.8.2.
+ *  It consists of: 
+ *   1) content generated by CasADi runtime: not copyrighted
+ *   2) template code copied from CasADi source: permissively licensed (MIT-0)
+ *   3) user code: owned by the user
+ *
+ */
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#ifndef casadi_real
+#define casadi_real double
+#endif
+
+#ifndef casadi_int
+#define casadi_int long long int
+#endif
+
+int tts_ctrl_narma_l2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int tts_ctrl_narma_l2_checkout(void);
+void tts_ctrl_narma_l2_release(int mem);
+void tts_ctrl_narma_l2_incref(void);
+void tts_ctrl_narma_l2_decref(void);
+casadi_int tts_ctrl_narma_l2_n_in(void);
+casadi_int tts_ctrl_narma_l2_n_out(void);
+casadi_real tts_ctrl_narma_l2_default_in(casadi_int i);
+const char* tts_ctrl_narma_l2_name_in(casadi_int i);
+const char* tts_ctrl_narma_l2_name_out(casadi_int i);
+const casadi_int* tts_ctrl_narma_l2_sparsity_in(casadi_int i);
+const casadi_int* tts_ctrl_narma_l2_sparsity_out(casadi_int i);
+int tts_ctrl_narma_l2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int tts_ctrl_narma_l2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define tts_ctrl_narma_l2_SZ_ARG 9
+#define tts_ctrl_narma_l2_SZ_RES 7
+#define tts_ctrl_narma_l2_SZ_IW 0
+#define tts_ctrl_narma_l2_SZ_W 0
+int tts_ctrl_gpc(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int tts_ctrl_gpc_checkout(void);
+void tts_ctrl_gpc_release(int mem);
+void tts_ctrl_gpc_incref(void);
+void tts_ctrl_gpc_decref(void);
+casadi_int tts_ctrl_gpc_n_in(void);
+casadi_int tts_ctrl_gpc_n_out(void);
+casadi_real tts_ctrl_gpc_default_in(casadi_int i);
+const char* tts_ctrl_gpc_name_in(casadi_int i);
+const char* tts_ctrl_gpc_name_out(casadi_int i);
+const casadi_int* tts_ctrl_gpc_sparsity_in(casadi_int i);
+const casadi_int* tts_ctrl_gpc_sparsity_out(casadi_int i);
+int tts_ctrl_gpc_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int tts_ctrl_gpc_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define tts_ctrl_gpc_SZ_ARG 9
+#define tts_ctrl_gpc_SZ_RES 7
+#define tts_ctrl_gpc_SZ_IW 0
+#define tts_ctrl_gpc_SZ_W 0
+void tts_ctrl_casadi_version(int* major, int* minor, int* patch);
+int tts_ctrl_casadi_int_size(void);
+int tts_ctrl_casadi_real_size(void);
+#ifdef __cplusplus
+} /* extern "C" */
+#endif
+
+#endif /* TTS_CTRL_H */
