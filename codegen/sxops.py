@@ -29,6 +29,7 @@ from typing import Any, Callable, Iterator, Sequence
 import casadi as ca
 
 from rkctl.ops import Ops
+from rkctl.trace import NO_FOLD, PY_OPS, fold
 
 from .kernels import Kernel
 
@@ -69,36 +70,12 @@ def column(values: Sequence[Any]) -> ca.SX:
     return ca.vertcat(*[lower(v) for v in values]) if len(values) else ca.SX(0, 1)
 
 
-_PY = {"+": lambda a, b: a + b, "-": lambda a, b: a - b, "*": lambda a, b: a * b, "/": lambda a, b: a / b,
-       "<": lambda a, b: a < b, "<=": lambda a, b: a <= b, ">": lambda a, b: a > b, ">=": lambda a, b: a >= b}
-
-
 def binop(op: str, a: Any, b: Any) -> Any:
-    """``a op b`` with the folding rules of :meth:`rkctl.trace.Tracer.binop`."""
-    an, bn = isinstance(a, Number), isinstance(b, Number)
-    if an and bn:
-        return _PY[op](a, b)
-    if op == "+":
-        if an and a == 0:
-            return b
-        if bn and b == 0:
-            return a
-    elif op == "-":
-        if bn and b == 0:
-            return a
-        if a is b:
-            return 0.0
-    elif op == "*":
-        if (an and a == 0) or (bn and b == 0):
-            return 0.0
-        if an and a == 1:
-            return b
-        if bn and b == 1:
-            return a
-    elif op == "/":
-        if bn and b == 1:
-            return a
-    return SXScalar(_PY[op](lower(a), lower(b)))
+    """``a op b`` with the folding rules of :func:`rkctl.trace.fold`."""
+    v = fold(op, a, b)
+    if v is not NO_FOLD:
+        return v
+    return SXScalar(PY_OPS[op](lower(a), lower(b)))
 
 
 class SXScalar:

@@ -23,9 +23,54 @@ from typing import Any, Callable, Sequence
 
 from .ops import Ops
 
-__all__ = ["Tracer", "Sym", "compile_traced"]
+__all__ = ["Tracer", "Sym", "compile_traced", "fold", "NO_FOLD", "PY_OPS"]
 
 Number = (int, float)
+
+
+#: Python's binary operators on two scalars, by symbol.
+PY_OPS: dict[str, Callable[[Any, Any], Any]] = {
+    "+": lambda a, b: a + b, "-": lambda a, b: a - b, "*": lambda a, b: a * b, "/": lambda a, b: a / b,
+    "<": lambda a, b: a < b, "<=": lambda a, b: a <= b, ">": lambda a, b: a > b, ">=": lambda a, b: a >= b,
+}
+#: Returned by :func:`fold` when no identity applies.
+NO_FOLD = object()
+
+
+def fold(op: str, a: Any, b: Any) -> Any:
+    """``a op b`` when it is known without a new operation, else :data:`NO_FOLD`.
+
+    Two numbers are computed; otherwise only the identities that structural
+    zeros/ones and fixed tunings create are folded: ``x + 0``, ``x - 0``,
+    ``x - x`` (the same object: the algebra only subtracts finite values from
+    themselves), ``x * 0``, ``x * 1``, ``x / 1``. The Python tracer and the SX
+    tracer of :mod:`codegen.sxops` both use this one rule set, which is what
+    makes the generated C step equal the Python runtime bit for bit.
+    """
+    an, bn = isinstance(a, Number), isinstance(b, Number)
+    if an and bn:
+        return PY_OPS[op](a, b)
+    if op == "+":
+        if an and a == 0:
+            return b
+        if bn and b == 0:
+            return a
+    elif op == "-":
+        if bn and b == 0:
+            return a
+        if a is b:
+            return 0.0
+    elif op == "*":
+        if (an and a == 0) or (bn and b == 0):
+            return 0.0
+        if an and a == 1:
+            return b
+        if bn and b == 1:
+            return a
+    elif op == "/":
+        if bn and b == 1:
+            return a
+    return NO_FOLD
 
 
 class Sym:
@@ -118,31 +163,9 @@ class Tracer:
         return Sym(self, name)
 
     def binop(self, op: str, a: Any, b: Any) -> Any:
-        an, bn = isinstance(a, Number), isinstance(b, Number)
-        if an and bn:
-            return {"+": lambda: a + b, "-": lambda: a - b, "*": lambda: a * b, "/": lambda: a / b,
-                    "<": lambda: a < b, "<=": lambda: a <= b, ">": lambda: a > b, ">=": lambda: a >= b}[op]()
-        # Fold the identities that structural zeros/ones and fixed tunings create.
-        if op == "+":
-            if an and a == 0:
-                return b
-            if bn and b == 0:
-                return a
-        elif op == "-":
-            if bn and b == 0:
-                return a
-            if a is b:  # x - x: the algebra only subtracts finite values from themselves
-                return 0.0
-        elif op == "*":
-            if (an and a == 0) or (bn and b == 0):
-                return 0.0
-            if an and a == 1:
-                return b
-            if bn and b == 1:
-                return a
-        elif op == "/":
-            if bn and b == 1:
-                return a
+        v = fold(op, a, b)
+        if v is not NO_FOLD:
+            return v
         la, lb = _lit(a), _lit(b)
         key = (op, *sorted((la, lb))) if op in "+*" else (op, la, lb)
         hit = self._memo.get(key)  # common subexpressions: compute once
