@@ -92,6 +92,8 @@ def _parser() -> _Parser:
     run.add_argument("--fault", default=None, help="inject a fault the plant declares (list them: rkctl faults --list)")
     run.add_argument("--fault-time", type=_nonneg_float, default=None, help="fault onset [s] (default: the declared one)")
     run.add_argument("--out", default=None, help="output folder (default: results/run-<controller>-<case>)")
+    run.add_argument("--mode", choices=["object", "fused"], default="object",
+                     help="object: RKEKF/RKEstimator/controller objects (default); fused: the generated C step, same results")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
     run.add_argument("--quiet", action="store_true", help="no progress output")
 
@@ -156,7 +158,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     cfg = RunConfig(
         model=args.model, controller=args.controller, case=args.case, scenario=args.scenario,
         reference_file=args.reference, steps=args.steps, seed=args.seed, tuning=_tuning(args),
-        fault=args.fault, fault_time=args.fault_time,
+        fault=args.fault, fault_time=args.fault_time, mode=args.mode,
     )
     prog = _Progress(args.quiet)
     res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N))

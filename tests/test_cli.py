@@ -45,6 +45,16 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path, capsys):
     assert (out / "tracking.png").stat().st_size > 10_000 and (out / "share.png").is_file()
 
 
+def test_run_fused_mode_equals_object_mode(tmp_path):
+    outs = {}
+    for mode in ("object", "fused"):
+        out = tmp_path / mode
+        assert main(["run", "--controller", "narma-l2", "--case", "noise", "--steps", "200", "--mode", mode, "--out", str(out), "--no-plots", "--quiet"]) == 0
+        outs[mode] = read_trajectory_csv(out / "trajectory.csv")
+    for col in ("u1", "u2", "xhat1", "xhat2", "xhat3", "theta_hat", "ustar1", "du2"):
+        np.testing.assert_array_equal(outs["object"][col], outs["fused"][col])
+
+
 def test_run_with_reference_file(tmp_path):
     ref = tmp_path / "ref.csv"
     ref.write_text("t,r1,r2\n0,0.29,0.14\n50,0.31,0.15\n")
