@@ -63,30 +63,36 @@ def _naive_step_us(kernels: rkctl.Kernels, repeats: int = 300) -> float:
 def run(model: str = "tts") -> str:
     kernels = rkctl.load(model)
     rows = []
-    for ctrl in ("narma-l2", "gpc"):
-        # three closed-loop runs; per-sample step times are measured inside the runner
-        t = np.concatenate([run_closed_loop(RunConfig(model=model, controller=ctrl, case="nominal"), kernels=kernels).data["t_ctrl_us"][1:] for _ in range(3)])
-        rows.append((ctrl, float(np.median(t)), float(np.percentile(t, 99)), float(np.max(t))))
+    for mode in ("object", "fused"):
+        for ctrl in ("narma-l2", "gpc"):
+            # three closed-loop runs; per-sample step times are measured inside the runner
+            cfg = RunConfig(model=model, controller=ctrl, case="nominal", mode=mode)
+            t = np.concatenate([run_closed_loop(cfg, kernels=kernels).data["t_ctrl_us"][1:] for _ in range(3)])
+            rows.append((f"{ctrl} ({mode})", float(np.median(t)), float(np.percentile(t, 99)), float(np.max(t))))
     naive = _naive_step_us(kernels)
     n_med = rows[0][1]
+    f_med, f_p99 = rows[2][1], rows[2][2]
     out = [
         "## Controller step (issue 4)",
         "",
         "Full step per sample = EKF predict + update + estimator + controller (candidate + Gauss-Newton",
         "correction + clipping), measured inside the closed loop of TTS-A nominal (3 x 1199 samples), in µs.",
-        "Python runtime: the algebra traced once into straight-line Python on floats (`rkctl/trace.py`),",
-        "three compiled-kernel calls per NARMA-L2 step (two for GPC).",
+        "Object mode: RKEKF, RKEstimator and the controller, their algebra traced once into straight-line Python on",
+        "floats (`rkctl/trace.py`), three compiled-kernel calls per NARMA-L2 step (two for GPC).",
+        "Fused mode (`RunConfig(mode=\"fused\")`, `rkctl run --mode fused`): the same algebra traced by CasADi into one",
+        "generated C function per controller, one call per step; results equal to the object mode bit for bit (tested).",
         "",
         "| controller | median | p99 | max |",
         "|---|---:|---:|---:|",
         *[f"| {c} | {fmt_ns(m)} | {fmt_ns(p)} | {fmt_ns(x)} |" for c, m, p, x in rows],
         "",
         f"Naive path for comparison (same algebra as plain loops, kernels as CasADi SX Functions called with numpy "
-        f"arrays): median **{naive:,.0f} µs** per NARMA-L2 step, **{naive / n_med:.0f} x** the runtime's {n_med:.1f} µs.",
+        f"arrays): median **{naive:,.0f} µs** per NARMA-L2 step, **{naive / n_med:.0f} x** the object mode's {n_med:.1f} µs "
+        f"and **{naive / f_med:.0f} x** the fused mode's {f_med:.1f} µs.",
         "",
-        f"Targets (issue 4): median <= 10 µs: **{'met' if n_med <= 10 else 'NOT met'}** ({n_med:.1f} µs); "
-        f"p99 <= 20 µs: **{'met' if rows[0][2] <= 20 else 'NOT met'}** ({rows[0][2]:.1f} µs) for the object runtime on this machine. "
-        "The fused generated C step (see the embedded section) is the fast path.",
+        f"Targets (issue 4, full NARMA-L2 step, median <= 10 µs and p99 <= 20 µs): object mode "
+        f"**{'met' if n_med <= 10 and rows[0][2] <= 20 else 'NOT met'}** ({n_med:.1f} / {rows[0][2]:.1f} µs); fused mode "
+        f"**{'met' if f_med <= 10 and f_p99 <= 20 else 'NOT met'}** ({f_med:.1f} / {f_p99:.1f} µs), on this machine.",
         "",
     ]
     return "\n".join(out)
