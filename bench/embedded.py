@@ -28,18 +28,13 @@ import numpy as np
 
 import rkctl
 from embedded import harness as H
-from rkctl.ekf import RKEKF
-from rkctl.estimator import RKEstimator
 from rkctl.fused import FusedController
-from rkctl.gpc import GPCController
 from rkctl.metrics import performance_index
-from rkctl.narma_l2 import NarmaL2Controller
-from rkctl.runner import _initial_estimate
+from rkctl.runner import build_controller, build_ekf, build_estimator, controller_step
 
 from .timing import fmt_ns
 
 ROUNDS = 15
-CLASSES = {"narma-l2": NarmaL2Controller, "gpc": GPCController}
 STEP_FN = {"narma-l2": "narma_l2_step", "gpc": "gpc_step"}
 
 
@@ -69,22 +64,16 @@ def _fused_ns(kernels: rkctl.Kernels, run: H.CRun) -> float:
 
 
 def _object_ns(kernels: rkctl.Kernels, run: H.CRun) -> float:
-    res, sc, st = run.result, run.result.scenario, run.result.settings
+    sc, st = run.result.scenario, run.result.settings
     M, R = _inputs(run)
     times = []
     for _ in range(ROUNDS):
-        ekf = RKEKF(kernels, Q=st["Q"], R=st["R"], P0=st["P0"], x0=_initial_estimate(kernels, M[0], sc.x0), gate_sigma=st["gate_sigma"])
-        est = RKEstimator(kernels, theta0=st["theta0"], mu=st["mu"], delta=st["delta"], hold_tol=st["hold_tol"])
-        extra = {"expand_about": st["expand_about"]} if run.controller == "narma-l2" else {}
-        ctl = CLASSES[run.controller](kernels, u_init=sc.u_init, lam=st["lam"], horizon=st["horizon"], iterations=st["iterations"], **extra)
-        x_hat, theta = ekf.x.tolist(), est.theta
+        ekf = build_ekf(kernels, st, M[0], sc.x0)
+        est = build_estimator(kernels, st)
+        ctl = build_controller(kernels, run.controller, st, sc)
         t0 = time.perf_counter_ns()
-        ctl.make_step(x_hat, theta, R[0])
-        for m, r in zip(M[1:], R[1:]):
-            pred = ekf.predict(ctl.u_prev, est.theta)
-            x_hat = ekf.update(m)
-            theta = est.update(x_hat, pred.x_pred, pred.dtheta)
-            ctl.make_step(x_hat, theta, r)
+        for n, (m, r) in enumerate(zip(M, R)):
+            controller_step(ekf, est, ctl, n, m, ctl.u_prev, r)
         times.append((time.perf_counter_ns() - t0) / len(M))
     return statistics.median(times)
 

@@ -39,13 +39,14 @@ the same fallback as in Python.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import casadi as ca
 
 from rkctl.control import corrected_input, safe_command
+from rkctl.defaults import TUNING_DEFAULTS
+from rkctl.linalg import is_identity
 from rkctl.ekf import predict_covariance, update_sequential
 from rkctl.estimator import estimator_update
 from rkctl.narma_l2 import narma_candidate
@@ -59,14 +60,6 @@ __all__ = ["CONTROLLERS", "FusedSettings", "fused_settings", "param_layout", "st
 #: Controllers with a fused step: key in symbols -> runtime name (rkctl.runner.CONTROLLERS).
 CONTROLLERS = {"narma_l2": "narma-l2", "gpc": "gpc"}
 
-#: Defaults of the runtime (rkctl.runner.resolve_tuning) before the plant's tuning applies;
-#: tests/test_fused.py checks that the generated defaults equal the runtime's resolved ones.
-RUNTIME_DEFAULTS: dict[str, Any] = {
-    "horizon": 1, "iterations": 1, "expand_about": "zero", "gate_sigma": None,
-    "hold_tol": 1e-9, "mu": 0.5, "delta": 1e-7,
-}
-#: Default of RKEKF(range_margin=...): plausible measurement range = bounds ± 25 % of the span.
-RANGE_MARGIN = 0.25
 
 
 @dataclass(frozen=True)
@@ -93,7 +86,7 @@ class FusedSettings:
 
 def fused_settings(plant: Plant, kmax: int) -> FusedSettings:
     """K, iterations and Taylor point from the plant's tuning (runtime defaults otherwise)."""
-    t = {**RUNTIME_DEFAULTS, **dict(plant.tuning)}
+    t = {**TUNING_DEFAULTS, **dict(plant.tuning)}
     K, it, ea = t["horizon"], t["iterations"], t["expand_about"]
     if isinstance(K, bool) or not isinstance(K, int) or not 1 <= K <= kmax:
         raise ValueError(f"tuning.horizon: the fused step needs an integer K in 1..kmax={kmax} [samples], got {K!r}")
@@ -146,8 +139,7 @@ def _identity_measurement(plant: Plant, kernels: Mapping[str, Kernel]) -> bool:
     if plant.nm != plant.nx:
         return False
     H = kernels["measure"].constant_outputs().get("H")
-    n = plant.nx
-    return H is not None and all(H[j * n + i] == (1.0 if i == j else 0.0) for i in range(n) for j in range(n))
+    return H is not None and is_identity(H, plant.nx)
 
 
 def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], controller: str, settings: FusedSettings) -> Kernel:

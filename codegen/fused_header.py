@@ -12,9 +12,10 @@ import math
 from typing import Any, Sequence
 
 from rkctl.control import as_penalty
-from rkctl.ekf import as_covariance, as_diagonal
+from rkctl.defaults import RANGE_MARGIN, TUNING_DEFAULTS
+from rkctl.ekf import as_covariance, as_diagonal, plausible_range
 
-from .fused import RANGE_MARGIN, RUNTIME_DEFAULTS, FusedSettings, param_layout, status_layout
+from .fused import FusedSettings, param_layout, status_layout
 from .kernels import Kernel, _unit
 from .plant import Plant
 
@@ -31,7 +32,7 @@ def default_parameters(plant: Plant, theta: Sequence[str]) -> dict[str, list[flo
     """
     from rkctl.manifest import SignalInfo
 
-    t = {**RUNTIME_DEFAULTS, **dict(plant.tuning)}
+    t = {**TUNING_DEFAULTS, **dict(plant.tuning)}
     nx, nu, nm, nth = plant.nx, plant.nu, plant.nm, len(theta)
     nan = math.nan
     ux, um = _unit(plant.states), _unit(plant.measurements)
@@ -43,11 +44,7 @@ def default_parameters(plant: Plant, theta: Sequence[str]) -> dict[str, list[flo
     th0 = [float(v) for v in (t["theta0"] if "theta0" in t else [])]
     if len(th0) != nth:  # not declared for this choice of theta: the parameters' nominal values
         th0 = [float(plant.parameter(n).value) for n in theta]
-    lo, hi = [], []
-    for s in plant.measurements:
-        span = (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0
-        lo.append(s.lo - RANGE_MARGIN * span)
-        hi.append(s.hi + RANGE_MARGIN * span)
+    lo, hi = plausible_range(plant.measurements, RANGE_MARGIN)
     gs = t["gate_sigma"]
     return {
         "Q": Q, "R": R, "P0": P0,
@@ -132,7 +129,7 @@ def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fu
         *[f"#define RKCTL_DEFAULT_{key.upper()} {P}_DEFAULT_{key.upper()}" for key in defaults],
         f"#define RKCTL_S_ILL_CONDITIONED {P}_S_ILL_CONDITIONED",
         f"#define RKCTL_S_ALL_FINITE {P}_S_ALL_FINITE",
-        f"#define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */",
+        "#define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */",
         f"#define RKCTL_S_HELD {2 + 3 * plant.nm}",
         *[f"#define RKCTL_SZ_{w} {_c_max([f'{k.symbol}_SZ_{w}' for k in fused])} /* largest over the fused steps */"
           for w in ("ARG", "RES", "IW", "W")],

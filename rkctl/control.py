@@ -19,12 +19,13 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .correction import clip, gauss_newton_step
+from .defaults import TUNING_DEFAULTS
 from .kernels import Kernels
 from .ops import Ops
 from .trace import Tracer, compile_traced
 from .validation import as_vector
 
-__all__ = ["ControlStep", "PredictiveController", "corrected_input", "safe_command", "as_penalty"]
+__all__ = ["ControlStep", "PredictiveController", "corrected_input", "safe_command", "as_penalty", "as_initial_command"]
 
 Scalar = Any
 KernelFn = Callable[..., Sequence[Scalar]]
@@ -71,6 +72,15 @@ def safe_command(ops: Ops, u: Sequence[Scalar], u_prev: Sequence[Scalar], lo: Se
         ok = ok * fin
         out.append(ops.if_else(fin, u[j], ops.fmin(ops.fmax(u_prev[j], lo[j]), hi[j])))
     return out, ok
+
+
+def as_initial_command(u_init: object, kernels: Kernels) -> list[float]:
+    """u[−1]: nu finite values within the input bounds [input units], else ``ValueError``."""
+    u0 = as_vector(u_init, kernels.nu, "u_init", kernels.inputs)
+    for j, s in enumerate(kernels.inputs):
+        if not s.lo <= u0[j] <= s.hi:
+            raise ValueError(f"u_init: {s.name} = {u0[j]} [{s.unit}] outside its bounds [{s.lo}, {s.hi}]")
+    return u0
 
 
 def as_penalty(value: object, nu: int, inputs: Sequence[Any]) -> list[float]:
@@ -148,7 +158,7 @@ class PredictiveController:
 
     name = "controller"
 
-    def __init__(self, kernels: Kernels, *, u_init: object, lam: object, horizon: int = 1, iterations: int = 1):
+    def __init__(self, kernels: Kernels, *, u_init: object, lam: object, horizon: int = TUNING_DEFAULTS["horizon"], iterations: int = TUNING_DEFAULTS["iterations"]):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         self.kernels = kernels
@@ -161,11 +171,7 @@ class PredictiveController:
         self.iterations = int(iterations)
         self.lam = as_penalty(lam, kernels.nu, kernels.inputs)
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
-        u0 = as_vector(u_init, kernels.nu, "u_init", kernels.inputs)
-        for j, s in enumerate(kernels.inputs):
-            if not s.lo <= u0[j] <= s.hi:
-                raise ValueError(f"u_init: {s.name} = {u0[j]} [{s.unit}] outside its bounds [{s.lo}, {s.hi}]")
-        self.u_prev: list[float] = u0
+        self.u_prev: list[float] = as_initial_command(u_init, kernels)
         self._raw: list[float] | None = None
         self._step_fn = self._compile()
 

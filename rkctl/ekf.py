@@ -22,12 +22,13 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .defaults import RANGE_MARGIN
 from .kernels import Kernels
 from .ops import Ops
 from .trace import Tracer, compile_traced
 from .validation import as_vector
 
-__all__ = ["RKEKF", "EkfUpdate", "Prediction", "predict_covariance", "update_sequential", "as_covariance", "as_diagonal"]
+__all__ = ["RKEKF", "EkfUpdate", "Prediction", "predict_covariance", "update_sequential", "as_covariance", "as_diagonal", "plausible_range"]
 
 Scalar = Any
 
@@ -134,6 +135,16 @@ def update_sequential(
 
 
 # --------------------------------------------------------------------------- settings
+def plausible_range(signals: Sequence[Any], margin: float) -> tuple[list[float], list[float]]:
+    """Declared bounds widened by ``margin`` times their span on each side (unbounded: unchanged)."""
+    lo, hi = [], []
+    for s in signals:
+        span = (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0
+        lo.append(s.lo - margin * span)
+        hi.append(s.hi + margin * span)
+    return lo, hi
+
+
 def as_covariance(value: object, n: int, name: str, unit: str) -> list[float]:
     """Scalar (σ²·I), vector (diagonal) or matrix -> flat symmetric PD n x n; ``ValueError`` otherwise."""
     arr = np.asarray(value, dtype=float)
@@ -263,7 +274,7 @@ class RKEKF:
         P0: object,
         x0: object,
         gate_sigma: float | None = None,
-        range_margin: float = 0.25,
+        range_margin: float = RANGE_MARGIN,
     ):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
@@ -291,17 +302,13 @@ class RKEKF:
         m = float(range_margin) if isinstance(range_margin, (int, float)) and not isinstance(range_margin, bool) else math.nan
         if not math.isfinite(m) or m < 0:
             raise ValueError(f"range_margin: must be finite and >= 0 [fraction of the range], got {range_margin!r}")
-        self._lo, self._hi = [], []
-        for s in kernels.measurements:
-            span = (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0
-            self._lo.append(s.lo - m * span)
-            self._hi.append(s.hi + m * span)
-        for i, s in enumerate(kernels.states):  # the same plausible range for the initial estimate
-            span = (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0
-            if not s.lo - m * span <= self._x[i] <= s.hi + m * span:
+        self._lo, self._hi = plausible_range(kernels.measurements, m)
+        xlo, xhi = plausible_range(kernels.states, m)  # the same plausible range for the initial estimate
+        for i, s in enumerate(kernels.states):
+            if not xlo[i] <= self._x[i] <= xhi[i]:
                 raise ValueError(
                     f"x0: {s.name} = {self._x[i]} [{s.unit}] lies outside its plausible range "
-                    f"[{s.lo - m * span:g}, {s.hi + m * span:g}] (declared bounds widened by range_margin)"
+                    f"[{xlo[i]:g}, {xhi[i]:g}] (declared bounds widened by range_margin)"
                 )
         self._ones = [1.0] * nm
         self._predict_fn, self._update_fn, self._H_const = self._compile()

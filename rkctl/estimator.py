@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
+from .defaults import TUNING_DEFAULTS
 from .kernels import Kernels
 from .linalg import at_b, normal_equations, spd_solve
 from .ops import Ops
@@ -108,10 +109,10 @@ class RKEstimator:
         kernels: Kernels,
         *,
         theta0: object,
-        mu: float = 0.5,
-        delta: float = 1e-7,
+        mu: float = TUNING_DEFAULTS["mu"],
+        delta: float = TUNING_DEFAULTS["delta"],
         bounds: tuple[object, object] | None = None,
-        hold_tol: float = 1e-9,
+        hold_tol: float = TUNING_DEFAULTS["hold_tol"],
     ):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")

@@ -28,6 +28,7 @@ import numpy as np
 
 from .build import build_library
 from .control import ControlStep
+from .defaults import RANGE_MARGIN, TUNING_DEFAULTS
 from .ekf import RKEKF, EkfUpdate
 from .estimator import EstimatorUpdate, RKEstimator
 from .gpc import GPCController
@@ -88,15 +89,15 @@ class FusedController:
         P0: object,
         theta0: object,
         lam: object,
-        mu: float = 0.5,
-        delta: float = 1e-7,
-        hold_tol: float = 1e-9,
-        gate_sigma: float | None = None,
-        range_margin: float = 0.25,
+        mu: float = TUNING_DEFAULTS["mu"],
+        delta: float = TUNING_DEFAULTS["delta"],
+        hold_tol: float = TUNING_DEFAULTS["hold_tol"],
+        gate_sigma: float | None = TUNING_DEFAULTS["gate_sigma"],
+        range_margin: float = RANGE_MARGIN,
         theta_bounds: tuple[object, object] | None = None,
-        horizon: int = 1,
-        iterations: int = 1,
-        expand_about: str = "zero",
+        horizon: int = TUNING_DEFAULTS["horizon"],
+        iterations: int = TUNING_DEFAULTS["iterations"],
+        expand_about: str = TUNING_DEFAULTS["expand_about"],
         cache_dir: str | Path | None = None,
     ):
         if controller not in FUSED_KEYS:

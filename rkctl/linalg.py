@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 from .ops import Ops
 
-__all__ = ["spd_solve", "normal_equations", "at_b"]
+__all__ = ["spd_solve", "normal_equations", "at_b", "is_identity"]
 
 Scalar = Any
 
@@ -81,6 +81,11 @@ def spd_solve(ops: Ops, M: Sequence[Scalar], b: Sequence[Scalar], n: int, rel_fl
             s = s - L[k * n + i] * x[k]
         x[i] = s * inv[i]
     return x, ok
+
+
+def is_identity(M_cm: Sequence[float | None], n: int) -> bool:
+    """True when the flat ``n x n`` matrix is exactly the identity (None entries: not known, so False)."""
+    return len(M_cm) == n * n and all(M_cm[j * n + i] == (1.0 if i == j else 0.0) for i in range(n) for j in range(n))
 
 
 def normal_equations(J_cm: Sequence[Scalar], rows: int, cols: int) -> list[Scalar]:

@@ -21,6 +21,7 @@ from typing import Any, Callable, Sequence
 
 from .control import PredictiveController
 from .correction import clip
+from .defaults import TUNING_DEFAULTS
 from .kernels import Kernels
 from .linalg import at_b, normal_equations, spd_solve
 from .ops import Ops
@@ -69,7 +70,7 @@ class NarmaL2Controller(PredictiveController):
 
     name = "narma-l2"
 
-    def __init__(self, kernels: Kernels, *, expand_about: str = "zero", **settings: Any):
+    def __init__(self, kernels: Kernels, *, expand_about: str = TUNING_DEFAULTS["expand_about"], **settings: Any):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         if kernels.ny != kernels.nu:

@@ -43,10 +43,9 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from .control import ControlStep, as_penalty
+from .control import ControlStep, as_initial_command, as_penalty
 from .kernels import Kernels
 from .rkmodel import SymbolicModel, symbolic_model
-from .validation import as_vector
 
 __all__ = ["NMPCController", "SolveStats", "MAX_HORIZON"]
 
@@ -121,11 +120,7 @@ class NMPCController:
         nu, ny = kernels.nu, kernels.ny
         self.lam = as_penalty(lam, nu, kernels.inputs)
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
-        u0 = as_vector(u_init, nu, "u_init", kernels.inputs)
-        for j, s in enumerate(kernels.inputs):
-            if not s.lo <= u0[j] <= s.hi:
-                raise ValueError(f"u_init: {s.name} = {u0[j]} [{s.unit}] outside its bounds [{s.lo}, {s.hi}]")
-        self.u_prev: list[float] = u0
+        self.u_prev: list[float] = as_initial_command(u_init, kernels)
         self.model = model if model is not None else symbolic_model(kernels)
         finite = all(math.isfinite(a) and math.isfinite(b) for a, b in zip(self.lo, self.hi))
         self._off = np.array(self.lo if finite else [0.0] * nu)

@@ -53,10 +53,9 @@ from typing import Sequence
 
 import numpy as np
 
-from .control import ControlStep
+from .control import ControlStep, as_initial_command
 from .kernels import Kernels
 from .rkmodel import symbolic_model
-from .validation import as_vector
 
 __all__ = ["FOPDT", "PITuning", "fit_fopdt", "linearise", "simc_tuning", "PIController"]
 
@@ -244,11 +243,7 @@ class PIController:
         self.tuning = tuning
         self.K = 1
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
-        u0 = as_vector(u_init, kernels.nu, "u_init", kernels.inputs)
-        for j, s in enumerate(kernels.inputs):
-            if not s.lo <= u0[j] <= s.hi:
-                raise ValueError(f"u_init: {s.name} = {u0[j]} [{s.unit}] outside its bounds [{s.lo}, {s.hi}]")
-        self.u_prev: list[float] = u0
+        self.u_prev: list[float] = as_initial_command(u_init, kernels)
         self._integral: list[float] | None = None
         self._output = symbolic_model(kernels, check=False).output
         Ts = kernels.Ts

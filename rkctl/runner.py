@@ -9,20 +9,21 @@ caller's overrides.
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from .baselines import BASELINE_FACTORIES, BASELINE_TUNING_KEYS
+from .defaults import TUNING_DEFAULTS
 from .ekf import RKEKF
 from .estimator import RKEstimator
 from .faults import fault_from_manifest
 from .gpc import GPCController
 from .kernels import Kernels
+from .linalg import is_identity
 from .metrics import performance_index, task_share, timing_stats, tracking_after_steps
 from .models import load
 from .narma_l2 import NarmaL2Controller
@@ -111,7 +112,7 @@ class RunResult:
 
 def resolve_tuning(kernels: Kernels, case_tuning: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
     """Manifest tuning, then case overrides, then caller overrides; unknown keys raise."""
-    out: dict[str, Any] = {"horizon": 1, "iterations": 1, "expand_about": "zero", "gate_sigma": None, "hold_tol": 1e-9, "mu": 0.5, "delta": 1e-7}
+    out: dict[str, Any] = dict(TUNING_DEFAULTS)
     out.update(kernels.manifest.raw.get("tuning", {}))
     for src, what in ((case_tuning, "case tuning"), (overrides, "tuning")):
         if not isinstance(src, Mapping):
@@ -135,9 +136,8 @@ def _initial_estimate(kernels: Kernels, m0: Sequence[float], x0: Sequence[float]
     """
     const = kernels.constants("measure")
     nx, nm = kernels.nx, kernels.nm
-    off = nm
-    H = [const.get(off + i) for i in range(nm * nx)]
-    if nm == nx and all(v is not None for v in H) and all(H[j * nm + i] == (1.0 if i == j else 0.0) for i in range(nm) for j in range(nx)):
+    H = [const.get(nm + i) for i in range(nm * nx)]  # after the nm entries of m
+    if nm == nx and is_identity(H, nx):
         return [m if s.lo <= m <= s.hi else x for m, x, s in zip(m0, x0, kernels.states)]  # NaN fails the test
     return list(x0)
 
@@ -182,7 +182,6 @@ def run_closed_loop(
     elif config.steps is not None:
         sc = sc.with_steps(config.steps)
     st = resolve_tuning(k, case.tuning, config.tuning)
-    K = k.check_horizon(st["horizon"]) if config.controller in CONTROLLERS else None  # baselines check their own
 
     params = case.param_functions()
     params.update(plant_params or {})
@@ -194,14 +193,9 @@ def run_closed_loop(
         sensor_faults = [*sensor_faults, *fault.sensor_faults(k.measurements)]
     sim = PlantSimulator(man, sc.x0, params=params, cache_dir=cache_dir)
     sensors = Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults)
-    if config.controller in BASELINE_FACTORIES:  # PI, NMPC, ablations (rkctl.baselines)
-        ctrl = BASELINE_FACTORIES[config.controller](k, sc, st)
-        K = ctrl.K
-    else:
-        ctrl_cls = CONTROLLERS[config.controller]
-        extra = {"expand_about": st["expand_about"]} if ctrl_cls is NarmaL2Controller else {}
-        ctrl = ctrl_cls(k, u_init=sc.u_init, lam=st["lam"], horizon=K, iterations=st["iterations"], **extra)
-    est = RKEstimator(k, theta0=st["theta0"], mu=st["mu"], delta=st["delta"], hold_tol=st["hold_tol"])
+    ctrl = build_controller(k, config.controller, st, sc)
+    K = ctrl.K
+    est = build_estimator(k, st)
 
     N, nx, nu, ny, nm, nth = sc.steps, k.nx, k.nu, k.ny, k.nm, k.ntheta
     rec = {
@@ -214,7 +208,7 @@ def run_closed_loop(
     u_prev = list(sc.u_init)
     y, m_true = sim.outputs(u_prev)
     m = sensors.measure(0.0, m_true)
-    ekf = RKEKF(k, Q=st["Q"], R=st["R"], P0=st["P0"], x0=_initial_estimate(k, m, sc.x0), gate_sigma=st["gate_sigma"])
+    ekf = build_ekf(k, st, m, sc.x0)
     fused = _fused_controller(config, k, st, sc, cache_dir)
     for n in range(N):
         t = n * k.Ts
@@ -223,18 +217,11 @@ def run_closed_loop(
             m = sensors.measure(t, m_true)
         r_prev = sc.preview(n, K)
         t0 = time.perf_counter_ns()
-        # --- one controller step: EKF (eq. 20-21) -> estimator (eq. 29) -> controller (eq. 10, 41)
         if fused is not None:  # the same step in one generated C call (rkctl.fused)
             u = fused.make_step(m, r_prev)
             x_hat, theta = fused.x_hat, fused.theta
-        elif n > 0:
-            pred = ekf.predict(u_prev, est.theta)
-            x_hat = ekf.update(m)
-            theta = est.update(x_hat, pred.x_pred, pred.dtheta)
         else:
-            x_hat, theta = ekf._x, est.theta
-        if fused is None:
-            u = ctrl.make_step(x_hat, theta, r_prev)
+            u, x_hat, theta = controller_step(ekf, est, ctrl, n, m, u_prev, r_prev)
         t_ctrl = (time.perf_counter_ns() - t0) * 1e-3
         # --- record
         cs = ctrl.last if fused is None else fused.last
@@ -253,6 +240,40 @@ def run_closed_loop(
     summary = summarize(rec, k, sc, st, config)
     summary["fault"] = fault.to_dict() if fault is not None else None
     return RunResult(config, st, k, sc, rec, summary)
+
+
+def build_controller(k: Kernels, name: str, st: Mapping[str, Any], sc: Scenario) -> Any:
+    """The controller ``name`` (RK-NARMA-L2, RK-GPC or a baseline) with the resolved settings ``st``."""
+    if name in BASELINE_FACTORIES:  # PI, NMPC, ablations (rkctl.baselines)
+        return BASELINE_FACTORIES[name](k, sc, st)
+    cls = CONTROLLERS[name]
+    extra = {"expand_about": st["expand_about"]} if cls is NarmaL2Controller else {}
+    return cls(k, u_init=sc.u_init, lam=st["lam"], horizon=st["horizon"], iterations=st["iterations"], **extra)
+
+
+def build_estimator(k: Kernels, st: Mapping[str, Any]) -> RKEstimator:
+    """The RK parameter estimator with the resolved settings ``st``."""
+    return RKEstimator(k, theta0=st["theta0"], mu=st["mu"], delta=st["delta"], hold_tol=st["hold_tol"])
+
+
+def build_ekf(k: Kernels, st: Mapping[str, Any], m0: Sequence[float], x0: Sequence[float]) -> RKEKF:
+    """The RK-EKF with the resolved settings ``st``, started from the first measurement ``m0``."""
+    return RKEKF(k, Q=st["Q"], R=st["R"], P0=st["P0"], x0=_initial_estimate(k, m0, x0), gate_sigma=st["gate_sigma"])
+
+
+def controller_step(ekf: RKEKF, est: RKEstimator, ctrl: Any, n: int, m: list[float], u_prev: list[float], r_preview: list[float]) -> tuple[list[float], list[float], list[float]]:
+    """One controller sample: EKF (eq. 20-21) -> estimator (eq. 29) -> controller (eq. 10, 41).
+
+    At n = 0 there is no prediction: x̂[0] is the EKF's initial estimate.
+    Returns (u[n], x̂[n], θ̂[n]).
+    """
+    if n > 0:
+        pred = ekf.predict(u_prev, est.theta)
+        x_hat = ekf.update(m)
+        theta = est.update(x_hat, pred.x_pred, pred.dtheta)
+    else:
+        x_hat, theta = ekf._x, est.theta
+    return ctrl.make_step(x_hat, theta, r_preview), x_hat, theta
 
 
 def _fused_controller(config: RunConfig, k: Kernels, st: Mapping[str, Any], sc: Scenario, cache_dir: str | Path | None) -> Any:

@@ -47,8 +47,7 @@ from .ekf import RKEKF, as_covariance
 from .estimator import RKEstimator
 from .kernels import Kernels
 from .models import load
-from .narma_l2 import NarmaL2Controller
-from .runner import CONTROLLERS, _initial_estimate, resolve_tuning
+from .runner import CONTROLLERS, build_controller, build_ekf, build_estimator, controller_step, resolve_tuning
 from .scenario import scenario_from_manifest
 from .sensors import Sensors
 from .simulator import PlantSimulator
@@ -143,7 +142,7 @@ def soak(
     K = k.check_horizon(st["horizon"])
     sim = PlantSimulator(man, sc.x0, params=cs.param_functions(), cache_dir=cache_dir)
     sensors = Sensors(k.measurements, cs.noise_std, seed=seed)
-    est = RKEstimator(k, theta0=st["theta0"], mu=st["mu"], delta=st["delta"], hold_tol=st["hold_tol"])
+    est = build_estimator(k, st)
 
     ref = sc.reference.tolist()
     period = len(ref)
@@ -164,10 +163,8 @@ def soak(
     y, m_true = sim.outputs(u_prev)
     m = sensors.measure(0.0, m_true)
     if mode == "object":
-        cls = CONTROLLERS[controller]
-        extra = {"expand_about": st["expand_about"]} if cls is NarmaL2Controller else {}
-        ctrl = cls(k, u_init=sc.u_init, lam=st["lam"], horizon=K, iterations=st["iterations"], **extra)
-        ekf = RKEKF(k, Q=st["Q"], R=st["R"], P0=st["P0"], x0=_initial_estimate(k, m, sc.x0), gate_sigma=st["gate_sigma"])
+        ctrl = build_controller(k, controller, st, sc)
+        ekf = build_ekf(k, st, m, sc.x0)
         loop: _ObjectLoop | _FusedLoop = _ObjectLoop(ekf, est, ctrl)
     else:
         from .fused import FusedController
@@ -251,15 +248,8 @@ class _ObjectLoop:
         self.flag = 3 * ekf.kernels.nu + 1  # index of the step's all-finite flag (what ctrl.last.fallback reads)
 
     def step(self, n: int, m: list[float], u_prev: list[float], preview: list[float]) -> tuple[list[float], list[float], list[float], list[float], Any]:
-        ekf, est = self.ekf, self.est
-        if n > 0:
-            pred = ekf.predict(u_prev, est.theta)
-            x_hat = ekf.update(m)
-            theta = est.update(x_hat, pred.x_pred, pred.dtheta)
-        else:
-            x_hat, theta = ekf._x, est.theta
-        u = self.ctrl.make_step(x_hat, theta, preview)
-        return u, x_hat, theta, ekf._P, self.ctrl._raw[self.flag]
+        u, x_hat, theta = controller_step(self.ekf, self.est, self.ctrl, n, m, u_prev, preview)
+        return u, x_hat, theta, self.ekf._P, self.ctrl._raw[self.flag]
 
 
 class _FusedLoop:
