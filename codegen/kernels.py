@@ -260,7 +260,7 @@ def controller_kernels(ms: ModelSymbols, kmax: int) -> list[Kernel]:
             [x, u, th],
             [
                 Port("Y", K * ny, 1, uy, f"predicted outputs y[n+1..n+{K}]"),
-                Port("dY_du", K * ny, nu, _ratio(uy, uu), f"dY/du[n] (eq. 34-36)"),
+                Port("dY_du", K * ny, nu, _ratio(uy, uu), "dY/du[n] (eq. 34-36)"),
             ],
             [Y, dY],
         )

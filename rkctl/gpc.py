@@ -7,7 +7,7 @@ candidate: u[n] = clip(u[n−1] + δu). Works for ny >= nu (least squares).
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any
 
 from .control import PredictiveController
 from .kernels import Kernels

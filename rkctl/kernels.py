@@ -13,7 +13,6 @@ and finiteness and return NumPy arrays; use them for design and testing.
 
 from __future__ import annotations
 
-import math
 import struct
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, NamedTuple, Sequence

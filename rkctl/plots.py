@@ -85,7 +85,7 @@ def plot_tracking(result: RunResult, path: str | Path) -> Path:
             if j < k.ntheta:
                 p = k.theta_info[j]
                 ax.plot(t, d["theta_true"][:, j], "k--", lw=1.0, label=f"{p.name}(t)")
-                ax.plot(t, d["theta_hat"][:, j], lw=1.2, label=f"estimate")
+                ax.plot(t, d["theta_hat"][:, j], lw=1.2, label="estimate")
                 ax.set_ylabel(f"{p.name} [{p.unit}]")
                 ax.set_title(f"({next(letters)}) uncertain parameter {p.name} and its estimate", fontsize=9)
                 ax.legend(fontsize=7)

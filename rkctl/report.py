@@ -7,7 +7,7 @@ from typing import Any, Callable, Sequence
 
 from .kernels import Kernels
 from .models import load
-from .plots import CONTROLLER_LABEL, plot_share, plot_times, plot_tracking
+from .plots import plot_share, plot_times, plot_tracking
 from .results import write_summary_json, write_trajectory_csv
 from .runner import RunConfig, RunResult, run_closed_loop
 from .scenario import scenario_from_manifest
