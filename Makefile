@@ -31,7 +31,7 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 codegen: $(STAMP)
-	$(PY) -m codegen --out generated
+	$(PY) -m rkctl.codegen --out generated
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -9,13 +9,13 @@ import casadi as ca
 import numpy as np
 
 import rkctl
-from codegen import load_plant
-from codegen.kernels import controller_kernels, model_symbols
-from rkctl.control import corrected_input, safe_command
-from rkctl.ekf import predict_covariance, update_sequential
-from rkctl.estimator import estimator_update
-from rkctl.narma_l2 import narma_candidate
-from rkctl.ops import FLOAT
+from rkctl.codegen import load_plant
+from rkctl.codegen.kernels import controller_kernels, model_symbols
+from rkctl.control.base import corrected_input, safe_command
+from rkctl.estimation.ekf import predict_covariance, update_sequential
+from rkctl.estimation.estimator import estimator_update
+from rkctl.control.narma_l2 import narma_candidate
+from rkctl.algebra.ops import FLOAT
 from rkctl.runner import RunConfig, run_closed_loop
 
 from .timing import fmt_ns
@@ -78,7 +78,7 @@ def run(model: str = "tts") -> str:
         "Full step per sample = EKF predict + update + estimator + controller (candidate + Gauss-Newton",
         "correction + clipping), measured inside the closed loop of TTS-A nominal (3 x 1199 samples), in µs.",
         "Object mode: RKEKF, RKEstimator and the controller, their algebra traced once into straight-line Python on",
-        "floats (`rkctl/trace.py`), three compiled-kernel calls per NARMA-L2 step (two for GPC).",
+        "floats (`rkctl/algebra/trace.py`), three compiled-kernel calls per NARMA-L2 step (two for GPC).",
         "Fused mode (`RunConfig(mode=\"fused\")`, `rkctl run --mode fused`): the same algebra traced by CasADi into one",
         "generated C function per controller, one call per step; results equal to the object mode bit for bit (tested).",
         "",

@@ -4,8 +4,8 @@ All timings replay the measurements of the TTS-A closed loops (the controller
 sees exactly what it saw in closed loop, so its work per step is the real one),
 in this process, one after the other:
 
-- (a) C: ``embedded/test/bench_step.c``, the library step in a C loop (-O3, as rkctl.build);
-- (b) fused: :meth:`rkctl.fused.FusedController.make_step` from Python;
+- (a) C: ``embedded/test/bench_step.c``, the library step in a C loop (-O3, as rkctl.model.build);
+- (b) fused: :meth:`rkctl.control.fused.FusedController.make_step` from Python;
 - (c) object: RKEKF.predict + update, RKEstimator.update, controller.make_step.
 
 Instruction counts come from valgrind's callgrind on (a); flash/RAM from
@@ -28,7 +28,7 @@ import numpy as np
 
 import rkctl
 from embedded import harness as H
-from rkctl.fused import FusedController
+from rkctl.control.fused import FusedController
 from rkctl.metrics import performance_index
 from rkctl.runner import build_controller, build_ekf, build_estimator, controller_step
 

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 
 import rkctl
-from codegen import load_plant
-from codegen.kernels import controller_kernels, model_symbols
-from rkctl.build import find_compiler
+from rkctl.codegen import load_plant
+from rkctl.codegen.kernels import controller_kernels, model_symbols
+from rkctl.model.build import find_compiler
 
 from .timing import fmt_ns, ns_per_call
 

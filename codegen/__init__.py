@@ -2,13 +2,13 @@
 
 Typical use::
 
-    from codegen import load_plant, generate
+    from rkctl.codegen import load_plant, generate
     generate(load_plant("tts"), "generated")      # what `make codegen` does
 """
 
 from .emit import DEFAULT_KMAX, DEFAULT_NSUB, GENERATOR, generate
 from .loader import load_plant, shipped_plants
-from .plant import Parameter, Plant, PlantError, Signal, Smoothing
+from rkctl.plant import Parameter, Plant, PlantError, Signal, Smoothing
 from .validate import validate
 
 __all__ = [

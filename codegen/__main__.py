@@ -1,4 +1,4 @@
-"""``python -m codegen [PLANT ...]``: generate C kernels (what ``make codegen`` runs)."""
+"""``python -m rkctl.codegen [PLANT ...]``: generate C kernels (what ``make codegen`` runs)."""
 
 from __future__ import annotations
 
@@ -8,11 +8,11 @@ from pathlib import Path
 
 from .emit import DEFAULT_KMAX, DEFAULT_NSUB, generate
 from .loader import load_plant, shipped_plants
-from .plant import PlantError
+from rkctl.plant import PlantError
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m codegen", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m rkctl.codegen", description=__doc__)
     ap.add_argument("plants", nargs="*", help="shipped plant names or plant .py files (default: all shipped)")
     ap.add_argument("--out", default="generated", help="output root folder (default: generated)")
     ap.add_argument("--kmax", type=int, default=DEFAULT_KMAX, help="largest prediction horizon K [samples]")

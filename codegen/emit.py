@@ -9,9 +9,9 @@ Output, in ``<out>/<model>/``:
 - ``<model>_ctrl.c`` / ``<model>_ctrl.h``: the whole controller sample step
   (EKF, estimator, NARMA-L2 or GPC, correction, safety) as one fused function
   per controller (:mod:`codegen.fused`), for ``embedded/rkctl_ctrl.h`` and the
-  runtime's fast mode (:mod:`rkctl.fused`);
+  runtime's fast mode (:mod:`rkctl.control.fused`);
 - ``manifest.json``: names, argument order, shapes, units, θ, ε, Ts, CasADi
-  version and a content hash (:mod:`rkctl.manifest`).
+  version and a content hash (:mod:`rkctl.model.manifest`).
 
 The output is deterministic: no time stamps or absolute paths, so running the
 generator twice gives identical files.
@@ -26,12 +26,12 @@ from typing import Sequence
 
 import casadi as ca
 
-from rkctl.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
+from rkctl.model.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
 
 from .fused import fused_kernels, fused_settings
 from .fused_header import header_block, manifest_section
 from .kernels import Kernel, controller_kernels, model_symbols, plant_kernels
-from .plant import Parameter, Plant, Signal
+from rkctl.plant import Parameter, Plant, Signal
 from .validate import check_identifier, validate
 
 __all__ = ["GENERATOR", "generate", "DEFAULT_KMAX", "DEFAULT_NSUB"]
@@ -106,13 +106,13 @@ def _postprocess_h(h: str, banner: str, basename: str, macros: dict[str, str], d
 
 
 def _signal(s: Signal) -> dict:
-    from rkctl.manifest import SignalInfo
+    from rkctl.model.manifest import SignalInfo
 
     return SignalInfo(s.name, s.unit, float(s.lo), float(s.hi), s.description).to_dict()
 
 
 def _param(q: Parameter) -> dict:
-    from rkctl.manifest import ParameterInfo
+    from rkctl.model.manifest import ParameterInfo
 
     return ParameterInfo(q.name, q.unit, float(q.lo), float(q.hi), q.description, float(q.value)).to_dict()
 

@@ -1,10 +1,10 @@
 """The whole controller sample step as one generated C function per controller.
 
 The EKF, estimator and controller algebra of the runtime is written once on
-scalars with a back end (:mod:`rkctl.ops`): :mod:`rkctl.ekf`
-(``predict_covariance``, ``update_sequential``), :mod:`rkctl.estimator`
-(``estimator_update``), :mod:`rkctl.narma_l2` (``narma_candidate``) and
-:mod:`rkctl.control` (``corrected_input``, ``safe_command``). The Python
+scalars with a back end (:mod:`rkctl.algebra.ops`): :mod:`rkctl.estimation.ekf`
+(``predict_covariance``, ``update_sequential``), :mod:`rkctl.estimation.estimator`
+(``estimator_update``), :mod:`rkctl.control.narma_l2` (``narma_candidate``) and
+:mod:`rkctl.control.base` (``corrected_input``, ``safe_command``). The Python
 runtime traces those functions into straight-line Python; here the *same
 functions* run on CasADi SX scalars, with the controller-model kernels of
 :mod:`codegen.kernels` called symbolically (their expressions are inlined),
@@ -44,15 +44,15 @@ from typing import Any, Mapping, Sequence
 
 import casadi as ca
 
-from rkctl.control import corrected_input, safe_command
-from rkctl.defaults import TUNING_DEFAULTS
-from rkctl.linalg import is_identity
-from rkctl.ekf import predict_covariance, update_sequential
-from rkctl.estimator import estimator_update
-from rkctl.narma_l2 import narma_candidate
+from rkctl.control.base import corrected_input, safe_command
+from rkctl.settings import TUNING_DEFAULTS
+from rkctl.algebra.linalg import is_identity
+from rkctl.estimation.ekf import predict_covariance, update_sequential
+from rkctl.estimation.estimator import estimator_update
+from rkctl.control.narma_l2 import narma_candidate
 
 from .kernels import Kernel, ModelSymbols, Port, _ratio, _unit
-from .plant import Plant
+from rkctl.plant import Plant
 from .sxops import SX_EXACT, SXScalar, SymbolicSetting, column, exact_sx, sx_kernel
 
 __all__ = ["CONTROLLERS", "FusedSettings", "fused_settings", "param_layout", "status_layout", "fused_step", "fused_kernels"]

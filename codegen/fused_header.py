@@ -11,13 +11,13 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
-from rkctl.control import as_penalty
-from rkctl.defaults import RANGE_MARGIN, TUNING_DEFAULTS
-from rkctl.ekf import as_covariance, as_diagonal, plausible_range
+from rkctl.control.base import as_penalty
+from rkctl.settings import RANGE_MARGIN, TUNING_DEFAULTS
+from rkctl.estimation.ekf import as_covariance, as_diagonal, plausible_range
 
 from .fused import FusedSettings, param_layout, status_layout
 from .kernels import Kernel, _unit
-from .plant import Plant
+from rkctl.plant import Plant
 
 __all__ = ["default_parameters", "header_block", "manifest_section"]
 
@@ -30,7 +30,7 @@ def default_parameters(plant: Plant, theta: Sequence[str]) -> dict[str, list[flo
     defaults to the parameters' nominal values when the declared ``theta0``
     does not fit the chosen θ.
     """
-    from rkctl.manifest import SignalInfo
+    from rkctl.model.manifest import SignalInfo
 
     t = {**TUNING_DEFAULTS, **dict(plant.tuning)}
     nx, nu, nm, nth = plant.nx, plant.nu, plant.nm, len(theta)

@@ -32,7 +32,7 @@ from typing import Sequence
 
 import casadi as ca
 
-from .plant import Plant, Signal
+from rkctl.plant import Plant, Signal
 from .rk4 import rk4_step, rk4_step_sensitivity, rk4_substeps
 
 __all__ = ["Port", "Kernel", "ModelSymbols", "model_symbols", "controller_kernels", "plant_kernel", "plant_kernels"]

@@ -2,7 +2,7 @@
 
 A plant file is any Python file that defines ``PLANT = codegen.Plant(...)``;
 it may live anywhere (``rkctl codegen ~/my_plant.py``). Mistakes while
-importing it become one-line :class:`~codegen.plant.PlantError` messages
+importing it become one-line :class:`~rkctl.plant.PlantError` messages
 that name the file, the line and, for ``Plant(...)`` itself, the missing or
 misspelt field.
 """
@@ -19,7 +19,7 @@ import traceback
 from pathlib import Path
 from types import ModuleType
 
-from .plant import Plant, PlantError
+from rkctl.plant import Plant, PlantError
 
 __all__ = ["load_plant", "shipped_plants"]
 

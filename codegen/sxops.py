@@ -1,7 +1,7 @@
 """CasADi SX scalars that compute exactly what the Python runtime computes.
 
-The runtime's algebra (:mod:`rkctl.ops`) is traced into straight-line Python
-by :class:`rkctl.trace.Tracer`, which records every operation and folds only
+The runtime's algebra (:mod:`rkctl.algebra.ops`) is traced into straight-line Python
+by :class:`rkctl.algebra.trace.Tracer`, which records every operation and folds only
 identities (``x + 0``, ``x * 1``, ``x * 0``, ``x - x`` of one object, ...).
 To generate C that gives the *same bits*, the same functions run here on
 :class:`SXScalar`, which
@@ -28,8 +28,8 @@ from typing import Any, Callable, Iterator, Sequence
 
 import casadi as ca
 
-from rkctl.ops import Ops
-from rkctl.trace import NO_FOLD, PY_OPS, fold
+from rkctl.algebra.ops import Ops
+from rkctl.algebra.trace import NO_FOLD, PY_OPS, fold
 
 from .kernels import Kernel
 
@@ -71,7 +71,7 @@ def column(values: Sequence[Any]) -> ca.SX:
 
 
 def binop(op: str, a: Any, b: Any) -> Any:
-    """``a op b`` with the folding rules of :func:`rkctl.trace.fold`."""
+    """``a op b`` with the folding rules of :func:`rkctl.algebra.trace.fold`."""
     v = fold(op, a, b)
     if v is not NO_FOLD:
         return v
@@ -191,7 +191,7 @@ SX_EXACT = Ops("sx-exact", _sqrt, _fmin, _fmax, _if_else, _is_finite)
 
 
 def sx_kernel(kernel: Kernel) -> Callable[..., list[Any]]:
-    """Call a kernel on flat scalars, like :meth:`rkctl.kernels.Kernels.traced`.
+    """Call a kernel on flat scalars, like :meth:`rkctl.model.kernels.Kernels.traced`.
 
     Arguments are the concatenation of the kernel's inputs (column-major); the
     result is the concatenation of its outputs, flattened column-major. Outputs

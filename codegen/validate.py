@@ -1,6 +1,6 @@
-"""Checks on a :class:`~codegen.plant.Plant` before any C is emitted.
+"""Checks on a :class:`~rkctl.plant.Plant` before any C is emitted.
 
-Every failure raises :class:`~codegen.plant.PlantError` with a message that
+Every failure raises :class:`~rkctl.plant.PlantError` with a message that
 starts with the offending field (``states[2].name: ...``,
 ``scenarios.QT-A.x0: ...``), so a user editing a plant file knows where to
 look. The rules, in the order they are checked:
@@ -28,7 +28,7 @@ from typing import Any, Sequence
 
 import casadi as ca
 
-from .plant import Parameter, Plant, PlantError, Signal
+from rkctl.plant import Parameter, Plant, PlantError, Signal
 
 __all__ = ["validate", "check_identifier", "REQUIRED_FIELDS"]
 

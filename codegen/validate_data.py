@@ -1,7 +1,7 @@
 """Checks on the data a plant file declares: tuning, scenarios and faults.
 
 Part of :func:`codegen.validate.validate`: the same values reach the
-manifest and, at run time, :mod:`rkctl.runner` / :mod:`rkctl.scenario`, so a
+manifest and, at run time, :mod:`rkctl.runner` / :mod:`rkctl.sim.scenario`, so a
 wrong dimension is reported here, at generation time, with the field's path
 (``scenarios.QT-A.cases.noise.noise_std``), instead of deep inside a run.
 """
@@ -15,7 +15,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .plant import Plant, PlantError, Signal
+from rkctl.plant import Plant, PlantError, Signal
 
 __all__ = ["check_tuning", "check_scenarios", "check_faults"]
 
@@ -116,7 +116,7 @@ def _check_point(values: object, signals: Sequence[Signal], where: str) -> None:
 
 
 def _check_case(plant: Plant, name: str, case: object, where: str, theta: Sequence[str]) -> None:
-    from rkctl.scenario import param_function  # the run-time parser: one definition of the forms
+    from rkctl.sim.scenario import param_function  # the run-time parser: one definition of the forms
 
     c = _mapping(case, where)
     if "description" in c and not isinstance(c["description"], str):
@@ -186,5 +186,5 @@ def check_scenarios(plant: Plant, theta: Sequence[str]) -> None:
 
 
 def check_faults(plant: Plant) -> None:
-    """Faults are JSON data (their kinds are checked at run time by :mod:`rkctl.faults`)."""
+    """Faults are JSON data (their kinds are checked at run time by :mod:`rkctl.sim.faults`)."""
     _json(_mapping(plant.faults, "faults"), "faults")

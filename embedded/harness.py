@@ -29,11 +29,11 @@ from typing import Sequence
 
 import numpy as np
 
-from rkctl.fused import FusedController
-from rkctl.kernels import Kernels
+from rkctl.control.fused import FusedController
+from rkctl.model.kernels import Kernels
 from rkctl.runner import RunConfig, RunResult, run_closed_loop
-from rkctl.sensors import Sensors
-from rkctl.simulator import PlantSimulator
+from rkctl.sim.sensors import Sensors
+from rkctl.sim.simulator import PlantSimulator
 
 __all__ = [
     "EMBEDDED", "SETTINGS_ORDER", "CRun", "python_runs", "write_cases", "write_script", "make", "run_host", "run_qemu",

@@ -9,9 +9,9 @@
     Y, dY_du = kernels.predict(x, u, theta, K)
 """
 
-from .build import BuildError, CompilerNotFoundError
-from .kernels import Kernels, StepJacobians
-from .models import available_models, load, load_manifest
+from rkctl.model.build import BuildError, CompilerNotFoundError
+from rkctl.model.kernels import Kernels, StepJacobians
+from rkctl.model.store import available_models, load, load_manifest
 
 __version__ = "0.1.0"
 

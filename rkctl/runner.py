@@ -16,20 +16,20 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .baselines import BASELINE_FACTORIES, BASELINE_TUNING_KEYS
-from .defaults import TUNING_DEFAULTS
-from .ekf import RKEKF
-from .estimator import RKEstimator
-from .faults import fault_from_manifest
-from .gpc import GPCController
-from .kernels import Kernels
-from .linalg import is_identity
-from .metrics import performance_index, task_share, timing_stats, tracking_after_steps
-from .models import load
-from .narma_l2 import NarmaL2Controller
-from .scenario import Scenario, reference_from_csv, scenario_from_manifest
-from .sensors import SensorFault, Sensors
-from .simulator import PlantSimulator
+from rkctl.baselines.registry import BASELINE_FACTORIES, BASELINE_TUNING_KEYS
+from rkctl.settings import TUNING_DEFAULTS
+from rkctl.estimation.ekf import RKEKF
+from rkctl.estimation.estimator import RKEstimator
+from rkctl.sim.faults import fault_from_manifest
+from rkctl.control.gpc import GPCController
+from rkctl.model.kernels import Kernels
+from rkctl.algebra.linalg import is_identity
+from rkctl.metrics import performance_index, task_share, timing_stats, tracking_after_steps
+from rkctl.model.store import load
+from rkctl.control.narma_l2 import NarmaL2Controller
+from rkctl.sim.scenario import Scenario, reference_from_csv, scenario_from_manifest
+from rkctl.sim.sensors import SensorFault, Sensors
+from rkctl.sim.simulator import PlantSimulator
 
 __all__ = ["RunConfig", "RunResult", "run_closed_loop", "CONTROLLERS", "resolve_tuning"]
 
@@ -75,13 +75,13 @@ class RunConfig:
     tuning : mapping
         Overrides of :data:`TUNING_KEYS` entries.
     fault : str, optional
-        A fault the plant declares (``manifest["faults"]``, :mod:`rkctl.faults`).
+        A fault the plant declares (``manifest["faults"]``, :mod:`rkctl.sim.faults`).
     fault_time : float, optional
         Onset of ``fault`` [s] (default: the declared one).
     mode : {"object", "fused"}
         ``"object"``: EKF, estimator and controller objects (traced Python
         around the kernels). ``"fused"``: the whole step in one generated C
-        call (:class:`rkctl.fused.FusedController`, the code of
+        call (:class:`rkctl.control.fused.FusedController`, the code of
         ``embedded/``); same results to the last bit, ~10x faster.
     """
 
@@ -162,7 +162,7 @@ def run_closed_loop(
     progress : callable, optional
         ``progress(n, N)`` called every 100 samples and at the end.
     sensor_faults : sequence, optional
-        Extra sensor faults (see :mod:`rkctl.sensors`).
+        Extra sensor faults (see :mod:`rkctl.sim.sensors`).
     plant_params : mapping, optional
         Extra true-plant parameter overrides (constants or functions of t).
 
@@ -188,7 +188,7 @@ def run_closed_loop(
     if config.fault_time is not None and config.fault is None:
         raise ValueError("fault_time: an onset [s] was given without a fault")
     fault = fault_from_manifest(man, config.fault, time=config.fault_time) if config.fault is not None else None
-    if fault is not None:  # issue 8: true-plant parameter change or sensor fault (rkctl.faults)
+    if fault is not None:  # issue 8: true-plant parameter change or sensor fault (rkctl.sim.faults)
         params = fault.plant_params(params, {p.name: p.value for p in man.parameters})
         sensor_faults = [*sensor_faults, *fault.sensor_faults(k.measurements)]
     sim = PlantSimulator(man, sc.x0, params=params, cache_dir=cache_dir)
@@ -217,7 +217,7 @@ def run_closed_loop(
             m = sensors.measure(t, m_true)
         r_prev = sc.preview(n, K)
         t0 = time.perf_counter_ns()
-        if fused is not None:  # the same step in one generated C call (rkctl.fused)
+        if fused is not None:  # the same step in one generated C call (rkctl.control.fused)
             u = fused.make_step(m, r_prev)
             x_hat, theta = fused.x_hat, fused.theta
         else:
@@ -244,7 +244,7 @@ def run_closed_loop(
 
 def build_controller(k: Kernels, name: str, st: Mapping[str, Any], sc: Scenario) -> Any:
     """The controller ``name`` (RK-NARMA-L2, RK-GPC or a baseline) with the resolved settings ``st``."""
-    if name in BASELINE_FACTORIES:  # PI, NMPC, ablations (rkctl.baselines)
+    if name in BASELINE_FACTORIES:  # PI, NMPC, ablations (rkctl.baselines.registry)
         return BASELINE_FACTORIES[name](k, sc, st)
     cls = CONTROLLERS[name]
     extra = {"expand_about": st["expand_about"]} if cls is NarmaL2Controller else {}
@@ -282,7 +282,7 @@ def _fused_controller(config: RunConfig, k: Kernels, st: Mapping[str, Any], sc: 
         return None
     if config.mode != "fused":
         raise ValueError(f"mode: expected 'object' or 'fused', got {config.mode!r}")
-    from .fused import FUSED_KEYS, FusedController
+    from rkctl.control.fused import FUSED_KEYS, FusedController
 
     if config.controller not in FUSED_KEYS:
         raise ValueError(f"mode: 'fused' exists for {', '.join(FUSED_KEYS)}, not for controller {config.controller!r}")

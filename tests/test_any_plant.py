@@ -18,10 +18,10 @@ import pytest
 
 import rkctl
 from rkctl.cli import main
-from rkctl.gpc import GPCController
-from rkctl.narma_l2 import NarmaL2Controller
-from rkctl.plots import plot_tracking
-from rkctl.results import read_trajectory_csv, write_trajectory_csv
+from rkctl.control.gpc import GPCController
+from rkctl.control.narma_l2 import NarmaL2Controller
+from rkctl.studies.plots import plot_tracking
+from rkctl.studies.results import read_trajectory_csv, write_trajectory_csv
 from rkctl.runner import RunConfig, run_closed_loop
 from tests.conftest import REPO
 
@@ -158,7 +158,7 @@ def test_tutorial_runs_as_written(tmp_path, cache_dir):
 
 
 def test_a_plant_file_may_import_a_helper_next_to_it(tmp_path):
-    from codegen import load_plant, validate
+    from rkctl.codegen import load_plant, validate
 
     (tmp_path / "tank_params.py").write_text("AREA = 0.07  # [m^2]\n")
     text = (EXAMPLES / "tank.py").read_text().replace('Parameter("A", 0.05,', 'Parameter("A", AREA,')

@@ -13,15 +13,15 @@ import math
 import numpy as np
 import pytest
 
-from rkctl.ekf import RKEKF
-from rkctl.estimator import RKEstimator
-from rkctl.gpc import GPCController
-from rkctl.manifest import Manifest
-from rkctl.narma_l2 import NarmaL2Controller
+from rkctl.estimation.ekf import RKEKF
+from rkctl.estimation.estimator import RKEstimator
+from rkctl.control.gpc import GPCController
+from rkctl.model.manifest import Manifest
+from rkctl.control.narma_l2 import NarmaL2Controller
 from rkctl.runner import RunConfig, run_closed_loop
-from rkctl.scenario import Scenario, param_function, reference_from_csv, scenario_from_manifest
-from rkctl.sensors import Sensors
-from rkctl.simulator import PlantSimulator
+from rkctl.sim.scenario import Scenario, param_function, reference_from_csv, scenario_from_manifest
+from rkctl.sim.sensors import Sensors
+from rkctl.sim.simulator import PlantSimulator
 
 X0 = [0.29, 0.14, 0.14285482378199055]
 U0 = [0.751862559445808e-4, 0.1669449768027751e-4]

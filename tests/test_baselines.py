@@ -8,13 +8,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rkctl.correction import objective
-from rkctl.gpc import GPCController
+from rkctl.algebra.correction import objective
+from rkctl.control.gpc import GPCController
 from rkctl.metrics import tracking_after_steps
-from rkctl.narma_l2 import NarmaL2Controller
-from rkctl.nmpc import NMPCController
-from rkctl.pi import PIController, PITuning, fit_fopdt, simc_tuning
-from rkctl.rkmodel import symbolic_model
+from rkctl.control.narma_l2 import NarmaL2Controller
+from rkctl.baselines.nmpc import NMPCController
+from rkctl.baselines.pi import PIController, PITuning, fit_fopdt, simc_tuning
+from rkctl.baselines.symbolic import symbolic_model
 from rkctl.runner import RunConfig, run_closed_loop
 
 X0 = [0.29, 0.14, 0.14285482378199055]
@@ -157,8 +157,8 @@ def test_simc_rule_on_the_tts(kernels):
     # point, dx_ss/du = −f_x⁻¹ f_u (a fixed point of RK4 is a zero of f, and its gain is the ODE's).
     # x0 is the exact plant's steady state; the ε-smoothed model drifts there (ḣ2 ≈ −1.1e-5 m/s, as
     # h3 − h2 = 2.9 mm is comparable to ε = 1 mm), so the two gains agree to 1e-3, not to rounding.
-    from codegen.kernels import model_symbols
-    from rkctl.rkmodel import load_declared_plant
+    from rkctl.codegen.kernels import model_symbols
+    from rkctl.baselines.symbolic import load_declared_plant
 
     ms = model_symbols(load_declared_plant(kernels), tuple(kernels.theta_names), kernels.eps)
     f = ms.rhs(ms.x, ms.u, ms.theta)
@@ -173,7 +173,7 @@ def test_simc_rule_on_the_tts(kernels):
 
 
 def _pi(kernels, Kc=1e-3, ti=50.0, tt=50.0) -> PIController:
-    from rkctl.pi import FOPDT
+    from rkctl.baselines.pi import FOPDT
 
     tun = PITuning((Kc, Kc), (ti, ti), (tt, tt), (10.0, 10.0), (FOPDT(1.0, 1.0, 0.0),) * 2, np.eye(2))
     return PIController(kernels, u_init=U0, tuning=tun)

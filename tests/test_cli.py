@@ -11,7 +11,7 @@ import pytest
 
 from rkctl.cli import main
 from rkctl.metrics import performance_index
-from rkctl.results import read_trajectory_csv
+from rkctl.studies.results import read_trajectory_csv
 from tests.conftest import REPO
 
 COLUMNS = ["t", "r1", "r2", "y1", "y2", "y3", "m1", "m2", "m3", "u1", "u2", "ustar1", "ustar2", "du1", "du2",

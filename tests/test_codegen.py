@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import rkctl
-from codegen import generate, load_plant, shipped_plants
-from rkctl.build import CompilerNotFoundError, build_library
-from rkctl.manifest import read_manifest
+from rkctl.codegen import generate, load_plant, shipped_plants
+from rkctl.model.build import CompilerNotFoundError, build_library
+from rkctl.model.manifest import read_manifest
 from tests.conftest import GENERATED, REPO
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]

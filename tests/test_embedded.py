@@ -24,12 +24,12 @@ import numpy as np
 import pytest
 
 import rkctl
-from codegen import generate
+from rkctl.codegen import generate
 from embedded import harness as H
-from rkctl.fused import FusedController
+from rkctl.control.fused import FusedController
 from rkctl.metrics import performance_index
 from rkctl.runner import resolve_tuning
-from rkctl.scenario import scenario_from_manifest
+from rkctl.sim.scenario import scenario_from_manifest
 from tests.test_fused import _toy_plant
 
 RTOL = 1e-9

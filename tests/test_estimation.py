@@ -10,11 +10,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rkctl.ekf import RKEKF, predict_covariance, update_sequential
-from rkctl.estimator import RKEstimator, estimator_update
-from rkctl.ops import FLOAT
-from rkctl.sensors import Sensors
-from rkctl.simulator import PlantSimulator
+from rkctl.estimation.ekf import RKEKF, predict_covariance, update_sequential
+from rkctl.estimation.estimator import RKEstimator, estimator_update
+from rkctl.algebra.ops import FLOAT
+from rkctl.sim.sensors import Sensors
+from rkctl.sim.simulator import PlantSimulator
 from tests.reference_tts import AREA, AZ10, AZ20, AZ30, AZ32, GRAV, SN, UMAX, steady_input
 
 X0 = [0.29, 0.14, 0.14285482378199055]
@@ -233,7 +233,7 @@ def test_estimator_holds_when_unobservable_and_respects_bounds(kernels):
 def test_estimator_multi_parameter_form(tmp_path):
     """With θ = (az13, az32): Δθ = μ (J0ᵀJ0 + δI)⁻¹ (∂F/∂θ)ᵀ e, checked against numpy."""
     import rkctl
-    from codegen import generate, load_plant
+    from rkctl.codegen import generate, load_plant
 
     out = generate(load_plant("tts"), tmp_path / "gen", theta=["az13", "az32"], kmax=1)
     k = rkctl.load(out, cache_dir=tmp_path / "cache")

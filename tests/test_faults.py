@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from rkctl.cli import main
-from rkctl.fault_report import BEGIN, END, extended_theta_runs, fault_response, run_fault_benchmark, write_fault_report
-from rkctl.faults import Fault, SensorBias, SensorDropout, SensorStuck, declared_faults, fault_from_manifest, parse_fault
+from rkctl.studies.fault_report import BEGIN, END, extended_theta_runs, fault_response, run_fault_benchmark, write_fault_report
+from rkctl.sim.faults import Fault, SensorBias, SensorDropout, SensorStuck, declared_faults, fault_from_manifest, parse_fault
 from rkctl.runner import RunConfig, run_closed_loop
-from rkctl.simulator import PlantSimulator
+from rkctl.sim.simulator import PlantSimulator
 from tests.reference_tts import AREA, GRAV, tts_rhs
 
 X0 = [0.29, 0.14, 0.14285482378199055]

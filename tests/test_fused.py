@@ -1,4 +1,4 @@
-"""The fused controller step (codegen/fused.py, rkctl/fused.py) against the object-mode runtime.
+"""The fused controller step (codegen/fused.py, rkctl/control/fused.py) against the object-mode runtime.
 
 The object mode (RKEKF + RKEstimator + NarmaL2Controller/GPCController, traced
 Python around the compiled kernels) is the reference: the fused C step is
@@ -16,15 +16,15 @@ import numpy as np
 import pytest
 
 import rkctl
-from codegen import generate, load_plant
-from codegen.plant import Parameter, Plant, Signal
-from rkctl.ekf import RKEKF
-from rkctl.estimator import RKEstimator
-from rkctl.fused import FusedController
-from rkctl.gpc import GPCController
-from rkctl.narma_l2 import NarmaL2Controller
+from rkctl.codegen import generate, load_plant
+from rkctl.plant import Parameter, Plant, Signal
+from rkctl.estimation.ekf import RKEKF
+from rkctl.estimation.estimator import RKEstimator
+from rkctl.control.fused import FusedController
+from rkctl.control.gpc import GPCController
+from rkctl.control.narma_l2 import NarmaL2Controller
 from rkctl.runner import RunConfig, _initial_estimate, resolve_tuning, run_closed_loop
-from rkctl.scenario import scenario_from_manifest
+from rkctl.sim.scenario import scenario_from_manifest
 from tests.conftest import GENERATED
 
 RTOL = 1e-9

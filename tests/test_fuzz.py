@@ -26,10 +26,10 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from rkctl.ekf import RKEKF
-from rkctl.estimator import RKEstimator
-from rkctl.gpc import GPCController
-from rkctl.narma_l2 import NarmaL2Controller
+from rkctl.estimation.ekf import RKEKF
+from rkctl.estimation.estimator import RKEstimator
+from rkctl.control.gpc import GPCController
+from rkctl.control.narma_l2 import NarmaL2Controller
 from rkctl.runner import RunConfig, run_closed_loop
 from tests.reference_tts import UMAX
 

@@ -7,8 +7,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from codegen import load_plant
-from codegen.kernels import controller_kernels, model_symbols
+from rkctl.codegen import load_plant
+from rkctl.codegen.kernels import controller_kernels, model_symbols
 from tests.reference_tts import UMAX, tts_rk4
 
 RNG = np.random.default_rng(12345)

@@ -9,7 +9,7 @@ import textwrap
 import casadi as ca
 import pytest
 
-from codegen import Parameter, Plant, PlantError, Signal, generate, load_plant, shipped_plants, validate
+from rkctl.codegen import Parameter, Plant, PlantError, Signal, generate, load_plant, shipped_plants, validate
 from rkctl.cli import main
 
 
@@ -89,7 +89,7 @@ def _plant_file(tmp_path, body: str, name: str = "p.py"):
     path = tmp_path / name
     path.write_text(textwrap.dedent(
         """
-        from codegen import Parameter, Plant, Signal
+        from rkctl.codegen import Parameter, Plant, Signal
         S = [Signal("h", "m", 0.0, 1.0)]
         """
     ) + textwrap.dedent(body))

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 import rkctl
-from codegen import generate, load_plant
-from codegen.plants.quadruple_tank import steady_input, steady_state
+from rkctl.codegen import generate, load_plant
+from rkctl.codegen.plants.quadruple_tank import steady_input, steady_state
 from rkctl.cli import main
 from rkctl.runner import RunConfig, run_closed_loop
-from rkctl.simulator import PlantSimulator
+from rkctl.sim.simulator import PlantSimulator
 
 #: Johansson (2000), Table I and Table II (operating point P-).
 TABLE = {"A1": 28.0, "A2": 32.0, "A3": 28.0, "A4": 32.0, "a1": 0.071, "a2": 0.057, "a3": 0.071, "a4": 0.057,

@@ -14,10 +14,10 @@ import os
 import numpy as np
 import pytest
 
-from rkctl import soak as soak_mod
+from rkctl.studies import soak as soak_mod
 from rkctl.runner import RunConfig, run_closed_loop
-from rkctl.sensors import Sensors
-from rkctl.soak import SoakReport, min_cholesky_pivot, soak
+from rkctl.sim.sensors import Sensors
+from rkctl.studies.soak import SoakReport, min_cholesky_pivot, soak
 
 LONG = pytest.mark.skipif(not os.environ.get("RKCTL_SOAK"), reason="long soak: make soak (RKCTL_SOAK=1)")
 
@@ -49,7 +49,7 @@ def test_soak_gpc_one_million_samples(kernels):
 
 
 def _need_fused(kernels) -> None:
-    pytest.importorskip("rkctl.fused", reason="rkctl/fused.py (the fused C controller step) is not in this tree")
+    pytest.importorskip("rkctl.control.fused", reason="rkctl/control/fused.py (the fused C controller step) is not in this tree")
     if "controller" not in kernels.manifest.raw.get("sources", {}):
         pytest.skip("generated/tts has no fused controller step (regenerate with make codegen)")
 

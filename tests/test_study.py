@@ -7,10 +7,10 @@ import re
 import numpy as np
 import pytest
 
-from rkctl.correction import objective
-from rkctl.reproduction import TEMPLATE, ReportConfig, generate_report, render
+from rkctl.algebra.correction import objective
+from rkctl.studies.report import TEMPLATE, ReportConfig, generate_report, render
 from rkctl.runner import RunConfig, run_closed_loop
-from rkctl.study import chattering, gn_mechanism, row_of, settling_error_before_preview, summarize_mechanism
+from rkctl.studies.grid import chattering, gn_mechanism, row_of, settling_error_before_preview, summarize_mechanism
 
 STEPS = 150
 

@@ -66,7 +66,7 @@ import math
 
 from casadi import sqrt
 
-from codegen.plant import Parameter, Plant, Signal
+from rkctl.plant import Parameter, Plant, Signal
 
 KC = 0.50  # level sensor gain [V/cm] (Table I)
 VMAX = 10.0  # pump voltage limit [V] (project assumption)

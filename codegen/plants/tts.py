@@ -20,7 +20,7 @@ import math
 
 from casadi import sqrt
 
-from codegen.plant import Parameter, Plant, Signal
+from rkctl.plant import Parameter, Plant, Signal
 
 UMAX = 1e-4  # pump limit [m^3/s] (section 4)
 
@@ -138,7 +138,7 @@ SCENARIOS = {
     },
 }
 
-#: Named faults (issue 8) for ``rkctl run --fault NAME``; the kinds are in rkctl/faults.py.
+#: Named faults (issue 8) for ``rkctl run --fault NAME``; the kinds are in rkctl/sim/faults.py.
 #: Onset 150 s: 50 s before the next set-point change of TTS-A, after the first one has settled.
 LEAK_DIAMETER = 2e-3  # [m]: a round 2 mm hole in the bottom of tank 1
 FAULT_TIME = 150.0  # [s]

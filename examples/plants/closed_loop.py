@@ -6,10 +6,10 @@ matplotlib.use("Agg")  # write a file, no window
 import matplotlib.pyplot as plt
 
 import rkctl
-from rkctl.ekf import RKEKF
-from rkctl.estimator import RKEstimator
-from rkctl.narma_l2 import NarmaL2Controller
-from rkctl.simulator import PlantSimulator
+from rkctl.estimation.ekf import RKEKF
+from rkctl.estimation.estimator import RKEstimator
+from rkctl.control.narma_l2 import NarmaL2Controller
+from rkctl.sim.simulator import PlantSimulator
 
 kernels = rkctl.load("generated/tank")  # compiles the generated C once, then loads it
 x0, u = [0.5], [0.31321]  # at rest: 0.313 L/s holds the level at 0.5 m

@@ -2,7 +2,7 @@
 
 from casadi import sqrt
 
-from codegen import Parameter, Plant, Signal
+from rkctl.codegen import Parameter, Plant, Signal
 
 
 def ode(x, u, p, sm):

@@ -1,0 +1,252 @@
+"""Nonlinear MPC baseline: the exact minimiser of objective (37), by IPOPT, every sample.
+
+RK-NARMA-L2 and RK-GPC take *one* Gauss-Newton step (eq. 39-41) on
+
+    F(u) = Σ_{k=1..K} Σ_q (r_q[n+k] − ŷ_q[n+k](u))² + Σ_r λ_r (u_r − u_r[n−1])²,
+
+with u held over the horizon (eq. 18) and ŷ from the RK4 controller model at
+(x̂[n], θ̂[n]). This controller solves the same problem to convergence,
+
+    min_u F(u)   subject to   u_lo <= u <= u_hi,
+
+with CasADi's ``nlpsol("ipopt")`` on the *same* model: RK_model is rebuilt in
+CasADi from the plant declaration with the manifest's θ and ε and checked
+against the compiled kernels (:mod:`rkctl.baselines.symbolic`); θ, x̂, u[n−1] and the
+reference preview are NLP parameters, so the problem is built once. IPOPT
+gets exact gradients and Hessians by AD.
+
+Numerics (documented choices):
+
+- The decision variable is scaled to v = (u − u_lo)/(u_hi − u_lo) ∈ [0, 1] and
+  the objective by 1/Σ_r λ_r (u_hi − u_lo)²; unscaled, F is O(1e-6) on the
+  TTS and IPOPT's absolute tolerances would stop far from the optimum.
+- Warm start from u[n−1] (the previous optimum).
+- After IPOPT, a short projected-Newton polish with the exact Hessian
+  (inputs within 1e-9 scaled of a bound snapped onto it, at most three
+  steps, each kept only if F falls): an interior-point method stops *near*
+  an active bound and at its tolerance; the polish takes the answer to the
+  rounding level of F without changing which minimiser IPOPT found.
+- Printing is suppressed; the per-step wall time is the whole solve,
+  measured by the runner like every other controller (milliseconds).
+
+Unlike the Gauss-Newton controllers the horizon is not limited to the
+generated kernels' ``kmax``: the study uses it to show what a longer horizon
+buys.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from rkctl.control.base import ControlStep, as_initial_command, as_penalty
+from rkctl.model.kernels import Kernels
+from rkctl.baselines.symbolic import SymbolicModel, symbolic_model
+
+__all__ = ["NMPCController", "SolveStats", "MAX_HORIZON"]
+
+#: Largest horizon accepted [samples] (the NLP is built symbolically, K steps deep).
+MAX_HORIZON = 200
+#: Distance to a bound (scaled units) under which the solution is snapped onto it when that helps.
+SNAP = 1e-9
+#: Newton refinement steps after IPOPT (each kept only if F decreases).
+POLISH_STEPS = 3
+
+
+@dataclass(frozen=True)
+class SolveStats:
+    """IPOPT's report of one solve."""
+
+    success: bool
+    status: str
+    iterations: int
+    objective: float  #: F(u[n]) of eq. (37), unscaled [output unit²]
+
+
+class NMPCController:
+    """IPOPT on eq. (37) with the RK4 model, input held over the horizon.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        Loaded kernels of the controller model (its declaration is rebuilt in CasADi).
+    u_init : array_like (nu,)
+        u[−1] [input units].
+    lam : float or array_like (nu,)
+        Move penalties λ_r [(output unit / input unit)²], as for RK-NARMA-L2.
+    horizon : int
+        Prediction horizon K [samples], 1..:data:`MAX_HORIZON`.
+    tol : float
+        IPOPT tolerance on the scaled problem (default 1e-12).
+    max_iter : int
+        IPOPT iteration limit per sample.
+    model : SymbolicModel, optional
+        An already rebuilt model (saves the rebuild and check).
+
+    Attributes
+    ----------
+    last : ControlStep
+        ``ustar`` = the warm start u[n−1], ``du`` = u[n] − u[n−1];
+        ``ill_conditioned`` is set when IPOPT did not report success.
+    stats : SolveStats
+        Of the last solve.
+    """
+
+    name = "nmpc"
+
+    def __init__(
+        self,
+        kernels: Kernels,
+        *,
+        u_init: object,
+        lam: object,
+        horizon: int = 1,
+        tol: float = 1e-12,
+        max_iter: int = 200,
+        model: SymbolicModel | None = None,
+    ):
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or not 1 <= int(horizon) <= MAX_HORIZON:
+            raise ValueError(f"horizon: NMPC prediction horizon must be an integer in 1..{MAX_HORIZON} [samples], got {horizon!r}")
+        if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
+            raise ValueError(f"tol: IPOPT tolerance must be finite and > 0, got {tol!r}")
+        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+            raise ValueError(f"max_iter: IPOPT iteration limit must be an integer >= 1, got {max_iter!r}")
+        self.kernels = kernels
+        self.K = int(horizon)
+        nu, ny = kernels.nu, kernels.ny
+        self.lam = as_penalty(lam, nu, kernels.inputs)
+        self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
+        self.u_prev: list[float] = as_initial_command(u_init, kernels)
+        self.model = model if model is not None else symbolic_model(kernels)
+        finite = all(math.isfinite(a) and math.isfinite(b) for a, b in zip(self.lo, self.hi))
+        self._off = np.array(self.lo if finite else [0.0] * nu)
+        self._span = np.array([b - a for a, b in zip(self.lo, self.hi)] if finite else [1.0] * nu)
+        self._fscale = 1.0 / sum(l * s * s for l, s in zip(self.lam, self._span)) if finite else 1.0
+        self._vlo = [(a - o) / s for a, o, s in zip(self.lo, self._off, self._span)]
+        self._vhi = [(b - o) / s for b, o, s in zip(self.hi, self._off, self._span)]
+
+        x = ca.SX.sym("x", kernels.nx)
+        th = ca.SX.sym("theta", kernels.ntheta)
+        up = ca.SX.sym("u_prev", nu)
+        r = ca.SX.sym("r", self.K * ny)
+        v = ca.SX.sym("v", nu)
+        u = ca.DM(self._off) + ca.DM(self._span) * v
+        F = self._objective_expr(x, th, u, up, r)
+        self._F = ca.Function("nmpc_objective", [x, th, v, up, r], [F])
+        opts = {
+            "print_time": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.tol": float(tol),
+            "ipopt.max_iter": int(max_iter),
+        }
+        fs = self._fscale * F
+        pp = ca.vertcat(x, th, up, r)
+        self._fgh = ca.Function("nmpc_fgh", [v, pp], [fs, ca.gradient(fs, v), ca.hessian(fs, v)[0]])
+        self._solver = ca.nlpsol("nmpc", "ipopt", {"x": v, "p": ca.vertcat(x, th, up, r), "f": self._fscale * F}, opts)
+        self.last: ControlStep | None = None
+        self.stats: SolveStats | None = None
+
+    def _objective_expr(self, x: ca.SX, th: ca.SX, u: ca.SX, up: ca.SX, r: ca.SX) -> ca.SX:
+        Y = self.model.predict_expr(x, u, th, self.K)
+        F = ca.sumsqr(r - Y)
+        for j in range(self.kernels.nu):
+            F = F + self.lam[j] * (u[j] - up[j]) ** 2
+        return F
+
+    def _to_v(self, u: Sequence[float]) -> list[float]:
+        return [(uj - o) / s for uj, o, s in zip(u, self._off, self._span)]
+
+    def _to_u(self, v: Sequence[float]) -> list[float]:
+        return [min(max(float(o + s * vj), lo), hi) for vj, o, s, lo, hi in zip(v, self._off, self._span, self.lo, self.hi)]
+
+    def objective(self, x_hat: Sequence[float], theta: Sequence[float], u: Sequence[float], u_prev: Sequence[float], r_preview: Sequence[float]) -> float:
+        """F(u) of eq. (37) with this controller's model and horizon [output unit²]."""
+        return float(self._F(list(x_hat), list(theta), self._to_v(u), list(u_prev), list(r_preview)))
+
+    def make_step(self, x_hat: Sequence[float], theta: Sequence[float], r_preview: Sequence[float]) -> list[float]:
+        """u[n] = argmin F(u) over the input box, from x̂[n], θ̂[n] and r[n+1..n+K].
+
+        Parameters
+        ----------
+        x_hat : sequence (nx,)
+            State estimate [state units].
+        theta : sequence (nθ,)
+            Parameter estimate.
+        r_preview : sequence (K·ny,)
+            r[n+1], ..., r[n+K], k-major [output units].
+
+        Returns
+        -------
+        list of float
+            u[n], finite and within the input bounds.
+        """
+        k = self.kernels
+        if len(r_preview) != self.K * k.ny:
+            raise ValueError(f"r_preview: expected K*ny = {self.K * k.ny} values (r[n+1..n+{self.K}]), got {len(r_preview)}")
+        up = list(self.u_prev)
+        p = [*x_hat, *theta, *up, *r_preview]
+        sol = self._solver(x0=self._to_v(up), p=p, lbx=self._vlo, ubx=self._vhi)
+        st = self._solver.stats()
+        v = [float(a) for a in np.asarray(sol["x"]).ravel()]
+        fallback = not all(math.isfinite(a) for a in v)
+        if fallback:
+            u = [min(max(a, lo), hi) for a, lo, hi in zip(up, self.lo, self.hi)]
+        else:
+            v = self._polish(v, p)
+            u = self._to_u(v)
+        F = self.objective(x_hat, theta, u, up, r_preview)
+        self.stats = SolveStats(bool(st.get("success", False)), str(st.get("return_status", "")), int(st.get("iter_count", -1)), F)
+        self.last = ControlStep(
+            tuple(u), tuple(up), tuple(a - b for a, b in zip(u, up)),
+            tuple(a <= lo or a >= hi for a, lo, hi in zip(u, self.lo, self.hi)),
+            not self.stats.success, fallback,
+        )
+        self.u_prev = u
+        return u
+
+    def _polish(self, v: list[float], p: list[float]) -> list[float]:
+        """Projected Newton steps on IPOPT's answer (exact Hessian), kept only where F falls.
+
+        IPOPT stops at its tolerance, and an interior-point iterate sits just
+        inside an active bound. Inputs within :data:`SNAP` of a bound are put
+        on it; then up to :data:`POLISH_STEPS` Newton steps on the inputs that
+        are not held by an active bound, projected onto the box, each accepted
+        only if the objective decreases. This takes the answer to the
+        rounding level of F without changing which minimiser IPOPT found.
+        """
+        nu = len(v)
+        lo, hi = self._vlo, self._vhi
+        best = [min(max(a, l), h) for a, l, h in zip(v, lo, hi)]
+        for j in range(nu):
+            for b in (lo[j], hi[j]):
+                if abs(best[j] - b) <= SNAP:
+                    best[j] = b
+        fbest, g, H = self._fgh(best, p)
+        fbest = float(fbest)
+        fv = float(self._fgh(v, p)[0])
+        if fv < fbest:
+            best, fbest = [min(max(a, l), h) for a, l, h in zip(v, lo, hi)], fv
+        for _ in range(POLISH_STEPS):
+            _, g, H = self._fgh(best, p)
+            g, H = np.asarray(g, float).ravel(), np.asarray(H, float)
+            free = [j for j in range(nu) if not ((best[j] <= lo[j] and g[j] > 0) or (best[j] >= hi[j] and g[j] < 0))]
+            if not free:
+                break
+            Hf = H[np.ix_(free, free)]
+            try:
+                step = -np.linalg.solve(Hf, g[free])
+            except np.linalg.LinAlgError:
+                break
+            trial = list(best)
+            for i, j in enumerate(free):
+                trial[j] = min(max(best[j] + float(step[i]), lo[j]), hi[j])
+            ft = float(self._fgh(trial, p)[0])
+            if not ft < fbest:
+                break
+            best, fbest = trial, ft
+        return best

@@ -1,0 +1,235 @@
+"""What RK-NARMA-L2 and RK-GPC share: settings, the corrected input, safety, diagnostics.
+
+Both controllers end with the same Gauss-Newton correction (eq. 37-42,
+:mod:`rkctl.algebra.correction`); they differ only in where it starts: NARMA-L2 at
+its candidate u* (eq. 10), GPC at u[n−1] (SPEC.md, item 6). The algebra is
+written on scalars (:mod:`rkctl.algebra.ops`) so it also traces into the fused C step.
+
+Safety: every command is clipped to the input bounds, and a non-finite value
+(which the algebra should never produce) is replaced by the previous command;
+both are reported in :class:`ControlStep`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from rkctl.algebra.correction import clip, gauss_newton_step
+from rkctl.settings import TUNING_DEFAULTS
+from rkctl.model.kernels import Kernels
+from rkctl.algebra.ops import Ops
+from rkctl.algebra.trace import Tracer, compile_traced
+from rkctl.model.checks import as_vector
+
+__all__ = ["ControlStep", "PredictiveController", "corrected_input", "safe_command", "as_penalty", "as_initial_command"]
+
+Scalar = Any
+KernelFn = Callable[..., Sequence[Scalar]]
+#: Upper limit on Gauss-Newton iterations per sample: each is unrolled into the traced step.
+MAX_ITERATIONS = 100
+
+
+def corrected_input(
+    ops: Ops,
+    predict_K: KernelFn,
+    x_hat: Sequence[Scalar],
+    theta: Sequence[Scalar],
+    u_start: Sequence[Scalar],
+    u_prev: Sequence[Scalar],
+    r_preview: Sequence[Scalar],
+    lam: Sequence[float],
+    K: int,
+    iterations: int,
+    lo: Sequence[float],
+    hi: Sequence[float],
+    ny: int,
+    nu: int,
+) -> tuple[list[Scalar], list[Scalar]]:
+    """Gauss-Newton iterations from ``u_start``; returns (u[n], Σδu).
+
+    Each iteration linearises at the current u, takes the step of eq. (41)
+    and clips to the bounds; the first is exactly u[n] = clip(u_start + δu).
+    """
+    u = list(u_start)
+    total = [0.0] * nu
+    for _ in range(iterations):
+        pred = predict_K(*x_hat, *u, *theta)
+        du = gauss_newton_step(ops, pred, u, u_prev, r_preview, lam, K, ny, nu)
+        total = [total[j] + du[j] for j in range(nu)]
+        u = clip(ops, [u[j] + du[j] for j in range(nu)], lo, hi)
+    return u, total
+
+
+def safe_command(ops: Ops, u: Sequence[Scalar], u_prev: Sequence[Scalar], lo: Sequence[float], hi: Sequence[float]) -> tuple[list[Scalar], Scalar]:
+    """Replace non-finite entries by the (clipped) previous command; returns (u, all_finite)."""
+    out, ok = [], True
+    for j in range(len(u)):
+        fin = ops.is_finite(u[j])
+        ok = ok * fin
+        out.append(ops.if_else(fin, u[j], ops.fmin(ops.fmax(u_prev[j], lo[j]), hi[j])))
+    return out, ok
+
+
+def as_initial_command(u_init: object, kernels: Kernels) -> list[float]:
+    """u[−1]: nu finite values within the input bounds [input units], else ``ValueError``."""
+    u0 = as_vector(u_init, kernels.nu, "u_init", kernels.inputs)
+    for j, s in enumerate(kernels.inputs):
+        if not s.lo <= u0[j] <= s.hi:
+            raise ValueError(f"u_init: {s.name} = {u0[j]} [{s.unit}] outside its bounds [{s.lo}, {s.hi}]")
+    return u0
+
+
+def as_penalty(value: object, nu: int, inputs: Sequence[Any]) -> list[float]:
+    """λ: scalar or one per input, finite and > 0 [(output unit / input unit)²]."""
+    unit = f"(output unit/{inputs[0].unit})^2" if inputs else "(output unit/input unit)^2"
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"lam: expected a number or {nu} numbers, one per input [{unit}], got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(nu, float(arr))
+    if arr.shape != (nu,):
+        raise ValueError(f"lam: expected a scalar or {nu} move penalties, one per input [{unit}], got shape {arr.shape}")
+    lam = arr.tolist()
+    for j, v in enumerate(lam):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"lam: move penalty for {inputs[j].name} must be > 0 and finite [(output unit/{inputs[j].unit})^2], got {v}")
+    return lam
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """Diagnostics of one controller step.
+
+    Attributes
+    ----------
+    u : tuple
+        Applied command u[n] [input units], within bounds and finite.
+    ustar : tuple
+        Where the correction started: NARMA-L2's u* (eq. 10, clipped), or u[n−1] for GPC.
+    du : tuple
+        Total Gauss-Newton correction Σδu (eq. 41).
+    saturated : tuple of bool
+        Input at a bound after clipping.
+    ill_conditioned : bool
+        NARMA-L2's G was near singular and a regularised solve was used.
+    fallback : bool
+        A non-finite value was replaced by the previous command.
+    share : tuple
+        Control task share of u* per input, 100·|u*|/(|u*| + |δu|) [%] (Fig. 5).
+    """
+
+    u: tuple[float, ...]
+    ustar: tuple[float, ...]
+    du: tuple[float, ...]
+    saturated: tuple[bool, ...]
+    ill_conditioned: bool
+    fallback: bool
+
+    @property
+    def share(self) -> tuple[float, ...]:
+        out = []
+        for s, d in zip(self.ustar, self.du):
+            den = abs(s) + abs(d)
+            out.append(100.0 * abs(s) / den if den > 0 else 100.0)
+        return tuple(out)
+
+
+class PredictiveController:
+    """Common settings of the two RK controllers.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        Loaded kernels of the controller model.
+    u_init : array_like (nu,)
+        u[−1], the command before the first step [input units].
+    lam : float or array_like (nu,)
+        Move penalties λ_r of eq. (37) [(output unit / input unit)²].
+    horizon : int
+        Prediction horizon K [samples], 1..kmax (default 1, as in the paper's comparison).
+    iterations : int
+        Gauss-Newton iterations per sample (default 1).
+    """
+
+    name = "controller"
+
+    def __init__(self, kernels: Kernels, *, u_init: object, lam: object, horizon: int = TUNING_DEFAULTS["horizon"], iterations: int = TUNING_DEFAULTS["iterations"]):
+        if not isinstance(kernels, Kernels):
+            raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
+        self.kernels = kernels
+        self.K = kernels.check_horizon(horizon)
+        if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or not 1 <= iterations <= MAX_ITERATIONS:
+            raise ValueError(
+                f"iterations: Gauss-Newton iterations per sample must be an integer in 1..{MAX_ITERATIONS} [-] "
+                f"(each one is unrolled into the traced step), got {iterations!r}"
+            )
+        self.iterations = int(iterations)
+        self.lam = as_penalty(lam, kernels.nu, kernels.inputs)
+        self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
+        self.u_prev: list[float] = as_initial_command(u_init, kernels)
+        self._raw: list[float] | None = None
+        self._step_fn = self._compile()
+
+    def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
+        """Where the correction starts: (u_start, G ill-conditioned flag); traced."""
+        raise NotImplementedError
+
+    def _compile(self) -> Callable[..., list[float]]:
+        """Trace start + correction + safety into one straight-line Python function."""
+        k = self.kernels
+        nx, nu, ny, nth, K = k.nx, k.nu, k.ny, k.ntheta, self.K
+        lam, lo, hi, iters = self.lam, self.lo, self.hi, self.iterations
+
+        def build(tr: Tracer, x: list, th: list, up: list, r: list) -> list:
+            ustar, ill = self._start(tr, x, th, up, r)
+            predict_K = k.traced(tr, f"predict_{K}")
+            u, du = corrected_input(tr.ops, predict_K, x, th, ustar, up, r, lam, K, iters, lo, hi, ny, nu)
+            u, ok = safe_command(tr.ops, u, up, lo, hi)
+            return [*u, *ustar, *du, ill, ok]
+
+        return compile_traced(build, [nx, nth, nu, K * ny], name=f"{k.model}_{self.name.replace('-', '_')}_step")
+
+    def make_step(self, x_hat: Sequence[float], theta: Sequence[float], r_preview: Sequence[float]) -> list[float]:
+        """u[n] from x̂[n], θ̂[n] and the reference preview r[n+1..n+K].
+
+        Parameters
+        ----------
+        x_hat : sequence (nx,)
+            State estimate [state units].
+        theta : sequence (nθ,)
+            Parameter estimate.
+        r_preview : sequence (K·ny,)
+            r[n+1], ..., r[n+K], k-major [output units].
+
+        Returns
+        -------
+        list of float
+            u[n], finite and within the input bounds; also stored in
+            :attr:`u_prev` and described by :attr:`last`.
+        """
+        nu = self.kernels.nu
+        if len(r_preview) != self.K * self.kernels.ny:
+            raise ValueError(f"r_preview: expected K*ny = {self.K * self.kernels.ny} values (r[n+1..n+{self.K}]), got {len(r_preview)}")
+        out = self._step_fn(*x_hat, *theta, *self.u_prev, *r_preview)
+        self._raw = out
+        self.u_prev = u = out[:nu]
+        return u
+
+    @property
+    def last(self) -> ControlStep | None:
+        """Diagnostics of the last step (built on access, off the hot path)."""
+        out = self._raw
+        if out is None:
+            return None
+        nu = self.kernels.nu
+        u = out[:nu]
+        return ControlStep(
+            tuple(u), tuple(out[nu:2 * nu]), tuple(out[2 * nu:3 * nu]),
+            tuple(v <= lo or v >= hi for v, lo, hi in zip(u, self.lo, self.hi)),
+            bool(out[3 * nu]), not out[3 * nu + 1],
+        )

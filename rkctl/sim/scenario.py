@@ -1,0 +1,228 @@
+"""Closed-loop scenarios: reference, initial state, cases (paper section 4, SPEC.md).
+
+A scenario comes from the generated manifest (the plant file declares it, e.g.
+TTS-A for the three-tank system) or is built from a reference CSV file with
+columns ``t, r1, r2, ...``. Time convention (SPEC.md): sample n is at
+t_n = n·Ts; r[n] is the reference value in force at t_n (a CSV row applies
+from its t until the next row), and the controller at n sees r[n+1..n+K].
+
+Cases modify only the true plant and the sensors (and, where the plant
+declares it, the tuning): ``noise_std`` per measurement channel, and
+``true_params`` as time functions::
+
+    {"az13": {"sine": {"offset": 0.52, "amplitude": 0.28, "omega": 0.0418}}}
+    {"az13": {"step": {"before": 0.52, "after": 0.21, "time": 400}}}
+    {"k_p1": {"constant": 0.7}}
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from rkctl.model.manifest import Manifest
+
+__all__ = ["Case", "Scenario", "scenario_from_manifest", "reference_from_csv", "param_function"]
+
+
+def param_function(name: str, spec: Any) -> float | Callable[[float], float]:
+    """A constant or a function of t [s] from a ``true_params`` entry."""
+    if isinstance(spec, (int, float)):
+        return float(spec)
+    if not isinstance(spec, Mapping) or len(spec) != 1:
+        raise ValueError(f"true_params.{name}: expected a number or one of {{'constant', 'sine', 'step', 'ramp'}}, got {spec!r}")
+    kind, a = next(iter(spec.items()))
+
+    def num(key: str | None, unit: str) -> float:
+        v = a if key is None else a[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{key or kind} must be a finite number [{unit}], got {v!r}")
+        return float(v)
+
+    try:
+        if kind == "constant":
+            return num(None, "parameter unit")
+        if kind == "sine":
+            off, amp, om = num("offset", "parameter unit"), num("amplitude", "parameter unit"), num("omega", "rad/s")
+            return lambda t: off + amp * math.sin(om * t)
+        if kind == "step":
+            b0, b1, ts = num("before", "parameter unit"), num("after", "parameter unit"), num("time", "s")
+            return lambda t: b1 if t >= ts else b0
+        if kind == "ramp":
+            v0, v1, t0, t1 = num("from", "parameter unit"), num("to", "parameter unit"), num("start", "s"), num("end", "s")
+            if t1 < t0:
+                raise ValueError(f"end = {t1} [s] must be >= start = {t0} [s]")
+            return lambda t: v0 if t <= t0 else v1 if t >= t1 else v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"true_params.{name}: malformed {kind!r} specification ({exc})") from None
+    raise ValueError(f"true_params.{name}: unknown kind {kind!r} (constant, sine, step, ramp)")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One operating condition of section 4 (nominal, noise, param, or a plant's own)."""
+
+    name: str
+    description: str = ""
+    noise_std: Mapping[str, float] = field(default_factory=dict)
+    true_params: Mapping[str, Any] = field(default_factory=dict)
+    tuning: Mapping[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, name: str, d: Mapping[str, Any]) -> "Case":
+        return cls(name, str(d.get("description", "")), dict(d.get("noise_std", {})), dict(d.get("true_params", {})), dict(d.get("tuning", {})))
+
+    def param_functions(self) -> dict[str, float | Callable[[float], float]]:
+        return {k: param_function(k, v) for k, v in self.true_params.items()}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Reference, initial condition and cases of a closed-loop run.
+
+    Attributes
+    ----------
+    name : str
+    steps : int
+        Number of samples N.
+    x0 : list of float
+        True initial state [state units].
+    u_init : list of float
+        u[−1] [input units].
+    reference : ndarray, shape (steps, ny)
+        r[n] [output units]; held beyond the end for the preview.
+    changes : list of float
+        Times [s] at which the reference changes (for settling metrics).
+    cases : dict of Case
+    """
+
+    name: str
+    steps: int
+    x0: list[float]
+    u_init: list[float]
+    reference: np.ndarray
+    changes: list[float]
+    cases: dict[str, Case]
+    description: str = ""
+
+    def preview(self, n: int, K: int) -> list[float]:
+        """r[n+1..n+K] flattened k-major (held after the last sample)."""
+        last = len(self.reference) - 1
+        out: list[float] = []
+        for k in range(1, K + 1):
+            out.extend(self.reference[min(n + k, last)].tolist())
+        return out
+
+    def case(self, name: str) -> Case:
+        try:
+            return self.cases[name]
+        except KeyError:
+            raise ValueError(f"case: unknown case {name!r} for scenario {self.name} (known: {', '.join(self.cases)})") from None
+
+    def with_steps(self, steps: int) -> "Scenario":
+        """The same scenario cut or extended (reference held) to ``steps`` samples."""
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 3:
+            raise ValueError(f"steps: number of samples must be an integer >= 3, got {steps!r}")
+        ref = self.reference
+        if steps > len(ref):
+            ref = np.vstack([ref, np.repeat(ref[-1:], steps - len(ref), axis=0)])
+        return Scenario(self.name, steps, self.x0, self.u_init, ref[:steps].copy(), self.changes, self.cases, self.description)
+
+    def with_reference(self, reference: np.ndarray, changes: list[float], name: str) -> "Scenario":
+        """The same initial condition and cases with another reference (steps = its length)."""
+        return Scenario(name, len(reference), self.x0, self.u_init, reference, changes, self.cases, self.description)
+
+
+def _check_reference(ref: np.ndarray, outputs: list[Any], what: str) -> None:
+    if not np.all(np.isfinite(ref)):
+        raise ValueError(f"{what}: reference values must be finite")
+    if np.any(ref <= 0):
+        i, j = np.argwhere(ref <= 0)[0]
+        raise ValueError(
+            f"{what}: reference {outputs[j].name} = {ref[i, j]} [{outputs[j].unit}] at sample {i} must be > 0 "
+            "(the index J of eq. 45 divides by r)"
+        )
+    for j, s in enumerate(outputs):  # a set point the output can never reach (a level above the tank) is a typo
+        bad = np.flatnonzero((ref[:, j] < s.lo) | (ref[:, j] > s.hi))
+        if bad.size:
+            raise ValueError(
+                f"{what}: reference {s.name} = {ref[bad[0], j]} [{s.unit}] at sample {bad[0]} lies outside the output's range [{s.lo}, {s.hi}]"
+            )
+
+
+def scenario_from_manifest(manifest: Manifest, name: str | None = None) -> Scenario:
+    """The plant's declared scenario ``name`` (default: its first)."""
+    scenarios = manifest.raw.get("scenarios") or {}
+    if not scenarios:
+        raise ValueError(f"scenario: model '{manifest.model}' declares no scenarios; give a reference CSV file")
+    name = name or manifest.raw.get("default_scenario") or next(iter(scenarios))
+    if name not in scenarios:
+        raise ValueError(f"scenario: unknown scenario {name!r} (model '{manifest.model}' has {', '.join(scenarios)})")
+    d = scenarios[name]
+    outputs = list(manifest.signals("outputs"))
+    names = [s.name for s in outputs]
+    steps = d["steps"]
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 3:
+        raise ValueError(f"scenario {name}: steps must be an integer >= 3 [samples], got {steps!r}")
+    ref = np.tile(np.asarray(d["reference"]["initial"], float), (steps, 1))
+    if ref.shape != (steps, len(names)):
+        raise ValueError(f"scenario {name}: reference.initial needs {len(names)} values ({', '.join(names)}), got {d['reference']['initial']!r}")
+    changes = []
+    for t, out, value in sorted(d["reference"].get("changes", []), key=lambda c: c[0]):
+        if out not in names:
+            raise ValueError(f"scenario {name}: reference change at t = {t} s names unknown output {out!r} (outputs: {', '.join(names)})")
+        if not 0 <= float(t) < math.inf:
+            raise ValueError(f"scenario {name}: reference change time must be finite and >= 0 [s], got {t!r}")
+        n = int(round(float(t) / manifest.Ts))
+        ref[n:, names.index(out)] = float(value)
+        changes.append(float(t))
+    _check_reference(ref, outputs, f"scenario {name}")
+    raw_cases = d.get("cases") or [{"name": "nominal"}]
+    cases = {c["name"]: Case.from_dict(c["name"], c) for c in raw_cases}
+    return Scenario(name, steps, [float(v) for v in d["x0"]], [float(v) for v in d["u_init"]], ref, changes, cases, str(d.get("description", "")))
+
+
+def reference_from_csv(path: str | os.PathLike, manifest: Manifest, steps: int | None = None) -> tuple[np.ndarray, list[float]]:
+    """Read a reference file with columns ``t, r1, ..., r_ny`` (t in s, r in output units).
+
+    Each row applies from its t until the next row; the first row must be at
+    t <= 0. Returns (r[n] for n = 0..steps−1, change times). Raises
+    ``ValueError`` for a missing file, missing columns, non-numeric or
+    non-finite values, unsorted times or r <= 0.
+    """
+    outputs = list(manifest.signals("outputs"))
+    ny = len(outputs)
+    cols = ["t"] + [f"r{i + 1}" for i in range(ny)]
+    try:
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError as exc:
+        raise ValueError(f"reference: cannot read {os.fspath(path)!r} ({exc.strerror})") from None
+    if not rows or any(c not in rows[0] for c in cols):
+        raise ValueError(f"reference: {os.fspath(path)!r} needs columns {', '.join(cols)} and at least one row")
+    try:
+        data = np.array([[float(r[c]) for c in cols] for r in rows])
+    except (TypeError, ValueError):
+        raise ValueError(f"reference: {os.fspath(path)!r} has a non-numeric value") from None
+    if not np.all(np.isfinite(data)):
+        raise ValueError(f"reference: {os.fspath(path)!r} has a non-finite value")
+    t = data[:, 0]
+    if np.any(np.diff(t) <= 0):
+        raise ValueError(f"reference: times in {os.fspath(path)!r} must be strictly increasing")
+    if t[0] > 0:
+        raise ValueError(f"reference: the first row of {os.fspath(path)!r} must be at t <= 0 (got {t[0]} s)")
+    Ts = manifest.Ts
+    n_steps = steps if steps is not None else int(math.floor(t[-1] / Ts)) + 1
+    if n_steps < 3:
+        n_steps = 3
+    tn = np.arange(n_steps) * Ts
+    idx = np.searchsorted(t, tn + 1e-9 * Ts, side="right") - 1
+    ref = data[idx, 1:]
+    _check_reference(ref, outputs, f"reference {os.fspath(path)!r}")
+    changes = [float(v) for v in t[1:] if v < n_steps * Ts]
+    return ref, changes

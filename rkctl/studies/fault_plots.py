@@ -1,0 +1,70 @@
+"""Figure of one fault for the fault benchmark (:mod:`rkctl.studies.fault_report`): levels, errors, inputs, âz13."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
+
+if TYPE_CHECKING:
+    from rkctl.studies.fault_report import FaultRun
+
+__all__ = ["plot_fault"]
+
+
+def plot_fault(runs: Sequence["FaultRun"], baseline: Sequence["FaultRun"], path: str | Path) -> Path:
+    """Outputs, errors, inputs and θ̂ of one fault for each controller, with the fault-free run."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rkctl.studies.fault_report import CONTROLLER_LABEL, TOL, length_scale
+
+    f = runs[0].fault
+    k = runs[0].result.kernels
+    scale, unit = length_scale(k)
+    fig, axes = plt.subplots(3, 2, figsize=(10, 7.5), sharex=True)
+    styles = {"narma-l2": dict(lw=1.3), "gpc": dict(lw=1.0, ls="--")}
+    for fr in baseline[:1]:
+        d = fr.result.data
+        for j in range(min(2, k.ny)):
+            axes[0][j].plot(d["t"], d["y"][:, j], color="0.7", lw=1.0, label="no fault")
+    for fr in runs:
+        d, lab, st = fr.result.data, CONTROLLER_LABEL.get(fr.controller, fr.controller), styles.get(fr.controller, {})
+        for j in range(min(2, k.ny)):
+            axes[0][j].plot(d["t"], d["y"][:, j], label=lab, **st)
+            axes[1][j].plot(d["t"], scale * (d["r"][:, j] - d["y"][:, j]), label=lab, **st)
+        for j in range(min(2, k.nu)):
+            axes[2][0].plot(d["t"], d["u"][:, j], label=f"{k.inputs[j].name}, {lab}", **st)
+        axes[2][1].plot(d["t"], d["theta_hat"][:, 0], label=f"estimate, {lab}", **st)
+    d0 = runs[0].result.data
+    for j in range(min(2, k.ny)):
+        s = k.outputs[j]
+        axes[0][j].plot(d0["t"], d0["r"][:, j], "k:", lw=1.0, label="reference")
+        if f.is_sensor_fault and f.target == k.measurements[j].name:
+            axes[0][j].plot(d0["t"], d0["m"][:, j], ".", ms=1.5, color="tab:red", alpha=0.5, label="measured (faulty)")
+        axes[0][j].set_ylabel(f"{s.name} [{s.unit}]")
+        axes[0][j].set_title(f"({'ab'[j]}) {s.name}: {s.description}", fontsize=9)
+        axes[1][j].axhspan(-scale * TOL, scale * TOL, color="tab:green", alpha=0.12, label=f"±{scale * TOL:g} {unit}")
+        axes[1][j].set_ylabel(f"r{j + 1} − {s.name} [{unit}]")
+        axes[1][j].set_title(f"({'cd'[j]}) tracking error of {s.name}", fontsize=9)
+    axes[2][0].axhline(k.inputs[0].hi, color="r", lw=0.6, ls=":")
+    axes[2][0].set_ylabel(f"u [{k.inputs[0].unit}]")
+    axes[2][0].set_title("(e) pump flows", fontsize=9)
+    p = k.theta_info[0]
+    axes[2][1].plot(d0["t"], d0["theta_true"][:, 0], "k:", lw=1.0, label=f"true {p.name}")
+    axes[2][1].set_ylabel(f"{p.name} [{p.unit}]")
+    axes[2][1].set_title(f"(f) estimate of {p.name}", fontsize=9)
+    for ax in axes.ravel():
+        ax.axvline(f.time, color="tab:red", lw=0.8, alpha=0.6)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="best")
+    for ax in axes[2]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"Fault {f.name} at t = {f.time:.0f} s: {f.description}", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=66, pil_kwargs={"optimize": True})
+    plt.close(fig)
+    return path

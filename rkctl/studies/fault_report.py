@@ -1,0 +1,327 @@
+"""Fault benchmark: every declared fault, both controllers, a table and one figure per fault (issue 8).
+
+``rkctl faults --doc docs/faults.md`` (``make faults``) runs, for each fault
+the plant declares (:mod:`rkctl.sim.faults`) and for each controller, the
+scenario's case with the fault injected, plus a fault-free baseline, and
+writes the table between the markers ``<!-- fault-table:begin -->`` and
+``<!-- fault-table:end -->`` of the document, and the figures next to it.
+Every number in the table comes from that run.
+
+Measures (output units; levels in m are printed in mm):
+
+- J of eq. (45) over the whole run (y = true levels).
+- Maximum error: max over outputs of |r − y| at the *checked* samples, i.e.
+  from the fault onset t_f on, leaving out the ``settle`` = 60 s after each
+  set-point change (a set-point transient is not a fault effect; the same
+  convention as :func:`rkctl.metrics.tracking_after_steps`).
+- Back within ``tol`` (5 mm by default): the time from t_f to the first checked
+  sample after the last checked sample with an error above ``tol``; "not recovered" when the
+  last checked sample is still above; 0 when the error never left the band.
+  When the last excursion runs into a set-point change, the next checked
+  sample is 60 s after that change, so the time is an upper bound.
+
+Accommodation check: for every parameter or actuator fault whose parameter is
+not in the model's θ, the same run is repeated with kernels generated for
+θ + that parameter (estimated online like az13), to show what an estimator
+with the right structure does; J there counts only the original θ, so the
+two J columns compare.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from rkctl.sim.faults import KINDS, Fault, declared_faults
+from rkctl.model.kernels import Kernels
+from rkctl.metrics import performance_index
+from rkctl.model.store import load
+from rkctl.runner import RunConfig, RunResult, run_closed_loop
+from rkctl.sim.scenario import scenario_from_manifest
+
+__all__ = ["fault_response", "FaultRun", "run_fault_benchmark", "extended_theta_runs", "fault_table", "write_fault_report", "TOL", "SETTLE", "CONTROLLER_LABEL"]
+
+TOL = 5e-3  #: default recovery band [output units] (issue 8: 5 mm for tank levels)
+SETTLE = 60.0  #: samples this long after a set-point change are not checked [s]
+BEGIN, END = "<!-- fault-table:begin -->", "<!-- fault-table:end -->"
+CONTROLLER_LABEL = {"narma-l2": "RK-NARMA-L2", "gpc": "RK-GPC"}
+
+
+def fault_response(
+    t: np.ndarray, r: np.ndarray, y: np.ndarray, t_fault: float, changes: Sequence[float], *, tol: float = TOL, settle: float = SETTLE
+) -> dict[str, Any]:
+    """Maximum error and time back within ``tol`` after a fault at ``t_fault`` [s].
+
+    Parameters
+    ----------
+    t : ndarray (N,)
+        Sample times [s].
+    r, y : ndarray (N, ny)
+        Reference and true controlled outputs [output units].
+    t_fault : float
+        Fault onset [s].
+    changes : sequence of float
+        Set-point change times [s]; the ``settle`` s after each are not checked.
+
+    Returns
+    -------
+    dict
+        ``max_error`` [output units], ``recovery_s`` (float, or None when not
+        recovered), ``never_left`` (bool), ``end_error`` (error at the last
+        checked sample).
+    """
+    t = np.asarray(t, float)
+    e = np.max(np.abs(np.asarray(r, float) - np.asarray(y, float)), axis=1)
+    checked = t >= t_fault
+    for c in changes:
+        checked &= ~((t >= c) & (t < c + settle))
+    idx = np.flatnonzero(checked)
+    if idx.size == 0:
+        raise ValueError(f"t_fault: no checked sample after the fault at {t_fault} s")
+    bad = idx[e[idx] > tol]
+    out = {"max_error": float(e[idx].max()), "end_error": float(e[idx[-1]]), "never_left": bad.size == 0}
+    if bad.size == 0:
+        out["recovery_s"] = 0.0
+    elif bad[-1] == idx[-1]:
+        out["recovery_s"] = None
+    else:
+        nxt = idx[np.searchsorted(idx, bad[-1], side="right")]
+        out["recovery_s"] = float(t[nxt] - t_fault)
+    return out
+
+
+@dataclass
+class FaultRun:
+    """One closed-loop run of the benchmark and its measures."""
+
+    fault: Fault | None  #: None for the fault-free baseline
+    controller: str
+    result: RunResult
+    J: float
+    J_theta: float
+    response: dict[str, Any]
+    theta: str = ""  #: "" for the model's own θ, else the extended θ names
+
+    @property
+    def label(self) -> str:
+        return self.fault.name if self.fault else "none (baseline)"
+
+
+def _measure(res: RunResult, fault: Fault | None, t_fault: float, n_theta: int | None = None, tol: float = TOL) -> tuple[float, float, dict[str, Any]]:
+    d, k = res.data, res.kernels
+    th = slice(0, n_theta)
+    J = performance_index(d["r"], d["y"], d["u"], k.u_hi, d["theta_true"][:, th], d["theta_hat"][:, th])
+    return J["J"], J["J_theta"], fault_response(d["t"], d["r"], d["y"], t_fault, res.scenario.changes, tol=tol)
+
+
+def run_fault_benchmark(
+    model: str = "tts",
+    *,
+    case: str | None = None,
+    controllers: Sequence[str] = ("narma-l2", "gpc"),
+    faults: Sequence[str] | None = None,
+    steps: int | None = None,
+    kernels: Kernels | None = None,
+    cache_dir: str | Path | None = None,
+    progress: Callable[[str], None] | None = None,
+    tol: float = TOL,
+) -> list[FaultRun]:
+    """Baseline and every declared fault (or ``faults``) for each controller, in ``case`` (default: the scenario's first)."""
+    k = kernels if kernels is not None else load(model, cache_dir=cache_dir)
+    case = case or next(iter(scenario_from_manifest(k.manifest).cases))
+    declared = declared_faults(k.manifest)
+    names = sorted(declared, key=lambda n: list(KINDS).index(declared[n].kind)) if faults is None else list(faults)
+    unknown = [n for n in names if n not in declared]
+    if unknown:
+        raise ValueError(f"faults: unknown fault(s) {', '.join(unknown)} (known: {', '.join(declared) or 'none'})")
+    onset = min((declared[n].time for n in names), default=0.0)
+    runs = []
+    for name in [None, *names]:
+        for ctrl in controllers:
+            if progress:
+                progress(f"{name or 'baseline'} / {ctrl}")
+            res = run_closed_loop(RunConfig(model=model, controller=ctrl, case=case, steps=steps, fault=name), kernels=k, cache_dir=cache_dir)
+            f = declared[name] if name else None
+            J, Jt, resp = _measure(res, f, f.time if f else onset, tol=tol)
+            runs.append(FaultRun(f, ctrl, res, J, Jt, resp))
+    return runs
+
+
+def extended_theta_runs(
+    model: str = "tts",
+    *,
+    case: str | None = None,
+    controllers: Sequence[str] = ("narma-l2", "gpc"),
+    faults: Sequence[str] | None = None,
+    steps: int | None = None,
+    kernels: Kernels | None = None,
+    work_dir: str | Path,
+    cache_dir: str | Path | None = None,
+    progress: Callable[[str], None] | None = None,
+    tol: float = TOL,
+) -> list[FaultRun]:
+    """Parameter/actuator faults outside θ, rerun with kernels generated for θ + the faulted parameter.
+
+    The kernels are generated into ``work_dir`` (never into ``generated/``).
+    J counts only the model's original θ, so it compares with the default runs.
+    """
+    from rkctl.codegen import generate, load_plant
+
+    k = kernels if kernels is not None else load(model, cache_dir=cache_dir)
+    case = case or next(iter(scenario_from_manifest(k.manifest).cases))
+    declared = declared_faults(k.manifest)
+    names = list(declared) if faults is None else list(faults)
+    base_theta = list(k.theta_names)
+    nominal = {p.name: p.value for p in k.manifest.parameters}
+    plant = load_plant(k.model)
+    theta0 = list(k.manifest.raw.get("tuning", {}).get("theta0", [nominal[n] for n in base_theta]))
+    runs = []
+    for name in names:
+        f = declared[name]
+        if f.is_sensor_fault or f.target in base_theta:
+            continue
+        theta = [*base_theta, f.target]
+        # the extended plant's own tuning starts the new parameter at its nominal value
+        ext_plant = replace(plant, tuning={**plant.tuning, "theta0": [*theta0, nominal[f.target]]})
+        folder = generate(ext_plant, Path(work_dir) / f"theta-{'-'.join(theta)}", theta=theta)
+        kx = load(folder, cache_dir=cache_dir)
+        for ctrl in controllers:
+            if progress:
+                progress(f"{name} / {ctrl} / theta = {', '.join(theta)}")
+            cfg = RunConfig(model=str(folder), controller=ctrl, case=case, steps=steps, fault=name)
+            with np.errstate(divide="ignore", invalid="ignore"):  # the run's own J divides by a true S_leak = 0
+                res = run_closed_loop(cfg, kernels=kx, cache_dir=cache_dir)
+            J, Jt, resp = _measure(res, f, f.time, n_theta=len(base_theta), tol=tol)
+            runs.append(FaultRun(f, ctrl, res, J, Jt, resp, theta=", ".join(theta)))
+    return runs
+
+
+# --------------------------------------------------------------------------- table
+def length_scale(k: Kernels) -> tuple[float, str]:
+    """(factor, unit) to print output errors: mm for outputs in m, else the outputs' own unit."""
+    units = {s.unit for s in k.outputs}
+    if units == {"m"}:
+        return 1e3, "mm"
+    return 1.0, units.pop() if len(units) == 1 else "output units"
+
+
+def _recovery(resp: dict[str, Any], f: float, unit: str) -> str:
+    if resp["never_left"]:
+        return "0 (never left)"
+    if resp["recovery_s"] is None:
+        return f"not recovered ({f * resp['end_error']:.1f} {unit} at the end)"
+    return f"{resp['recovery_s']:.0f} s"
+
+
+def fault_table(runs: Sequence[FaultRun], *, extended: bool = False, tol: float = TOL) -> str:
+    """Markdown table of the runs (one row per fault and controller)."""
+    k = runs[0].result.kernels
+    th = k.theta_info[0]
+    f, unit = length_scale(k)
+    head = ["fault", "kind", "controller"] + (["estimated θ"] if extended else [])
+    head += ["J", "J_θ", f"max error [{unit}]", f"back within {f * tol:g} {unit}", f"final {th.name} estimate (true)",
+             "final estimate of the faulted parameter (true)" if extended else "inputs at a bound [%]"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for fr in runs:
+        d = fr.result.data
+        row = [fr.label, fr.fault.kind if fr.fault else "-", CONTROLLER_LABEL.get(fr.controller, fr.controller)]
+        if extended:
+            row.append(fr.theta)
+        row += [f"{fr.J:.3f}", f"{fr.J_theta:.3f}", f"{f * fr.response['max_error']:.1f}", _recovery(fr.response, f, unit),
+                f"{d['theta_hat'][-1, 0]:.3f} ({d['theta_true'][-1, 0]:.3f})"]
+        if extended:
+            j = fr.result.kernels.theta_names.index(fr.fault.target)
+            p = fr.result.kernels.theta_info[j]
+            row.append(f"{p.name} = {d['theta_hat'][-1, j]:.4g} ({d['theta_true'][-1, j]:.4g}) [{p.unit}]")
+        else:
+            sat = 100 * d["saturated"].mean(axis=0)
+            row.append(", ".join(f"{v:.0f}" for v in sat))
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- report
+def _replace_block(text: str, block: str) -> str:
+    if BEGIN not in text or END not in text or text.index(BEGIN) > text.index(END):
+        raise ValueError(f"doc: needs the markers {BEGIN} and {END} around the generated part")
+    a, b = text.index(BEGIN) + len(BEGIN), text.index(END)
+    return text[:a] + "\n" + block.strip() + "\n" + text[b:]
+
+
+def _json_row(fr: FaultRun) -> dict[str, Any]:
+    d = fr.result.data
+    return {
+        "fault": fr.fault.to_dict() if fr.fault else None, "controller": fr.controller, "theta": fr.theta or ", ".join(fr.result.kernels.theta_names),
+        "J": fr.J, "J_theta": fr.J_theta, **fr.response,
+        "theta_hat_end": d["theta_hat"][-1].tolist(), "theta_true_end": d["theta_true"][-1].tolist(),
+        "saturated_fraction": d["saturated"].mean(axis=0).tolist(), "fallback_samples": int(d["fallback"].sum()),
+    }
+
+
+def write_fault_report(
+    doc: str | Path,
+    model: str = "tts",
+    *,
+    cases: Sequence[str] | None = None,
+    steps: int | None = None,
+    extended: bool = True,
+    cache_dir: str | Path | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[FaultRun]:
+    """Run the benchmark for each case (default: every case of the scenario); figures into
+    ``<doc folder>/faults/``, tables into ``doc``.
+
+    Only the part of ``doc`` between the markers is replaced (a missing
+    ``doc`` is created with just the markers); the raw numbers also go to
+    ``<doc folder>/faults/faults.json``.
+    """
+    import tempfile
+
+    from rkctl.studies.fault_plots import plot_fault
+
+    doc = Path(doc)
+    text = doc.read_text() if doc.exists() else f"# Faults\n\n{BEGIN}\n{END}\n"
+    _replace_block(text, "")  # fail before the runs if the markers are missing
+    k = load(model, cache_dir=cache_dir)
+    cases = list(cases) if cases else list(scenario_from_manifest(k.manifest).cases)
+    fig_dir = doc.parent / "faults"
+    parts, every = [], []
+    with tempfile.TemporaryDirectory(prefix="rkctl-faults-") as tmp:
+        for case in cases:
+            runs = run_fault_benchmark(model, case=case, steps=steps, kernels=k, cache_dir=cache_dir, progress=progress)
+            ext = extended_theta_runs(model, case=case, steps=steps, kernels=k, work_dir=tmp, cache_dir=cache_dir, progress=progress) if extended else []
+            every += runs + ext
+            base = [fr for fr in runs if fr.fault is None]
+            figures = []
+            for f in dict.fromkeys(fr.fault.name for fr in runs if fr.fault):
+                mine = [fr for fr in runs if fr.fault and fr.fault.name == f]
+                figures.append(plot_fault(mine, base, fig_dir / f"{case}-{f}.png"))
+            sc = runs[0].result.scenario
+            R = ", ".join(f"{v:.3g}" for v in dict.fromkeys(np.atleast_1d(np.asarray(runs[0].result.settings["R"], float)).tolist()))
+            onset = sorted({fr.fault.time for fr in runs if fr.fault})
+            parts += [
+                f"### Case `{case}`: {sc.case(case).description}; EKF R = {R} [m^2]",
+                "",
+                f"Scenario {sc.name}, {sc.steps} samples, fault onset t = {', '.join(f'{v:.0f}' for v in onset)} s.",
+                "",
+                fault_table(runs),
+                "",
+                "Figures: " + ", ".join(f"[{p.stem}](faults/{p.name})" for p in figures) + ".",
+                "",
+            ]
+            if ext:
+                parts += [f"Parameter and actuator faults with the faulted parameter added to θ (case `{case}`; J counts only "
+                          f"{', '.join(k.theta_names)}, as above):", "", fault_table(ext, extended=True), ""]
+    f, unit = length_scale(k)
+    cmd = " ".join(["rkctl faults", *(f"--case {c}" for c in cases), f"--doc {doc.as_posix()}"])
+    head = (f"Generated by `make faults` (`{cmd}`). Max error and recovery over the samples from "
+            f"the fault onset on, without the {SETTLE:.0f} s after each set-point change; band ±{f * TOL:g} {unit}.")
+    doc.parent.mkdir(parents=True, exist_ok=True)
+    doc.write_text(_replace_block(text, "\n".join([head, "", *parts])))
+    rows = [{"case": fr.result.config.case, **_json_row(fr)} for fr in every]
+    (fig_dir / "faults.json").write_text(json.dumps({"model": k.model, "tol": TOL, "settle_s": SETTLE, "runs": rows}, indent=1, allow_nan=False) + "\n")
+    return every

@@ -1,0 +1,141 @@
+"""``rkctl reproduce``: all cases for both controllers, Tables 2-3 and Figures 4-14."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from rkctl.model.kernels import Kernels
+from rkctl.model.store import load
+from rkctl.studies.plots import plot_share, plot_times, plot_tracking
+from rkctl.studies.results import write_summary_json, write_trajectory_csv
+from rkctl.runner import RunConfig, RunResult, run_closed_loop
+from rkctl.sim.scenario import scenario_from_manifest
+
+__all__ = ["reproduce", "table2", "table3", "PAPER_TABLE2", "PAPER_TABLE3"]
+
+#: The paper's Table 2 (index J, eq. 45) on its own, unpublished scenario.
+PAPER_TABLE2 = {"nominal": (216.9048, 220.1724), "noise": (216.8309, 244.0223), "param": (609.0902, 627.7495)}
+#: The paper's Table 3 (maximum computation time [ms]).
+PAPER_TABLE3 = {"nominal": (2.7561, 5.7146), "noise": (2.5959, 5.7053), "param": (3.9749, 5.8008)}
+
+#: Paper figure numbers for the three cases: (tracking, share) for NARMA-L2, tracking for GPC.
+_FIGS = {"nominal": (4, 5, 11), "noise": (6, 7, 12), "param": (8, 9, 13)}
+
+
+def table2(results: dict[tuple[str, str], RunResult], cases: Sequence[str], paper: bool) -> str:
+    """Markdown Table 2: J and its parts per case and controller."""
+    lines = [
+        "| case | RK-NARMA-L2 J | RK-GPC J | NARMA-L2 better by | J_track N / G | J_du N / G | J_theta N / G |" + (" paper N / G | paper: better by |" if paper else ""),
+        "|---|---:|---:|---:|---:|---:|---:|" + ("---:|---:|" if paper else ""),
+    ]
+    for case in cases:
+        n, g = results[("narma-l2", case)].summary, results[("gpc", case)].summary
+        row = (
+            f"| {case} | {n['J']:.4f} | {g['J']:.4f} | {100 * (g['J'] - n['J']) / g['J']:+.2f} % | "
+            f"{n['J_track']:.4f} / {g['J_track']:.4f} | {n['J_du']:.4f} / {g['J_du']:.4f} | {n['J_theta']:.4f} / {g['J_theta']:.4f} |"
+        )
+        if paper and case in PAPER_TABLE2:
+            pn, pg = PAPER_TABLE2[case]
+            row += f" {pn} / {pg} | {100 * (pg - pn) / pg:+.2f} % |"
+        elif paper:
+            row += " - | - |"
+        lines.append(row)
+    return "\n".join(lines) + "\n"
+
+
+def table3(results: dict[tuple[str, str], RunResult], cases: Sequence[str], paper: bool) -> str:
+    """Markdown Table 3: controller step time per case (median, p99, max) [µs]."""
+    lines = [
+        "| case | NARMA-L2 median | NARMA-L2 p99 | NARMA-L2 max | GPC median | GPC p99 | GPC max |" + (" paper max N / G [ms] |" if paper else ""),
+        "|---|---:|---:|---:|---:|---:|---:|" + ("---:|" if paper else ""),
+    ]
+    for case in cases:
+        n, g = results[("narma-l2", case)].summary, results[("gpc", case)].summary
+        row = (
+            f"| {case} | {n['t_ctrl_median_us']:.1f} | {n['t_ctrl_p99_us']:.1f} | {n['t_ctrl_max_us']:.1f} | "
+            f"{g['t_ctrl_median_us']:.1f} | {g['t_ctrl_p99_us']:.1f} | {g['t_ctrl_max_us']:.1f} |"
+        )
+        if paper and case in PAPER_TABLE3:
+            row += f" {PAPER_TABLE3[case][0]} / {PAPER_TABLE3[case][1]} |"
+        elif paper:
+            row += " - |"
+        lines.append(row)
+    return "\n".join(lines) + "\n"
+
+
+def reproduce(
+    model: str = "tts",
+    out: str | Path = "results",
+    *,
+    steps: int | None = None,
+    seed: int = 0,
+    tuning: dict[str, Any] | None = None,
+    kernels: Kernels | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> dict[tuple[str, str], RunResult]:
+    """Run every case of the plant's default scenario for both controllers and write everything.
+
+    Writes into ``out``: ``<controller>_<case>.csv`` and ``.json`` per run,
+    ``summary.json`` (all runs), ``tables.md`` (Tables 2 and 3), and PNG
+    figures: ``fig04``-``fig14`` in the paper's numbering, with the paper's
+    numbers beside ours, when the plant declares its scenario as the paper's
+    benchmark (``"paper": True`` in the scenario, as the three-tank TTS-A
+    does); for any other scenario ``<controller>_<case>_{tracking,share}.png``
+    and ``<controller>_times.png``. Nothing here depends on the plant's name.
+    """
+    k = kernels if kernels is not None else load(model)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    sc = scenario_from_manifest(k.manifest)
+    cases = list(sc.cases)
+    paper = bool(k.manifest.raw["scenarios"][sc.name].get("paper", False))
+    results: dict[tuple[str, str], RunResult] = {}
+    for ctrl in ("narma-l2", "gpc"):
+        for case in cases:
+            cfg = RunConfig(model=model, controller=ctrl, case=case, steps=steps, seed=seed, tuning=tuning or {})
+            cb = (lambda n, N, c=ctrl, cs=case: progress(f"{c} {cs}", n, N)) if progress else None
+            res = run_closed_loop(cfg, kernels=k, progress=cb)
+            results[(ctrl, case)] = res
+            stem = f"{ctrl}_{case}"
+            write_trajectory_csv(res, out / f"{stem}.csv")
+            write_summary_json(res.summary, out / f"{stem}.json")
+    # figures
+    for ctrl in ("narma-l2", "gpc"):
+        for case in cases:
+            res = results[(ctrl, case)]
+            if paper and case in _FIGS:
+                ft, fs, fg = _FIGS[case]
+                if ctrl == "narma-l2":
+                    plot_tracking(res, out / f"fig{ft:02d}_narma-l2_{case}.png")
+                    plot_share(res, out / f"fig{fs:02d}_narma-l2_{case}_share.png")
+                else:
+                    plot_tracking(res, out / f"fig{fg:02d}_gpc_{case}.png")
+                    plot_share(res, out / f"gpc_{case}_share.png")
+            else:
+                plot_tracking(res, out / f"{ctrl}_{case}_tracking.png")
+                plot_share(res, out / f"{ctrl}_{case}_share.png")
+        name = {"narma-l2": "fig10_narma-l2_times.png", "gpc": "fig14_gpc_times.png"}[ctrl] if paper else f"{ctrl}_times.png"
+        plot_times([results[(ctrl, c)] for c in cases], out / name)
+    # tables
+    text = [
+        f"# Reproduction: model `{k.model}`, scenario {sc.name}",
+        "",
+        "Written by `rkctl reproduce`; every number below was measured in this run.",
+        "",
+        "## Table 2: performance index J (eq. 45)",
+        "",
+        "N = RK-NARMA-L2, G = RK-GPC. \"Better by\" is (J_GPC - J_NARMA) / J_GPC."
+        + (" The paper's numbers are on its own, unpublished scenario; only the relative difference is comparable." if paper else ""),
+        "",
+        table2(results, cases, paper),
+        "## Table 3: computation time of one controller step [µs]",
+        "",
+        "Wall time of EKF + estimator + controller per sample (Python runtime on compiled kernels)."
+        + (" The paper reports milliseconds." if paper else ""),
+        "",
+        table3(results, cases, paper),
+    ]
+    (out / "tables.md").write_text("\n".join(text))
+    write_summary_json({f"{c}_{cs}": r.summary for (c, cs), r in results.items()}, out / "summary.json")
+    return results

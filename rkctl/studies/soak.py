@@ -1,0 +1,276 @@
+"""Soak run: a very long closed loop, streamed, with its invariants checked every sample (issue 8).
+
+The loop is :func:`rkctl.runner.run_closed_loop`'s, on the same objects
+(:class:`~rkctl.sim.simulator.PlantSimulator`, :class:`~rkctl.sim.sensors.Sensors`,
+:class:`~rkctl.estimation.ekf.RKEKF`, :class:`~rkctl.estimation.estimator.RKEstimator`, the
+controller) or, with ``mode="fused"``, with the fused C controller step
+(:class:`rkctl.control.fused.FusedController`) in place of the three Python objects;
+nothing is recorded per sample, only running extrema and counters, so 10⁶
+samples need constant memory. The scenario's reference is
+repeated periodically (after its last sample comes its first again), so the
+loop keeps seeing set-point changes; noise comes from one seeded generator.
+
+Checked every sample:
+
+- every value the loop produces is finite: command u, state estimate x̂,
+  covariance P, parameter estimate θ̂ and the true state;
+- P is positive definite (a Cholesky factorisation succeeds with pivots > 0)
+  and bounded (its largest diagonal entry is tracked; for a positive
+  definite P the largest eigenvalue lies between it and the trace);
+- θ̂ lies within its bounds and u within the input bounds.
+
+Every ``eig_every`` samples the eigenvalues of P are computed with NumPy for
+the report. Memory, three ways:
+
+- ``sys.getallocatedblocks()`` (every live CPython memory block, no tracing
+  cost) after ``warmup`` samples and at the end of the whole run;
+- the resident set size (Linux ``/proc/self/statm``) at the same two points;
+- :mod:`tracemalloc` over the last ``trace_window`` samples (tracing makes
+  each sample ~20x slower, so it does not run for all 10⁶): the traced size
+  a fifth into the window against the size at the end. A leak of one small
+  object per sample shows as > 100 kB there.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from rkctl.estimation.ekf import RKEKF, as_covariance
+from rkctl.estimation.estimator import RKEstimator
+from rkctl.model.kernels import Kernels
+from rkctl.model.store import load
+from rkctl.runner import CONTROLLERS, build_controller, build_ekf, build_estimator, controller_step, resolve_tuning
+from rkctl.sim.scenario import scenario_from_manifest
+from rkctl.sim.sensors import Sensors
+from rkctl.sim.simulator import PlantSimulator
+from rkctl.studies.soak_report import SoakReport
+
+__all__ = ["SoakReport", "soak", "min_cholesky_pivot"]
+
+
+def min_cholesky_pivot(P: Sequence[float], n: int) -> float:
+    """Smallest pivot of the Cholesky factorisation of the symmetric flat n x n ``P``.
+
+    Positive iff P is positive definite; ``-inf`` when a pivot is not positive
+    (the factorisation stops there) and NaN propagates as ``-inf``.
+    """
+    L = [0.0] * (n * n)
+    smallest = math.inf
+    for j in range(n):
+        d = P[j * n + j]
+        for k in range(j):
+            d -= L[j * n + k] * L[j * n + k]
+        if not d > 0.0:
+            return -math.inf
+        smallest = min(smallest, d)
+        ljj = math.sqrt(d)
+        L[j * n + j] = ljj
+        for i in range(j + 1, n):
+            s = P[i * n + j]
+            for k in range(j):
+                s -= L[i * n + k] * L[j * n + k]
+            L[i * n + j] = s / ljj
+    return smallest
+
+
+def soak(
+    model: str = "tts",
+    *,
+    controller: str = "narma-l2",
+    case: str | None = None,
+    samples: int = 10**6,
+    seed: int = 0,
+    kernels: Kernels | None = None,
+    warmup: int = 2000,
+    trace_window: int | None = None,
+    eig_every: int = 1000,
+    cache_dir: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    mode: str = "object",
+) -> SoakReport:
+    """Run ``samples`` closed-loop samples of ``case`` and check the invariants every sample.
+
+    Parameters
+    ----------
+    model, controller, case, seed
+        As in :class:`rkctl.runner.RunConfig` (tuning: the plant's, with the case's overrides);
+        default case: the scenario's first with measurement noise (else its first).
+    samples : int
+        Number of samples (>= 1).
+    warmup : int
+        Samples before the memory baseline is taken (caches, first-call allocations).
+    trace_window : int, optional
+        Run :mod:`tracemalloc` over the last this many samples (0: not at all;
+        default: 5000, or all samples if fewer).
+    eig_every : int
+        Period of the NumPy eigenvalue check of P [samples].
+    progress : callable, optional
+        ``progress(n, samples)`` every 100 000 samples.
+    mode : {"object", "fused"}
+        The runner's Python objects, or the fused C controller step
+        (:class:`rkctl.control.fused.FusedController`) between the same plant and sensors.
+    """
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ValueError(f"samples: expected an integer >= 1 [samples], got {samples!r}")
+    if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
+        raise ValueError(f"warmup: expected an integer >= 0 [samples], got {warmup!r}")
+    if trace_window is None:
+        trace_window = min(5000, samples) if isinstance(samples, int) else 0
+    if isinstance(trace_window, bool) or not isinstance(trace_window, int) or not 0 <= trace_window <= samples:
+        raise ValueError(f"trace_window: expected an integer in 0..samples [samples], got {trace_window!r}")
+    if isinstance(eig_every, bool) or not isinstance(eig_every, int) or eig_every < 1:
+        raise ValueError(f"eig_every: expected an integer >= 1 [samples], got {eig_every!r}")
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    if mode not in ("object", "fused"):
+        raise ValueError(f"mode: expected 'object' (the Python classes) or 'fused' (the fused C step, rkctl.control.fused), got {mode!r}")
+    k = kernels if kernels is not None else load(model, cache_dir=cache_dir)
+    man = k.manifest
+    sc = scenario_from_manifest(man)
+    if case is None:
+        case = next((c.name for c in sc.cases.values() if any(v > 0 for v in c.noise_std.values())), next(iter(sc.cases)))
+    cs = sc.case(case)
+    st = resolve_tuning(k, cs.tuning, {})
+    K = k.check_horizon(st["horizon"])
+    sim = PlantSimulator(man, sc.x0, params=cs.param_functions(), cache_dir=cache_dir)
+    sensors = Sensors(k.measurements, cs.noise_std, seed=seed)
+    est = build_estimator(k, st)
+
+    ref = sc.reference.tolist()
+    period = len(ref)
+    previews = [[v for kk in range(1, K + 1) for v in ref[(i + kk) % period]] for i in range(period)]
+    nx, ny, nth = k.nx, k.ny, k.ntheta
+    u_lo, u_hi = list(k.u_lo), list(k.u_hi)
+    th_lo, th_hi = est._lo, est._hi
+    rep = SoakReport(k.model, controller, case, samples, seed, mode=mode, warmup=min(warmup, samples), traced_window=trace_window)
+    trace_from = samples - trace_window if trace_window else -1
+    trace_base = trace_from + trace_window // 5 if trace_window else -1
+    th_min, th_max = [math.inf] * nth, [-math.inf] * nth
+    spans = [s.hi - s.lo for s in k.states if math.isfinite(s.hi - s.lo)]
+    P0 = np.array(as_covariance(st["P0"], nx, "P0", "state unit^2")).reshape(nx, nx)
+    rep.P_bound = max(float(P0.diagonal().max()), max(spans, default=1.0) ** 2)
+    Ts = k.Ts
+
+    u_prev = list(sc.u_init)
+    y, m_true = sim.outputs(u_prev)
+    m = sensors.measure(0.0, m_true)
+    if mode == "object":
+        ctrl = build_controller(k, controller, st, sc)
+        ekf = build_ekf(k, st, m, sc.x0)
+        loop: _ObjectLoop | _FusedLoop = _ObjectLoop(ekf, est, ctrl)
+    else:
+        from rkctl.control.fused import FusedController
+
+        loop = _FusedLoop(FusedController.from_settings(k, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir))
+    step = loop.step
+    t_start = time.perf_counter()
+    traced_s = 0.0
+    for n in range(samples):
+        if n == rep.warmup:
+            rep.blocks_after_warmup, rep.rss_after_warmup_bytes = sys.getallocatedblocks(), _rss_bytes()
+        if n == trace_from:
+            tracemalloc.start()
+            t_trace = time.perf_counter()
+        elif n == trace_base:
+            rep.traced_start_bytes = tracemalloc.get_traced_memory()[0]
+        if n > 0:
+            y, m_true = sim.outputs(u_prev)
+            m = sensors.measure(n * Ts, m_true)
+        i = n % period
+        u, x_hat, theta, P, all_finite = step(n, m, u_prev, previews[i])  # r[n+1..n+K]: the reference repeats with its period
+        # --- invariants
+        x_true = sim._x
+        if not math.isfinite(sum(u) + sum(x_hat) + sum(theta) + sum(P) + sum(x_true)):
+            rep.nonfinite_samples += 1
+            if rep.first_nonfinite is None:
+                rep.first_nonfinite = n
+        piv = min_cholesky_pivot(P, nx)
+        if piv <= 0.0:
+            rep.not_pd_samples += 1
+        elif piv < rep.min_cholesky_pivot:
+            rep.min_cholesky_pivot = piv
+        dmax = max(P[j * nx + j] for j in range(nx))
+        if not dmax <= rep.max_P_diagonal:
+            rep.max_P_diagonal = dmax
+        for j in range(nth):
+            v = theta[j]
+            if not th_lo[j] <= v <= th_hi[j]:
+                rep.theta_out_of_bounds += 1
+            if v < th_min[j]:
+                th_min[j] = v
+            if v > th_max[j]:
+                th_max[j] = v
+        for j in range(len(u)):
+            if not u_lo[j] <= u[j] <= u_hi[j]:
+                rep.u_out_of_bounds += 1
+                break
+        if not all_finite:
+            rep.fallback_samples += 1
+        r = ref[i]
+        for q in range(ny):
+            e = abs(r[q] - y[q])
+            if e > rep.max_abs_error:
+                rep.max_abs_error = e
+        if n % eig_every == 0:
+            eig = np.linalg.eigvalsh(np.array(P).reshape(nx, nx))
+            rep.P_eig_min = min(rep.P_eig_min, float(eig[0]))
+            rep.P_eig_max = max(rep.P_eig_max, float(eig[-1]))
+        sim.make_step(u)
+        u_prev = u
+        if progress is not None and (n + 1) % 100_000 == 0:
+            progress(n + 1, samples)
+    if trace_window:
+        rep.traced_at_end_bytes, rep.traced_peak_bytes = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        traced_s = time.perf_counter() - t_trace
+    rep.traced_s = traced_s
+    rep.elapsed_s = time.perf_counter() - t_start
+    if samples == rep.warmup:
+        rep.blocks_after_warmup, rep.rss_after_warmup_bytes = sys.getallocatedblocks(), _rss_bytes()
+    rep.blocks_at_end, rep.rss_at_end_bytes = sys.getallocatedblocks(), _rss_bytes()
+    rep.theta_min, rep.theta_max = th_min, th_max
+    return rep
+
+
+class _ObjectLoop:
+    """One controller sample on the runner's objects: EKF (eq. 20-21) -> estimator (eq. 29) -> controller."""
+
+    def __init__(self, ekf: RKEKF, est: RKEstimator, ctrl: Any):
+        self.ekf, self.est, self.ctrl = ekf, est, ctrl
+        self.flag = 3 * ekf.kernels.nu + 1  # index of the step's all-finite flag (what ctrl.last.fallback reads)
+
+    def step(self, n: int, m: list[float], u_prev: list[float], preview: list[float]) -> tuple[list[float], list[float], list[float], list[float], Any]:
+        u, x_hat, theta = controller_step(self.ekf, self.est, self.ctrl, n, m, u_prev, preview)
+        return u, x_hat, theta, self.ekf._P, self.ctrl._raw[self.flag]
+
+
+class _FusedLoop:
+    """One controller sample in the fused C step (the same algebra, generated)."""
+
+    def __init__(self, fc: Any):
+        self.fc = fc
+        k = fc.kernels
+        self.nP, self.flag = k.nx * k.nx, k.nx * k.nx + 2 * k.nu + 1  # P, then u*, du, status[ill, all_finite, ...]
+
+    def step(self, n: int, m: list[float], u_prev: list[float], preview: list[float]) -> tuple[list[float], list[float], list[float], list[float], Any]:
+        fc = self.fc
+        u = fc.make_step(m, preview)
+        cold = fc._bind.last()[1]
+        return u, fc.x_hat, fc.theta, cold[: self.nP].tolist(), cold[self.flag]
+
+
+def _rss_bytes() -> int | None:
+    """Resident set size [bytes] from /proc/self/statm (Linux), else None."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return None
