@@ -9,12 +9,13 @@ import casadi as ca
 import numpy as np
 
 import rkctl
+from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.codegen import load_plant
 from rkctl.codegen.kernels import controller_kernels, model_symbols
-from rkctl.control.base import corrected_input, safe_command
-from rkctl.estimation.ekf import predict_covariance, update_sequential
-from rkctl.estimation.estimator import estimator_update
-from rkctl.control.narma_l2 import narma_candidate
+from rkctl.algebra.correction import corrected_input, safe_command
+from rkctl.algebra.kalman import predict_covariance, update_sequential
+from rkctl.algebra.parameter import estimator_update
+from rkctl.algebra.narma import narma_candidate
 from rkctl.algebra.ops import FLOAT
 from rkctl.runner import RunConfig, run_closed_loop
 
@@ -44,7 +45,7 @@ def _naive_step_us(kernels: rkctl.Kernels, repeats: int = 300) -> float:
     th = [0.52]
     P = [1e-6, 0, 0, 0, 1e-6, 0, 0, 0, 1e-6]
     Q = [1e-8, 0, 0, 0, 1e-8, 0, 0, 0, 1e-8]
-    lam = list(kernels.manifest.raw["tuning"]["lam"])
+    lam = list(kernels.manifest.tuning["lam"])
     lo, hi = list(kernels.u_lo), list(kernels.u_hi)
     times = []
     for _ in range(repeats):
@@ -64,7 +65,7 @@ def run(model: str = "tts") -> str:
     kernels = rkctl.load(model)
     rows = []
     for mode in ("object", "fused"):
-        for ctrl in ("narma-l2", "gpc"):
+        for ctrl in PAPER_CONTROLLERS:
             # three closed-loop runs; per-sample step times are measured inside the runner
             cfg = RunConfig(model=model, controller=ctrl, case="nominal", mode=mode)
             t = np.concatenate([run_closed_loop(cfg, kernels=kernels).data["t_ctrl_us"][1:] for _ in range(3)])

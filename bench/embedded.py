@@ -28,9 +28,10 @@ import numpy as np
 
 import rkctl
 from embedded import harness as H
+from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.control.fused import FusedController
 from rkctl.metrics import performance_index
-from rkctl.runner import build_controller, build_ekf, build_estimator, controller_step
+from rkctl.loop import ClosedLoop
 
 from .timing import fmt_ns
 
@@ -68,12 +69,11 @@ def _object_ns(kernels: rkctl.Kernels, run: H.CRun) -> float:
     M, R = _inputs(run)
     times = []
     for _ in range(ROUNDS):
-        ekf = build_ekf(kernels, st, M[0], sc.x0)
-        est = build_estimator(kernels, st)
-        ctl = build_controller(kernels, run.controller, st, sc)
+        loop = ClosedLoop(kernels, run.controller, st, x0=sc.x0, u_init=sc.u_init)
+        step = loop.step
         t0 = time.perf_counter_ns()
-        for n, (m, r) in enumerate(zip(M, R)):
-            controller_step(ekf, est, ctl, n, m, ctl.u_prev, r)
+        for m, r in zip(M, R):
+            step(m, r)
         times.append((time.perf_counter_ns() - t0) / len(M))
     return statistics.median(times)
 
@@ -172,7 +172,7 @@ def run(model: str = "tts") -> str:
         for r in runs:
             rows.append((r, c_ns[r.name], _fused_ns(kernels, r), _object_ns(kernels, r), r.result.summary["t_ctrl_median_us"]))
         one = {}
-        for ctl in ("narma-l2", "gpc"):
+        for ctl in PAPER_CONTROLLERS:
             only = [r for r in runs if r.name == f"{ctl}/nominal"]
             sub = build / f"cg-{ctl}"
             cg_cases = H.write_cases(sub / "cases.h", only)

@@ -31,7 +31,7 @@ def _c_bench_source(kernels: rkctl.Kernels, keys: list[str], header: str) -> str
     ]
     x0 = [0.29, 0.14, 0.1429][: kernels.nx] + [0.1] * max(0, kernels.nx - 3)
     for key in keys:
-        info = kernels.manifest.raw["kernels"][key]
+        info = kernels.manifest.kernels[key]
         sym = info["symbol"]
         ins, outs = info["inputs"], info["outputs"]
         lines.append("  {")
@@ -65,10 +65,10 @@ def _c_bench_source(kernels: rkctl.Kernels, keys: list[str], header: str) -> str
 
 def c_loop_ns(kernels: rkctl.Kernels, keys: list[str]) -> dict[str, float]:
     src_dir = kernels.manifest.directory
-    c_file = kernels.manifest.raw["sources"]["kernels"]["c"]
+    c_file = kernels.manifest.sources["kernels"]["c"]
     with tempfile.TemporaryDirectory() as tmp:
         prog = Path(tmp, "bench.c")
-        prog.write_text(_c_bench_source(kernels, keys, kernels.manifest.raw["sources"]["kernels"]["h"]))
+        prog.write_text(_c_bench_source(kernels, keys, kernels.manifest.sources["kernels"]["h"]))
         exe = Path(tmp, "bench")
         subprocess.run([find_compiler(), *C_FLAGS, f"-I{src_dir}", str(prog), str(src_dir / c_file), "-lm", "-o", str(exe)], check=True)
         out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout

@@ -3,12 +3,12 @@
 Output, in ``<out>/<model>/``:
 
 - ``<model>.c`` / ``<model>.h``: the controller-model kernels (see
-  :mod:`codegen.kernels`), everything an embedded controller needs;
+  :mod:`rkctl.codegen.kernels`), everything an embedded controller needs;
 - ``<model>_plant.c`` / ``<model>_plant.h``: the true-plant simulator step,
   kept in its own files so a controller build never links the truth model;
 - ``<model>_ctrl.c`` / ``<model>_ctrl.h``: the whole controller sample step
   (EKF, estimator, NARMA-L2 or GPC, correction, safety) as one fused function
-  per controller (:mod:`codegen.fused`), for ``embedded/rkctl_ctrl.h`` and the
+  per controller (:mod:`rkctl.codegen.fused`), for ``embedded/rkctl_ctrl.h`` and the
   runtime's fast mode (:mod:`rkctl.control.fused`);
 - ``manifest.json``: names, argument order, shapes, units, θ, ε, Ts, CasADi
   version and a content hash (:mod:`rkctl.model.manifest`).

@@ -7,7 +7,7 @@ scalars with a back end (:mod:`rkctl.algebra.ops`): :mod:`rkctl.estimation.ekf`
 :mod:`rkctl.control.base` (``corrected_input``, ``safe_command``). The Python
 runtime traces those functions into straight-line Python; here the *same
 functions* run on CasADi SX scalars, with the controller-model kernels of
-:mod:`codegen.kernels` called symbolically (their expressions are inlined),
+:mod:`rkctl.codegen.kernels` called symbolically (their expressions are inlined),
 and CasADi writes one C function per controller that does a whole sample, in
 the order of :func:`rkctl.runner.run_closed_loop`:
 
@@ -20,7 +20,7 @@ the order of :func:`rkctl.runner.run_closed_loop`:
 6. non-finite fallback to the previous command.
 
 On the first sample (``first`` = 1) steps 1-3 are replaced by the runner's
-initial estimate (``rkctl.runner._initial_estimate``): x̂[0] = y[0] where the
+initial estimate (``rkctl.loop.initial_estimate``): x̂[0] = y[0] where the
 states are measured directly and y[0] lies within the state's declared
 bounds, else the given x̂; θ̂ and P pass through.
 
@@ -29,7 +29,7 @@ retuning needs no regeneration. Fixed per generated function: the horizon
 K, the number of Gauss-Newton iterations and NARMA-L2's Taylor point, taken
 from the plant's declared tuning (default K = 1, one iteration, about 0).
 
-The scalars are :class:`codegen.sxops.SXScalar`: they fold exactly what the
+The scalars are :class:`rkctl.codegen.sxops.SXScalar`: they fold exactly what the
 runtime's tracer folds and build everything else with CasADi's algebraic
 simplification off, so the generated C performs the runtime's operations in
 the runtime's order and gives the same bits (``tests/test_fused.py``);
@@ -44,21 +44,21 @@ from typing import Any, Mapping, Sequence
 
 import casadi as ca
 
-from rkctl.control.base import corrected_input, safe_command
-from rkctl.settings import TUNING_DEFAULTS
+from rkctl.algebra.correction import corrected_input, safe_command
+from rkctl.control.registry import FUSED
+from rkctl.model.checks import check_horizon
+from rkctl.settings import TUNING_DEFAULTS, check_expand_about, check_iterations
 from rkctl.algebra.linalg import is_identity
-from rkctl.estimation.ekf import predict_covariance, update_sequential
-from rkctl.estimation.estimator import estimator_update
-from rkctl.control.narma_l2 import narma_candidate
+from rkctl.algebra.kalman import predict_covariance, update_sequential
+from rkctl.algebra.parameter import estimator_update
+from rkctl.algebra.narma import narma_candidate
 
 from .kernels import Kernel, ModelSymbols, Port, _ratio, _unit
 from rkctl.plant import Plant
 from .sxops import SX_EXACT, SXScalar, SymbolicSetting, column, exact_sx, sx_kernel
 
-__all__ = ["CONTROLLERS", "FusedSettings", "fused_settings", "param_layout", "status_layout", "fused_step", "fused_kernels"]
+__all__ = ["FusedSettings", "fused_settings", "param_layout", "status_layout", "fused_step", "fused_kernels"]
 
-#: Controllers with a fused step: key in symbols -> runtime name (rkctl.runner.CONTROLLERS).
-CONTROLLERS = {"narma_l2": "narma-l2", "gpc": "gpc"}
 
 
 
@@ -74,27 +74,31 @@ class FusedSettings:
         Gauss-Newton iterations per sample.
     expand_about : {"zero", "previous"}
         NARMA-L2 Taylor point.
+    kmax : int
+        Largest horizon of the model's prediction kernels [samples] (not in the manifest entry).
     """
 
     horizon: int
     iterations: int
     expand_about: str
+    kmax: int = 1
 
     def as_dict(self) -> dict[str, Any]:
         return {"horizon": self.horizon, "iterations": self.iterations, "expand_about": self.expand_about}
 
 
 def fused_settings(plant: Plant, kmax: int) -> FusedSettings:
-    """K, iterations and Taylor point from the plant's tuning (runtime defaults otherwise)."""
+    """K, iterations and Taylor point from the plant's tuning (runtime defaults otherwise), checked as the runtime checks them."""
     t = {**TUNING_DEFAULTS, **dict(plant.tuning)}
-    K, it, ea = t["horizon"], t["iterations"], t["expand_about"]
-    if isinstance(K, bool) or not isinstance(K, int) or not 1 <= K <= kmax:
-        raise ValueError(f"tuning.horizon: the fused step needs an integer K in 1..kmax={kmax} [samples], got {K!r}")
-    if isinstance(it, bool) or not isinstance(it, int) or it < 1:
-        raise ValueError(f"tuning.iterations: Gauss-Newton iterations must be an integer >= 1, got {it!r}")
-    if ea not in ("zero", "previous"):
-        raise ValueError(f"tuning.expand_about: expected 'zero' or 'previous', got {ea!r}")
-    return FusedSettings(K, it, ea)
+    checks = {"horizon": lambda v: check_horizon(v, kmax, plant.name), "iterations": check_iterations, "expand_about": check_expand_about}
+    vals = {}
+    for name, check in checks.items():
+        try:
+            vals[name] = check(t[name])
+        except ValueError as exc:
+            hint = " (declare kmax in the plant file or pass --kmax to codegen)" if name == "horizon" else ""
+            raise ValueError(f"tuning.{name}: the fused step needs it valid: {exc}{hint}") from None
+    return FusedSettings(vals["horizon"], vals["iterations"], vals["expand_about"], kmax)
 
 
 def param_layout(plant: Plant, theta: Sequence[str]) -> list[Port]:
@@ -135,7 +139,7 @@ def _inputs(port: Port) -> tuple[ca.SX, list[SXScalar]]:
 
 
 def _identity_measurement(plant: Plant, kernels: Mapping[str, Kernel]) -> bool:
-    """True when m = x (H = I, constant): then x̂[0] = y[0] (rkctl.runner._initial_estimate)."""
+    """True when m = x (H = I, constant): then x̂[0] = y[0] (rkctl.loop.initial_estimate)."""
     if plant.nm != plant.nx:
         return False
     H = kernels["measure"].constant_outputs().get("H")
@@ -144,8 +148,8 @@ def _identity_measurement(plant: Plant, kernels: Mapping[str, Kernel]) -> bool:
 
 def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], controller: str, settings: FusedSettings) -> Kernel:
     """The fused sample step of ``controller`` ("narma_l2" or "gpc") as a :class:`Kernel`."""
-    if controller not in CONTROLLERS:
-        raise ValueError(f"controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    if controller not in FUSED.values():
+        raise ValueError(f"controller: expected one of {', '.join(FUSED.values())}, got {controller!r}")
     ks = {k.key: k for k in kernels}
     nx, nu, ny, nm, nth = plant.nx, plant.nu, plant.ny, plant.nm, len(theta)
     K, iters = settings.horizon, settings.iterations
@@ -235,7 +239,7 @@ def fused_kernels(ms: ModelSymbols, kernels: Sequence[Kernel], settings: FusedSe
     plant, theta = ms.plant, ms.theta_names
     out = []
     if plant.ny == plant.nu:
-        out.append(fused_step(plant, theta, kernels, "narma_l2", settings))
+        out.append(fused_step(plant, theta, kernels, FUSED["narma-l2"], settings))
     if plant.ny >= plant.nu:
-        out.append(fused_step(plant, theta, kernels, "gpc", settings))
+        out.append(fused_step(plant, theta, kernels, FUSED["gpc"], settings))
     return out

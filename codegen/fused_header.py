@@ -3,7 +3,7 @@
 Sizes, the layout of the settings vector ``p`` and of the ``status`` output,
 the plant's default tuning as the runtime resolves it, and the binding
 macros ``RKCTL_*`` that configure the controller library
-``embedded/rkctl_ctrl.h`` for this model. The step itself: :mod:`codegen.fused`.
+``embedded/rkctl_ctrl.h`` for this model. The step itself: :mod:`rkctl.codegen.fused`.
 """
 
 from __future__ import annotations
@@ -11,55 +11,50 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
-from rkctl.control.base import as_penalty
-from rkctl.settings import RANGE_MARGIN, TUNING_DEFAULTS
-from rkctl.estimation.ekf import as_covariance, as_diagonal, plausible_range
+from rkctl.model.manifest import ParameterInfo, SignalInfo
+from rkctl.settings import ModelSignals, Tuning
 
 from .fused import FusedSettings, param_layout, status_layout
-from .kernels import Kernel, _unit
+from .kernels import Kernel
 from rkctl.plant import Plant
 
-__all__ = ["default_parameters", "header_block", "manifest_section"]
+__all__ = ["default_parameters", "plant_signals", "header_block", "manifest_section"]
 
 
-def default_parameters(plant: Plant, theta: Sequence[str]) -> dict[str, list[float]]:
-    """Default values of the C parameter struct: the runtime's resolved tuning of the plant.
+def plant_signals(plant: Plant, theta: Sequence[str], kmax: int) -> ModelSignals:
+    """The signals a :class:`~rkctl.settings.Tuning` is checked against, from the plant declaration."""
+    def info(group: Sequence[Any]) -> tuple[SignalInfo, ...]:
+        return tuple(SignalInfo(s.name, s.unit, s.lo, s.hi, s.description) for s in group)
+
+    params = tuple(ParameterInfo(p.name, p.unit, p.lo, p.hi, p.description, float(p.value)) for p in (plant.parameter(n) for n in theta))
+    return ModelSignals(plant.name, info(plant.states), info(plant.inputs), info(plant.outputs), info(plant.measurements), params, kmax)
+
+
+def default_parameters(plant: Plant, theta: Sequence[str], kmax: int) -> dict[str, list[float]]:
+    """Default values of the C parameter struct: the plant's declared tuning, resolved by :class:`rkctl.settings.Tuning`.
 
     Settings the plant does not declare (and the runtime has no default for)
     are NaN, which ``<model>_ctrl_init`` rejects naming the field; θ̂[0]
     defaults to the parameters' nominal values when the declared ``theta0``
     does not fit the chosen θ.
     """
-    from rkctl.model.manifest import SignalInfo
-
-    t = {**TUNING_DEFAULTS, **dict(plant.tuning)}
-    nx, nu, nm, nth = plant.nx, plant.nu, plant.nm, len(theta)
-    nan = math.nan
-    ux, um = _unit(plant.states), _unit(plant.measurements)
-    Q = as_covariance(t["Q"], nx, "Q", f"{ux}^2") if "Q" in t else [nan] * (nx * nx)
-    P0 = as_covariance(t["P0"], nx, "P0", f"{ux}^2") if "P0" in t else [nan] * (nx * nx)
-    R = as_diagonal(t["R"], nm, "R", f"{um}^2") if "R" in t else [nan] * nm
-    inputs = [SignalInfo(s.name, s.unit, s.lo, s.hi, s.description) for s in plant.inputs]
-    lam = as_penalty(t["lam"], nu, inputs) if "lam" in t else [nan] * nu
-    th0 = [float(v) for v in (t["theta0"] if "theta0" in t else [])]
-    if len(th0) != nth:  # not declared for this choice of theta: the parameters' nominal values
-        th0 = [float(plant.parameter(n).value) for n in theta]
-    lo, hi = plausible_range(plant.measurements, RANGE_MARGIN)
-    gs = t["gate_sigma"]
-    return {
-        "Q": Q, "R": R, "P0": P0,
-        "x0": [float(v) for v in plant.x_nominal],
-        "theta0": th0,
-        "u_init": [float(v) for v in plant.u_nominal],
-        "meas_lo": lo, "meas_hi": hi,
-        "gate_sigma": [0.0 if gs is None else float(gs)],
-        "mu": [float(t["mu"])], "delta": [float(t["delta"])], "hold_tol": [float(t["hold_tol"])],
-        "theta_lo": [float(plant.parameter(n).lo) for n in theta],
-        "theta_hi": [float(plant.parameter(n).hi) for n in theta],
-        "lam": [float(v) for v in lam],
-        "u_lo": [float(s.lo) for s in plant.inputs],
-        "u_hi": [float(s.hi) for s in plant.inputs],
+    declared = dict(plant.tuning)
+    th0 = declared.get("theta0")
+    if th0 is None or len(th0) != len(theta):  # not declared for this choice of theta: the parameters' nominal values
+        declared["theta0"] = [float(plant.parameter(n).value) for n in theta]
+    t = Tuning(plant_signals(plant, theta, kmax), **declared)
+    v = t.fused_values()
+    out = {
+        "Q": v["Q"], "R": v["R"], "P0": t.get("P0", [math.nan] * (plant.nx * plant.nx)),
+        "x0": [float(x) for x in plant.x_nominal],
+        "theta0": t.theta0,
+        "u_init": [float(u) for u in plant.u_nominal],
+        "meas_lo": v["meas_lo"], "meas_hi": v["meas_hi"],
+        "gate_sigma": [0.0 if t.gate_sigma is None else float(t.gate_sigma)],
     }
+    for name in ("mu", "delta", "hold_tol", "theta_lo", "theta_hi", "lam", "u_lo", "u_hi"):
+        out[name] = v[name]
+    return out
 
 
 def _c_num(v: float) -> str:
@@ -85,7 +80,7 @@ def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fu
     nth = len(theta)
     layout = param_layout(plant, theta)
     status = status_layout(plant, theta)
-    defaults = default_parameters(plant, theta)
+    defaults = default_parameters(plant, theta, settings.kmax)
     L = [
         "#include <math.h> /* INFINITY, NAN in the defaults below */",
         "",
@@ -153,6 +148,6 @@ def manifest_section(plant: Plant, theta: Sequence[str], settings: FusedSettings
         **settings.as_dict(),
         "params": layout,
         "status": status_layout(plant, theta),
-        "defaults": {k: [v if math.isfinite(v) else str(v) for v in vals] for k, vals in default_parameters(plant, theta).items()},
+        "defaults": {k: [v if math.isfinite(v) else str(v) for v in vals] for k, vals in default_parameters(plant, theta, settings.kmax).items()},
         "functions": {k.key: k.as_dict() for k in fused},
     }

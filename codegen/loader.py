@@ -1,6 +1,6 @@
 """Find a plant declaration by shipped name (``tts``) or by file path.
 
-A plant file is any Python file that defines ``PLANT = codegen.Plant(...)``;
+A plant file is any Python file that defines ``PLANT = rkctl.plant.Plant(...)``;
 it may live anywhere (``rkctl codegen ~/my_plant.py``). Mistakes while
 importing it become one-line :class:`~rkctl.plant.PlantError` messages
 that name the file, the line and, for ``Plant(...)`` itself, the missing or
@@ -102,7 +102,7 @@ def load_plant(name_or_path: str | os.PathLike) -> Plant:
     ----------
     name_or_path : str or path
         A shipped plant name (``"tts"``, ``"quadruple_tank"``) or the path of a
-        Python file that defines ``PLANT = codegen.Plant(...)``.
+        Python file that defines ``PLANT = rkctl.plant.Plant(...)``.
 
     Raises
     ------
@@ -122,7 +122,7 @@ def load_plant(name_or_path: str | os.PathLike) -> Plant:
     plant = getattr(module, "PLANT", None)
     if not isinstance(plant, Plant):
         got = "nothing" if plant is None else f"a {type(plant).__name__}"
-        raise PlantError(f"PLANT: {path.name} must define PLANT = codegen.Plant(...) (found {got})")
+        raise PlantError(f"PLANT: {path.name} must define PLANT = rkctl.plant.Plant(...) (found {got})")
     if not plant.source:
         object.__setattr__(plant, "source", _source_label(path))
     return plant

@@ -16,7 +16,7 @@ look. The rules, in the order they are checked:
 6. ODE (smoothed and exact), outputs and measurements finite at the nominal
    point, and the smoothed ODE's Jacobian finite there (the EKF needs it);
 7. tuning and scenarios: JSON data with finite numbers and the plant's
-   dimensions (:mod:`codegen.validate_data`).
+   dimensions (:mod:`rkctl.codegen.validate_data`).
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ from typing import Any, Sequence
 import casadi as ca
 
 from rkctl.plant import Parameter, Plant, PlantError, Signal
+
+from .validate_data import check_faults, check_point, check_scenarios, check_tuning
 
 __all__ = ["validate", "check_identifier", "REQUIRED_FIELDS"]
 
@@ -63,7 +65,7 @@ def _is_number(v: object) -> bool:
 
 def _check_signals(group: str, signals: object) -> None:
     if isinstance(signals, (str, Signal)) or not isinstance(signals, (list, tuple)):
-        raise PlantError(f"{group}: expected a list of codegen.Signal, got {type(signals).__name__}")
+        raise PlantError(f"{group}: expected a list of rkctl.plant.Signal, got {type(signals).__name__}")
     if len(signals) < 1:
         raise PlantError(f"{group}: at least 1 entry required")
     seen: set[str] = set()
@@ -95,7 +97,7 @@ def _check_inputs(inputs: Sequence[Signal]) -> None:
 
 def _check_parameters(params: object) -> None:
     if isinstance(params, (str, Parameter)) or not isinstance(params, (list, tuple)):
-        raise PlantError(f"parameters: expected a list of codegen.Parameter, got {type(params).__name__}")
+        raise PlantError(f"parameters: expected a list of rkctl.plant.Parameter, got {type(params).__name__}")
     seen: set[str] = set()
     for i, q in enumerate(params):
         if not isinstance(q, Parameter):
@@ -116,23 +118,6 @@ def _check_parameters(params: object) -> None:
             raise PlantError(f"parameters.{q.name}: bounds lo={q.lo} > hi={q.hi} [{q.unit}]")
         if not q.lo <= q.value <= q.hi:
             raise PlantError(f"parameters.{q.name}.value: {q.value} [{q.unit}] lies outside its bounds [{q.lo}, {q.hi}]")
-
-
-def _check_point(name: str, values: object, signals: Sequence[Signal]) -> list[float]:
-    n = len(signals)
-    names = ", ".join(s.name for s in signals)
-    try:
-        vals = [float(v) for v in values]  # type: ignore[union-attr]
-    except (TypeError, ValueError):
-        raise PlantError(f"{name}: expected {n} numbers ({names}), got {values!r}") from None
-    if len(vals) != n:
-        raise PlantError(f"{name}: has {len(vals)} entries, expected {n} ({names})")
-    for s, v in zip(signals, vals):
-        if not math.isfinite(v):
-            raise PlantError(f"{name}: {s.name} = {v} must be finite [{s.unit}]")
-        if not s.lo <= v <= s.hi:
-            raise PlantError(f"{name}: {s.name} = {v} [{s.unit}] lies outside its bounds [{s.lo}, {s.hi}]")
-    return vals
 
 
 def _check_theta(plant: Plant, theta: object) -> list[str]:
@@ -218,10 +203,9 @@ def validate(plant: Plant, theta: Sequence[str] | None = None) -> None:
     theta : sequence of str, optional
         θ chosen at generation time (default: ``plant.theta``).
     """
-    from .validate_data import check_faults, check_scenarios, check_tuning
 
     if not isinstance(plant, Plant):
-        raise PlantError(f"PLANT: expected a codegen.Plant, got {type(plant).__name__}")
+        raise PlantError(f"PLANT: expected a rkctl.plant.Plant, got {type(plant).__name__}")
     for field_name in REQUIRED_FIELDS:
         if getattr(plant, field_name, None) is None:
             raise PlantError(f"{field_name}: required field is missing")
@@ -240,8 +224,8 @@ def validate(plant: Plant, theta: Sequence[str] | None = None) -> None:
     th = _check_theta(plant, plant.theta if theta is None else theta)
     if theta is not None:
         _check_theta(plant, plant.theta)
-    x0 = _check_point("x_nominal", plant.x_nominal, plant.states)
-    u0 = _check_point("u_nominal", plant.u_nominal, plant.inputs)
+    x0 = check_point("x_nominal", plant.x_nominal, plant.states)
+    u0 = check_point("u_nominal", plant.u_nominal, plant.inputs)
     _check_maps(plant, th, x0, u0)
     check_tuning(plant, plant.tuning, "tuning", theta_default=list(th) == list(plant.theta))
     check_scenarios(plant, th)

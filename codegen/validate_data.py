@@ -17,7 +17,7 @@ import numpy as np
 
 from rkctl.plant import Plant, PlantError, Signal
 
-__all__ = ["check_tuning", "check_scenarios", "check_faults"]
+__all__ = ["check_tuning", "check_scenarios", "check_faults", "check_point"]
 
 _CASE_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
 
@@ -109,10 +109,22 @@ def _positive_reference(values: Sequence[Any], where: str, outputs: Sequence[Sig
             raise PlantError(f"{where}: {s.name} = {v!r} [{s.unit}] must be a finite number > 0 (the index J of eq. 45 divides by r)")
 
 
-def _check_point(values: object, signals: Sequence[Signal], where: str) -> None:
-    from .validate import _check_point as check
-
-    check(where, values, signals)
+def check_point(name: str, values: object, signals: Sequence[Signal]) -> list[float]:
+    """``values``: one finite number per signal, within its bounds; ``PlantError`` naming ``name`` otherwise."""
+    n = len(signals)
+    names = ", ".join(s.name for s in signals)
+    try:
+        vals = [float(v) for v in values]  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise PlantError(f"{name}: expected {n} numbers ({names}), got {values!r}") from None
+    if len(vals) != n:
+        raise PlantError(f"{name}: has {len(vals)} entries, expected {n} ({names})")
+    for s, v in zip(signals, vals):
+        if not math.isfinite(v):
+            raise PlantError(f"{name}: {s.name} = {v} must be finite [{s.unit}]")
+        if not s.lo <= v <= s.hi:
+            raise PlantError(f"{name}: {s.name} = {v} [{s.unit}] lies outside its bounds [{s.lo}, {s.hi}]")
+    return vals
 
 
 def _check_case(plant: Plant, name: str, case: object, where: str, theta: Sequence[str]) -> None:
@@ -155,8 +167,8 @@ def check_scenarios(plant: Plant, theta: Sequence[str]) -> None:
         steps = d["steps"]
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 3:
             raise PlantError(f"{where}.steps: number of samples must be an integer >= 3, got {steps!r}")
-        _check_point(d["x0"], plant.states, f"{where}.x0")
-        _check_point(d["u_init"], plant.inputs, f"{where}.u_init")
+        check_point(f"{where}.x0", d["x0"], plant.states)
+        check_point(f"{where}.u_init", d["u_init"], plant.inputs)
         ref = _mapping(d["reference"], f"{where}.reference")
         if "initial" not in ref:
             raise PlantError(f"{where}.reference.initial: required field is missing ({plant.ny} values, one per output)")

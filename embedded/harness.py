@@ -68,9 +68,9 @@ def python_runs(kernels: Kernels, controllers: Sequence[str] = ("narma-l2", "gpc
                 steps: int | None = None, seed: int = 0, cache_dir: Path | None = None) -> list[CRun]:
     """Run the Python runtime (object mode) and collect the C inputs, one :class:`CRun` per run."""
     runs = []
-    raw = kernels.manifest.raw
+    man = kernels.manifest
     for controller in controllers:
-        for case in cases or [c["name"] for c in raw["scenarios"][raw["default_scenario"]]["cases"]]:
+        for case in cases or [c["name"] for c in man.scenarios[man.default_scenario]["cases"]]:
             cfg = RunConfig(model=kernels.model, controller=controller, case=case, steps=steps, seed=seed)
             res = run_closed_loop(cfg, kernels=kernels, cache_dir=cache_dir)
             sc, N, Ts = res.scenario, res.scenario.steps, kernels.Ts

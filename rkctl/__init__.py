@@ -1,5 +1,34 @@
 """rkctl: Runge-Kutta model-based adaptive control on generated C kernels.
 
+One sample of the loop, from the plant to the actuator (:class:`rkctl.loop.ClosedLoop`)::
+
+    plant ──► sensors ──► m[n]                                      rkctl.sim (or a real rig)
+                           │
+                           ▼
+              RKEKF.predict(u[n−1], θ̂) / update(m[n]) ─► x̂[n], P[n]  rkctl.estimation  (eq. 19-28)
+                           │
+              RKEstimator.update(x̂[n], prediction) ─► θ̂[n]          rkctl.estimation  (eq. 29-33)
+                           │
+              NarmaL2Controller / GPCController.make_step           rkctl.control     (eq. 7-10, 37-42)
+                (x̂[n], θ̂[n], r[n+1..n+K]) ─► u[n]
+                           │
+    plant ◄── actuator ◄── u[n]  (finite, within its bounds)
+
+All three share one loaded :class:`Kernels` (the generated RK4 step map and
+its Jacobians, :mod:`rkctl.model`) and one resolved :class:`Tuning`
+(:mod:`rkctl.settings`); the algebra they run is written once
+(:mod:`rkctl.algebra`) and also generated as one fused C function
+(:class:`rkctl.control.FusedController`, ``mode="fused"``).
+
+Where things are:
+
+- ``rkctl.plant``: ``Plant``, ``Signal``, ``Parameter`` — what a plant file declares.
+- ``rkctl.codegen``: the generator (repository folder ``codegen/``): plant → C + manifest.
+- ``rkctl.model``: manifest, build cache, :class:`Kernels`, :func:`load`.
+- ``rkctl.algebra``, ``rkctl.estimation``, ``rkctl.control``, ``rkctl.loop``: the real-time core.
+- ``rkctl.sim``: the simulated plant, sensors, faults, scenarios; ``rkctl.runner``: a recorded run.
+- ``rkctl.baselines``: PI and NMPC; ``rkctl.studies``: reproduction, reports, plots; ``rkctl.cli``.
+
 ::
 
     import rkctl
@@ -9,9 +38,8 @@
     Y, dY_du = kernels.predict(x, u, theta, K)
 """
 
-from rkctl.model.build import BuildError, CompilerNotFoundError
-from rkctl.model.kernels import Kernels, StepJacobians
-from rkctl.model.store import available_models, load, load_manifest
+from rkctl.model import BuildError, CompilerNotFoundError, Kernels, StepJacobians, available_models, load, load_manifest
+from rkctl.settings import Tuning
 
 __version__ = "0.1.0"
 
@@ -20,6 +48,7 @@ __all__ = [
     "CompilerNotFoundError",
     "Kernels",
     "StepJacobians",
+    "Tuning",
     "__version__",
     "available_models",
     "load",

@@ -86,6 +86,15 @@ class Namespace:
 
     Reading a name that is not declared raises a :class:`PlantError` naming it,
     so a typo in an ODE fails at generation time, not in the C.
+
+    Parameters
+    ----------
+    group : str
+        ``x``, ``u`` or ``p`` (for messages).
+    names : sequence of str
+        Declared names.
+    values : sequence
+        The CasADi symbols, in the order of ``names``.
     """
 
     def __init__(self, group: str, names: Sequence[str], values: Sequence[object]):
@@ -192,6 +201,8 @@ class Plant:
     faults : mapping
         Named fault scenarios (JSON data), copied into the manifest for
         ``rkctl run --fault`` (see :mod:`rkctl.sim.faults`).
+    source : str
+        The plant file it was loaded from (set by the loader; recorded in the manifest).
     """
 
     name: str

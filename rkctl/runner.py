@@ -2,9 +2,10 @@
 
 The loop is written out plainly in :func:`run_closed_loop` (do-mpc style): each
 object owns its own state and they meet only through the values passed
-between them. Settings resolve in this order: the plant's declared tuning
-(manifest), the case's overrides (e.g. R in the noise case), then the
-caller's overrides.
+between them. Settings resolve once, into a :class:`rkctl.settings.Tuning`: the plant's
+declared tuning (manifest), the case's overrides (e.g. R in the noise
+case), then the caller's overrides. The sample itself is
+:class:`rkctl.loop.ClosedLoop`'s.
 """
 
 from __future__ import annotations
@@ -16,41 +17,18 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from rkctl.baselines.registry import BASELINE_FACTORIES, BASELINE_TUNING_KEYS
-from rkctl.settings import TUNING_DEFAULTS
-from rkctl.estimation.ekf import RKEKF
-from rkctl.estimation.estimator import RKEstimator
-from rkctl.sim.faults import fault_from_manifest
-from rkctl.control.gpc import GPCController
-from rkctl.model.kernels import Kernels
-from rkctl.algebra.linalg import is_identity
+from rkctl.control.registry import spec
+from rkctl.loop import ClosedLoop
 from rkctl.metrics import performance_index, task_share, timing_stats, tracking_after_steps
+from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
-from rkctl.control.narma_l2 import NarmaL2Controller
+from rkctl.settings import Tuning
+from rkctl.sim.faults import fault_from_manifest
 from rkctl.sim.scenario import Scenario, reference_from_csv, scenario_from_manifest
 from rkctl.sim.sensors import SensorFault, Sensors
 from rkctl.sim.simulator import PlantSimulator
 
-__all__ = ["RunConfig", "RunResult", "run_closed_loop", "CONTROLLERS", "resolve_tuning"]
-
-CONTROLLERS = {"narma-l2": NarmaL2Controller, "gpc": GPCController}
-
-#: Settings a run understands, with their meaning (units are the plant's).
-TUNING_KEYS = {
-    "lam": "move penalty per input [(output unit / input unit)^2]",
-    "Q": "EKF process noise covariance [state unit^2]",
-    "R": "EKF measurement noise variances [measurement unit^2]",
-    "P0": "EKF initial covariance [state unit^2]",
-    "theta0": "initial parameter estimate",
-    "mu": "estimator step size (0, 1]",
-    "delta": "estimator regularisation",
-    "horizon": "prediction horizon K [samples]",
-    "iterations": "Gauss-Newton iterations per sample",
-    "expand_about": "NARMA-L2 Taylor point: 'zero' or 'previous'",
-    "gate_sigma": "EKF innovation gate [standard deviations] or None",
-    "hold_tol": "estimator observability threshold",
-    **BASELINE_TUNING_KEYS,
-}
+__all__ = ["RunConfig", "RunResult", "run_closed_loop"]
 
 
 @dataclass(frozen=True)
@@ -73,7 +51,7 @@ class RunConfig:
     seed : int
         Measurement noise seed.
     tuning : mapping
-        Overrides of :data:`TUNING_KEYS` entries.
+        Overrides of :data:`rkctl.settings.TUNING_KEYS` entries.
     fault : str, optional
         A fault the plant declares (``manifest["faults"]``, :mod:`rkctl.sim.faults`).
     fault_time : float, optional
@@ -100,46 +78,31 @@ class RunConfig:
 
 @dataclass
 class RunResult:
-    """Trajectories (one row per sample) and the summary of a closed-loop run."""
+    """Trajectories (one row per sample) and the summary of a closed-loop run.
+
+    Attributes
+    ----------
+    config : RunConfig
+        What was run.
+    settings : Tuning
+        The resolved settings.
+    kernels : Kernels
+        The model's kernels.
+    scenario : Scenario
+        The scenario as run (reference, steps).
+    data : dict of ndarray
+        One row per sample: ``t`` [s], ``r``, ``y`` [output units], ``m`` [measurement units], ``u``, ``ustar``, ``du``
+        [input units], ``xhat``, ``x`` [state units], ``theta_hat``, ``theta_true``, ``t_ctrl_us`` [µs] and flags.
+    summary : dict
+        J and its parts, timing, settings (``summary.json``).
+    """
 
     config: RunConfig
-    settings: dict[str, Any]
+    settings: Tuning
     kernels: Kernels
     scenario: Scenario
     data: dict[str, np.ndarray]
     summary: dict[str, Any]
-
-
-def resolve_tuning(kernels: Kernels, case_tuning: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """Manifest tuning, then case overrides, then caller overrides; unknown keys raise."""
-    out: dict[str, Any] = dict(TUNING_DEFAULTS)
-    out.update(kernels.manifest.raw.get("tuning", {}))
-    for src, what in ((case_tuning, "case tuning"), (overrides, "tuning")):
-        if not isinstance(src, Mapping):
-            raise ValueError(f"{what}: expected a mapping of setting names to values, got {type(src).__name__}")
-        for key, value in src.items():
-            if key not in TUNING_KEYS:
-                raise ValueError(f"{what}: unknown setting {key!r} (known: {', '.join(TUNING_KEYS)})")
-            if value is not None or key == "gate_sigma":
-                out[key] = value
-    missing = [k for k in ("lam", "Q", "R", "P0", "theta0") if k not in out]
-    if missing:
-        raise ValueError(f"tuning: model '{kernels.model}' declares no default for {', '.join(missing)}; pass them")
-    return out
-
-
-def _initial_estimate(kernels: Kernels, m0: Sequence[float], x0: Sequence[float]) -> list[float]:
-    """x̂[0] = y[0] when the states are measured directly (H = I), else the scenario's x0.
-
-    A reading that is missing or outside the state's declared bounds (a faulty
-    first sample, e.g. 1e300) is replaced by the scenario's x0 for that state.
-    """
-    const = kernels.constants("measure")
-    nx, nm = kernels.nx, kernels.nm
-    H = [const.get(nm + i) for i in range(nm * nx)]  # after the nm entries of m
-    if nm == nx and is_identity(H, nx):
-        return [m if s.lo <= m <= s.hi else x for m, x, s in zip(m0, x0, kernels.states)]  # NaN fails the test
-    return list(x0)
 
 
 def run_closed_loop(
@@ -165,13 +128,14 @@ def run_closed_loop(
         Extra sensor faults (see :mod:`rkctl.sim.sensors`).
     plant_params : mapping, optional
         Extra true-plant parameter overrides (constants or functions of t).
+    cache_dir : path, optional
+        Library cache root (default: the user cache).
 
     Returns
     -------
     RunResult
     """
-    if config.controller not in CONTROLLERS and config.controller not in BASELINE_FACTORIES:
-        raise ValueError(f"controller: expected one of {', '.join([*CONTROLLERS, *BASELINE_FACTORIES])}, got {config.controller!r}")
+    spec(config.controller)  # a known controller, before any work
     k = kernels if kernels is not None else load(config.model, cache_dir=cache_dir)
     man = k.manifest
     sc = scenario_from_manifest(man, config.scenario)
@@ -181,7 +145,7 @@ def run_closed_loop(
         sc = sc.with_reference(ref, changes, f"{sc.name}:{Path(config.reference_file).name}")
     elif config.steps is not None:
         sc = sc.with_steps(config.steps)
-    st = resolve_tuning(k, case.tuning, config.tuning)
+    st = Tuning.resolve(man, case.tuning, config.tuning, names=("case tuning", "tuning"))
 
     params = case.param_functions()
     params.update(plant_params or {})
@@ -193,9 +157,8 @@ def run_closed_loop(
         sensor_faults = [*sensor_faults, *fault.sensor_faults(k.measurements)]
     sim = PlantSimulator(man, sc.x0, params=params, cache_dir=cache_dir)
     sensors = Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults)
-    ctrl = build_controller(k, config.controller, st, sc)
-    K = ctrl.K
-    est = build_estimator(k, st)
+    loop = ClosedLoop(k, config.controller, st, x0=sc.x0, u_init=sc.u_init, mode=config.mode, cache_dir=cache_dir)
+    K = loop.K
 
     N, nx, nu, ny, nm, nth = sc.steps, k.nx, k.nu, k.ny, k.nm, k.ntheta
     rec = {
@@ -208,30 +171,23 @@ def run_closed_loop(
     u_prev = list(sc.u_init)
     y, m_true = sim.outputs(u_prev)
     m = sensors.measure(0.0, m_true)
-    ekf = build_ekf(k, st, m, sc.x0)
-    fused = _fused_controller(config, k, st, sc, cache_dir)
     for n in range(N):
         t = n * k.Ts
         if n > 0:
             y, m_true = sim.outputs(u_prev)
             m = sensors.measure(t, m_true)
-        r_prev = sc.preview(n, K)
+        r_preview = sc.preview(n, K)
         t0 = time.perf_counter_ns()
-        if fused is not None:  # the same step in one generated C call (rkctl.control.fused)
-            u = fused.make_step(m, r_prev)
-            x_hat, theta = fused.x_hat, fused.theta
-        else:
-            u, x_hat, theta = controller_step(ekf, est, ctrl, n, m, u_prev, r_prev)
+        u = loop.step(m, r_preview)
         t_ctrl = (time.perf_counter_ns() - t0) * 1e-3
         # --- record
-        cs = ctrl.last if fused is None else fused.last
+        cs, upd = loop.last, loop.ekf_last
         rec["y"][n], rec["y_meas_true"][n], rec["m"][n] = y, m_true, m
         rec["u"][n], rec["ustar"][n], rec["du"][n] = u, cs.ustar, cs.du
-        rec["xhat"][n], rec["x"][n], rec["theta_hat"][n] = x_hat, sim._x, theta
+        rec["xhat"][n], rec["x"][n], rec["theta_hat"][n] = loop.x_hat, sim.state, loop.theta
         rec["theta_true"][n] = [sim.param(name, t) for name in k.theta_names]
         rec["t_ctrl_us"][n] = t_ctrl
-        upd = ekf.last if fused is None else fused.ekf_last
-        rec["accepted"][n] = upd.accepted if (n > 0 and upd) else [True] * nm
+        rec["accepted"][n] = upd.accepted if upd else [True] * nm
         rec["saturated"][n], rec["ill_conditioned"][n], rec["fallback"][n] = cs.saturated, cs.ill_conditioned, cs.fallback
         sim.make_step(u)
         u_prev = u
@@ -242,54 +198,7 @@ def run_closed_loop(
     return RunResult(config, st, k, sc, rec, summary)
 
 
-def build_controller(k: Kernels, name: str, st: Mapping[str, Any], sc: Scenario) -> Any:
-    """The controller ``name`` (RK-NARMA-L2, RK-GPC or a baseline) with the resolved settings ``st``."""
-    if name in BASELINE_FACTORIES:  # PI, NMPC, ablations (rkctl.baselines.registry)
-        return BASELINE_FACTORIES[name](k, sc, st)
-    cls = CONTROLLERS[name]
-    extra = {"expand_about": st["expand_about"]} if cls is NarmaL2Controller else {}
-    return cls(k, u_init=sc.u_init, lam=st["lam"], horizon=st["horizon"], iterations=st["iterations"], **extra)
-
-
-def build_estimator(k: Kernels, st: Mapping[str, Any]) -> RKEstimator:
-    """The RK parameter estimator with the resolved settings ``st``."""
-    return RKEstimator(k, theta0=st["theta0"], mu=st["mu"], delta=st["delta"], hold_tol=st["hold_tol"])
-
-
-def build_ekf(k: Kernels, st: Mapping[str, Any], m0: Sequence[float], x0: Sequence[float]) -> RKEKF:
-    """The RK-EKF with the resolved settings ``st``, started from the first measurement ``m0``."""
-    return RKEKF(k, Q=st["Q"], R=st["R"], P0=st["P0"], x0=_initial_estimate(k, m0, x0), gate_sigma=st["gate_sigma"])
-
-
-def controller_step(ekf: RKEKF, est: RKEstimator, ctrl: Any, n: int, m: list[float], u_prev: list[float], r_preview: list[float]) -> tuple[list[float], list[float], list[float]]:
-    """One controller sample: EKF (eq. 20-21) -> estimator (eq. 29) -> controller (eq. 10, 41).
-
-    At n = 0 there is no prediction: x̂[0] is the EKF's initial estimate.
-    Returns (u[n], x̂[n], θ̂[n]).
-    """
-    if n > 0:
-        pred = ekf.predict(u_prev, est.theta)
-        x_hat = ekf.update(m)
-        theta = est.update(x_hat, pred.x_pred, pred.dtheta)
-    else:
-        x_hat, theta = ekf._x, est.theta
-    return ctrl.make_step(x_hat, theta, r_preview), x_hat, theta
-
-
-def _fused_controller(config: RunConfig, k: Kernels, st: Mapping[str, Any], sc: Scenario, cache_dir: str | Path | None) -> Any:
-    """The fast-mode step for ``config.mode == "fused"`` (None in object mode)."""
-    if config.mode == "object":
-        return None
-    if config.mode != "fused":
-        raise ValueError(f"mode: expected 'object' or 'fused', got {config.mode!r}")
-    from rkctl.control.fused import FUSED_KEYS, FusedController
-
-    if config.controller not in FUSED_KEYS:
-        raise ValueError(f"mode: 'fused' exists for {', '.join(FUSED_KEYS)}, not for controller {config.controller!r}")
-    return FusedController.from_settings(k, config.controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
-
-
-def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Mapping[str, Any], config: RunConfig) -> dict[str, Any]:
+def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Tuning, config: RunConfig) -> dict[str, Any]:
     """The JSON summary of a run (keys of issue 4 plus diagnostics and every setting)."""
     J = performance_index(rec["r"], rec["y"], rec["u"], k.u_hi, rec["theta_true"], rec["theta_hat"])
     share = task_share(rec["ustar"], rec["du"])
@@ -321,5 +230,5 @@ def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Mappi
         "Ts": k.Ts,
         "eps": k.eps,
         "theta_names": list(k.theta_names),
-        "settings": {key: (list(v) if isinstance(v, tuple) else v) for key, v in st.items()},
+        "settings": st.as_dict(),
     }

@@ -69,7 +69,7 @@ def test_any_state_dimension_from_a_file_outside_the_repo(tmp_path, cache_dir, r
     k = rkctl.load(model, cache_dir=cache_dir)
     nu = 1 if rooms == 1 else 2
     assert (k.nx, k.nu, k.ny, k.nm, k.kmax, k.theta_names) == (rooms, nu, nu, nu, 2, ("h",))
-    assert k.manifest.raw["plant_source"] == "thermal_row.py"  # no absolute path leaks into the manifest
+    assert k.manifest.plant_source == "thermal_row.py"  # no absolute path leaks into the manifest
     for case, h_true in (("nominal", 0.1), ("window", 0.12)):
         res = run_closed_loop(RunConfig(model=str(model), controller="narma-l2", case=case), kernels=k, cache_dir=cache_dir)
         err = settled_relative_errors(res)

@@ -222,7 +222,7 @@ def test_run_hooks_rules(kernels):
 
 # --------------------------------------------------------------------------- scenario and reference loading
 def _manifest_with(kernels, **scenario_changes) -> Manifest:
-    raw = copy.deepcopy(dict(kernels.manifest.raw))
+    raw = copy.deepcopy(dict(kernels.manifest.document))
     sc = raw["scenarios"]["TTS-A"]
     for key, value in scenario_changes.items():
         if key == "initial":
@@ -252,7 +252,7 @@ def test_scenario_rules(kernels, changes, match):
 def test_scenario_name_rules(kernels):
     with pytest.raises(ValueError, match=r"^scenario: unknown scenario 'X'"):
         scenario_from_manifest(kernels.manifest, "X")
-    raw = dict(kernels.manifest.raw)
+    raw = dict(kernels.manifest.document)
     raw["scenarios"] = {}
     with pytest.raises(ValueError, match=r"^scenario: model 'tts' declares no scenarios"):
         scenario_from_manifest(Manifest(kernels.manifest.directory, raw))

@@ -78,7 +78,7 @@ def test_nmpc_objective_never_above_one_step_gauss_newton(kernels, nominal_runs)
 def test_nmpc_step_is_box_constrained_minimum(kernels):
     """Independent check of the optimum at a transient: no point of a fine grid around it is lower,
     and the projected gradient (CasADi AD of an independently written F) vanishes."""
-    lam = kernels.manifest.raw["tuning"]["lam"]
+    lam = kernels.manifest.tuning["lam"]
     ctrl = NMPCController(kernels, u_init=U0, lam=lam, horizon=3)
     x = [0.30, 0.15, 0.14]
     r = [0.35, 0.17] * 3
@@ -201,7 +201,7 @@ def test_pi_back_calculation_leaves_saturation_at_once(kernels):
 
 
 def test_pi_and_nmpc_reject_bad_settings(kernels):
-    lam = kernels.manifest.raw["tuning"]["lam"]
+    lam = kernels.manifest.tuning["lam"]
     with pytest.raises(ValueError, match="horizon"):
         NMPCController(kernels, u_init=U0, lam=lam, horizon=0)
     with pytest.raises(ValueError, match="tol"):

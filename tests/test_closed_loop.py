@@ -9,7 +9,8 @@ from rkctl.control.base import ControlStep
 from rkctl.algebra.correction import gauss_newton_step, objective
 from rkctl.control.gpc import GPCController
 from rkctl.metrics import performance_index, task_share, tracking_after_steps
-from rkctl.control.narma_l2 import NarmaL2Controller, narma_candidate
+from rkctl.control.narma_l2 import NarmaL2Controller
+from rkctl.algebra.narma import narma_candidate
 from rkctl.algebra.ops import FLOAT
 from rkctl.runner import RunConfig, run_closed_loop
 from tests.reference_tts import UMAX

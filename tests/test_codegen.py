@@ -37,7 +37,7 @@ def test_generation_is_deterministic_and_committed_is_current(tmp_path, name):
 
 def test_manifest_contract():
     m = read_manifest(GENERATED / "tts")
-    raw = m.raw
+    raw = m.document
     assert m.model == "tts" and m.Ts == 1.0 and m.eps == 1e-3 and m.kmax == 5
     assert m.theta == ("az13",)
     assert raw["casadi_version"] and raw["content_hash"] == m.verify()

@@ -28,7 +28,7 @@ from rkctl.codegen import generate
 from embedded import harness as H
 from rkctl.control.fused import FusedController
 from rkctl.metrics import performance_index
-from rkctl.runner import resolve_tuning
+from rkctl.settings import Tuning
 from rkctl.sim.scenario import scenario_from_manifest
 from tests.test_fused import _toy_plant
 
@@ -94,7 +94,7 @@ def test_host_closed_loop_matches_python(kernels, build, cases, runs):
 def _script(kernels, cache_dir):
     """Bad inputs: dropouts, inf, implausible values, masked channels, NaN and unreachable references."""
     sc = scenario_from_manifest(kernels.manifest)
-    st = {**resolve_tuning(kernels, {}, {}), "gate_sigma": 3.0}
+    st = Tuning.resolve(kernels.manifest).replace(gate_sigma=3.0)
     rng = np.random.default_rng(11)
     N, nm = 150, kernels.nm
     m = np.asarray(sc.x0) + rng.normal(0, 0.01, (N, nm))
@@ -256,7 +256,7 @@ def test_c_library_is_generic_in_plant_sizes(build, tmp_path):
     """Another plant (nx=2, nu=ny=nm=1, two θ, H != I, K = 2): the same library, same lines as Python."""
     gen = generate(_toy_plant(), tmp_path / "gen", kmax=3)
     k = rkctl.load(gen, cache_dir=tmp_path / "cache")
-    st = resolve_tuning(k, {}, {})
+    st = Tuning.resolve(k.manifest)
     x0, u0 = [0.4, 0.2], [1.2e-4]
     rng = np.random.default_rng(2)
     N = 80

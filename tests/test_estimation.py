@@ -10,8 +10,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rkctl.estimation.ekf import RKEKF, predict_covariance, update_sequential
-from rkctl.estimation.estimator import RKEstimator, estimator_update
+from rkctl.estimation.ekf import RKEKF
+
+from rkctl.algebra.kalman import predict_covariance, update_sequential
+from rkctl.estimation.estimator import RKEstimator
+from rkctl.algebra.parameter import estimator_update
 from rkctl.algebra.ops import FLOAT
 from rkctl.sim.sensors import Sensors
 from rkctl.sim.simulator import PlantSimulator

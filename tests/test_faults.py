@@ -199,7 +199,7 @@ def test_what_the_estimator_accommodates(runs):
 
 @pytest.mark.parametrize("name", ["clog13", "stuck_h2", "dropout_h1"])
 def test_faults_act_the_same_in_the_fused_mode(kernels, name):
-    if "controller" not in kernels.manifest.raw.get("sources", {}):
+    if not kernels.manifest.has_group("controller"):
         pytest.skip("generated/tts has no fused controller step (regenerate with make codegen)")
     a = run_closed_loop(RunConfig(controller="narma-l2", case="noise", fault=name, steps=400), kernels=kernels)
     b = run_closed_loop(RunConfig(controller="narma-l2", case="noise", fault=name, steps=400, mode="fused"), kernels=kernels)

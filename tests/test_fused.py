@@ -23,7 +23,9 @@ from rkctl.estimation.estimator import RKEstimator
 from rkctl.control.fused import FusedController
 from rkctl.control.gpc import GPCController
 from rkctl.control.narma_l2 import NarmaL2Controller
-from rkctl.runner import RunConfig, _initial_estimate, resolve_tuning, run_closed_loop
+from rkctl.loop import initial_estimate
+from rkctl.runner import RunConfig, run_closed_loop
+from rkctl.settings import Tuning
 from rkctl.sim.scenario import scenario_from_manifest
 from tests.conftest import GENERATED
 
@@ -39,7 +41,7 @@ def rel_dev(a, b, scale):
 @pytest.fixture(scope="module")
 def tts_setup(kernels):
     sc = scenario_from_manifest(kernels.manifest)
-    return sc, resolve_tuning(kernels, {}, {})
+    return sc, Tuning.resolve(kernels.manifest)
 
 
 # ------------------------------------------------------------------ closed loop, all TTS-A cases
@@ -69,7 +71,7 @@ def test_fused_runner_equals_object_runner(kernels, cache_dir, controller, case)
 def _objects(kernels, controller, st, sc, m0, **over):
     """The runner's objects (x̂[0] from y[0] = m0) and the fused controller, for the same settings."""
     s = {**st, **over}
-    ekf = RKEKF(kernels, Q=s["Q"], R=s["R"], P0=s["P0"], x0=_initial_estimate(kernels, m0, sc.x0), gate_sigma=s["gate_sigma"])
+    ekf = RKEKF(kernels, Q=s["Q"], R=s["R"], P0=s["P0"], x0=initial_estimate(kernels, m0, sc.x0), gate_sigma=s["gate_sigma"])
     est = RKEstimator(kernels, theta0=s["theta0"], mu=s["mu"], delta=s["delta"], hold_tol=s["hold_tol"])
     extra = {"expand_about": s["expand_about"]} if controller == "narma-l2" else {}
     ctl = CLASSES[controller](kernels, u_init=sc.u_init, lam=s["lam"], horizon=s["horizon"], iterations=s["iterations"], **extra)
@@ -166,11 +168,11 @@ def test_mask_skips_channels_as_in_object_mode(kernels, tts_setup):
 
 @pytest.mark.parametrize("y0", [[0.31, 0.12, 0.2], [math.nan, 0.12, 0.2], [1e300, -0.1, math.inf], [0.61, 0.0, 0.6]])
 def test_first_sample_initial_estimate_is_the_runners(kernels, tts_setup, y0):
-    """x̂[0] follows rkctl.runner._initial_estimate (y[0] where plausible, else the scenario's x0)."""
+    """x̂[0] follows rkctl.loop.initial_estimate (y[0] where plausible, else the scenario's x0)."""
     sc, st = tts_setup
     fused = FusedController.from_settings(kernels, "narma-l2", st, x0=sc.x0, u_init=sc.u_init)
     fused.make_step(y0, [0.3, 0.15])
-    assert fused.x_hat == _initial_estimate(kernels, y0, sc.x0)
+    assert fused.x_hat == initial_estimate(kernels, y0, sc.x0)
     assert fused.ekf_last is None and fused.theta == list(st["theta0"])
 
 
@@ -179,7 +181,7 @@ def test_generated_defaults_are_the_runtime_resolved_tuning(kernels, tts_setup):
     """The C defaults (manifest controller.defaults, header macros) equal what the runtime resolves."""
     sc, st = tts_setup
     fused = FusedController.from_settings(kernels, "narma-l2", st, x0=sc.x0, u_init=sc.u_init)
-    defaults = kernels.manifest.raw["controller"]["defaults"]
+    defaults = kernels.manifest.controller.defaults
     for key, value in fused.c_settings().items():
         expect = value if isinstance(value, list) else [value]
         assert defaults[key] == expect, key
@@ -201,7 +203,7 @@ def test_settings_are_checked_like_object_mode(kernels, tts_setup):
     with pytest.raises(ValueError, match="expand_about"):
         FusedController.from_settings(kernels, "narma-l2", {**ok, "expand_about": "previous"}, x0=sc.x0, u_init=sc.u_init)
     with pytest.raises(ValueError, match="controller"):
-        FusedController(kernels, "pid", x0=sc.x0, u_init=sc.u_init, Q=1e-8, R=1e-8, P0=1e-6, theta0=0.52, lam=1.0)
+        FusedController(kernels, "pid", tuning=ok, x0=sc.x0, u_init=sc.u_init)
     fused = FusedController.from_settings(kernels, "gpc", ok, x0=sc.x0, u_init=sc.u_init)
     with pytest.raises(ValueError, match="m, r_preview"):
         fused.make_step([0.3, 0.1], [0.3, 0.15])
@@ -216,7 +218,7 @@ def test_runner_mode_is_checked(kernels):
 
 # ------------------------------------------------------------------ generation
 def test_controller_group_is_in_the_manifest_and_hash(kernels):
-    raw = kernels.manifest.raw
+    raw = kernels.manifest.document
     assert raw["sources"]["controller"] == {"c": "tts_ctrl.c", "h": "tts_ctrl.h"}
     info = raw["controller"]
     assert set(info["functions"]) == {"narma_l2", "gpc"}
@@ -265,9 +267,9 @@ def test_fused_step_is_generic_in_plant_sizes(tmp_path):
     """Another plant (nx=2, nu=ny=nm=1, two θ, H != I, K = 2): fused equals object mode bit for bit."""
     out = generate(_toy_plant(), tmp_path / "gen", kmax=3)
     k = rkctl.load(out, cache_dir=tmp_path / "cache")
-    info = k.manifest.raw["controller"]
+    info = k.manifest.document["controller"]
     assert info["horizon"] == 2 and set(info["functions"]) == {"narma_l2", "gpc"}
-    st = resolve_tuning(k, {}, {})
+    st = Tuning.resolve(k.manifest)
     x0, u0 = [0.4, 0.2], [1.2e-4]
     rng = np.random.default_rng(3)
     for controller in ("narma-l2", "gpc"):

@@ -214,7 +214,7 @@ def _check_run(res, kernels) -> None:
 @example(data=_NO_DATA, controller="gpc", case="nominal", steps=120, seed=0, tuning={"Q": 1e308}, mode="object")
 @example(data=_NO_DATA, controller="narma-l2", case="nominal", steps=120, seed=0, tuning={"P0": 5e-324, "Q": 5e-324, "R": 5e-324}, mode="object")
 def test_closed_loop_with_random_measurements_and_settings(kernels, data, controller, case, steps, seed, tuning, mode):
-    if mode == "fused" and "controller" not in kernels.manifest.raw.get("sources", {}):
+    if mode == "fused" and not kernels.manifest.has_group("controller"):
         mode = "object"  # the model has no fused step (yet)
     inj = Injector(data.draw(corruption(steps)) if data is not _NO_DATA else {}, kernels.Ts)
     cfg = RunConfig(controller=controller, case=case, steps=steps, seed=seed, tuning=tuning, mode=mode)

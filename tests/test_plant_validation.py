@@ -9,7 +9,8 @@ import textwrap
 import casadi as ca
 import pytest
 
-from rkctl.codegen import Parameter, Plant, PlantError, Signal, generate, load_plant, shipped_plants, validate
+from rkctl.codegen import generate, load_plant, shipped_plants, validate
+from rkctl.plant import Parameter, Plant, PlantError, Signal
 from rkctl.cli import main
 
 
@@ -89,7 +90,7 @@ def _plant_file(tmp_path, body: str, name: str = "p.py"):
     path = tmp_path / name
     path.write_text(textwrap.dedent(
         """
-        from rkctl.codegen import Parameter, Plant, Signal
+        from rkctl.plant import Parameter, Plant, Signal
         S = [Signal("h", "m", 0.0, 1.0)]
         """
     ) + textwrap.dedent(body))
@@ -112,7 +113,7 @@ def test_misspelt_field_is_named(tmp_path):
 
 
 def test_file_without_plant_and_file_with_an_error(tmp_path):
-    with pytest.raises(PlantError, match=r"^PLANT: p\.py must define PLANT = codegen\.Plant\(\.\.\.\) \(found nothing\)"):
+    with pytest.raises(PlantError, match=r"^PLANT: p\.py must define PLANT = rkctl\.plant\.Plant\(\.\.\.\) \(found nothing\)"):
         load_plant(_plant_file(tmp_path, "X = 1\n"))
     with pytest.raises(PlantError, match=r"^plant q\.py:4: NameError: name 'undefined_thing' is not defined"):
         load_plant(_plant_file(tmp_path, "y = undefined_thing\n", "q.py"))
@@ -130,7 +131,7 @@ def test_file_without_plant_and_file_with_an_error(tmp_path):
         (dict(measure=lambda x, u: [x.h1]), r"^measure: returns 1 values, plant declares 2"),
         (dict(x_nominal=[0.4]), r"^x_nominal: has 1 entries, expected 2 \(h1, h2\)"),
         (dict(u_nominal=[1e-4, 1e-4]), r"^u_nominal: has 2 entries, expected 1 \(q\)"),
-        (dict(states=Signal("h1", "m")), r"^states: expected a list of codegen\.Signal, got Signal"),
+        (dict(states=Signal("h1", "m")), r"^states: expected a list of rkctl\.plant\.Signal, got Signal"),
         (dict(inputs=[]), r"^inputs: at least 1 entry required"),
         (dict(tuning={**BASE.tuning, "lam": [1.0, 2.0]}), r"^tuning\.lam: expected a scalar or 1 values"),
         (dict(tuning={**BASE.tuning, "R": [1e-8] * 3}), r"^tuning\.R: expected a scalar, 2 variances"),

@@ -50,7 +50,7 @@ def test_soak_gpc_one_million_samples(kernels):
 
 def _need_fused(kernels) -> None:
     pytest.importorskip("rkctl.control.fused", reason="rkctl/control/fused.py (the fused C controller step) is not in this tree")
-    if "controller" not in kernels.manifest.raw.get("sources", {}):
+    if not kernels.manifest.has_group("controller"):
         pytest.skip("generated/tts has no fused controller step (regenerate with make codegen)")
 
 

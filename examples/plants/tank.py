@@ -2,7 +2,7 @@
 
 from casadi import sqrt
 
-from rkctl.codegen import Parameter, Plant, Signal
+from rkctl.plant import Parameter, Plant, Signal
 
 
 def ode(x, u, p, sm):

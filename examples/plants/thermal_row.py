@@ -12,7 +12,7 @@ roots, ε = 0.
 Change N_ROOMS (1, 5, 12, ...) or N_OUT and run ``rkctl codegen`` again.
 """
 
-from rkctl.codegen import Parameter, Plant, Signal
+from rkctl.plant import Parameter, Plant, Signal
 
 N_ROOMS = 5  # number of states
 N_OUT = 2  # controlled outputs: 1 for one room; 2 (square) or 3 (more outputs than inputs) otherwise

@@ -14,14 +14,15 @@ where JmᵀJm is positive definite for λ > 0, so the solve never fails.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from rkctl.algebra.linalg import at_b, normal_equations, spd_solve
 from rkctl.algebra.ops import Ops
 
-__all__ = ["gauss_newton_step", "objective", "clip"]
+__all__ = ["gauss_newton_step", "objective", "clip", "corrected_input", "safe_command"]
 
 Scalar = Any
+KernelFn = Callable[..., Sequence[Scalar]]
 
 
 def gauss_newton_step(
@@ -76,3 +77,44 @@ def objective(pred: Sequence[float], u: Sequence[float], u_prev: Sequence[float]
 def clip(ops: Ops, u: Sequence[Scalar], lo: Sequence[float], hi: Sequence[float]) -> list[Scalar]:
     """Clip each input to [lo, hi]."""
     return [ops.fmin(ops.fmax(u[j], lo[j]), hi[j]) for j in range(len(u))]
+
+
+def corrected_input(
+    ops: Ops,
+    predict_K: KernelFn,
+    x_hat: Sequence[Scalar],
+    theta: Sequence[Scalar],
+    u_start: Sequence[Scalar],
+    u_prev: Sequence[Scalar],
+    r_preview: Sequence[Scalar],
+    lam: Sequence[float],
+    K: int,
+    iterations: int,
+    lo: Sequence[float],
+    hi: Sequence[float],
+    ny: int,
+    nu: int,
+) -> tuple[list[Scalar], list[Scalar]]:
+    """Gauss-Newton iterations from ``u_start``; returns (u[n], Σδu).
+
+    Each iteration linearises at the current u, takes the step of eq. (41)
+    and clips to the bounds; the first is exactly u[n] = clip(u_start + δu).
+    """
+    u = list(u_start)
+    total = [0.0] * nu
+    for _ in range(iterations):
+        pred = predict_K(*x_hat, *u, *theta)
+        du = gauss_newton_step(ops, pred, u, u_prev, r_preview, lam, K, ny, nu)
+        total = [total[j] + du[j] for j in range(nu)]
+        u = clip(ops, [u[j] + du[j] for j in range(nu)], lo, hi)
+    return u, total
+
+
+def safe_command(ops: Ops, u: Sequence[Scalar], u_prev: Sequence[Scalar], lo: Sequence[float], hi: Sequence[float]) -> tuple[list[Scalar], Scalar]:
+    """Replace non-finite entries by the (clipped) previous command; returns (u, all_finite)."""
+    out, ok = [], True
+    for j in range(len(u)):
+        fin = ops.is_finite(u[j])
+        ok = ok * fin
+        out.append(ops.if_else(fin, u[j], ops.fmin(ops.fmax(u_prev[j], lo[j]), hi[j])))
+    return out, ok

@@ -1,11 +1,12 @@
 """Scalar back ends for the controller algebra: Python floats, or CasADi SX symbols.
 
-The EKF, estimator and controller algebra (:mod:`rkctl.algebra.linalg`,
-:mod:`rkctl.algebra`) is written once on lists of scalars and a back end
+The EKF, estimator and controller algebra (:mod:`rkctl.algebra.kalman`,
+:mod:`rkctl.algebra.parameter`, :mod:`rkctl.algebra.narma`, :mod:`rkctl.algebra.correction`,
+:mod:`rkctl.algebra.linalg`) is written once on lists of scalars and a back end
 ``ops``. With :data:`FLOAT` it runs in the Python runtime on plain floats
 (numpy's per-call overhead dominates at these sizes); with :data:`SX` the same
 source is traced by CasADi, which generates the fused C controller step
-(:mod:`codegen.fused`). The two cannot drift apart: they are one code.
+(:mod:`rkctl.codegen.fused`). The two cannot drift apart: they are one code.
 
 Comparisons (``a < b``) work natively in both (bool or SX 0/1), and a 0/1
 weight times a finite value selects without branching.

@@ -44,7 +44,7 @@ def fold(op: str, a: Any, b: Any) -> Any:
     zeros/ones and fixed tunings create are folded: ``x + 0``, ``x - 0``,
     ``x - x`` (the same object: the algebra only subtracts finite values from
     themselves), ``x * 0``, ``x * 1``, ``x / 1``. The Python tracer and the SX
-    tracer of :mod:`codegen.sxops` both use this one rule set, which is what
+    tracer of :mod:`rkctl.codegen.sxops` both use this one rule set, which is what
     makes the generated C step equal the Python runtime bit for bit.
     """
     an, bn = isinstance(a, Number), isinstance(b, Number)

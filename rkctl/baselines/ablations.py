@@ -13,12 +13,15 @@ run in the same loop as the real controllers (``rkctl.baselines.registry``):
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
-from rkctl.control.base import corrected_input, safe_command
+from rkctl.algebra.correction import corrected_input, safe_command
 from rkctl.algebra.linalg import at_b, normal_equations, spd_solve
-from rkctl.control.narma_l2 import G_REL_FLOOR, NarmaL2Controller
+from rkctl.algebra.narma import G_REL_FLOOR
+from rkctl.control.narma_l2 import NarmaL2Controller
 from rkctl.algebra.trace import Tracer, compile_traced
+from rkctl.model.kernels import Kernels
+from rkctl.settings import Tuning
 
 __all__ = ["UncorrectedNarmaL2", "UnclippedNarmaL2"]
 
@@ -67,3 +70,13 @@ class UnclippedNarmaL2(NarmaL2Controller):
             return [*u, *ustar, *du, 1 - ok_g, ok]
 
         return compile_traced(build, [k.nx, k.ntheta, k.nu, K * k.ny], name=f"{k.model}_narma_unclipped_step")
+
+
+def build_uncorrected(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> UncorrectedNarmaL2:
+    """Registry factory (:mod:`rkctl.control.registry`): RK-NARMA-L2 without the correction."""
+    return UncorrectedNarmaL2.from_tuning(kernels, tuning, u_init)
+
+
+def build_unclipped(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> UnclippedNarmaL2:
+    """Registry factory (:mod:`rkctl.control.registry`): RK-NARMA-L2 correcting from the unclipped u*."""
+    return UnclippedNarmaL2.from_tuning(kernels, tuning, u_init)

@@ -43,8 +43,11 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from rkctl.control.base import ControlStep, as_initial_command, as_penalty
+from rkctl.control.base import ControlStep, as_initial_command
+
+from rkctl.settings import as_penalty
 from rkctl.model.kernels import Kernels
+from rkctl.settings import Tuning
 from rkctl.baselines.symbolic import SymbolicModel, symbolic_model
 
 __all__ = ["NMPCController", "SolveStats", "MAX_HORIZON"]
@@ -250,3 +253,9 @@ class NMPCController:
                 break
             best, fbest = trial, ft
         return best
+
+
+def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> NMPCController:
+    """Registry factory (:mod:`rkctl.control.registry`): NMPC with λ, K and the IPOPT tolerance of ``tuning``."""
+    extra = {"tol": tuning.nmpc_tol} if tuning.nmpc_tol is not None else {}
+    return NMPCController(kernels, u_init=u_init, lam=tuning.lam, horizon=tuning.horizon, **extra)

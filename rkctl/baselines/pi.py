@@ -55,6 +55,7 @@ import numpy as np
 
 from rkctl.control.base import ControlStep, as_initial_command
 from rkctl.model.kernels import Kernels
+from rkctl.settings import Tuning
 from rkctl.baselines.symbolic import symbolic_model
 
 __all__ = ["FOPDT", "PITuning", "fit_fopdt", "linearise", "simc_tuning", "PIController"]
@@ -290,3 +291,8 @@ class PIController:
         )
         self.u_prev = u
         return u
+
+
+def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> PIController:
+    """Registry factory (:mod:`rkctl.control.registry`): SIMC PI tuned at (x0 [state units], u_init [input units], θ0)."""
+    return PIController(kernels, u_init=u_init, tuning=simc_tuning(kernels, x0, u_init, tuning.theta0, tau_c=tuning.pi_tau_c))

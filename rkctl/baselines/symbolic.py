@@ -31,14 +31,14 @@ MATCH_RTOL = 1e-9
 
 
 def load_declared_plant(kernels: Kernels):
-    """The :class:`codegen.Plant` the kernels were generated from.
+    """The :class:`rkctl.plant.Plant` the kernels were generated from.
 
     Tries the manifest's ``plant_source`` (a path relative to the repository,
     or absolute), then the shipped plant named like the model.
     """
     from rkctl.codegen import load_plant
 
-    src = kernels.manifest.raw.get("plant_source")
+    src = kernels.manifest.plant_source
     if src:
         path = Path(src)
         path = path if path.is_absolute() else _REPO / path
@@ -125,9 +125,7 @@ def symbolic_model(kernels: Kernels, *, check: bool = True) -> SymbolicModel:
     if (model.nx, model.nu, model.ny) != (kernels.nx, kernels.nu, kernels.ny):
         raise ValueError(f"kernels: plant declaration of '{kernels.model}' has other sizes than its generated C; regenerate")
     if check:
-        man = kernels.manifest.raw
-        x0 = [float(v) for v in man.get("x_nominal", [])]
-        u0 = [float(v) for v in man.get("u_nominal", [])]
+        x0, u0 = list(kernels.manifest.x_nominal), list(kernels.manifest.u_nominal)
         th0 = [plant.parameter(n).value for n in kernels.theta_names]
         if len(x0) == kernels.nx and len(u0) == kernels.nu:
             x1 = [v * 1.05 + 1e-3 for v in x0]

@@ -12,66 +12,18 @@ both are reported in :class:`ControlStep`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-import numpy as np
-
-from rkctl.algebra.correction import clip, gauss_newton_step
-from rkctl.settings import TUNING_DEFAULTS
+from rkctl.algebra.correction import corrected_input, safe_command
+from rkctl.settings import TUNING_DEFAULTS, Tuning, as_penalty, check_iterations
 from rkctl.model.kernels import Kernels
-from rkctl.algebra.ops import Ops
 from rkctl.algebra.trace import Tracer, compile_traced
 from rkctl.model.checks import as_vector
 
-__all__ = ["ControlStep", "PredictiveController", "corrected_input", "safe_command", "as_penalty", "as_initial_command"]
+__all__ = ["ControlStep", "PredictiveController", "as_initial_command"]
 
 Scalar = Any
-KernelFn = Callable[..., Sequence[Scalar]]
-#: Upper limit on Gauss-Newton iterations per sample: each is unrolled into the traced step.
-MAX_ITERATIONS = 100
-
-
-def corrected_input(
-    ops: Ops,
-    predict_K: KernelFn,
-    x_hat: Sequence[Scalar],
-    theta: Sequence[Scalar],
-    u_start: Sequence[Scalar],
-    u_prev: Sequence[Scalar],
-    r_preview: Sequence[Scalar],
-    lam: Sequence[float],
-    K: int,
-    iterations: int,
-    lo: Sequence[float],
-    hi: Sequence[float],
-    ny: int,
-    nu: int,
-) -> tuple[list[Scalar], list[Scalar]]:
-    """Gauss-Newton iterations from ``u_start``; returns (u[n], Σδu).
-
-    Each iteration linearises at the current u, takes the step of eq. (41)
-    and clips to the bounds; the first is exactly u[n] = clip(u_start + δu).
-    """
-    u = list(u_start)
-    total = [0.0] * nu
-    for _ in range(iterations):
-        pred = predict_K(*x_hat, *u, *theta)
-        du = gauss_newton_step(ops, pred, u, u_prev, r_preview, lam, K, ny, nu)
-        total = [total[j] + du[j] for j in range(nu)]
-        u = clip(ops, [u[j] + du[j] for j in range(nu)], lo, hi)
-    return u, total
-
-
-def safe_command(ops: Ops, u: Sequence[Scalar], u_prev: Sequence[Scalar], lo: Sequence[float], hi: Sequence[float]) -> tuple[list[Scalar], Scalar]:
-    """Replace non-finite entries by the (clipped) previous command; returns (u, all_finite)."""
-    out, ok = [], True
-    for j in range(len(u)):
-        fin = ops.is_finite(u[j])
-        ok = ok * fin
-        out.append(ops.if_else(fin, u[j], ops.fmin(ops.fmax(u_prev[j], lo[j]), hi[j])))
-    return out, ok
 
 
 def as_initial_command(u_init: object, kernels: Kernels) -> list[float]:
@@ -81,24 +33,6 @@ def as_initial_command(u_init: object, kernels: Kernels) -> list[float]:
         if not s.lo <= u0[j] <= s.hi:
             raise ValueError(f"u_init: {s.name} = {u0[j]} [{s.unit}] outside its bounds [{s.lo}, {s.hi}]")
     return u0
-
-
-def as_penalty(value: object, nu: int, inputs: Sequence[Any]) -> list[float]:
-    """λ: scalar or one per input, finite and > 0 [(output unit / input unit)²]."""
-    unit = f"(output unit/{inputs[0].unit})^2" if inputs else "(output unit/input unit)^2"
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"lam: expected a number or {nu} numbers, one per input [{unit}], got {value!r}") from None
-    if arr.ndim == 0:
-        arr = np.full(nu, float(arr))
-    if arr.shape != (nu,):
-        raise ValueError(f"lam: expected a scalar or {nu} move penalties, one per input [{unit}], got shape {arr.shape}")
-    lam = arr.tolist()
-    for j, v in enumerate(lam):
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"lam: move penalty for {inputs[j].name} must be > 0 and finite [(output unit/{inputs[j].unit})^2], got {v}")
-    return lam
 
 
 @dataclass(frozen=True)
@@ -163,17 +97,32 @@ class PredictiveController:
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         self.kernels = kernels
         self.K = kernels.check_horizon(horizon)
-        if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or not 1 <= iterations <= MAX_ITERATIONS:
-            raise ValueError(
-                f"iterations: Gauss-Newton iterations per sample must be an integer in 1..{MAX_ITERATIONS} [-] "
-                f"(each one is unrolled into the traced step), got {iterations!r}"
-            )
-        self.iterations = int(iterations)
+        self.iterations = check_iterations(iterations)
         self.lam = as_penalty(lam, kernels.nu, kernels.inputs)
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
         self.u_prev: list[float] = as_initial_command(u_init, kernels)
         self._raw: list[float] | None = None
         self._step_fn = self._compile()
+
+    @classmethod
+    def from_tuning(cls, kernels: Kernels, tuning: Tuning, u_init: object) -> "PredictiveController":
+        """The controller with the settings of ``tuning`` (lam, horizon, iterations, and expand_about for NARMA-L2).
+
+        Parameters
+        ----------
+        kernels : Kernels
+            Loaded kernels of the controller model.
+        tuning : Tuning
+            Resolved settings.
+        u_init : array_like (nu,)
+            u[−1] [input units].
+        """
+        return cls(kernels, u_init=u_init, lam=tuning.lam, horizon=tuning.horizon, iterations=tuning.iterations, **cls._extra(tuning))
+
+    @staticmethod
+    def _extra(tuning: Tuning) -> dict[str, Any]:
+        """Settings only this controller has (none here)."""
+        return {}
 
     def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
         """Where the correction starts: (u_start, G ill-conditioned flag); traced."""

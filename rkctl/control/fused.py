@@ -3,15 +3,17 @@
 :class:`FusedController` runs RK-EKF + RK estimator + RK-NARMA-L2 (or RK-GPC)
 + correction + safety through the fused C function of the model's
 ``controller`` source group (``generated/<model>/<model>_ctrl.c``, written by
-:mod:`codegen.fused` from the same scalar algebra the object-mode classes
+:mod:`rkctl.codegen.fused` from the same scalar algebra the object-mode classes
 trace). It computes what :class:`~rkctl.estimation.ekf.RKEKF`,
 :class:`~rkctl.estimation.estimator.RKEstimator` and the controller classes compute in
 :func:`rkctl.runner.run_closed_loop`, to the last bit, in about a tenth of the
 time (``make bench``). This is also exactly what ``embedded/rkctl_ctrl.c``
 runs on a microcontroller.
 
-The settings are checked and resolved by the object-mode classes themselves
-(one construction each), so both modes accept and reject the same values.
+The settings come resolved and checked in a :class:`rkctl.settings.Tuning`
+(the same object the object-mode classes are built from), so both modes
+accept and reject the same values; the C settings vector is packed from it
+by the names the manifest gives (``manifest.controller.params``).
 Fixed in the generated function: the horizon K, the number of Gauss-Newton
 iterations and NARMA-L2's Taylor point (the plant's declared tuning);
 others raise ``ValueError``.
@@ -26,21 +28,16 @@ from typing import Any, Mapping, Sequence
 import casadi as ca
 import numpy as np
 
+from rkctl.control.base import ControlStep, as_initial_command
+from rkctl.control.registry import FUSED
+from rkctl.estimation.ekf import EkfUpdate
+from rkctl.estimation.estimator import EstimatorUpdate
 from rkctl.model.build import build_library
-from rkctl.control.base import ControlStep
-from rkctl.settings import RANGE_MARGIN, TUNING_DEFAULTS
-from rkctl.estimation.ekf import RKEKF, EkfUpdate
-from rkctl.estimation.estimator import EstimatorUpdate, RKEstimator
-from rkctl.control.gpc import GPCController
-from rkctl.model.kernels import Kernels
-from rkctl.control.narma_l2 import NarmaL2Controller
 from rkctl.model.checks import as_vector
+from rkctl.model.kernels import Kernels
+from rkctl.settings import Tuning, check_initial_estimate
 
-__all__ = ["FusedController", "FUSED_KEYS"]
-
-#: Runtime controller name -> key of the fused function in manifest["controller"]["functions"].
-FUSED_KEYS = {"narma-l2": "narma_l2", "gpc": "gpc"}
-_CLASSES = {"narma-l2": NarmaL2Controller, "gpc": GPCController}
+__all__ = ["FusedController"]
 
 
 class FusedController:
@@ -52,27 +49,26 @@ class FusedController:
         Loaded kernels of the model (:func:`rkctl.load`); its manifest must have
         a ``controller`` source group (regenerate with ``make codegen`` if not).
     controller : {"narma-l2", "gpc"}
+        A controller with a fused step (:data:`rkctl.controllers.FUSED`).
+    tuning : Tuning
+        Resolved settings (:class:`rkctl.settings.Tuning`); ``horizon``,
+        ``iterations`` and ``expand_about`` must equal those the fused step was
+        generated for (``manifest.controller``). The settings vector of the C
+        step is packed from it by name (:meth:`Tuning.fused_parameters`).
     x0 : array_like (nx,)
         Initial estimate where y[0] gives none [state units] (x̂[0] = y[0] when
-        the states are measured directly, as in the runner).
+        the states are measured directly, as in :class:`rkctl.loop.ClosedLoop`).
     u_init : array_like (nu,)
         u[−1] [input units].
-    Q, R, P0, gate_sigma, range_margin
-        EKF settings, as :class:`~rkctl.estimation.ekf.RKEKF`.
-    theta0, mu, delta, hold_tol, theta_bounds
-        Estimator settings, as :class:`~rkctl.estimation.estimator.RKEstimator`
-        (``theta_bounds`` is its ``bounds``).
-    lam, horizon, iterations, expand_about
-        Controller settings, as :class:`~rkctl.control.narma_l2.NarmaL2Controller`;
-        ``horizon``, ``iterations`` and ``expand_about`` must equal those the
-        fused step was generated for (``manifest["controller"]``).
     cache_dir : path, optional
         Library cache root.
 
     Attributes
     ----------
     x_hat, theta, u_prev, P, last, ekf_last, estimator_last
-        State and diagnostics (properties).
+        State and diagnostics (read-only properties).
+    tuning : Tuning
+        The settings it runs with.
     samples : int
         Steps taken.
     """
@@ -82,101 +78,69 @@ class FusedController:
         kernels: Kernels,
         controller: str = "narma-l2",
         *,
+        tuning: Tuning,
         x0: object,
         u_init: object,
-        Q: object,
-        R: object,
-        P0: object,
-        theta0: object,
-        lam: object,
-        mu: float = TUNING_DEFAULTS["mu"],
-        delta: float = TUNING_DEFAULTS["delta"],
-        hold_tol: float = TUNING_DEFAULTS["hold_tol"],
-        gate_sigma: float | None = TUNING_DEFAULTS["gate_sigma"],
-        range_margin: float = RANGE_MARGIN,
-        theta_bounds: tuple[object, object] | None = None,
-        horizon: int = TUNING_DEFAULTS["horizon"],
-        iterations: int = TUNING_DEFAULTS["iterations"],
-        expand_about: str = TUNING_DEFAULTS["expand_about"],
         cache_dir: str | Path | None = None,
     ):
-        if controller not in FUSED_KEYS:
-            raise ValueError(f"controller: expected one of {', '.join(FUSED_KEYS)}, got {controller!r}")
+        if controller not in FUSED:
+            raise ValueError(f"controller: expected one of {', '.join(FUSED)} (the controllers with a fused step), got {controller!r}")
+        if not isinstance(tuning, Tuning):
+            raise ValueError(f"tuning: expected an rkctl.settings.Tuning (Tuning.resolve(manifest, ...)), got {type(tuning).__name__}")
         man = kernels.manifest
-        info = man.raw.get("controller")
-        key = FUSED_KEYS[controller]
-        if not info or "controller" not in man.raw.get("sources", {}):
+        info = man.controller
+        key = FUSED[controller]
+        if info is None:
             raise ValueError(f"kernels: model '{kernels.model}' has no fused controller step; regenerate it ('make codegen')")
-        if key not in info["functions"]:
-            raise ValueError(f"controller: model '{kernels.model}' has no fused {controller} step (has {', '.join(info['functions'])})")
-        fixed = {"horizon": horizon, "iterations": iterations}
+        if key not in info.functions:
+            raise ValueError(f"controller: model '{kernels.model}' has no fused {controller} step (has {', '.join(info.functions)})")
+        fixed = {"horizon": (tuning.horizon, info.horizon), "iterations": (tuning.iterations, info.iterations)}
         if controller == "narma-l2":
-            fixed["expand_about"] = expand_about
-        for name, value in fixed.items():
-            if value != info[name]:
+            fixed["expand_about"] = (tuning.expand_about, info.expand_about)
+        for name, (value, generated) in fixed.items():
+            if value != generated:
                 raise ValueError(
-                    f"{name}: the fused step of '{kernels.model}' was generated for {name} = {info[name]!r}, got {value!r} "
+                    f"{name}: the fused step of '{kernels.model}' was generated for {name} = {generated!r}, got {value!r} "
                     "(set it in the plant's tuning and regenerate, or use the object mode)"
                 )
-        # The object-mode classes check and resolve every setting: both modes accept the same values.
-        ekf = RKEKF(kernels, Q=Q, R=R, P0=P0, x0=x0, gate_sigma=gate_sigma, range_margin=range_margin)
-        est = RKEstimator(kernels, theta0=theta0, mu=mu, delta=delta, bounds=theta_bounds, hold_tol=hold_tol)
-        extra = {"expand_about": expand_about} if controller == "narma-l2" else {}
-        ctl = _CLASSES[controller](kernels, u_init=u_init, lam=lam, horizon=horizon, iterations=iterations, **extra)
         self.kernels = kernels
         self.controller = controller
-        self.K = ctl.K
-        self._settings = {
-            "Q": list(ekf._Q), "R": list(ekf._R), "P0": list(ekf._P), "x0": list(ekf._x),
-            "theta0": list(est.theta), "u_init": list(ctl.u_prev),
-            "meas_lo": list(ekf._lo), "meas_hi": list(ekf._hi),
-            "gate_sigma": 0.0 if gate_sigma is None else float(gate_sigma),
-            "mu": est.mu, "delta": est.delta, "hold_tol": est.hold_tol,
-            "theta_lo": list(est._lo), "theta_hi": list(est._hi),
-            "lam": list(ctl.lam), "u_lo": list(ctl.lo), "u_hi": list(ctl.hi),
-        }
-        s = self._settings
-        self._p = [*s["Q"], *s["R"], *s["meas_lo"], *s["meas_hi"], ekf._gate2, s["mu"], s["delta"], s["hold_tol"],
-                   *s["theta_lo"], *s["theta_hi"], *s["lam"], *s["u_lo"], *s["u_hi"]]
-        n_p = sum(b["size"] for b in info["params"])
-        if len(self._p) != n_p:
-            raise RuntimeError(f"settings vector has {len(self._p)} entries, the fused step expects {n_p}; regenerate the model")
+        self.tuning = tuning
+        self.K = tuning.horizon
+        x_init = check_initial_estimate(x0, kernels.states, tuning.range_margin)
+        u0 = as_initial_command(u_init, kernels)
+        self._initial = (x_init, tuning.P0, tuning.theta0, u0)
+        p = tuning.fused_parameters(info.params)
         lib = build_library(man, "controller", Path(cache_dir) if cache_dir is not None else None)
-        self._bind = _Binding(ca.external(info["functions"][key]["symbol"], str(lib)), kernels.nm, self.K * kernels.ny)
-        self._bind.const[:] = [1.0] * kernels.nm + self._p
-        self._bind.set_state(ekf._x, ekf._P, est.theta, ctl.u_prev)
+        self._bind = _Binding(ca.external(info.functions[key], str(lib)), kernels.nm, self.K * kernels.ny)
+        self._bind.const[:] = [1.0] * kernels.nm + p
         self._nm, self._nr, self._nu, self._nx = kernels.nm, self.K * kernels.ny, kernels.nu, kernels.nx
-        self.samples = 0
-        self._first = True
-        self._hot: list[float] = self._bind.hot[1].tolist()  # u[-1], x0, theta0
+        self._u_lo, self._u_hi = list(kernels.u_lo), list(kernels.u_hi)
+        self.reset()
 
     @classmethod
     def from_settings(
         cls,
         kernels: Kernels,
         controller: str,
-        settings: Mapping[str, Any],
+        settings: Tuning | Mapping[str, Any],
         *,
         x0: object,
         u_init: object,
         cache_dir: str | Path | None = None,
     ) -> "FusedController":
-        """From the resolved tuning of :func:`rkctl.runner.resolve_tuning` (the runner's settings)."""
-        extra = {"expand_about": settings["expand_about"]} if controller == "narma-l2" else {}
-        return cls(
-            kernels, controller, x0=x0, u_init=u_init, Q=settings["Q"], R=settings["R"], P0=settings["P0"],
-            theta0=settings["theta0"], lam=settings["lam"], mu=settings["mu"], delta=settings["delta"],
-            hold_tol=settings["hold_tol"], gate_sigma=settings["gate_sigma"], horizon=settings["horizon"],
-            iterations=settings["iterations"], cache_dir=cache_dir, **extra,
-        )
+        """From a :class:`Tuning`, or from setting overrides resolved against the plant's declared tuning."""
+        tuning = settings if isinstance(settings, Tuning) else Tuning.resolve(kernels.manifest, settings)
+        return cls(kernels, controller, tuning=tuning, x0=x0, u_init=u_init, cache_dir=cache_dir)
 
     def reset(self) -> None:
         """Back to the initial state: x̂ = x0, P = P0, θ̂ = θ0, u[n−1] = u_init, first sample next."""
-        s = self._settings
-        self._bind.set_state(s["x0"], s["P0"], s["theta0"], s["u_init"])
+        x0, P0, theta0, u0 = self._initial
+        self._bind.set_state(x0, P0, theta0, u0)
         self.samples = 0
         self._first = True
-        self._hot = [*s["u_init"], *s["x0"], *s["theta0"]]
+        self._was_first = True
+        self._hot = [*u0, *x0, *theta0]
 
     # -- state ------------------------------------------------------------------
     @property
@@ -214,7 +178,22 @@ class FusedController:
 
     def c_settings(self) -> dict[str, Any]:
         """The resolved settings as the fields of the C ``<model>_ctrl_params`` (embedded/rkctl_ctrl.h)."""
-        return {k: (list(v) if isinstance(v, list) else v) for k, v in self._settings.items()}
+        t = self.tuning
+        x0, P0, theta0, u0 = self._initial
+        v = t.fused_values()
+        out: dict[str, Any] = {"Q": v["Q"], "R": v["R"], "P0": list(P0), "x0": list(x0), "theta0": list(theta0), "u_init": list(u0),
+                               "meas_lo": v["meas_lo"], "meas_hi": v["meas_hi"],
+                               "gate_sigma": 0.0 if t.gate_sigma is None else float(t.gate_sigma)}
+        for name in ("mu", "delta", "hold_tol"):
+            out[name] = v[name][0]
+        for name in ("theta_lo", "theta_hi", "lam", "u_lo", "u_hi"):
+            out[name] = v[name]
+        return out
+
+    @property
+    def all_finite(self) -> bool:
+        """False when the last command had a non-finite value replaced by the previous one."""
+        return bool(self._status()[1]) if self.samples else True
 
     def make_step(self, m: Sequence[float], r_preview: Sequence[float]) -> list[float]:
         """u[n] from the measurement y[n] and the reference preview r[n+1..n+K].
@@ -254,11 +233,11 @@ class FusedController:
         if self.samples == 0:
             return None
         cold = self._bind.last()[1].tolist()
-        n, nu, s = self._nx * self._nx, self._nu, self._settings
+        n, nu = self._nx * self._nx, self._nu
         u, ustar, du, status = self.u_prev, cold[n: n + nu], cold[n + nu: n + 2 * nu], cold[n + 2 * nu:]
         return ControlStep(
             tuple(u), tuple(ustar), tuple(du),
-            tuple(v <= lo or v >= hi for v, lo, hi in zip(u, s["u_lo"], s["u_hi"])),
+            tuple(v <= lo or v >= hi for v, lo, hi in zip(u, self._u_lo, self._u_hi)),
             bool(status[0]), not status[1],
         )
 
@@ -281,11 +260,10 @@ class FusedController:
         """Held and at-bound flags of the last estimator step (None until the second sample)."""
         if self.samples == 0 or self._was_first:
             return None
-        s = self._settings
         held = self._status()[2 + 3 * self._nm:]
         return EstimatorUpdate(
             tuple(bool(h) for h in held),
-            tuple(v <= lo or v >= hi for v, lo, hi in zip(self.theta, s["theta_lo"], s["theta_hi"])),
+            tuple(v <= lo or v >= hi for v, lo, hi in zip(self.theta, self.tuning.theta_lo, self.tuning.theta_hi)),
         )
 
 

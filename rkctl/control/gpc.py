@@ -7,10 +7,11 @@ candidate: u[n] = clip(u[n−1] + δu). Works for ny >= nu (least squares).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 from rkctl.control.base import PredictiveController
 from rkctl.model.kernels import Kernels
+from rkctl.settings import Tuning
 from rkctl.algebra.trace import Tracer
 
 __all__ = ["GPCController"]
@@ -42,3 +43,8 @@ class GPCController(PredictiveController):
 
     def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
         return list(u_prev), False
+
+
+def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> GPCController:
+    """Registry factory (:mod:`rkctl.control.registry`): RK-GPC from the resolved settings."""
+    return GPCController.from_tuning(kernels, tuning, u_init)

@@ -17,42 +17,15 @@ for a well-conditioned G, regularised (and flagged) when G is near singular.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 from rkctl.control.base import PredictiveController
-from rkctl.algebra.correction import clip
-from rkctl.settings import TUNING_DEFAULTS
+from rkctl.algebra.narma import narma_candidate
+from rkctl.settings import TUNING_DEFAULTS, Tuning, check_expand_about
 from rkctl.model.kernels import Kernels
-from rkctl.algebra.linalg import at_b, normal_equations, spd_solve
-from rkctl.algebra.ops import Ops
 from rkctl.algebra.trace import Tracer
 
-__all__ = ["NarmaL2Controller", "narma_candidate"]
-
-Scalar = Any
-#: Pivot floor relative to the mean diagonal of GᵀG: cond(G) up to ~1e6 is solved exactly.
-G_REL_FLOOR = 1e-12
-
-
-def narma_candidate(
-    ops: Ops,
-    predict_1: Callable[..., Sequence[Scalar]],
-    x_hat: Sequence[Scalar],
-    theta: Sequence[Scalar],
-    u0: Sequence[Scalar],
-    r_next: Sequence[Scalar],
-    lo: Sequence[float],
-    hi: Sequence[float],
-    ny: int,
-    nu: int,
-) -> tuple[list[Scalar], Scalar]:
-    """u* of eq. (10) expanded about ``u0``; returns (clipped u*, G well-conditioned)."""
-    pred = predict_1(*x_hat, *u0, *theta)
-    f, G = pred[:ny], pred[ny:]
-    b = [r_next[i] - f[i] for i in range(ny)]
-    step, ok = spd_solve(ops, normal_equations(G, ny, nu), at_b(G, b, ny, nu), nu, G_REL_FLOOR)
-    return clip(ops, [u0[j] + step[j] for j in range(nu)], lo, hi), ok
-
+__all__ = ["NarmaL2Controller"]
 
 class NarmaL2Controller(PredictiveController):
     """RK-NARMA-L2 with Gauss-Newton correction (eq. 5-10, 37-42).
@@ -78,13 +51,21 @@ class NarmaL2Controller(PredictiveController):
                 f"kernels: NARMA-L2 needs a square G (as many controlled outputs as inputs); "
                 f"model '{kernels.model}' has ny={kernels.ny}, nu={kernels.nu}. Use GPCController."
             )
-        if expand_about not in ("zero", "previous"):
-            raise ValueError(f"expand_about: expected 'zero' or 'previous', got {expand_about!r}")
-        self.expand_about = expand_about
+        self.expand_about = check_expand_about(expand_about)
         super().__init__(kernels, **settings)
+
+    @staticmethod
+    def _extra(tuning: Tuning) -> dict[str, Any]:
+        """NARMA-L2's Taylor point."""
+        return {"expand_about": tuning.expand_about}
 
     def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
         k = self.kernels
         u0 = [0.0] * k.nu if self.expand_about == "zero" else u_prev
         ustar, ok = narma_candidate(tr.ops, k.traced(tr, "predict_1"), x_hat, theta, u0, r_preview[: k.ny], self.lo, self.hi, k.ny, k.nu)
         return ustar, 1 - ok
+
+
+def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> NarmaL2Controller:
+    """Registry factory (:mod:`rkctl.control.registry`): RK-NARMA-L2 from the resolved settings."""
+    return NarmaL2Controller.from_tuning(kernels, tuning, u_init)

@@ -1,1 +1,13 @@
-"""TODO"""
+"""State and parameter estimation on the RK model: the RK-EKF and the RK parameter estimator.
+
+- :class:`RKEKF` (:mod:`~rkctl.estimation.ekf`): x̂[n] and P[n] from the measurements (eq. 19-28).
+- :class:`RKEstimator` (:mod:`~rkctl.estimation.estimator`): θ̂[n] from the EKF's one-step error (eq. 29-33).
+
+Both keep their state public (``RKEKF.x``, ``RKEKF.P``, ``RKEstimator.theta``)
+and are built from a :class:`rkctl.settings.Tuning` with ``from_tuning``.
+"""
+
+from rkctl.estimation.ekf import RKEKF, EkfUpdate, Prediction
+from rkctl.estimation.estimator import EstimatorUpdate, RKEstimator
+
+__all__ = ["RKEKF", "EkfUpdate", "Prediction", "RKEstimator", "EstimatorUpdate"]

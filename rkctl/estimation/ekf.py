@@ -22,185 +22,17 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from rkctl.settings import RANGE_MARGIN
+from rkctl.settings import (
+    RANGE_MARGIN, Tuning, as_covariance, as_diagonal, check_covariance_scale, check_gate_sigma, check_initial_estimate,
+    check_range_margin, check_variance_scale, plausible_range,
+)
 from rkctl.model.kernels import Kernels
-from rkctl.algebra.ops import Ops
+from rkctl.algebra.kalman import predict_covariance, update_sequential
 from rkctl.algebra.trace import Tracer, compile_traced
-from rkctl.model.checks import as_vector
 
-__all__ = ["RKEKF", "EkfUpdate", "Prediction", "predict_covariance", "update_sequential", "as_covariance", "as_diagonal", "plausible_range"]
+__all__ = ["RKEKF", "EkfUpdate", "Prediction"]
 
 Scalar = Any
-
-
-# --------------------------------------------------------------------------- algebra
-def predict_covariance(A_cm: Sequence[Scalar], P: Sequence[Scalar], Q: Sequence[Scalar], n: int) -> list[Scalar]:
-    """P⁻ = A P Aᵀ + Q (eq. 20); A column-major, P and Q symmetric flat (n x n)."""
-    # AP[i][j] = sum_k A[i][k] P[k][j]; A[i][k] = A_cm[k*n + i]
-    AP = [0.0] * (n * n)
-    for i in range(n):
-        for j in range(n):
-            s = A_cm[i] * P[j]
-            for k in range(1, n):
-                s = s + A_cm[k * n + i] * P[k * n + j]
-            AP[i * n + j] = s
-    out = [0.0] * (n * n)
-    for i in range(n):
-        for j in range(i, n):
-            s = AP[i * n] * A_cm[j]
-            for k in range(1, n):
-                s = s + AP[i * n + k] * A_cm[k * n + j]
-            s = s + Q[i * n + j]
-            out[i * n + j] = s
-            out[j * n + i] = s
-    return out
-
-
-def update_sequential(
-    ops: Ops,
-    x: Sequence[Scalar],
-    P: Sequence[Scalar],
-    m_pred: Sequence[Scalar],
-    H_cm: Sequence[Scalar],
-    z: Sequence[Scalar],
-    mask: Sequence[Scalar],
-    R: Sequence[float],
-    lo: Sequence[float],
-    hi: Sequence[float],
-    gate2: float,
-    n: int,
-    nm: int,
-) -> tuple[list[Scalar], list[Scalar], list[tuple[Scalar, Scalar, Scalar]]]:
-    """EKF measurement update (eq. 21), one channel at a time, Joseph form.
-
-    Parameters
-    ----------
-    x, P : predicted state (n) and covariance (n x n, flat).
-    m_pred, H_cm : predicted measurement h(x⁻) (nm) and H = ∂h/∂x (nm x n, column-major).
-    z : measurements (nm); non-finite entries are skipped.
-    mask : 1/0 per channel: 0 skips the channel (e.g. a known dropout).
-    R : measurement noise variances (nm), > 0.
-    lo, hi : plausible range per channel; outside it the value is rejected.
-    gate2 : squared Mahalanobis gate; a channel with ν² > gate2·s is rejected.
-
-    Returns
-    -------
-    x, P : updated state and covariance.
-    flags : per channel (finite, in_range, in_gate), each 1/0 (or True/False).
-
-    Notes
-    -----
-    For channel i with row h of H, b = P h, s = hᵀb + R_i, K = w·b/s, where
-    w ∈ {0, 1} accepts or rejects it. The Joseph form
-    (I − K hᵀ) P (I − K hᵀ)ᵀ + R_i K Kᵀ expands, using b = P h, to
-    P − K bᵀ − b Kᵀ + s K Kᵀ, computed on the upper triangle and mirrored:
-    exactly symmetric, and P unchanged when w = 0. The innovation accounts
-    for earlier channels: ν = z_i − m_i − h·(x − x⁻) (exact for linear h).
-    """
-    x = list(x)
-    P = list(P)
-    x_prior = list(x)
-    flags = []
-    for i in range(nm):
-        h = [H_cm[j * nm + i] for j in range(n)]
-        b = []
-        for r in range(n):
-            s_ = P[r * n] * h[0]
-            for c in range(1, n):
-                s_ = s_ + P[r * n + c] * h[c]
-            b.append(s_)
-        s = R[i]
-        for r in range(n):
-            s = s + h[r] * b[r]
-        finite = ops.is_finite(z[i])
-        zi = ops.if_else(finite, z[i], m_pred[i])
-        pred = m_pred[i]
-        for r in range(n):
-            pred = pred + h[r] * (x[r] - x_prior[r])
-        nu = zi - pred
-        in_range = (zi >= lo[i]) * (zi <= hi[i])
-        in_gate = True if gate2 == math.inf else nu * nu <= gate2 * s
-        w = mask[i] * finite * in_range * in_gate
-        ws = w / s
-        K = [ws * b[r] for r in range(n)]
-        for r in range(n):
-            x[r] = x[r] + K[r] * nu
-        for r in range(n):
-            for c in range(r, n):
-                v = P[r * n + c] - K[r] * b[c] - b[r] * K[c] + s * K[r] * K[c]
-                P[r * n + c] = v
-                P[c * n + r] = v
-        flags.append((finite, in_range, in_gate))
-    return x, P, flags
-
-
-# --------------------------------------------------------------------------- settings
-def plausible_range(signals: Sequence[Any], margin: float) -> tuple[list[float], list[float]]:
-    """Declared bounds widened by ``margin`` times their span on each side (unbounded: unchanged)."""
-    lo, hi = [], []
-    for s in signals:
-        span = (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0
-        lo.append(s.lo - margin * span)
-        hi.append(s.hi + margin * span)
-    return lo, hi
-
-
-def as_covariance(value: object, n: int, name: str, unit: str) -> list[float]:
-    """Scalar (σ²·I), vector (diagonal) or matrix -> flat symmetric PD n x n; ``ValueError`` otherwise."""
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.eye(n) * float(arr)
-    elif arr.shape == (n,):
-        arr = np.diag(arr)
-    elif arr.shape != (n, n):
-        raise ValueError(f"{name}: expected a scalar, ({n},) variances or an ({n}, {n}) matrix [{unit}], got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: entries must be finite [{unit}]")
-    if not np.allclose(arr, arr.T, rtol=1e-12, atol=0.0):
-        raise ValueError(f"{name}: covariance must be symmetric [{unit}]")
-    eig = np.linalg.eigvalsh(arr)
-    if eig.min() <= 0:
-        raise ValueError(f"{name}: covariance must be positive definite [{unit}], smallest eigenvalue {eig.min():.3g}")
-    return [float(v) for v in (0.5 * arr + 0.5 * arr.T).ravel()]  # halves first: no overflow near the largest double
-
-
-def as_diagonal(value: object, n: int, name: str, unit: str) -> list[float]:
-    """Scalar, vector or diagonal matrix of variances > 0 -> list of n variances."""
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 2:
-        if arr.shape != (n, n):
-            raise ValueError(f"{name}: expected ({n}, {n}) [{unit}], got shape {arr.shape}")
-        if np.any(arr - np.diag(np.diag(arr))):
-            raise ValueError(f"{name}: must be diagonal [{unit}] (channels are updated one at a time)")
-        arr = np.diag(arr)
-    elif arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise ValueError(f"{name}: expected a scalar, ({n},) variances or a diagonal ({n}, {n}) matrix [{unit}], got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ValueError(f"{name}: variances must be finite and > 0 [{unit}], got {arr.tolist()}")
-    return [float(v) for v in arr]
-
-
-#: Standard deviations allowed in Q, R and P0, as multiples of the declared range of the state
-#: or channel (1 in its unit when unbounded). Below, products of P underflow into denormals and
-#: the update divides by nothing; above, the Joseph update cancels every digit of R.
-SIGMA_RANGE = (1e-12, 1e3)
-
-
-def _span(s: Any) -> float:
-    d = s.hi - s.lo
-    return d if math.isfinite(d) and d > 0 else 1.0
-
-
-def _check_variance_scale(eig: Sequence[float], span_lo: float, span_hi: float, name: str, unit: str, what: str) -> None:
-    lo, hi = (SIGMA_RANGE[0] * span_lo) ** 2, (SIGMA_RANGE[1] * span_hi) ** 2
-    for v in eig:
-        if not lo <= v <= hi:
-            raise ValueError(
-                f"{name}: variance {v:.3g} [{unit}] outside the numerically safe range [{lo:.3g}, {hi:.3g}] "
-                f"(standard deviations {SIGMA_RANGE[0]:g} to {SIGMA_RANGE[1]:g} times the {what} range)"
-            )
 
 
 # --------------------------------------------------------------------------- filter
@@ -211,6 +43,17 @@ class Prediction:
     ``x_pred`` = F(x̂[n−1], u[n−1], θ̂) [state units]; ``dtheta`` = ∂F/∂θ
     (nx x nθ, column-major flat); ``m_pred`` = h(x_pred); ``H`` = ∂h/∂x there
     (column-major flat).
+
+    Attributes
+    ----------
+    x_pred : list of float
+        F(x̂[n−1], u[n−1], θ̂) [state units].
+    dtheta : list of float
+        ∂F/∂θ, nx x nθ column-major [state unit / parameter unit].
+    m_pred : list of float
+        h(x_pred) [measurement units].
+    H : list of float
+        ∂h/∂x at x_pred, nm x nx column-major [measurement unit / state unit].
     """
 
     x_pred: list[float]
@@ -221,7 +64,15 @@ class Prediction:
 
 @dataclass(frozen=True)
 class EkfUpdate:
-    """Diagnostics of the last :meth:`RKEKF.update`, one entry per measurement channel."""
+    """Diagnostics of the last :meth:`RKEKF.update`, one entry per measurement channel.
+
+    Attributes
+    ----------
+    accepted : tuple of bool
+        Channel used in the update.
+    reason : tuple of str
+        ``"ok"``, ``"missing"`` (NaN/inf or masked), ``"range"`` or ``"gate"``.
+    """
 
     accepted: tuple[bool, ...]
     reason: tuple[str, ...]  #: "ok", "missing" (NaN/inf or masked), "range", "gate"
@@ -285,31 +136,14 @@ class RKEKF:
         self._Q = as_covariance(Q, nx, "Q", f"{xu}^2")
         self._R = as_diagonal(R, nm, "R", f"{mu}^2")
         self._P = as_covariance(P0, nx, "P0", f"{xu}^2")
-        spans = [_span(s) for s in kernels.states]
         for flat, name in ((self._Q, "Q"), (self._P, "P0")):
-            eig = np.linalg.eigvalsh(np.array(flat).reshape(nx, nx)) if all(map(math.isfinite, flat)) else [math.inf]
-            _check_variance_scale(eig, min(spans), max(spans), name, f"{xu}^2", "state")
-        for i, s in enumerate(kernels.measurements):
-            _check_variance_scale([self._R[i]], _span(s), _span(s), f"R[{s.name}]", f"{s.unit}^2", "channel")
-        self._x = as_vector(x0, nx, "x0", kernels.states)
-        if gate_sigma is None:
-            self._gate2 = math.inf
-        else:
-            g = float(gate_sigma) if isinstance(gate_sigma, (int, float)) and not isinstance(gate_sigma, bool) else math.nan
-            if not math.isfinite(g) or g <= 0:
-                raise ValueError(f"gate_sigma: must be a finite number > 0 [innovation standard deviations] or None, got {gate_sigma!r}")
-            self._gate2 = g * g
-        m = float(range_margin) if isinstance(range_margin, (int, float)) and not isinstance(range_margin, bool) else math.nan
-        if not math.isfinite(m) or m < 0:
-            raise ValueError(f"range_margin: must be finite and >= 0 [fraction of the range], got {range_margin!r}")
+            check_covariance_scale(flat, kernels.states, name, f"{xu}^2")
+        check_variance_scale(self._R, kernels.measurements)
+        g = check_gate_sigma(gate_sigma)
+        self._gate2 = math.inf if g is None else g * g
+        m = check_range_margin(range_margin)
         self._lo, self._hi = plausible_range(kernels.measurements, m)
-        xlo, xhi = plausible_range(kernels.states, m)  # the same plausible range for the initial estimate
-        for i, s in enumerate(kernels.states):
-            if not xlo[i] <= self._x[i] <= xhi[i]:
-                raise ValueError(
-                    f"x0: {s.name} = {self._x[i]} [{s.unit}] lies outside its plausible range "
-                    f"[{xlo[i]:g}, {xhi[i]:g}] (declared bounds widened by range_margin)"
-                )
+        self._x = check_initial_estimate(x0, kernels.states, m)
         self._ones = [1.0] * nm
         self._predict_fn, self._update_fn, self._H_const = self._compile()
         self.prediction: Prediction | None = None
@@ -341,14 +175,52 @@ class RKEKF:
         update = compile_traced(build_update, [nx, nx * nx, nm, 0 if H_const else nm * nx, nm, nm], name=f"{k.model}_ekf_update")
         return predict, update, H_const
 
+    @classmethod
+    def from_tuning(cls, kernels: Kernels, tuning: Tuning, x0: object) -> "RKEKF":
+        """The filter with the EKF settings of ``tuning`` (Q, R, P0, gate_sigma, range_margin), started at ``x0`` [state units]."""
+        return cls(kernels, Q=tuning.Q, R=tuning.R, P0=tuning.P0, x0=x0, gate_sigma=tuning.gate_sigma, range_margin=tuning.range_margin)
+
     @property
     def x(self) -> np.ndarray:
+        """Current estimate x̂, shape (nx,) [state units] (a copy)."""
         return np.array(self._x)
 
     @property
     def P(self) -> np.ndarray:
+        """Current covariance, shape (nx, nx) [state unit²] (a copy)."""
         n = self.kernels.nx
         return np.array(self._P).reshape(n, n)
+
+    @property
+    def estimate(self) -> list[float]:
+        """Current estimate x̂ as a list [state units] (a copy; cheaper than :attr:`x`)."""
+        return list(self._x)
+
+    @property
+    def covariance(self) -> list[float]:
+        """Current covariance, row-major flat list of nx·nx [state unit²] (a copy)."""
+        return list(self._P)
+
+    @property
+    def Q(self) -> np.ndarray:
+        """Process noise covariance, shape (nx, nx) [state unit²] (read-only copy)."""
+        n = self.kernels.nx
+        return np.array(self._Q).reshape(n, n)
+
+    @property
+    def R(self) -> np.ndarray:
+        """Measurement noise variances, shape (nm,) [measurement unit²] (read-only copy)."""
+        return np.array(self._R)
+
+    @property
+    def gate2(self) -> float:
+        """Squared innovation gate [standard deviations²]; inf when off."""
+        return self._gate2
+
+    @property
+    def meas_range(self) -> tuple[list[float], list[float]]:
+        """Plausible measurement range (lo, hi) [measurement units]; a value outside is rejected."""
+        return list(self._lo), list(self._hi)
 
     def predict(self, u: Sequence[float], theta: Sequence[float]) -> Prediction:
         """EKF prediction (eq. 20) from x̂[n−1] with u[n−1] and θ̂; one kernel call.

@@ -12,66 +12,30 @@ h1 ≈ h3) is held instead of being pushed by noise through a tiny denominator.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from rkctl.settings import TUNING_DEFAULTS
+from rkctl.settings import TUNING_DEFAULTS, Tuning, check_nonnegative, check_step_size, check_theta0, check_theta_bounds
 from rkctl.model.kernels import Kernels
-from rkctl.algebra.linalg import at_b, normal_equations, spd_solve
-from rkctl.algebra.ops import Ops
+from rkctl.algebra.parameter import estimator_update
 from rkctl.algebra.trace import Tracer, compile_traced
-from rkctl.model.checks import as_vector
 
-__all__ = ["RKEstimator", "EstimatorUpdate", "estimator_update"]
+__all__ = ["RKEstimator", "EstimatorUpdate"]
 
 Scalar = Any
 
 
-def estimator_update(
-    ops: Ops,
-    theta: Sequence[Scalar],
-    x_hat: Sequence[Scalar],
-    x_pred: Sequence[Scalar],
-    dF_dtheta_cm: Sequence[Scalar],
-    mu: float,
-    delta: float,
-    hold_tol: float,
-    lo: Sequence[float],
-    hi: Sequence[float],
-    n: int,
-    nth: int,
-) -> tuple[list[Scalar], list[Scalar]]:
-    """One step of eq. (29) on scalars; returns (θ̂ new, held flag per parameter).
-
-    ``dF_dtheta_cm`` is ∂F/∂θ (n x nθ, column-major) at the point of
-    ``x_pred``. With J0 = −∂F/∂θ, −J0ᵀe = (∂F/∂θ)ᵀe, so the step is
-    Δθ = μ (J0ᵀJ0 + δI)⁻¹ (∂F/∂θ)ᵀ e. Parameter j is held when
-    (J0ᵀJ0)_jj < ``hold_tol``: its row and column are replaced by the identity
-    and its right-hand side by 0, so Δθ_j = 0 exactly. A non-finite Δθ_j (NaN or
-    inf in the inputs) leaves θ̂_j unchanged, so θ̂ is always finite and within bounds.
-    """
-    e = [x_hat[i] - x_pred[i] for i in range(n)]
-    M = normal_equations(dF_dtheta_cm, n, nth)
-    g = at_b(dF_dtheta_cm, e, n, nth)
-    held = [M[j * nth + j] < hold_tol for j in range(nth)]
-    for j in range(nth):
-        keep = 1 - held[j]
-        g[j] = keep * g[j]
-        for k in range(nth):
-            if k != j:
-                M[j * nth + k] = keep * (1 - held[k]) * M[j * nth + k]
-        M[j * nth + j] = ops.if_else(held[j], 1.0, M[j * nth + j] + delta)
-    step, _ = spd_solve(ops, M, g, nth, 1e-14)
-    # A non-finite step (NaN/inf in e or ∂F/∂θ) leaves θ̂ where it is: clipping alone would let a
-    # NaN through (Python's max/min return the NaN), and an inf would slam θ̂ onto a bound.
-    out = [ops.if_else(ops.is_finite(step[j]), ops.fmin(ops.fmax(theta[j] + mu * step[j], lo[j]), hi[j]), theta[j]) for j in range(nth)]
-    return out, held
-
-
 @dataclass(frozen=True)
 class EstimatorUpdate:
-    """Diagnostics of the last :meth:`RKEstimator.update`."""
+    """Diagnostics of the last :meth:`RKEstimator.update`.
+
+    Attributes
+    ----------
+    held : tuple of bool
+        Parameter held this sample (unobservable: (J0ᵀJ0)_jj below ``hold_tol``).
+    at_bound : tuple of bool
+        Estimate at one of its bounds.
+    """
 
     held: tuple[bool, ...]  #: parameter held (unobservable this sample)
     at_bound: tuple[bool, ...]  #: θ̂ clipped to a bound
@@ -85,7 +49,7 @@ class RKEstimator:
     kernels : Kernels
         Loaded kernels; θ is the set chosen at generation time.
     theta0 : float or array_like (nθ,)
-        Initial estimate, in each parameter's unit (SPEC: az13 = 0.52).
+        Initial estimate [parameter units] (SPEC: az13 = 0.52 [-]).
     mu : float
         Step size in (0, 1] (dimensionless; SPEC 0.5).
     delta : float
@@ -117,34 +81,17 @@ class RKEstimator:
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         self.kernels = kernels
-        nth = kernels.ntheta
         info = kernels.theta_info
-        if bounds is None:
-            lo = [p.lo for p in info]
-            hi = [p.hi for p in info]
-        else:
-            if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
-                raise ValueError("bounds: expected (lo, hi)")
-            lo = as_vector(bounds[0], nth, "bounds[0] (theta lower bound)", info, allow_nonfinite=True)
-            hi = as_vector(bounds[1], nth, "bounds[1] (theta upper bound)", info, allow_nonfinite=True)
-        for j, p in enumerate(info):
-            if math.isnan(lo[j]) or math.isnan(hi[j]) or lo[j] > hi[j]:
-                raise ValueError(f"bounds: for {p.name} lo={lo[j]} must be <= hi={hi[j]} [{p.unit}]")
+        lo, hi = check_theta_bounds(bounds, info)
         self._lo, self._hi = lo, hi
-        th = as_vector(theta0, nth, "theta0", info)
-        for j, p in enumerate(info):
-            if not lo[j] <= th[j] <= hi[j]:
-                raise ValueError(f"theta0: {p.name} = {th[j]} [{p.unit}] lies outside its bounds [{lo[j]}, {hi[j]}]")
-        if isinstance(mu, bool) or not (isinstance(mu, (int, float)) and 0 < mu <= 1):
-            raise ValueError(f"mu: step size must be in (0, 1] [-], got {mu!r}")
-        if not (isinstance(delta, (int, float)) and math.isfinite(delta) and delta >= 0):
-            raise ValueError(f"delta: regularisation must be finite and >= 0 [(state unit/theta unit)^2], got {delta!r}")
-        if not (isinstance(hold_tol, (int, float)) and math.isfinite(hold_tol) and hold_tol >= 0):
-            raise ValueError(f"hold_tol: must be finite and >= 0 [(state unit/theta unit)^2], got {hold_tol!r}")
+        th = check_theta0(theta0, info, lo, hi)
+        mu = check_step_size(mu)
+        delta = check_nonnegative(delta, "delta", "(state unit/theta unit)^2", "regularisation")
+        hold_tol = check_nonnegative(hold_tol, "hold_tol", "(state unit/theta unit)^2", "")
         self.theta: list[float] = th
         self.mu, self.delta, self.hold_tol = float(mu), float(delta), float(hold_tol)
         self._held: list[float] | None = None
-        n, nth = kernels.nx, nth
+        n, nth = kernels.nx, kernels.ntheta
         consts = (self.mu, self.delta, self.hold_tol, self._lo, self._hi)
 
         def build(tr: Tracer, theta: list, x_hat: list, x_pred: list, dth: list) -> list:
@@ -152,6 +99,17 @@ class RKEstimator:
             return [*new, *held]
 
         self._update_fn = compile_traced(build, [nth, n, n, n * nth], name=f"{kernels.model}_estimator_update")
+
+    @classmethod
+    def from_tuning(cls, kernels: Kernels, tuning: Tuning) -> "RKEstimator":
+        """The estimator with the settings of ``tuning`` (theta0, mu, delta, hold_tol, theta bounds)."""
+        return cls(kernels, theta0=tuning.theta0, mu=tuning.mu, delta=tuning.delta, hold_tol=tuning.hold_tol,
+                   bounds=(tuning.theta_lo, tuning.theta_hi))
+
+    @property
+    def bounds(self) -> tuple[list[float], list[float]]:
+        """(lo, hi) of the parameter estimates [parameter units] (copies)."""
+        return list(self._lo), list(self._hi)
 
     def update(self, x_hat: Sequence[float], x_pred: Sequence[float], dtheta: Sequence[float]) -> list[float]:
         """θ̂[n] from the EKF estimate and its prediction (eq. 29-31).

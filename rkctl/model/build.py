@@ -74,7 +74,7 @@ def build_library(manifest: Manifest, group: str = "kernels", cache_dir: Path | 
     Path
         The shared library.
     """
-    sources = manifest.raw["sources"]
+    sources = manifest.sources
     if group not in sources:
         raise ValueError(f"group: model '{manifest.model}' has no source group {group!r} (has {', '.join(sources)})")
     digest = manifest.verify()

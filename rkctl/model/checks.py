@@ -9,7 +9,7 @@ import numpy as np
 
 from rkctl.model.manifest import SignalInfo
 
-__all__ = ["as_vector", "describe", "check_positive", "check_finite_scalar"]
+__all__ = ["as_vector", "describe", "check_positive", "check_finite_scalar", "check_horizon"]
 
 
 def describe(signals: Sequence[SignalInfo] | None) -> str:
@@ -64,3 +64,13 @@ def check_positive(value: object, name: str, unit: str, *, allow_zero: bool = Fa
     if v < 0 or (v == 0 and not allow_zero):
         raise ValueError(f"{name}: must be {'>= 0' if allow_zero else '> 0'} [{unit}], got {v}")
     return v
+
+
+def check_horizon(K: object, kmax: int, model: str) -> int:
+    """K if it is an integer in 1..kmax [samples], else ``ValueError``."""
+    if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or not 1 <= int(K) <= kmax:
+        raise ValueError(
+            f"K: prediction horizon must be an integer in 1..{kmax} [samples] "
+            f"(the generated kernels of '{model}'; regenerate with --kmax for more), got {K!r}"
+        )
+    return int(K)

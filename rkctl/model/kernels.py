@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from rkctl.model.manifest import Manifest, SignalInfo
-from rkctl.model.checks import as_vector
+from rkctl.model.checks import as_vector, check_horizon
 
 if TYPE_CHECKING:
     from rkctl.algebra.trace import Tracer
@@ -132,6 +132,13 @@ class Kernels:
     Obtain with :func:`rkctl.load`. Sizes and metadata come from the manifest:
     ``nx``, ``nu``, ``ny``, ``nm``, ``ntheta``, ``kmax``, ``Ts`` [s], and the
     ``states``/``inputs``/``outputs``/``measurements`` signal descriptions.
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The model's parsed manifest.
+    library : path
+        The compiled shared library of its kernels (:func:`rkctl.model.build.build_library`).
     """
 
     def __init__(self, manifest: Manifest, library: Path):
@@ -153,7 +160,7 @@ class Kernels:
         self.u_lo = tuple(s.lo for s in self.inputs)
         self.u_hi = tuple(s.hi for s in self.inputs)
         self._calls: dict[str, KernelCall] = {}
-        for key, info in manifest.raw["kernels"].items():
+        for key, info in manifest.kernels.items():
             self._calls[key] = KernelCall(ca.external(info["symbol"], str(self.library)))
 
     def __repr__(self) -> str:
@@ -172,7 +179,7 @@ class Kernels:
 
     def constants(self, key: str) -> dict[int, float]:
         """Flat output indices of kernel ``key`` whose value is fixed (from the manifest), e.g. H = I."""
-        info = self.manifest.raw["kernels"][key]
+        info = self.manifest.kernels[key]
         const = info.get("constant_outputs", {})
         out: dict[int, float] = {}
         off = 0
@@ -195,13 +202,8 @@ class Kernels:
         return self._calls[f"predict_{K}"]
 
     def check_horizon(self, K: object) -> int:
-        """Return K if it is an integer in 1..kmax, else raise ``ValueError``."""
-        if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or not 1 <= int(K) <= self.kmax:
-            raise ValueError(
-                f"K: prediction horizon must be an integer in 1..{self.kmax} [samples] "
-                f"(the generated kernels of '{self.model}'; regenerate with --kmax for more), got {K!r}"
-            )
-        return int(K)
+        """Return K if it is an integer in 1..kmax [samples], else raise ``ValueError``."""
+        return check_horizon(K, self.kmax, self.model)
 
     # -- validated array API --------------------------------------------------
     def _xut(self, x: object, u: object, theta: object) -> list[float]:

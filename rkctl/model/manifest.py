@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-__all__ = ["MANIFEST_NAME", "FORMAT", "Manifest", "SignalInfo", "content_hash", "dumps", "read_manifest"]
+__all__ = ["MANIFEST_NAME", "FORMAT", "FusedInfo", "Manifest", "SignalInfo", "ParameterInfo", "content_hash", "dumps", "read_manifest"]
 
 MANIFEST_NAME = "manifest.json"
 FORMAT = 1
@@ -48,7 +48,19 @@ def content_hash(manifest: Mapping[str, Any], sources: Mapping[str, bytes]) -> s
 
 @dataclass(frozen=True)
 class SignalInfo:
-    """A named channel with unit and bounds, as read from the manifest."""
+    """A named channel with unit and bounds, as read from the manifest.
+
+    Attributes
+    ----------
+    name : str
+        C identifier.
+    unit : str
+        Physical unit.
+    lo, hi : float
+        Bounds [unit] (``-inf``/``inf`` when unbounded).
+    description : str
+        One line.
+    """
 
     name: str
     unit: str
@@ -66,7 +78,15 @@ class SignalInfo:
 
 @dataclass(frozen=True)
 class ParameterInfo(SignalInfo):
-    """A plant parameter: nominal value, unit and admissible range."""
+    """A plant parameter: nominal value, unit and admissible range.
+
+    Attributes
+    ----------
+    name, unit, lo, hi, description
+        As :class:`SignalInfo` (``lo``, ``hi``: the admissible range [unit]).
+    value : float
+        Nominal value [unit].
+    """
 
     value: float = 0.0
 
@@ -78,6 +98,33 @@ class ParameterInfo(SignalInfo):
         out = super().to_dict()
         out["value"] = self.value
         return out
+
+
+@dataclass(frozen=True)
+class FusedInfo:
+    """What the manifest says of the fused controller steps (issue 6).
+
+    Attributes
+    ----------
+    functions : dict
+        Controller key (``narma_l2``, ``gpc``) -> exported C symbol.
+    params : tuple of dict
+        Blocks of the settings vector ``p``: ``name``, ``offset``, ``size``, ``unit``, ``description``.
+    status : tuple of str
+        Names of the entries of the status output.
+    horizon, iterations, expand_about
+        What the steps were generated for (fixed in the C).
+    defaults : dict
+        Default values of the C parameter struct, by field.
+    """
+
+    functions: Mapping[str, str]
+    params: tuple[Mapping[str, Any], ...]
+    status: tuple[str, ...]
+    horizon: int
+    iterations: int
+    expand_about: str
+    defaults: Mapping[str, Any]
 
 
 @dataclass(frozen=True)
@@ -98,47 +145,140 @@ class Manifest:
         Largest prediction horizon with a generated kernel [samples].
     theta : tuple of str
         Names of the uncertain parameters, in kernel argument order.
+
+    directory : Path
+        (constructor) Folder holding the manifest and the C sources.
+    document : mapping
+        (constructor) The parsed ``manifest.json``; read it through the properties.
     """
 
     directory: Path
-    raw: Mapping[str, Any]
+    document: Mapping[str, Any]  #: the parsed JSON; read it through the properties below
 
     @property
     def model(self) -> str:
-        return str(self.raw["model"])
+        return str(self.document["model"])
 
     @property
     def Ts(self) -> float:
-        return float(self.raw["Ts"])
+        return float(self.document["Ts"])
 
     @property
     def eps(self) -> float:
-        return float(self.raw["eps"])
+        return float(self.document["eps"])
 
     @property
     def kmax(self) -> int:
-        return int(self.raw["kmax"])
+        return int(self.document["kmax"])
 
     @property
     def theta(self) -> tuple[str, ...]:
-        return tuple(self.raw["theta"])
+        return tuple(self.document["theta"])
 
     def signals(self, group: str) -> tuple[SignalInfo, ...]:
         """``states``, ``inputs``, ``outputs`` or ``measurements``."""
-        return tuple(SignalInfo.from_dict(d) for d in self.raw[group])
+        return tuple(SignalInfo.from_dict(d) for d in self.document[group])
 
     @property
     def parameters(self) -> tuple[ParameterInfo, ...]:
-        return tuple(ParameterInfo.from_dict(d) for d in self.raw["parameters"])
+        return tuple(ParameterInfo.from_dict(d) for d in self.document["parameters"])
 
     @property
     def theta_info(self) -> tuple[ParameterInfo, ...]:
         by_name = {p.name: p for p in self.parameters}
         return tuple(by_name[n] for n in self.theta)
 
+    @property
+    def description(self) -> str:
+        """One line about the plant."""
+        return str(self.document.get("description", ""))
+
+    @property
+    def casadi_version(self) -> str:
+        """Version of CasADi that generated the C."""
+        return str(self.document.get("casadi_version", "?"))
+
+    @property
+    def content_hash(self) -> str:
+        """SHA-256 the generator recorded over the manifest and the sources."""
+        return str(self.document.get("content_hash", ""))
+
+    @property
+    def plant_source(self) -> str | None:
+        """The plant file the model was generated from (relative to the repository, or absolute), if recorded."""
+        src = self.document.get("plant_source")
+        return str(src) if src else None
+
+    @property
+    def kernels(self) -> Mapping[str, Mapping[str, Any]]:
+        """Controller-model kernels: key -> ``{"symbol", "inputs", "outputs", ...}``."""
+        return self.document["kernels"]
+
+    @property
+    def plant_kernels(self) -> Mapping[str, Mapping[str, Any]]:
+        """True-plant kernels (``<model>_plant.c``): key -> kernel description."""
+        return self.document["plant_kernels"]
+
+    @property
+    def n_sub_plant(self) -> int:
+        """RK4 sub-steps per sample of the true-plant simulator."""
+        return int(self.document["n_sub_plant"])
+
+    @property
+    def sources(self) -> Mapping[str, Mapping[str, str]]:
+        """Source groups (``kernels``, ``plant``, ``controller``) -> ``{"c": file, "h": file}``."""
+        return self.document["sources"]
+
+    def has_group(self, group: str) -> bool:
+        """Whether the source group ``group`` was generated."""
+        return group in self.document.get("sources", {})
+
+    @property
+    def tuning(self) -> Mapping[str, Any]:
+        """The plant's declared tuning (settings by name; :class:`rkctl.settings.Tuning` resolves them)."""
+        return self.document.get("tuning", {}) or {}
+
+    @property
+    def scenarios(self) -> Mapping[str, Mapping[str, Any]]:
+        """Declared scenarios by name (:func:`rkctl.sim.scenario_from_manifest` reads them)."""
+        return self.document.get("scenarios") or {}
+
+    @property
+    def default_scenario(self) -> str | None:
+        """Name of the scenario used when none is asked for."""
+        return self.document.get("default_scenario")
+
+    @property
+    def faults(self) -> Mapping[str, Mapping[str, Any]]:
+        """Declared faults by name (:mod:`rkctl.sim.faults` parses them)."""
+        return self.document.get("faults") or {}
+
+    @property
+    def x_nominal(self) -> tuple[float, ...]:
+        """Nominal operating point of the states [state units]."""
+        return tuple(float(v) for v in self.document.get("x_nominal", ()))
+
+    @property
+    def u_nominal(self) -> tuple[float, ...]:
+        """Nominal inputs [input units]."""
+        return tuple(float(v) for v in self.document.get("u_nominal", ()))
+
+    @property
+    def controller(self) -> "FusedInfo | None":
+        """The fused controller steps (``<model>_ctrl.c``), or None when not generated."""
+        info = self.document.get("controller")
+        if not info or not self.has_group("controller"):
+            return None
+        return FusedInfo(
+            functions={k: str(v["symbol"]) for k, v in info["functions"].items()},
+            params=tuple(info["params"]), status=tuple(info["status"]),
+            horizon=int(info["horizon"]), iterations=int(info["iterations"]), expand_about=str(info["expand_about"]),
+            defaults=info.get("defaults", {}),
+        )
+
     def source_bytes(self) -> dict[str, bytes]:
         out: dict[str, bytes] = {}
-        for group in self.raw["sources"].values():
+        for group in self.document["sources"].values():
             for fname in group.values():
                 path = self.directory / fname
                 if not path.is_file():
@@ -148,8 +288,8 @@ class Manifest:
 
     def verify(self) -> str:
         """Recompute the content hash; raise ``RuntimeError`` if the sources changed."""
-        actual = content_hash(self.raw, self.source_bytes())
-        if actual != self.raw.get("content_hash"):
+        actual = content_hash(self.document, self.source_bytes())
+        if actual != self.document.get("content_hash"):
             raise RuntimeError(
                 f"generated sources in {self.directory} do not match their manifest hash "
                 "(edited by hand or partly regenerated); run 'make codegen'"

@@ -59,7 +59,13 @@ def find_model(model: str | os.PathLike) -> Path:
 
 
 def load_manifest(model: str | os.PathLike) -> Manifest:
-    """The parsed manifest of a generated model (no build)."""
+    """The parsed manifest of a generated model (no build).
+
+    Parameters
+    ----------
+    model : str or path
+        A model name (shipped or generated) or a folder holding ``manifest.json``.
+    """
     return read_manifest(find_model(model))
 
 

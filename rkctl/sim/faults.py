@@ -270,8 +270,14 @@ def parse_fault(name: str, spec: Mapping[str, Any], manifest: Manifest) -> Fault
 
 
 def declared_faults(manifest: Manifest) -> dict[str, Fault]:
-    """Every fault the plant declares, validated, in declaration order."""
-    return {name: parse_fault(name, spec, manifest) for name, spec in (manifest.raw.get("faults") or {}).items()}
+    """Every fault the plant declares, validated, in declaration order.
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The generated model.
+    """
+    return {name: parse_fault(name, spec, manifest) for name, spec in manifest.faults.items()}
 
 
 def fault_from_manifest(manifest: Manifest, name: str, *, time: float | None = None) -> Fault:
@@ -279,8 +285,17 @@ def fault_from_manifest(manifest: Manifest, name: str, *, time: float | None = N
 
     Raises ``ValueError`` for an unknown name (listing the declared ones) or a
     malformed declaration.
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The generated model.
+    name : str
+        A declared fault.
+    time : float, optional
+        Onset [s] (default: the declared one).
     """
-    specs = manifest.raw.get("faults") or {}
+    specs = manifest.faults
     if name not in specs:
         have = ", ".join(specs) if specs else "none declared"
         raise ValueError(f"fault: unknown fault {name!r} for model '{manifest.model}' (known: {have})")

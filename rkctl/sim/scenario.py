@@ -65,7 +65,21 @@ def param_function(name: str, spec: Any) -> float | Callable[[float], float]:
 
 @dataclass(frozen=True)
 class Case:
-    """One operating condition of section 4 (nominal, noise, param, or a plant's own)."""
+    """One operating condition of section 4 (nominal, noise, param, or a plant's own).
+
+    Attributes
+    ----------
+    name : str
+        ``nominal``, ``noise``, ``param``, ...
+    description : str
+        One line.
+    noise_std : dict
+        Measurement noise standard deviation per channel [measurement units].
+    true_params : dict
+        True-plant parameter values or time functions (see :func:`param_function`) [parameter units].
+    tuning : dict
+        Setting overrides of this case (:data:`rkctl.settings.TUNING_KEYS`).
+    """
 
     name: str
     description: str = ""
@@ -99,6 +113,9 @@ class Scenario:
     changes : list of float
         Times [s] at which the reference changes (for settling metrics).
     cases : dict of Case
+
+    description : str
+        One line about the scenario.
     """
 
     name: str
@@ -156,11 +173,19 @@ def _check_reference(ref: np.ndarray, outputs: list[Any], what: str) -> None:
 
 
 def scenario_from_manifest(manifest: Manifest, name: str | None = None) -> Scenario:
-    """The plant's declared scenario ``name`` (default: its first)."""
-    scenarios = manifest.raw.get("scenarios") or {}
+    """The plant's declared scenario ``name`` (default: its first).
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The generated model.
+    name : str, optional
+        A declared scenario (default: the plant's default, else its first).
+    """
+    scenarios = manifest.scenarios
     if not scenarios:
         raise ValueError(f"scenario: model '{manifest.model}' declares no scenarios; give a reference CSV file")
-    name = name or manifest.raw.get("default_scenario") or next(iter(scenarios))
+    name = name or manifest.default_scenario or next(iter(scenarios))
     if name not in scenarios:
         raise ValueError(f"scenario: unknown scenario {name!r} (model '{manifest.model}' has {', '.join(scenarios)})")
     d = scenarios[name]
@@ -194,6 +219,15 @@ def reference_from_csv(path: str | os.PathLike, manifest: Manifest, steps: int |
     t <= 0. Returns (r[n] for n = 0..steps−1, change times). Raises
     ``ValueError`` for a missing file, missing columns, non-numeric or
     non-finite values, unsorted times or r <= 0.
+
+    Parameters
+    ----------
+    path : path
+        CSV with columns ``t`` [s] and one per controlled output [output units].
+    manifest : Manifest
+        The generated model (outputs, Ts).
+    steps : int, optional
+        Run length [samples].
     """
     outputs = list(manifest.signals("outputs"))
     ny = len(outputs)

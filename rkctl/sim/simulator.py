@@ -68,7 +68,7 @@ class PlantSimulator:
     ):
         self.manifest = model if isinstance(model, Manifest) else load_manifest(model)
         lib = build_library(self.manifest, "plant", Path(cache_dir) if cache_dir is not None else None)
-        kinfo = self.manifest.raw["plant_kernels"]
+        kinfo = self.manifest.plant_kernels
         self._step = KernelCall(ca.external(kinfo["plant_step"]["symbol"], str(lib))).fast
         self._output = KernelCall(ca.external(kinfo["plant_output"]["symbol"], str(lib))).fast
         self.states = self.manifest.signals("states")
@@ -106,7 +106,13 @@ class PlantSimulator:
 
     @property
     def x(self) -> np.ndarray:
+        """True state x(t), shape (nx,) [state units] (a copy)."""
         return np.array(self._x)
+
+    @property
+    def state(self) -> list[float]:
+        """True state x(t) as a list [state units] (a copy; cheaper than :attr:`x`)."""
+        return list(self._x)
 
     def params_at(self, t: float) -> list[float]:
         """All parameter values at time t [s], in manifest order."""

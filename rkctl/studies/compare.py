@@ -12,10 +12,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-import matplotlib
+import matplotlib.pyplot as plt
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from rkctl.control.registry import label
 import numpy as np  # noqa: E402
 
 from rkctl.model.kernels import Kernels  # noqa: E402
@@ -26,11 +25,10 @@ from rkctl.studies.results import write_summary_json, write_trajectory_csv  # no
 from rkctl.runner import RunConfig, RunResult, run_closed_loop  # noqa: E402
 from rkctl.sim.scenario import scenario_from_manifest  # noqa: E402
 
-__all__ = ["COMPARED", "LABEL", "compare", "run_comparison", "comparison_table2", "comparison_parts", "comparison_table3", "plot_comparison"]
+__all__ = ["COMPARED", "compare", "run_comparison", "comparison_table2", "comparison_parts", "comparison_table3", "plot_comparison"]
 
 #: Controllers compared, in table order.
 COMPARED = ("narma-l2", "gpc", "pi", "nmpc")
-LABEL = {"narma-l2": "RK-NARMA-L2", "gpc": "RK-GPC", "pi": "PI (SIMC, decentralised)", "nmpc": "NMPC (IPOPT, exact min of eq. 37)"}
 _PAPER_COL = {"narma-l2": 0, "gpc": 1}
 #: Line styles: the three model-based controllers nearly coincide, so they differ in dash and width.
 _STYLE = {"narma-l2": dict(lw=2.2, ls="-"), "gpc": dict(lw=1.4, ls="--"), "nmpc": dict(lw=1.0, ls=":"), "pi": dict(lw=1.0, ls="-")}
@@ -78,7 +76,7 @@ def comparison_table2(results: Mapping[tuple[str, str], RunResult], cases: Seque
             g = results.get(("gpc", case))
             rel = f"{100 * (s['J'] - g.summary['J']) / g.summary['J']:+.2f} %" if g is not None else "-"
             cells.append(f"{s['J']:.4f} | {rel}")
-        row = f"| {LABEL.get(ctrl, ctrl)} | " + " | ".join(cells)
+        row = f"| {label(ctrl)} | " + " | ".join(cells)
         if paper:
             pc = []
             for case in cases:
@@ -102,7 +100,7 @@ def comparison_parts(results: Mapping[tuple[str, str], RunResult], cases: Sequen
         for ctrl in _ctrls(results):
             s = results[(ctrl, case)].summary
             lines.append(
-                f"| {case} | {LABEL.get(ctrl, ctrl)} | {s['J_track']:.4f} | {s['J_du']:.4f} | {s['J_theta']:.4f} | "
+                f"| {case} | {label(ctrl)} | {s['J_track']:.4f} | {s['J_du']:.4f} | {s['J_theta']:.4f} | "
                 f"{1e3 * s['worst_error_60s_after_step_m']:.2f} | {1e3 * s['steady_state_error_m']:.3f} | "
                 f"{100 * float(np.mean(s['saturated_fraction'])):.1f} | {np.mean(s['theta_rmse']):.4f} |"
             )
@@ -118,7 +116,7 @@ def comparison_table3(results: Mapping[tuple[str, str], RunResult], cases: Seque
         for case in cases:
             s = results[(ctrl, case)].summary
             cells.append(f"{s['t_ctrl_median_us'] / 1e3:.3f} | {s['t_ctrl_max_after_first_us'] / 1e3:.3f}")
-        row = f"| {LABEL.get(ctrl, ctrl)} | " + " | ".join(cells)
+        row = f"| {label(ctrl)} | " + " | ".join(cells)
         if paper:
             row += " | " + (" / ".join(f"{PAPER_TABLE3[c][_PAPER_COL[ctrl]]}" for c in cases if c in PAPER_TABLE3) if ctrl in _PAPER_COL else "-")
         lines.append(row + " |")
@@ -134,14 +132,14 @@ def plot_comparison(results: Sequence[RunResult], path: str | Path) -> Path:
         ax = axes[0][j]
         ax.plot(t, results[0].data["r"][:, j], "k--", lw=1.0, label="reference")
         for res in results:
-            ax.plot(t, res.data["y"][:, j], label=LABEL.get(res.config.controller, res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.9}))
+            ax.plot(t, res.data["y"][:, j], label=label(res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.9}))
         ax.set_title(f"output {k.outputs[j].name} [{k.outputs[j].unit}]", fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
     for j in range(k.nu):
         ax = axes[1][j]
         for res in results:
-            ax.plot(t, res.data["u"][:, j], label=LABEL.get(res.config.controller, res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.7}))
+            ax.plot(t, res.data["u"][:, j], label=label(res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.7}))
         ax.set_title(f"input {k.inputs[j].name} [{k.inputs[j].unit}]", fontsize=9)
         ax.grid(alpha=0.3)
         ax.set_xlabel("time [s]")

@@ -3,26 +3,31 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import Any, Sequence
 
-if TYPE_CHECKING:
-    from rkctl.studies.fault_report import FaultRun
+from rkctl.control.registry import label
 
 __all__ = ["plot_fault"]
 
 
-def plot_fault(runs: Sequence["FaultRun"], baseline: Sequence["FaultRun"], path: str | Path) -> Path:
-    """Outputs, errors, inputs and θ̂ of one fault for each controller, with the fault-free run."""
-    import matplotlib
+def plot_fault(runs: Sequence[Any], baseline: Sequence[Any], path: str | Path, *, tol: float, scale: float, unit: str) -> Path:
+    """Outputs, errors, inputs and θ̂ of one fault for each controller, with the fault-free run.
 
-    matplotlib.use("Agg")
+    Parameters
+    ----------
+    runs, baseline : sequence of FaultRun
+        The faulted runs (one per controller) and the fault-free run(s) (:mod:`rkctl.studies.fault_report`).
+    path : path
+        PNG file to write.
+    tol : float
+        Recovery band [output units], drawn around zero error.
+    scale, unit : float, str
+        Errors are drawn as ``scale`` × error in ``unit`` (e.g. 1000, "mm").
+    """
     import matplotlib.pyplot as plt
-
-    from rkctl.studies.fault_report import CONTROLLER_LABEL, TOL, length_scale
 
     f = runs[0].fault
     k = runs[0].result.kernels
-    scale, unit = length_scale(k)
     fig, axes = plt.subplots(3, 2, figsize=(10, 7.5), sharex=True)
     styles = {"narma-l2": dict(lw=1.3), "gpc": dict(lw=1.0, ls="--")}
     for fr in baseline[:1]:
@@ -30,7 +35,7 @@ def plot_fault(runs: Sequence["FaultRun"], baseline: Sequence["FaultRun"], path:
         for j in range(min(2, k.ny)):
             axes[0][j].plot(d["t"], d["y"][:, j], color="0.7", lw=1.0, label="no fault")
     for fr in runs:
-        d, lab, st = fr.result.data, CONTROLLER_LABEL.get(fr.controller, fr.controller), styles.get(fr.controller, {})
+        d, lab, st = fr.result.data, label(fr.controller), styles.get(fr.controller, {})
         for j in range(min(2, k.ny)):
             axes[0][j].plot(d["t"], d["y"][:, j], label=lab, **st)
             axes[1][j].plot(d["t"], scale * (d["r"][:, j] - d["y"][:, j]), label=lab, **st)
@@ -45,7 +50,7 @@ def plot_fault(runs: Sequence["FaultRun"], baseline: Sequence["FaultRun"], path:
             axes[0][j].plot(d0["t"], d0["m"][:, j], ".", ms=1.5, color="tab:red", alpha=0.5, label="measured (faulty)")
         axes[0][j].set_ylabel(f"{s.name} [{s.unit}]")
         axes[0][j].set_title(f"({'ab'[j]}) {s.name}: {s.description}", fontsize=9)
-        axes[1][j].axhspan(-scale * TOL, scale * TOL, color="tab:green", alpha=0.12, label=f"±{scale * TOL:g} {unit}")
+        axes[1][j].axhspan(-scale * tol, scale * tol, color="tab:green", alpha=0.12, label=f"±{scale * tol:g} {unit}")
         axes[1][j].set_ylabel(f"r{j + 1} − {s.name} [{unit}]")
         axes[1][j].set_title(f"({'cd'[j]}) tracking error of {s.name}", fontsize=9)
     axes[2][0].axhline(k.inputs[0].hi, color="r", lw=0.6, ls=":")

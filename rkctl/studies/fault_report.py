@@ -36,19 +36,20 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from rkctl.control.registry import PAPER_CONTROLLERS, label
 from rkctl.sim.faults import KINDS, Fault, declared_faults
 from rkctl.model.kernels import Kernels
 from rkctl.metrics import performance_index
 from rkctl.model.store import load
 from rkctl.runner import RunConfig, RunResult, run_closed_loop
 from rkctl.sim.scenario import scenario_from_manifest
+from rkctl.studies.results import error_scale
 
-__all__ = ["fault_response", "FaultRun", "run_fault_benchmark", "extended_theta_runs", "fault_table", "write_fault_report", "TOL", "SETTLE", "CONTROLLER_LABEL"]
+__all__ = ["fault_response", "FaultRun", "run_fault_benchmark", "extended_theta_runs", "fault_table", "write_fault_report", "TOL", "SETTLE"]
 
 TOL = 5e-3  #: default recovery band [output units] (issue 8: 5 mm for tank levels)
 SETTLE = 60.0  #: samples this long after a set-point change are not checked [s]
 BEGIN, END = "<!-- fault-table:begin -->", "<!-- fault-table:end -->"
-CONTROLLER_LABEL = {"narma-l2": "RK-NARMA-L2", "gpc": "RK-GPC"}
 
 
 def fault_response(
@@ -122,7 +123,7 @@ def run_fault_benchmark(
     model: str = "tts",
     *,
     case: str | None = None,
-    controllers: Sequence[str] = ("narma-l2", "gpc"),
+    controllers: Sequence[str] = PAPER_CONTROLLERS,
     faults: Sequence[str] | None = None,
     steps: int | None = None,
     kernels: Kernels | None = None,
@@ -155,7 +156,7 @@ def extended_theta_runs(
     model: str = "tts",
     *,
     case: str | None = None,
-    controllers: Sequence[str] = ("narma-l2", "gpc"),
+    controllers: Sequence[str] = PAPER_CONTROLLERS,
     faults: Sequence[str] | None = None,
     steps: int | None = None,
     kernels: Kernels | None = None,
@@ -178,7 +179,7 @@ def extended_theta_runs(
     base_theta = list(k.theta_names)
     nominal = {p.name: p.value for p in k.manifest.parameters}
     plant = load_plant(k.model)
-    theta0 = list(k.manifest.raw.get("tuning", {}).get("theta0", [nominal[n] for n in base_theta]))
+    theta0 = list(k.manifest.tuning.get("theta0", [nominal[n] for n in base_theta]))
     runs = []
     for name in names:
         f = declared[name]
@@ -201,14 +202,6 @@ def extended_theta_runs(
 
 
 # --------------------------------------------------------------------------- table
-def length_scale(k: Kernels) -> tuple[float, str]:
-    """(factor, unit) to print output errors: mm for outputs in m, else the outputs' own unit."""
-    units = {s.unit for s in k.outputs}
-    if units == {"m"}:
-        return 1e3, "mm"
-    return 1.0, units.pop() if len(units) == 1 else "output units"
-
-
 def _recovery(resp: dict[str, Any], f: float, unit: str) -> str:
     if resp["never_left"]:
         return "0 (never left)"
@@ -221,14 +214,14 @@ def fault_table(runs: Sequence[FaultRun], *, extended: bool = False, tol: float 
     """Markdown table of the runs (one row per fault and controller)."""
     k = runs[0].result.kernels
     th = k.theta_info[0]
-    f, unit = length_scale(k)
+    f, unit = error_scale(k)
     head = ["fault", "kind", "controller"] + (["estimated θ"] if extended else [])
     head += ["J", "J_θ", f"max error [{unit}]", f"back within {f * tol:g} {unit}", f"final {th.name} estimate (true)",
              "final estimate of the faulted parameter (true)" if extended else "inputs at a bound [%]"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for fr in runs:
         d = fr.result.data
-        row = [fr.label, fr.fault.kind if fr.fault else "-", CONTROLLER_LABEL.get(fr.controller, fr.controller)]
+        row = [fr.label, fr.fault.kind if fr.fault else "-", label(fr.controller)]
         if extended:
             row.append(fr.theta)
         row += [f"{fr.J:.3f}", f"{fr.J_theta:.3f}", f"{f * fr.response['max_error']:.1f}", _recovery(fr.response, f, unit),
@@ -289,6 +282,8 @@ def write_fault_report(
     k = load(model, cache_dir=cache_dir)
     cases = list(cases) if cases else list(scenario_from_manifest(k.manifest).cases)
     fig_dir = doc.parent / "faults"
+    tol = TOL
+    scale, unit = error_scale(k)
     parts, every = [], []
     with tempfile.TemporaryDirectory(prefix="rkctl-faults-") as tmp:
         for case in cases:
@@ -299,7 +294,7 @@ def write_fault_report(
             figures = []
             for f in dict.fromkeys(fr.fault.name for fr in runs if fr.fault):
                 mine = [fr for fr in runs if fr.fault and fr.fault.name == f]
-                figures.append(plot_fault(mine, base, fig_dir / f"{case}-{f}.png"))
+                figures.append(plot_fault(mine, base, fig_dir / f"{case}-{f}.png", tol=tol, scale=scale, unit=unit))
             sc = runs[0].result.scenario
             R = ", ".join(f"{v:.3g}" for v in dict.fromkeys(np.atleast_1d(np.asarray(runs[0].result.settings["R"], float)).tolist()))
             onset = sorted({fr.fault.time for fr in runs if fr.fault})
@@ -316,7 +311,7 @@ def write_fault_report(
             if ext:
                 parts += [f"Parameter and actuator faults with the faulted parameter added to θ (case `{case}`; J counts only "
                           f"{', '.join(k.theta_names)}, as above):", "", fault_table(ext, extended=True), ""]
-    f, unit = length_scale(k)
+    f, unit = error_scale(k)
     cmd = " ".join(["rkctl faults", *(f"--case {c}" for c in cases), f"--doc {doc.as_posix()}"])
     head = (f"Generated by `make faults` (`{cmd}`). Max error and recovery over the samples from "
             f"the fault onset on, without the {SETTLE:.0f} s after each set-point change; band ±{f * TOL:g} {unit}.")

@@ -22,6 +22,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.algebra.correction import objective
 from rkctl.control.gpc import GPCController
 from rkctl.model.kernels import Kernels
@@ -92,7 +93,7 @@ class GridConfig:
     seed : int
     """
 
-    controllers: tuple[str, ...] = ("narma-l2", "gpc")
+    controllers: tuple[str, ...] = PAPER_CONTROLLERS
     cases: tuple[str, ...] = ("nominal", "noise", "param")
     horizons: tuple[int, ...] = (1, 2, 5)
     lam_factors: tuple[float, ...] = (0.1, 1.0, 10.0)
@@ -104,7 +105,7 @@ class GridConfig:
 
 def run_grid(kernels: Kernels, cfg: GridConfig, progress: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
     """Closed-loop runs over the grid; one :func:`row_of` per run, plus ``lam_factor``."""
-    lam0 = np.asarray(kernels.manifest.raw["tuning"]["lam"], float)
+    lam0 = np.asarray(kernels.manifest.tuning["lam"], float)
     rows = []
     for case in cfg.cases:
         for ctrl in cfg.controllers:

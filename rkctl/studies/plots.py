@@ -12,18 +12,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from rkctl.control.registry import label
+from rkctl.metrics import task_share
+from rkctl.runner import RunResult
 
-from rkctl.metrics import task_share  # noqa: E402
-from rkctl.runner import RunResult  # noqa: E402
+__all__ = ["plot_tracking", "plot_share", "plot_times"]
 
-__all__ = ["plot_tracking", "plot_share", "plot_times", "CONTROLLER_LABEL"]
-
-CONTROLLER_LABEL = {"narma-l2": "RK-NARMA-L2", "gpc": "RK-GPC"}
 
 
 def _save(fig: plt.Figure, path: str | Path) -> Path:
@@ -35,7 +32,7 @@ def _save(fig: plt.Figure, path: str | Path) -> Path:
 
 
 def _label(result: RunResult) -> str:
-    return f"{CONTROLLER_LABEL.get(result.config.controller, result.config.controller)}, {result.config.case} case"
+    return f"{label(result.config.controller)}, {result.config.case} case"
 
 
 def plot_tracking(result: RunResult, path: str | Path) -> Path:
@@ -108,7 +105,7 @@ def plot_share(result: RunResult, path: str | Path) -> Path:
     for j in range(k.nu):
         axes[0].plot(d["t"], share[:, j], lw=0.8, label=f"{k.inputs[j].name} (mean {share[:, j].mean():.1f} %)")
         axes[1].plot(d["t"], 100.0 - share[:, j], lw=0.8, label=f"{k.inputs[j].name} (mean {100 - share[:, j].mean():.1f} %)")
-    axes[0].set_title(f"(a) share of {CONTROLLER_LABEL.get(result.config.controller, '')} start {start}", fontsize=9)
+    axes[0].set_title(f"(a) share of {label(result.config.controller)} start {start}", fontsize=9)
     axes[1].set_title("(b) share of the correction term δu", fontsize=9)
     for ax in axes:
         ax.set_ylabel("task share [%]")
@@ -132,7 +129,7 @@ def plot_times(results: Sequence[RunResult], path: str | Path) -> Path:
         ax.set_title(f"({letter}) {res.config.case}: median {np.median(tt):.1f} µs, max {tt.max():.1f} µs", fontsize=9)
         ax.grid(alpha=0.3, which="both")
     axes[-1, 0].set_xlabel("time [s]")
-    label = CONTROLLER_LABEL.get(results[0].config.controller, results[0].config.controller) if results else ""
-    fig.suptitle(f"Computation time per controller step: {label}", fontsize=11)
+    name = label(results[0].config.controller) if results else ""
+    fig.suptitle(f"Computation time per controller step: {name}", fontsize=11)
     fig.tight_layout()
     return _save(fig, path)

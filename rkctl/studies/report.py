@@ -22,8 +22,10 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from rkctl.studies.compare import COMPARED, LABEL, comparison_parts, comparison_table2, comparison_table3, plot_comparison, run_comparison
+from rkctl.control.registry import PAPER_CONTROLLERS, label
+from rkctl.studies.compare import COMPARED, comparison_parts, comparison_table2, comparison_table3, plot_comparison, run_comparison
 from rkctl.model.kernels import Kernels
+from rkctl.studies.results import error_scale
 from rkctl.studies.plots import plot_share, plot_tracking
 from rkctl.studies.reproduce import PAPER_TABLE2, PAPER_TABLE3
 from rkctl.runner import RunConfig, RunResult, run_closed_loop
@@ -151,7 +153,7 @@ def _plot_chatter(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
             for lf in sorted({r["lam_factor"] for r in rows}):
                 pts = sorted((r["K"], r["chatter"]) for r in rows if r["case"] == case and r["controller"] == ctrl and r["lam_factor"] == lf and r["iterations"] == 1)
                 if pts:
-                    ax.plot([p[0] for p in pts], [p[1] for p in pts], ls, ms=4, lw=1, label=f"{LABEL[ctrl]} λ×{lf:g}")
+                    ax.plot([p[0] for p in pts], [p[1] for p in pts], ls, ms=4, lw=1, label=f"{label(ctrl)} λ×{lf:g}")
         ax.set_title(f"{case}: chattering vs horizon", fontsize=9)
         ax.set_xlabel("K [samples]")
         ax.set_ylabel("Σ|Δu|/umax")
@@ -186,26 +188,12 @@ def _plot_mechanism(m: Any, res: RunResult, path: Path) -> None:
     plt.close(fig)
 
 
-def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: Callable[[str], None] | None = None) -> dict[str, str]:
-    """Run everything and return the template's values (formatted strings); figures into ``fig_dir``."""
-    say = progress or (lambda s: None)
-    t_start = time.perf_counter()
-    k = kernels
-    fig_dir = Path(fig_dir)
-    fig_dir.mkdir(parents=True, exist_ok=True)
-    sc = scenario_from_manifest(k.manifest)
-    cases = [c for c in sc.cases if c in cfg.grid.cases] or list(sc.cases)
-    paper = k.model == "tts" and sc.name == "TTS-A"
-    v: dict[str, str] = {}
-    v["model"], v["scenario"], v["steps"] = k.model, sc.name, str(cfg.steps or sc.steps)
-    v["cases"] = ", ".join(cases)
-    tun = k.manifest.raw.get("tuning", {})
-    v["lam_default"] = _e(float(np.mean(tun.get("lam", [float("nan")]))))
-    v["casadi_version"] = str(k.manifest.raw.get("casadi_version", "?"))
-
-    # 1. comparison -------------------------------------------------------
+def _comparison(c: _Context) -> None:
+    """Tables 2-3 with the baselines, J differences, timing, task share, θ̂ tracking."""
+    k, cfg, cases, fig_dir, v, say, paper, first, es = (
+        c.k, c.cfg, c.cases, c.fig_dir, c.v, c.say, c.paper, c.first, c.scale)
     say("comparison")
-    comp = run_comparison(k, controllers=COMPARED, cases=cases, steps=cfg.steps, seed=cfg.seed)
+    comp = c.comp = run_comparison(k, controllers=COMPARED, cases=cases, steps=cfg.steps, seed=cfg.seed)
     v["table2"] = comparison_table2(comp, cases, paper)
     v["parts"] = comparison_parts(comp, cases)
     v["table3"] = comparison_table3(comp, cases, paper)
@@ -213,7 +201,7 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
         s = res.summary
         key = f"{ctrl}.{case}"
         v[f"J.{key}"] = _f(s["J"])
-        v[f"settle.{key}"] = f"{1e3 * s['worst_error_60s_after_step_m']:.2f}"
+        v[f"settle.{key}"] = f"{es * s['worst_error_60s_after_step_m']:.2f}"
         v[f"tmed.{key}"] = f"{s['t_ctrl_median_us'] / 1e3:.3f}"
         v[f"tmax.{key}"] = f"{s['t_ctrl_max_after_first_us'] / 1e3:.3f}"
         v[f"Jtrack.{key}"] = _f(s["J_track"])
@@ -229,7 +217,7 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
     between = sum(min(comp[("narma-l2", c)].summary["J"], comp[("gpc", c)].summary["J"]) <= comp[("nmpc", c)].summary["J"]
                   <= max(comp[("narma-l2", c)].summary["J"], comp[("gpc", c)].summary["J"]) for c in cases)
     v["nmpc_between"] = f"lies between the two in {between} of {len(cases)} cases"
-    gapn = [abs(comp[("nmpc", c)].summary["J"] - comp[(x, c)].summary["J"]) / comp[(x, c)].summary["J"] for c in cases for x in ("narma-l2", "gpc")]
+    gapn = [abs(comp[("nmpc", c)].summary["J"] - comp[(x, c)].summary["J"]) / comp[(x, c)].summary["J"] for c in cases for x in PAPER_CONTROLLERS]
     v["nmpc_gap_max"] = f"{100 * max(gapn):.2f} %"
     best_pi = [c for c in cases if comp[("pi", c)].summary["J"] == min(comp[(x, c)].summary["J"] for x in COMPARED)]
     v["pi_best_cases"] = ", ".join(best_pi) if best_pi else "no"
@@ -238,7 +226,7 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
     for case in cases:
         v[f"compare_fig.{case}"] = f"figures/compare_{case}.png"
     worst_ms = 0.0
-    for ctrl in ("narma-l2", "gpc"):
+    for ctrl in PAPER_CONTROLLERS:
         v[f"tmax_all_ms.{ctrl}"] = f"{max(comp[(ctrl, c)].summary['t_ctrl_max_after_first_us'] for c in cases) / 1e3:.3f}"
         v[f"tp99_all_ms.{ctrl}"] = f"{max(comp[(ctrl, c)].summary['t_ctrl_p99_us'] for c in cases) / 1e3:.3f}"
         worst_ms = max(worst_ms, max(comp[(ctrl, c)].data["t_ctrl_us"].max() for c in cases) / 1e3)
@@ -249,7 +237,6 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
     v["tmax_ms.nmpc"] = f"{max(comp[('nmpc', c)].summary['t_ctrl_max_after_first_us'] for c in cases) / 1e3:.2f}"
     if paper:
         v["paper_tmax_ms"] = f"{max(max(p) for p in PAPER_TABLE3.values())}"
-    first = cases[0]
     nres = comp[("narma-l2", first)]
     plot_share(nres, fig_dir / f"share_narma-l2_{first}.png")
     v["share_fig"] = f"figures/share_narma-l2_{first}.png"
@@ -272,7 +259,10 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
     tt = pres.data["theta_true"][:, 0]
     v["theta_true_min"], v["theta_true_max"] = f"{tt.min():.3f}", f"{tt.max():.3f}"
 
-    # 2. grid ----------------------------------------------------------------
+
+def _grid(c: _Context) -> None:
+    """The K × λ × iterations grid: NARMA-L2 vs GPC gaps, chatter and settling along K and λ."""
+    k, cfg, cases, fig_dir, v, say, es = c.k, c.cfg, c.cases, c.fig_dir, c.v, c.say, c.scale
     say("grid")
     grid = run_grid(k, replace(cfg.grid, cases=tuple(cases), steps=cfg.steps, seed=cfg.seed), progress=say)
     v["grid_runs"] = str(len(grid))
@@ -316,14 +306,17 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
             v[f"chatter_seq.{ctrl}.{case}"] = " → ".join(f"{r['chatter']:.2f}" for r in seq)
             v[f"rev_seq.{ctrl}.{case}"] = " → ".join(str(r["reversals"]) for r in seq)
             v[f"J_seq.{ctrl}.{case}"] = " → ".join(f"{r['J']:.3f}" for r in seq)
-            v[f"settle_seq.{ctrl}.{case}"] = " → ".join(f"{1e3 * r['settle_err']:.1f}" for r in seq)
-            v[f"settlepre_seq.{ctrl}.{case}"] = " → ".join(f"{1e3 * r['settle_err_before_preview']:.1f}" for r in seq)
+            v[f"settle_seq.{ctrl}.{case}"] = " → ".join(f"{es * r['settle_err']:.1f}" for r in seq)
+            v[f"settlepre_seq.{ctrl}.{case}"] = " → ".join(f"{es * r['settle_err_before_preview']:.1f}" for r in seq)
             lam_seq = [by[(ctrl, case, Ks[0], lf, 1)] for lf in sorted(cfg.grid.lam_factors) if (ctrl, case, Ks[0], lf, 1) in by]
             v[f"J_lam_seq.{ctrl}.{case}"] = " → ".join(f"{r['J']:.3f}" for r in lam_seq)
     v["grid_K_seq"] = " → ".join(str(K) for K in Ks)
     v["lam_ref"] = f"{lf1:g}"
 
-    # 3. mechanism -------------------------------------------------------------
+
+def _mechanism(c: _Context) -> None:
+    """Where the Gauss-Newton correction starts and ends, per sample (NARMA-L2 vs GPC)."""
+    k, cfg, cases, comp, fig_dir, v, say, first = c.k, c.cfg, c.cases, c.comp, c.fig_dir, c.v, c.say, c.first
     say("mechanism")
     mech: dict[tuple[str, int], dict[str, float]] = {}
     for case in cases:
@@ -347,7 +340,10 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
     v["mech_subopt_narma_max_Klong"] = _e(max(m["subopt_narma_max"] for (c, K), m in mech.items() if K == Kl))
     v["mech_subopt_gpc_max_Klong"] = _e(max(m["subopt_gpc_max"] for (c, K), m in mech.items() if K == Kl))
 
-    # 4. ablations ---------------------------------------------------------------
+
+def _ablations(c: _Context) -> None:
+    """RK-NARMA-L2 without its correction, from the unclipped u*, expanded about u[n−1]."""
+    k, cfg, cases, comp, v, say = c.k, c.cfg, c.cases, c.comp, c.v, c.say
     say("ablations")
     abl_rows = []
     for case in cases:
@@ -364,7 +360,10 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
         abl_rows.append({**row_of(comp[("gpc", case)]), "variant": "RK-GPC (as specified)"})
     v["ablation_table"] = _rows_table(abl_rows, lambda r: r["variant"])
 
-    # 5. NMPC horizons -------------------------------------------------------------
+
+def _nmpc_horizons(c: _Context) -> None:
+    """NMPC over its horizons."""
+    k, cfg, cases, comp, v, say = c.k, c.cfg, c.cases, c.comp, c.v, c.say
     say("nmpc horizons")
     nm_rows = []
     for case in [c for c in cfg.nmpc_cases if c in cases]:
@@ -376,7 +375,10 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
             v[f"nmpcK.{case}.{K}.tmed"] = f"{res.summary['t_ctrl_median_us'] / 1e3:.2f}"
     v["nmpc_table"] = _rows_table(nm_rows, lambda r: r["variant"])
 
-    # 6. PI variants -------------------------------------------------------------
+
+def _pi_variants(c: _Context) -> None:
+    """The SIMC PI baseline's tuning and variants; the EKF's output error."""
+    k, cfg, cases, comp, v, say, sc, tun, es = c.k, c.cfg, c.cases, c.comp, c.v, c.say, c.sc, c.tun, c.scale
     say("pi variants")
     from rkctl.baselines.pi import simc_tuning
 
@@ -395,12 +397,12 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
             res = run_closed_loop(RunConfig(model=k.model, controller="pi", case=case, steps=cfg.steps, seed=cfg.seed, tuning={"pi_tau_c": tcs}), kernels=k)
             pi_rows.append({**row_of(res), "variant": f"{label} ({', '.join(f'{t:.1f}' for t in tcs)} s)"})
             v[f"pi.{ratio:g}.{case}.J"] = _f(res.summary["J"])
-            v[f"pi.{ratio:g}.{case}.settle"] = f"{1e3 * res.summary['worst_error_60s_after_step_m']:.2f}"
+            v[f"pi.{ratio:g}.{case}.settle"] = f"{es * res.summary['worst_error_60s_after_step_m']:.2f}"
     if "noise" in cases:
         res = run_closed_loop(RunConfig(model=k.model, controller="pi", case="noise", steps=cfg.steps, seed=cfg.seed, tuning={"R": [1e-12] * k.nm}), kernels=k)
         pi_rows.append({**row_of(res), "variant": "default τc, raw measurement (EKF R = 1e-12 m², x̂ ≈ y)"})
         v["pi_raw.noise.J"], v["pi_raw.noise.J_track"], v["pi_raw.noise.J_du"] = _f(res.summary["J"]), _f(res.summary["J_track"]), _f(res.summary["J_du"])
-        v["pi_raw.noise.settle"] = f"{1e3 * res.summary['worst_error_60s_after_step_m']:.2f}"
+        v["pi_raw.noise.settle"] = f"{es * res.summary['worst_error_60s_after_step_m']:.2f}"
         d = comp[("pi", "noise")].summary
         v["pi_ekf.noise.J_track"], v["pi_ekf.noise.J_du"] = _f(d["J_track"]), _f(d["J_du"])
     v["pi_table"] = _rows_table(pi_rows, lambda r: r["variant"])
@@ -413,7 +415,58 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
         d = comp[("pi", case)].data
         yhat = np.array([np.asarray(g(d["xhat"][n], d["u"][n - 1])).ravel() for n in range(2, len(d["t"]))])
         est_err.append((case, float(np.max(np.abs(yhat - d["y"][2:])))))
-    v["ekf_vs_true_mm"] = ", ".join(f"{c} {1e3 * e:.2f} mm" for c, e in est_err)
+    v["ekf_vs_true_mm"] = ", ".join(f"{c} {es * e:.2f} mm" for c, e in est_err)
+
+
+@dataclass
+class _Context:
+    """What the report's sections share: the model, the settings, the comparison runs, the values filled in."""
+
+    k: Kernels
+    cfg: ReportConfig
+    cases: list[str]
+    fig_dir: Path
+    say: Callable[[str], None]
+    sc: Any
+    tun: Any
+    paper: bool
+    first: str
+    scale: float
+    v: dict[str, str] = field(default_factory=dict)
+    comp: dict[tuple[str, str], RunResult] = field(default_factory=dict)
+
+
+def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: Callable[[str], None] | None = None) -> dict[str, str]:
+    """Run everything and return the template's values (formatted strings); figures into ``fig_dir``.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        The model's kernels.
+    cfg : ReportConfig
+        What to run.
+    fig_dir : path
+        Folder for the figures.
+    progress : callable, optional
+        ``progress(message)`` at the start of each section.
+
+    Errors and settling figures are printed in the outputs' unit scaled by
+    :func:`rkctl.studies.results.error_scale` (mm for levels in m).
+    """
+    t_start = time.perf_counter()
+    fig_dir = Path(fig_dir)
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    sc = scenario_from_manifest(kernels.manifest)
+    cases = [c for c in sc.cases if c in cfg.grid.cases] or list(sc.cases)
+    c = _Context(kernels, cfg, cases, fig_dir, progress or (lambda s: None), sc, kernels.manifest.tuning,
+                 kernels.model == "tts" and sc.name == "TTS-A", cases[0], error_scale(kernels)[0])
+    v = c.v
+    v["model"], v["scenario"], v["steps"] = kernels.model, sc.name, str(cfg.steps or sc.steps)
+    v["cases"] = ", ".join(cases)
+    v["lam_default"] = _e(float(np.mean(c.tun.get("lam", [float("nan")]))))
+    v["casadi_version"] = kernels.manifest.casadi_version
+    for section in (_comparison, _grid, _mechanism, _ablations, _nmpc_horizons, _pi_variants):
+        section(c)
     v["elapsed_s"] = f"{time.perf_counter() - t_start:.0f}"
     return v
 

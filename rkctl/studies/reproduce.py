@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
 from rkctl.studies.plots import plot_share, plot_times, plot_tracking
@@ -89,9 +90,9 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     sc = scenario_from_manifest(k.manifest)
     cases = list(sc.cases)
-    paper = bool(k.manifest.raw["scenarios"][sc.name].get("paper", False))
+    paper = bool(k.manifest.scenarios[sc.name].get("paper", False))
     results: dict[tuple[str, str], RunResult] = {}
-    for ctrl in ("narma-l2", "gpc"):
+    for ctrl in PAPER_CONTROLLERS:
         for case in cases:
             cfg = RunConfig(model=model, controller=ctrl, case=case, steps=steps, seed=seed, tuning=tuning or {})
             cb = (lambda n, N, c=ctrl, cs=case: progress(f"{c} {cs}", n, N)) if progress else None
@@ -101,7 +102,7 @@ def reproduce(
             write_trajectory_csv(res, out / f"{stem}.csv")
             write_summary_json(res.summary, out / f"{stem}.json")
     # figures
-    for ctrl in ("narma-l2", "gpc"):
+    for ctrl in PAPER_CONTROLLERS:
         for case in cases:
             res = results[(ctrl, case)]
             if paper and case in _FIGS:

@@ -12,7 +12,21 @@ import numpy as np
 
 from rkctl.runner import RunResult
 
-__all__ = ["trajectory_columns", "write_trajectory_csv", "write_summary_json", "read_trajectory_csv"]
+__all__ = ["trajectory_columns", "write_trajectory_csv", "write_summary_json", "read_trajectory_csv", "error_scale"]
+
+
+def error_scale(kernels: Any) -> tuple[float, str]:
+    """(factor, unit) to print output errors: mm for outputs in m, else the outputs' own unit.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        The model (its output units decide).
+    """
+    units = {s.unit for s in kernels.outputs}
+    if units == {"m"}:
+        return 1e3, "mm"
+    return 1.0, units.pop() if len(units) == 1 else "output units"
 
 
 def _numbered(prefix: str, n: int) -> list[str]:

@@ -1,6 +1,6 @@
 """Soak run: a very long closed loop, streamed, with its invariants checked every sample (issue 8).
 
-The loop is :func:`rkctl.runner.run_closed_loop`'s, on the same objects
+The sample is :class:`rkctl.loop.ClosedLoop`'s, as in :func:`rkctl.runner.run_closed_loop`, on the same objects
 (:class:`~rkctl.sim.simulator.PlantSimulator`, :class:`~rkctl.sim.sensors.Sensors`,
 :class:`~rkctl.estimation.ekf.RKEKF`, :class:`~rkctl.estimation.estimator.RKEstimator`, the
 controller) or, with ``mode="fused"``, with the fused C controller step
@@ -39,15 +39,15 @@ import sys
 import time
 import tracemalloc
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
-from rkctl.estimation.ekf import RKEKF, as_covariance
-from rkctl.estimation.estimator import RKEstimator
+from rkctl.control.registry import FUSED
+from rkctl.loop import ClosedLoop
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
-from rkctl.runner import CONTROLLERS, build_controller, build_ekf, build_estimator, controller_step, resolve_tuning
+from rkctl.settings import Tuning
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.sim.sensors import Sensors
 from rkctl.sim.simulator import PlantSimulator
@@ -128,8 +128,8 @@ def soak(
         raise ValueError(f"trace_window: expected an integer in 0..samples [samples], got {trace_window!r}")
     if isinstance(eig_every, bool) or not isinstance(eig_every, int) or eig_every < 1:
         raise ValueError(f"eig_every: expected an integer >= 1 [samples], got {eig_every!r}")
-    if controller not in CONTROLLERS:
-        raise ValueError(f"controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    if controller not in FUSED:
+        raise ValueError(f"controller: expected one of {', '.join(FUSED)}, got {controller!r}")
     if mode not in ("object", "fused"):
         raise ValueError(f"mode: expected 'object' (the Python classes) or 'fused' (the fused C step, rkctl.control.fused), got {mode!r}")
     k = kernels if kernels is not None else load(model, cache_dir=cache_dir)
@@ -138,38 +138,30 @@ def soak(
     if case is None:
         case = next((c.name for c in sc.cases.values() if any(v > 0 for v in c.noise_std.values())), next(iter(sc.cases)))
     cs = sc.case(case)
-    st = resolve_tuning(k, cs.tuning, {})
-    K = k.check_horizon(st["horizon"])
+    st = Tuning.resolve(man, cs.tuning, names=("case tuning",))
+    K = st.horizon
     sim = PlantSimulator(man, sc.x0, params=cs.param_functions(), cache_dir=cache_dir)
     sensors = Sensors(k.measurements, cs.noise_std, seed=seed)
-    est = build_estimator(k, st)
 
     ref = sc.reference.tolist()
     period = len(ref)
     previews = [[v for kk in range(1, K + 1) for v in ref[(i + kk) % period]] for i in range(period)]
     nx, ny, nth = k.nx, k.ny, k.ntheta
     u_lo, u_hi = list(k.u_lo), list(k.u_hi)
-    th_lo, th_hi = est._lo, est._hi
+    th_lo, th_hi = st.theta_lo, st.theta_hi
     rep = SoakReport(k.model, controller, case, samples, seed, mode=mode, warmup=min(warmup, samples), traced_window=trace_window)
     trace_from = samples - trace_window if trace_window else -1
     trace_base = trace_from + trace_window // 5 if trace_window else -1
     th_min, th_max = [math.inf] * nth, [-math.inf] * nth
     spans = [s.hi - s.lo for s in k.states if math.isfinite(s.hi - s.lo)]
-    P0 = np.array(as_covariance(st["P0"], nx, "P0", "state unit^2")).reshape(nx, nx)
+    P0 = np.array(st.P0).reshape(nx, nx)
     rep.P_bound = max(float(P0.diagonal().max()), max(spans, default=1.0) ** 2)
     Ts = k.Ts
 
     u_prev = list(sc.u_init)
     y, m_true = sim.outputs(u_prev)
     m = sensors.measure(0.0, m_true)
-    if mode == "object":
-        ctrl = build_controller(k, controller, st, sc)
-        ekf = build_ekf(k, st, m, sc.x0)
-        loop: _ObjectLoop | _FusedLoop = _ObjectLoop(ekf, est, ctrl)
-    else:
-        from rkctl.control.fused import FusedController
-
-        loop = _FusedLoop(FusedController.from_settings(k, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir))
+    loop = ClosedLoop(k, controller, st, x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
     step = loop.step
     t_start = time.perf_counter()
     traced_s = 0.0
@@ -185,9 +177,10 @@ def soak(
             y, m_true = sim.outputs(u_prev)
             m = sensors.measure(n * Ts, m_true)
         i = n % period
-        u, x_hat, theta, P, all_finite = step(n, m, u_prev, previews[i])  # r[n+1..n+K]: the reference repeats with its period
+        u = step(m, previews[i])  # r[n+1..n+K]: the reference repeats with its period
+        x_hat, theta, P, all_finite = loop.x_hat, loop.theta, loop.P, not loop.last.fallback
         # --- invariants
-        x_true = sim._x
+        x_true = sim.state
         if not math.isfinite(sum(u) + sum(x_hat) + sum(theta) + sum(P) + sum(x_true)):
             rep.nonfinite_samples += 1
             if rep.first_nonfinite is None:
@@ -238,33 +231,6 @@ def soak(
     rep.blocks_at_end, rep.rss_at_end_bytes = sys.getallocatedblocks(), _rss_bytes()
     rep.theta_min, rep.theta_max = th_min, th_max
     return rep
-
-
-class _ObjectLoop:
-    """One controller sample on the runner's objects: EKF (eq. 20-21) -> estimator (eq. 29) -> controller."""
-
-    def __init__(self, ekf: RKEKF, est: RKEstimator, ctrl: Any):
-        self.ekf, self.est, self.ctrl = ekf, est, ctrl
-        self.flag = 3 * ekf.kernels.nu + 1  # index of the step's all-finite flag (what ctrl.last.fallback reads)
-
-    def step(self, n: int, m: list[float], u_prev: list[float], preview: list[float]) -> tuple[list[float], list[float], list[float], list[float], Any]:
-        u, x_hat, theta = controller_step(self.ekf, self.est, self.ctrl, n, m, u_prev, preview)
-        return u, x_hat, theta, self.ekf._P, self.ctrl._raw[self.flag]
-
-
-class _FusedLoop:
-    """One controller sample in the fused C step (the same algebra, generated)."""
-
-    def __init__(self, fc: Any):
-        self.fc = fc
-        k = fc.kernels
-        self.nP, self.flag = k.nx * k.nx, k.nx * k.nx + 2 * k.nu + 1  # P, then u*, du, status[ill, all_finite, ...]
-
-    def step(self, n: int, m: list[float], u_prev: list[float], preview: list[float]) -> tuple[list[float], list[float], list[float], list[float], Any]:
-        fc = self.fc
-        u = fc.make_step(m, preview)
-        cold = fc._bind.last()[1]
-        return u, fc.x_hat, fc.theta, cold[: self.nP].tolist(), cold[self.flag]
 
 
 def _rss_bytes() -> int | None:

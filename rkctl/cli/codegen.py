@@ -1,0 +1,34 @@
+"""``rkctl codegen``: generate the C kernels of a plant file (or a shipped plant)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from rkctl.cli.common import positive_int
+
+__all__ = ["add_parser", "main"]
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    """Register the ``codegen`` command on the sub-parsers ``sub``."""
+    p = sub.add_parser("codegen", help="generate C kernels for a plant file (or a shipped plant)")
+    p.add_argument("plant", help="plant .py file or shipped plant name")
+    p.add_argument("--out", default=None, help="output root (default: the generated/ folder)")
+    p.add_argument("--kmax", type=positive_int, default=None, help="largest prediction horizon [samples] (default 5)")
+    p.add_argument("--theta", nargs="+", default=None, help="uncertain parameter names (default: the plant's)")
+    p.add_argument("--eps", type=float, default=None, help="smoothing width of the controller model [state units]")
+    return p
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the command with the parsed ``args``; returns the exit status."""
+    from rkctl.codegen import DEFAULT_KMAX, generate, load_plant
+
+    from rkctl.model.store import generated_root
+
+    plant = load_plant(args.plant)
+    out = generate(plant, Path(args.out) if args.out else generated_root(), theta=args.theta, eps=args.eps, kmax=args.kmax or DEFAULT_KMAX)
+    print(f"codegen: wrote {out}")
+    return 0

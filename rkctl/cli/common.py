@@ -1,0 +1,78 @@
+"""What every command shares: the one-line error, the parser class, progress output, argument types."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["CliError", "Parser", "Progress", "int_at_least", "positive_int", "nonneg_int", "nonneg_float", "model_arg", "say"]
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are :class:`CliError` (one line, exit status 2)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise CliError(message)
+
+
+class Progress:
+    """Progress on stderr: a rewritten line on a terminal, a line per run otherwise."""
+
+    def __init__(self, quiet: bool = False):
+        self.quiet = quiet
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, label: str, n: int, N: int) -> None:
+        """Report ``n`` of ``N`` samples of the run ``label``."""
+        if self.quiet:
+            return
+        if self.tty:
+            end = "\n" if n >= N else ""
+            sys.stderr.write(f"\r  {label}: {n}/{N} samples{end}")
+            sys.stderr.flush()
+        elif n >= N:
+            sys.stderr.write(f"  {label}: {N} samples done\n")
+
+
+def say(quiet: bool):
+    """A one-argument progress printer on stderr (silent when ``quiet``)."""
+    return (lambda msg: None) if quiet else (lambda msg: print(f"  {msg}", file=sys.stderr))
+
+
+def int_at_least(minimum: int):
+    """An argparse type: an integer >= ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {v}")
+        return v
+
+    return parse
+
+
+positive_int = int_at_least(1)
+nonneg_int = int_at_least(0)
+
+
+def nonneg_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 <= v < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return v
+
+
+def model_arg(p: argparse.ArgumentParser) -> None:
+    """``--model`` / ``--plant``: a generated model name or folder."""
+    p.add_argument("--model", "--plant", dest="model", default="tts", help="generated model name or folder (default: tts)")

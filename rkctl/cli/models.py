@@ -1,0 +1,27 @@
+"""``rkctl models``: list the generated models."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+
+__all__ = ["add_parser", "main"]
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    """Register the ``models`` command on the sub-parsers ``sub``."""
+    p = sub.add_parser("models", help="list the generated models")
+    return p
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the command with the parsed ``args``; returns the exit status."""
+    from rkctl.model.store import available_models, generated_root
+
+    for name in available_models():
+        print(name)
+    if not available_models():
+        print(f"no generated models under {generated_root()}", file=sys.stderr)
+    return 0

@@ -1,0 +1,76 @@
+"""``rkctl run``: one closed-loop run: trajectory CSV, JSON summary, figures."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from rkctl.control.registry import CONTROLLERS
+from rkctl.cli.common import CliError, Progress, model_arg, positive_int, nonneg_int, nonneg_float
+
+__all__ = ["add_parser", "main"]
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    """Register the ``run`` command on the sub-parsers ``sub``."""
+    p = sub.add_parser("run", help="one closed-loop run: trajectory CSV, JSON summary, figures")
+    model_arg(p)
+    p.add_argument("--controller", required=True, choices=list(CONTROLLERS), help="controller (rkctl.control.registry)")
+    p.add_argument("--case", required=True, help="a case of the plant's scenario (e.g. nominal, noise, param: the plant file declares them)")
+    p.add_argument("--scenario", default=None, help="declared scenario name (default: the plant's first)")
+    p.add_argument("--reference", default=None, help="CSV file with columns t, r1, r2, ... replacing the scenario's reference")
+    p.add_argument("--steps", type=positive_int, default=None, help="number of samples")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="measurement noise seed (default 0)")
+    p.add_argument("--horizon", type=positive_int, default=None, help="prediction horizon K [samples]")
+    p.add_argument("--iterations", type=positive_int, default=None, help="Gauss-Newton iterations per sample")
+    p.add_argument("--lam", type=float, default=None, help="move penalty lambda for every input")
+    p.add_argument("--fault", default=None, help="inject a fault the plant declares (list them: rkctl faults --list)")
+    p.add_argument("--fault-time", type=nonneg_float, default=None, help="fault onset [s] (default: the declared one)")
+    p.add_argument("--out", default=None, help="output folder (default: results/run-<controller>-<case>)")
+    p.add_argument("--mode", choices=["object", "fused"], default="object",
+                     help="object: RKEKF/RKEstimator/controller objects (default); fused: the generated C step, same results")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    return p
+
+
+def tuning_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The settings given on the command line (``--horizon``, ``--iterations``, ``--lam``)."""
+    out: dict[str, Any] = {}
+    if getattr(args, "horizon", None) is not None:
+        out["horizon"] = args.horizon
+    if getattr(args, "iterations", None) is not None:
+        out["iterations"] = args.iterations
+    if getattr(args, "lam", None) is not None:
+        out["lam"] = args.lam
+    return out
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the command with the parsed ``args``; returns the exit status."""
+    from rkctl.studies.plots import plot_share, plot_tracking
+    from rkctl.studies.results import write_summary_json, write_trajectory_csv
+    from rkctl.runner import RunConfig, run_closed_loop
+
+    if args.reference is not None and not Path(args.reference).is_file():
+        raise CliError(f"--reference: file {args.reference!r} does not exist")
+    cfg = RunConfig(
+        model=args.model, controller=args.controller, case=args.case, scenario=args.scenario,
+        reference_file=args.reference, steps=args.steps, seed=args.seed, tuning=tuning_overrides(args),
+        fault=args.fault, fault_time=args.fault_time, mode=args.mode,
+    )
+    prog = Progress(args.quiet)
+    res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N))
+    out = Path(args.out or f"results/run-{args.controller}-{args.case}" + (f"-{args.fault}" if args.fault else ""))
+    write_trajectory_csv(res, out / "trajectory.csv")
+    write_summary_json(res.summary, out / "summary.json")
+    if not args.no_plots:
+        plot_tracking(res, out / "tracking.png")
+        plot_share(res, out / "share.png")
+    s = res.summary
+    print(
+        f"{args.controller} {args.case}: J = {s['J']:.4f} (track {s['J_track']:.4f}, du {s['J_du']:.4f}, theta {s['J_theta']:.4f}); "
+        f"step time median {s['t_ctrl_median_us']:.1f} us, max {s['t_ctrl_max_us']:.1f} us -> {out}"
+    )
+    return 0
