@@ -11,7 +11,7 @@ import numpy as np
 import rkctl
 from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.codegen import load_plant
-from rkctl.codegen.kernels import controller_kernels, model_symbols
+from rkctl.codegen.kernel_specs import controller_kernels, model_symbols
 from rkctl.algebra.correction import corrected_input, safe_command
 from rkctl.algebra.kalman import predict_covariance, update_sequential
 from rkctl.algebra.parameter import estimator_update

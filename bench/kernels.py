@@ -10,7 +10,7 @@ import numpy as np
 
 import rkctl
 from rkctl.codegen import load_plant
-from rkctl.codegen.kernels import controller_kernels, model_symbols
+from rkctl.codegen.kernel_specs import controller_kernels, model_symbols
 from rkctl.model.build import find_compiler
 
 from .timing import fmt_ns, ns_per_call

@@ -3,12 +3,12 @@
 Output, in ``<out>/<model>/``:
 
 - ``<model>.c`` / ``<model>.h``: the controller-model kernels (see
-  :mod:`rkctl.codegen.kernels`), everything an embedded controller needs;
+  :mod:`rkctl.codegen.kernel_specs`), everything an embedded controller needs;
 - ``<model>_plant.c`` / ``<model>_plant.h``: the true-plant simulator step,
   kept in its own files so a controller build never links the truth model;
 - ``<model>_ctrl.c`` / ``<model>_ctrl.h``: the whole controller sample step
   (EKF, estimator, NARMA-L2 or GPC, correction, safety) as one fused function
-  per controller (:mod:`rkctl.codegen.fused`), for ``embedded/rkctl_ctrl.h`` and the
+  per controller (:mod:`rkctl.codegen.fused_trace`), for ``embedded/rkctl_ctrl.h`` and the
   runtime's fast mode (:mod:`rkctl.control.fused`);
 - ``manifest.json``: names, argument order, shapes, units, θ, ε, Ts, CasADi
   version and a content hash (:mod:`rkctl.model.manifest`).
@@ -28,9 +28,9 @@ import casadi as ca
 
 from rkctl.model.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
 
-from .fused import fused_kernels, fused_settings
+from .fused_trace import fused_kernels, fused_settings
 from .fused_header import header_block, manifest_section
-from .kernels import Kernel, controller_kernels, model_symbols, plant_kernels
+from .kernel_specs import Kernel, controller_kernels, model_symbols, plant_kernels
 from rkctl.plant import Parameter, Plant, Signal
 from .validate import check_identifier, validate
 

@@ -3,7 +3,7 @@
 Sizes, the layout of the settings vector ``p`` and of the ``status`` output,
 the plant's default tuning as the runtime resolves it, and the binding
 macros ``RKCTL_*`` that configure the controller library
-``embedded/rkctl_ctrl.h`` for this model. The step itself: :mod:`rkctl.codegen.fused`.
+``embedded/rkctl_ctrl.h`` for this model. The step itself: :mod:`rkctl.codegen.fused_trace`.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from typing import Any, Sequence
 from rkctl.model.manifest import ParameterInfo, SignalInfo
 from rkctl.settings import ModelSignals, Tuning
 
-from .fused import FusedSettings, param_layout, status_layout
-from .kernels import Kernel
+from .fused_trace import FusedSettings, param_layout, status_layout
+from .kernel_specs import Kernel
 from rkctl.plant import Plant
 
 __all__ = ["default_parameters", "plant_signals", "header_block", "manifest_section"]

@@ -31,7 +31,7 @@ import casadi as ca
 from rkctl.algebra.ops import Ops
 from rkctl.algebra.trace import NO_FOLD, PY_OPS, fold
 
-from .kernels import Kernel
+from .kernel_specs import Kernel
 
 __all__ = ["SXScalar", "SX_EXACT", "exact_sx", "lift", "lower", "column", "sx_kernel"]
 

@@ -6,7 +6,7 @@
  * Hand-written, generic in the plant's sizes. The algebra itself is the
  * generated fused step <model>_ctrl_narma_l2 / <model>_ctrl_gpc in
  * generated/<model>/<model>_ctrl.c, traced from the same Python source as the
- * rkctl runtime (codegen/fused.py), so both compute the same bits.
+ * rkctl runtime (codegen/fused_trace.py), so both compute the same bits.
  * This library owns the state, checks the settings, and reports diagnostics.
  *
  * Select the model when compiling (one model per translation unit):

@@ -157,7 +157,7 @@ def test_simc_rule_on_the_tts(kernels):
     # point, dx_ss/du = −f_x⁻¹ f_u (a fixed point of RK4 is a zero of f, and its gain is the ODE's).
     # x0 is the exact plant's steady state; the ε-smoothed model drifts there (ḣ2 ≈ −1.1e-5 m/s, as
     # h3 − h2 = 2.9 mm is comparable to ε = 1 mm), so the two gains agree to 1e-3, not to rounding.
-    from rkctl.codegen.kernels import model_symbols
+    from rkctl.codegen.kernel_specs import model_symbols
     from rkctl.baselines.symbolic import load_declared_plant
 
     ms = model_symbols(load_declared_plant(kernels), tuple(kernels.theta_names), kernels.eps)

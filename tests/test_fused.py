@@ -1,4 +1,4 @@
-"""The fused controller step (codegen/fused.py, rkctl/control/fused.py) against the object-mode runtime.
+"""The fused controller step (codegen/fused_trace.py, rkctl/control/fused.py) against the object-mode runtime.
 
 The object mode (RKEKF + RKEstimator + NarmaL2Controller/GPCController, traced
 Python around the compiled kernels) is the reference: the fused C step is

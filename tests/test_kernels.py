@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rkctl.codegen import load_plant
-from rkctl.codegen.kernels import controller_kernels, model_symbols
+from rkctl.codegen.kernel_specs import controller_kernels, model_symbols
 from tests.reference_tts import UMAX, tts_rk4
 
 RNG = np.random.default_rng(12345)

@@ -3,7 +3,7 @@
 Each function takes an :class:`~rkctl.algebra.ops.Ops` back end and lists of
 scalars: on Python floats the object classes trace it into straight-line
 Python (:mod:`~rkctl.algebra.trace`); on CasADi SX the generator traces it
-into the fused C step (``codegen/fused.py``). One source, two targets.
+into the fused C step (``codegen/fused_trace.py``). One source, two targets.
 
 - :mod:`~rkctl.algebra.kalman`: EKF covariance prediction and the sequential Joseph update (eq. 20-21).
 - :mod:`~rkctl.algebra.parameter`: the RK parameter estimator step (eq. 29-33).

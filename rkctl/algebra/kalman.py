@@ -1,7 +1,7 @@
 """The RK-EKF's algebra on scalars (eq. 20-21): covariance prediction, sequential Joseph update.
 
 Written once on :class:`~rkctl.algebra.ops.Ops` scalars: :class:`rkctl.estimation.RKEKF`
-traces it into straight-line Python, ``codegen/fused.py`` into the fused C step.
+traces it into straight-line Python, ``codegen/fused_trace.py`` into the fused C step.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """RK-NARMA-L2's candidate input on scalars (eq. 5-10).
 
 Written once on :class:`~rkctl.algebra.ops.Ops` scalars: :class:`rkctl.control.NarmaL2Controller`
-traces it into straight-line Python, ``codegen/fused.py`` into the fused C step.
+traces it into straight-line Python, ``codegen/fused_trace.py`` into the fused C step.
 """
 
 from __future__ import annotations

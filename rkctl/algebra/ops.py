@@ -6,7 +6,7 @@ The EKF, estimator and controller algebra (:mod:`rkctl.algebra.kalman`,
 ``ops``. With :data:`FLOAT` it runs in the Python runtime on plain floats
 (numpy's per-call overhead dominates at these sizes); with :data:`SX` the same
 source is traced by CasADi, which generates the fused C controller step
-(:mod:`rkctl.codegen.fused`). The two cannot drift apart: they are one code.
+(:mod:`rkctl.codegen.fused_trace`). The two cannot drift apart: they are one code.
 
 Comparisons (``a < b``) work natively in both (bool or SX 0/1), and a 0/1
 weight times a finite value selects without branching.

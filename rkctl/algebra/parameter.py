@@ -1,7 +1,7 @@
 """The RK parameter estimator's algebra on scalars (eq. 29-33).
 
 Written once on :class:`~rkctl.algebra.ops.Ops` scalars: :class:`rkctl.estimation.RKEstimator`
-traces it into straight-line Python, ``codegen/fused.py`` into the fused C step.
+traces it into straight-line Python, ``codegen/fused_trace.py`` into the fused C step.
 """
 
 from __future__ import annotations

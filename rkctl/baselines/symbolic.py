@@ -6,7 +6,7 @@ expressions (IPOPT wants exact first and second derivatives), and the PI
 baseline (:mod:`rkctl.baselines.pi`) needs the output map's Jacobian. Both are rebuilt
 here from the plant declaration the manifest names (``plant_source``, else
 the shipped plant with the model's name) with the manifest's θ names and
-smoothing width ε, through the same :func:`codegen.kernels.model_symbols` the
+smoothing width ε, through the same :func:`rkctl.codegen.kernel_specs.model_symbols` the
 generator used, and then *checked* against the compiled ``step`` and
 ``predict_1`` kernels: a plant file edited after generation raises
 ``ValueError`` instead of silently giving the baseline another model.
@@ -112,7 +112,7 @@ def symbolic_model(kernels: Kernels, *, check: bool = True) -> SymbolicModel:
     ValueError
         The declaration does not reproduce the compiled kernels.
     """
-    from rkctl.codegen.kernels import model_symbols
+    from rkctl.codegen.kernel_specs import model_symbols
 
     plant = load_declared_plant(kernels)
     ms = model_symbols(plant, tuple(kernels.theta_names), kernels.eps)

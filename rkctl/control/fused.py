@@ -3,7 +3,7 @@
 :class:`FusedController` runs RK-EKF + RK estimator + RK-NARMA-L2 (or RK-GPC)
 + correction + safety through the fused C function of the model's
 ``controller`` source group (``generated/<model>/<model>_ctrl.c``, written by
-:mod:`rkctl.codegen.fused` from the same scalar algebra the object-mode classes
+:mod:`rkctl.codegen.fused_trace` from the same scalar algebra the object-mode classes
 trace). It computes what :class:`~rkctl.estimation.ekf.RKEKF`,
 :class:`~rkctl.estimation.estimator.RKEstimator` and the controller classes compute in
 :func:`rkctl.runner.run_closed_loop`, to the last bit, in about a tenth of the

@@ -7,7 +7,7 @@ scalars with a back end (:mod:`rkctl.algebra.ops`): :mod:`rkctl.estimation.ekf`
 :mod:`rkctl.control.base` (``corrected_input``, ``safe_command``). The Python
 runtime traces those functions into straight-line Python; here the *same
 functions* run on CasADi SX scalars, with the controller-model kernels of
-:mod:`rkctl.codegen.kernels` called symbolically (their expressions are inlined),
+:mod:`rkctl.codegen.kernel_specs` called symbolically (their expressions are inlined),
 and CasADi writes one C function per controller that does a whole sample, in
 the order of :func:`rkctl.runner.run_closed_loop`:
 
@@ -53,7 +53,7 @@ from rkctl.algebra.kalman import predict_covariance, update_sequential
 from rkctl.algebra.parameter import estimator_update
 from rkctl.algebra.narma import narma_candidate
 
-from .kernels import Kernel, ModelSymbols, Port, _ratio, _unit
+from .kernel_specs import Kernel, ModelSymbols, Port, _ratio, _unit
 from rkctl.plant import Plant
 from .sxops import SX_EXACT, SXScalar, SymbolicSetting, column, exact_sx, sx_kernel
 
