@@ -26,6 +26,7 @@ from typing import Sequence
 
 import casadi as ca
 
+from rkctl.atomic import write_text
 from rkctl.model.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
 
 from .fused_trace import fused_kernels, fused_settings
@@ -119,7 +120,7 @@ def _param(q: Parameter) -> dict:
 
 def _write_if_changed(path: Path, text: str) -> None:
     if not path.exists() or path.read_text() != text:
-        path.write_text(text)
+        write_text(path, text)
 
 
 def generate(

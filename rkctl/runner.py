@@ -26,6 +26,7 @@ from rkctl.settings import Tuning
 from rkctl.sim.faults import fault_from_manifest
 from rkctl.sim.scenario import Scenario, reference_from_csv, scenario_from_manifest
 from rkctl.sim.sensors import SensorFault, Sensors
+from rkctl.sim.plant_io import PlantIO, SimulatedPlant
 from rkctl.sim.simulator import PlantSimulator
 
 __all__ = ["RunConfig", "RunResult", "run_closed_loop"]
@@ -113,6 +114,8 @@ def run_closed_loop(
     sensor_faults: Sequence[SensorFault] = (),
     plant_params: Mapping[str, Any] | None = None,
     cache_dir: str | Path | None = None,
+    keep_partial: bool = False,
+    plant: PlantIO | None = None,
 ) -> RunResult:
     """Run one closed loop and measure it.
 
@@ -130,6 +133,12 @@ def run_closed_loop(
         Extra true-plant parameter overrides (constants or functions of t).
     cache_dir : path, optional
         Library cache root (default: the user cache).
+    keep_partial : bool
+        On Ctrl-C (``KeyboardInterrupt``), return what was recorded with
+        ``summary["complete"] = False`` instead of raising (the CLI writes it).
+    plant : PlantIO, optional
+        The plant to run against (an FMU, a rig); default: the built-in
+        simulator with the case's parameters, faults and sensor noise.
 
     Returns
     -------
@@ -155,10 +164,13 @@ def run_closed_loop(
     if fault is not None:  # issue 8: true-plant parameter change or sensor fault (rkctl.sim.faults)
         params = fault.plant_params(params, {p.name: p.value for p in man.parameters})
         sensor_faults = [*sensor_faults, *fault.sensor_faults(k.measurements)]
-    sim = PlantSimulator(man, sc.x0, params=params, cache_dir=cache_dir)
-    sensors = Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults)
+    if plant is None:
+        sim = PlantSimulator(man, sc.x0, params=params, cache_dir=cache_dir)
+        sensors = Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults)
+        plant = SimulatedPlant(sim, sensors, sc.u_init, k.theta_names)
+    elif not isinstance(plant, PlantIO):
+        raise ValueError(f"plant: expected an object with read(), write(u), t, Ts and close() (rkctl.sim.PlantIO), got {type(plant).__name__}")
     loop = ClosedLoop(k, config.controller, st, x0=sc.x0, u_init=sc.u_init, mode=config.mode, cache_dir=cache_dir)
-    K = loop.K
 
     N, nx, nu, ny, nm, nth = sc.steps, k.nx, k.nu, k.ny, k.nm, k.ntheta
     rec = {
@@ -168,34 +180,53 @@ def run_closed_loop(
         "t_ctrl_us": np.empty(N), "accepted": np.empty((N, nm), bool), "saturated": np.empty((N, nu), bool),
         "ill_conditioned": np.empty(N, bool), "fallback": np.empty(N, bool),
     }
-    u_prev = list(sc.u_init)
-    y, m_true = sim.outputs(u_prev)
-    m = sensors.measure(0.0, m_true)
+    done = 0
+    try:
+        done = _loop(N, plant, loop, sc, rec, progress)
+    except KeyboardInterrupt:
+        if not keep_partial:
+            raise
+        done = int(rec.pop("_done", 0))
+    rec.pop("_done", None)
+    complete = done == N
+    if not complete:  # cut short (Ctrl-C / SIGTERM): what was recorded, marked incomplete
+        rec = {key: arr[:done] for key, arr in rec.items()}
+        sc = sc.with_steps(done) if done >= 3 else sc
+    summary = summarize(rec, k, sc, st, config) if done > 2 else {"model": k.model, "controller": config.controller, "case": config.case}
+    summary["complete"] = complete
+    summary["samples"] = done
+    summary["fault"] = fault.to_dict() if fault is not None else None
+    return RunResult(config, st, k, sc, rec, summary)
+
+
+def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str, Any], progress: Callable[[int, int], None] | None) -> int:
+    """The samples of :func:`run_closed_loop`; returns how many were recorded (``rec["_done"]`` as it goes)."""
+    K, nm = loop.K, rec["m"].shape[1]
+    nan = float("nan")
+    rec["_done"] = 0
     for n in range(N):
-        t = n * k.Ts
-        if n > 0:
-            y, m_true = sim.outputs(u_prev)
-            m = sensors.measure(t, m_true)
+        rd = plant.read()
         r_preview = sc.preview(n, K)
         t0 = time.perf_counter_ns()
-        u = loop.step(m, r_preview)
+        u = loop.step(rd.m, r_preview)
         t_ctrl = (time.perf_counter_ns() - t0) * 1e-3
-        # --- record
+        # --- record (what the plant does not report is NaN)
         cs, upd = loop.last, loop.ekf_last
-        rec["y"][n], rec["y_meas_true"][n], rec["m"][n] = y, m_true, m
+        rec["y"][n] = rd.y if rd.y is not None else nan
+        rec["y_meas_true"][n] = rd.m_true if rd.m_true is not None else nan
+        rec["m"][n] = rd.m
         rec["u"][n], rec["ustar"][n], rec["du"][n] = u, cs.ustar, cs.du
-        rec["xhat"][n], rec["x"][n], rec["theta_hat"][n] = loop.x_hat, sim.state, loop.theta
-        rec["theta_true"][n] = [sim.param(name, t) for name in k.theta_names]
+        rec["xhat"][n], rec["theta_hat"][n] = loop.x_hat, loop.theta
+        rec["x"][n] = rd.x if rd.x is not None else nan
+        rec["theta_true"][n] = rd.theta if rd.theta is not None else nan
         rec["t_ctrl_us"][n] = t_ctrl
         rec["accepted"][n] = upd.accepted if upd else [True] * nm
         rec["saturated"][n], rec["ill_conditioned"][n], rec["fallback"][n] = cs.saturated, cs.ill_conditioned, cs.fallback
-        sim.make_step(u)
-        u_prev = u
+        rec["_done"] = n + 1
+        plant.write(u)
         if progress is not None and (n % 100 == 99 or n == N - 1):
             progress(n + 1, N)
-    summary = summarize(rec, k, sc, st, config)
-    summary["fault"] = fault.to_dict() if fault is not None else None
-    return RunResult(config, st, k, sc, rec, summary)
+    return N
 
 
 def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Tuning, config: RunConfig) -> dict[str, Any]:

@@ -18,7 +18,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-CORE = ("rkctl.model", "rkctl.algebra", "rkctl.estimation", "rkctl.control", "rkctl.sim", "rkctl.loop", "rkctl.settings", "rkctl.plant")
+CORE = ("rkctl.model", "rkctl.algebra", "rkctl.estimation", "rkctl.control", "rkctl.sim", "rkctl.loop", "rkctl.settings", "rkctl.plant",
+        "rkctl.atomic")
 
 
 def _module_name(path: Path) -> str:

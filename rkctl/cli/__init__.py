@@ -6,7 +6,9 @@ exit status 2, never a traceback.
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from typing import Sequence
 
 from rkctl.cli import codegen, compare, faults, models, report, reproduce, run
@@ -32,18 +34,41 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rkctl.model.build import BuildError, CompilerNotFoundError
     from rkctl.plant import PlantError
 
+    previous = signal.signal(signal.SIGTERM, _terminate) if threading.current_thread() is threading.main_thread() else None
     try:
         args = parser().parse_args(argv)
         if args.command is None:
             raise CliError(f"a command is required: {', '.join(COMMANDS)} (see rkctl --help)")
         return COMMANDS[args.command].main(args)
-    except (CliError, ValueError, PlantError, CompilerNotFoundError, BuildError, RuntimeError, FileNotFoundError) as exc:
+    except (CliError, ValueError, PlantError, CompilerNotFoundError, BuildError, RuntimeError) as exc:
         msg = " ".join(str(exc).split())
         print(f"rkctl: error: {msg}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file or the cache that cannot be written: one line, not a traceback
+        print(f"rkctl: error: {_os_error(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("rkctl: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _os_error(exc: OSError) -> str:
+    """One line for an OS error, with a hint when it is the library cache."""
+    if exc.strerror is None:
+        return " ".join(str(exc).split())
+    from rkctl.model.build import cache_root
+
+    name = str(exc.filename or "")
+    hint = " (the library cache: set RKCTL_CACHE_DIR to a writable folder)" if name and name.startswith(str(cache_root())) else ""
+    return f"cannot access {name or 'a file'}: {exc.strerror}{hint}"
+
+
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM is handled like Ctrl-C: files being written are discarded whole, a run writes what it has."""
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ from typing import Any
 
 from rkctl.cli.common import positive_int
 
+from rkctl.atomic import check_writable_dir
+
 __all__ = ["add_parser", "main"]
 
 
@@ -28,7 +30,8 @@ def main(args: argparse.Namespace) -> int:
 
     from rkctl.model.store import generated_root
 
+    root = check_writable_dir(Path(args.out) if args.out else generated_root(), "--out")
     plant = load_plant(args.plant)
-    out = generate(plant, Path(args.out) if args.out else generated_root(), theta=args.theta, eps=args.eps, kmax=args.kmax or DEFAULT_KMAX)
+    out = generate(plant, root, theta=args.theta, eps=args.eps, kmax=args.kmax or DEFAULT_KMAX)
     print(f"codegen: wrote {out}")
     return 0

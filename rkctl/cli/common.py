@@ -20,11 +20,12 @@ class Parser(argparse.ArgumentParser):
 
 
 class Progress:
-    """Progress on stderr: a rewritten line on a terminal, a line per run otherwise."""
+    """Progress on stderr: a rewritten line on a terminal; otherwise a line when a run starts and one when it ends."""
 
     def __init__(self, quiet: bool = False):
         self.quiet = quiet
         self.tty = sys.stderr.isatty()
+        self.started: set[str] = set()
 
     def __call__(self, label: str, n: int, N: int) -> None:
         """Report ``n`` of ``N`` samples of the run ``label``."""
@@ -36,6 +37,10 @@ class Progress:
             sys.stderr.flush()
         elif n >= N:
             sys.stderr.write(f"  {label}: {N} samples done\n")
+        elif label not in self.started:
+            self.started.add(label)
+            sys.stderr.write(f"  {label}: running ({N} samples)\n")
+            sys.stderr.flush()
 
 
 def say(quiet: bool):

@@ -7,6 +7,8 @@ from typing import Any
 
 from rkctl.cli.common import Progress, model_arg, positive_int, nonneg_int
 
+from rkctl.atomic import check_writable_dir
+
 __all__ = ["add_parser", "main"]
 
 
@@ -26,6 +28,7 @@ def main(args: argparse.Namespace) -> int:
     from rkctl.studies.compare import compare
 
     prog = Progress(args.quiet)
+    check_writable_dir(args.out, "--out")
     res = compare(args.model, args.out, steps=args.steps, seed=args.seed, progress=prog)
     for (ctrl, case), r in res.items():
         print(f"{ctrl:9s} {case:8s} J = {r.summary['J']:.4f}  median step {r.summary['t_ctrl_median_us'] / 1e3:.3f} ms")

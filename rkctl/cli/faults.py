@@ -9,6 +9,8 @@ from typing import Any
 
 from rkctl.cli.common import model_arg, positive_int, say
 
+from rkctl.atomic import check_writable_dir
+
 __all__ = ["add_parser", "main"]
 
 
@@ -39,6 +41,7 @@ def main(args: argparse.Namespace) -> int:
             print(f"model {args.model!r} declares no faults", file=sys.stderr)
         return 0
     say_ = say(args.quiet)
+    check_writable_dir(Path(args.doc).parent / "faults", "--doc")
     runs = write_fault_report(args.doc, args.model, cases=args.case, steps=args.steps, extended=not args.no_extended, progress=say_)
     print(f"faults: {len(runs)} runs; table in {args.doc}, figures and faults.json in {Path(args.doc).parent / 'faults'}")
     return 0

@@ -8,6 +8,8 @@ from typing import Any
 
 from rkctl.cli.common import model_arg, positive_int, say
 
+from rkctl.atomic import check_writable_dir
+
 __all__ = ["add_parser", "main"]
 
 
@@ -27,6 +29,7 @@ def main(args: argparse.Namespace) -> int:
     from rkctl.studies.report import ReportConfig, generate_report
 
     say_ = say(args.quiet)
+    check_writable_dir(Path(args.out).parent / "figures", "--out")
     generate_report(load(args.model), args.out, cfg=ReportConfig(steps=args.steps), progress=say_)
     print(f"report written to {args.out} (figures in {Path(args.out).parent / 'figures'}/)")
     return 0

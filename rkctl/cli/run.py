@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
 from rkctl.control.registry import CONTROLLERS
+from rkctl.atomic import check_writable_dir
 from rkctl.cli.common import CliError, Progress, model_arg, positive_int, nonneg_int, nonneg_float
 
 __all__ = ["add_parser", "main"]
@@ -60,15 +62,19 @@ def main(args: argparse.Namespace) -> int:
         reference_file=args.reference, steps=args.steps, seed=args.seed, tuning=tuning_overrides(args),
         fault=args.fault, fault_time=args.fault_time, mode=args.mode,
     )
+    out = check_writable_dir(args.out or f"results/run-{args.controller}-{args.case}" + (f"-{args.fault}" if args.fault else ""), "--out")
     prog = Progress(args.quiet)
-    res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N))
-    out = Path(args.out or f"results/run-{args.controller}-{args.case}" + (f"-{args.fault}" if args.fault else ""))
-    write_trajectory_csv(res, out / "trajectory.csv")
-    write_summary_json(res.summary, out / "summary.json")
+    res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N), keep_partial=True)
+    s = res.summary
+    if res.data["t"].size:
+        write_trajectory_csv(res, out / "trajectory.csv")
+    write_summary_json(s, out / "summary.json")
+    if not s["complete"]:
+        print(f"rkctl: interrupted after {s['samples']} samples; {out}/summary.json says \"complete\": false", file=sys.stderr)
+        return 130
     if not args.no_plots:
         plot_tracking(res, out / "tracking.png")
         plot_share(res, out / "share.png")
-    s = res.summary
     print(
         f"{args.controller} {args.case}: J = {s['J']:.4f} (track {s['J_track']:.4f}, du {s['J_du']:.4f}, theta {s['J_theta']:.4f}); "
         f"step time median {s['t_ctrl_median_us']:.1f} us, max {s['t_ctrl_max_us']:.1f} us -> {out}"

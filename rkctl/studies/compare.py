@@ -14,7 +14,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import matplotlib.pyplot as plt
 
+from rkctl.atomic import write_text
 from rkctl.control.registry import label
+from rkctl.studies.plots import save_figure
 import numpy as np  # noqa: E402
 
 from rkctl.model.kernels import Kernels  # noqa: E402
@@ -146,9 +148,7 @@ def plot_comparison(results: Sequence[RunResult], path: str | Path) -> Path:
     fig.suptitle(f"{results[0].scenario.name}, {results[0].config.case} case: all controllers, same loop (the model-based three nearly coincide)", fontsize=10)
     fig.tight_layout()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
     return path
 
 
@@ -192,6 +192,6 @@ def compare(
         "",
         comparison_table3(results, cases, paper),
     ]
-    (out / "tables.md").write_text("\n".join(text))
+    write_text(out / "tables.md", "\n".join(text))
     write_summary_json({f"{c}_{cs}": r.summary for (c, cs), r in results.items()}, out / "summary.json")
     return results

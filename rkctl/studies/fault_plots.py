@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from rkctl.control.registry import label
+from rkctl.studies.plots import save_figure
 
 __all__ = ["plot_fault"]
 
@@ -69,7 +70,5 @@ def plot_fault(runs: Sequence[Any], baseline: Sequence[Any], path: str | Path, *
     fig.suptitle(f"Fault {f.name} at t = {f.time:.0f} s: {f.description}", fontsize=9)
     fig.tight_layout()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=66, pil_kwargs={"optimize": True})
-    plt.close(fig)
+    save_figure(fig, path, dpi=66, pil_kwargs={"optimize": True})
     return path

@@ -10,25 +10,44 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np
 
+from rkctl.atomic import atomic_path
 from rkctl.control.registry import label
 from rkctl.metrics import task_share
 from rkctl.runner import RunResult
 
-__all__ = ["plot_tracking", "plot_share", "plot_times"]
+__all__ = ["plot_tracking", "plot_share", "plot_times", "save_figure"]
 
 
 
-def _save(fig: plt.Figure, path: str | Path) -> Path:
+def save_figure(fig: plt.Figure, path: str | Path, dpi: int = 110, **kwargs: Any) -> Path:
+    """Save ``fig`` as ``path`` atomically (whole file or none) and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib Figure
+        The figure.
+    path : path
+        Target file; its suffix picks the format.
+    dpi : int
+        Resolution [dots per inch].
+    **kwargs
+        Passed to ``savefig``.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, **kwargs)
+    finally:
+        plt.close(fig)
     return path
+
+
+
 
 
 def _label(result: RunResult) -> str:
@@ -93,7 +112,7 @@ def plot_tracking(result: RunResult, path: str | Path) -> Path:
         ax.set_xlabel("time [s]")
     fig.suptitle(_label(result), fontsize=11)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_share(result: RunResult, path: str | Path) -> Path:
@@ -115,7 +134,7 @@ def plot_share(result: RunResult, path: str | Path) -> Path:
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"Control task share: {_label(result)}", fontsize=11)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_times(results: Sequence[RunResult], path: str | Path) -> Path:
@@ -132,4 +151,4 @@ def plot_times(results: Sequence[RunResult], path: str | Path) -> Path:
     name = label(results[0].config.controller) if results else ""
     fig.suptitle(f"Computation time per controller step: {name}", fontsize=11)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -26,7 +26,8 @@ from rkctl.control.registry import PAPER_CONTROLLERS, label
 from rkctl.studies.compare import COMPARED, comparison_parts, comparison_table2, comparison_table3, plot_comparison, run_comparison
 from rkctl.model.kernels import Kernels
 from rkctl.studies.results import error_scale
-from rkctl.studies.plots import plot_share, plot_tracking
+from rkctl.atomic import write_text
+from rkctl.studies.plots import plot_share, plot_tracking, save_figure
 from rkctl.studies.reproduce import PAPER_TABLE2, PAPER_TABLE3
 from rkctl.runner import RunConfig, RunResult, run_closed_loop
 from rkctl.sim.scenario import scenario_from_manifest
@@ -160,8 +161,7 @@ def _plot_chatter(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def _plot_mechanism(m: Any, res: RunResult, path: Path) -> None:
@@ -184,8 +184,7 @@ def _plot_mechanism(m: Any, res: RunResult, path: Path) -> None:
     for ax in axes:
         ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def _comparison(c: _Context) -> None:
@@ -496,6 +495,5 @@ def generate_report(
     out = Path(out)
     text = Path(template or TEMPLATE).read_text()
     values = measure(kernels, cfg or ReportConfig(), out.parent / "figures", progress)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(render(text, values))
+    write_text(out, render(text, values))
     return values

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from rkctl.atomic import write_text
 from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
@@ -137,6 +138,6 @@ def reproduce(
         "",
         table3(results, cases, paper),
     ]
-    (out / "tables.md").write_text("\n".join(text))
+    write_text(out / "tables.md", "\n".join(text))
     write_summary_json({f"{c}_{cs}": r.summary for (c, cs), r in results.items()}, out / "summary.json")
     return results

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from rkctl.atomic import atomic_path, write_text
 from rkctl.runner import RunResult
 
 __all__ = ["trajectory_columns", "write_trajectory_csv", "write_summary_json", "read_trajectory_csv", "error_scale"]
@@ -77,9 +78,8 @@ def write_trajectory_csv(result: RunResult, path: str | Path) -> Path:
     """Write one row per sample; values with 17 significant digits (round-trip exact)."""
     cols = trajectory_columns(result)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     names = list(cols)
-    with open(path, "w", newline="") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)
         for row in zip(*(cols[c] for c in names)):
@@ -109,7 +109,4 @@ def _jsonable(v: Any) -> Any:
 
 def write_summary_json(summary: dict[str, Any], path: str | Path) -> Path:
     """Write the summary (keys J, J_track, J_du, J_theta, share, t_ctrl_*_us, settings ...)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_jsonable(summary), indent=2, sort_keys=True) + "\n")
-    return path
+    return write_text(path, json.dumps(_jsonable(summary), indent=2, sort_keys=True) + "\n")

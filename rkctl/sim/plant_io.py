@@ -1,0 +1,130 @@
+"""The plant side of a loop as an interface: read the measurements, write the command, a clock, close.
+
+Anything that follows :class:`PlantIO` can be the plant of a closed loop
+(:func:`rkctl.runner.run_closed_loop` with ``plant=``): the built-in
+simulator with its sensors (:class:`SimulatedPlant`), a co-simulation FMU
+(:mod:`rkctl.fmi`) or a real rig behind OPC UA (:mod:`rkctl.rig`).
+
+Per sample n (t_n = n·Ts): ``read()`` gives the measurements m[n] taken at
+t_n, the controller computes u[n], ``write(u)`` applies it over
+[t_n, t_n+1) and advances the clock by one sample.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, Sequence, runtime_checkable
+
+from rkctl.sim.sensors import Sensors
+from rkctl.sim.simulator import PlantSimulator
+
+__all__ = ["Reading", "PlantIO", "SimulatedPlant"]
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One sample read from a plant.
+
+    Attributes
+    ----------
+    t : float
+        Time of the sample [s].
+    m : list of float
+        Measurements m[n] [measurement units]; NaN marks a missing or bad value.
+    y : list of float or None
+        True controlled outputs [output units], when the plant knows them (a simulation); else None.
+    m_true : list of float or None
+        Noise-free measurements [measurement units], when known.
+    x : list of float or None
+        True state [state units], when known.
+    theta : list of float or None
+        True values of the uncertain parameters [parameter units], when known.
+    """
+
+    t: float
+    m: list[float]
+    y: list[float] | None = None
+    m_true: list[float] | None = None
+    x: list[float] | None = None
+    theta: list[float] | None = None
+
+
+@runtime_checkable
+class PlantIO(Protocol):
+    """What a closed loop needs of a plant.
+
+    Attributes
+    ----------
+    Ts : float
+        Sample time [s].
+    t : float
+        Time of the current sample [s].
+    """
+
+    Ts: float
+
+    @property
+    def t(self) -> float: ...
+
+    def read(self) -> Reading:
+        """The measurements of the current sample."""
+        ...
+
+    def write(self, u: Sequence[float]) -> None:
+        """Apply ``u`` [input units] over the current sample and advance to the next."""
+        ...
+
+    def close(self) -> None:
+        """Release the plant (files, connections, instances)."""
+        ...
+
+
+class SimulatedPlant:
+    """The built-in true plant (:class:`PlantSimulator`) with its sensors (:class:`Sensors`), as a :class:`PlantIO`.
+
+    Parameters
+    ----------
+    simulator : PlantSimulator
+        The true plant, at its initial state.
+    sensors : Sensors
+        Noise and sensor faults on its measurements.
+    u_init : sequence (nu,)
+        The command held before the first sample [input units] (the first reading is taken with it).
+    theta_names : sequence of str
+        Parameters reported as the true θ in each reading.
+    """
+
+    def __init__(self, simulator: PlantSimulator, sensors: Sensors, u_init: Sequence[float], theta_names: Sequence[str] = ()):
+        self.simulator, self.sensors = simulator, sensors
+        self.Ts = simulator.Ts
+        self._u = list(u_init)
+        self._theta_names = list(theta_names)
+        self._n = 0
+
+    @property
+    def t(self) -> float:
+        """Time of the current sample, n·Ts [s]."""
+        return self._n * self.Ts
+
+    def read(self) -> Reading:
+        """y and the noise-free measurements from the simulator, then the sensors' reading of them."""
+        t = self.t
+        y, m_true = self.simulator.outputs(self._u)
+        m = self.sensors.measure(t, m_true)
+        theta = [self.simulator.param(name, t) for name in self._theta_names]
+        return Reading(t, m, y, m_true, self.simulator.state, theta)
+
+    def write(self, u: Sequence[float]) -> None:
+        """One sample of the true plant with ``u`` held (RK4 sub-steps)."""
+        self.simulator.make_step(u)
+        self._u = list(u)
+        self._n += 1
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def nan_list(n: int) -> list[float]:
+    """n NaNs, for what a plant does not report."""
+    return [math.nan] * n
