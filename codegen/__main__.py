@@ -15,7 +15,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m rkctl.codegen", description=__doc__)
     ap.add_argument("plants", nargs="*", help="shipped plant names or plant .py files (default: all shipped)")
     ap.add_argument("--out", default="generated", help="output root folder (default: generated)")
-    ap.add_argument("--kmax", type=int, default=DEFAULT_KMAX, help="largest prediction horizon K [samples]")
+    ap.add_argument("--kmax", type=int, default=None, help=f"largest prediction horizon K [samples] (default: the plant's kmax, else {DEFAULT_KMAX})")
     ap.add_argument("--theta", nargs="+", default=None, help="uncertain parameter names (default: the plant's)")
     ap.add_argument("--eps", type=float, default=None, help="smoothing width of the controller model [state units]")
     ap.add_argument("--n-sub", type=int, default=DEFAULT_NSUB, help="RK4 sub-steps per sample of the plant simulator")

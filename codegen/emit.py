@@ -123,13 +123,25 @@ def _write_if_changed(path: Path, text: str) -> None:
         write_text(path, text)
 
 
+def resolve_kmax(plant: Plant, kmax: int | None) -> int:
+    """The largest horizon to generate [samples]: ``--kmax``, else the plant's ``kmax``, else max(5, declared horizon)."""
+    if kmax is None:
+        kmax = plant.kmax
+    if kmax is None:
+        horizon = plant.tuning.get("horizon", 1)
+        kmax = max(DEFAULT_KMAX, horizon) if isinstance(horizon, int) and not isinstance(horizon, bool) else DEFAULT_KMAX
+    if isinstance(kmax, bool) or not isinstance(kmax, int) or kmax < 1:
+        raise ValueError(f"kmax: largest prediction horizon must be an integer >= 1 [samples] (plant file kmax or --kmax), got {kmax!r}")
+    return kmax
+
+
 def generate(
     plant: Plant,
     out_root: Path | str,
     *,
     theta: Sequence[str] | None = None,
     eps: float | None = None,
-    kmax: int = DEFAULT_KMAX,
+    kmax: int | None = None,
     n_sub: int = DEFAULT_NSUB,
     source: str = "",
 ) -> Path:
@@ -146,8 +158,10 @@ def generate(
     eps : float, optional
         Smoothing width ε of the controller model [state units] (default:
         ``plant.eps``; 0 gives the exact, non-smooth model).
-    kmax : int
-        Generate prediction kernels for K = 1..kmax [samples].
+    kmax : int, optional
+        Generate prediction kernels for K = 1..kmax [samples]; overrides the
+        plant's ``kmax`` (default: the plant's, else the larger of 5 and its
+        declared horizon).
     n_sub : int
         RK4 sub-steps per sample of the true-plant simulator.
     source : str
@@ -168,6 +182,7 @@ def generate(
     name = check_identifier(plant.name, "name")
     src = source or plant.source or f"<{name}>"
 
+    kmax = resolve_kmax(plant, kmax)
     ms = model_symbols(plant, theta, eps)
     kernels = controller_kernels(ms, kmax)
     sim = plant_kernels(plant, n_sub)

@@ -54,6 +54,8 @@ def default_parameters(plant: Plant, theta: Sequence[str], kmax: int) -> dict[st
     }
     for name in ("mu", "delta", "hold_tol", "theta_lo", "theta_hi", "lam", "u_lo", "u_hi"):
         out[name] = v[name]
+    out["y_scale"] = t.y_scale  # the C library turns these into the weights w_y = 1/y_scale^2 of p
+    out["du_max"] = v["du_max"]
     return out
 
 

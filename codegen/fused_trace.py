@@ -96,14 +96,14 @@ def fused_settings(plant: Plant, kmax: int) -> FusedSettings:
         try:
             vals[name] = check(t[name])
         except ValueError as exc:
-            hint = " (declare kmax in the plant file or pass --kmax to codegen)" if name == "horizon" else ""
+            hint = f" (kmax = {kmax}: declare kmax in the plant file or pass --kmax to codegen)" if name == "horizon" else ""
             raise ValueError(f"tuning.{name}: the fused step needs it valid: {exc}{hint}") from None
     return FusedSettings(vals["horizon"], vals["iterations"], vals["expand_about"], kmax)
 
 
 def param_layout(plant: Plant, theta: Sequence[str]) -> list[Port]:
     """Blocks of the settings vector ``p``, in order (each dense, column-major)."""
-    nx, nu, nm, nth = plant.nx, plant.nu, plant.nm, len(theta)
+    nx, nu, ny, nm, nth = plant.nx, plant.nu, plant.ny, plant.nm, len(theta)
     ux, uu, um = _unit(plant.states), _unit(plant.inputs), _unit(plant.measurements)
     uth = ", ".join(plant.parameter(n).unit for n in theta)
     uy = _unit(plant.outputs)
@@ -121,6 +121,8 @@ def param_layout(plant: Plant, theta: Sequence[str]) -> list[Port]:
         Port("lam", nu, 1, f"({_ratio(uy, uu)})^2", "move penalties lambda_r (> 0, eq. 37)"),
         Port("u_lo", nu, 1, uu, "input lower bounds (commands are clipped)"),
         Port("u_hi", nu, 1, uu, "input upper bounds"),
+        Port("w_y", ny, 1, f"1/({uy})^2", "output weights 1/y_scale^2 of objective (37) (1: the paper's)"),
+        Port("du_max", nu, 1, f"{uu} per sample", "input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds"),
     ]
 
 
@@ -218,7 +220,8 @@ def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], co
             ill: Any = 1 - ok
         else:
             ustar, ill = list(u_prev), False
-        u, du = corrected_input(ops, sx_kernel(ks[f"predict_{K}"]), x_hat, th, ustar, u_prev, r, pb["lam"], K, iters, lo, hi, ny, nu)
+        u, du = corrected_input(ops, sx_kernel(ks[f"predict_{K}"]), x_hat, th, ustar, u_prev, r, pb["lam"], K, iters, lo, hi, ny, nu,
+                                pb["w_y"], pb["du_max"])
         u, finite = safe_command(ops, u, u_prev, lo, hi)
         status = [ill, finite, *flag_out, *held_out]
         out_ex = [column(v) for v in (x_hat, P, th, u, ustar, du, status)]

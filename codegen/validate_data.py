@@ -101,6 +101,18 @@ def check_tuning(plant: Plant, tuning: object, where: str, *, theta_default: boo
     for key in ("horizon", "iterations"):
         if key in t and not (isinstance(t[key], int) and not isinstance(t[key], bool) and t[key] >= 1):
             raise PlantError(f"{where}.{key}: must be an integer >= 1, got {t[key]!r}")
+    for key, signals, rule in (("y_scale", plant.outputs, "finite and > 0"), ("du_max", plant.inputs, "> 0 (None: no limit)")):
+        if key not in t:
+            continue
+        vals = t[key] if isinstance(t[key], (list, tuple)) else [t[key]] * len(signals)
+        if key == "du_max":  # JSON has no inf: None is "no limit"
+            vals = [math.inf if v is None else v for v in vals]
+        if len(vals) != len(signals) or not all(_is_number(v) or v == math.inf for v in vals):
+            raise PlantError(f"{where}.{key}: expected {len(signals)} numbers, one per " + ", ".join(f"{q.name} [{q.unit}]" for q in signals) + f", got {t[key]!r}")
+        for q, v in zip(signals, vals):
+            ok = (math.isfinite(v) and v > 0) if key == "y_scale" else (v > 0)
+            if not ok:
+                raise PlantError(f"{where}.{key}: {q.name} = {v!r} [{q.unit}] must be {rule}")
 
 
 def _positive_reference(values: Sequence[Any], where: str, outputs: Sequence[Signal]) -> None:

@@ -80,6 +80,7 @@ void RKCTL_PREFIX(ctrl_default_params)(PARAMS *params) {
   static const double delta[] = RKCTL_DEFAULT_DELTA, hold[] = RKCTL_DEFAULT_HOLD_TOL;
   static const double tlo[] = RKCTL_DEFAULT_THETA_LO, thi[] = RKCTL_DEFAULT_THETA_HI;
   static const double lam[] = RKCTL_DEFAULT_LAM, ulo[] = RKCTL_DEFAULT_U_LO, uhi[] = RKCTL_DEFAULT_U_HI;
+  static const double ysc[] = RKCTL_DEFAULT_Y_SCALE, dumax[] = RKCTL_DEFAULT_DU_MAX;
   if (!params) return;
   fill(params->Q, q, RKCTL_NX * RKCTL_NX);
   fill(params->R, r, RKCTL_NM);
@@ -98,6 +99,8 @@ void RKCTL_PREFIX(ctrl_default_params)(PARAMS *params) {
   fill(params->lam, lam, RKCTL_NU);
   fill(params->u_lo, ulo, RKCTL_NU);
   fill(params->u_hi, uhi, RKCTL_NU);
+  fill(params->y_scale, ysc, RKCTL_NY);
+  fill(params->du_max, dumax, RKCTL_NU);
 }
 
 static int check(const PARAMS *p) {
@@ -130,6 +133,12 @@ static int check(const PARAMS *p) {
   for (i = 0; i < RKCTL_NU; ++i) {
     if (!(isfinite(p->lam[i]) && p->lam[i] > 0)) return RKCTL_ERR_LAM;
   }
+  for (i = 0; i < RKCTL_NY; ++i) {
+    if (!(isfinite(p->y_scale[i]) && p->y_scale[i] > 0)) return RKCTL_ERR_Y_SCALE;
+  }
+  for (i = 0; i < RKCTL_NU; ++i) {
+    if (!(p->du_max[i] > 0)) return RKCTL_ERR_DU_MAX; /* false for NaN; INFINITY is no limit */
+  }
   return 0;
 }
 
@@ -154,6 +163,8 @@ int RKCTL_PREFIX(ctrl_init)(CTRL *ctrl, const PARAMS *params) {
   copy(p + RKCTL_P_LAM, params->lam, RKCTL_NU);
   copy(p + RKCTL_P_U_LO, params->u_lo, RKCTL_NU);
   copy(p + RKCTL_P_U_HI, params->u_hi, RKCTL_NU);
+  for (i = 0; i < RKCTL_NY; ++i) p[RKCTL_P_W_Y + i] = 1 / (params->y_scale[i] * params->y_scale[i]);
+  copy(p + RKCTL_P_DU_MAX, params->du_max, RKCTL_NU);
   copy(ctrl->x_hat, params->x0, RKCTL_NX);
   symmetrize(ctrl->P, params->P0);
   copy(ctrl->theta, params->theta0, RKCTL_NTHETA);

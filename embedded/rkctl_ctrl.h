@@ -78,6 +78,8 @@
 #define RKCTL_ERR_DELTA (-21)       /* delta: not finite and >= 0 */
 #define RKCTL_ERR_HOLD_TOL (-22)    /* hold_tol: not finite and >= 0 */
 #define RKCTL_ERR_LAM (-23)         /* lam: a penalty is not finite and > 0 */
+#define RKCTL_ERR_Y_SCALE (-24)     /* y_scale: a scale is not finite and > 0 */
+#define RKCTL_ERR_DU_MAX (-25)      /* du_max: a rate limit is NaN or not > 0 */
 
 #define RKCTL_CAT_(a, b) a##b
 #define RKCTL_CAT(a, b) RKCTL_CAT_(a, b)
@@ -103,6 +105,8 @@ typedef struct {
   casadi_real lam[RKCTL_NU];           /* move penalties lambda_r > 0 (eq. 37) */
   casadi_real u_lo[RKCTL_NU];          /* actuator limits: every command is clipped */
   casadi_real u_hi[RKCTL_NU];
+  casadi_real y_scale[RKCTL_NY];       /* output scales of eq. (37): weights 1/y_scale^2, > 0 [output units] */
+  casadi_real du_max[RKCTL_NU];        /* rate limits |u[n] - u[n-1]| > 0, INFINITY = none [input units] */
 } RKCTL_PREFIX(ctrl_params);
 
 /* Diagnostics of the last step. */

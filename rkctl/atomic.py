@@ -57,11 +57,12 @@ def write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 def check_writable_dir(path: str | os.PathLike, what: str) -> Path:
-    """Make sure ``path`` is (or can be made) a folder rkctl can write into; ``ValueError`` in one line otherwise.
+    """Make sure rkctl can write into the folder ``path``; ``ValueError`` in one line otherwise.
 
-    The folder is created if missing, and a probe file is created and removed
-    in it, so that a read-only file system, a path under a file, or a
-    location like ``/sys`` fails here, before any work, not after it.
+    Nothing is created: the folder, or the nearest folder above it that
+    exists, gets a probe file created and removed, so that a read-only file
+    system, a path under a file, or a location like ``/sys`` fails here,
+    before any work, not after it.
 
     Parameters
     ----------
@@ -73,12 +74,15 @@ def check_writable_dir(path: str | os.PathLike, what: str) -> Path:
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise ValueError(f"{what}: {p} exists and is not a folder")
-    for parent in p.parents:
-        if parent.exists() and not parent.is_dir():
-            raise ValueError(f"{what}: {p} lies under {parent}, which is a file")
+    base = p
+    while not base.exists():
+        if base.parent == base:
+            break
+        base = base.parent
+    if not base.is_dir():
+        raise ValueError(f"{what}: {p} lies under {base}, which is a file")
     try:
-        p.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".rkctl-probe.", dir=p)
+        fd, probe = tempfile.mkstemp(prefix=".rkctl-probe.", dir=base)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:

@@ -201,6 +201,9 @@ class Plant:
     faults : mapping
         Named fault scenarios (JSON data), copied into the manifest for
         ``rkctl run --fault`` (see :mod:`rkctl.sim.faults`).
+    kmax : int, optional
+        Largest prediction horizon to generate kernels for [samples] (default 5,
+        or the declared ``tuning["horizon"]`` if larger); ``rkctl codegen --kmax`` overrides it.
     source : str
         The plant file it was loaded from (set by the loader; recorded in the manifest).
     """
@@ -223,6 +226,7 @@ class Plant:
     tuning: Mapping[str, object] = field(default_factory=dict)
     scenarios: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     faults: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
+    kmax: int | None = None
     source: str = field(default="", compare=False)
 
     # -- sizes -------------------------------------------------------------

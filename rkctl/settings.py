@@ -63,6 +63,8 @@ TUNING_KEYS: Mapping[str, str] = MappingProxyType({
     "expand_about": "NARMA-L2 Taylor point: 'zero' or 'previous'",
     "gate_sigma": "EKF innovation gate [standard deviations] or None",
     "hold_tol": "estimator observability threshold [(state unit / parameter unit)^2]",
+    "y_scale": "output scales s_q of objective (37), weights 1/s_q^2 [output units] (default: 1 when the outputs share a unit, else their declared ranges)",
+    "du_max": "input rate limits |u[n] - u[n-1]| <= du_max [input units per sample] (default: inf, no limit)",
     "pi_tau_c": "PI closed-loop time constant tau_c [s] (scalar or one per loop; default tau/10 of the fitted model)",
     "nmpc_tol": "NMPC IPOPT convergence tolerance on the scaled problem [-]",
 })
@@ -305,6 +307,51 @@ def check_initial_estimate(x0: object, states: Sequence[SignalInfo], margin: flo
     return x
 
 
+def default_output_scales(outputs: Sequence[SignalInfo]) -> list[float]:
+    """Output scales s_q of objective (37) when the plant declares none [output units].
+
+    Outputs that share one unit need no weighting: s = 1 (the paper's objective,
+    bit for bit). Outputs in different units are scaled by their declared
+    ranges hi − lo, so that a 1 % move of each weighs the same; an output in a
+    mixed-unit plant without a finite range needs ``y_scale`` declared (NaN here,
+    refused when the objective is built).
+    """
+    if len({s.unit for s in outputs}) <= 1:
+        return [1.0] * len(outputs)
+    return [(s.hi - s.lo) if math.isfinite(s.hi - s.lo) and s.hi > s.lo else math.nan for s in outputs]
+
+
+def check_output_scales(value: object, outputs: Sequence[SignalInfo]) -> list[float]:
+    """y_scale: one finite value > 0 per controlled output (scalar: the same for all) [output units]."""
+    n = len(outputs)
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).tolist()
+    except (TypeError, ValueError):
+        raise ValueError(f"y_scale: expected {n} output scales, one per output (" + ", ".join(f"{s.name} [{s.unit}]" for s in outputs) + f"), got {value!r}") from None
+    for v, s in zip(arr, outputs):
+        if not (math.isfinite(v) and v > 0):
+            hint = " (outputs in different units are scaled by their declared ranges: declare finite bounds or y_scale)" if math.isnan(v) else ""
+            raise ValueError(f"y_scale: scale of output {s.name} must be finite and > 0 [{s.unit}], got {v}{hint}")
+    return [float(v) for v in arr]
+
+
+def check_rate_limits(value: object, inputs: Sequence[SignalInfo]) -> list[float]:
+    """du_max: one value > 0 per input, inf or None for none (scalar: the same for all) [input units per sample]."""
+    n = len(inputs)
+    if value is None:
+        value = math.inf
+    elif isinstance(value, (list, tuple)):
+        value = [math.inf if v is None else v for v in value]
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).tolist()
+    except (TypeError, ValueError):
+        raise ValueError(f"du_max: expected {n} rate limits, one per input, got {value!r}") from None
+    for v, s in zip(arr, inputs):
+        if math.isnan(v) or not v > 0:
+            raise ValueError(f"du_max: rate limit of input {s.name} must be > 0 (inf: none) [{s.unit} per sample], got {v}")
+    return [float(v) for v in arr]
+
+
 def _pi_tau_c(value: object) -> Any:
     if value is None:
         return None
@@ -367,6 +414,11 @@ class Tuning:
         EKF innovation gate [standard deviations] (None: off).
     range_margin : float
         Plausible measurement range: declared bounds widened by this fraction [-].
+    y_scale : list of float, (ny,)
+        Output scales of objective (37): weights 1/s² [output units]
+        (default: 1 when the outputs share a unit, else their declared ranges).
+    du_max : list of float, (nu,)
+        Input rate limits |u[n] − u[n−1]| [input units per sample] (default inf: none).
     pi_tau_c, nmpc_tol
         Settings of the PI and NMPC baselines (None: their defaults).
     """
@@ -379,6 +431,7 @@ class Tuning:
         object.__setattr__(self, "_values", {})
         th = signals.theta_info
         base = {**TUNING_DEFAULTS, "range_margin": RANGE_MARGIN, "theta_lo": [p.lo for p in th], "theta_hi": [p.hi for p in th],
+                "y_scale": default_output_scales(signals.outputs), "du_max": [math.inf] * len(signals.inputs),
                 "pi_tau_c": None, "nmpc_tol": None}
         for key, value in base.items():
             self._values[key] = value
@@ -484,6 +537,8 @@ class Tuning:
             "expand_about": check_expand_about,
             "gate_sigma": check_gate_sigma,
             "range_margin": check_range_margin,
+            "y_scale": lambda x: check_output_scales(x, s.outputs),
+            "du_max": lambda x: check_rate_limits(x, s.inputs),
             "pi_tau_c": _pi_tau_c,
             "nmpc_tol": _nmpc_tol,
         }
@@ -532,6 +587,11 @@ class Tuning:
         return math.inf if g is None else g * g
 
     @property
+    def output_weights(self) -> list[float]:
+        """Weights w_q = 1/s_q² of objective (37) [1/output unit²] (exactly 1 when s = 1)."""
+        return [1.0 / (s * s) for s in self._values["y_scale"]]
+
+    @property
     def meas_range(self) -> tuple[list[float], list[float]]:
         """Plausible measurement range (lo, hi) [measurement units]."""
         return plausible_range(self.signals.measurements, self._values["range_margin"])
@@ -550,6 +610,7 @@ class Tuning:
             "Q": list(v.get("Q", [nan] * (nx * nx))), "R": list(v.get("R", [nan] * nm)), "meas_lo": lo, "meas_hi": hi,
             "gate2": [self.gate2], "mu": [v["mu"]], "delta": [v["delta"]], "hold_tol": [v["hold_tol"]],
             "theta_lo": list(v["theta_lo"]), "theta_hi": list(v["theta_hi"]), "lam": list(v.get("lam", [nan] * nu)),
+            "w_y": self.output_weights, "du_max": list(v["du_max"]),
             "u_lo": [s.lo for s in self.signals.inputs], "u_hi": [s.hi for s in self.signals.inputs],
         }
 

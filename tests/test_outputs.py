@@ -107,9 +107,9 @@ def test_a_failing_figure_leaves_no_half_png(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_check_writable_dir_creates_the_folder(tmp_path):
+def test_check_writable_dir_creates_nothing(tmp_path):
     d = check_writable_dir(tmp_path / "x" / "y", "--out")
-    assert d.is_dir() and list(d.iterdir()) == []
+    assert d == tmp_path / "x" / "y" and list(tmp_path.iterdir()) == []
 
 
 # --------------------------------------------------------------------------- a run cut short

@@ -25,7 +25,7 @@
 #define QUADRUPLE_TANK_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define QUADRUPLE_TANK_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define QUADRUPLE_TANK_CTRL_TS 1.0 /* sample time [s] */
-#define QUADRUPLE_TANK_CTRL_NP 34 /* length of the settings vector p */
+#define QUADRUPLE_TANK_CTRL_NP 38 /* length of the settings vector p */
 #define QUADRUPLE_TANK_CTRL_NSTATUS 9 /* length of the status output */
 
 /* Layout of the settings vector p (offset, then length): */
@@ -42,6 +42,8 @@
 #define QUADRUPLE_TANK_CTRL_P_LAM 28 /* 2: move penalties lambda_r (> 0, eq. 37) [(V/V)^2] */
 #define QUADRUPLE_TANK_CTRL_P_U_LO 30 /* 2: input lower bounds (commands are clipped) [V] */
 #define QUADRUPLE_TANK_CTRL_P_U_HI 32 /* 2: input upper bounds [V] */
+#define QUADRUPLE_TANK_CTRL_P_W_Y 34 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(V)^2] */
+#define QUADRUPLE_TANK_CTRL_P_DU_MAX 36 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [V per sample] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED 0
@@ -72,6 +74,8 @@
 #define QUADRUPLE_TANK_CTRL_DEFAULT_LAM {0.017326406250000002, 0.009863525390624997}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_U_LO {0.0, 0.0}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_U_HI {10.0, 10.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_Y_SCALE {1.0, 1.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_DU_MAX {INFINITY, INFINITY}
 
 /*
  * Binding for the controller library embedded/rkctl_ctrl.h (one model per
@@ -101,6 +105,8 @@
 #define RKCTL_P_LAM QUADRUPLE_TANK_CTRL_P_LAM
 #define RKCTL_P_U_LO QUADRUPLE_TANK_CTRL_P_U_LO
 #define RKCTL_P_U_HI QUADRUPLE_TANK_CTRL_P_U_HI
+#define RKCTL_P_W_Y QUADRUPLE_TANK_CTRL_P_W_Y
+#define RKCTL_P_DU_MAX QUADRUPLE_TANK_CTRL_P_DU_MAX
 #define RKCTL_DEFAULT_Q QUADRUPLE_TANK_CTRL_DEFAULT_Q
 #define RKCTL_DEFAULT_R QUADRUPLE_TANK_CTRL_DEFAULT_R
 #define RKCTL_DEFAULT_P0 QUADRUPLE_TANK_CTRL_DEFAULT_P0
@@ -118,6 +124,8 @@
 #define RKCTL_DEFAULT_LAM QUADRUPLE_TANK_CTRL_DEFAULT_LAM
 #define RKCTL_DEFAULT_U_LO QUADRUPLE_TANK_CTRL_DEFAULT_U_LO
 #define RKCTL_DEFAULT_U_HI QUADRUPLE_TANK_CTRL_DEFAULT_U_HI
+#define RKCTL_DEFAULT_Y_SCALE QUADRUPLE_TANK_CTRL_DEFAULT_Y_SCALE
+#define RKCTL_DEFAULT_DU_MAX QUADRUPLE_TANK_CTRL_DEFAULT_DU_MAX
 #define RKCTL_S_ILL_CONDITIONED QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED
 #define RKCTL_S_ALL_FINITE QUADRUPLE_TANK_CTRL_S_ALL_FINITE
 #define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */
@@ -146,7 +154,7 @@
  *   arg[4] m        2x1    [V]  measurements y[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K] (K = 1), k-major
- *   arg[7] p        34x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        38x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
  *   res[1] P        4x4    [(cm)^2]  EKF covariance P[n]
@@ -164,7 +172,7 @@
  *   arg[4] m        2x1    [V]  measurements y[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K] (K = 1), k-major
- *   arg[7] p        34x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        38x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
  *   res[1] P        4x4    [(cm)^2]  EKF covariance P[n]

@@ -25,7 +25,7 @@
 #define TTS_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define TTS_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define TTS_CTRL_TS 1.0 /* sample time [s] */
-#define TTS_CTRL_NP 30 /* length of the settings vector p */
+#define TTS_CTRL_NP 34 /* length of the settings vector p */
 #define TTS_CTRL_NSTATUS 12 /* length of the status output */
 
 /* Layout of the settings vector p (offset, then length): */
@@ -42,6 +42,8 @@
 #define TTS_CTRL_P_LAM 24 /* 2: move penalties lambda_r (> 0, eq. 37) [(m/(m^3/s))^2] */
 #define TTS_CTRL_P_U_LO 26 /* 2: input lower bounds (commands are clipped) [m^3/s] */
 #define TTS_CTRL_P_U_HI 28 /* 2: input upper bounds [m^3/s] */
+#define TTS_CTRL_P_W_Y 30 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(m)^2] */
+#define TTS_CTRL_P_DU_MAX 32 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [m^3/s per sample] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define TTS_CTRL_S_ILL_CONDITIONED 0
@@ -75,6 +77,8 @@
 #define TTS_CTRL_DEFAULT_LAM {42165.62658121099, 42165.62658121099}
 #define TTS_CTRL_DEFAULT_U_LO {0.0, 0.0}
 #define TTS_CTRL_DEFAULT_U_HI {0.0001, 0.0001}
+#define TTS_CTRL_DEFAULT_Y_SCALE {1.0, 1.0}
+#define TTS_CTRL_DEFAULT_DU_MAX {INFINITY, INFINITY}
 
 /*
  * Binding for the controller library embedded/rkctl_ctrl.h (one model per
@@ -104,6 +108,8 @@
 #define RKCTL_P_LAM TTS_CTRL_P_LAM
 #define RKCTL_P_U_LO TTS_CTRL_P_U_LO
 #define RKCTL_P_U_HI TTS_CTRL_P_U_HI
+#define RKCTL_P_W_Y TTS_CTRL_P_W_Y
+#define RKCTL_P_DU_MAX TTS_CTRL_P_DU_MAX
 #define RKCTL_DEFAULT_Q TTS_CTRL_DEFAULT_Q
 #define RKCTL_DEFAULT_R TTS_CTRL_DEFAULT_R
 #define RKCTL_DEFAULT_P0 TTS_CTRL_DEFAULT_P0
@@ -121,6 +127,8 @@
 #define RKCTL_DEFAULT_LAM TTS_CTRL_DEFAULT_LAM
 #define RKCTL_DEFAULT_U_LO TTS_CTRL_DEFAULT_U_LO
 #define RKCTL_DEFAULT_U_HI TTS_CTRL_DEFAULT_U_HI
+#define RKCTL_DEFAULT_Y_SCALE TTS_CTRL_DEFAULT_Y_SCALE
+#define RKCTL_DEFAULT_DU_MAX TTS_CTRL_DEFAULT_DU_MAX
 #define RKCTL_S_ILL_CONDITIONED TTS_CTRL_S_ILL_CONDITIONED
 #define RKCTL_S_ALL_FINITE TTS_CTRL_S_ALL_FINITE
 #define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */
@@ -149,7 +157,7 @@
  *   arg[4] m        3x1    [m]  measurements y[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
- *   arg[7] p        30x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        34x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
  *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
@@ -167,7 +175,7 @@
  *   arg[4] m        3x1    [m]  measurements y[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
- *   arg[7] p        30x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        34x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
  *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]

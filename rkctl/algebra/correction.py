@@ -1,22 +1,25 @@
 """Gauss-Newton correction term δu (paper eq. 37-42), shared by NARMA-L2 and GPC.
 
-With u held over the horizon (eq. 18), the objective (37)
+With u held over the horizon (eq. 18), the objective (37), with output weights
+w_q = 1/s_q² (s_q the output scale; the paper's objective has w = 1),
 
-    F(u) = Σ_k Σ_q (r_q[n+k] − ŷ_q[n+k](u))² + Σ_r λ_r (u_r − u_r[n−1])²
+    F(u) = Σ_k Σ_q w_q (r_q[n+k] − ŷ_q[n+k](u))² + Σ_r λ_r (u_r − u_r[n−1])²
 
-is the squared norm of ê (eq. 42) with Jacobian Jm = [−∂Ŷ/∂u; diag(√λ)].
+is the squared norm of ê (eq. 42) with Jacobian Jm = [−W^½ ∂Ŷ/∂u; diag(√λ)].
 One Gauss-Newton step (eq. 39-41) is
 
-    δu = −(JmᵀJm)⁻¹ Jmᵀ ê = (∂Ŷᵀ∂Ŷ + Λ)⁻¹ (∂Ŷᵀ(R − Ŷ) − Λ (u − u[n−1])),
+    δu = −(JmᵀJm)⁻¹ Jmᵀ ê = (∂ŶᵀW∂Ŷ + Λ)⁻¹ (∂ŶᵀW(R − Ŷ) − Λ (u − u[n−1])),
 
-where JmᵀJm is positive definite for λ > 0, so the solve never fails.
+where JmᵀJm is positive definite for λ > 0, so the solve never fails. An
+optional rate limit |u − u[n−1]| <= Δu_max is applied with the bounds, after
+each step (:func:`corrected_input`).
 """
 
 from __future__ import annotations
 
 from typing import Any, Callable, Sequence
 
-from rkctl.algebra.linalg import at_b, normal_equations, spd_solve
+from rkctl.algebra.linalg import at_b, normal_equations, spd_solve, weighted_normal_equations
 from rkctl.algebra.ops import Ops
 
 __all__ = ["gauss_newton_step", "objective", "clip", "corrected_input", "safe_command"]
@@ -35,6 +38,7 @@ def gauss_newton_step(
     K: int,
     ny: int,
     nu: int,
+    w_y: Sequence[Scalar] | None = None,
 ) -> list[Scalar]:
     """δu of eq. (41) at u from a ``predict_K`` kernel output.
 
@@ -48,12 +52,20 @@ def gauss_newton_step(
     r_preview : sequence (K·ny,)
         r[n+1..n+K], k-major [output units].
     lam : sequence (nu,)
-        Move penalties λ_r [(output unit / input unit)²].
+        Move penalties λ_r [(output unit / input unit)²; with weights: (1 / input unit)²].
+    w_y : sequence (ny,), optional
+        Output weights w_q = 1/s_q² [1/output unit²] (None: all 1, the paper's objective).
     """
     rows = K * ny
     Y, dY = pred[:rows], pred[rows:]
-    M = normal_equations(dY, rows, nu)
-    g = at_b(dY, [r_preview[i] - Y[i] for i in range(rows)], rows, nu)
+    e = [r_preview[i] - Y[i] for i in range(rows)]
+    if w_y is None:
+        M = normal_equations(dY, rows, nu)
+        g = at_b(dY, e, rows, nu)
+    else:
+        w = [w_y[i % ny] for i in range(rows)]  # rows are k-major: r[n+k], output q = i mod ny
+        M = weighted_normal_equations(dY, w, rows, nu)
+        g = at_b(dY, [w[i] * e[i] for i in range(rows)], rows, nu)
     for j in range(nu):
         M[j * nu + j] = M[j * nu + j] + lam[j]
         g[j] = g[j] - lam[j] * (u[j] - u_prev[j])
@@ -61,13 +73,14 @@ def gauss_newton_step(
     return du
 
 
-def objective(pred: Sequence[float], u: Sequence[float], u_prev: Sequence[float], r_preview: Sequence[float], lam: Sequence[float], K: int, ny: int) -> float:
-    """F(u) of eq. (37) from a ``predict_K`` output at u."""
+def objective(pred: Sequence[float], u: Sequence[float], u_prev: Sequence[float], r_preview: Sequence[float], lam: Sequence[float], K: int, ny: int,
+              w_y: Sequence[float] | None = None) -> float:
+    """F(u) of eq. (37) from a ``predict_K`` output at u (output weights ``w_y``: None for all 1)."""
     rows = K * ny
     f = 0.0
     for i in range(rows):
         e = r_preview[i] - pred[i]
-        f += e * e
+        f += e * e if w_y is None else w_y[i % ny] * e * e
     for j in range(len(u)):
         d = u[j] - u_prev[j]
         f += lam[j] * d * d
@@ -94,17 +107,24 @@ def corrected_input(
     hi: Sequence[float],
     ny: int,
     nu: int,
+    w_y: Sequence[Scalar] | None = None,
+    du_max: Sequence[Scalar] | None = None,
 ) -> tuple[list[Scalar], list[Scalar]]:
     """Gauss-Newton iterations from ``u_start``; returns (u[n], Σδu).
 
     Each iteration linearises at the current u, takes the step of eq. (41)
     and clips to the bounds; the first is exactly u[n] = clip(u_start + δu).
+    With ``du_max`` [input units] the bounds are narrowed to
+    [max(lo, u[n−1] − Δu_max), min(hi, u[n−1] + Δu_max)] (inf: no limit, the same bits).
     """
+    if du_max is not None:
+        lo = [ops.fmax(lo[j], u_prev[j] - du_max[j]) for j in range(nu)]
+        hi = [ops.fmin(hi[j], u_prev[j] + du_max[j]) for j in range(nu)]
     u = list(u_start)
     total = [0.0] * nu
     for _ in range(iterations):
         pred = predict_K(*x_hat, *u, *theta)
-        du = gauss_newton_step(ops, pred, u, u_prev, r_preview, lam, K, ny, nu)
+        du = gauss_newton_step(ops, pred, u, u_prev, r_preview, lam, K, ny, nu, w_y)
         total = [total[j] + du[j] for j in range(nu)]
         u = clip(ops, [u[j] + du[j] for j in range(nu)], lo, hi)
     return u, total

@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 from rkctl.algebra.ops import Ops
 
-__all__ = ["spd_solve", "normal_equations", "at_b", "is_identity"]
+__all__ = ["spd_solve", "normal_equations", "weighted_normal_equations", "at_b", "is_identity"]
 
 Scalar = Any
 
@@ -98,6 +98,26 @@ def normal_equations(J_cm: Sequence[Scalar], rows: int, cols: int) -> list[Scala
             s = ca_[0] * cb[0]
             for r in range(1, rows):
                 s = s + ca_[r] * cb[r]
+            out[a * cols + b] = s
+            out[b * cols + a] = s
+    return out
+
+
+def weighted_normal_equations(J_cm: Sequence[Scalar], w: Sequence[Scalar], rows: int, cols: int) -> list[Scalar]:
+    """JᵀWJ (cols x cols, flat) for a column-major ``rows x cols`` J and W = diag(w).
+
+    Each product is (w_r·J_ra)·J_rb, summed in the order of :func:`normal_equations`,
+    so with w = 1 the result equals JᵀJ to the last bit.
+    """
+    out = [0.0] * (cols * cols)
+    for a in range(cols):
+        ca_ = J_cm[a * rows:(a + 1) * rows]
+        wa = [w[r] * ca_[r] for r in range(rows)]
+        for b in range(a + 1):
+            cb = J_cm[b * rows:(b + 1) * rows]
+            s = wa[0] * cb[0]
+            for r in range(1, rows):
+                s = s + wa[r] * cb[r]
             out[a * cols + b] = s
             out[b * cols + a] = s
     return out

@@ -60,12 +60,13 @@ class UnclippedNarmaL2(NarmaL2Controller):
     def _compile(self) -> Callable[..., list[float]]:
         k = self.kernels
         lam, lo, hi, iters, K = self.lam, self.lo, self.hi, self.iterations, self.K
+        w_y, du_max = self.objective_terms()
 
         def build(tr: Tracer, x: list, th: list, up: list, r: list) -> list:
             u0 = [0.0] * k.nu if self.expand_about == "zero" else up
             ustar, ok_g = _raw_candidate(tr, k, x, th, u0, r[: k.ny])
             predict_K = k.traced(tr, f"predict_{K}")
-            u, du = corrected_input(tr.ops, predict_K, x, th, ustar, up, r, lam, K, iters, lo, hi, k.ny, k.nu)
+            u, du = corrected_input(tr.ops, predict_K, x, th, ustar, up, r, lam, K, iters, lo, hi, k.ny, k.nu, w_y, du_max)
             u, ok = safe_command(tr.ops, u, up, lo, hi)
             return [*u, *ustar, *du, 1 - ok_g, ok]
 

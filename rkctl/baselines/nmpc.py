@@ -45,7 +45,7 @@ import numpy as np
 
 from rkctl.control.base import ControlStep, as_initial_command
 
-from rkctl.settings import as_penalty
+from rkctl.settings import as_penalty, check_output_scales, check_rate_limits, default_output_scales
 from rkctl.model.kernels import Kernels
 from rkctl.settings import Tuning
 from rkctl.baselines.symbolic import SymbolicModel, symbolic_model
@@ -89,6 +89,10 @@ class NMPCController:
         IPOPT iteration limit per sample.
     model : SymbolicModel, optional
         An already rebuilt model (saves the rebuild and check).
+    y_scale : float or array_like (ny,), optional
+        Output scales of eq. (37), weights 1/s² [output units] (default as RK-NARMA-L2's).
+    du_max : float or array_like (nu,), optional
+        Rate limits |u[n] − u[n−1]| [input units per sample], as extra bounds (default: none).
 
     Attributes
     ----------
@@ -111,6 +115,8 @@ class NMPCController:
         tol: float = 1e-12,
         max_iter: int = 200,
         model: SymbolicModel | None = None,
+        y_scale: object = None,
+        du_max: object = None,
     ):
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or not 1 <= int(horizon) <= MAX_HORIZON:
             raise ValueError(f"horizon: NMPC prediction horizon must be an integer in 1..{MAX_HORIZON} [samples], got {horizon!r}")
@@ -122,6 +128,8 @@ class NMPCController:
         self.K = int(horizon)
         nu, ny = kernels.nu, kernels.ny
         self.lam = as_penalty(lam, nu, kernels.inputs)
+        self.y_scale = check_output_scales(default_output_scales(kernels.outputs) if y_scale is None else y_scale, kernels.outputs)
+        self.du_max = check_rate_limits(math.inf if du_max is None else du_max, kernels.inputs)
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
         self.u_prev: list[float] = as_initial_command(u_init, kernels)
         self.model = model if model is not None else symbolic_model(kernels)
@@ -156,7 +164,12 @@ class NMPCController:
 
     def _objective_expr(self, x: ca.SX, th: ca.SX, u: ca.SX, up: ca.SX, r: ca.SX) -> ca.SX:
         Y = self.model.predict_expr(x, u, th, self.K)
-        F = ca.sumsqr(r - Y)
+        if all(s == 1.0 for s in self.y_scale):  # the paper's objective, as it always was
+            F = ca.sumsqr(r - Y)
+        else:
+            ny = self.kernels.ny
+            w = ca.DM([1.0 / (self.y_scale[i % ny] ** 2) for i in range(self.K * ny)])
+            F = ca.dot(w, (r - Y) ** 2)
         for j in range(self.kernels.nu):
             F = F + self.lam[j] * (u[j] - up[j]) ** 2
         return F
@@ -193,14 +206,15 @@ class NMPCController:
             raise ValueError(f"r_preview: expected K*ny = {self.K * k.ny} values (r[n+1..n+{self.K}]), got {len(r_preview)}")
         up = list(self.u_prev)
         p = [*x_hat, *theta, *up, *r_preview]
-        sol = self._solver(x0=self._to_v(up), p=p, lbx=self._vlo, ubx=self._vhi)
+        vlo, vhi = self._box(up)
+        sol = self._solver(x0=self._to_v(up), p=p, lbx=vlo, ubx=vhi)
         st = self._solver.stats()
         v = [float(a) for a in np.asarray(sol["x"]).ravel()]
         fallback = not all(math.isfinite(a) for a in v)
         if fallback:
             u = [min(max(a, lo), hi) for a, lo, hi in zip(up, self.lo, self.hi)]
         else:
-            v = self._polish(v, p)
+            v = self._polish(v, p, vlo, vhi)
             u = self._to_u(v)
         F = self.objective(x_hat, theta, u, up, r_preview)
         self.stats = SolveStats(bool(st.get("success", False)), str(st.get("return_status", "")), int(st.get("iter_count", -1)), F)
@@ -212,7 +226,15 @@ class NMPCController:
         self.u_prev = u
         return u
 
-    def _polish(self, v: list[float], p: list[float]) -> list[float]:
+    def _box(self, up: Sequence[float]) -> tuple[list[float], list[float]]:
+        """The input box of this sample in scaled units: the bounds, narrowed by the rate limits around u[n−1]."""
+        if all(math.isinf(d) for d in self.du_max):
+            return self._vlo, self._vhi
+        lo = self._to_v([max(a, b - d) for a, b, d in zip(self.lo, up, self.du_max)])
+        hi = self._to_v([min(a, b + d) for a, b, d in zip(self.hi, up, self.du_max)])
+        return lo, hi
+
+    def _polish(self, v: list[float], p: list[float], lo: list[float], hi: list[float]) -> list[float]:
         """Projected Newton steps on IPOPT's answer (exact Hessian), kept only where F falls.
 
         IPOPT stops at its tolerance, and an interior-point iterate sits just
@@ -223,7 +245,6 @@ class NMPCController:
         rounding level of F without changing which minimiser IPOPT found.
         """
         nu = len(v)
-        lo, hi = self._vlo, self._vhi
         best = [min(max(a, l), h) for a, l, h in zip(v, lo, hi)]
         for j in range(nu):
             for b in (lo[j], hi[j]):
@@ -258,4 +279,4 @@ class NMPCController:
 def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> NMPCController:
     """Registry factory (:mod:`rkctl.control.registry`): NMPC with λ, K and the IPOPT tolerance of ``tuning``."""
     extra = {"tol": tuning.nmpc_tol} if tuning.nmpc_tol is not None else {}
-    return NMPCController(kernels, u_init=u_init, lam=tuning.lam, horizon=tuning.horizon, **extra)
+    return NMPCController(kernels, u_init=u_init, lam=tuning.lam, horizon=tuning.horizon, y_scale=tuning.y_scale, du_max=tuning.du_max, **extra)

@@ -55,7 +55,7 @@ import numpy as np
 
 from rkctl.control.base import ControlStep, as_initial_command
 from rkctl.model.kernels import Kernels
-from rkctl.settings import Tuning
+from rkctl.settings import Tuning, check_rate_limits
 from rkctl.baselines.symbolic import symbolic_model
 
 __all__ = ["FOPDT", "PITuning", "fit_fopdt", "linearise", "simc_tuning", "PIController"]
@@ -224,6 +224,9 @@ class PIController:
         u[−1] [input units]; the integrators start there (bumpless).
     tuning : PITuning
         Gains, e.g. from :func:`simc_tuning`.
+    du_max : float or array_like (nu,), optional
+        Rate limits |u[n] − u[n−1]| [input units per sample], applied with the
+        bounds (default: none). Output scales do not apply: a decentralised PI has no objective.
 
     Attributes
     ----------
@@ -237,7 +240,7 @@ class PIController:
 
     name = "pi"
 
-    def __init__(self, kernels: Kernels, *, u_init: object, tuning: PITuning):
+    def __init__(self, kernels: Kernels, *, u_init: object, tuning: PITuning, du_max: object = None):
         if kernels.ny != kernels.nu:
             raise ValueError(f"kernels: decentralised PI needs ny == nu; model '{kernels.model}' has ny={kernels.ny}, nu={kernels.nu}")
         self.kernels = kernels
@@ -245,6 +248,7 @@ class PIController:
         self.K = 1
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
         self.u_prev: list[float] = as_initial_command(u_init, kernels)
+        self.du_max = check_rate_limits(math.inf if du_max is None else du_max, kernels.inputs)
         self._integral: list[float] | None = None
         self._output = symbolic_model(kernels, check=False).output
         Ts = kernels.Ts
@@ -282,8 +286,9 @@ class PIController:
         if fallback:
             v = list(self.u_prev)
             self._integral = list(self.u_prev)
-        u = [min(max(v[j], self.lo[j]), self.hi[j]) for j in range(nu)]
-        if not fallback:
+        up, dm = self.u_prev, self.du_max  # the bounds, narrowed by the rate limit (inf: none)
+        u = [min(max(v[j], self.lo[j], up[j] - dm[j]), self.hi[j], up[j] + dm[j]) for j in range(nu)]
+        if not fallback:  # back-calculation also unwinds what the rate limit held back
             self._integral = [self._integral[j] + self._ki[j] * e[j] + self._kt[j] * (u[j] - v[j]) for j in range(nu)]
         self.last = ControlStep(
             tuple(u), tuple(v), tuple(u[j] - v[j] for j in range(nu)),
@@ -295,4 +300,5 @@ class PIController:
 
 def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> PIController:
     """Registry factory (:mod:`rkctl.control.registry`): SIMC PI tuned at (x0 [state units], u_init [input units], θ0)."""
-    return PIController(kernels, u_init=u_init, tuning=simc_tuning(kernels, x0, u_init, tuning.theta0, tau_c=tuning.pi_tau_c))
+    return PIController(kernels, u_init=u_init, tuning=simc_tuning(kernels, x0, u_init, tuning.theta0, tau_c=tuning.pi_tau_c),
+                        du_max=tuning.du_max)

@@ -18,7 +18,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser("codegen", help="generate C kernels for a plant file (or a shipped plant)")
     p.add_argument("plant", help="plant .py file or shipped plant name")
     p.add_argument("--out", default=None, help="output root (default: the generated/ folder)")
-    p.add_argument("--kmax", type=positive_int, default=None, help="largest prediction horizon [samples] (default 5)")
+    p.add_argument("--kmax", type=positive_int, default=None, help="largest prediction horizon [samples] (default: the plant file's kmax, else 5)")
     p.add_argument("--theta", nargs="+", default=None, help="uncertain parameter names (default: the plant's)")
     p.add_argument("--eps", type=float, default=None, help="smoothing width of the controller model [state units]")
     return p
@@ -26,12 +26,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
-    from rkctl.codegen import DEFAULT_KMAX, generate, load_plant
+    from rkctl.codegen import generate, load_plant
 
     from rkctl.model.store import generated_root
 
     root = check_writable_dir(Path(args.out) if args.out else generated_root(), "--out")
     plant = load_plant(args.plant)
-    out = generate(plant, root, theta=args.theta, eps=args.eps, kmax=args.kmax or DEFAULT_KMAX)
+    out = generate(plant, root, theta=args.theta, eps=args.eps, kmax=args.kmax)
     print(f"codegen: wrote {out}")
     return 0

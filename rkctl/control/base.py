@@ -12,11 +12,14 @@ both are reported in :class:`ControlStep`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from rkctl.algebra.correction import corrected_input, safe_command
-from rkctl.settings import TUNING_DEFAULTS, Tuning, as_penalty, check_iterations
+from rkctl.settings import (
+    TUNING_DEFAULTS, Tuning, as_penalty, check_iterations, check_output_scales, check_rate_limits, default_output_scales,
+)
 from rkctl.model.kernels import Kernels
 from rkctl.algebra.trace import Tracer, compile_traced
 from rkctl.model.checks import as_vector
@@ -88,17 +91,25 @@ class PredictiveController:
         Prediction horizon K [samples], 1..kmax (default 1, as in the paper's comparison).
     iterations : int
         Gauss-Newton iterations per sample (default 1).
+    y_scale : float or array_like (ny,), optional
+        Output scales of objective (37), weights 1/s² [output units] (default:
+        1 when the outputs share a unit, else their declared ranges).
+    du_max : float or array_like (nu,), optional
+        Rate limits |u[n] − u[n−1]| [input units per sample] (default: none).
     """
 
     name = "controller"
 
-    def __init__(self, kernels: Kernels, *, u_init: object, lam: object, horizon: int = TUNING_DEFAULTS["horizon"], iterations: int = TUNING_DEFAULTS["iterations"]):
+    def __init__(self, kernels: Kernels, *, u_init: object, lam: object, horizon: int = TUNING_DEFAULTS["horizon"],
+                 iterations: int = TUNING_DEFAULTS["iterations"], y_scale: object = None, du_max: object = None):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         self.kernels = kernels
         self.K = kernels.check_horizon(horizon)
         self.iterations = check_iterations(iterations)
         self.lam = as_penalty(lam, kernels.nu, kernels.inputs)
+        self.y_scale = check_output_scales(default_output_scales(kernels.outputs) if y_scale is None else y_scale, kernels.outputs)
+        self.du_max = check_rate_limits(math.inf if du_max is None else du_max, kernels.inputs)
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
         self.u_prev: list[float] = as_initial_command(u_init, kernels)
         self._raw: list[float] | None = None
@@ -117,12 +128,23 @@ class PredictiveController:
         u_init : array_like (nu,)
             u[−1] [input units].
         """
-        return cls(kernels, u_init=u_init, lam=tuning.lam, horizon=tuning.horizon, iterations=tuning.iterations, **cls._extra(tuning))
+        return cls(kernels, u_init=u_init, lam=tuning.lam, horizon=tuning.horizon, iterations=tuning.iterations,
+                   y_scale=tuning.y_scale, du_max=tuning.du_max, **cls._extra(tuning))
 
     @staticmethod
     def _extra(tuning: Tuning) -> dict[str, Any]:
         """Settings only this controller has (none here)."""
         return {}
+
+    def objective_terms(self) -> tuple[list[float] | None, list[float] | None]:
+        """(output weights 1/s² [1/output unit²], rate limits [input units]) to trace, None where trivial.
+
+        All-1 weights and no rate limit leave the paper's objective: it is then
+        traced without them, which gives the same bits as with them.
+        """
+        w_y = None if all(s == 1.0 for s in self.y_scale) else [1.0 / (s * s) for s in self.y_scale]
+        du_max = None if all(math.isinf(d) for d in self.du_max) else list(self.du_max)
+        return w_y, du_max
 
     def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
         """Where the correction starts: (u_start, G ill-conditioned flag); traced."""
@@ -133,11 +155,12 @@ class PredictiveController:
         k = self.kernels
         nx, nu, ny, nth, K = k.nx, k.nu, k.ny, k.ntheta, self.K
         lam, lo, hi, iters = self.lam, self.lo, self.hi, self.iterations
+        w_y, du_max = self.objective_terms()
 
         def build(tr: Tracer, x: list, th: list, up: list, r: list) -> list:
             ustar, ill = self._start(tr, x, th, up, r)
             predict_K = k.traced(tr, f"predict_{K}")
-            u, du = corrected_input(tr.ops, predict_K, x, th, ustar, up, r, lam, K, iters, lo, hi, ny, nu)
+            u, du = corrected_input(tr.ops, predict_K, x, th, ustar, up, r, lam, K, iters, lo, hi, ny, nu, w_y, du_max)
             u, ok = safe_command(tr.ops, u, up, lo, hi)
             return [*u, *ustar, *du, ill, ok]
 

@@ -188,6 +188,7 @@ class FusedController:
             out[name] = v[name][0]
         for name in ("theta_lo", "theta_hi", "lam", "u_lo", "u_hi"):
             out[name] = v[name]
+        out["y_scale"], out["du_max"] = t.y_scale, v["du_max"]
         return out
 
     @property

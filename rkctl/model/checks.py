@@ -71,6 +71,6 @@ def check_horizon(K: object, kmax: int, model: str) -> int:
     if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or not 1 <= int(K) <= kmax:
         raise ValueError(
             f"K: prediction horizon must be an integer in 1..{kmax} [samples] "
-            f"(the generated kernels of '{model}'; regenerate with --kmax for more), got {K!r}"
+            f"(the generated kernels of '{model}'; for more, declare kmax in the plant file or regenerate with rkctl codegen --kmax), got {K!r}"
         )
     return int(K)

@@ -115,7 +115,7 @@ class FusedInfo:
     horizon, iterations, expand_about
         What the steps were generated for (fixed in the C).
     defaults : dict
-        Default values of the C parameter struct, by field.
+        Default values of the C parameter struct, by field (floats; inf and NaN restored).
     """
 
     functions: Mapping[str, str]
@@ -273,7 +273,7 @@ class Manifest:
             functions={k: str(v["symbol"]) for k, v in info["functions"].items()},
             params=tuple(info["params"]), status=tuple(info["status"]),
             horizon=int(info["horizon"]), iterations=int(info["iterations"]), expand_about=str(info["expand_about"]),
-            defaults=info.get("defaults", {}),
+            defaults={k: [float(v) for v in vals] for k, vals in info.get("defaults", {}).items()},  # "inf"/"nan" in JSON
         )
 
     def source_bytes(self) -> dict[str, bytes]:
