@@ -1,30 +1,78 @@
 """Build generated C into a shared library, cached by content hash (acados-style).
 
-Step two of generate / build / load. The cache key is the manifest's content
-hash (recomputed from the sources, see :meth:`Manifest.verify`) together with
-the compiler and flags, so a library is rebuilt exactly when something that
-goes into it changes, and a stale library is never loaded.
+Step two of generate / build / load. A library is looked up, in order:
+
+1. **prebuilt**, next to the sources: a wheel carries the compiled libraries of
+   the shipped plants and a ``prebuilt.json`` naming the content hash, flags and
+   platform they were built for (written by :func:`prebuild_model` at
+   wheel-build time). Used when all three match; no compiler is involved.
+2. **the cache** (:func:`cache_root`): ``<model>-<group>-<key>/<compiler>/``,
+   where ``key`` hashes the manifest's content hash (recomputed from the
+   sources, see :meth:`Manifest.verify`), the group and the flags, and
+   ``<compiler>`` hashes the compiler's identity (the first line of
+   ``cc --version``; never its path). A warm entry is used without looking for
+   a compiler at all; if several compilers have built the same sources, the
+   newest build is used (``rkctl cache clear`` to start over).
+3. **a build**: only now is the compiler looked up (``$CC``, which may be a
+   command with arguments such as ``ccache gcc``, else cc, gcc, clang on PATH)
+   and run.
+
+A library is rebuilt exactly when something that goes into it changes, and a
+stale library is never loaded. The compiler runs in the source folder on the
+bare file name, so no absolute path ends up in the library.
 
 Flags: ``-O3 -fno-math-errno``. Never ``-ffast-math``: linked into a shared
 library it sets flush-to-zero for the whole Python process.
+
+This module imports nothing but the standard library at module level: the
+wheel build (``setup.py``) loads it by file path, before rkctl's dependencies
+are installed.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import os
+import shlex
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
+import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Mapping, Sequence
 
-from rkctl.model.manifest import Manifest
+if TYPE_CHECKING:
+    from rkctl.model.manifest import Manifest
 
-__all__ = ["CFLAGS", "CompilerNotFoundError", "BuildError", "find_compiler", "cache_root", "build_library"]
+__all__ = [
+    "CFLAGS",
+    "CompilerNotFoundError",
+    "BuildError",
+    "compiler_command",
+    "compiler_identity",
+    "find_compiler",
+    "cache_root",
+    "cache_key",
+    "build_library",
+    "compile_library",
+    "prebuilt_library",
+    "prebuild_model",
+    "PREBUILT_NAME",
+    "BUILD_INFO_NAME",
+    "LIB_SUFFIX",
+]
 
 CFLAGS: tuple[str, ...] = ("-std=c99", "-O3", "-fno-math-errno", "-fPIC", "-shared")
-_SUFFIX = ".dylib" if sys.platform == "darwin" else ".so"
+LIB_SUFFIX = ".dylib" if sys.platform == "darwin" else ".so"
+#: Written next to the sources of a model whose libraries were compiled at wheel-build time.
+PREBUILT_NAME = "prebuilt.json"
+#: Written next to each cached library: model, group, content hash, compiler identity, command.
+BUILD_INFO_NAME = "build.json"
+PREBUILT_FORMAT = 1
+_DEFAULT_COMPILERS = ("cc", "gcc", "clang")
 
 
 class CompilerNotFoundError(RuntimeError):
@@ -35,18 +83,64 @@ class BuildError(RuntimeError):
     """The C compiler failed on the generated sources."""
 
 
-def find_compiler() -> str:
-    """The C compiler to use: ``$CC`` if set, else the first of cc, gcc, clang on PATH."""
-    env = os.environ.get("CC")
-    candidates = [env] if env else ["cc", "gcc", "clang"]
-    for cand in candidates:
-        path = shutil.which(cand)
-        if path:
-            return path
+def compiler_command(environ: Mapping[str, str] | None = None) -> list[str]:
+    """The C compiler as an argument list: ``$CC`` if set, else the first of cc, gcc, clang on PATH.
+
+    ``$CC`` may hold a command with arguments (``ccache gcc``, ``gcc -m32``); it
+    is split like a shell would, and its first word is resolved on PATH.
+
+    Raises
+    ------
+    CompilerNotFoundError
+        ``$CC`` names no program, or none of cc, gcc, clang is on PATH.
+    """
+    env = os.environ if environ is None else environ
+    cc = env.get("CC", "").strip()
+    path = env.get("PATH")
+    if cc:
+        try:
+            words = shlex.split(cc)
+        except ValueError as exc:
+            raise CompilerNotFoundError(f"CC={cc!r} is not a valid command ({exc})") from None
+        prog = shutil.which(words[0], path=path)
+        if prog:
+            return [prog, *words[1:]]
+        raise CompilerNotFoundError(
+            f"no C compiler found: $CC={cc!r} but {words[0]!r} is not an executable on PATH; "
+            "install one (e.g. 'apt install gcc') or set CC to build the generated kernels"
+        )
+    for cand in _DEFAULT_COMPILERS:
+        prog = shutil.which(cand, path=path)
+        if prog:
+            return [prog]
     raise CompilerNotFoundError(
-        "no C compiler found (looked for " + (f"$CC={env}" if env else "cc, gcc, clang") + " on PATH); "
+        "no C compiler found (looked for cc, gcc, clang on PATH); "
         "install one (e.g. 'apt install gcc') or set CC to build the generated kernels"
     )
+
+
+def find_compiler() -> str:
+    """The compiler program (first word of :func:`compiler_command`); kept for callers that want one path."""
+    return compiler_command()[0]
+
+
+def compiler_identity(cmd: Sequence[str]) -> str:
+    """The first line ``cmd --version`` prints, e.g. ``gcc (Debian 12.2.0-14) 12.2.0``.
+
+    This, not the compiler's path, goes into the cache key: ``/usr/bin/gcc``,
+    ``gcc`` and ``ccache gcc`` are one compiler; gcc 12 and gcc 14 are two.
+    """
+    try:
+        proc = subprocess.run([*cmd, "--version"], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise CompilerNotFoundError(f"C compiler {shlex.join(cmd)!r} does not run: {exc}") from None
+    lines = [ln.strip() for ln in (proc.stdout or proc.stderr).splitlines() if ln.strip()]
+    if proc.returncode != 0 or not lines:
+        raise CompilerNotFoundError(
+            f"C compiler {shlex.join(cmd)!r} is not working ('--version' exited with {proc.returncode}: "
+            f"{(proc.stderr or proc.stdout).strip()[:200]})"
+        )
+    return lines[0]
 
 
 def cache_root() -> Path:
@@ -57,15 +151,98 @@ def cache_root() -> Path:
     return Path(base) / "rkctl"
 
 
-def build_library(manifest: Manifest, group: str = "kernels", cache_dir: Path | None = None) -> Path:
-    """Compile one source group of a generated model, or reuse the cached library.
+def cache_key(content_hash: str, group: str, cflags: Sequence[str] = CFLAGS) -> str:
+    """Hash of what goes into a library besides the compiler: the sources (content hash), group and flags."""
+    return hashlib.sha256("\0".join([content_hash, group, *cflags]).encode()).hexdigest()[:20]
+
+
+def _compiler_dir(identity: str, cmd: Sequence[str] = ()) -> str:
+    """Cache sub-folder of one compiler: its identity and any options in ``$CC`` (``gcc -m32`` is not ``gcc``).
+
+    Words of ``$CC`` that are not options (the ``gcc`` of ``ccache gcc``) are
+    not part of it: the identity already names the compiler that runs.
+    """
+    options = [w for w in list(cmd)[1:] if w.startswith("-")]
+    return hashlib.sha256("\0".join([identity, *options]).encode()).hexdigest()[:12]
+
+
+def _library_name(manifest: "Manifest", group: str) -> str:
+    return f"lib{Path(manifest.raw['sources'][group]['c']).stem}{LIB_SUFFIX}"
+
+
+def _platform() -> str:
+    return sysconfig.get_platform()
+
+
+def compile_library(cmd: Sequence[str], directory: Path, c_file: str, out: Path, cflags: Sequence[str] = CFLAGS) -> Path:
+    """Compile ``directory/c_file`` into the shared library ``out`` (atomically: temp file, then rename).
+
+    The compiler runs in ``directory`` on the bare file name, so the library
+    does not depend on where the sources lie. Concurrent builds (pytest -n,
+    two notebooks) never see a half-written library.
+    """
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".build-", suffix=LIB_SUFFIX, dir=out.parent)
+    os.close(fd)
+    full = [*cmd, *cflags, "-I.", c_file, "-o", tmp, "-lm"]
+    try:
+        try:
+            proc = subprocess.run(full, cwd=directory, capture_output=True, text=True)
+        except OSError as exc:
+            raise CompilerNotFoundError(f"C compiler {shlex.join(cmd)!r} does not run: {exc}") from None
+        if proc.returncode != 0:
+            raise BuildError(f"compiling {Path(directory) / c_file} failed ({shlex.join(full)}):\n{proc.stderr.strip()}")
+        os.chmod(tmp, 0o755)
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return out
+
+
+def prebuilt_library(manifest: "Manifest", group: str, content_hash: str) -> Path | None:
+    """The library compiled at wheel-build time for exactly these sources, flags and platform, if any."""
+    info_path = manifest.directory / PREBUILT_NAME
+    if not info_path.is_file():
+        return None
+    try:
+        info = json.loads(info_path.read_text())
+    except (OSError, ValueError):
+        return None
+    if (
+        info.get("format") != PREBUILT_FORMAT
+        or info.get("content_hash") != content_hash
+        or info.get("cflags") != list(CFLAGS)
+        or info.get("platform") != _platform()
+    ):
+        return None
+    name = (info.get("libraries") or {}).get(group)
+    lib = manifest.directory / name if name else None
+    return lib if lib is not None and lib.is_file() else None
+
+
+def _cached_library(entry: Path, lib_name: str) -> Path | None:
+    """The newest library of a cache entry (any compiler), without looking for a compiler."""
+    try:
+        libs = [p / lib_name for p in entry.iterdir() if (p / lib_name).is_file()]
+    except FileNotFoundError:
+        return None
+    if not libs:
+        return None
+    return max(libs, key=lambda p: (p.stat().st_mtime_ns, str(p)))
+
+
+def build_library(manifest: "Manifest", group: str = "kernels", cache_dir: Path | None = None) -> Path:
+    """Compile one source group of a generated model, or reuse the prebuilt or cached library.
 
     Parameters
     ----------
     manifest : Manifest
         The generated model.
     group : str
-        ``"kernels"`` (controller model) or ``"plant"`` (true-plant simulator).
+        ``"kernels"`` (controller model), ``"plant"`` (true-plant simulator) or
+        ``"controller"`` (fused step).
     cache_dir : Path, optional
         Cache root (default :func:`cache_root`).
 
@@ -73,31 +250,76 @@ def build_library(manifest: Manifest, group: str = "kernels", cache_dir: Path | 
     -------
     Path
         The shared library.
+
+    Raises
+    ------
+    CompilerNotFoundError
+        The library must be built and no C compiler was found (never raised
+        for a prebuilt or cached library).
+    BuildError
+        The compiler failed.
     """
     sources = manifest.raw["sources"]
     if group not in sources:
         raise ValueError(f"group: model '{manifest.model}' has no source group {group!r} (has {', '.join(sources)})")
     digest = manifest.verify()
-    cc = find_compiler()
-    key = hashlib.sha256("\0".join([digest, group, cc, *CFLAGS]).encode()).hexdigest()[:20]
+    pre = prebuilt_library(manifest, group, digest)
+    if pre is not None:
+        return pre
     root = Path(cache_dir) if cache_dir is not None else cache_root()
-    out_dir = root / f"{manifest.model}-{key}"
-    lib = out_dir / f"lib{Path(sources[group]['c']).stem}{_SUFFIX}"
-    if lib.is_file():
+    entry = root / f"{manifest.model}-{group}-{cache_key(digest, group)}"
+    lib_name = _library_name(manifest, group)
+    hit = _cached_library(entry, lib_name)
+    if hit is not None:
+        return hit
+    # A miss: only now is a compiler needed.
+    cmd = compiler_command()
+    identity = compiler_identity(cmd)
+    out_dir = entry / _compiler_dir(identity, cmd)
+    lib = out_dir / lib_name
+    if lib.is_file():  # built meanwhile by another process
         return lib
-    out_dir.mkdir(parents=True, exist_ok=True)
-    src = manifest.directory / sources[group]["c"]
-    # Compile to a private temporary name, then rename: concurrent builds
-    # (pytest -n, two notebooks) never see a half-written library.
-    fd, tmp = tempfile.mkstemp(prefix=".build-", suffix=_SUFFIX, dir=out_dir)
-    os.close(fd)
-    cmd = [cc, *CFLAGS, f"-I{manifest.directory}", str(src), "-o", tmp, "-lm"]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise BuildError(f"compiling {src} failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
-        os.replace(tmp, lib)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    compile_library(cmd, manifest.directory, sources[group]["c"], lib)
+    info = {
+        "model": manifest.model, "group": group, "content_hash": digest, "cflags": list(CFLAGS),
+        "compiler": identity, "command": shlex.join(cmd), "source": str(manifest.directory / sources[group]["c"]),
+        "built": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    _write_atomic(out_dir / BUILD_INFO_NAME, json.dumps(info, indent=2, sort_keys=True) + "\n")
     return lib
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=".info-", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def prebuild_model(manifest: "Manifest", cmd: Sequence[str] | None = None) -> dict:
+    """Compile every source group of a model next to its sources and write ``prebuilt.json``.
+
+    Used at wheel-build time (``setup.py``) on the copy of a shipped model in
+    the build tree; :func:`build_library` then finds these libraries without a
+    compiler. The output depends only on the sources, the flags and the
+    compiler (no paths, no time stamps), so a rebuild gives the same bytes.
+
+    Returns
+    -------
+    dict
+        The ``prebuilt.json`` content.
+    """
+    digest = manifest.verify()
+    cmd = list(cmd) if cmd is not None else compiler_command()
+    identity = compiler_identity(cmd)
+    libs: dict[str, str] = {}
+    for group in sorted(manifest.raw["sources"]):
+        name = _library_name(manifest, group)
+        compile_library(cmd, manifest.directory, manifest.raw["sources"][group]["c"], manifest.directory / name)
+        libs[group] = name
+    info = {
+        "format": PREBUILT_FORMAT, "model": manifest.model, "content_hash": digest, "cflags": list(CFLAGS),
+        "platform": _platform(), "compiler": identity, "libraries": libs,
+    }
+    (manifest.directory / PREBUILT_NAME).write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
+    return info
