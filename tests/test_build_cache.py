@@ -1,4 +1,4 @@
-"""Building kernels (issue 12): a compiler only on a cache miss, the cache key, prebuilt libraries, (the cache list/clear functions: rkctl.model.cache)."""
+"""Building kernels (issue 12): a compiler only on a cache miss, the cache key, prebuilt libraries, rkctl cache list/clear."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import pytest
 
 import rkctl
 from rkctl.model import build as B
+from rkctl.model.cache import cache_entries, clear_cache
 from rkctl.model.manifest import read_manifest
 from tests.conftest import GENERATED
 
@@ -42,7 +43,7 @@ def test_warm_cache_needs_no_compiler(tmp_path, monkeypatch, cc):
     cache = tmp_path / "cache"
     cfg = RunConfig(model="tts", controller="narma-l2", case="nominal", steps=20, mode="fused")
     ref = run_closed_loop(cfg, cache_dir=cache)  # builds kernels, plant and controller
-    assert {p.name.split("-")[1] for p in cache.iterdir()} == {"kernels", "plant", "controller"}
+    assert {e.group for e in cache_entries(cache)} == {"kernels", "plant", "controller"}
     empty = tmp_path / "empty-bin"
     empty.mkdir()
     monkeypatch.setenv("CC", "/nonexistent")
@@ -95,7 +96,7 @@ def test_cache_key_is_content_flags_and_compiler_identity_not_path(tmp_path, mon
     monkeypatch.setenv("CC", cc)
     assert B.build_library(man, cache_dir=cache) == lib_other
     # ... another compiler builds its own entry when the cache misses
-    shutil.rmtree(cache)
+    clear_cache(cache)
     lib_cc = B.build_library(man, cache_dir=cache)
     assert lib_cc.parent.name == B._compiler_dir(B.compiler_identity([cc])) != lib_other.parent.name
 
@@ -135,3 +136,33 @@ def test_prebuilt_libraries_are_used_without_compiler_or_cache(tmp_path, monkeyp
         (model / B.PREBUILT_NAME).write_text(json.dumps(bad))
         with pytest.raises(B.CompilerNotFoundError):
             rkctl.load(model, cache_dir=cache)
+
+
+# -- rkctl cache list / clear ----------------------------------------------------------------
+def test_cache_entries_and_clear(tmp_path, cc):
+    cache = tmp_path / "cache"
+    assert cache_entries(cache) == [] and clear_cache(cache) == []
+    for model, group in (("tts", "kernels"), ("tts", "plant"), ("quadruple_tank", "kernels")):
+        B.build_library(read_manifest(GENERATED / model), group, cache_dir=cache)
+    (cache / "tts-0123456789abcdef0123").mkdir()  # a library of an older rkctl (no compiler level)
+    (cache / "tts-0123456789abcdef0123" / "libtts.so").write_bytes(b"old")
+    (cache / "notes.txt").write_text("not rkctl's")  # a stranger's file in the cache root
+    (cache / "unrelated").mkdir()
+    entries = cache_entries(cache)
+    assert [(e.model, e.group) for e in entries] == [("quadruple_tank", "kernels"), ("tts", "?"), ("tts", "kernels"), ("tts", "plant")]
+    ident = B.compiler_identity([cc])
+    assert all(e.compiler == ident for e in entries if e.group != "?") and all(e.size > 0 and e.path.is_file() for e in entries)
+    gone = clear_cache(cache, model="tts")
+    assert {(e.model, e.group) for e in gone} == {("tts", "?"), ("tts", "kernels"), ("tts", "plant")}
+    assert [(e.model, e.group) for e in cache_entries(cache)] == [("quadruple_tank", "kernels")]
+    assert len(clear_cache(cache)) == 1 and cache_entries(cache) == []
+    assert (cache / "notes.txt").is_file() and (cache / "unrelated").is_dir()  # only cache entries are removed
+
+
+def test_default_cache_root_honours_the_environment(tmp_path, monkeypatch):
+    monkeypatch.delenv("RKCTL_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert B.cache_root() == tmp_path / "xdg" / "rkctl"
+    assert cache_entries() == []
+    monkeypatch.setenv("RKCTL_CACHE_DIR", str(tmp_path / "mine"))
+    assert B.cache_root() == tmp_path / "mine"
