@@ -109,10 +109,10 @@ def test_load_by_name_from_the_generated_dir_and_plant_files_are_not_models(tmp_
     plant = thermal_row(tmp_path, 1, 1)
     assert main(["codegen", str(plant), "--kmax", "1"]) == 0  # no --out: into $RKCTL_GENERATED_DIR
     assert (tmp_path / "models" / "thermal_row" / "manifest.json").is_file()
-    assert rkctl.available_models() == ["thermal_row"]
+    assert rkctl.available_models() == ["quadruple_tank", "thermal_row", "tts"]  # $RKCTL_GENERATED_DIR's and the shipped ones
     assert rkctl.load("thermal_row", cache_dir=cache_dir).nx == 1
     capsys.readouterr()
-    assert main(["models"]) == 0 and capsys.readouterr().out.split() == ["thermal_row"]
+    assert main(["models"]) == 0 and capsys.readouterr().out.split() == ["quadruple_tank", "thermal_row", "tts"]
     with pytest.raises(ValueError, match=r"is a plant declaration, not a generated model; generate it first with 'rkctl codegen"):
         rkctl.load(plant)
 

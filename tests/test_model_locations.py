@@ -1,0 +1,58 @@
+"""Where models and rkctl's files live: checkout, installed package, user folder (issue 12)."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from rkctl.model import store
+from tests.conftest import GENERATED, REPO
+
+# -- where models live ------------------------------------------------------------------------
+def test_model_locations_in_a_checkout(tmp_path, monkeypatch):
+    monkeypatch.delenv("RKCTL_GENERATED_DIR", raising=False)
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    assert store.default_codegen_root() == REPO / "generated"
+    assert store.user_models_dir() == tmp_path / "data" / "rkctl" / "models"
+    assert store.model_search_path() == [REPO / "generated", tmp_path / "data" / "rkctl" / "models"]
+    user = store.user_models_dir() / "mine"
+    shutil.copytree(GENERATED / "tts", user)
+    assert store.find_model("mine") == user and "mine" in store.available_models()
+    assert store.find_model("tts") == REPO / "generated" / "tts"
+    monkeypatch.setenv("RKCTL_GENERATED_DIR", str(tmp_path / "env"))
+    assert store.default_codegen_root() == tmp_path / "env"
+    assert store.model_search_path() == [tmp_path / "env", REPO / "generated"]  # replaces the user folder, not the shipped models
+    with pytest.raises(ValueError, match="unknown model 'mine'"):
+        store.find_model("mine")
+
+
+def test_model_locations_when_installed(tmp_path, monkeypatch):
+    """As in a wheel: no checkout, the shipped models in rkctl/_data; codegen goes to the user folder."""
+    site = tmp_path / "site-packages" / "rkctl" / "_data"
+    shutil.copytree(GENERATED / "tts", site / "generated" / "tts")
+    monkeypatch.setattr(store, "checkout_root", lambda: None)
+    monkeypatch.setattr(store, "package_data_dir", lambda: site)
+    monkeypatch.delenv("RKCTL_GENERATED_DIR", raising=False)
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    user = tmp_path / "data" / "rkctl" / "models"
+    assert store.shipped_models_dir() == site / "generated"
+    assert store.default_codegen_root() == user and "site-packages" not in str(store.default_codegen_root())
+    assert store.model_search_path() == [user, site / "generated"]
+    assert store.find_model("tts") == site / "generated" / "tts" and store.available_models() == ["tts"]
+    shutil.copytree(GENERATED / "tts", user / "tts")  # the user regenerated tts: theirs wins
+    assert store.find_model("tts") == user / "tts"
+
+
+def test_user_data_dir_per_platform(monkeypatch, tmp_path):
+    from rkctl import resources
+
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.delenv("XDG_DATA_HOME", raising=False)
+    monkeypatch.setattr(resources.sys, "platform", "linux")
+    assert resources.user_data_dir() == tmp_path / ".local" / "share" / "rkctl"
+    monkeypatch.setattr(resources.sys, "platform", "darwin")
+    assert resources.user_data_dir() == tmp_path / "Library" / "Application Support" / "rkctl"
+    monkeypatch.setattr(resources.sys, "platform", "win32")
+    monkeypatch.setenv("LOCALAPPDATA", str(tmp_path / "AppData" / "Local"))
+    assert resources.user_data_dir() == tmp_path / "AppData" / "Local" / "rkctl"
