@@ -1,0 +1,355 @@
+"""``rkctl export-c``: everything a firmware project needs from one model, in one folder.
+
+:func:`export_c` writes, for a generated model (shipped or the user's):
+
+- ``<model>_ctrl.c/.h``: the fused controller step (``codegen/fused.py``);
+- ``rkctl_ctrl.c/.h``: the static-memory controller library (``embedded/``);
+- ``<model>.c/.h``: the separate kernels (RK4 step, Jacobians, predictions) and
+  ``<model>_plant.c/.h``: the exact plant simulator, neither needed in firmware;
+- ``manifest.json``: names, units, bounds, tuning;
+- ``Makefile``: ``lib<model>_ctrl.a`` for the host, or with
+  ``CROSS=arm-none-eabi-`` for a Cortex-M4, and a closed-loop example program;
+- ``example.c``: the controller against the simulated plant over the model's
+  first scenario;
+- ``README.md``: the API, the units and the memory footprint.
+
+It needs no checkout and no compiler: the sources come from the installed
+package (``rkctl/_data``) or the checkout, the templates from
+``rkctl/deploy/templates``. The output depends only on the model and this
+version of rkctl.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from rkctl.model.manifest import Manifest
+from rkctl.model.store import load_manifest
+from rkctl.resources import resource_dir
+
+__all__ = ["export_c", "ram_bytes", "ABIS", "EXPORTED_FILES"]
+
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+EMBEDDED_FILES = ("rkctl_ctrl.h", "rkctl_ctrl.c")
+#: Files written besides the model's generated sources (see :func:`export_c`).
+EXPORTED_FILES = ("Makefile", "README.md", "example.c", "manifest.json", *EMBEDDED_FILES)
+
+
+@dataclass(frozen=True)
+class Abi:
+    """Sizes and alignments (bytes) of the C types in the controller struct."""
+
+    name: str
+    pointer: int
+    ulong: int
+    long_long_align: int
+
+
+#: Cortex-M4 (AAPCS, ILP32) and a 64-bit host (LP64: x86-64, AArch64).
+ABIS = {"cortex-m4": Abi("Cortex-M4", 4, 4, 8), "host64": Abi("64-bit host (LP64)", 8, 8, 8)}
+
+
+def _align(offset: int, a: int) -> int:
+    return (offset + a - 1) // a * a
+
+
+def _struct(fields: Sequence[tuple[int, int, int]]) -> tuple[int, int]:
+    """(size, align) of a C struct of (element size, element align, count) members, in order."""
+    off, al = 0, 1
+    for size, align, count in fields:
+        off = _align(off, align) + size * count
+        al = max(al, align)
+    return _align(off, al), al
+
+
+def _sizes(man: Manifest) -> dict[str, int]:
+    """The RKCTL_* sizes of the generated header: NX .. NSTATUS and the work sizes SZ_* (largest over the steps)."""
+    header = (man.directory / man.raw["sources"]["controller"]["h"]).read_text()
+    prefix = f"{man.model.upper()}_CTRL_"
+    out = {}
+    for key in ("NX", "NU", "NY", "NM", "NTHETA", "K", "NP", "NSTATUS"):
+        m = re.search(rf"^#define {prefix}{key} (\d+)", header, re.M)
+        if not m:
+            raise ValueError(f"{man.directory}: {prefix}{key} not found in the generated controller header; regenerate the model")
+        out[key] = int(m.group(1))
+    for sz in ("ARG", "RES", "IW", "W"):
+        vals = [int(v) for v in re.findall(rf"^#define {man.model}_ctrl_\w+_SZ_{sz} (\d+)", header, re.M)]
+        if not vals:
+            raise ValueError(f"{man.directory}: no _SZ_{sz} in the generated controller header; regenerate the model")
+        out[f"SZ_{sz}"] = max(vals)
+    return out
+
+
+def ram_bytes(model: str | os.PathLike | Manifest, real: str = "double", abi: str = "cortex-m4") -> int:
+    """``sizeof(<model>_ctrl)``: all the RAM the controller takes (the struct of embedded/rkctl_ctrl.h).
+
+    Computed from the generated sizes with the C layout rules of ``abi``
+    (:data:`ABIS`); the tests compare it with the compilers' ``sizeof``.
+
+    Parameters
+    ----------
+    model : name, folder or Manifest
+    real : {"double", "float"}
+        ``casadi_real``.
+    abi : {"cortex-m4", "host64"}
+    """
+    man = model if isinstance(model, Manifest) else load_manifest(model)
+    if real not in ("double", "float"):
+        raise ValueError(f"real: expected double or float, got {real!r}")
+    if abi not in ABIS:
+        raise ValueError(f"abi: expected one of {', '.join(ABIS)}, got {abi!r}")
+    a, n = ABIS[abi], _sizes(man)
+    r = 8 if real == "double" else 4
+    R = (r, r)
+    nx, nu, nm, nth = n["NX"], n["NU"], n["NM"], n["NTHETA"]
+    diag = _struct([(*R, nu), (*R, nu), (1, 1, nm), (1, 1, nth), (4, 4, 1)])
+    size, _ = _struct([
+        (*R, nx), (*R, nx * nx), (*R, nth), (*R, nu), (a.ulong, a.ulong, 1),  # x_hat P theta u_prev samples
+        (diag[0], diag[1], 1), (*R, nm), (a.ulong, a.ulong, 1),  # last mask ready
+        (*R, n["NP"]), (*R, 1), (*R, nx), (*R, nx * nx), (*R, nth), (*R, nu), (*R, n["NSTATUS"]),  # p first out_*
+        (a.pointer, a.pointer, n["SZ_ARG"]), (a.pointer, a.pointer, n["SZ_RES"]),
+        (8, a.long_long_align, n["SZ_IW"] + 1), (*R, n["SZ_W"] + 1),
+    ])
+    return size
+
+
+# -- README ----------------------------------------------------------------------------------
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "∞" if v > 0 else "−∞"
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _units(signals: Sequence[Mapping[str, Any]]) -> str:
+    units = [s["unit"] for s in signals]
+    return units[0] if len(set(units)) == 1 else ", ".join(units)
+
+
+def _signal_rows(man: Manifest) -> list[str]:
+    rows = ["| group | name | unit | range | description |", "|---|---|---|---|---|"]
+    groups = [("state", "states"), ("input", "inputs"), ("output", "outputs"), ("measurement", "measurements")]
+    for label, key in groups:
+        for s in man.raw[key]:
+            rows.append(f"| {label} | `{s['name']}` | {s['unit']} | {_fmt(s.get('lo'))} .. {_fmt(s.get('hi'))} | {s.get('description', '')} |")
+    by_name = {p["name"]: p for p in man.raw["parameters"]}
+    for name in man.raw["theta"]:
+        p = by_name[name]
+        rows.append(f"| θ (estimated) | `{name}` | {p['unit']} | {_fmt(p.get('lo'))} .. {_fmt(p.get('hi'))} | {p.get('description', '')}; nominal {_fmt(p['value'])} |")
+    return rows
+
+
+_SETTINGS = [  # struct field, length key, unit source, meaning
+    ("Q", "NX*NX", "Q", "EKF process noise covariance, symmetric positive definite"),
+    ("R", "NM", "R", "measurement noise variances, > 0"),
+    ("P0", "NX*NX", "Q", "initial EKF covariance"),
+    ("x0", "NX", "states", "initial estimate where y[0] gives none"),
+    ("theta0", "NTHETA", "theta", "initial parameter estimate"),
+    ("u_init", "NU", "inputs", "u[−1], the command before the first step"),
+    ("meas_lo", "NM", "meas_lo", "plausible measurement range (values outside are rejected), lower end"),
+    ("meas_hi", "NM", "meas_hi", "... upper end"),
+    ("gate_sigma", "1", "σ", "innovation gate in standard deviations; 0 = off"),
+    ("mu", "1", "mu", "estimator step size, (0, 1]"),
+    ("delta", "1", "delta", "estimator regularisation, ≥ 0"),
+    ("hold_tol", "1", "hold_tol", "hold a parameter while it is unobservable (J0ᵀJ0)_jj < hold_tol"),
+    ("theta_lo", "NTHETA", "theta_lo", "parameter estimate bounds, lower"),
+    ("theta_hi", "NTHETA", "theta_hi", "... upper"),
+    ("lam", "NU", "lam", "move penalties λ_r > 0"),
+    ("u_lo", "NU", "u_lo", "actuator limits: every command is clipped, lower"),
+    ("u_hi", "NU", "u_hi", "... upper"),
+]
+
+
+def _settings_rows(man: Manifest, model: str) -> list[str]:
+    params = {p["name"]: p for p in man.raw["controller"]["params"]}
+    defaults = man.raw["controller"]["defaults"]
+    by_name = {p["name"]: p for p in man.raw["parameters"]}
+    rows = [f"| field of `{model}_ctrl_params` | length | unit | meaning | default |", "|---|---|---|---|---|"]
+    for field, length, unit_key, meaning in _SETTINGS:
+        if unit_key == "states":
+            unit = _units(man.raw["states"])
+        elif unit_key == "inputs":
+            unit = _units(man.raw["inputs"])
+        elif unit_key == "theta":
+            unit = _units([by_name[n] for n in man.raw["theta"]])
+        elif unit_key in params:
+            unit = params[unit_key]["unit"]
+        else:
+            unit = unit_key
+        d = defaults.get(field)
+        if d is None:
+            dflt = "must be set"
+        elif len(d) <= 4:
+            dflt = ", ".join(_fmt(v) for v in d)
+        else:
+            dflt = f"{len(d)} values (`{model.upper()}_CTRL_DEFAULT_{field.upper()}`)"
+        rows.append(f"| `{field}` | {length} | {unit} | {meaning} | {dflt} |")
+    return rows
+
+
+def _footprint_rows(man: Manifest) -> list[str]:
+    rows = ["| `casadi_real` | Cortex-M4 | 64-bit host |", "|---|---:|---:|"]
+    for real in ("double", "float"):
+        rows.append(f"| {real} | {ram_bytes(man, real, 'cortex-m4')} B | {ram_bytes(man, real, 'host64')} B |")
+    return rows
+
+
+def _api_rows(model: str, steps: Sequence[str]) -> list[str]:
+    rows = [
+        f"- `void {model}_ctrl_default_params({model}_ctrl_params *p)`: the plant's declared tuning "
+        f"(the `{model.upper()}_CTRL_DEFAULT_*` macros); a setting the plant does not declare is NaN and must be set.",
+        f"- `int {model}_ctrl_init({model}_ctrl *c, const {model}_ctrl_params *p)`: checks every setting, then "
+        "x̂ = x0, P = P0, θ̂ = θ0, u[−1] = u_init. Returns 0 or the `RKCTL_ERR_*` code of the first invalid setting.",
+    ]
+    names = {"narma_l2": "RK-NARMA-L2", "gpc": "RK-GPC"}
+    for i, step in enumerate(steps):
+        sig = f"`int {model}_{step}_step({model}_ctrl *c, const casadi_real *y_meas, const casadi_real *r_next, casadi_real *u_out)`"
+        if i == 0:
+            rows.append(
+                f"- {sig}: one {names[step]} sample: `y_meas[NM]` = y[n] (NaN/inf = missing), `r_next[K·NY]` = r[n+1..n+K] "
+                "(k-major), `u_out[NU]` = u[n], always finite and within [u_lo, u_hi]. Returns the step's `RKCTL_FLAG_*` (≥ 0) "
+                "or an `RKCTL_ERR_*` (< 0; `u_out` then holds u[n−1] if the controller is ready)."
+            )
+        else:
+            rows.append(f"- {sig}: the same for {names[step]}. Use one of the steps with a given struct.")
+    rows.append(f"- `const char *{model}_ctrl_error_name(int code)`: the code's name, a static string.")
+    return rows
+
+
+def _readme(man: Manifest, steps: Sequence[str], sizes: Mapping[str, int]) -> str:
+    model = man.model
+    names = {"narma_l2": "RK-NARMA-L2", "gpc": "RK-GPC"}
+    text = (TEMPLATES / "README.md.in").read_text()
+    import rkctl
+
+    subst = {
+        "MODEL": model,
+        "DESCRIPTION": man.raw.get("description", ""),
+        "VERSION": rkctl.__version__,
+        "CASADI": man.raw.get("casadi_version", "?"),
+        "HASH": man.raw["content_hash"][:16],
+        "CONTROLLERS": " and ".join(names[s] for s in steps),
+        "STEP": steps[0],
+        "TS": _fmt(man.Ts),
+        "SIZES": ", ".join(f"{k} = {sizes[k]}" for k in ("NX", "NU", "NY", "NM", "NTHETA", "K")),
+        "API": "\n".join(_api_rows(model, steps)),
+        "SIGNALS": "\n".join(_signal_rows(man)),
+        "SETTINGS": "\n".join(_settings_rows(man, model)),
+        "FOOTPRINT": "\n".join(_footprint_rows(man)),
+        "ITERATIONS": str(man.raw["controller"]["iterations"]),
+    }
+    return _fill(text, subst)
+
+
+def _fill(text: str, subst: Mapping[str, str]) -> str:
+    def repl(m: re.Match) -> str:
+        key = m.group(1)
+        if key not in subst:
+            raise KeyError(f"template placeholder @{key}@ has no value")
+        return subst[key]
+
+    return re.sub(r"@([A-Z_0-9]+)@", repl, text)
+
+
+# -- example.c -------------------------------------------------------------------------------
+def _c_list(values: Sequence[float]) -> str:
+    return ", ".join(repr(float(v)) for v in values)
+
+
+def _example(man: Manifest, step: str) -> str:
+    """example.c: the scenario's initial state, nominal plant and reference as constants."""
+    ny = len(man.raw["outputs"])
+    out_names = [s["name"] for s in man.raw["outputs"]]
+    scenarios = man.raw.get("scenarios") or {}
+    name = man.raw.get("default_scenario") or next(iter(scenarios), None)
+    if name in scenarios:
+        sc = scenarios[name]
+        x0, steps = sc["x0"], int(sc["steps"])
+        segs = [(0, [float(v) for v in sc["reference"]["initial"]])]
+        for t, out, value in sorted(sc["reference"].get("changes", []), key=lambda c: c[0]):
+            n = int(round(float(t) / man.Ts))
+            vals = list(segs[-1][1])
+            vals[out_names.index(out)] = float(value)
+            if n == segs[-1][0]:
+                segs[-1] = (n, vals)
+            else:
+                segs.append((n, vals))
+        scenario = f"the first {steps} samples of scenario {name} ({sc.get('description', '')})"
+    else:
+        raise ValueError(f"model '{man.model}' declares no scenario: export-c needs one for example.c (add SCENARIOS to the plant)")
+    params = man.raw["parameters"]
+    subst = {
+        "MODEL": man.model,
+        "CONTROLLER": {"narma_l2": "RK-NARMA-L2", "gpc": "RK-GPC"}[step],
+        "STEP": step,
+        "SCENARIO": scenario,
+        "N_STEPS": str(steps),
+        "N_SEG": str(len(segs)),
+        "X0": _c_list(x0),
+        "X_UNITS": _units(man.raw["states"]),
+        "Y_UNITS": _units(man.raw["outputs"]),
+        "P_TRUE": _c_list([p["value"] for p in params]),
+        "P_NAMES": "(" + ", ".join(f"{p['name']} [{p['unit']}]" for p in params) + ")",
+        "REF_N": ", ".join(str(n) for n, _ in segs),
+        "REF_V": ", ".join("{" + _c_list(v) + "}" for _, v in segs),
+    }
+    assert all(len(v) == ny for _, v in segs)
+    return _fill((TEMPLATES / "example.c.in").read_text(), subst)
+
+
+# -- export ----------------------------------------------------------------------------------
+def export_c(model: str | os.PathLike, out_dir: str | os.PathLike) -> Path:
+    """Write the C of one model's controller, a Makefile, an example and a README into ``out_dir``.
+
+    Parameters
+    ----------
+    model : str or path
+        A model name (``"tts"``: shipped, or under ``$RKCTL_GENERATED_DIR`` /
+        the user folder) or a generated folder, as for :func:`rkctl.load`.
+    out_dir : path
+        Created if missing; the files listed in the module docstring are
+        overwritten, nothing else in it is touched.
+
+    Returns
+    -------
+    Path
+        ``out_dir``.
+
+    Raises
+    ------
+    ValueError
+        Unknown model, or a model without a fused controller step (generated
+        by an rkctl older than the fused mode) or without a scenario.
+    """
+    man = load_manifest(model)
+    man.verify()
+    sources = man.raw["sources"]
+    info = man.raw.get("controller")
+    if "controller" not in sources or not info:
+        raise ValueError(f"model '{man.model}' has no fused controller step; regenerate it with 'rkctl codegen'")
+    steps = [s for s in ("narma_l2", "gpc") if s in info["functions"]]
+    sizes = _sizes(man)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out_dir: {out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    for group in ("controller", "kernels", "plant"):
+        for fname in sources[group].values():
+            shutil.copyfile(man.directory / fname, out / fname)
+    shutil.copyfile(man.directory / "manifest.json", out / "manifest.json")
+    embedded = resource_dir("embedded")
+    for fname in EMBEDDED_FILES:
+        shutil.copyfile(embedded / fname, out / fname)
+    (out / "Makefile").write_text(_fill((TEMPLATES / "Makefile.in").read_text(), {"MODEL": man.model}))
+    (out / "example.c").write_text(_example(man, steps[0]))
+    (out / "README.md").write_text(_readme(man, steps, sizes))
+    return out

@@ -1,0 +1,76 @@
+"""rkctl export-c (issue 12): the exported folder, its Makefile and example, and the RAM it states."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import REPO
+
+# -- export-c ---------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    from rkctl.deploy.export_c import export_c
+
+    root = tmp_path_factory.mktemp("export")
+    return {m: export_c(m, root / m) for m in ("tts", "quadruple_tank")}
+
+
+def test_export_writes_the_files_and_is_deterministic(exported, tmp_path):
+    from rkctl.deploy.export_c import EXPORTED_FILES, export_c
+
+    for model, out in exported.items():
+        names = {p.name for p in out.iterdir()}
+        assert set(EXPORTED_FILES) | {f"{model}{s}" for s in (".c", ".h", "_ctrl.c", "_ctrl.h", "_plant.c", "_plant.h")} == names
+        assert (out / "rkctl_ctrl.c").read_bytes() == (REPO / "embedded" / "rkctl_ctrl.c").read_bytes()
+        mk = (out / "Makefile").read_text()
+        assert len(mk.splitlines()) <= 13 and "-ffast-math" not in mk and f"MODEL := {model}" in mk
+        again = export_c(model, tmp_path / model)
+        assert {p.name: p.read_bytes() for p in again.iterdir()} == {p.name: p.read_bytes() for p in out.iterdir()}
+    readme = (exported["tts"] / "README.md").read_text()
+    for needle in ("tts_narma_l2_step", "tts_gpc_step", "tts_ctrl_init", "m^3/s", "| `az13` |", "744 B", "416 B"):
+        assert needle in readme, needle
+    with pytest.raises(ValueError, match="unknown model"):
+        export_c("nope", tmp_path / "nope")
+
+
+@pytest.mark.parametrize("model", ["tts", "quadruple_tank"])
+def test_exported_makefile_builds_and_the_example_tracks(exported, model, cc):
+    out = exported[model]
+    proc = subprocess.run(["make", "-C", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "warning" not in proc.stderr.lower(), proc.stderr
+    assert (out / "build" / "host-double" / f"lib{model}_ctrl.a").is_file()
+    run = subprocess.run([str(out / "build" / "host-double" / "example")], capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+    err = float(re.search(r"settled relative error \(max over reference segments\): (\S+)", run.stdout).group(1))
+    assert err < 1e-2, run.stdout
+    if shutil.which("arm-none-eabi-gcc"):
+        for real in ("double", "float"):
+            proc = subprocess.run(["make", "-C", str(out), "CROSS=arm-none-eabi-", f"REAL={real}", "all", "size"], capture_output=True, text=True)
+            assert proc.returncode == 0, proc.stderr
+            assert "warning" not in proc.stderr.lower() and "TOTALS" in proc.stdout, proc.stdout + proc.stderr
+            assert (out / "build" / f"cortex-m4-{real}" / f"lib{model}_ctrl.a").is_file()
+
+
+@pytest.mark.parametrize("model", ["tts", "quadruple_tank"])
+def test_ram_footprint_is_the_compilers_sizeof(exported, model, cc, tmp_path):
+    from rkctl.deploy.export_c import ram_bytes
+
+    out = exported[model]
+    compilers = [(cc, [], "host64")] if sys.maxsize > 2**32 else []
+    if shutil.which("arm-none-eabi-gcc"):
+        compilers.append(("arm-none-eabi-gcc", ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"], "cortex-m4"))
+    for compiler, flags, abi in compilers:
+        for real in ("double", "float"):
+            n = ram_bytes(model, real, abi)
+            probe = tmp_path / "probe.c"
+            probe.write_text(f'#include "rkctl_ctrl.h"\ntypedef char size_is_{n}[sizeof({model}_ctrl) == {n} ? 1 : -1];\n')
+            proc = subprocess.run([compiler, *flags, "-std=c99", f"-Dcasadi_real={real}", f"-I{out}", f'-DRKCTL_MODEL_HEADER="{model}_ctrl.h"',
+                                   "-c", str(probe), "-o", str(tmp_path / "probe.o")], capture_output=True, text=True)
+            assert proc.returncode == 0, f"{abi} {real}: sizeof({model}_ctrl) != {n}\n{proc.stderr}"
+    assert ram_bytes("tts", "double") == 744 and ram_bytes("tts", "float") == 416  # docs/embedding.md's table
