@@ -1,11 +1,13 @@
-"""Where models and rkctl's files live: checkout, installed package, user folder (issue 12)."""
+"""Where models and rkctl's files live: checkout, installed package, user folder (issue 12); packaging metadata."""
 
 from __future__ import annotations
 
+import re
 import shutil
 
 import pytest
 
+import rkctl
 from rkctl.model import store
 from tests.conftest import GENERATED, REPO
 
@@ -56,3 +58,20 @@ def test_user_data_dir_per_platform(monkeypatch, tmp_path):
     monkeypatch.setattr(resources.sys, "platform", "win32")
     monkeypatch.setenv("LOCALAPPDATA", str(tmp_path / "AppData" / "Local"))
     assert resources.user_data_dir() == tmp_path / "AppData" / "Local" / "rkctl"
+
+
+# -- packaging metadata -------------------------------------------------------------------------
+def test_every_subpackage_is_listed_in_pyproject():
+    text = (REPO / "pyproject.toml").read_text()
+    listed = set(re.findall(r'"(rkctl(?:\.\w+)*)"', re.search(r"^packages = \[(.*?)\]", text, re.S | re.M).group(1)))
+    found = {"rkctl." + ".".join(p.parent.relative_to(REPO / "rkctl").parts) if p.parent != REPO / "rkctl" else "rkctl"
+             for p in (REPO / "rkctl").rglob("__init__.py")}
+    found |= {"rkctl.codegen" + "".join("." + x for x in p.parent.relative_to(REPO / "codegen").parts) for p in (REPO / "codegen").rglob("__init__.py")}
+    found.add("rkctl.deploy.templates")  # data-only package (export-c's templates)
+    assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
+
+
+def test_version_is_single_sourced():
+    text = (REPO / "pyproject.toml").read_text()
+    assert 'dynamic = ["version"]' in text and 'version = {attr = "rkctl.__version__"}' in text
+    assert re.fullmatch(r"\d+\.\d+\.\d+(\S*)", rkctl.__version__)
