@@ -115,7 +115,7 @@ def load_plant(name_or_path: str | os.PathLike) -> Plant:
     if path.suffix == ".py" or os.sep in text:
         module = _import_file(path, text)
     elif text in shipped_plants():
-        module = importlib.import_module(f"codegen.plants.{text}")
+        module = importlib.import_module(f"rkctl.codegen.plants.{text}")
         path = _PLANTS_DIR / f"{text}.py"
     else:
         raise PlantError(f"plant: unknown plant {text!r}; shipped plants: {', '.join(shipped_plants())}, or give a .py file")

@@ -161,6 +161,9 @@ def test_installed_wheel_needs_no_checkout_and_no_compiler(wheel_env):
     rep = _run([str(py), "-m", "rkctl", "reproduce", "--steps", "60", "--out", "rep", "--quiet"], cwd=work, env=env)
     assert (work / "rep" / "tables.md").is_file(), rep.stdout
     _run([str(py), "-c", "import rkctl; rkctl.load('quadruple_tank')"], cwd=work, env=env)
+    # the baselines rebuild the model from the shipped plant declaration (rkctl.codegen.plants)
+    _run([str(py), "-m", "rkctl", "run", "--controller", "pi", "--case", "nominal", "--steps", "50", "--out", "pi", "--no-plots", "--quiet"],
+         cwd=work, env=env)
     assert not (root / "cache").exists() or not any((root / "cache").iterdir())  # prebuilt: nothing compiled, nothing cached
     if _cli_has(py, env, "export-c"):
         exp = _run([str(py), "-m", "rkctl", "export-c", "--plant", "tts", "--out", "exported"], cwd=work, env=env)
@@ -200,6 +203,8 @@ def test_user_plant_from_the_installed_wheel(wheel_env):
     site = _site_packages(py)
     tank = site / "rkctl" / "_data" / "examples" / "plants" / "tank.py"
     _run([str(py), "-m", "rkctl", "codegen", str(tank), "--kmax", "1"], cwd=work, env=env)
+    _run([str(py), "-m", "rkctl", "codegen", "tts", "--out", "gen"], cwd=work, env=env)  # a shipped plant by name
+    assert (work / "gen" / "tts" / "manifest.json").is_file()
     user_models = Path(env["HOME"]) / ".local" / "share" / "rkctl" / "models"
     assert (user_models / "tank" / "manifest.json").is_file()
     assert not (site / "rkctl" / "_data" / "generated" / "tank").exists()
