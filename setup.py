@@ -3,7 +3,7 @@
 ``build_py`` also puts into the package, under ``rkctl/_data/``:
 
 - ``generated/<model>/``: the generated C and manifest of every shipped model
-  (each folder of the repository's ``generated/`` with a manifest.json), and
+  (one per plant in ``codegen/plants/``), and
   their shared libraries compiled here with the flags the runtime uses, plus a
   ``prebuilt.json`` naming content hash, flags and platform
   (:func:`rkctl.model.build.prebuild_model`); ``rkctl.load("tts")``, ``rkctl run``
@@ -71,9 +71,13 @@ class BuildPy(build_py):
         build_mod = _load_module("_rkctl_build_build", HERE / "rkctl" / "model" / "build.py")
         if data.exists():
             shutil.rmtree(data)
-        models = sorted(p.parent for p in (HERE / "generated").glob("*/manifest.json"))
-        if not models:
-            raise SystemExit("setup.py: no generated models under generated/ (run 'make codegen')")
+        # The shipped models are those of the shipped plants (codegen/plants/*.py), not whatever
+        # else a developer may have generated into generated/.
+        plants = sorted(p.stem for p in (HERE / "codegen" / "plants").glob("*.py") if not p.name.startswith("_"))
+        models = [HERE / "generated" / name for name in plants]
+        missing = [m.name for m in models if not (m / "manifest.json").is_file()]
+        if not plants or missing:
+            raise SystemExit(f"setup.py: no generated/<model>/manifest.json for the shipped plants {missing or plants} (run 'make codegen')")
         cmd = None
         if _prebuild_enabled():
             try:

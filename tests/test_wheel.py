@@ -119,6 +119,8 @@ def test_wheel_and_sdist_contents(wheel_env):
     assert whl.name.endswith(f"-py3-none-{_platform_tag()}.whl"), whl.name  # a platform wheel, any Python 3
     names = set(zipfile.ZipFile(whl).namelist())
     suffix = ".dylib" if sys.platform == "darwin" else ".so"
+    shipped = {p.stem for p in (REPO / "codegen" / "plants").glob("*.py") if not p.name.startswith("_")}
+    assert {n.split("/")[3] for n in names if n.startswith("rkctl/_data/generated/")} == shipped == {"tts", "quadruple_tank"}
     for model in ("tts", "quadruple_tank"):
         base = f"rkctl/_data/generated/{model}/"
         for f in ("manifest.json", "prebuilt.json", f"{model}_ctrl.c", f"{model}_ctrl.h", f"{model}.c", f"{model}_plant.c"):
