@@ -11,18 +11,22 @@ import sys
 import threading
 from typing import Sequence
 
-from rkctl.cli import codegen, compare, faults, models, report, reproduce, run
+from rkctl.cli import cache, codegen, compare, export_c, faults, models, report, reproduce, run
 from rkctl.cli.common import CliError, Parser
 
 __all__ = ["main", "COMMANDS"]
 
 #: command name -> module with ``add_parser(sub)`` and ``main(args)``, in help order.
-COMMANDS = {"run": run, "reproduce": reproduce, "compare": compare, "report": report, "codegen": codegen, "faults": faults, "models": models}
+COMMANDS = {"run": run, "reproduce": reproduce, "compare": compare, "report": report, "codegen": codegen, "faults": faults,
+            "models": models, "export-c": export_c, "cache": cache}
 
 
 def parser() -> Parser:
     """The ``rkctl`` argument parser with every command."""
+    import rkctl
+
     ap = Parser(prog="rkctl", description="Runge-Kutta model-based adaptive control: runs, reproduction, code generation.")
+    ap.add_argument("--version", action="version", version=f"%(prog)s {rkctl.__version__}")
     sub = ap.add_subparsers(dest="command", parser_class=Parser)
     for mod in COMMANDS.values():
         mod.add_parser(sub)

@@ -28,9 +28,9 @@ def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
     from rkctl.codegen import generate, load_plant
 
-    from rkctl.model.store import generated_root
+    from rkctl.model.store import default_codegen_root
 
-    root = check_writable_dir(Path(args.out) if args.out else generated_root(), "--out")
+    root = check_writable_dir(Path(args.out) if args.out else default_codegen_root(), "--out")
     plant = load_plant(args.plant)
     out = generate(plant, root, theta=args.theta, eps=args.eps, kmax=args.kmax)
     print(f"codegen: wrote {out}")

@@ -18,10 +18,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
-    from rkctl.model.store import available_models, generated_root
+    from rkctl.model.store import available_models, model_search_path
 
     for name in available_models():
         print(name)
     if not available_models():
-        print(f"no generated models under {generated_root()}", file=sys.stderr)
+        print("no generated models in " + ", ".join(str(p) for p in model_search_path()), file=sys.stderr)
     return 0
