@@ -2,9 +2,9 @@
 
 The object mode (RKEKF + RKEstimator + NarmaL2Controller/GPCController, traced
 Python around the compiled kernels) is the reference: the fused C step is
-generated from the same scalar functions, so the two must agree; they are in
-fact expected to agree to the last bit, and the tolerances below are the
-issue's 1e-9 relative.
+generated from the same scalar functions, so the two must agree to the last
+bit: every comparison below is exact (measured bit-identical on all six TTS-A
+closed loops and on the adversarial sequences).
 """
 
 from __future__ import annotations
@@ -27,13 +27,7 @@ from rkctl.runner import RunConfig, _initial_estimate, resolve_tuning, run_close
 from rkctl.sim.scenario import scenario_from_manifest
 from tests.conftest import GENERATED
 
-RTOL = 1e-9
 CLASSES = {"narma-l2": NarmaL2Controller, "gpc": GPCController}
-
-
-def rel_dev(a, b, scale):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), scale)))
 
 
 @pytest.fixture(scope="module")
@@ -47,19 +41,16 @@ def tts_setup(kernels):
 @pytest.mark.parametrize("controller", ["narma-l2", "gpc"])
 @pytest.mark.parametrize("case", ["nominal", "noise", "param"])
 def test_fused_runner_equals_object_runner(kernels, cache_dir, controller, case):
-    """u, θ̂, x̂ of the fused mode equal the object mode over all 1200 samples of TTS-A."""
+    """Every logged signal of the fused mode equals the object mode, bit for bit, over all 1200 samples of TTS-A."""
     a = run_closed_loop(RunConfig(controller=controller, case=case), kernels=kernels, cache_dir=cache_dir)
     b = run_closed_loop(RunConfig(controller=controller, case=case, mode="fused"), kernels=kernels, cache_dir=cache_dir)
     assert len(a.data["u"]) == len(b.data["u"]) == 1200
-    umax = np.asarray(kernels.u_hi)
-    assert rel_dev(b.data["u"], a.data["u"], 1e-9 * umax) <= RTOL
-    assert rel_dev(b.data["theta_hat"], a.data["theta_hat"], 1e-12) <= RTOL
-    assert rel_dev(b.data["xhat"], a.data["xhat"], 1e-12) <= RTOL
-    for key in ("ustar", "du"):
-        assert rel_dev(b.data[key], a.data[key], 1e-9 * umax) <= RTOL
-    for key in ("accepted", "saturated", "ill_conditioned", "fallback"):
+    assert set(a.data) == set(b.data)
+    for key in ("u", "theta_hat", "xhat", "ustar", "du", "x", "y", "m"):  # all of them except the timing
+        assert a.data[key].dtype.kind == "f" and np.array_equal(b.data[key], a.data[key], equal_nan=True), key
+    for key in sorted(set(a.data) - {"t_ctrl_us"}):
         np.testing.assert_array_equal(b.data[key], a.data[key], err_msg=key)
-    assert b.summary["J"] == pytest.approx(a.summary["J"], rel=RTOL)
+    assert b.summary["J"] == a.summary["J"]
     # the index reproduces what the object mode measured for TTS-A (README numbers)
     assert b.summary["J"] == pytest.approx({"narma-l2": {"nominal": 2.2490, "noise": 2.6319, "param": 3.5350},
                                            "gpc": {"nominal": 2.2543, "noise": 2.6361, "param": 3.5330}}[controller][case], abs=6e-4)
