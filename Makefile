@@ -7,11 +7,12 @@ STAMP  := $(VENV)/.rkctl-installed
 CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
-.PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps faults soak
+.PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps faults soak mutation
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
 	@echo "make test     run the test suite"
+	@echo "make mutation check that the EKF tests reject known-wrong EKFs (docs/testing.md, ~2-3 min)"
 	@echo "make codegen  regenerate the C kernels in generated/"
 	@echo "make bench    measure kernels and controller steps into BENCHMARKS.md"
 	@echo "make compare  RK-NARMA-L2, RK-GPC, PI and NMPC on every case into results/compare/"
@@ -49,6 +50,11 @@ report: $(STAMP)
 # Issue 8: every declared fault, both controllers, nominal and noise cases (~30 s).
 faults: $(STAMP)
 	$(PY) -m rkctl faults --case nominal --case noise --doc docs/faults.md
+
+# Issue 14: known-wrong EKFs (tools/mutation.py), each patched into a temporary copy of the
+# repository; fails if the EKF tests pass on any of them. Not part of `make test`.
+mutation: $(STAMP)
+	$(PY) tools/mutation.py
 
 # The long soaks; `make test` runs the RK-NARMA-L2 ones (object mode and fused C).
 soak: $(STAMP)

@@ -1,0 +1,269 @@
+"""Mutation check of the EKF tests (issue 14): known-wrong EKFs that the suite must reject.
+
+Each mutant is a textual patch (old -> new) of the package sources. For each,
+this script copies the repository (tracked and untracked-but-not-ignored
+files) to a temporary folder, applies the patch there, runs the relevant
+tests in that copy, and reports whether they failed (the mutant is
+*killed*) or passed (it *survived*). The working tree is never modified.
+
+    python tools/mutation.py            # all mutants (make mutation)
+    python tools/mutation.py -k gate    # those whose name contains "gate"
+    python tools/mutation.py --list
+
+Exit status: 0 if every mutant is killed; 1 if any survives; 2 if the check
+itself is broken (a patch no longer matches the sources exactly once, or the
+unmutated tests fail in the copy).
+
+A patch names only the text it changes, not the file: the text is looked up
+in rkctl/ and codegen/, so a function that moves (e.g. the EKF algebra to
+rkctl/algebra/) keeps its mutants; a patch whose text is gone or ambiguous
+is reported as stale (exit 2) rather than silently testing nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+SOURCES = ("rkctl", "codegen")
+#: the tests that own the EKF; every mutant must be killed by these
+TESTS = ("tests/test_ekf_update.py", "tests/test_estimation.py")
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    what: str
+    patches: tuple[tuple[str, str], ...]  # (old, new), each old unique in the sources
+    tests: tuple[str, ...] = TESTS
+
+
+MUTANTS = (
+    Mutant(
+        "no-later-channel-correction",
+        "sequential update: channel i's innovation ignores the correction by channels < i (ν = z_i − m_i)",
+        (("pred = pred + h[r] * (x[r] - x_prior[r])", "pred = pred"),),
+    ),
+    Mutant(
+        "prior-P-for-every-channel",
+        "sequential update: every channel's P h and s use the prior P, not P after channels < i",
+        (
+            ("x_prior = list(x)", "x_prior = list(x)\n    P_prior = list(P)"),
+            ("s_ = P[r * n] * h[0]", "s_ = P_prior[r * n] * h[0]"),
+            ("s_ = s_ + P[r * n + c] * h[c]", "s_ = s_ + P_prior[r * n + c] * h[c]"),
+        ),
+    ),
+    Mutant(
+        "gate-on-R",
+        "Mahalanobis gate compares ν² with gate²·R_i instead of gate²·s",
+        (("nu * nu <= gate2 * s", "nu * nu <= gate2 * R[i]"),),
+    ),
+    Mutant(
+        "gate-without-R",
+        "Mahalanobis gate compares ν² with gate²·(h P hᵀ), R_i left out",
+        (("nu * nu <= gate2 * s", "nu * nu <= gate2 * (s - R[i])"),),
+    ),
+    Mutant(
+        "joseph-sign",
+        "Joseph update P − K bᵀ − b Kᵀ − s K Kᵀ (sign of the last term flipped)",
+        (("- b[r] * K[c] + s * K[r] * K[c]", "- b[r] * K[c] - s * K[r] * K[c]"),),
+    ),
+    Mutant(
+        "gain-over-R",
+        "gain K = P h / R_i instead of P h / s",
+        (("ws = w / s", "ws = w / R[i]"),),
+    ),
+    Mutant(
+        "innovation-sign",
+        "innovation ν = h(x) − z",
+        (("nu = zi - pred", "nu = pred - zi"),),
+    ),
+    Mutant(
+        "mask-ignored",
+        "a channel masked with 0 is used anyway",
+        (("w = mask[i] * finite * in_range * in_gate", "w = finite * in_range * in_gate"),),
+    ),
+    Mutant(
+        "dropped-Q",
+        "prediction P⁻ = A P Aᵀ (Q dropped)",
+        (("s = s + Q[i * n + j]", "s = s"),),
+    ),
+    Mutant(
+        "A-transposed",
+        "prediction P⁻ = Aᵀ P Aᵀ + Q (the left factor transposed)",
+        (
+            ("s = A_cm[i] * P[j]", "s = A_cm[i * n] * P[j]"),
+            ("s = s + A_cm[k * n + i] * P[k * n + j]", "s = s + A_cm[i * n + k] * P[k * n + j]"),
+        ),
+    ),
+    Mutant(
+        "H-at-prior-state",
+        "generated ekf_predict: H = ∂h/∂x at x̂[n−1] instead of at x⁻ = F(x̂, u, θ)",
+        (("Hn = ca.substitute(H, x, xe)", "Hn = H"),),
+    ),
+    Mutant(
+        "h-at-prior-state",
+        "generated ekf_predict: predicted measurement h(x̂[n−1]) instead of h(x⁻)",
+        (("mn = plant.h(xe, u)", "mn = plant.h(x, u)"),),
+    ),
+)
+
+
+# ------------------------------------------------------------------ machinery
+def source_files(root: Path) -> list[Path]:
+    return sorted(p for d in SOURCES for p in (root / d).rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def locate(root: Path, old: str) -> tuple[Path | None, str]:
+    """The one source file containing ``old`` exactly once, or (None, why)."""
+    hits = [(p, p.read_text().count(old)) for p in source_files(root)]
+    hits = [(p, c) for p, c in hits if c]
+    if len(hits) == 1 and hits[0][1] == 1:
+        return hits[0][0], ""
+    if not hits:
+        return None, f"not found: {old!r}"
+    return None, f"ambiguous ({', '.join(f'{p.relative_to(root)} x{c}' for p, c in hits)}): {old!r}"
+
+
+def check_patches(mutants: tuple[Mutant, ...]) -> list[str]:
+    errors = []
+    for m in mutants:
+        for old, _ in m.patches:
+            path, why = locate(REPO, old)
+            if path is None:
+                errors.append(f"{m.name}: stale patch, {why}")
+    return errors
+
+
+def repo_files() -> list[str]:
+    out = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO,
+                         capture_output=True, check=True).stdout.decode()
+    return [f for f in out.split("\0") if f and (REPO / f).is_file()]
+
+
+def make_copy(dest: Path) -> None:
+    for f in repo_files():
+        target = dest / f
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(REPO / f, target)
+    # pyproject maps rkctl.codegen to codegen/; with an editable install elsewhere the
+    # copy would import that generator, so make the copy's own codegen/ the package.
+    (dest / "rkctl" / "codegen").symlink_to(Path("..") / "codegen", target_is_directory=True)
+
+
+def apply(dest: Path, m: Mutant) -> list[str]:
+    changed = []
+    for old, new in m.patches:
+        path, why = locate(dest, old)
+        if path is None:
+            raise RuntimeError(f"{m.name}: {why}")
+        path.write_text(path.read_text().replace(old, new))
+        changed.append(str(path.relative_to(dest)))
+    return sorted(set(changed))
+
+
+def env_for(dest: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST", "RKCTL_"))}
+    env.update(PYTHONPATH=str(dest), PYTHONDONTWRITEBYTECODE="1", RKCTL_CACHE_DIR=str(dest / ".cache"))
+    return env
+
+
+def check_imports(dest: Path) -> None:
+    code = "import rkctl, rkctl.codegen; print(rkctl.__file__); print(rkctl.codegen.__file__)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=dest, env=env_for(dest), capture_output=True, text=True)
+    if out.returncode:
+        raise RuntimeError(f"the copy does not import: {out.stderr.strip()}")
+    for line in out.stdout.split():
+        if not Path(line).resolve().is_relative_to(dest.resolve()):
+            raise RuntimeError(f"the copy imports {line}, outside the copy")
+
+
+def run_tests(dest: Path, tests: tuple[str, ...]) -> tuple[bool, list[str], float]:
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", *tests],
+                          cwd=dest, env=env_for(dest), capture_output=True, text=True)
+    failed = sorted({re.sub(r"\s+-\s.*$", "", ln[len("FAILED "):]) for ln in proc.stdout.splitlines() if ln.startswith(("FAILED ", "ERROR "))})
+    if proc.returncode and not failed:
+        failed = [f"pytest exit {proc.returncode}: {proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else proc.stderr.strip()[-300:]}"]
+    return proc.returncode == 0, failed, time.perf_counter() - t0
+
+
+def run_one(m: Mutant | None, tests_override: tuple[str, ...] | None) -> dict:
+    with tempfile.TemporaryDirectory(prefix="rkctl-mutant-") as tmp:
+        dest = Path(tmp)
+        make_copy(dest)
+        check_imports(dest)
+        files = apply(dest, m) if m is not None else []
+        tests = tests_override or (m.tests if m is not None else TESTS)
+        passed, failed, dt = run_tests(dest, tests)
+    return {"mutant": m, "files": files, "passed": passed, "failed": failed, "seconds": dt}
+
+
+def killed_by(failed: list[str]) -> str:
+    """'test_file.py::test_a (3), test_b (1)': failing tests per function, parametrisations counted."""
+    count: dict[str, int] = {}
+    for f in failed:
+        key = re.sub(r"\[.*\]$", "", f.removeprefix("tests/"))
+        count[key] = count.get(key, 0) + 1
+    return ", ".join(f"{k} ({n})" if n > 1 else k for k, n in count.items())
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("-k", dest="select", help="only mutants whose name contains this")
+    ap.add_argument("--list", action="store_true", help="list the mutants and exit")
+    ap.add_argument("--jobs", type=int, default=min(4, os.cpu_count() or 1), help="mutants run in parallel (default: %(default)s)")
+    ap.add_argument("--tests", nargs="+", help=f"tests to run instead of each mutant's own (default: {' '.join(TESTS)})")
+    args = ap.parse_args(argv)
+
+    mutants = tuple(m for m in MUTANTS if not args.select or args.select in m.name)
+    if args.list:
+        for m in mutants:
+            print(f"{m.name:30s} {m.what}")
+        return 0
+    if not mutants:
+        print(f"mutation: no mutant matches {args.select!r}", file=sys.stderr)
+        return 2
+    errors = check_patches(mutants)
+    if errors:
+        print("mutation: the check is out of date with the sources:\n  " + "\n  ".join(errors), file=sys.stderr)
+        return 2
+    tests = tuple(args.tests) if args.tests else None
+
+    t0 = time.perf_counter()
+    base = run_one(None, tests)
+    if not base.get("passed"):
+        print("mutation: the unmutated tests fail in the copy, nothing to check:\n  " + "\n  ".join(base["failed"]), file=sys.stderr)
+        return 2
+    print(f"unmutated: {' '.join(tests or TESTS)} pass ({base['seconds']:.1f} s)")
+    with ThreadPoolExecutor(max(1, args.jobs)) as pool:
+        results = list(pool.map(lambda m: run_one(m, tests), mutants))
+
+    w = max(len(m.name) for m in mutants)
+    print(f"\n{'mutant':{w}s}  result    killed by")
+    survived = 0
+    for r in results:
+        m = r["mutant"]
+        if r["passed"]:
+            survived += 1
+            verdict, by = "SURVIVED", f"({', '.join(r['files'])}: {m.what})"
+        else:
+            verdict = "killed"
+            by = killed_by(r["failed"])
+        print(f"{m.name:{w}s}  {verdict:8s}  {by}")
+    print(f"\n{len(results) - survived}/{len(results)} killed, {survived} survived ({time.perf_counter() - t0:.0f} s)")
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
