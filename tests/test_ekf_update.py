@@ -20,11 +20,13 @@ Tolerances. The two computations differ only in rounding (different order of
 operations, a 2x2/3x3 solve against scalar divisions). The priors are chosen
 so that S is well conditioned (cond(S) < 100), so the expected discrepancy is
 a few hundred ulp of the quantities involved; we allow 1e-12 relative to the
-size of the correction (x⁺ − x⁻) and of P⁻, i.e. ~5000 ulp. The mutants in
-tools/mutation.py (a missing correction of later channels, a dropped Q, a
-sign flip in Joseph, ...) move the result by 1e-4 relative or more, eight
-orders of magnitude above it. Measured: ≤ 1.4e-15 of the correction in x̂ and
-≤ 1e-16 of |P⁻| in P (quadruple tank and TTS).
+size of the correction (x⁺ − x⁻) and of P⁻, i.e. ~5000 ulp. Measured:
+≤ 1.4e-15 of the correction in x̂ and ≤ 1e-16 of |P⁻| in P (quadruple tank
+and TTS). The mutants of tools/mutation.py move the result of
+test_update_equals_batch_kalman_update by 0.23 (no correction of later
+channels) to 1e9 (gain over R) of the correction in x̂, and P⁻ by 1.5e-3
+(Q dropped) and 4.5e-2 (A transposed) of |P⁻|: nine or more orders of
+magnitude above the tolerance.
 """
 
 from __future__ import annotations
