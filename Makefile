@@ -12,7 +12,7 @@ STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
 	@echo "make test     run the test suite"
-	@echo "make mutation check that the EKF tests reject known-wrong EKFs (docs/testing.md, ~2-3 min)"
+	@echo "make mutation check that the EKF tests reject known-wrong EKFs (docs/testing.md, ~3-4 min)"
 	@echo "make codegen  regenerate the C kernels in generated/"
 	@echo "make bench    measure kernels and controller steps into BENCHMARKS.md"
 	@echo "make compare  RK-NARMA-L2, RK-GPC, PI and NMPC on every case into results/compare/"
