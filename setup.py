@@ -24,7 +24,6 @@ on first load, for a build machine without a C compiler). Editable installs
 from __future__ import annotations
 
 import importlib.util
-import json
 import os
 import shutil
 import sys
@@ -90,10 +89,9 @@ class BuildPy(build_py):
                 ) from None
             print(f"rkctl: compiling the shipped models with {' '.join(cmd)} ({ident})")
         for src in models:
-            raw = json.loads((src / "manifest.json").read_text())
             dest = data / "generated" / src.name
             dest.mkdir(parents=True)
-            files = {"manifest.json", *(f for group in raw["sources"].values() for f in group.values())}
+            files = {"manifest.json", *manifest_mod.read_manifest(src).source_bytes()}  # every file the content hash covers
             for name in sorted(files):
                 shutil.copyfile(src / name, dest / name)
             man = manifest_mod.read_manifest(dest)

@@ -225,6 +225,13 @@ def generate(
         files[f"{base}.c"] = _postprocess_c(c, banner, base)
         files[f"{base}.h"] = _postprocess_h(h, banner, base, macros, _doc_block(ks))
 
+    # the controller model as a serialised CasADi Function, for the baselines (PI, NMPC) that
+    # need it symbolically: a generated folder is then self-contained, no plant file needed
+    model_file = f"{name}_model.casadi"
+    x, u, th = ms.x, ms.u, ms.theta
+    files[model_file] = ca.Function(f"{name}_rk_model", [x, u, th], [ms.step(x, u, th), plant.g(x, u)],
+                                    ["x", "u", "theta"], ["x_next", "y"]).serialize() + "\n"
+
     manifest = {
         "format": FORMAT,
         "model": name,
@@ -254,6 +261,7 @@ def generate(
         "default_scenario": next(iter(plant.scenarios), None),
         "faults": {k: dict(v) for k, v in plant.faults.items()},
         "sources": {g: {"c": f"{b}.c", "h": f"{b}.h"} for g, (b, _, _) in groups.items()},
+        "symbolic_model": model_file,
         "kernels": {k.key: k.as_dict() for k in kernels},
         "plant_kernels": {k.key: k.as_dict() for k in sim},
     }

@@ -118,7 +118,7 @@ def check_tuning(plant: Plant, tuning: object, where: str, *, theta_default: boo
 def _positive_reference(values: Sequence[Any], where: str, outputs: Sequence[Signal]) -> None:
     for s, v in zip(outputs, values):
         if not _is_number(v) or v <= 0:
-            raise PlantError(f"{where}: {s.name} = {v!r} [{s.unit}] must be a finite number > 0 (the index J of eq. 45 divides by r)")
+            raise PlantError(f"{where}: {s.name} = {v!r} [{s.unit}] must be a finite number > 0 (the index J of eq. 45 divides by r; use index 'scaled')")
 
 
 def check_point(name: str, values: object, signals: Sequence[Signal]) -> list[float]:
@@ -187,7 +187,12 @@ def check_scenarios(plant: Plant, theta: Sequence[str]) -> None:
         init = ref["initial"]
         if not isinstance(init, (list, tuple)) or len(init) != plant.ny:
             raise PlantError(f"{where}.reference.initial: expected {plant.ny} values ({', '.join(outputs)}), got {init!r}")
-        _positive_reference(init, f"{where}.reference.initial", plant.outputs)
+        index = d.get("index", "eq45" if d.get("paper") else "scaled")
+        if index not in ("eq45", "scaled"):
+            raise PlantError(f"{where}.index: expected 'eq45' (the paper's index, relative to r) or 'scaled', got {index!r}")
+        eq45 = index == "eq45"
+        if eq45:
+            _positive_reference(init, f"{where}.reference.initial", plant.outputs)
         for i, ch in enumerate(ref.get("changes", [])):
             cw = f"{where}.reference.changes[{i}]"
             if not isinstance(ch, (list, tuple)) or len(ch) != 3:
@@ -197,9 +202,23 @@ def check_scenarios(plant: Plant, theta: Sequence[str]) -> None:
                 raise PlantError(f"{cw}: time {t!r} must be in [0, {steps * plant.Ts:g}) s (steps * Ts)")
             if out not in outputs:
                 raise PlantError(f"{cw}: unknown output {out!r} (outputs: {', '.join(outputs)})")
-            _positive_reference([value], cw, [outputs[out]])
+            if eq45:
+                _positive_reference([value], cw, [outputs[out]])
+            elif not _is_number(value):
+                raise PlantError(f"{cw}: value {value!r} must be a finite number [{outputs[out].unit}]")
         if "paper" in d and not isinstance(d["paper"], bool):
             raise PlantError(f"{where}.paper: must be True or False")
+        if "settle_s" in d and not (_is_number(d["settle_s"]) and d["settle_s"] > 0):
+            raise PlantError(f"{where}.settle_s: settling window must be a finite number > 0 [s], got {d['settle_s']!r}")
+        bands = _mapping(d.get("bands", {}), f"{where}.bands")
+        for out, band in bands.items():
+            if out not in outputs:
+                raise PlantError(f"{where}.bands: unknown output {out!r} (outputs: {', '.join(outputs)})")
+            if not (_is_number(band) and band > 0):
+                raise PlantError(f"{where}.bands.{out}: settling band must be a finite number > 0 [{outputs[out].unit}], got {band!r}")
+        for q in plant.outputs:
+            if q.name not in bands and not (math.isfinite(q.hi - q.lo) and q.hi > q.lo):
+                raise PlantError(f"{where}.bands.{q.name}: output {q.name} has no finite range, so its settling band must be declared [{q.unit}]")
         cases = _mapping(d.get("cases", {"nominal": {}}), f"{where}.cases")
         if not cases:
             raise PlantError(f"{where}.cases: at least one case is required (e.g. {{'nominal': {{}}}})")

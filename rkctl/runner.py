@@ -19,7 +19,7 @@ import numpy as np
 
 from rkctl.control.registry import spec
 from rkctl.loop import ClosedLoop
-from rkctl.metrics import performance_index, task_share, timing_stats, tracking_after_steps
+from rkctl.metrics import index_scales, output_metrics, performance_index, task_share, timing_stats, tracking_after_steps
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
 from rkctl.settings import Tuning
@@ -150,7 +150,7 @@ def run_closed_loop(
     sc = scenario_from_manifest(man, config.scenario)
     case = sc.case(config.case)
     if config.reference_file is not None:
-        ref, changes = reference_from_csv(config.reference_file, man, config.steps)
+        ref, changes = reference_from_csv(config.reference_file, man, config.steps, index=sc.index, default_steps=sc.steps)
         sc = sc.with_reference(ref, changes, f"{sc.name}:{Path(config.reference_file).name}")
     elif config.steps is not None:
         sc = sc.with_steps(config.steps)
@@ -231,22 +231,30 @@ def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str,
 
 def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Tuning, config: RunConfig) -> dict[str, Any]:
     """The JSON summary of a run (keys of issue 4 plus diagnostics and every setting)."""
-    J = performance_index(rec["r"], rec["y"], rec["u"], k.u_hi, rec["theta_true"], rec["theta_hat"])
+    scales = index_scales(sc.index, k.outputs, k.inputs, k.theta_info, y_scale=k.manifest.tuning.get("y_scale"))
+    J = performance_index(rec["r"], rec["y"], rec["u"], scales, rec["theta_true"], rec["theta_hat"])
     share = task_share(rec["ustar"], rec["du"])
-    err = tracking_after_steps(rec["t"], rec["r"], rec["y"], sc.changes)
+    lead = float(st.horizon) * k.Ts  # a controller with preview moves K samples before a step
+    err = tracking_after_steps(rec["t"], rec["r"], rec["y"], sc.changes, settle=sc.settle_s, lead=lead)
+    names = [s.name for s in k.outputs]
+    per_output = output_metrics(rec["t"], rec["r"], rec["y"], names, [sc.bands[n] for n in names], settle=sc.settle_s, lead=lead)
+    one_unit = len({s.unit for s in k.outputs}) == 1
     th_err = rec["theta_hat"] - rec["theta_true"]
     return {
         **J,
+        "index": scales.kind,
         "share": [float(v) for v in share.mean(axis=0)],
         "share_mean": float(share.mean()),
         **timing_stats(rec["t_ctrl_us"]),
         "theta_rmse": [float(v) for v in np.sqrt(np.mean(th_err**2, axis=0))],
-        "worst_error_60s_after_step_m": err["worst_error_after_settle"],
-        "steady_state_error_m": err["steady_state_error"],
-        # the two keys above are named for the TTS (metres); these hold the same in any plant's output units
-        "worst_error_after_settle": err["worst_error_after_settle"],
-        "steady_state_error": err["steady_state_error"],
-        "steady_state_error_rel": err["steady_state_error_rel"],
+        # per output, in its own unit and relative to its step (any plant)
+        "outputs": {n: {**m, "unit": s.unit, "band": sc.bands[n]} for (n, m), s in zip(per_output.items(), k.outputs)},
+        "settle_window_s": sc.settle_s,
+        "preview_lead_s": lead,
+        # one figure over all outputs: only where they share a unit (else None; see "outputs")
+        "worst_error_after_settle": err["worst_error_after_settle"] if one_unit else None,
+        "steady_state_error": err["steady_state_error"] if one_unit else None,
+        "steady_state_error_rel": err["steady_state_error_rel"] if one_unit else None,
         "output_units": [s.unit for s in k.outputs],
         "saturated_fraction": [float(v) for v in rec["saturated"].mean(axis=0)],
         "ill_conditioned_samples": int(rec["ill_conditioned"].sum()),

@@ -263,19 +263,36 @@ def test_scenario_name_rules(kernels):
 
 
 @pytest.mark.parametrize("content,match", [
-    ("t,r1,r2\n0,0.29,abc\n", r"has a non-numeric value"),
-    ("t,r1,r2\n0,0.29,inf\n", r"has a non-finite value"),
+    ("t,r1,r2\n0,0.29,abc\n", r"row 2, column r2: 'abc' is not a number"),
+    ("t,r1,r2\n0,0.29,0.14\n4,0.29,inf\n", r"row 3, column r2: 'inf' is not finite"),
     ("t,r1,r2\n0,0.29,-0.1\n", r"reference y2 = -0.1 \[m\] at sample 0 must be > 0"),
     ("t,r1,r2\n0,0.29,0.14\n10,0.65,0.14\n", r"reference y1 = 0.65 \[m\] at sample 10 lies outside the output's range \[0.0, 0.6\]"),
-    ("t,r1\n0,0.29\n", r"needs columns t, r1, r2"),
-    ("t,r1,r2\n3,0.29,0.14\n", r"must be at t <= 0 \(got 3.0 s\)"),
-    ("t,r1,r2\n0,0.29,0.14\n5,0.3,0.14\n5,0.3,0.15\n", r"times in .* must be strictly increasing"),
+    ("t,r1\n0,0.29\n", r"needs columns t, r1, r2 and at least one row \(missing: r2\)"),
+    ("t,r1,r2\n3,0.29,0.14\n", r"row 2, column t: the first row must be at t = 0 s \(got 3.0 s\)"),
+    ("t,r1,r2\n0,0.29,0.14\n5,0.3,0.14\n5,0.3,0.15\n", r"row 4, column t: time 5.0 s repeats the time 5.0 s of row 3"),
+    ("t,r1,r2\n0,0.29,0.14\n9,0.3,0.14\n5,0.3,0.15\n", r"row 4, column t: time 5.0 s is before the time 9.0 s of row 3"),
+    ("t,r1,r2\n-5,0.29,0.14\n0,0.3,0.14\n", r"row 2, column t: time -5.0 s is negative"),
+    ("t,r1,r2\n0,0.29,0.14\n10,0.3,0.14\n8,,\n", r"row 4, column t: the end time 8.0 s must come after the last row's 10.0 s"),
 ])
 def test_reference_file_rules(kernels, tmp_path, content, match):
     path = tmp_path / "ref.csv"
     path.write_text(content)
     with pytest.raises(ValueError, match=r"^reference.*" + match):
-        reference_from_csv(path, kernels.manifest, 30)
+        reference_from_csv(path, kernels.manifest, 30, index="eq45")
+
+
+def test_reference_last_row_holds_to_the_end(kernels, tmp_path):
+    """The last set point lasts until --steps, the end marker, or the scenario's length (it lasted one sample before)."""
+    path = tmp_path / "ref.csv"
+    path.write_text("t,r1,r2\n0,0.29,0.14\n10,0.31,0.14\n")
+    ref, changes = reference_from_csv(path, kernels.manifest, default_steps=200)
+    assert ref.shape == (200, 2) and changes == [10.0]
+    assert np.all(ref[10:, 0] == 0.31) and np.all(ref[:10, 0] == 0.29)
+    path.write_text("t,r1,r2\n0,0.29,0.14\n10,0.31,0.14\n50,,\n")
+    ref, _ = reference_from_csv(path, kernels.manifest, default_steps=200)
+    assert ref.shape == (50, 2) and ref[-1, 0] == 0.31
+    ref, _ = reference_from_csv(path, kernels.manifest, 80)
+    assert ref.shape == (80, 2)
 
 
 @pytest.mark.parametrize("spec,match", [

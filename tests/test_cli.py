@@ -88,12 +88,12 @@ def test_bad_arguments_one_line_exit_2(argv, message, capsys):
 @pytest.mark.parametrize(
     "content,message",
     [
-        ("t,r1,r2\n0,0.29,abc\n", "non-numeric"),
-        ("t,r1,r2\n0,0.29,nan\n", "non-finite"),
+        ("t,r1,r2\n0,0.29,abc\n", "row 2, column r2: 'abc' is not a number"),
+        ("t,r1,r2\n0,0.29,nan\n", "row 2, column r2: 'nan' is not finite"),
         ("t,r1,r2\n0,0.29,0.0\n", "must be > 0"),
         ("t,r1,r2\n0,0.29,-0.1\n", "must be > 0"),
         ("t,r1\n0,0.29\n", "needs columns t, r1, r2"),
-        ("t,r1,r2\n5,0.29,0.14\n", "must be at t <= 0"),
+        ("t,r1,r2\n5,0.29,0.14\n", "row 2, column t: the first row must be at t = 0 s"),
         ("t,r1,r2\n0,0.29,0.14\n0,0.3,0.14\n", "strictly increasing"),
     ],
 )

@@ -236,11 +236,23 @@ def test_exact_model_non_finite_is_reported_separately():
         (dict(x_nominal=[0.4, 1.5]), r"^x_nominal: h2 = 1\.5 \[m\] lies outside its bounds \[0\.0, 1\.0\]"),
         (dict(tuning={**BASE.tuning, "theta0": [1.0]}), r"^tuning\.theta0: c = 1\.0 \[m\^2\.5/s\] lies outside its bounds"),
         (dict(scenarios=scenario(u_init=[2e-3])), r"^scenarios\.S\.u_init: q = 0\.002 \[m\^3/s\] lies outside its bounds"),
-        (dict(scenarios=scenario(reference={"initial": [0.0]})), r"^scenarios\.S\.reference\.initial: y = 0\.0 \[m\] must be a finite number > 0"),
+        (dict(scenarios=scenario(reference={"initial": [0.0]}, index="eq45")), r"^scenarios\.S\.reference\.initial: y = 0\.0 \[m\] must be a finite number > 0"),
+        (dict(scenarios=scenario(index="relative")), r"^scenarios\.S\.index: expected 'eq45'"),
+        (dict(scenarios=scenario(bands={"y": 0.0})), r"^scenarios\.S\.bands\.y: settling band must be a finite number > 0 \[m\]"),
+        (dict(scenarios=scenario(settle_s=-1)), r"^scenarios\.S\.settle_s: settling window must be a finite number > 0 \[s\]"),
+        (dict(tuning={**BASE.tuning, "y_scale": [0.0]}), r"^tuning\.y_scale: y = 0\.0 \[m\] must be finite and > 0"),
+        (dict(tuning={**BASE.tuning, "du_max": [-1.0]}), r"^tuning\.du_max: q = -1\.0 \[m\^3/s\] must be > 0"),
     ],
 )
 def test_bounds_are_checked(changes, match):
     _raises(plant(**changes), match)
+
+
+def test_zero_reference_is_fine_for_the_scaled_index():
+    """Only eq. (45) divides by r: with the scaled index (the default for any plant but the paper's) r = 0 is valid."""
+    from rkctl.codegen import validate
+
+    validate(plant(scenarios=scenario(reference={"initial": [0.0]})), None)
 
 
 # -- 7. names that are not C identifiers ---------------------------------------------------------

@@ -174,6 +174,7 @@ TUNING = {
 SCENARIOS = {
     "QT-A": {
         "description": "steps of the lower-tank levels around P- (x0: exact steady state at v = (3, 3) V)",
+        "index": "eq45",  # relative to r and u_max (both > 0 here), as for the paper's plant
         "steps": 1600,
         "x0": _X0,
         "u_init": list(V0),

@@ -3,13 +3,12 @@
 The generated C kernels are the model every controller uses at run time. The
 nonlinear-MPC baseline (:mod:`rkctl.baselines.nmpc`) needs the same model as CasADi
 expressions (IPOPT wants exact first and second derivatives), and the PI
-baseline (:mod:`rkctl.baselines.pi`) needs the output map's Jacobian. Both are rebuilt
-here from the plant declaration the manifest names (``plant_source``, else
-the shipped plant with the model's name) with the manifest's θ names and
-smoothing width ε, through the same :func:`rkctl.codegen.kernel_specs.model_symbols` the
-generator used, and then *checked* against the compiled ``step`` and
-``predict_1`` kernels: a plant file edited after generation raises
-``ValueError`` instead of silently giving the baseline another model.
+baseline (:mod:`rkctl.baselines.pi`) needs the output map's Jacobian. Both are read
+from the serialised CasADi function the generator writes next to the C
+(``<model>_model.casadi``, covered by the content hash), so every generated
+folder is self-contained. Older folders without it fall back to rebuilding
+the model from the plant declaration the manifest names. Either way it is
+*checked* against the compiled ``step`` and ``predict_1`` kernels.
 """
 
 from __future__ import annotations
@@ -98,35 +97,49 @@ def _check(model: SymbolicModel, kernels: Kernels, points: Sequence[tuple[list[f
 
 
 def symbolic_model(kernels: Kernels, *, check: bool = True) -> SymbolicModel:
-    """Rebuild RK_model of ``kernels`` in CasADi and check it against the compiled kernels.
+    """RK_model of ``kernels`` as CasADi functions, checked against the compiled kernels.
+
+    Read from the generated folder (``<model>_model.casadi``, written by the
+    generator next to the C), so any generated model works with no plant file
+    or checkout; a folder from an older rkctl without that file falls back to
+    rebuilding the model from its plant declaration.
 
     Parameters
     ----------
     kernels : Kernels
-        Loaded kernels; their manifest names the plant, θ and ε.
+        Loaded kernels; their manifest names the model file, θ and ε.
     check : bool
         Compare with ``predict_1`` at the nominal point and a perturbed one.
 
     Raises
     ------
     ValueError
-        The declaration does not reproduce the compiled kernels.
+        The model does not reproduce the compiled kernels.
     """
-    from rkctl.codegen.kernel_specs import model_symbols
+    path = kernels.manifest.symbolic_model
+    nx, nu, nth = kernels.nx, kernels.nu, kernels.ntheta
+    x, u, th = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("theta", nth)
+    if path is not None and path.is_file():
+        rk = ca.Function.deserialize(path.read_text().strip())
+        x_next, g = rk(x, u, th)
+        g = ca.substitute(g, th, ca.DM.zeros(nth))  # y = g(x, u) does not depend on θ
+    else:
+        from rkctl.codegen.kernel_specs import model_symbols
 
-    plant = load_declared_plant(kernels)
-    ms = model_symbols(plant, tuple(kernels.theta_names), kernels.eps)
-    x, u, th = ms.x, ms.u, ms.theta
-    step = ca.Function("rk_step", [x, u, th], [ms.step(x, u, th)])
-    g = plant.g(x, u)
+        plant = load_declared_plant(kernels)
+        ms = model_symbols(plant, tuple(kernels.theta_names), kernels.eps)
+        x, u, th = ms.x, ms.u, ms.theta
+        x_next, g = ms.step(x, u, th), plant.g(x, u)
+    step = ca.Function("rk_step", [x, u, th], [x_next])
     output = ca.Function("rk_output", [x, u], [g])
     output_jac = ca.Function("rk_output_jac", [x, u], [g, ca.densify(ca.jacobian(g, x)), ca.densify(ca.jacobian(g, u))])
-    model = SymbolicModel(step, output, output_jac, plant.nx, plant.nu, plant.ny, len(kernels.theta_names))
+    ny = int(g.numel())
+    model = SymbolicModel(step, output, output_jac, nx, nu, ny, nth)
     if (model.nx, model.nu, model.ny) != (kernels.nx, kernels.nu, kernels.ny):
         raise ValueError(f"kernels: plant declaration of '{kernels.model}' has other sizes than its generated C; regenerate")
     if check:
         x0, u0 = list(kernels.manifest.x_nominal), list(kernels.manifest.u_nominal)
-        th0 = [plant.parameter(n).value for n in kernels.theta_names]
+        th0 = [p.value for p in kernels.theta_info]
         if len(x0) == kernels.nx and len(u0) == kernels.nu:
             x1 = [v * 1.05 + 1e-3 for v in x0]
             u1 = [v * 0.9 for v in u0]

@@ -276,14 +276,23 @@ class Manifest:
             defaults={k: [float(v) for v in vals] for k, vals in info.get("defaults", {}).items()},  # "inf"/"nan" in JSON
         )
 
+    @property
+    def symbolic_model(self) -> Path | None:
+        """The serialised CasADi Function ``(x, u, θ) -> (x⁺, y)`` of the controller model, if generated."""
+        name = self.document.get("symbolic_model")
+        return self.directory / name if name else None
+
     def source_bytes(self) -> dict[str, bytes]:
+        """Every generated file the content hash covers, by name."""
         out: dict[str, bytes] = {}
-        for group in self.document["sources"].values():
-            for fname in group.values():
-                path = self.directory / fname
-                if not path.is_file():
-                    raise FileNotFoundError(f"generated source {path} listed in the manifest is missing; run 'make codegen'")
-                out[fname] = path.read_bytes()
+        names = [f for group in self.document["sources"].values() for f in group.values()]
+        if self.document.get("symbolic_model"):
+            names.append(self.document["symbolic_model"])
+        for fname in names:
+            path = self.directory / fname
+            if not path.is_file():
+                raise FileNotFoundError(f"generated source {path} listed in the manifest is missing; run 'make codegen'")
+            out[fname] = path.read_bytes()
         return out
 
     def verify(self) -> str:

@@ -20,14 +20,17 @@ from __future__ import annotations
 import csv
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from rkctl.model.manifest import Manifest
 
-__all__ = ["Case", "Scenario", "scenario_from_manifest", "reference_from_csv", "param_function"]
+__all__ = ["Case", "Scenario", "scenario_from_manifest", "reference_from_csv", "param_function", "INDEX_KINDS"]
+
+#: The performance indices a scenario can report (:func:`rkctl.metrics.performance_index`).
+INDEX_KINDS = ("eq45", "scaled")
 
 
 def param_function(name: str, spec: Any) -> float | Callable[[float], float]:
@@ -116,6 +119,15 @@ class Scenario:
 
     description : str
         One line about the scenario.
+    index : {"eq45", "scaled"}
+        Which index J the runs report: the paper's eq. (45), relative to r, u_max
+        and θ (only where those cannot be 0), or the scaled index of any plant
+        (:func:`rkctl.metrics.performance_index`). Default: eq. (45) for the
+        paper's scenario, else scaled.
+    settle_s : float
+        Settling window after a reference step [s] (worst error after it).
+    bands : dict
+        Settling band per output [output units] (default: 1 % of its declared range).
     """
 
     name: str
@@ -126,6 +138,9 @@ class Scenario:
     changes: list[float]
     cases: dict[str, Case]
     description: str = ""
+    index: str = "scaled"
+    settle_s: float = 60.0
+    bands: Mapping[str, float] = field(default_factory=dict)
 
     def preview(self, n: int, K: int) -> list[float]:
         """r[n+1..n+K] flattened k-major (held after the last sample)."""
@@ -148,17 +163,17 @@ class Scenario:
         ref = self.reference
         if steps > len(ref):
             ref = np.vstack([ref, np.repeat(ref[-1:], steps - len(ref), axis=0)])
-        return Scenario(self.name, steps, self.x0, self.u_init, ref[:steps].copy(), self.changes, self.cases, self.description)
+        return replace(self, steps=steps, reference=ref[:steps].copy())
 
     def with_reference(self, reference: np.ndarray, changes: list[float], name: str) -> "Scenario":
         """The same initial condition and cases with another reference (steps = its length)."""
-        return Scenario(name, len(reference), self.x0, self.u_init, reference, changes, self.cases, self.description)
+        return replace(self, name=name, steps=len(reference), reference=reference, changes=changes)
 
 
-def _check_reference(ref: np.ndarray, outputs: list[Any], what: str) -> None:
+def _check_reference(ref: np.ndarray, outputs: list[Any], what: str, *, positive: bool) -> None:
     if not np.all(np.isfinite(ref)):
         raise ValueError(f"{what}: reference values must be finite")
-    if np.any(ref <= 0):
+    if positive and np.any(ref <= 0):
         i, j = np.argwhere(ref <= 0)[0]
         raise ValueError(
             f"{what}: reference {outputs[j].name} = {ref[i, j]} [{outputs[j].unit}] at sample {i} must be > 0 "
@@ -206,19 +221,28 @@ def scenario_from_manifest(manifest: Manifest, name: str | None = None) -> Scena
         n = int(round(float(t) / manifest.Ts))
         ref[n:, names.index(out)] = float(value)
         changes.append(float(t))
-    _check_reference(ref, outputs, f"scenario {name}")
+    index = str(d.get("index") or ("eq45" if d.get("paper") else "scaled"))
+    if index not in INDEX_KINDS:
+        raise ValueError(f"scenario {name}: index must be one of {', '.join(INDEX_KINDS)}, got {index!r}")
+    _check_reference(ref, outputs, f"scenario {name}", positive=index == "eq45")
     raw_cases = d.get("cases") or [{"name": "nominal"}]
     cases = {c["name"]: Case.from_dict(c["name"], c) for c in raw_cases}
-    return Scenario(name, steps, [float(v) for v in d["x0"]], [float(v) for v in d["u_init"]], ref, changes, cases, str(d.get("description", "")))
+    bands = {s.name: float(d.get("bands", {}).get(s.name, 0.01 * (s.hi - s.lo))) for s in outputs}
+    return Scenario(name, steps, [float(v) for v in d["x0"]], [float(v) for v in d["u_init"]], ref, changes, cases, str(d.get("description", "")),
+                    index, float(d.get("settle_s", 60.0)), bands)
 
 
-def reference_from_csv(path: str | os.PathLike, manifest: Manifest, steps: int | None = None) -> tuple[np.ndarray, list[float]]:
+def reference_from_csv(path: str | os.PathLike, manifest: Manifest, steps: int | None = None, *, index: str = "scaled",
+                       default_steps: int | None = None) -> tuple[np.ndarray, list[float]]:
     """Read a reference file with columns ``t, r1, ..., r_ny`` (t in s, r in output units).
 
-    Each row applies from its t until the next row; the first row must be at
-    t <= 0. Returns (r[n] for n = 0..steps−1, change times). Raises
-    ``ValueError`` for a missing file, missing columns, non-numeric or
-    non-finite values, unsorted times or r <= 0.
+    Each row applies from its t until the next row, and the last row holds to
+    the end of the run: ``steps`` samples, or, without ``steps``, until the
+    time of an optional final row whose r cells are all empty (an end marker,
+    ``t_end,,``), else ``default_steps`` (the scenario's length), and never
+    less than one sample past the last row. The first row must be at t = 0
+    (earlier rows are an error: a negative time). Errors name the row
+    (1 = the header) and the column.
 
     Parameters
     ----------
@@ -228,35 +252,69 @@ def reference_from_csv(path: str | os.PathLike, manifest: Manifest, steps: int |
         The generated model (outputs, Ts).
     steps : int, optional
         Run length [samples].
+    index : {"eq45", "scaled"}
+        The scenario's index: with eq. (45) the reference must be > 0.
+    default_steps : int, optional
+        Run length [samples] when neither ``steps`` nor an end marker gives one.
+
+    Returns
+    -------
+    tuple
+        (r[n] for n = 0..steps−1, shape (steps, ny) [output units]; change times [s]).
     """
     outputs = list(manifest.signals("outputs"))
     ny = len(outputs)
     cols = ["t"] + [f"r{i + 1}" for i in range(ny)]
+    where = f"reference {os.fspath(path)!r}"
     try:
         with open(path, newline="") as fh:
-            rows = list(csv.DictReader(fh))
+            reader = csv.DictReader(fh)
+            header = reader.fieldnames or []
+            rows = list(reader)
     except OSError as exc:
         raise ValueError(f"reference: cannot read {os.fspath(path)!r} ({exc.strerror})") from None
-    if not rows or any(c not in rows[0] for c in cols):
-        raise ValueError(f"reference: {os.fspath(path)!r} needs columns {', '.join(cols)} and at least one row")
-    try:
-        data = np.array([[float(r[c]) for c in cols] for r in rows])
-    except (TypeError, ValueError):
-        raise ValueError(f"reference: {os.fspath(path)!r} has a non-numeric value") from None
-    if not np.all(np.isfinite(data)):
-        raise ValueError(f"reference: {os.fspath(path)!r} has a non-finite value")
+    missing = [c for c in cols if c not in header]
+    if missing or not rows:
+        raise ValueError(f"{where}: needs columns {', '.join(cols)} and at least one row" + (f" (missing: {', '.join(missing)})" if missing else ""))
+    end_time = None
+    if len(rows) > 1 and all((rows[-1].get(c) or "").strip() == "" for c in cols[1:]):
+        end_row = rows.pop()  # "t_end,,": the end of the run
+        end_time = _cell(end_row, "t", len(rows) + 2, where)
+    data = np.array([[_cell(r, c, i + 2, where) for c in cols] for i, r in enumerate(rows)])
     t = data[:, 0]
-    if np.any(np.diff(t) <= 0):
-        raise ValueError(f"reference: times in {os.fspath(path)!r} must be strictly increasing")
-    if t[0] > 0:
-        raise ValueError(f"reference: the first row of {os.fspath(path)!r} must be at t <= 0 (got {t[0]} s)")
+    for i in range(len(t)):
+        if t[i] < 0:
+            raise ValueError(f"{where}: row {i + 2}, column t: time {t[i]} s is negative")
+        if i and t[i] <= t[i - 1]:
+            what = "repeats" if t[i] == t[i - 1] else "is before"
+            raise ValueError(f"{where}: row {i + 2}, column t: time {t[i]} s {what} the time {t[i - 1]} s of row {i + 1} (times must be strictly increasing)")
+    if t[0] != 0:
+        raise ValueError(f"{where}: row 2, column t: the first row must be at t = 0 s (got {t[0]} s)")
     Ts = manifest.Ts
-    n_steps = steps if steps is not None else int(math.floor(t[-1] / Ts)) + 1
-    if n_steps < 3:
-        n_steps = 3
+    if end_time is not None and not end_time > t[-1]:
+        raise ValueError(f"{where}: row {len(rows) + 2}, column t: the end time {end_time} s must come after the last row's {t[-1]} s")
+    if steps is not None:
+        n_steps = steps
+    elif end_time is not None:
+        n_steps = int(math.floor(end_time / Ts + 1e-9))
+    else:
+        n_steps = max(int(math.floor(t[-1] / Ts + 1e-9)) + 1, default_steps or 0)
+    n_steps = max(n_steps, 3)
     tn = np.arange(n_steps) * Ts
     idx = np.searchsorted(t, tn + 1e-9 * Ts, side="right") - 1
     ref = data[idx, 1:]
-    _check_reference(ref, outputs, f"reference {os.fspath(path)!r}")
+    _check_reference(ref, outputs, where, positive=index == "eq45")
     changes = [float(v) for v in t[1:] if v < n_steps * Ts]
     return ref, changes
+
+
+def _cell(row: Mapping[str, Any], col: str, line: int, where: str) -> float:
+    """A finite number from ``row[col]``; the error names the row and the column."""
+    text = (row.get(col) or "").strip()
+    try:
+        v = float(text)
+    except ValueError:
+        raise ValueError(f"{where}: row {line}, column {col}: {text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{where}: row {line}, column {col}: {text!r} is not finite")
+    return v

@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt
 from rkctl.atomic import write_text
 from rkctl.control.registry import label
 from rkctl.studies.plots import save_figure
+from rkctl.studies.results import error_scale
 import numpy as np  # noqa: E402
 
 from rkctl.model.kernels import Kernels  # noqa: E402
@@ -93,9 +94,12 @@ def comparison_table2(results: Mapping[tuple[str, str], RunResult], cases: Seque
 
 
 def comparison_parts(results: Mapping[tuple[str, str], RunResult], cases: Sequence[str]) -> str:
-    """Markdown: parts of J, settling error [mm] and θ̂ RMSE per controller and case."""
+    """Markdown: parts of J, settling error (mm for levels in m) and θ̂ RMSE per controller and case."""
+    first = next(iter(results.values()))
+    es, eu = error_scale(first.kernels)
+    settle = f"{first.scenario.settle_s:g}"
     lines = [
-        "| case | controller | J_track | J_du | J_theta | worst error 60 s after a step [mm] | steady-state error [mm] | input at a bound [%] | θ̂ RMSE |",
+        f"| case | controller | J_track | J_du | J_theta | worst error {settle} s after a step [{eu}] | steady-state error [{eu}] | input at a bound [%] | θ̂ RMSE |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for case in cases:
@@ -103,7 +107,7 @@ def comparison_parts(results: Mapping[tuple[str, str], RunResult], cases: Sequen
             s = results[(ctrl, case)].summary
             lines.append(
                 f"| {case} | {label(ctrl)} | {s['J_track']:.4f} | {s['J_du']:.4f} | {s['J_theta']:.4f} | "
-                f"{1e3 * s['worst_error_60s_after_step_m']:.2f} | {1e3 * s['steady_state_error_m']:.3f} | "
+                f"{es * s['worst_error_after_settle']:.2f} | {es * s['steady_state_error']:.3f} | "
                 f"{100 * float(np.mean(s['saturated_fraction'])):.1f} | {np.mean(s['theta_rmse']):.4f} |"
             )
     return "\n".join(lines) + "\n"

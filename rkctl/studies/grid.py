@@ -61,8 +61,8 @@ def row_of(res: RunResult) -> dict[str, Any]:
         "iterations": int(st["iterations"]),
         "lam": float(np.mean(st["lam"])),
         "J": s["J"], "J_track": s["J_track"], "J_du": s["J_du"], "J_theta": s["J_theta"],
-        "settle_err": s["worst_error_60s_after_step_m"],
-        "steady_err": s["steady_state_error_m"],
+        "settle_err": s["worst_error_after_settle"],
+        "steady_err": s["steady_state_error"],
         "settle_err_before_preview": settling_error_before_preview(
             res.data["t"], res.data["r"], res.data["y"], res.scenario.changes, float(st["horizon"]) * res.kernels.Ts
         ),

@@ -200,7 +200,7 @@ def _comparison(c: _Context) -> None:
         s = res.summary
         key = f"{ctrl}.{case}"
         v[f"J.{key}"] = _f(s["J"])
-        v[f"settle.{key}"] = f"{es * s['worst_error_60s_after_step_m']:.2f}"
+        v[f"settle.{key}"] = f"{es * s['worst_error_after_settle']:.2f}"
         v[f"tmed.{key}"] = f"{s['t_ctrl_median_us'] / 1e3:.3f}"
         v[f"tmax.{key}"] = f"{s['t_ctrl_max_after_first_us'] / 1e3:.3f}"
         v[f"Jtrack.{key}"] = _f(s["J_track"])
@@ -396,12 +396,12 @@ def _pi_variants(c: _Context) -> None:
             res = run_closed_loop(RunConfig(model=k.model, controller="pi", case=case, steps=cfg.steps, seed=cfg.seed, tuning={"pi_tau_c": tcs}), kernels=k)
             pi_rows.append({**row_of(res), "variant": f"{label} ({', '.join(f'{t:.1f}' for t in tcs)} s)"})
             v[f"pi.{ratio:g}.{case}.J"] = _f(res.summary["J"])
-            v[f"pi.{ratio:g}.{case}.settle"] = f"{es * res.summary['worst_error_60s_after_step_m']:.2f}"
+            v[f"pi.{ratio:g}.{case}.settle"] = f"{es * res.summary['worst_error_after_settle']:.2f}"
     if "noise" in cases:
         res = run_closed_loop(RunConfig(model=k.model, controller="pi", case="noise", steps=cfg.steps, seed=cfg.seed, tuning={"R": [1e-12] * k.nm}), kernels=k)
         pi_rows.append({**row_of(res), "variant": "default τc, raw measurement (EKF R = 1e-12 m², x̂ ≈ y)"})
         v["pi_raw.noise.J"], v["pi_raw.noise.J_track"], v["pi_raw.noise.J_du"] = _f(res.summary["J"]), _f(res.summary["J_track"]), _f(res.summary["J_du"])
-        v["pi_raw.noise.settle"] = f"{es * res.summary['worst_error_60s_after_step_m']:.2f}"
+        v["pi_raw.noise.settle"] = f"{es * res.summary['worst_error_after_settle']:.2f}"
         d = comp[("pi", "noise")].summary
         v["pi_ekf.noise.J_track"], v["pi_ekf.noise.J_du"] = _f(d["J_track"]), _f(d["J_du"])
     v["pi_table"] = _rows_table(pi_rows, lambda r: r["variant"])
