@@ -1,0 +1,156 @@
+"""modelDescription.xml, fmu_config.h and the GUID of one FMU (FMI 2.0 co-simulation).
+
+The GUID is a hash of everything that goes into the FMU (the XML and the
+configuration header without the GUID, and every source file), so the same
+export gives the same GUID and a changed model, setting or wrapper a new one;
+the binary checks it in ``fmi2Instantiate``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import xml.etree.ElementTree as ET
+from typing import Mapping
+
+from rkctl.fmi.variables import FmuSpec
+from rkctl.fmi.variables import c_double
+from rkctl.fmi.variables import fmi_unit
+from rkctl.fmi.variables import xml_double
+
+__all__ = ["model_description", "config_header", "fmu_guid", "LOG_CATEGORIES"]
+
+#: Log categories (the logger's ``category`` argument): errors and warnings are always reported.
+LOG_CATEGORIES = {
+    "logStatusError": "errors: invalid calls, settings or values (always reported)",
+    "logStatusWarning": "warnings, e.g. a non-finite controller command replaced by the previous one (always reported)",
+    "logAll": "informational messages (only with debug logging on)",
+}
+
+_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
+
+
+def _bool(v: bool) -> str:
+    return "true" if v else "false"
+
+
+def model_description(spec: FmuSpec, guid: str, generation_tool: str) -> str:
+    """The ``modelDescription.xml`` text of ``spec``.
+
+    Parameters
+    ----------
+    spec : FmuSpec
+    guid : str
+        ``{8-4-4-4-12}`` hex GUID (:func:`fmu_guid`).
+    generation_tool : str
+        E.g. ``"rkctl 0.1.0"``.
+    """
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": spec.identifier, "guid": guid, "description": spec.description,
+        "generationTool": generation_tool, "variableNamingConvention": "structured", "numberOfEventIndicators": "0",
+    })
+    cs = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": spec.identifier, "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": _bool(spec.max_samples != 1), "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "false", "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false",
+        "providesDirectionalDerivative": "false",
+    })
+    files = ET.SubElement(cs, "SourceFiles")
+    for name in spec.compile:
+        ET.SubElement(files, "File", {"name": name})
+    units = sorted({u for u in (fmi_unit(v.unit) for v in spec.variables) if u})
+    if units:
+        ud = ET.SubElement(root, "UnitDefinitions")
+        for u in units:
+            ET.SubElement(ud, "Unit", {"name": u})
+    cats = ET.SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        ET.SubElement(cats, "Category", {"name": name, "description": text})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": xml_double(spec.stop_time), "stepSize": xml_double(spec.Ts)})
+    mv = ET.SubElement(root, "ModelVariables")
+    vrs = spec.value_references()
+    index = {v.name: i + 1 for i, v in enumerate(spec.variables)}
+    for v in spec.variables:
+        attrs = {"name": v.name, "valueReference": str(vrs[v.name]), "description": v.description,
+                 "causality": v.causality, "variability": v.variability}
+        if v.initial is not None:
+            attrs["initial"] = v.initial
+        sv = ET.SubElement(mv, "ScalarVariable", attrs)
+        t: dict[str, str] = {}
+        if v.type == "Real" and fmi_unit(v.unit):
+            t["unit"] = str(fmi_unit(v.unit))
+        if v.start is not None:
+            t["start"] = xml_double(v.start) if v.type == "Real" else str(int(v.start))
+        if v.lo is not None:
+            t["min"] = xml_double(v.lo)
+        if v.hi is not None:
+            t["max"] = xml_double(v.hi)
+        ET.SubElement(sv, v.type, t)
+    ms = ET.SubElement(root, "ModelStructure")
+    outs = [v for v in spec.variables if v.causality == "output"]
+    if outs:
+        o = ET.SubElement(ms, "Outputs")
+        for v in outs:
+            a = {"index": str(index[v.name])}
+            if v.depends is not None:
+                a["dependencies"] = " ".join(str(index[n]) for n in v.depends)
+            ET.SubElement(o, "Unknown", a)
+        iu = ET.SubElement(ms, "InitialUnknowns")
+        for v in outs:  # at initialisation they depend on the parameters and inputs (all)
+            ET.SubElement(iu, "Unknown", {"index": str(index[v.name])})
+    ET.indent(root, "  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def config_header(spec: FmuSpec, guid: str) -> str:
+    """``fmu_config.h``: what binds ``rkctl/fmi/c/fmu_common.c`` and the model wrapper to ``spec``."""
+    vrs = spec.value_references()
+    reals, ints = spec.of_type("Real"), spec.of_type("Integer")
+
+    def arr(items: list[str]) -> str:
+        return "{" + ", ".join(items or ["0"]) + "}"
+
+    lines = [
+        f"/* Configuration of the FMU {spec.identifier}: variables by value reference and the model binding.",
+        " * GENERATED by rkctl.fmi.export - do not edit (re-export instead). */",
+        "#ifndef RKCTL_FMU_CONFIG_H",
+        "#define RKCTL_FMU_CONFIG_H",
+        "",
+        "#include <math.h> /* INFINITY, NAN */",
+        "",
+        f'#define FMU_MODEL_IDENTIFIER "{spec.identifier}"',
+        f'#define FMU_GUID "{guid}"',
+        f"#define FMU_TS {c_double(spec.Ts)} /* sample time [s] */",
+        f"#define FMU_MAX_SAMPLES_PER_STEP {spec.max_samples} /* samples per fmi2DoStep: 0 = any whole number */",
+        f"#define FMU_NR {len(reals)}",
+        f"#define FMU_NI {len(ints)}",
+        f"#define FMU_NI_ALLOC {max(1, len(ints))}",
+        f"#define FMU_REAL_START {arr([c_double(v.start if v.start is not None else 0.0) for v in reals])}",
+        f"#define FMU_REAL_KIND {arr([str(v.c_kind) for v in reals])}",
+        f"#define FMU_REAL_FINITE {arr(['1' if v.finite else '0' for v in reals])}",
+        f"#define FMU_REAL_NAMES {arr([f'{chr(34)}{v.name}{chr(34)}' for v in reals])}",
+        f"#define FMU_INT_START {arr([str(int(v.start or 0)) for v in ints])}",
+        f"#define FMU_INT_KIND {arr([str(v.c_kind) for v in ints] or ['4'])}",
+        f"#define FMU_INT_NAMES {arr([f'{chr(34)}{v.name}{chr(34)}' for v in ints] or [chr(34) * 2])}",
+        "",
+        "/* First value reference of each group of variables. */",
+        *(f"#define FMU_VR_{g} {vrs[name]} /* {name} */" for g, name in spec.groups.items()),
+        "",
+        "/* Model binding. */",
+        *(f"#define {k} {v}" for k, v in spec.config.items()),
+        "",
+        "#endif /* RKCTL_FMU_CONFIG_H */",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def fmu_guid(spec: FmuSpec, sources: Mapping[str, bytes], generation_tool: str) -> str:
+    """The deterministic GUID of an FMU: SHA-256 of its XML, configuration and sources."""
+    h = hashlib.sha256()
+    h.update(model_description(spec, _PLACEHOLDER, generation_tool).encode())
+    h.update(config_header(spec, _PLACEHOLDER).encode())
+    for name in sorted(sources):
+        h.update(b"\0" + name.encode() + b"\0" + sources[name])
+    d = h.hexdigest().upper()
+    return "{" + "-".join([d[:8], d[8:12], d[12:16], d[16:20], d[20:32]]) + "}"

@@ -1,0 +1,207 @@
+"""What the plant FMU and the controller FMU of a generated model contain.
+
+:func:`plant_spec` and :func:`controller_spec` read the manifest and return an
+:class:`~rkctl.fmi.variables.FmuSpec`: the variables (see
+:mod:`rkctl.fmi.variables` for the names), the C sources and the macros of
+``fmu_config.h`` that bind the hand-written wrappers (``rkctl/fmi/c/``) to the
+model's generated C.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+from rkctl.manifest import Manifest
+from rkctl.manifest import SignalInfo
+from rkctl.scenario import scenario_from_manifest
+from rkctl.simulator import PlantSimulator
+from rkctl.fmi.variables import FmuSpec
+from rkctl.fmi.variables import Variable
+from rkctl.fmi.variables import c_double
+from rkctl.fmi.variables import finite_or_none
+from rkctl.fmi.variables import manifest_field
+from rkctl.fmi.variables import plain_names
+
+__all__ = ["plant_spec", "controller_spec", "CONTROLLER_KEYS", "C_DIR", "EMBEDDED_DIR"]
+
+#: Runtime controller name -> key of the fused step (manifest controller.functions) and FMU suffix.
+CONTROLLER_KEYS = {"narma-l2": "narma_l2", "gpc": "gpc"}
+#: The hand-written FMU wrappers and the FMI headers.
+C_DIR = Path(__file__).resolve().parent / "c"
+#: The static-memory controller library (a source checkout's embedded/).
+EMBEDDED_DIR = Path(__file__).resolve().parents[2] / "embedded"
+
+_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+
+
+def _start_point(man: Manifest) -> tuple[list[float], list[float], str]:
+    """(x0, u_init, where from): the default scenario's, else the manifest's nominal point."""
+    if manifest_field(man, "scenarios", default=None):
+        sc = scenario_from_manifest(man)
+        return list(sc.x0), list(sc.u_init), f"scenario {sc.name}"
+    return list(manifest_field(man, "x_nominal")), list(manifest_field(man, "u_nominal")), "nominal point"
+
+
+def _c_array(values: Sequence[float]) -> str:
+    return "{" + ", ".join(c_double(v) for v in values) + "}"
+
+
+def _unit(s: SignalInfo) -> str:
+    return f" [{s.unit}]" if s.unit not in ("", "-") else ""
+
+
+def plant_spec(man: Manifest) -> FmuSpec:
+    """The plant FMU: ``<model>_plant.c`` with every parameter tunable and x0 fixed."""
+    states, inputs = man.signals("states"), man.signals("inputs")
+    outputs, meas = man.signals("outputs"), man.signals("measurements")
+    params = man.parameters
+    kin = manifest_field(man, "plant_kernels")
+    step, output = kin["plant_step"]["symbol"], kin["plant_output"]["symbol"]
+    n_sub = manifest_field(man, "n_sub_plant", default="several")
+    x0, u0, origin = _start_point(man)
+    names = plain_names({"inputs": [s.name for s in inputs], "outputs": [s.name for s in outputs],
+                         "measurements": [s.name for s in meas], "parameters": [p.name for p in params]})
+    V: list[Variable] = []
+    for s, n, v in zip(inputs, names["inputs"], u0):
+        V.append(Variable(n, "input", f"{s.description}{_unit(s)}; held over each sample, clipped to [{s.lo}, {s.hi}]",
+                          s.unit, v, lo=finite_or_none(s.lo), hi=finite_or_none(s.hi), finite=True))
+    for s, n in zip(outputs, names["outputs"]):
+        V.append(Variable(n, "output", f"controlled output: {s.description}{_unit(s)}", s.unit, depends=()))
+    for s, n in zip(meas, names["measurements"]):
+        V.append(Variable(n, "output", f"noise-free measurement: {s.description}{_unit(s)}", s.unit, depends=()))
+    for p, n in zip(params, names["parameters"]):
+        V.append(Variable(n, "tunable", f"{p.description}{_unit(p)} (declared range [{p.lo}, {p.hi}])", p.unit, p.value,
+                          lo=finite_or_none(p.lo), hi=finite_or_none(p.hi), finite=True))
+    for s, v in zip(states, x0):
+        V.append(Variable(f"x0.{s.name}", "fixed", f"initial {s.description}{_unit(s)} (default: {origin})", s.unit, v,
+                          lo=finite_or_none(s.lo), hi=finite_or_none(s.hi), finite=True))
+    for s in states:
+        V.append(Variable(f"x.{s.name}", "local", f"true state: {s.description}{_unit(s)}", s.unit))
+    first = {"U": V[0].name, "Y": V[len(inputs)].name, "M": V[len(inputs) + len(outputs)].name,
+             "P": V[len(inputs) + len(outputs) + len(meas)].name, "X0": f"x0.{states[0].name}", "X": f"x.{states[0].name}"}
+    src = manifest_field(man, "sources", "plant")
+    sources = {src["c"]: man.directory / src["c"], src["h"]: man.directory / src["h"],
+               "fmu_common.c": C_DIR / "fmu_common.c", "fmu_common.h": C_DIR / "fmu_common.h",
+               "fmu_plant.c": C_DIR / "fmu_plant.c", **{h: C_DIR / "fmiheaders" / h for h in _HEADERS}}
+    config = {
+        "PLANT_HEADER": f'"{src["h"]}"', "PLANT_STEP": step, "PLANT_OUTPUT": output,
+        **{f"PLANT_{f}_SZ_{w}": f"{sym}_SZ_{w}" for f, sym in (("STEP", step), ("OUTPUT", output)) for w in ("ARG", "RES", "IW", "W")},
+        "PLANT_NX": str(len(states)), "PLANT_NU": str(len(inputs)), "PLANT_NP": str(len(params)),
+        "PLANT_X_LO": _c_array([s.lo for s in states]), "PLANT_X_HI": _c_array([s.hi for s in states]),
+        "PLANT_U_LO": _c_array([s.lo for s in inputs]), "PLANT_U_HI": _c_array([s.hi for s in inputs]),
+    }
+    steps = manifest_field(man, "scenarios", man.raw.get("default_scenario") or "", "steps", default=300)
+    return FmuSpec(
+        identifier=f"{man.model}_plant",
+        description=(f"True plant of '{man.model}' ({manifest_field(man, 'description', default='')}): exact ODE, "
+                     f"{n_sub} RK4 sub-steps per sample of Ts = {man.Ts} s, states clipped to their bounds "
+                     "(rkctl.simulator.PlantSimulator). Communication steps: whole multiples of Ts."),
+        variables=V, groups=first, config=config, sources=sources,
+        compile=["fmu_common.c", "fmu_plant.c", src["c"]], Ts=man.Ts, stop_time=steps * man.Ts, max_samples=0,
+    )
+
+
+def _pair_unit(a: str, b: str) -> str:
+    return f"({a})^2" if a == b else f"({a})*({b})"
+
+
+def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: str | Path | None = None) -> FmuSpec:
+    """The controller FMU: the fused ``controller`` step of ``<model>_ctrl.c`` in ``embedded/rkctl_ctrl.c``.
+
+    ``cache_dir`` is the rkctl library cache used to evaluate the plant once, for
+    the measurements' start values (the noise-free measurement at the start state).
+    """
+    if controller not in CONTROLLER_KEYS:
+        raise ValueError(f"controller: expected one of {', '.join(CONTROLLER_KEYS)}, got {controller!r}")
+    key = CONTROLLER_KEYS[controller]
+    info = manifest_field(man, "controller")
+    if key not in info.get("functions", {}):
+        raise ValueError(f"controller: model '{man.model}' has no fused {controller} step (has {', '.join(info.get('functions', {}))})")
+    for f in ("rkctl_ctrl.c", "rkctl_ctrl.h"):
+        if not (EMBEDDED_DIR / f).is_file():
+            raise ValueError(f"the controller library {EMBEDDED_DIR / f} is missing; export from a source checkout of rkctl")
+    states, inputs = man.signals("states"), man.signals("inputs")
+    outputs, meas, theta = man.signals("outputs"), man.signals("measurements"), man.theta_info
+    d, K = info["defaults"], int(info["horizon"])
+    units = {p["name"]: p["unit"] for p in info["params"]}
+    x0, u0, origin = _start_point(man)
+    m0 = PlantSimulator(man, x0, cache_dir=cache_dir).outputs(u0)[1]
+    ref0 = scenario_from_manifest(man).reference[0].tolist() if manifest_field(man, "scenarios", default=None) else [s.lo for s in outputs]
+    fixed = ["flags", "K", "iterations", "gate_sigma", "mu", "delta", "hold_tol"]
+    names = plain_names({"measurements": [s.name for s in meas], "inputs": [s.name for s in inputs]}, fixed)
+    m_names = names["measurements"]
+    r_names = [f"r[{k}].{s.name}" for k in range(1, K + 1) for s in outputs]
+    V: list[Variable] = []
+    for s, n, v in zip(meas, m_names, m0):
+        V.append(Variable(n, "input", f"measurement y[n]: {s.description}{_unit(s)}; NaN or inf = missing", s.unit, v))
+    for k in range(1, K + 1):
+        for s, v in zip(outputs, ref0):
+            V.append(Variable(f"r[{k}].{s.name}", "input", f"reference r[n+{k}] of {s.name}{_unit(s)}", s.unit, v))
+    every = tuple(m_names + r_names)
+    for s, n in zip(inputs, names["inputs"]):
+        V.append(Variable(n, "output", f"command u[n]: {s.description}{_unit(s)}, within [u_lo, u_hi]", s.unit, discrete=True, depends=every))
+    for s in states:
+        V.append(Variable(f"x_hat.{s.name}", "output", f"EKF state estimate x_hat[n]: {s.description}{_unit(s)}", s.unit,
+                          discrete=True, depends=tuple(m_names)))
+    for p in theta:
+        V.append(Variable(f"theta_hat.{p.name}", "output", f"parameter estimate theta_hat[n]: {p.description}{_unit(p)}", p.unit,
+                          discrete=True, depends=tuple(m_names)))
+
+    def mat(name: str, kind: str, what: str) -> None:
+        for j, b in enumerate(states):  # column-major, as the C settings struct
+            for i, a in enumerate(states):
+                V.append(Variable(f"{name}[{i + 1},{j + 1}]", kind, f"{what} entry ({a.name}, {b.name}) [{_pair_unit(a.unit, b.unit)}]",
+                                  _pair_unit(a.unit, b.unit), float(d[name][j * len(states) + i])))
+
+    def per(name: str, kind: str, sigs: Sequence[SignalInfo], what: str, unit: str | None = None) -> None:
+        for s, v in zip(sigs, d[name]):
+            u = unit if unit is not None else s.unit
+            V.append(Variable(f"{name}.{s.name}", kind, f"{what} ({s.name}) [{u}]", u, float(v)))
+
+    mat("Q", "tunable", "EKF process noise covariance (symmetric, positive definite)")
+    for s, v in zip(meas, d["R"]):
+        V.append(Variable(f"R.{s.name}", "tunable", f"EKF measurement noise variance of {s.name} (> 0) [({s.unit})^2]", f"({s.unit})^2", float(v)))
+    mat("P0", "fixed", "initial EKF covariance (symmetric, positive definite)")
+    per("x0", "fixed", states, f"initial estimate where y[0] gives none (default: {origin})")
+    per("theta0", "fixed", theta, "initial parameter estimate")
+    per("u_init", "fixed", inputs, "u[-1], the command before the first sample")
+    per("meas_lo", "tunable", meas, "plausible measurement range, lower end")
+    per("meas_hi", "tunable", meas, "plausible measurement range, upper end")
+    for n, what, u in (("gate_sigma", "EKF innovation gate [standard deviations]; 0 = no gate", None),
+                       ("mu", "estimator step size in (0, 1]", None),
+                       ("delta", "estimator regularisation (>= 0)", units.get("delta")),
+                       ("hold_tol", "hold a parameter while (J0'J0)_jj is below this (>= 0)", units.get("hold_tol"))):
+        V.append(Variable(n, "tunable", what, u, float(d[n][0])))
+    per("theta_lo", "tunable", theta, "parameter estimate lower bound")
+    per("theta_hi", "tunable", theta, "parameter estimate upper bound")
+    per("lam", "tunable", inputs, "move penalty lambda (> 0, eq. 37)", units.get("lam", ""))
+    per("u_lo", "tunable", inputs, "command lower bound (commands are clipped)")
+    per("u_hi", "tunable", inputs, "command upper bound")
+    V.append(Variable("flags", "output", "RKCTL_FLAG_* of the step: 1 fallback, 2 ill-conditioned, 4 saturated, "
+                      "8 measurement rejected, 16 parameter held, 32 parameter at a bound", type="Integer", depends=every))
+    V.append(Variable("K", "constant", "prediction horizon [samples] (fixed in the generated step)", start=K, type="Integer"))
+    V.append(Variable("iterations", "constant", "Gauss-Newton iterations per sample (fixed)", start=int(info["iterations"]), type="Integer"))
+    groups = {"MEAS": m_names[0], "REF": r_names[0], "U": names["inputs"][0], "X_HAT": f"x_hat.{states[0].name}",
+              "THETA_HAT": f"theta_hat.{theta[0].name}", "Q": "Q[1,1]", "R": f"R.{meas[0].name}", "P0": "P0[1,1]",
+              **{g.upper(): f"{g}.{sig[0].name}" for g, sig in (("x0", states), ("theta0", theta), ("u_init", inputs),
+                 ("meas_lo", meas), ("meas_hi", meas), ("theta_lo", theta), ("theta_hi", theta), ("lam", inputs),
+                 ("u_lo", inputs), ("u_hi", inputs))},
+              **{n.upper(): n for n in ("gate_sigma", "mu", "delta", "hold_tol", "flags")}}
+    src = manifest_field(man, "sources", "controller")
+    sources = {src["c"]: man.directory / src["c"], src["h"]: man.directory / src["h"],
+               "rkctl_ctrl.c": EMBEDDED_DIR / "rkctl_ctrl.c", "rkctl_ctrl.h": EMBEDDED_DIR / "rkctl_ctrl.h",
+               **{f: C_DIR / f for f in ("fmu_common.c", "fmu_common.h", "fmu_controller.c", "fmu_ctrl_lib.c")},
+               **{h: C_DIR / "fmiheaders" / h for h in _HEADERS}}
+    config = {"RKCTL_MODEL_HEADER": f'"{src["h"]}"', "FMU_CTRL_STEP": f"RKCTL_PREFIX({key}_step)"}
+    steps = manifest_field(man, "scenarios", man.raw.get("default_scenario") or "", "steps", default=300)
+    label = {"narma-l2": "RK-NARMA-L2", "gpc": "RK-GPC"}[controller]
+    return FmuSpec(
+        identifier=f"{man.model}_{key}",
+        description=(f"{label} controller of '{man.model}' (rkctl): RK-EKF + RK parameter estimator + {label} with "
+                     f"Gauss-Newton correction (K = {K}), one sample of Ts = {man.Ts} s per communication step; "
+                     "u[n] is computed from the inputs m[n], r[n+1..n+K] at the communication point."),
+        variables=V, groups=groups, config=config, sources=sources,
+        compile=["fmu_common.c", "fmu_controller.c", "fmu_ctrl_lib.c", src["c"]], Ts=man.Ts, stop_time=steps * man.Ts,
+        max_samples=1,
+    )
