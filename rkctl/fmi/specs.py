@@ -33,6 +33,7 @@ C_DIR = Path(__file__).resolve().parent / "c"
 EMBEDDED_DIR = Path(__file__).resolve().parents[2] / "embedded"
 
 _HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+_CORE = ("fmu_common.c", "fmu_values.c", "fmu_stubs.c")  # the FMI functions, shared by both FMUs
 
 
 def _start_point(man: Manifest) -> tuple[list[float], list[float], str]:
@@ -82,8 +83,7 @@ def plant_spec(man: Manifest) -> FmuSpec:
              "P": V[len(inputs) + len(outputs) + len(meas)].name, "X0": f"x0.{states[0].name}", "X": f"x.{states[0].name}"}
     src = manifest_field(man, "sources", "plant")
     sources = {src["c"]: man.directory / src["c"], src["h"]: man.directory / src["h"],
-               "fmu_common.c": C_DIR / "fmu_common.c", "fmu_common.h": C_DIR / "fmu_common.h",
-               "fmu_plant.c": C_DIR / "fmu_plant.c", **{h: C_DIR / "fmiheaders" / h for h in _HEADERS}}
+               **{f: C_DIR / f for f in (*_CORE, "fmu_common.h", "fmu_plant.c")}, **{h: C_DIR / "fmiheaders" / h for h in _HEADERS}}
     config = {
         "PLANT_HEADER": f'"{src["h"]}"', "PLANT_STEP": step, "PLANT_OUTPUT": output,
         **{f"PLANT_{f}_SZ_{w}": f"{sym}_SZ_{w}" for f, sym in (("STEP", step), ("OUTPUT", output)) for w in ("ARG", "RES", "IW", "W")},
@@ -98,7 +98,7 @@ def plant_spec(man: Manifest) -> FmuSpec:
                      f"{n_sub} RK4 sub-steps per sample of Ts = {man.Ts} s, states clipped to their bounds "
                      "(rkctl.simulator.PlantSimulator). Communication steps: whole multiples of Ts."),
         variables=V, groups=first, config=config, sources=sources,
-        compile=["fmu_common.c", "fmu_plant.c", src["c"]], Ts=man.Ts, stop_time=steps * man.Ts, max_samples=0,
+        compile=[*_CORE, "fmu_plant.c", src["c"]], Ts=man.Ts, stop_time=steps * man.Ts, max_samples=0,
     )
 
 
@@ -191,7 +191,7 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
     src = manifest_field(man, "sources", "controller")
     sources = {src["c"]: man.directory / src["c"], src["h"]: man.directory / src["h"],
                "rkctl_ctrl.c": EMBEDDED_DIR / "rkctl_ctrl.c", "rkctl_ctrl.h": EMBEDDED_DIR / "rkctl_ctrl.h",
-               **{f: C_DIR / f for f in ("fmu_common.c", "fmu_common.h", "fmu_controller.c", "fmu_ctrl_lib.c")},
+               **{f: C_DIR / f for f in (*_CORE, "fmu_common.h", "fmu_controller.c", "fmu_ctrl_lib.c")},
                **{h: C_DIR / "fmiheaders" / h for h in _HEADERS}}
     config = {"RKCTL_MODEL_HEADER": f'"{src["h"]}"', "FMU_CTRL_STEP": f"RKCTL_PREFIX({key}_step)"}
     steps = manifest_field(man, "scenarios", man.raw.get("default_scenario") or "", "steps", default=300)
@@ -202,6 +202,6 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
                      f"Gauss-Newton correction (K = {K}), one sample of Ts = {man.Ts} s per communication step; "
                      "u[n] is computed from the inputs m[n], r[n+1..n+K] at the communication point."),
         variables=V, groups=groups, config=config, sources=sources,
-        compile=["fmu_common.c", "fmu_controller.c", "fmu_ctrl_lib.c", src["c"]], Ts=man.Ts, stop_time=steps * man.Ts,
+        compile=[*_CORE, "fmu_controller.c", "fmu_ctrl_lib.c", src["c"]], Ts=man.Ts, stop_time=steps * man.Ts,
         max_samples=1,
     )

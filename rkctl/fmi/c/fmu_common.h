@@ -1,6 +1,6 @@
 /*
  * rkctl FMU core: the FMI 2.0 co-simulation interface shared by the plant and
- * the controller FMU (fmu_common.c), and the hooks each of them implements
+ * the controller FMU (fmu_common.c, fmu_values.c, fmu_stubs.c), and the hooks each of them implements
  * (fmu_plant.c, fmu_controller.c). Hand-written, C99, no global mutable state:
  * everything an instance needs lives in its fmu_instance, allocated with the
  * environment's allocateMemory.
@@ -64,6 +64,16 @@ void fmu_log(const fmu_instance *c, fmi2Status status, const char *fmt, ...)
 
 /* Current time t0 + n Ts [s]. */
 double fmu_time(const fmu_instance *c);
+
+/* Report that fn is not allowed in the instance's mode; returns fmi2Error. */
+fmi2Status fmu_bad_mode(const fmu_instance *c, const char *fn);
+
+/* Recompute the outputs if an input or parameter changed (initialization or step mode). */
+fmi2Status fmu_refresh(fmu_instance *c);
+
+/* NULL instance: nothing to report to, just fail. */
+#define FMU_CHECK(c, fn) \
+  if (!(c)) return fmi2Error
 
 /* Name of a Real variable, for messages. */
 const char *fmu_real_name(int vr);
