@@ -1,0 +1,167 @@
+"""Which FMU variable is which model signal: checks of the FMU file and the mapping file.
+
+A mapping file is JSON, one object per group, each from the model's name (as
+in the manifest) to the FMU variable's name; every entry is optional::
+
+    {
+      "inputs":       {"u1": "pump1.flow", "u2": "pump2.flow"},
+      "outputs":      {"y1": "tank1.level"},
+      "measurements": {"m1": "tank1.level"},
+      "parameters":   {"az13": "pipe13.az"},
+      "x0":           {"h1": "tank1.level_start"},
+      "states":       {"h1": "tank1.level"},
+      "ignore_units": false
+    }
+
+A signal without an entry is looked for under its own name, then under the
+group-prefixed name the rkctl plant FMU uses on a clash (:data:`CANDIDATES`).
+Inputs, outputs and measurements must all be found; parameters, ``x0`` and
+states only when they are used. The units must agree where both sides declare
+one (``"ignore_units": true`` turns that off).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from rkctl.manifest import Manifest
+from rkctl.fmi.variables import GROUP_PREFIX
+from rkctl.fmi.variables import fmi_unit
+
+__all__ = ["GROUPS", "CANDIDATES", "load_mapping", "read_fmu", "match_variables"]
+
+#: Mapping group -> (manifest group, required, allowed FMU causalities).
+GROUPS = {
+    "inputs": ("inputs", True, ("input",)),
+    "outputs": ("outputs", True, ("output", "local")),
+    "measurements": ("measurements", True, ("output", "local")),
+    "parameters": ("parameters", False, ("parameter",)),
+    "x0": ("states", False, ("parameter",)),
+    "states": ("states", False, ("output", "local")),
+}
+
+#: Default FMU names of a model signal, tried in order.
+CANDIDATES = {
+    **{g: (lambda n, p=GROUP_PREFIX[g]: [n, f"{p}.{n}"]) for g in ("inputs", "outputs", "measurements", "parameters")},
+    "x0": lambda n: [f"x0.{n}"],
+    "states": lambda n: [f"x.{n}"],
+}
+
+
+def load_mapping(mapping: str | os.PathLike | Mapping[str, Any] | None) -> dict[str, Any]:
+    """The mapping as a dict (from a JSON file or a mapping); malformed ones raise ``ValueError``."""
+    if mapping is None:
+        return {}
+    where = "mapping"
+    if isinstance(mapping, (str, os.PathLike)):
+        where = f"mapping file {os.fspath(mapping)!r}"
+        try:
+            mapping = json.loads(Path(mapping).read_text())
+        except OSError as exc:
+            raise ValueError(f"{where}: cannot read it ({exc.strerror})") from None
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{where}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    if not isinstance(mapping, Mapping):
+        raise ValueError(f"{where}: expected a JSON object with groups {', '.join(GROUPS)}, got {type(mapping).__name__}")
+    out: dict[str, Any] = {}
+    for key, value in mapping.items():
+        if key == "ignore_units":
+            if not isinstance(value, bool):
+                raise ValueError(f"{where}: ignore_units must be true or false, got {value!r}")
+            out[key] = value
+        elif key not in GROUPS:
+            raise ValueError(f"{where}: unknown group {key!r} (groups: {', '.join(GROUPS)}, ignore_units)")
+        elif not isinstance(value, Mapping) or not all(isinstance(k, str) and isinstance(v, str) for k, v in value.items()):
+            raise ValueError(f"{where}: {key} must map model names to FMU variable names (strings)")
+        else:
+            out[key] = dict(value)
+    return out
+
+
+def read_fmu(path: str | os.PathLike) -> Any:
+    """The model description of an FMI 2.0 co-simulation FMU with a binary for this platform.
+
+    Raises one ``ValueError`` for a missing or corrupt file, another FMI
+    version, no co-simulation interface or no binary for this platform.
+    """
+    import fmpy
+    from fmpy import read_model_description
+
+    where = f"FMU {os.fspath(path)!r}"
+    if not os.path.isfile(path):
+        raise ValueError(f"{where}: no such file")
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"{where}: not a valid FMU (not a ZIP archive, or a corrupt one)")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = set(zf.namelist())
+            if "modelDescription.xml" not in names:
+                raise ValueError(f"{where}: not a valid FMU (no modelDescription.xml)")
+            if zf.testzip() is not None:
+                raise ValueError(f"{where}: corrupt ZIP archive (a member fails its CRC check)")
+        md = read_model_description(os.fspath(path), validate=False)
+    except ValueError:
+        raise
+    except Exception as exc:  # FMPy raises plain Exceptions for unreadable XML and unknown versions
+        raise ValueError(f"{where}: unreadable modelDescription.xml ({' '.join(str(exc).split())})") from None
+    if md.fmiVersion != "2.0":
+        raise ValueError(f"{where}: FMI {md.fmiVersion}; FmuPlant runs FMI 2.0 co-simulation FMUs")
+    if md.coSimulation is None:
+        raise ValueError(f"{where}: model exchange only; FmuPlant needs an FMI 2.0 co-simulation FMU")
+    lib = f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+    if lib not in names:
+        raise ValueError(f"{where}: no binary for this platform ({lib}); rebuild it from the FMU's sources/ (docs/fmi.md)")
+    return md
+
+
+def _unit(v: Any) -> str | None:
+    unit = v.unit if v.unit is not None else (v.declaredType.unit if v.declaredType is not None else None)
+    return fmi_unit(unit)
+
+
+def match_variables(md: Any, manifest: Manifest, mapping: Mapping[str, Any], used: Iterable[str] = ()) -> tuple[dict[str, list[Any]], list[str]]:
+    """FMU variables per group (None where not found) and the list of problems.
+
+    Parameters
+    ----------
+    md : fmpy ModelDescription
+    manifest : Manifest
+    mapping : dict
+        From :func:`load_mapping`.
+    used : iterable of str
+        Parameter names that will be set (they must be found).
+    """
+    variables = {v.name: v for v in md.modelVariables}
+    ignore_units = mapping.get("ignore_units", False)
+    used = set(used)
+    found: dict[str, list[Any]] = {}
+    problems: list[str] = []
+    for group, (mgroup, required, causalities) in GROUPS.items():
+        sigs = manifest.parameters if mgroup == "parameters" else manifest.signals(mgroup)
+        names = [s.name for s in sigs]
+        explicit = mapping.get(group, {})
+        for key in explicit:
+            if key not in names:
+                problems.append(f"mapping {group}.{key}: model '{manifest.model}' has no such {mgroup[:-1]} ({', '.join(names)})")
+        found[group] = []
+        for s in sigs:
+            label = f"{group[:-1] if group.endswith('s') else group} {s.name}" + (f" [{s.unit}]" if fmi_unit(s.unit) else "")
+            tried = [explicit[s.name]] if s.name in explicit else CANDIDATES[group](s.name)
+            var = next((variables[n] for n in tried if n in variables), None)
+            problem = None
+            if var is None:
+                problem = f"{label}: no FMU variable {' or '.join(repr(n) for n in tried)}"
+            elif var.type != "Real" or var.causality not in causalities:
+                problem = f"{label}: FMU variable {var.name!r} is {var.causality} {var.type}, expected Real {' or '.join(causalities)}"
+            elif not ignore_units and fmi_unit(s.unit) and _unit(var) and _unit(var) != fmi_unit(s.unit):
+                problem = f"{label}: FMU variable {var.name!r} has unit {_unit(var)!r} (set \"ignore_units\": true if that is intended)"
+            if problem is not None:
+                var = None
+                if required or s.name in explicit or (group == "parameters" and s.name in used):
+                    problems.append(problem)  # optional groups fail only where they are used
+            found[group].append(var)
+    return found, problems

@@ -1,0 +1,261 @@
+"""An FMI 2.0 co-simulation FMU as the true plant of a closed loop (needs FMPy).
+
+:class:`FmuPlant` has the runtime's plant interface: ``reset(x0)``, ``read()``
+for (y, m_true) at the current time, ``write(u)`` to apply u and advance one
+sample Ts, ``t``, ``set_parameter`` and ``close``. It plays the part of
+:class:`rkctl.simulator.PlantSimulator` (``outputs`` / ``make_step``) with
+the same order of operations: read the outputs at t_n, then apply u[n] over
+[t_n, t_n + Ts) (clipped to the model's input bounds); a parameter given as a
+function of t is evaluated at the middle of each sample. Variables are matched
+to the model by name or by a mapping file (:mod:`rkctl.fmi.matching`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence, Union
+
+from rkctl.manifest import Manifest
+from rkctl.models import load_manifest
+from rkctl.fmi.matching import load_mapping
+from rkctl.fmi.matching import match_variables
+from rkctl.fmi.matching import read_fmu
+
+__all__ = ["FmuPlant"]
+
+ParamValue = Union[float, Callable[[float], float]]
+
+
+def _fmpy() -> Any:
+    try:
+        import fmpy
+        import fmpy.fmi2
+    except ImportError:
+        raise ImportError("FmuPlant needs FMPy: pip install fmpy") from None
+    return fmpy
+
+
+def _number(value: object, what: str) -> float:
+    v = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+    if not math.isfinite(v):
+        raise ValueError(f"{what}: expected a finite number, got {value!r}")
+    return v
+
+
+class FmuPlant:
+    """The true plant simulated by an FMU (FMI 2.0 co-simulation, through FMPy's ``FMU2Slave``).
+
+    Parameters
+    ----------
+    path : path
+        The ``.fmu`` file.
+    manifest : Manifest, str or path
+        The model the loop is built for (its inputs, outputs, measurements,
+        states and parameters, by name, with units).
+    Ts : float
+        Sample time of the loop [s]: each :meth:`write` advances the FMU by Ts.
+    mapping : path or mapping, optional
+        Model name -> FMU variable name per group (:mod:`rkctl.fmi.matching`).
+    params : mapping, optional
+        Parameter values (constants, or functions of t [s] evaluated at the
+        middle of each sample, which need a tunable FMU parameter).
+    instance_name : str, optional
+
+    Raises
+    ------
+    ValueError
+        Missing or corrupt file, not FMI 2.0 co-simulation, or variables that
+        cannot be matched (one message naming all of them).
+    """
+
+    def __init__(self, path: str | os.PathLike, manifest: Manifest | str | os.PathLike, *, Ts: float,
+                 mapping: str | os.PathLike | Mapping[str, Any] | None = None,
+                 params: Mapping[str, ParamValue] | None = None, instance_name: str | None = None):
+        fmpy = _fmpy()
+        self.manifest = manifest if isinstance(manifest, Manifest) else load_manifest(manifest)
+        self.Ts = _number(Ts, "Ts [s]")
+        if self.Ts <= 0:
+            raise ValueError(f"Ts: the sample time must be > 0 [s], got {Ts!r}")
+        self.path = Path(path)
+        self._fmu: Any = None
+        md = read_fmu(self.path)
+        maps = load_mapping(mapping)
+        if params is not None and not isinstance(params, Mapping):
+            raise ValueError(f"params: expected a mapping of parameter names to values or functions of t [s], got {type(params).__name__}")
+        self._params: dict[str, ParamValue] = {}
+        known = [p.name for p in self.manifest.parameters]
+        for name, value in (params or {}).items():
+            if name not in known:
+                raise ValueError(f"params: unknown parameter {name!r} of model '{self.manifest.model}' (known: {', '.join(known)})")
+            self._params[name] = value if callable(value) else _number(value, f"params: {name}")
+        found, problems = match_variables(md, self.manifest, maps, used=self._params)
+        if problems:
+            raise ValueError(f"FMU {os.fspath(path)!r} as the plant of model '{self.manifest.model}': " + "; ".join(problems)
+                             + " (map FMU variables with a mapping file, docs/fmi.md)")
+        self._var = found
+        slow = [v.name for name, v in zip(known, found["parameters"]) if callable(self._params.get(name)) and v.variability != "tunable"]
+        if slow:
+            raise ValueError(f"params: {', '.join(slow)} of FMU {self.path.name} are not tunable, so they cannot follow a function of t")
+        self._vr = {g: [v.valueReference if v is not None else None for v in vs] for g, vs in found.items()}
+        self._pindex = {name: i for i, name in enumerate(known)}
+        self._inputs = self.manifest.signals("inputs")
+        self._log: list[str] = []
+        self._active = False
+        self._n = 0
+        self._unzip = fmpy.extract(os.fspath(self.path))
+        try:
+            self._callbacks = self._make_callbacks(fmpy)
+            self._fmu = fmpy.fmi2.FMU2Slave(guid=md.guid, unzipDirectory=self._unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                                            instanceName=instance_name or f"{self.manifest.model}_plant")
+            self._call("fmi2Instantiate", self._fmu.instantiate, callbacks=self._callbacks)
+            self.reset(None)
+        except BaseException:
+            self.close()
+            shutil.rmtree(self._unzip, ignore_errors=True)
+            raise
+
+    # -- FMI plumbing ------------------------------------------------------------------
+    def _make_callbacks(self, fmpy: Any) -> Any:
+        from ctypes import byref
+
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
+
+        def logger(env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+            if status >= 1:  # warnings and errors, for the exception messages
+                self._log.append(message.decode("utf-8", "replace"))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(byref(cb))
+        return cb
+
+    def _call(self, what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """Call FMPy; an FMI error becomes a RuntimeError carrying the FMU's own messages."""
+        from fmpy.fmi1 import FMICallException
+
+        del self._log[:]
+        try:
+            return fn(*args, **kwargs)
+        except FMICallException as exc:
+            detail = "; ".join(self._log) or str(exc)
+            raise RuntimeError(f"FMU {self.path.name}: {what} failed at t = {self.t} s: {detail}") from None
+        except Exception as exc:
+            if self._fmu is None or what == "fmi2Instantiate":
+                raise RuntimeError(f"FMU {self.path.name}: {what} failed: {exc}") from None
+            raise
+
+    def _set(self, group: str, values: Sequence[float]) -> None:
+        self._call("fmi2SetReal", self._fmu.setReal, self._vr[group], list(values))
+
+    def _apply_params(self, t: float, *, callables_only: bool) -> None:
+        vrs, vals = [], []
+        for name, value in self._params.items():
+            if callables_only and not callable(value):
+                continue
+            v = _number(value(t), f"params: {name}(t={t} s)") if callable(value) else value
+            vrs.append(self._vr["parameters"][self._pindex[name]])
+            vals.append(v)
+        if vrs:
+            self._call("fmi2SetReal", self._fmu.setReal, vrs, vals)
+
+    # -- the plant protocol -------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        """Current time [s]."""
+        return self._n * self.Ts
+
+    @property
+    def variables(self) -> dict[str, dict[str, str | None]]:
+        """The FMU variable matched to each model name, per group (None: not found)."""
+        sig = {g: (self.manifest.parameters if g == "parameters" else self.manifest.signals("states" if g in ("x0", "states") else g))
+               for g in self._var}
+        return {g: {s.name: (v.name if v is not None else None) for s, v in zip(sig[g], vs)} for g, vs in self._var.items()}
+
+    def reset(self, x0: Sequence[float] | None = None) -> None:
+        """Back to t = 0 with the initial state x0 [state units] (None: the FMU's start values)."""
+        if self._active:
+            self._call("fmi2Reset", self._fmu.reset)
+        self._active = False
+        self._n = 0
+        self._call("fmi2SetupExperiment", self._fmu.setupExperiment, startTime=0.0)
+        if x0 is not None:
+            states = self.manifest.signals("states")
+            if len(x0) != len(states):
+                raise ValueError(f"x0: expected {len(states)} values ({', '.join(s.name for s in states)}), got {len(x0)}")
+            missing = [f"x0.{s.name}" for s, vr in zip(states, self._vr["x0"]) if vr is None]
+            if missing:
+                raise ValueError(f"x0: FMU {self.path.name} has no start-state parameter for {', '.join(missing)} (map them under \"x0\")")
+            self._set("x0", [_number(v, f"x0: {s.name} [{s.unit}]") for v, s in zip(x0, states)])
+        self._apply_params(0.0, callables_only=False)
+        self._apply_params(0.5 * self.Ts, callables_only=True)
+        self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+        self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+        self._active = True
+
+    def read(self) -> tuple[list[float], list[float]]:
+        """(y, m_true): controlled outputs and noise-free measurements at :attr:`t`."""
+        y = self._call("fmi2GetReal", self._fmu.getReal, self._vr["outputs"])
+        m = self._call("fmi2GetReal", self._fmu.getReal, self._vr["measurements"])
+        return y, m
+
+    @property
+    def x(self) -> list[float] | None:
+        """True state at :attr:`t`, where the FMU exposes it (``x.<state>`` or mapped), else None."""
+        if any(vr is None for vr in self._vr["states"]):
+            return None
+        return self._call("fmi2GetReal", self._fmu.getReal, self._vr["states"])
+
+    def write(self, u: Sequence[float]) -> None:
+        """Apply u [input units] over [t, t + Ts) (clipped to the input bounds) and advance one sample."""
+        if len(u) != len(self._inputs):
+            raise ValueError(f"u: expected {len(self._inputs)} inputs ({', '.join(s.name for s in self._inputs)}), got {len(u)}")
+        uu = []
+        for v, s in zip(u, self._inputs):
+            v = float(v)
+            if not math.isfinite(v):
+                raise ValueError(f"u: non-finite actuator command {v} for {s.name} [{s.unit}]")
+            uu.append(min(max(v, s.lo), s.hi))
+        self._set("inputs", uu)
+        self._apply_params(self.t + 0.5 * self.Ts, callables_only=True)
+        self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=self.t, communicationStepSize=self.Ts)
+        self._n += 1
+
+    def set_parameter(self, name: str, value: ParamValue) -> None:
+        """Set a plant parameter [its unit] from now on: a constant, or a function of t [s] (tunable FMU parameters only)."""
+        if name not in self._pindex:
+            raise ValueError(f"set_parameter: unknown parameter {name!r} of model '{self.manifest.model}'")
+        var = self._var["parameters"][self._pindex[name]]
+        if var is None:
+            raise ValueError(f"set_parameter: FMU {self.path.name} has no variable for parameter {name!r} (map it under \"parameters\")")
+        if (self._active or callable(value)) and var.variability != "tunable":
+            raise ValueError(f"set_parameter: {var.name} is a {var.variability} parameter of FMU {self.path.name}: it can only be "
+                             "given as a constant in params= (applied at reset())")
+        self._params[name] = value if callable(value) else _number(value, f"set_parameter: {name}")
+        if self._active and not callable(value):
+            self._call("fmi2SetReal", self._fmu.setReal, [var.valueReference], [self._params[name]])
+
+    def close(self) -> None:
+        """Free the FMU instance and its unzipped files (idempotent)."""
+        fmu, self._fmu = self._fmu, None
+        if fmu is not None:
+            try:
+                if self._active:
+                    fmu.terminate()
+            finally:
+                fmu.freeInstance()
+                shutil.rmtree(self._unzip, ignore_errors=True)
+        self._active = False
+
+    def __enter__(self) -> "FmuPlant":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
