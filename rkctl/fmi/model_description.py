@@ -12,6 +12,7 @@ import hashlib
 import xml.etree.ElementTree as ET
 from typing import Mapping
 
+from rkctl.fmi.units import base_unit
 from rkctl.fmi.variables import FmuSpec
 from rkctl.fmi.variables import c_double
 from rkctl.fmi.variables import fmi_unit
@@ -62,7 +63,10 @@ def model_description(spec: FmuSpec, guid: str, generation_tool: str) -> str:
     if units:
         ud = ET.SubElement(root, "UnitDefinitions")
         for u in units:
-            ET.SubElement(ud, "Unit", {"name": u})
+            bu = base_unit(u)
+            el = ET.SubElement(ud, "Unit", {"name": u})
+            if bu:
+                ET.SubElement(el, "BaseUnit", bu)
     cats = ET.SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         ET.SubElement(cats, "Category", {"name": name, "description": text})
