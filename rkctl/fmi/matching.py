@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import json
 import os
+import xml.etree.ElementTree as ET
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -103,13 +105,16 @@ def read_fmu(path: str | os.PathLike) -> Any:
                 raise ValueError(f"{where}: not a valid FMU (no modelDescription.xml)")
             if zf.testzip() is not None:
                 raise ValueError(f"{where}: corrupt ZIP archive (a member fails its CRC check)")
+            version = ET.fromstring(zf.read("modelDescription.xml")).get("fmiVersion")
+        if version != "2.0":
+            raise ValueError(f"{where}: fmiVersion {version!r}; FmuPlant runs FMI 2.0 co-simulation FMUs")
         md = read_model_description(os.fspath(path), validate=False)
     except ValueError:
         raise
-    except Exception as exc:  # FMPy raises plain Exceptions for unreadable XML and unknown versions
+    except (zipfile.BadZipFile, zlib.error, ET.ParseError, EOFError, OSError) as exc:
+        raise ValueError(f"{where}: corrupt FMU ({' '.join(str(exc).split())})") from None
+    except Exception as exc:  # FMPy raises plain Exceptions for XML it cannot read
         raise ValueError(f"{where}: unreadable modelDescription.xml ({' '.join(str(exc).split())})") from None
-    if md.fmiVersion != "2.0":
-        raise ValueError(f"{where}: FMI {md.fmiVersion}; FmuPlant runs FMI 2.0 co-simulation FMUs")
     if md.coSimulation is None:
         raise ValueError(f"{where}: model exchange only; FmuPlant needs an FMI 2.0 co-simulation FMU")
     lib = f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
