@@ -403,3 +403,27 @@ def test_fmu_rebuilds_from_its_sources(fmus, tmp_path):
         f.terminate()
         f.freeInstance()
     assert outs[0] == outs[1]
+
+
+# --------------------------------------------------------------------------- docs/fmi.md
+def test_docs_fmi_snippets_run(fmus, cache_dir, tmp_path, monkeypatch, capsys):
+    """Both Python blocks of docs/fmi.md that run a loop, as written (in a scratch folder)."""
+    import ast
+    import re
+    import tempfile
+
+    from tests.conftest import REPO
+
+    blocks = re.findall(r"```python\n(.*?)```", (REPO / "docs" / "fmi.md").read_text(), re.S)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("RKCTL_CACHE_DIR", str(cache_dir))  # the session's builds, not the user's cache
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # fmpy.extract's folders
+    fmpy_loop = next(b for b in blocks if "FMU2Slave" in b)
+    ns: dict = {}
+    exec(compile(fmpy_loop, "docs/fmi.md", "exec"), ns)
+    assert abs(ns["y"][0] - 0.32) < 2e-3 and abs(ns["y"][1] - 0.14) < 1e-3  # it tracked the step to 0.32 m
+    runtime_loop = next(b for b in blocks if "FmuPlant(" in b)
+    ns = {}
+    exec(compile(runtime_loop, "docs/fmi.md", "exec"), ns)
+    x = ast.literal_eval(capsys.readouterr().out.strip())  # the block prints plant.x
+    assert abs(x[0] - 0.32) < 2e-3 and abs(x[1] - 0.14) < 1e-3
