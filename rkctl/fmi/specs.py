@@ -9,6 +9,7 @@ model's generated C.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -36,12 +37,23 @@ _HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 _CORE = ("fmu_common.c", "fmu_values.c", "fmu_stubs.c")  # the FMI functions, shared by both FMUs
 
 
-def _start_point(man: Manifest) -> tuple[list[float], list[float], str]:
-    """(x0, u_init, where from): the default scenario's, else the manifest's nominal point."""
+@dataclass(frozen=True)
+class _Start:
+    """Start values: the default scenario's, else the manifest's nominal point."""
+
+    x0: list[float]        # state [state units]
+    u0: list[float]        # input u[-1] [input units]
+    ref0: list[float] | None  # reference r[0] [output units]; None: the outputs at x0
+    stop_time: float       # the scenario's length [s]
+    origin: str            # where they come from, for the descriptions
+
+
+def _start(man: Manifest) -> _Start:
     if manifest_field(man, "scenarios", default=None):
         sc = scenario_from_manifest(man)
-        return list(sc.x0), list(sc.u_init), f"scenario {sc.name}"
-    return list(manifest_field(man, "x_nominal")), list(manifest_field(man, "u_nominal")), "nominal point"
+        return _Start(list(sc.x0), list(sc.u_init), sc.reference[0].tolist(), sc.steps * man.Ts, f"scenario {sc.name}")
+    x0, u0 = list(manifest_field(man, "x_nominal")), list(manifest_field(man, "u_nominal"))
+    return _Start(x0, u0, None, 300 * man.Ts, "nominal point")
 
 
 def _c_array(values: Sequence[float]) -> str:
@@ -57,10 +69,14 @@ def plant_spec(man: Manifest) -> FmuSpec:
     states, inputs = man.signals("states"), man.signals("inputs")
     outputs, meas = man.signals("outputs"), man.signals("measurements")
     params = man.parameters
-    kin = manifest_field(man, "plant_kernels")
-    step, output = kin["plant_step"]["symbol"], kin["plant_output"]["symbol"]
+    step = manifest_field(man, "plant_kernels", "plant_step", "symbol")
+    output = manifest_field(man, "plant_kernels", "plant_output", "symbol")
+    n_p = manifest_field(man, "plant_kernels", "plant_step", "inputs")[2]["shape"][0]
+    if n_p != len(params):
+        raise ValueError(f"model '{man.model}': {step} takes {n_p} parameters, the manifest declares {len(params)}; regenerate it")
     n_sub = manifest_field(man, "n_sub_plant", default="several")
-    x0, u0, origin = _start_point(man)
+    st = _start(man)
+    x0, u0, origin = st.x0, st.u0, st.origin
     names = plain_names({"inputs": [s.name for s in inputs], "outputs": [s.name for s in outputs],
                          "measurements": [s.name for s in meas], "parameters": [p.name for p in params]})
     V: list[Variable] = []
@@ -91,14 +107,13 @@ def plant_spec(man: Manifest) -> FmuSpec:
         "PLANT_X_LO": _c_array([s.lo for s in states]), "PLANT_X_HI": _c_array([s.hi for s in states]),
         "PLANT_U_LO": _c_array([s.lo for s in inputs]), "PLANT_U_HI": _c_array([s.hi for s in inputs]),
     }
-    steps = manifest_field(man, "scenarios", man.raw.get("default_scenario") or "", "steps", default=300)
     return FmuSpec(
         identifier=f"{man.model}_plant",
         description=(f"True plant of '{man.model}' ({manifest_field(man, 'description', default='')}): exact ODE, "
                      f"{n_sub} RK4 sub-steps per sample of Ts = {man.Ts} s, states clipped to their bounds "
                      "(rkctl.simulator.PlantSimulator). Communication steps: whole multiples of Ts."),
         variables=V, groups=first, config=config, sources=sources,
-        compile=[*_CORE, "fmu_plant.c", src["c"]], Ts=man.Ts, stop_time=steps * man.Ts, max_samples=0,
+        compile=[*_CORE, "fmu_plant.c", src["c"]], Ts=man.Ts, stop_time=st.stop_time, max_samples=0,
     )
 
 
@@ -115,19 +130,21 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
     if controller not in CONTROLLER_KEYS:
         raise ValueError(f"controller: expected one of {', '.join(CONTROLLER_KEYS)}, got {controller!r}")
     key = CONTROLLER_KEYS[controller]
-    info = manifest_field(man, "controller")
-    if key not in info.get("functions", {}):
-        raise ValueError(f"controller: model '{man.model}' has no fused {controller} step (has {', '.join(info.get('functions', {}))})")
+    functions = manifest_field(man, "controller", "functions")
+    if key not in functions:
+        raise ValueError(f"controller: model '{man.model}' has no fused {controller} step (has {', '.join(functions)})")
     for f in ("rkctl_ctrl.c", "rkctl_ctrl.h"):
         if not (EMBEDDED_DIR / f).is_file():
             raise ValueError(f"the controller library {EMBEDDED_DIR / f} is missing; export from a source checkout of rkctl")
     states, inputs = man.signals("states"), man.signals("inputs")
     outputs, meas, theta = man.signals("outputs"), man.signals("measurements"), man.theta_info
-    d, K = info["defaults"], int(info["horizon"])
-    units = {p["name"]: p["unit"] for p in info["params"]}
-    x0, u0, origin = _start_point(man)
-    m0 = PlantSimulator(man, x0, cache_dir=cache_dir).outputs(u0)[1]
-    ref0 = scenario_from_manifest(man).reference[0].tolist() if manifest_field(man, "scenarios", default=None) else [s.lo for s in outputs]
+    d, K = manifest_field(man, "controller", "defaults"), int(manifest_field(man, "controller", "horizon"))
+    iterations = int(manifest_field(man, "controller", "iterations"))
+    units = {p["name"]: p["unit"] for p in manifest_field(man, "controller", "params")}
+    st = _start(man)
+    x0, u0, origin = st.x0, st.u0, st.origin
+    y0, m0 = PlantSimulator(man, x0, cache_dir=cache_dir).outputs(u0)  # noise-free, at the start state
+    ref0 = st.ref0 if st.ref0 is not None else y0
     fixed = ["flags", "K", "iterations", "gate_sigma", "mu", "delta", "hold_tol"]
     names = plain_names({"measurements": [s.name for s in meas], "inputs": [s.name for s in inputs]}, fixed)
     m_names = names["measurements"]
@@ -181,7 +198,7 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
     V.append(Variable("flags", "output", "RKCTL_FLAG_* of the step: 1 fallback, 2 ill-conditioned, 4 saturated, "
                       "8 measurement rejected, 16 parameter held, 32 parameter at a bound", type="Integer", depends=every))
     V.append(Variable("K", "constant", "prediction horizon [samples] (fixed in the generated step)", start=K, type="Integer"))
-    V.append(Variable("iterations", "constant", "Gauss-Newton iterations per sample (fixed)", start=int(info["iterations"]), type="Integer"))
+    V.append(Variable("iterations", "constant", "Gauss-Newton iterations per sample (fixed)", start=iterations, type="Integer"))
     groups = {"MEAS": m_names[0], "REF": r_names[0], "U": names["inputs"][0], "X_HAT": f"x_hat.{states[0].name}",
               "THETA_HAT": f"theta_hat.{theta[0].name}", "Q": "Q[1,1]", "R": f"R.{meas[0].name}", "P0": "P0[1,1]",
               **{g.upper(): f"{g}.{sig[0].name}" for g, sig in (("x0", states), ("theta0", theta), ("u_init", inputs),
@@ -194,7 +211,6 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
                **{f: C_DIR / f for f in (*_CORE, "fmu_common.h", "fmu_controller.c", "fmu_ctrl_lib.c")},
                **{h: C_DIR / "fmiheaders" / h for h in _HEADERS}}
     config = {"RKCTL_MODEL_HEADER": f'"{src["h"]}"', "FMU_CTRL_STEP": f"RKCTL_PREFIX({key}_step)"}
-    steps = manifest_field(man, "scenarios", man.raw.get("default_scenario") or "", "steps", default=300)
     label = {"narma-l2": "RK-NARMA-L2", "gpc": "RK-GPC"}[controller]
     return FmuSpec(
         identifier=f"{man.model}_{key}",
@@ -202,6 +218,6 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
                      f"Gauss-Newton correction (K = {K}), one sample of Ts = {man.Ts} s per communication step; "
                      "u[n] is computed from the inputs m[n], r[n+1..n+K] at the communication point."),
         variables=V, groups=groups, config=config, sources=sources,
-        compile=[*_CORE, "fmu_controller.c", "fmu_ctrl_lib.c", src["c"]], Ts=man.Ts, stop_time=steps * man.Ts,
+        compile=[*_CORE, "fmu_controller.c", "fmu_ctrl_lib.c", src["c"]], Ts=man.Ts, stop_time=st.stop_time,
         max_samples=1,
     )

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from rkctl.manifest import Manifest
@@ -183,7 +183,6 @@ class FmuSpec:
     Ts: float
     stop_time: float
     max_samples: int
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def value_references(self) -> dict[str, int]:
         """Variable name -> value reference (Real and Integer count separately)."""
