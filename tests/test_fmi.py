@@ -427,3 +427,27 @@ def test_docs_fmi_snippets_run(fmus, cache_dir, tmp_path, monkeypatch, capsys):
     exec(compile(runtime_loop, "docs/fmi.md", "exec"), ns)
     x = ast.literal_eval(capsys.readouterr().out.strip())  # the block prints plant.x
     assert abs(x[0] - 0.32) < 2e-3 and abs(x[1] - 0.14) < 1e-3
+
+
+# --------------------------------------------------------------------------- any plant
+def test_export_of_a_one_state_plant_from_outside_the_repo(tmp_path, cache_dir):
+    """examples/plants/thermal_row.py with one room (nx = nu = ny = 1): valid FMUs, the runner's loop."""
+    import re
+    import sys
+
+    from tests.conftest import REPO
+
+    text = (REPO / "examples" / "plants" / "thermal_row.py").read_text()
+    text = re.sub(r"^N_ROOMS = \d+", "N_ROOMS = 1", text, flags=re.M)
+    text = re.sub(r"^N_OUT = \d+", "N_OUT = 1", text, flags=re.M)
+    (tmp_path / "thermal_row.py").write_text(text)
+    subprocess.run([sys.executable, "-m", "codegen", str(tmp_path / "thermal_row.py"), "--out", str(tmp_path / "gen")],
+                   check=True, capture_output=True, cwd=REPO)
+    model = tmp_path / "gen" / "thermal_row"
+    paths = export_fmus(model, tmp_path / "fmus", cache_dir=cache_dir)
+    assert [validate_fmu(str(p)) for p in paths] == [[], []]
+    res = run_closed_loop(RunConfig(model=str(model), controller="narma-l2", case="nominal", mode="fused", steps=200), cache_dir=cache_dir)
+    plant, ctrl = (Slave(extract(str(p), unzipdir=tmp_path / p.stem), p.stem) for p in paths)
+    plant.start()
+    ctrl.start()
+    assert_same_run(fmu_loop(plant, ctrl, res.kernels.manifest, res.scenario, 200), res.data)
