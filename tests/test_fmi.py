@@ -451,3 +451,16 @@ def test_export_of_a_one_state_plant_from_outside_the_repo(tmp_path, cache_dir):
     plant.start()
     ctrl.start()
     assert_same_run(fmu_loop(plant, ctrl, res.kernels.manifest, res.scenario, 200), res.data)
+
+
+# --------------------------------------------------------------------------- names and units
+def test_clashing_names_get_their_group_prefix_and_units_their_base_units():
+    from rkctl.fmi.units import base_unit
+    from rkctl.fmi.variables import plain_names
+
+    got = plain_names({"outputs": ["h1", "h2"], "measurements": ["h1", "m2"], "inputs": ["mu"]}, reserved=["mu", "flags"])
+    assert got == {"outputs": ["y.h1", "h2"], "measurements": ["m.h1", "m2"], "inputs": ["u.mu"]}
+    assert base_unit("m^3/s") == {"m": "3", "s": "-1"}
+    assert base_unit("cm^3/(V s)") == {"kg": "-1", "m": "1", "s": "2", "A": "1", "factor": "1e-06"}
+    assert base_unit("(m/(m^3/s))^2") == {"m": "-4", "s": "2"}
+    assert base_unit("furlong/fortnight") is None and base_unit("m^") is None

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import weakref
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence, Union
 
@@ -106,6 +107,7 @@ class FmuPlant:
         self._active = False
         self._n = 0
         self._unzip = fmpy.extract(os.fspath(self.path))
+        self._cleanup = weakref.finalize(self, shutil.rmtree, self._unzip, True)  # also if close() is never called
         try:
             self._callbacks = self._make_callbacks(fmpy)
             self._fmu = fmpy.fmi2.FMU2Slave(guid=md.guid, unzipDirectory=self._unzip, modelIdentifier=md.coSimulation.modelIdentifier,
@@ -114,7 +116,6 @@ class FmuPlant:
             self.reset(None)
         except BaseException:
             self.close()
-            shutil.rmtree(self._unzip, ignore_errors=True)
             raise
 
     # -- FMI plumbing ------------------------------------------------------------------
@@ -148,8 +149,8 @@ class FmuPlant:
             detail = "; ".join(self._log) or str(exc)
             raise RuntimeError(f"FMU {self.path.name}: {what} failed at t = {self.t} s: {detail}") from None
         except Exception as exc:
-            if self._fmu is None or what == "fmi2Instantiate":
-                raise RuntimeError(f"FMU {self.path.name}: {what} failed: {exc}") from None
+            if what == "fmi2Instantiate":  # FMPy raises a bare Exception; the FMU's log says why
+                raise RuntimeError(f"FMU {self.path.name}: {what} failed: {'; '.join(self._log) or exc}") from None
             raise
 
     def _set(self, group: str, values: Sequence[float]) -> None:
@@ -193,7 +194,11 @@ class FmuPlant:
             missing = [f"x0.{s.name}" for s, vr in zip(states, self._vr["x0"]) if vr is None]
             if missing:
                 raise ValueError(f"x0: FMU {self.path.name} has no start-state parameter for {', '.join(missing)} (map them under \"x0\")")
-            self._set("x0", [_number(v, f"x0: {s.name} [{s.unit}]") for v, s in zip(x0, states)])
+            vals = [_number(v, f"x0: {s.name} [{s.unit}]") for v, s in zip(x0, states)]
+            for v, s in zip(vals, states):
+                if not s.lo <= v <= s.hi:
+                    raise ValueError(f"x0: {s.name} = {v} [{s.unit}] lies outside its bounds [{s.lo}, {s.hi}]")
+            self._set("x0", vals)
         self._apply_params(0.0, callables_only=False)
         self._apply_params(0.5 * self.Ts, callables_only=True)
         self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
@@ -245,14 +250,21 @@ class FmuPlant:
     def close(self) -> None:
         """Free the FMU instance and its unzipped files (idempotent)."""
         fmu, self._fmu = self._fmu, None
-        if fmu is not None:
-            try:
-                if self._active:
-                    fmu.terminate()
-            finally:
-                fmu.freeInstance()
-                shutil.rmtree(self._unzip, ignore_errors=True)
-        self._active = False
+        try:
+            if fmu is not None:
+                try:
+                    if self._active:
+                        fmu.terminate()
+                finally:
+                    if getattr(fmu, "component", None) is not None:
+                        fmu.freeInstance()  # also unloads the library
+                    else:
+                        fmu.freeLibrary()
+        finally:
+            self._active = False
+            cleanup = getattr(self, "_cleanup", None)
+            if cleanup is not None:
+                cleanup()
 
     def __enter__(self) -> "FmuPlant":
         return self
