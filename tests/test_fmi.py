@@ -9,6 +9,7 @@ tolerance asserted is 1e-9 (relative to the signal's scale where noted).
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import shlex
@@ -39,6 +40,13 @@ if not (_CC and shutil.which(_CC[0])):
     pytest.skip(f"no C compiler ({os.environ.get('CC') or 'cc'}) on PATH to build the FMUs", allow_module_level=True)
 
 TOL = 1e-9
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _collect_garbage():
+    """Leave no cyclic garbage (FMPy, ctypes) to later test modules: tests/test_soak.py counts memory blocks."""
+    yield
+    gc.collect()
 
 
 @pytest.fixture(scope="module")
@@ -72,8 +80,9 @@ class Slave:
         self.dir = unzipdir
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.log: list[str] = []
+        log = self.log  # no reference cycle through the callback (cyclic garbage upsets test_soak's block count)
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: self.log.append(msg.decode()))
+        cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: log.append(msg.decode()))
         cb.allocateMemory, cb.freeMemory = fmi2CallbackAllocateMemoryTYPE(calloc), fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(cb))
         self.cb = cb

@@ -104,6 +104,7 @@ class FmuPlant:
         self._pindex = {name: i for i, name in enumerate(known)}
         self._inputs = self.manifest.signals("inputs")
         self._log: list[str] = []
+        self._bufs: dict[str, tuple[Any, Any]] = {}
         self._active = False
         self._n = 0
         self._unzip = fmpy.extract(os.fspath(self.path))
@@ -125,9 +126,11 @@ class FmuPlant:
         from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
                                fmi2CallbackLoggerTYPE)
 
+        log = self._log  # not self: no reference cycle through the callback
+
         def logger(env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
             if status >= 1:  # warnings and errors, for the exception messages
-                self._log.append(message.decode("utf-8", "replace"))
+                log.append(message.decode("utf-8", "replace"))
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
@@ -153,8 +156,24 @@ class FmuPlant:
                 raise RuntimeError(f"FMU {self.path.name}: {what} failed: {'; '.join(self._log) or exc}") from None
             raise
 
+    def _buffers(self, group: str) -> tuple[Any, Any]:
+        """Preallocated ctypes arrays (value references, values) of a group: no new ctypes types per sample."""
+        if group not in self._bufs:
+            from ctypes import c_double, c_uint
+
+            vrs = self._vr[group]
+            self._bufs[group] = ((c_uint * len(vrs))(*vrs), (c_double * len(vrs))())
+        return self._bufs[group]
+
     def _set(self, group: str, values: Sequence[float]) -> None:
-        self._call("fmi2SetReal", self._fmu.setReal, self._vr[group], list(values))
+        vr, buf = self._buffers(group)
+        buf[:] = list(values)
+        self._call("fmi2SetReal", self._fmu.fmi2SetReal, self._fmu.component, vr, len(vr), buf)
+
+    def _get(self, group: str) -> list[float]:
+        vr, buf = self._buffers(group)
+        self._call("fmi2GetReal", self._fmu.fmi2GetReal, self._fmu.component, vr, len(vr), buf)
+        return buf[:]
 
     def _apply_params(self, t: float, *, callables_only: bool) -> None:
         vrs, vals = [], []
@@ -207,8 +226,7 @@ class FmuPlant:
 
     def read(self) -> tuple[list[float], list[float]]:
         """(y, m_true): controlled outputs and noise-free measurements at :attr:`t`."""
-        y = self._call("fmi2GetReal", self._fmu.getReal, self._vr["outputs"])
-        m = self._call("fmi2GetReal", self._fmu.getReal, self._vr["measurements"])
+        y, m = self._get("outputs"), self._get("measurements")
         return y, m
 
     @property
@@ -216,7 +234,7 @@ class FmuPlant:
         """True state at :attr:`t`, where the FMU exposes it (``x.<state>`` or mapped), else None."""
         if any(vr is None for vr in self._vr["states"]):
             return None
-        return self._call("fmi2GetReal", self._fmu.getReal, self._vr["states"])
+        return self._get("states")
 
     def write(self, u: Sequence[float]) -> None:
         """Apply u [input units] over [t, t + Ts) (clipped to the input bounds) and advance one sample."""
@@ -230,7 +248,7 @@ class FmuPlant:
             uu.append(min(max(v, s.lo), s.hi))
         self._set("inputs", uu)
         self._apply_params(self.t + 0.5 * self.Ts, callables_only=True)
-        self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=self.t, communicationStepSize=self.Ts)
+        self._call("fmi2DoStep", self._fmu.fmi2DoStep, self._fmu.component, self.t, self.Ts, 1)
         self._n += 1
 
     def set_parameter(self, name: str, value: ParamValue) -> None:
