@@ -26,7 +26,7 @@ from rkctl.settings import Tuning
 from rkctl.sim.faults import fault_from_manifest
 from rkctl.sim.scenario import Scenario, reference_from_csv, scenario_from_manifest
 from rkctl.sim.sensors import SensorFault, Sensors
-from rkctl.sim.plant_io import PlantIO, SimulatedPlant
+from rkctl.sim.plant_io import PlantIO, SensedPlant, SimulatedPlant
 from rkctl.sim.simulator import PlantSimulator
 
 __all__ = ["RunConfig", "RunResult", "run_closed_loop"]
@@ -116,6 +116,7 @@ def run_closed_loop(
     cache_dir: str | Path | None = None,
     keep_partial: bool = False,
     plant: PlantIO | None = None,
+    true_plant: Any | None = None,
 ) -> RunResult:
     """Run one closed loop and measure it.
 
@@ -137,8 +138,13 @@ def run_closed_loop(
         On Ctrl-C (``KeyboardInterrupt``), return what was recorded with
         ``summary["complete"] = False`` instead of raising (the CLI writes it).
     plant : PlantIO, optional
-        The plant to run against (an FMU, a rig); default: the built-in
-        simulator with the case's parameters, faults and sensor noise.
+        The plant to run against, measurements included (a rig); default:
+        the built-in simulator with the case's parameters, faults and sensor noise.
+    true_plant : object, optional
+        A true-plant model in place of the built-in simulator (e.g.
+        :class:`rkctl.fmi.FmuPlant`: ``reset(x0)``, ``set_parameter``,
+        ``read() -> (y, m_true)``, ``write(u)``); the case's parameters are set on
+        it and its sensors put in front (:class:`rkctl.sim.plant_io.SensedPlant`).
 
     Returns
     -------
@@ -164,6 +170,11 @@ def run_closed_loop(
     if fault is not None:  # issue 8: true-plant parameter change or sensor fault (rkctl.sim.faults)
         params = fault.plant_params(params, {p.name: p.value for p in man.parameters})
         sensor_faults = [*sensor_faults, *fault.sensor_faults(k.measurements)]
+    if plant is None and true_plant is not None:  # e.g. an FMU: the case's parameters, then its sensors in front
+        for name, value in params.items():
+            true_plant.set_parameter(name, value)
+        true_plant.reset(sc.x0)
+        plant = SensedPlant(true_plant, Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults), k.theta_names)
     if plant is None:
         sim = PlantSimulator(man, sc.x0, params=params, cache_dir=cache_dir)
         sensors = Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults)

@@ -11,14 +11,14 @@ import sys
 import threading
 from typing import Sequence
 
-from rkctl.cli import cache, codegen, compare, export_c, faults, models, report, reproduce, run
+from rkctl.cli import cache, codegen, compare, export_c, faults, fmu, models, report, reproduce, run
 from rkctl.cli.common import CliError, Parser
 
 __all__ = ["main", "COMMANDS"]
 
 #: command name -> module with ``add_parser(sub)`` and ``main(args)``, in help order.
 COMMANDS = {"run": run, "reproduce": reproduce, "compare": compare, "report": report, "codegen": codegen, "faults": faults,
-            "models": models, "export-c": export_c, "cache": cache}
+            "models": models, "export-c": export_c, "fmu": fmu, "cache": cache}
 
 
 def parser() -> Parser:

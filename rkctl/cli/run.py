@@ -32,6 +32,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="output folder (default: results/run-<controller>-<case>)")
     p.add_argument("--mode", choices=["object", "fused"], default="object",
                      help="object: RKEKF/RKEstimator/controller objects (default); fused: the generated C step, same results")
+    p.add_argument("--plant-fmu", default=None, help="a co-simulation FMU (FMI 2.0) as the true plant instead of the built-in simulator")
+    p.add_argument("--fmu-map", default=None, help="JSON mapping of model names to the FMU's variable names (docs/fmi.md)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     return p
@@ -63,8 +65,21 @@ def main(args: argparse.Namespace) -> int:
         fault=args.fault, fault_time=args.fault_time, mode=args.mode,
     )
     out = check_writable_dir(args.out or f"results/run-{args.controller}-{args.case}" + (f"-{args.fault}" if args.fault else ""), "--out")
+    if args.fmu_map is not None and args.plant_fmu is None:
+        raise CliError("--fmu-map: a mapping file is for --plant-fmu")
+    true_plant = None
+    if args.plant_fmu is not None:
+        from rkctl.fmi import FmuPlant
+        from rkctl.model.store import load_manifest
+
+        man = load_manifest(args.model)
+        true_plant = FmuPlant(args.plant_fmu, man, Ts=man.Ts, mapping=args.fmu_map)
     prog = Progress(args.quiet)
-    res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N), keep_partial=True)
+    try:
+        res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N), keep_partial=True, true_plant=true_plant)
+    finally:
+        if true_plant is not None:
+            true_plant.close()
     s = res.summary
     if res.data["t"].size:
         write_trajectory_csv(res, out / "trajectory.csv")

@@ -12,14 +12,13 @@ t_n, the controller computes u[n], ``write(u)`` applies it over
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Protocol, Sequence, runtime_checkable
+from typing import Any, Protocol, Sequence, runtime_checkable
 
 from rkctl.sim.sensors import Sensors
 from rkctl.sim.simulator import PlantSimulator
 
-__all__ = ["Reading", "PlantIO", "SimulatedPlant"]
+__all__ = ["Reading", "PlantIO", "SimulatedPlant", "SensedPlant"]
 
 
 @dataclass(frozen=True)
@@ -125,6 +124,45 @@ class SimulatedPlant:
         """Nothing to release."""
 
 
-def nan_list(n: int) -> list[float]:
-    """n NaNs, for what a plant does not report."""
-    return [math.nan] * n
+class SensedPlant:
+    """Any true-plant model with the case's sensors in front of it, as a :class:`PlantIO`.
+
+    Parameters
+    ----------
+    plant : object
+        A true plant with ``read() -> (y, m_true)`` at its current time ``t``
+        [s], ``write(u)`` (apply over one sample and advance), ``Ts`` [s],
+        ``close()``, optionally ``x`` (true state or None) and
+        ``parameter(name, t)``: e.g. :class:`rkctl.fmi.FmuPlant`.
+    sensors : Sensors
+        Noise and sensor faults on its noise-free measurements.
+    theta_names : sequence of str
+        Parameters reported as the true θ in each reading (when ``plant`` has ``parameter``).
+    """
+
+    def __init__(self, plant: Any, sensors: Sensors, theta_names: Sequence[str] = ()):
+        self.plant, self.sensors = plant, sensors
+        self.Ts = float(plant.Ts)
+        self._theta_names = list(theta_names)
+
+    @property
+    def t(self) -> float:
+        """Time of the current sample [s]."""
+        return float(self.plant.t)
+
+    def read(self) -> Reading:
+        """The plant's outputs, its measurements through the sensors, its state and θ where it has them."""
+        t = self.t
+        y, m_true = self.plant.read()
+        x = getattr(self.plant, "x", None)
+        get = getattr(self.plant, "parameter", None)
+        theta = [get(name, t) for name in self._theta_names] if get is not None else None
+        return Reading(t, self.sensors.measure(t, list(m_true)), list(y), list(m_true), x, theta)
+
+    def write(self, u: Sequence[float]) -> None:
+        """Apply ``u`` [input units] and advance one sample."""
+        self.plant.write(u)
+
+    def close(self) -> None:
+        """Close the plant."""
+        self.plant.close()
