@@ -100,8 +100,9 @@ def test_more_outputs_than_inputs_gpc_least_squares_and_narma_refuses(tmp_path, 
     # figures and files cope with outputs that are not measurement channels (3 outputs, 2 thermometers)
     plot_tracking(res, tmp_path / "tracking.png")
     cols = read_trajectory_csv(write_trajectory_csv(res, tmp_path / "run.csv"))
-    assert {"yc1", "yc2", "yc3", "m1", "m2", "u1", "u2"} <= set(cols) and "m3" not in cols
-    np.testing.assert_array_equal(cols["yc3"], res.data["y"][:, 2])
+    outs, meas = [f"y.{s.name}" for s in k.outputs], [f"m.{s.name}" for s in k.measurements]
+    assert set(outs) | set(meas) | {f"x.{s.name}" for s in k.states} <= set(cols) and len(meas) == 2
+    np.testing.assert_array_equal(cols[outs[2]], res.data["y"][:, 2])
 
 
 def test_load_by_name_from_the_generated_dir_and_plant_files_are_not_models(tmp_path, cache_dir, monkeypatch, capsys):

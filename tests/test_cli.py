@@ -14,8 +14,9 @@ from rkctl.metrics import performance_index
 from rkctl.studies.results import read_trajectory_csv
 from tests.conftest import REPO
 
-COLUMNS = ["t", "r1", "r2", "y1", "y2", "y3", "m1", "m2", "m3", "u1", "u2", "ustar1", "ustar2", "du1", "du2",
-           "xhat1", "xhat2", "xhat3", "theta_hat", "theta_true", "t_ctrl_us"]
+COLUMNS = ["t", "r.y1", "r.y2", "y.y1", "y.y2", "m.m1", "m.m2", "m.m3", "m_true.m1", "m_true.m2", "m_true.m3", "u.u1", "u.u2",
+           "ustar.u1", "ustar.u2", "du.u1", "du.u2", "x.h1", "x.h2", "x.h3", "xhat.h1", "xhat.h2", "xhat.h3",
+           "theta_true.az13", "theta_hat.az13", "share.u1", "share.u2", "t_ctrl_us"]
 
 
 @pytest.fixture(autouse=True)
@@ -29,19 +30,21 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path, capsys):
     assert rc == 0
     assert "J = " in capsys.readouterr().out
     cols = read_trajectory_csv(out / "trajectory.csv")
-    assert all(c in cols for c in COLUMNS)
+    assert list(cols) == COLUMNS  # named after the plant's signals, every true state included (issue 13)
+    units = {c["name"]: c["unit"] for c in json.loads((out / "trajectory.units.json").read_text())["columns"]}
+    assert list(units) == COLUMNS and units["u.u1"] == "m^3/s" and units["x.h3"] == "m" and units["t"] == "s"
     assert len(cols["t"]) == 250 and cols["t"][1] - cols["t"][0] == 1.0
     s = json.loads((out / "summary.json").read_text())
     for key in ("J", "J_track", "J_du", "J_theta", "share", "t_ctrl_median_us", "t_ctrl_p99_us", "t_ctrl_max_us", "settings"):
         assert key in s
     assert s["steps"] == 250 and s["seed"] == 3 and s["case"] == "param" and s["controller"] == "narma-l2"
     # J recomputed from the CSV equals the summary's
-    r = np.column_stack([cols["r1"], cols["r2"]])
-    y = np.column_stack([cols["y1"], cols["y2"]])
-    u = np.column_stack([cols["u1"], cols["u2"]])
-    J = performance_index(r, y, u, [1e-4, 1e-4], cols["theta_true"][:, None], cols["theta_hat"][:, None])
+    r = np.column_stack([cols["r.y1"], cols["r.y2"]])
+    y = np.column_stack([cols["y.y1"], cols["y.y2"]])
+    u = np.column_stack([cols["u.u1"], cols["u.u2"]])
+    J = performance_index(r, y, u, [1e-4, 1e-4], cols["theta_true.az13"][:, None], cols["theta_hat.az13"][:, None])
     assert J["J"] == pytest.approx(s["J"], rel=1e-12)
-    assert np.ptp(cols["theta_true"]) > 0.1  # the param case varied az13
+    assert np.ptp(cols["theta_true.az13"]) > 0.1  # the param case varied az13
     assert (out / "tracking.png").stat().st_size > 10_000 and (out / "share.png").is_file()
 
 
@@ -51,7 +54,7 @@ def test_run_fused_mode_equals_object_mode(tmp_path):
         out = tmp_path / mode
         assert main(["run", "--controller", "narma-l2", "--case", "noise", "--steps", "200", "--mode", mode, "--out", str(out), "--no-plots", "--quiet"]) == 0
         outs[mode] = read_trajectory_csv(out / "trajectory.csv")
-    for col in ("u1", "u2", "xhat1", "xhat2", "xhat3", "theta_hat", "ustar1", "du2"):
+    for col in ("u.u1", "u.u2", "xhat.h1", "xhat.h2", "xhat.h3", "theta_hat.az13", "ustar.u1", "du.u2"):
         np.testing.assert_array_equal(outs["object"][col], outs["fused"][col])
 
 
@@ -61,8 +64,8 @@ def test_run_with_reference_file(tmp_path):
     out = tmp_path / "run"
     assert main(["run", "--controller", "gpc", "--case", "nominal", "--reference", str(ref), "--steps", "150", "--out", str(out), "--no-plots", "--quiet"]) == 0
     cols = read_trajectory_csv(out / "trajectory.csv")
-    assert np.all(cols["r1"][:50] == 0.29) and np.all(cols["r1"][50:] == 0.31)
-    assert abs(cols["y1"][-1] - 0.31) < 2e-3 and abs(cols["y2"][-1] - 0.15) < 2e-3
+    assert np.all(cols["r.y1"][:50] == 0.29) and np.all(cols["r.y1"][50:] == 0.31)
+    assert abs(cols["y.y1"][-1] - 0.31) < 2e-3 and abs(cols["y.y2"][-1] - 0.15) < 2e-3
 
 
 @pytest.mark.parametrize(

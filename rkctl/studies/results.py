@@ -30,60 +30,61 @@ def error_scale(kernels: Any) -> tuple[float, str]:
     return 1.0, units.pop() if len(units) == 1 else "output units"
 
 
-def _numbered(prefix: str, n: int) -> list[str]:
-    return [f"{prefix}{i + 1}" for i in range(n)]
+def trajectory_columns(result: RunResult) -> dict[str, tuple[np.ndarray, str, str]]:
+    """Columns of the trajectory file, in order: name -> (values, unit, description).
 
-
-def trajectory_columns(result: RunResult) -> dict[str, np.ndarray]:
-    """Columns of the trajectory file, in order, with plain names.
-
-    ``t`` [s]; ``r1..`` references; ``y1..`` the true noise-free value of each
-    measurement channel (for the TTS the three true levels; the controlled
-    outputs are y1, y2); ``yc1..`` the true controlled outputs when they are
-    not the first measurement channels; ``m1..`` measurements; ``u1..``
-    applied inputs; ``ustar1..`` where the correction started (NARMA-L2's
-    u*, GPC's u[n−1]); ``du1..`` the correction δu; ``xhat1..`` the EKF
-    estimate; ``theta_hat``/``theta_true`` (numbered if several θ);
-    ``share1..`` the task share [%]; ``t_ctrl_us`` the controller step time [µs].
+    Named after the plant's signals (``<group>.<signal>``): ``t`` [s];
+    ``r.<output>`` references and ``y.<output>`` the true controlled outputs;
+    ``m.<meas>`` the measurements (NaN: missing) and ``m_true.<meas>`` their
+    noise-free values; ``u.<input>`` applied inputs, ``ustar.<input>`` where
+    the correction started (NARMA-L2's u*, GPC's u[n−1]) and ``du.<input>`` the
+    correction δu; ``x.<state>`` the true state and ``xhat.<state>`` the EKF
+    estimate; ``theta_true.<param>`` and ``theta_hat.<param>``; ``share.<input>``
+    the task share [%]; ``t_ctrl_us`` the controller step time [µs].
     """
-    d = result.data
-    k = result.kernels
-    cols: dict[str, np.ndarray] = {"t": d["t"]}
-    for name, arr in zip(_numbered("r", k.ny), d["r"].T):
-        cols[name] = arr
-    for name, arr in zip(_numbered("y", k.nm), d["y_meas_true"].T):
-        cols[name] = arr
-    if not (k.nm >= k.ny and np.array_equal(d["y_meas_true"][:, : k.ny], d["y"])):
-        for name, arr in zip(_numbered("yc", k.ny), d["y"].T):
-            cols[name] = arr
-    for prefix, key, n in (("m", "m", k.nm), ("u", "u", k.nu), ("ustar", "ustar", k.nu), ("du", "du", k.nu), ("xhat", "xhat", k.nx)):
-        for name, arr in zip(_numbered(prefix, n), d[key].T):
-            cols[name] = arr
-    if k.ntheta == 1:
-        cols["theta_hat"], cols["theta_true"] = d["theta_hat"][:, 0], d["theta_true"][:, 0]
-    else:
-        for name, arr in zip(_numbered("theta_hat", k.ntheta), d["theta_hat"].T):
-            cols[name] = arr
-        for name, arr in zip(_numbered("theta_true", k.ntheta), d["theta_true"].T):
-            cols[name] = arr
     from rkctl.metrics import task_share
 
-    for name, arr in zip(_numbered("share", k.nu), task_share(d["ustar"], d["du"]).T):
-        cols[name] = arr
-    cols["t_ctrl_us"] = d["t_ctrl_us"]
+    d, k = result.data, result.kernels
+    cols: dict[str, tuple[np.ndarray, str, str]] = {"t": (d["t"], "s", "time of the sample")}
+
+    def group(prefix: str, key: str | np.ndarray, signals: Any, what: str, unit: str | None = None) -> None:
+        arr = d[key] if isinstance(key, str) else key
+        for j, sig in enumerate(signals):
+            cols[f"{prefix}.{sig.name}"] = (arr[:, j], unit if unit is not None else sig.unit, f"{what} {sig.name}")
+
+    group("r", "r", k.outputs, "reference of")
+    group("y", "y", k.outputs, "true controlled output")
+    group("m", "m", k.measurements, "measurement (NaN: missing)")
+    group("m_true", "y_meas_true", k.measurements, "noise-free measurement")
+    group("u", "u", k.inputs, "applied input")
+    group("ustar", "ustar", k.inputs, "start of the correction (u* or u[n-1]) for")
+    group("du", "du", k.inputs, "Gauss-Newton correction of")
+    group("x", "x", k.states, "true state")
+    group("xhat", "xhat", k.states, "EKF estimate of")
+    group("theta_true", "theta_true", k.theta_info, "true value of")
+    group("theta_hat", "theta_hat", k.theta_info, "estimate of")
+    group("share", task_share(d["ustar"], d["du"]), k.inputs, "task share of u* in", "%")
+    cols["t_ctrl_us"] = (d["t_ctrl_us"], "us", "controller step time")
     return cols
 
 
 def write_trajectory_csv(result: RunResult, path: str | Path) -> Path:
-    """Write one row per sample; values with 17 significant digits (round-trip exact)."""
+    """Write one row per sample, values with 17 significant digits (round-trip exact), and the units beside it.
+
+    The header row names the columns (:func:`trajectory_columns`); the sidecar
+    ``<name>.units.json`` gives each column's unit and meaning:
+    ``{"columns": [{"name": ..., "unit": ..., "description": ...}, ...]}``.
+    """
     cols = trajectory_columns(result)
     path = Path(path)
     names = list(cols)
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)
-        for row in zip(*(cols[c] for c in names)):
+        for row in zip(*(cols[c][0] for c in names)):
             w.writerow([repr(float(v)) for v in row])
+    meta = {"model": result.kernels.model, "columns": [{"name": n, "unit": u, "description": desc} for n, (_, u, desc) in cols.items()]}
+    write_text(path.with_suffix(".units.json"), json.dumps(meta, indent=1) + "\n")
     return path
 
 
