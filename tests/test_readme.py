@@ -17,3 +17,14 @@ def test_readme_closed_loop_example(capsys):
     assert abs(x[0] - 0.32) < 2e-3 and abs(x[1] - 0.14) < 1e-3  # it tracked the step to 0.32 m
     kernels_block = next(b for b in blocks if "kernels.predict" in b)
     exec(compile(kernels_block, "README.md", "exec"), {})
+
+
+def test_readme_closed_loop_object_example():
+    """The ClosedLoop snippet: one sample from a measurement to a bounded command."""
+    text = (REPO / "README.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "ClosedLoop(" in b)
+    ns: dict = {}
+    exec(compile(block, "README.md", "exec"), ns)
+    u = ns["u"]
+    assert len(u) == 2 and all(0.0 <= v <= 1e-4 for v in u)
+    assert len(ns["loop"].x_hat) == 3 and ns["loop"].samples == 1
