@@ -32,7 +32,7 @@ from rkctl.settings import Tuning
 from rkctl.sim.scenario import scenario_from_manifest
 from tests.test_fused import _toy_plant
 
-RTOL = 1e-9
+RTOL = 0.0  # bit for bit: docs/embedding.md says so
 KEYS = ("u", "xhat", "theta_hat")
 
 pytestmark = pytest.mark.slow
@@ -243,13 +243,13 @@ def test_cortex_m4_closed_loop_on_qemu(kernels, build, cases, runs, toolchain):
         a, b = H.columns(kernels, double[r.name]), H.columns(kernels, host[r.name])
         for key in KEYS:
             assert H.max_rel_dev(a[key], b[key], sc[key]) <= RTOL, (r.name, key)
-        # single precision: commands within 1e-3 of the input range, and the index J within 1 %
+        # single precision, at 2x what docs/embedding.md states (7e-5 of the input range, +0.03 % of J; measured 7.05e-5, +0.025 %)
         f, d = H.columns(kernels, single[r.name]), r.result.data
         umax = np.asarray(kernels.u_hi)
         assert np.all(np.isfinite(f["u"])) and np.all(f["u"] >= 0) and np.all(f["u"] <= umax)
-        assert np.max(np.abs(f["u"] - d["u"]) / umax) < 1e-3, r.name
+        assert np.max(np.abs(f["u"] - d["u"]) / umax) < 1.4e-4, r.name
         J = performance_index(d["r"], f["y"], f["u"], kernels.u_hi, d["theta_true"], f["theta_hat"])["J"]
-        assert J == pytest.approx(r.result.summary["J"], rel=0.01), r.name
+        assert J == pytest.approx(r.result.summary["J"], rel=6e-4), r.name
 
 
 def test_c_library_is_generic_in_plant_sizes(build, tmp_path):
