@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
-__all__ = ["CliError", "Parser", "Progress", "int_at_least", "positive_int", "nonneg_int", "nonneg_float", "model_arg", "say"]
+__all__ = ["CliError", "Parser", "Progress", "int_at_least", "positive_int", "nonneg_int", "nonneg_float", "model_arg", "say",
+           "study_parser", "run_study"]
 
 
 class CliError(Exception):
@@ -81,3 +83,27 @@ def nonneg_float(text: str) -> float:
 def model_arg(p: argparse.ArgumentParser) -> None:
     """``--model`` / ``--plant``: a generated model name or folder."""
     p.add_argument("--model", "--plant", dest="model", default="tts", help="generated model name or folder (default: tts)")
+
+
+def study_parser(sub: Any, name: str, help: str, out: str) -> argparse.ArgumentParser:
+    """A command that runs every case of the scenario into a folder (``reproduce``, ``compare``)."""
+    p = sub.add_parser(name, help=help)
+    model_arg(p)
+    p.add_argument("--out", default=out, help=f"output folder (default: {out})")
+    p.add_argument("--steps", type=positive_int, default=None, help="number of samples per run")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="measurement noise seed (default 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    return p
+
+
+def run_study(args: argparse.Namespace, study: Any) -> int:
+    """Check ``--out``, run ``study(model, out, steps=, seed=, progress=)`` and print J and the median step per run."""
+    from rkctl.atomic import check_writable_dir
+
+    check_writable_dir(args.out, "--out")
+    res = study(args.model, args.out, steps=args.steps, seed=args.seed, progress=Progress(args.quiet))
+    for (ctrl, case), r in res.items():
+        t = r.summary["t_ctrl_median_us"]
+        print(f"{ctrl:9s} {case:8s} J = {r.summary['J']:.4f}  median step " + (f"{t / 1e3:.3f} ms" if t >= 1e3 else f"{t:.1f} us"))
+    print(f"tables and figures in {args.out}/ (tables.md)")
+    return 0

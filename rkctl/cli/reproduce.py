@@ -5,32 +5,18 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from rkctl.cli.common import Progress, model_arg, positive_int, nonneg_int
-
-from rkctl.atomic import check_writable_dir
+from rkctl.cli.common import run_study, study_parser
 
 __all__ = ["add_parser", "main"]
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Register the ``reproduce`` command on the sub-parsers ``sub``."""
-    p = sub.add_parser("reproduce", help="all cases for both controllers: Tables 2-3, Figures 4-14")
-    model_arg(p)
-    p.add_argument("--out", default="results", help="output folder (default: results)")
-    p.add_argument("--steps", type=positive_int, default=None, help="number of samples per run")
-    p.add_argument("--seed", type=nonneg_int, default=0)
-    p.add_argument("--quiet", action="store_true")
-    return p
+    return study_parser(sub, "reproduce", "all cases for both controllers: Tables 2-3, Figures 4-14", "results")
 
 
 def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
     from rkctl.studies.reproduce import reproduce
 
-    prog = Progress(args.quiet)
-    check_writable_dir(args.out, "--out")
-    res = reproduce(args.model, args.out, steps=args.steps, seed=args.seed, progress=prog)
-    for (ctrl, case), r in res.items():
-        print(f"{ctrl:9s} {case:8s} J = {r.summary['J']:.4f}  median step {r.summary['t_ctrl_median_us']:.1f} us")
-    print(f"tables and figures in {args.out}/ (tables.md)")
-    return 0
+    return run_study(args, reproduce)
