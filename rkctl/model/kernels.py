@@ -13,9 +13,10 @@ and finiteness and return NumPy arrays; use them for design and testing.
 
 from __future__ import annotations
 
+import math
 import struct
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Any, Callable, NamedTuple, Sequence
 
 import casadi as ca
 import numpy as np
@@ -36,7 +37,7 @@ def _fast_call(pack, inbytes, evaluate, tolist, owner):
     and the numpy buffers live as long as the closure does.
     """
 
-    def fast(*values: float, _owner: object = owner) -> list[float]:
+    def fast(*values: float, _owner: object = owner) -> Any:
         pack(inbytes, 0, *values)
         evaluate()
         return tolist()
@@ -70,6 +71,7 @@ class KernelCall:
                 raise ValueError(f"{self.name}: input {i} is sparse; kernels must be dense")
         self.n_in = sum(self.in_sizes)
         self.n_out = sum(self.out_sizes)
+        self.out_cuts = tuple(int(v) for v in np.cumsum([0, *self.out_sizes]))  #: offsets of the outputs in the flat result
         self._in = np.zeros(max(self.n_in, 1))
         self._out = np.zeros(max(self.n_out, 1))
         self._buf, self._eval = function.buffer()
@@ -84,6 +86,8 @@ class KernelCall:
         self._inbytes = memoryview(self._in).cast("B")
         self._pack = struct.Struct(f"={self.n_in}d").pack_into
         self.fast = _fast_call(self._pack, self._inbytes, self._eval, self._out.tolist, self)
+        self.fast_array = _fast_call(self._pack, self._inbytes, self._eval, self._out.copy, self)
+        """As :attr:`fast`, but the outputs as a fresh 1-D float array (for the array API)."""
 
     def __call__(self, *values: float) -> list[float]:
         """Pack inputs, run the C, return all outputs as one flat list."""
@@ -207,10 +211,29 @@ class Kernels:
 
     # -- validated array API --------------------------------------------------
     def _xut(self, x: object, u: object, theta: object) -> list[float]:
+        """x, u, θ checked and flattened. Float arrays of the right shapes take a fast path (one
+        concatenation, one finiteness test); anything else, or a value the fast path refuses,
+        goes through :func:`~rkctl.model.checks.as_vector`, which names the argument and its units."""
+        if type(x) is np.ndarray and type(u) is np.ndarray and x.shape == (self.nx,) and u.shape == (self.nu,) \
+                and x.dtype == np.float64 and u.dtype == np.float64:
+            if type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (self.ntheta,):
+                v = x.tolist() + u.tolist() + theta.tolist()
+            elif type(theta) is float and self.ntheta == 1:
+                v = x.tolist() + u.tolist() + [theta]
+            else:
+                v = None
+            if v is not None and math.isfinite(sum(v)):  # an overflow to inf falls to the exact checks below
+                return v
         xs = as_vector(x, self.nx, "x", self.states)
         us = as_vector(u, self.nu, "u", self.inputs)
         ts = as_vector(theta, self.ntheta, "theta", self.theta_info)
         return [*xs, *us, *ts]
+
+    def _outputs(self, c: KernelCall, values: list[float]) -> list[np.ndarray]:
+        """One call of ``c``, its outputs as arrays (flat views of one fresh array per call)."""
+        out = c.fast_array(*values)
+        cuts = c.out_cuts
+        return [out[cuts[i]:cuts[i + 1]] for i in range(len(cuts) - 1)]
 
     def step(self, x: object, u: object, theta: object) -> tuple[np.ndarray, np.ndarray]:
         """One RK4 step of the controller model (eq. 14-17).
@@ -231,18 +254,17 @@ class Kernels:
         y_next : ndarray, shape (ny,)
             Controlled outputs g(x[n+1], u[n]).
         """
-        c = self._calls["step"]
-        xn, yn = c.split(c(*self._xut(x, u, theta)))
-        return np.array(xn), np.array(yn)
+        xn, yn = self._outputs(self._calls["step"], self._xut(x, u, theta))
+        return xn, yn
 
     def step_jacobians(self, x: object, u: object, theta: object) -> StepJacobians:
         """RK4 step with exact Jacobians A = ∂x⁺/∂x, B = ∂x⁺/∂u, ∂x⁺/∂θ (eq. 22-28, 30-33).
 
         Same arguments as :meth:`step`; returns a :class:`StepJacobians`.
         """
-        c = self._calls["step_jac"]
-        xn, A, B, P = c.split(c(*self._xut(x, u, theta)))
-        return StepJacobians(np.array(xn), _mat(A, self.nx, self.nx), _mat(B, self.nx, self.nu), _mat(P, self.nx, self.ntheta))
+        xn, A, B, P = self._outputs(self._calls["step_jac"], self._xut(x, u, theta))
+        nx = self.nx
+        return StepJacobians(xn, A.reshape(nx, nx).T, B.reshape(self.nu, nx).T, P.reshape(self.ntheta, nx).T)
 
     def measure(self, x: object, u: object) -> tuple[np.ndarray, np.ndarray]:
         """Measurement map m = h(x, u) and H = ∂h/∂x, shapes (nm,) and (nm, nx)."""
