@@ -34,6 +34,7 @@ from .fused_header import header_block, manifest_section
 from .kernel_specs import Kernel, controller_kernels, model_symbols, plant_kernels
 from rkctl.plant import Parameter, Plant, Signal
 from .validate import check_identifier, validate
+from .validate_data import check_safety
 
 __all__ = ["GENERATOR", "generate", "DEFAULT_KMAX", "DEFAULT_NSUB"]
 
@@ -238,6 +239,7 @@ def generate(
         },
         "default_scenario": next(iter(plant.scenarios), None),
         "faults": {k: dict(v) for k, v in plant.faults.items()},
+        "safety": check_safety(plant),
         "sources": {g: {"c": f"{b}.c", "h": f"{b}.h"} for g, (b, _, _) in groups.items()},
         "kernels": {k.key: k.as_dict() for k in kernels},
         "plant_kernels": {k.key: k.as_dict() for k in sim},

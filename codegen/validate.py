@@ -16,7 +16,9 @@ look. The rules, in the order they are checked:
 6. ODE (smoothed and exact), outputs and measurements finite at the nominal
    point, and the smoothed ODE's Jacobian finite there (the EKF needs it);
 7. tuning and scenarios: JSON data with finite numbers and the plant's
-   dimensions (:mod:`rkctl.codegen.validate_data`).
+   dimensions (:mod:`rkctl.codegen.validate_data`);
+8. the safety declaration: a known fallback and a safe input within the
+   input bounds.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import casadi as ca
 
 from rkctl.plant import Parameter, Plant, PlantError, Signal
 
-from .validate_data import check_faults, check_point, check_scenarios, check_tuning
+from .validate_data import check_faults, check_point, check_safety, check_scenarios, check_tuning
 
 __all__ = ["validate", "check_identifier", "REQUIRED_FIELDS"]
 
@@ -230,3 +232,4 @@ def validate(plant: Plant, theta: Sequence[str] | None = None) -> None:
     check_tuning(plant, plant.tuning, "tuning", theta_default=list(th) == list(plant.theta))
     check_scenarios(plant, th)
     check_faults(plant)
+    check_safety(plant)

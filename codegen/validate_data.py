@@ -17,7 +17,10 @@ import numpy as np
 
 from rkctl.plant import Plant, PlantError, Signal
 
-__all__ = ["check_tuning", "check_scenarios", "check_faults", "check_point"]
+__all__ = ["check_tuning", "check_scenarios", "check_faults", "check_safety", "check_point", "FALLBACKS"]
+
+#: What a rig client does with the command of a sample it cannot control (``safety.fallback``).
+FALLBACKS = ("safe", "hold")
 
 _CASE_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
 
@@ -200,3 +203,30 @@ def check_scenarios(plant: Plant, theta: Sequence[str]) -> None:
 def check_faults(plant: Plant) -> None:
     """Faults are JSON data (their kinds are checked at run time by :mod:`rkctl.sim.faults`)."""
     _json(_mapping(plant.faults, "faults"), "faults")
+
+
+def check_safety(plant: Plant) -> dict[str, Any] | None:
+    """The safety declaration, normalised for the manifest (None when empty); ``PlantError`` naming the field otherwise.
+
+    ``fallback`` must be one of :data:`FALLBACKS`; ``u_safe`` one finite value
+    per input within its bounds [input units]; ``description`` a string.
+    """
+    s = _mapping(plant.safety, "safety")
+    if not s:
+        return None
+    _json(s, "safety")
+    unknown = sorted(set(s) - {"fallback", "u_safe", "description"})
+    if unknown:
+        raise PlantError(f"safety: unknown key(s) {', '.join(map(str, unknown))} (allowed: description, fallback, u_safe)")
+    for key in ("fallback", "u_safe"):
+        if key not in s:
+            raise PlantError(f"safety.{key}: required field is missing")
+    if s["fallback"] not in FALLBACKS:
+        raise PlantError(f"safety.fallback: must be 'safe' (send u_safe) or 'hold' (hold the last good command), got {s['fallback']!r}")
+    if isinstance(s["u_safe"], (str, bytes)) or not isinstance(s["u_safe"], Sequence):
+        raise PlantError(f"safety.u_safe: expected {plant.nu} numbers ({', '.join(q.name for q in plant.inputs)}), got {s['u_safe']!r}")
+    u_safe = check_point("safety.u_safe", s["u_safe"], plant.inputs)
+    description = s.get("description", "")
+    if not isinstance(description, str):
+        raise PlantError("safety.description: must be a string")
+    return {"fallback": s["fallback"], "u_safe": u_safe, "description": description}

@@ -201,6 +201,13 @@ class Plant:
     faults : mapping
         Named fault scenarios (JSON data), copied into the manifest for
         ``rkctl run --fault`` (see :mod:`rkctl.sim.faults`).
+    safety : mapping
+        What a client of the real plant does when it cannot control it
+        (``rkctl connect``, :mod:`rkctl.rig`): ``fallback`` is ``"safe"`` (send
+        the safe input) or ``"hold"`` (hold the last good command) for a sample
+        that misses its deadline or loses the connection; ``u_safe`` is the safe
+        input, one value per input within its bounds [input units], also sent
+        when a run stops; optional ``description`` (one line). Empty: none declared.
     source : str
         The plant file it was loaded from (set by the loader; recorded in the manifest).
     """
@@ -223,6 +230,7 @@ class Plant:
     tuning: Mapping[str, object] = field(default_factory=dict)
     scenarios: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     faults: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
+    safety: Mapping[str, object] = field(default_factory=dict)
     source: str = field(default="", compare=False)
 
     # -- sizes -------------------------------------------------------------

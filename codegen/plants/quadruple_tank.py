@@ -203,6 +203,16 @@ SCENARIOS = {
 _LEVEL = dict(unit="cm", lo=0.0, hi=HMAX)
 _SIGNAL = dict(unit="V", lo=0.0, hi=KC * HMAX)
 
+#: What a rig client (rkctl connect) does when it cannot control the plant: a sample that misses its
+#: deadline or loses the connection holds the last command that reached the pumps; the end of a run
+#: switches them off.
+SAFETY = {
+    "fallback": "hold",
+    "u_safe": [0.0, 0.0],
+    "description": "a held pump voltage keeps the levels near the operating point over a missed sample; "
+    "pumps off (0 V) when a run stops: the tanks drain and cannot overflow",
+}
+
 PLANT = Plant(
     name="quadruple_tank",
     description="Quadruple-tank process (Johansson 2000), minimum-phase operating point P-",
@@ -235,4 +245,5 @@ PLANT = Plant(
     u_nominal=list(V0),
     tuning=TUNING,
     scenarios=SCENARIOS,
+    safety=SAFETY,
 )

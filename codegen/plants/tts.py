@@ -170,6 +170,14 @@ FAULTS = {
     },
 }
 
+#: What a rig client (rkctl connect) does when it cannot control the plant: a sample that misses its
+#: deadline or loses the connection gets the safe input, and so does the end of a run.
+SAFETY = {
+    "fallback": "safe",
+    "u_safe": [0.0, 0.0],
+    "description": "pumps off: the tanks drain through their outlets and cannot overflow",
+}
+
 PLANT = Plant(
     name="tts",
     description="Three-tank system DTS200 (Table 1, eq. 43-44)",
@@ -200,4 +208,5 @@ PLANT = Plant(
     tuning=TUNING,
     scenarios=SCENARIOS,
     faults=FAULTS,
+    safety=SAFETY,
 )

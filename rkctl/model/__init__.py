@@ -14,8 +14,8 @@ cache keyed by the content hash; :mod:`~rkctl.model.store` finds a model and
 
 from rkctl.model.build import BuildError, CompilerNotFoundError
 from rkctl.model.kernels import Kernels, StepJacobians
-from rkctl.model.manifest import FusedInfo, Manifest, ParameterInfo, SignalInfo
+from rkctl.model.manifest import FusedInfo, Manifest, ParameterInfo, SafetyInfo, SignalInfo
 from rkctl.model.store import available_models, find_model, load, load_manifest
 
 __all__ = ["BuildError", "CompilerNotFoundError", "Kernels", "StepJacobians", "FusedInfo", "Manifest", "ParameterInfo",
-           "SignalInfo", "available_models", "find_model", "load", "load_manifest"]
+           "SafetyInfo", "SignalInfo", "available_models", "find_model", "load", "load_manifest"]

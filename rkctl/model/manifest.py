@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-__all__ = ["MANIFEST_NAME", "FORMAT", "FusedInfo", "Manifest", "SignalInfo", "ParameterInfo", "content_hash", "dumps", "read_manifest"]
+__all__ = ["MANIFEST_NAME", "FORMAT", "FusedInfo", "Manifest", "SafetyInfo", "SignalInfo", "ParameterInfo", "content_hash", "dumps", "read_manifest"]
 
 MANIFEST_NAME = "manifest.json"
 FORMAT = 1
@@ -125,6 +125,28 @@ class FusedInfo:
     iterations: int
     expand_about: str
     defaults: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class SafetyInfo:
+    """What the plant file declares a rig client does when it cannot control the plant (``Plant(safety=...)``).
+
+    Attributes
+    ----------
+    fallback : {"safe", "hold"}
+        For a sample that misses its deadline or loses the connection:
+        ``"safe"`` sends :attr:`u_safe`, ``"hold"`` holds the last command
+        that reached the plant in time.
+    u_safe : tuple of float
+        The safe input, one value per input, within the input bounds [input
+        units]; also sent when a run stops (Ctrl-C, end of run).
+    description : str
+        One line: why this input is safe.
+    """
+
+    fallback: str
+    u_safe: tuple[float, ...]
+    description: str = ""
 
 
 @dataclass(frozen=True)
@@ -252,6 +274,14 @@ class Manifest:
     def faults(self) -> Mapping[str, Mapping[str, Any]]:
         """Declared faults by name (:mod:`rkctl.sim.faults` parses them)."""
         return self.document.get("faults") or {}
+
+    @property
+    def safety(self) -> SafetyInfo | None:
+        """The declared safe behaviour for a real rig (:mod:`rkctl.rig`), or None when the plant declares none."""
+        d = self.document.get("safety")
+        if not d:
+            return None
+        return SafetyInfo(str(d["fallback"]), tuple(float(v) for v in d["u_safe"]), str(d.get("description", "")))
 
     @property
     def x_nominal(self) -> tuple[float, ...]:
