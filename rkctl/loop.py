@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from rkctl.algebra.linalg import is_identity
-from rkctl.control.base import ControlStep
+from rkctl.control.base import ControlStep, as_initial_command
 from rkctl.control.registry import FUSED, spec
 from rkctl.estimation.ekf import RKEKF, EkfUpdate
 from rkctl.estimation.estimator import RKEstimator
@@ -153,6 +153,24 @@ class ClosedLoop:
         self._u_prev = u
         self.samples += 1
         return u
+
+    def override_command(self, u: Sequence[float]) -> None:
+        """The plant applied ``u`` instead of the last command (a rig's watchdog fallback).
+
+        The next prediction (EKF, and the controllers' u[n−1]) uses ``u``, so the
+        model sees what the plant got. Also :attr:`u_prev` from then on.
+
+        Parameters
+        ----------
+        u : sequence (nu,)
+            The command applied over the last sample, finite and within the input bounds [input units].
+        """
+        uu = as_initial_command(u, self.kernels, "u")
+        if self._fused is not None:
+            self._fused.override_command(uu)
+        else:
+            self._ctrl.u_prev = list(uu)
+        self._u_prev = list(uu)
 
     # -- state (read-only) -------------------------------------------------------
     @property

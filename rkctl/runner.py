@@ -23,13 +23,14 @@ from rkctl.metrics import performance_index, task_share, timing_stats, tracking_
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
 from rkctl.settings import Tuning
-from rkctl.sim.faults import fault_from_manifest
+from rkctl.model.manifest import Manifest
+from rkctl.sim.faults import Fault, fault_from_manifest
 from rkctl.sim.scenario import Scenario, reference_from_csv, scenario_from_manifest
 from rkctl.sim.sensors import SensorFault, Sensors
-from rkctl.sim.plant_io import PlantIO, SimulatedPlant
+from rkctl.sim.plant_io import PlantIO, PlantStopped, SimulatedPlant
 from rkctl.sim.simulator import PlantSimulator
 
-__all__ = ["RunConfig", "RunResult", "run_closed_loop"]
+__all__ = ["RunConfig", "RunResult", "run_closed_loop", "requested_fault", "simulated_plant"]
 
 
 @dataclass(frozen=True)
@@ -134,7 +135,8 @@ def run_closed_loop(
     cache_dir : path, optional
         Library cache root (default: the user cache).
     keep_partial : bool
-        On Ctrl-C (``KeyboardInterrupt``), return what was recorded with
+        On Ctrl-C (``KeyboardInterrupt``) or a plant that cannot go on
+        (:class:`rkctl.sim.PlantStopped`), return what was recorded with
         ``summary["complete"] = False`` instead of raising (the CLI writes it).
     plant : PlantIO, optional
         The plant to run against (an FMU, a rig); default: the built-in
@@ -156,18 +158,9 @@ def run_closed_loop(
         sc = sc.with_steps(config.steps)
     st = Tuning.resolve(man, case.tuning, config.tuning, names=("case tuning", "tuning"))
 
-    params = case.param_functions()
-    params.update(plant_params or {})
-    if config.fault_time is not None and config.fault is None:
-        raise ValueError("fault_time: an onset [s] was given without a fault")
-    fault = fault_from_manifest(man, config.fault, time=config.fault_time) if config.fault is not None else None
-    if fault is not None:  # issue 8: true-plant parameter change or sensor fault (rkctl.sim.faults)
-        params = fault.plant_params(params, {p.name: p.value for p in man.parameters})
-        sensor_faults = [*sensor_faults, *fault.sensor_faults(k.measurements)]
+    fault = requested_fault(config, man)
     if plant is None:
-        sim = PlantSimulator(man, sc.x0, params=params, cache_dir=cache_dir)
-        sensors = Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults)
-        plant = SimulatedPlant(sim, sensors, sc.u_init, k.theta_names)
+        plant = simulated_plant(config, man, sc, fault=fault, sensor_faults=sensor_faults, plant_params=plant_params, cache_dir=cache_dir)
     elif not isinstance(plant, PlantIO):
         raise ValueError(f"plant: expected an object with read(), write(u), t, Ts and close() (rkctl.sim.PlantIO), got {type(plant).__name__}")
     loop = ClosedLoop(k, config.controller, st, x0=sc.x0, u_init=sc.u_init, mode=config.mode, cache_dir=cache_dir)
@@ -183,7 +176,7 @@ def run_closed_loop(
     done = 0
     try:
         done = _loop(N, plant, loop, sc, rec, progress)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, PlantStopped):  # Ctrl-C / SIGTERM, or a plant that cannot go on (a lost rig)
         if not keep_partial:
             raise
         done = int(rec.pop("_done", 0))
@@ -197,6 +190,65 @@ def run_closed_loop(
     summary["samples"] = done
     summary["fault"] = fault.to_dict() if fault is not None else None
     return RunResult(config, st, k, sc, rec, summary)
+
+
+def requested_fault(config: RunConfig, manifest: Manifest) -> Fault | None:
+    """The declared fault ``config.fault`` with its onset (``config.fault_time`` or the declared one), or None.
+
+    Parameters
+    ----------
+    config : RunConfig
+        What to run (``fault``, ``fault_time`` [s]).
+    manifest : Manifest
+        The generated model whose faults are looked up.
+    """
+    if config.fault_time is not None and config.fault is None:
+        raise ValueError("fault_time: an onset [s] was given without a fault")
+    return fault_from_manifest(manifest, config.fault, time=config.fault_time) if config.fault is not None else None
+
+
+def simulated_plant(
+    config: RunConfig,
+    manifest: Manifest,
+    scenario: Scenario,
+    *,
+    fault: Fault | None = None,
+    sensor_faults: Sequence[SensorFault] = (),
+    plant_params: Mapping[str, Any] | None = None,
+    cache_dir: str | Path | None = None,
+) -> SimulatedPlant:
+    """The built-in true plant of a run: the case's parameters, the fault, sensors with the case's noise and seed.
+
+    The plant :func:`run_closed_loop` runs against when it is given none, and
+    the one ``rkctl plant-server`` serves.
+
+    Parameters
+    ----------
+    config : RunConfig
+        What to run (``case``, ``seed``).
+    manifest : Manifest
+        The generated model.
+    scenario : Scenario
+        The scenario (x0 [state units], u_init [input units], cases).
+    fault : Fault, optional
+        A fault to inject (:func:`requested_fault`).
+    sensor_faults : sequence, optional
+        Extra sensor faults (see :mod:`rkctl.sim.sensors`).
+    plant_params : mapping, optional
+        Extra true-plant parameter overrides (constants or functions of t [s]).
+    cache_dir : path, optional
+        Library cache root.
+    """
+    case = scenario.case(config.case)
+    measurements = manifest.signals("measurements")
+    params = case.param_functions()
+    params.update(plant_params or {})
+    if fault is not None:  # issue 8: true-plant parameter change or sensor fault (rkctl.sim.faults)
+        params = fault.plant_params(params, {p.name: p.value for p in manifest.parameters})
+        sensor_faults = [*sensor_faults, *fault.sensor_faults(measurements)]
+    sim = PlantSimulator(manifest, scenario.x0, params=params, cache_dir=cache_dir)
+    sensors = Sensors(measurements, case.noise_std, seed=config.seed, faults=sensor_faults)
+    return SimulatedPlant(sim, sensors, scenario.u_init, manifest.theta)
 
 
 def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str, Any], progress: Callable[[int, int], None] | None) -> int:
@@ -223,7 +275,10 @@ def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str,
         rec["accepted"][n] = upd.accepted if upd else [True] * nm
         rec["saturated"][n], rec["ill_conditioned"][n], rec["fallback"][n] = cs.saturated, cs.ill_conditioned, cs.fallback
         rec["_done"] = n + 1
-        plant.write(u)
+        applied = plant.write(u)
+        if applied is not None:  # the plant applied another command (a rig's watchdog fallback): record it, predict with it
+            rec["u"][n] = applied
+            loop.override_command(applied)
         if progress is not None and (n % 100 == 99 or n == N - 1):
             progress(n + 1, N)
     return N

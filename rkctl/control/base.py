@@ -26,12 +26,12 @@ __all__ = ["ControlStep", "PredictiveController", "as_initial_command"]
 Scalar = Any
 
 
-def as_initial_command(u_init: object, kernels: Kernels) -> list[float]:
-    """u[−1]: nu finite values within the input bounds [input units], else ``ValueError``."""
-    u0 = as_vector(u_init, kernels.nu, "u_init", kernels.inputs)
+def as_initial_command(u_init: object, kernels: Kernels, name: str = "u_init") -> list[float]:
+    """u[−1] (or any command called ``name``): nu finite values within the input bounds [input units], else ``ValueError``."""
+    u0 = as_vector(u_init, kernels.nu, name, kernels.inputs)
     for j, s in enumerate(kernels.inputs):
         if not s.lo <= u0[j] <= s.hi:
-            raise ValueError(f"u_init: {s.name} = {u0[j]} [{s.unit}] outside its bounds [{s.lo}, {s.hi}]")
+            raise ValueError(f"{name}: {s.name} = {u0[j]} [{s.unit}] outside its bounds [{s.lo}, {s.hi}]")
     return u0
 
 

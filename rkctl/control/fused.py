@@ -190,6 +190,18 @@ class FusedController:
             out[name] = v[name]
         return out
 
+    def override_command(self, u: Sequence[float]) -> None:
+        """Make ``u`` the u[n−1] of the next step (the plant applied it instead of the last command).
+
+        Parameters
+        ----------
+        u : sequence (nu,)
+            The command applied over the last sample, within the input bounds [input units].
+        """
+        uu = as_initial_command(u, self.kernels, "u")
+        self._bind.set_command(uu)
+        self._hot = [*uu, *self._hot[self._nu:]]
+
     @property
     def all_finite(self) -> bool:
         """False when the last command had a non-finite value replaced by the previous one."""
@@ -343,6 +355,10 @@ class _Binding:
         b = 1 - self.cur
         self.hot[b][:] = [*u, *x, *theta]
         self.cold[b][:nP] = P
+
+    def set_command(self, u: Sequence[float]) -> None:
+        """u[n−1] for the next step (the other fields as the last step left them)."""
+        self.hot[1 - self.cur][: self.sizes[3]] = u
 
     def last(self) -> tuple[np.ndarray, np.ndarray]:
         """(hot, cold) of the last step."""

@@ -8,11 +8,11 @@
   :class:`SimulatedPlant` is the simulator with its sensors behind it.
 """
 
-from rkctl.sim.plant_io import PlantIO, Reading, SimulatedPlant
+from rkctl.sim.plant_io import PlantIO, PlantStopped, Reading, SimulatedPlant
 from rkctl.sim.faults import Fault, declared_faults, fault_from_manifest
 from rkctl.sim.scenario import Case, Scenario, reference_from_csv, scenario_from_manifest
 from rkctl.sim.sensors import SensorFault, Sensors
 from rkctl.sim.simulator import PlantSimulator
 
 __all__ = ["Fault", "declared_faults", "fault_from_manifest", "Case", "Scenario", "reference_from_csv", "scenario_from_manifest",
-           "SensorFault", "Sensors", "PlantSimulator", "PlantIO", "Reading", "SimulatedPlant"]
+           "SensorFault", "Sensors", "PlantSimulator", "PlantIO", "PlantStopped", "Reading", "SimulatedPlant"]

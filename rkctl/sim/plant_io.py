@@ -7,7 +7,9 @@ simulator with its sensors (:class:`SimulatedPlant`), a co-simulation FMU
 
 Per sample n (t_n = n·Ts): ``read()`` gives the measurements m[n] taken at
 t_n, the controller computes u[n], ``write(u)`` applies it over
-[t_n, t_n+1) and advances the clock by one sample.
+[t_n, t_n+1) and advances the clock by one sample. A plant that had to apply
+another command (a deadline missed, a connection lost) returns it from
+``write``; otherwise ``write`` returns None.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Protocol, Sequence, runtime_checkable
 from rkctl.sim.sensors import Sensors
 from rkctl.sim.simulator import PlantSimulator
 
-__all__ = ["Reading", "PlantIO", "SimulatedPlant"]
+__all__ = ["Reading", "PlantIO", "PlantStopped", "SimulatedPlant"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,14 @@ class Reading:
     theta: list[float] | None = None
 
 
+class PlantStopped(Exception):
+    """Raised by a plant that cannot go on (a rig whose connection is gone for good).
+
+    :func:`rkctl.runner.run_closed_loop` ends the run there, like Ctrl-C: what
+    was recorded, marked ``"complete": false``.
+    """
+
+
 @runtime_checkable
 class PlantIO(Protocol):
     """What a closed loop needs of a plant.
@@ -71,8 +81,13 @@ class PlantIO(Protocol):
         """The measurements of the current sample."""
         ...
 
-    def write(self, u: Sequence[float]) -> None:
-        """Apply ``u`` [input units] over the current sample and advance to the next."""
+    def write(self, u: Sequence[float]) -> Sequence[float] | None:
+        """Apply ``u`` [input units] over the current sample and advance to the next.
+
+        Returns None when the plant applied ``u``, or the command it applied
+        instead [input units] (a rig's watchdog fallback, :mod:`rkctl.rig`):
+        the run records that one and the loop predicts with it.
+        """
         ...
 
     def close(self) -> None:
