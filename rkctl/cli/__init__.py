@@ -11,13 +11,14 @@ import sys
 import threading
 from typing import Sequence
 
-from rkctl.cli import codegen, compare, faults, models, report, reproduce, run
+from rkctl.cli import codegen, compare, connect, faults, models, plant_server, report, reproduce, run
 from rkctl.cli.common import CliError, Parser
 
 __all__ = ["main", "COMMANDS"]
 
 #: command name -> module with ``add_parser(sub)`` and ``main(args)``, in help order.
-COMMANDS = {"run": run, "reproduce": reproduce, "compare": compare, "report": report, "codegen": codegen, "faults": faults, "models": models}
+COMMANDS = {"run": run, "reproduce": reproduce, "compare": compare, "report": report, "codegen": codegen, "faults": faults, "models": models,
+            "plant-server": plant_server, "connect": connect}
 
 
 def parser() -> Parser:

@@ -1,0 +1,78 @@
+"""``rkctl plant-server``: the true-plant simulator as an OPC UA server (lockstep or scaled real time)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+from typing import Any
+
+from rkctl.cli.common import CliError, model_arg, nonneg_float, nonneg_int
+
+__all__ = ["add_parser", "main"]
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 < v < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return v
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    """Register the ``plant-server`` command on the sub-parsers ``sub``."""
+    p = sub.add_parser("plant-server", help="serve the true-plant simulator over OPC UA (for rkctl connect; docs/rig.md)")
+    model_arg(p)
+    p.add_argument("--endpoint", default="opc.tcp://127.0.0.1:4840", help="opc.tcp://HOST:PORT to listen on (default opc.tcp://127.0.0.1:4840)")
+    pace = p.add_mutually_exclusive_group()
+    pace.add_argument("--lockstep", action="store_true", help="advance one sample per rig.Step call of the client (deterministic)")
+    pace.add_argument("--speed", type=_positive_float, default=None, help="real time scaled by X: one sample every Ts/X seconds (default 1)")
+    p.add_argument("--case", default="nominal", help="a case of the plant's scenario: its true parameters and sensor noise (default nominal)")
+    p.add_argument("--scenario", default=None, help="declared scenario name (default: the plant's first): x0 and u_init")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="measurement noise seed (default 0)")
+    p.add_argument("--fault", default=None, help="inject a fault the plant declares (rkctl faults --list)")
+    p.add_argument("--fault-time", type=nonneg_float, default=None, help="fault onset [s] of plant time (default: the declared one)")
+    p.add_argument("--security", choices=["none", "encrypt", "both"], default="none",
+                   help="endpoints: none, encrypt (Basic256Sha256 Sign & Encrypt only), both (default none)")
+    p.add_argument("--certificate", default=None, help="server certificate (DER or PEM), for --security encrypt|both")
+    p.add_argument("--private-key", default=None, help="server private key (PEM)")
+    p.add_argument("--users", default=None, help="file of name:password lines; anonymous sessions are then refused")
+    p.add_argument("--duration", type=_positive_float, default=None, help="stop after this many seconds (default: until Ctrl-C / SIGTERM)")
+    p.add_argument("--quiet", action="store_true", help="no start/stop lines")
+    return p
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the command with the parsed ``args``; returns the exit status."""
+    if importlib.util.find_spec("asyncua") is None:
+        raise CliError("plant-server needs asyncua: pip install 'rkctl[rig]'")
+    from rkctl.model.store import load_manifest
+    from rkctl.rig.server import ServerConfig, read_users, serve
+    from rkctl.runner import RunConfig, requested_fault, simulated_plant
+    from rkctl.sim.scenario import scenario_from_manifest
+
+    man = load_manifest(args.model)
+    sc = scenario_from_manifest(man, args.scenario)
+    sc.case(args.case)  # a known case, before serving
+    cfg = RunConfig(model=args.model, case=args.case, scenario=args.scenario, seed=args.seed, fault=args.fault, fault_time=args.fault_time)
+    fault = requested_fault(cfg, man)
+    users = read_users(args.users) if args.users else None
+    config = ServerConfig(endpoint=args.endpoint, lockstep=args.lockstep, speed=args.speed or 1.0, security=args.security,
+                          certificate=args.certificate, private_key=args.private_key, users=users, duration=args.duration)
+    config.check()
+
+    def make_plant():
+        return simulated_plant(cfg, man, sc, fault=fault)
+
+    def ready(line: str) -> None:
+        extra = f", case {args.case}, seed {args.seed}" + (f", fault {fault.name} at {fault.time:g} s" if fault else "")
+        print(line + extra, file=sys.stderr, flush=True)
+
+    counters = serve(man, make_plant, config, sc.u_init, ready=ready)
+    if not args.quiet:
+        print(f"plant-server: stopped after {counters.samples} samples ({counters.late_steps} steps late, "
+              f"{counters.rejected_commands} non-finite commands ignored, {counters.resets} resets)", file=sys.stderr)
+    return 0

@@ -1,0 +1,151 @@
+"""A recorded closed-loop run against a plant behind OPC UA (``rkctl connect``).
+
+The sample loop, its recording and its summary are :func:`rkctl.runner.run_closed_loop`'s
+(the same :class:`rkctl.loop.ClosedLoop`, the same trajectory and J); the
+plant is an :class:`~rkctl.rig.client.OpcUaPlant`, which paces the samples,
+watches their deadlines and returns the fallback command it applied (the
+runner records it and the loop predicts with it). Added here: the per-sample
+timing (``timing.csv``) and the ``rig`` section of the summary (mode,
+deadline misses, connection gaps, reconnects, latencies).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from rkctl.atomic import atomic_path
+from rkctl.model.store import load
+from rkctl.rig.client import TIMING_COLUMNS, OpcUaPlant, RigOptions, Security
+from rkctl.rig.mapping import load_mapping
+from rkctl.runner import RunConfig, RunResult, run_closed_loop
+from rkctl.sim.scenario import scenario_from_manifest
+
+__all__ = ["ConnectedRun", "run_connected", "write_timing_csv", "known_J"]
+
+
+@dataclass
+class ConnectedRun:
+    """A run against a rig: the recorded run and its timing.
+
+    Attributes
+    ----------
+    result : RunResult
+        As :func:`rkctl.runner.run_closed_loop` returns it; ``summary["rig"]`` holds the rig's section.
+    timing : dict of ndarray
+        One row per sample, columns :data:`rkctl.rig.client.TIMING_COLUMNS` (times in ms, ``release_s`` in s).
+    stopped : str or None
+        Why the rig ended the run early (connection lost for good, refused command), else None.
+    """
+
+    result: RunResult
+    timing: dict[str, np.ndarray]
+    stopped: str | None
+
+
+def run_connected(
+    config: RunConfig,
+    endpoint: str,
+    *,
+    mapping_file: str | None = None,
+    security: Security = Security(),
+    options: RigOptions = RigOptions(),
+    cache_dir: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    log: Callable[[str], None] | None = None,
+) -> ConnectedRun:
+    """Run ``config``'s controller against the plant at ``endpoint``; Ctrl-C ends it with the safe input written.
+
+    Parameters
+    ----------
+    config : RunConfig
+        Model, controller, case (its tuning), scenario, reference, steps, mode; the plant's
+        case, noise and faults are the server's.
+    endpoint : str
+        ``opc.tcp://HOST:PORT``.
+    mapping_file : path, optional
+        Node ids of a real server (:mod:`rkctl.rig.mapping`); default: the plant-server layout.
+    security : Security
+        Credentials and encryption.
+    options : RigOptions
+        Pacing, deadlines, patience.
+    cache_dir : path, optional
+        Library cache root.
+    progress : callable, optional
+        ``progress(n, N)`` every 100 samples.
+    log : callable, optional
+        ``log(line)`` for rig events (misses, lost and regained connections).
+    """
+    k = load(config.model, cache_dir=cache_dir)
+    man = k.manifest
+    sc = scenario_from_manifest(man, config.scenario)
+    mapping = load_mapping(mapping_file, man) if mapping_file else None
+    plant = OpcUaPlant(endpoint, man, sc.u_init, mapping=mapping, security=security, options=options, log=log)
+    try:
+        res = run_closed_loop(config, kernels=k, plant=plant, keep_partial=True, progress=progress, cache_dir=cache_dir)
+    finally:
+        plant.close()
+    n = int(res.summary["samples"])
+    res.summary["rig"] = plant.summary(n)
+    res.summary["rig"]["J_known"] = known_J(res) if n > 2 else None
+    return ConnectedRun(res, plant.timing_columns(n), plant.stopped_reason)
+
+
+def known_J(result: RunResult, start: int = 2) -> dict[str, float | int] | None:
+    """J of eq. (45) over the samples whose true outputs are known (a connection gap leaves them NaN).
+
+    The tracking and θ terms sum over those samples only, the move term over all;
+    ``samples`` says how many entered. None when the server reports no true outputs at all.
+
+    Parameters
+    ----------
+    result : RunResult
+        The recorded run.
+    start : int
+        First sample included [samples] (2, as in :func:`rkctl.metrics.performance_index`).
+    """
+    d, k = result.data, result.kernels
+    y, r, u = d["y"][start:], d["r"][start:], d["u"]
+    ok = np.all(np.isfinite(y), axis=1)
+    if not ok.any():
+        return None
+    track = float(np.sum(((r[ok] - y[ok]) / r[ok]) ** 2))
+    du = float(np.sum(((u[start:] - u[start - 1:-1]) / np.asarray(k.u_hi, float)) ** 2))
+    tt, th = d["theta_true"][start:], d["theta_hat"][start:]
+    okt = ok & np.all(np.isfinite(tt), axis=1)
+    theta = float(np.sum(((tt[okt] - th[okt]) / tt[okt]) ** 2)) if okt.any() else float("nan")
+    return {"J": track + du + (theta if math.isfinite(theta) else 0.0), "J_track": track, "J_du": du, "J_theta": theta, "samples": int(ok.sum())}
+
+
+def write_timing_csv(timing: dict[str, np.ndarray], path: str | Path) -> Path:
+    """Write the per-sample timing (one row per sample; NaN where a phase did not happen).
+
+    Parameters
+    ----------
+    timing : dict of ndarray
+        :attr:`ConnectedRun.timing`.
+    path : path
+        The CSV file (written atomically).
+    """
+    path = Path(path)
+    names = [c for c in TIMING_COLUMNS if c in timing]
+    ints = {"n", "link", "fallback", "dropouts", "server_sample"}
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for row in zip(*(timing[c] for c in names)):
+            out: list[Any] = []
+            for c, v in zip(names, row):
+                if c == "miss":
+                    out.append(v)
+                elif c in ints:
+                    out.append(int(v) if math.isfinite(float(v)) else "")
+                else:
+                    out.append(f"{float(v):.4f}" if math.isfinite(float(v)) else "nan")
+            w.writerow(out)
+    return path

@@ -1,0 +1,360 @@
+"""Real rigs over OPC UA (issue 16): plant-server + connect on 127.0.0.1, every test bounded in time.
+
+Servers run as child processes (``rkctl plant-server``, :class:`rkctl.rig.ServerProcess`)
+on free loopback ports, each with ``--duration`` as a safety net and ended in a
+``finally``; clients run in-process (``rkctl.cli.main``) unless the test needs
+to signal them. Certificates are made at test time in a temporary folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("asyncua")
+
+from rkctl.cli import main  # noqa: E402
+from rkctl.model.store import load_manifest  # noqa: E402
+from rkctl.plant import PlantError  # noqa: E402
+from rkctl.rig.client import classify  # noqa: E402
+from rkctl.rig.mapping import default_mapping, parse_mapping  # noqa: E402
+from rkctl.rig.server import ServerProcess, free_port  # noqa: E402
+from rkctl.studies.results import read_trajectory_csv  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+STEPS = 300
+
+
+def _server(tmp: Path, cache_dir: Path, *args: str, name: str = "server") -> tuple[ServerProcess, str]:
+    port = free_port()
+    endpoint = f"opc.tcp://127.0.0.1:{port}"
+    proc = ServerProcess(["--endpoint", endpoint, "--duration", "120", *args], tmp / f"{name}.log",
+                         env={"RKCTL_CACHE_DIR": str(cache_dir)}, ready_timeout=60)
+    return proc.start(), endpoint
+
+
+@pytest.fixture(autouse=True)
+def _shared_cache(monkeypatch, cache_dir):
+    monkeypatch.setenv("RKCTL_CACHE_DIR", str(cache_dir))
+
+
+def _summary(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text())
+
+
+# --------------------------------------------------------------------------- lockstep: identical to rkctl run
+@pytest.fixture(scope="module")
+def lockstep(tmp_path_factory, cache_dir):
+    """A lockstep tts server; the narma-l2 and gpc runs over it (the second after rig.Reset) and rkctl run's."""
+    tmp = tmp_path_factory.mktemp("lockstep")
+    srv, endpoint = _server(tmp, cache_dir, "--plant", "tts", "--lockstep")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("RKCTL_CACHE_DIR", str(cache_dir))
+        try:
+            _lockstep_runs(tmp, endpoint)
+        finally:
+            srv.stop()
+    return tmp, endpoint
+
+
+def _lockstep_runs(tmp: Path, endpoint: str) -> None:
+    for i, ctrl in enumerate(("narma-l2", "gpc")):
+        args = ["connect", endpoint, "--plant", "tts", "--controller", ctrl, "--case", "nominal", "--steps", str(STEPS),
+                "--out", str(tmp / f"rig-{ctrl}"), "--no-plots", "--quiet"] + (["--reset"] if i else [])
+        assert main(args) == 0
+        assert main(["run", "--plant", "tts", "--controller", ctrl, "--case", "nominal", "--steps", str(STEPS),
+                     "--out", str(tmp / f"run-{ctrl}"), "--no-plots", "--quiet"]) == 0
+
+
+@pytest.mark.parametrize("ctrl", ["narma-l2", "gpc"])
+def test_lockstep_equals_rkctl_run(lockstep, ctrl):
+    tmp, _ = lockstep
+    rig, run = read_trajectory_csv(tmp / f"rig-{ctrl}" / "trajectory.csv"), read_trajectory_csv(tmp / f"run-{ctrl}" / "trajectory.csv")
+    assert len(rig["t"]) == len(run["t"]) == STEPS
+    assert set(rig) == set(run)
+    keys = [k for k in run if k[0] in "uym" or k.startswith(("theta", "xhat", "share", "du", "ustar"))]
+    assert {"u1", "u2", "y1", "y2", "theta_hat"} <= set(keys)
+    diff = {k: float(np.max(np.abs(rig[k] - run[k]))) for k in keys}
+    assert max(diff.values()) <= 1e-12, diff
+    s_rig, s_run = _summary(tmp / f"rig-{ctrl}"), _summary(tmp / f"run-{ctrl}")
+    assert s_rig["complete"] and abs(s_rig["J"] - s_run["J"]) <= 1e-12
+    rig_s = s_rig["rig"]
+    assert rig_s["mode"] == "lockstep" and rig_s["deadline_misses"] == 0 and rig_s["lost_samples"] == 0
+    timing = (tmp / f"rig-{ctrl}" / "timing.csv").read_text().splitlines()
+    assert timing[0].split(",")[:7] == ["n", "release_s", "start_late_ms", "read_ms", "compute_ms", "write_ms", "cycle_ms"]
+    assert len(timing) == STEPS + 1
+
+
+def test_wrong_plant_and_unreachable_server_are_one_line_errors(lockstep, capsys, tmp_path):
+    port = free_port()
+    t0 = time.monotonic()
+    assert main(["connect", f"opc.tcp://127.0.0.1:{port}", "--plant", "tts", "--controller", "gpc", "--steps", "5",
+                 "--connect-timeout", "0.5", "--out", str(tmp_path / "a"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rkctl: error: cannot connect to opc.tcp://127.0.0.1:") and "\n" not in err
+    assert time.monotonic() - t0 < 10
+    assert main(["connect", "http://127.0.0.1:1", "--plant", "tts", "--controller", "gpc", "--out", str(tmp_path / "b")]) == 2
+    assert "ENDPOINT: expected opc.tcp://" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- real time at speed 50
+@pytest.fixture(scope="module")
+def realtime(tmp_path_factory, cache_dir):
+    tmp = tmp_path_factory.mktemp("realtime")
+    srv, endpoint = _server(tmp, cache_dir, "--plant", "tts", "--speed", "50")
+    yield tmp, endpoint
+    srv.stop()
+
+
+def test_real_time_at_speed_50_tracks_like_lockstep(realtime, lockstep):
+    tmp, endpoint = realtime
+    out = tmp / "rt"
+    t0 = time.monotonic()
+    assert main(["connect", endpoint, "--plant", "tts", "--controller", "narma-l2", "--steps", str(STEPS), "--out", str(out),
+                 "--no-plots", "--quiet"]) == 0
+    wall = time.monotonic() - t0
+    s = _summary(out)
+    rig = s["rig"]
+    assert rig["mode"] == "realtime" and rig["period_s"] == pytest.approx(0.02)
+    assert wall >= STEPS * 0.02 * 0.95  # paced by the clock, not as fast as possible
+    J_lock = _summary(lockstep[0] / "rig-narma-l2")["J"]
+    misses = rig["deadline_misses"]
+    print(f"real time x50: J = {s['J']:.4f} (lockstep {J_lock:.4f}, ratio {s['J'] / J_lock:.3f}), {misses} deadline misses "
+          f"{rig['misses']}, cycle median {rig['cycle_ms']['median']:.2f} ms p99 {rig['cycle_ms']['p99']:.2f} ms")
+    assert s["complete"] and s["samples"] == STEPS
+    assert sum(rig["misses"].values()) == misses + rig["lost_samples"]
+    assert rig["lost_samples"] == 0
+    assert s["J"] <= 2 * J_lock
+    col = read_trajectory_csv(out / "trajectory.csv")
+    assert np.all(np.isfinite(col["y1"]))
+
+
+def test_a_missed_deadline_sends_the_safe_input(realtime):
+    """A budget of 0.1 % of the period (20 µs) no sample can meet: every command is the TTS's safe input (pumps off)."""
+    tmp, endpoint = realtime
+    out = tmp / "miss"
+    assert main(["connect", endpoint, "--plant", "tts", "--controller", "gpc", "--steps", "20", "--budget", "0.001",
+                 "--out", str(out), "--no-plots", "--quiet"]) == 0
+    s = _summary(out)
+    assert s["rig"]["deadline_misses"] == 20 and s["rig"]["fallback_samples"] == 20
+    col = read_trajectory_csv(out / "trajectory.csv")
+    assert np.all(col["u1"] == 0.0) and np.all(col["u2"] == 0.0)
+
+
+def test_hold_fallback_keeps_the_last_good_command(tmp_path, cache_dir):
+    """The quadruple tank declares "hold": with no command in time, the plant keeps u_init."""
+    srv, endpoint = _server(tmp_path, cache_dir, "--plant", "quadruple_tank", "--speed", "50")
+    try:
+        out = tmp_path / "hold"
+        assert main(["connect", endpoint, "--plant", "quadruple_tank", "--controller", "narma-l2", "--steps", "15",
+                     "--budget", "0.001", "--out", str(out), "--no-plots", "--quiet"]) == 0
+    finally:
+        srv.stop()
+    s = _summary(out)
+    assert s["rig"]["fallback"] == "hold" and s["rig"]["fallback_samples"] == 15
+    u_init = json.loads((REPO / "generated" / "quadruple_tank" / "manifest.json").read_text())["scenarios"]["QT-A"]["u_init"]
+    col = read_trajectory_csv(out / "trajectory.csv")
+    assert np.allclose(col["u1"], u_init[0], rtol=0, atol=0) and np.allclose(col["u2"], u_init[1], rtol=0, atol=0)
+
+
+# --------------------------------------------------------------------------- server killed and restarted
+def test_server_killed_and_restarted(tmp_path, cache_dir):
+    steps = 500
+    srv, endpoint = _server(tmp_path, cache_dir, "--plant", "tts", "--speed", "50", name="first")
+    out = tmp_path / "kill"
+    env = {**os.environ, "RKCTL_CACHE_DIR": str(cache_dir)}
+    client = subprocess.Popen([sys.executable, "-m", "rkctl", "connect", endpoint, "--plant", "tts", "--controller", "narma-l2",
+                               "--steps", str(steps), "--out", str(out), "--no-plots", "--give-up", "60"],
+                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    second = None
+    try:
+        time.sleep(2.5)  # ~100 samples of 20 ms after the client's imports
+        srv.kill()
+        second = ServerProcess(srv.args, tmp_path / "second.log", env={"RKCTL_CACHE_DIR": str(cache_dir)}).start()
+        stdout, stderr = client.communicate(timeout=90)
+    finally:
+        if client.poll() is None:
+            client.kill()
+            client.wait(10)
+        srv.kill()
+        if second is not None:
+            second.stop()
+    assert client.returncode == 0, stderr
+    assert "Traceback" not in stderr and "connection lost" in stderr
+    s = _summary(out)
+    rig = s["rig"]
+    assert s["complete"] and s["samples"] == steps
+    assert rig["reconnects"] == 1 and len(rig["gaps"]) == 1, rig["gaps"]
+    gap = rig["gaps"][0]
+    first, last = gap["first_sample"], gap["last_sample"]
+    print(f"server killed: gap of {gap['samples']} samples ({gap['seconds']:.2f} s) from sample {first}; J over known samples "
+          f"{rig['J_known']['J']:.4f}")
+    assert 0 < first < last < steps - 1
+    col = read_trajectory_csv(out / "trajectory.csv")
+    timing = (out / "timing.csv").read_text().splitlines()
+    head = timing[0].split(",")
+    rows = [dict(zip(head, line.split(","))) for line in timing[1:]]
+    # the sample the connection broke on already gets the safe input (pumps off), and every sample of the gap
+    assert col["u1"][first] == 0.0 and col["u2"][first] == 0.0 and rows[first - 1]["link"] == "1"
+    assert all(rows[n]["miss"] == "link" and rows[n]["fallback"] == "1" for n in range(first, last + 1))
+    assert np.all(np.isnan(col["m1"][first: last + 1])) and np.all(np.isfinite(col["m1"][last + 1:]))
+    # control resumed: the restarted plant (back at x0) is read and driven again
+    assert rows[last + 1]["link"] == "1" and int(rows[last + 1]["server_sample"]) < int(rows[first - 1]["server_sample"]) + gap["samples"]
+    assert np.any(col["u1"][last + 1:] > 0)
+
+
+# --------------------------------------------------------------------------- Ctrl-C
+def test_ctrl_c_writes_the_safe_input_and_complete_files(tmp_path, cache_dir):
+    srv, endpoint = _server(tmp_path, cache_dir, "--plant", "tts", "--speed", "20")
+    out = tmp_path / "int"
+    env = {**os.environ, "RKCTL_CACHE_DIR": str(cache_dir)}
+    client = subprocess.Popen([sys.executable, "-m", "rkctl", "connect", endpoint, "--plant", "tts", "--controller", "narma-l2",
+                               "--steps", "1000", "--out", str(out), "--no-plots"],
+                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and "running" not in (client.stderr.readline() or "running"):
+            pass
+        time.sleep(1.0)
+        client.send_signal(signal.SIGINT)
+        stdout, stderr = client.communicate(timeout=30)
+        from rkctl.rig.client import OpcUaPlant, RigOptions
+
+        probe = OpcUaPlant(endpoint, load_manifest("tts"), [0.0, 0.0], options=RigOptions(connect_timeout=5))
+        try:
+            held = probe.command_on_server()
+        finally:
+            probe.close(write_safe=False)
+    finally:
+        if client.poll() is None:
+            client.kill()
+            client.wait(10)
+        srv.stop()
+    assert client.returncode == 130, stderr
+    assert "Traceback" not in stderr and "safe input written" in stderr
+    s = _summary(out)
+    assert s["complete"] is False and 5 <= s["samples"] < 1000 and s["rig"]["safe_input_written"] is True
+    col = read_trajectory_csv(out / "trajectory.csv")
+    assert len(col["t"]) == s["samples"]
+    assert len((out / "timing.csv").read_text().splitlines()) == s["samples"] + 1
+    assert held == [0.0, 0.0]  # the plant was left at the TTS's safe input
+
+
+# --------------------------------------------------------------------------- security
+@pytest.fixture(scope="module")
+def secure(tmp_path_factory, cache_dir):
+    from rkctl.rig.certs import make_pair
+
+    tmp = tmp_path_factory.mktemp("secure")
+    certs = make_pair(tmp / "pki")
+    (tmp / "users").write_text("operator:correct horse\n")
+    (tmp / "good.pw").write_text("correct horse\n")
+    (tmp / "bad.pw").write_text("battery staple\n")
+    srv, endpoint = _server(tmp, cache_dir, "--plant", "tts", "--lockstep", "--security", "encrypt", "--certificate", str(certs["server_cert"]),
+                            "--private-key", str(certs["server_key"]), "--users", str(tmp / "users"))
+    yield tmp, endpoint, certs
+    srv.stop()
+
+
+def _secure_args(tmp: Path, endpoint: str, certs: dict, password: str, out: str) -> list[str]:
+    return ["connect", endpoint, "--plant", "tts", "--controller", "narma-l2", "--steps", "25", "--out", str(tmp / out), "--no-plots", "--quiet",
+            "--security", "encrypt", "--certificate", str(certs["client_cert"]), "--private-key", str(certs["client_key"]),
+            "--user", "operator", "--password-file", str(tmp / password)]
+
+
+def test_encrypted_endpoint_with_password_works(secure):
+    tmp, endpoint, certs = secure
+    assert main(_secure_args(tmp, endpoint, certs, "good.pw", "ok")) == 0
+    s = _summary(tmp / "ok")
+    assert s["complete"] and s["rig"]["security"] == "encrypt" and s["rig"]["user"] == "operator"
+
+
+def test_wrong_password_and_plain_session_are_refused_in_one_line(secure, capsys):
+    tmp, endpoint, certs = secure
+    t0 = time.monotonic()
+    assert main(_secure_args(tmp, endpoint, certs, "bad.pw", "refused")) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"rkctl: error: {endpoint} refused user 'operator' (BadUserAccessDenied): wrong user name or password"
+    assert time.monotonic() - t0 < 15  # refused at once, not retried
+    assert main(["connect", endpoint, "--plant", "tts", "--controller", "gpc", "--out", str(tmp / "plain"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"rkctl: error: {endpoint} offers no unencrypted endpoint") and "\n" not in err
+
+
+# --------------------------------------------------------------------------- pieces
+def test_dropouts_status_timestamp_and_value():
+    from asyncua import ua
+
+    ref = default_mapping(load_manifest("tts")).nodes("measurements")[0]
+    now = 1.0e9
+    import datetime
+
+    def dv(v, status=ua.StatusCodes.Good, age=0.0):
+        ts = datetime.datetime.fromtimestamp(now - age, datetime.timezone.utc)
+        return ua.DataValue(ua.Variant(v, ua.VariantType.Double if v is not None else ua.VariantType.Null), StatusCode=ua.StatusCode(status),
+                            SourceTimestamp=ts)
+
+    assert classify(dv(0.3), ref, now, 0.1)[:2] == (0.3, "ok")
+    assert classify(dv(0.3, age=0.2), ref, now, 0.1)[1] == "stale"
+    assert classify(dv(0.3, age=0.2), ref, now, None)[1] == "ok"
+    assert classify(dv(0.3, ua.StatusCodes.BadSensorFailure), ref, now, 0.1)[1] == "status"
+    assert classify(dv(0.3, ua.StatusCodes.UncertainLastUsableValue), ref, now, 0.1)[1] == "status"
+    assert classify(dv(float("inf")), ref, now, 0.1)[1] == "value"
+    assert classify(None, None, now, 0.1)[1] == "absent"
+    v, why, _ = classify(dv(0.3), ref, now, 0.1)
+    assert math.isfinite(v) and why == "ok"
+
+
+def test_mapping_file_is_checked_with_the_key_named(tmp_path):
+    man = load_manifest("tts")
+    good = {"namespace": "urn:x", "inputs": {"u1": "s=P1", "u2": {"node": "ns=3;s=P2", "scale": 1e-6}},
+            "measurements": {"m1": "s=L1", "m2": "i=17", "m3": None}, "max_age": 2.0}
+    m = parse_mapping(good, man, "map.json")
+    assert m.nodes("measurements")[2] is None and m.nodes("inputs")[1].to_server(2e-6) == pytest.approx(2.0)
+    assert m.nodes("outputs") == () and m.max_age == 2.0
+    bad = [
+        ({**good, "inputs": {"u1": "s=P1"}}, r"map.json: inputs.u2: missing"),
+        ({**good, "measurements": {"m1": "s=L1", "m2": "s=L2", "m3": None, "m4": "s=L4"}}, r"measurements.m4: not one of the measurements"),
+        ({**good, "inputs": {"u1": "s=P1", "u2": None}}, r"inputs.u2: an input needs a writable node"),
+        ({**good, "inputs": {"u1": "Pump1", "u2": "s=P2"}}, r"inputs.u1.node: expected a node id text"),
+        ({**good, "inputs": {"u1": {"node": "s=P1", "scale": 0}, "u2": "s=P2"}}, r"inputs.u1.scale: must not be 0"),
+        ({**good, "max_age": -1}, r"max_age: expected a number of seconds > 0"),
+        ({**good, "colour": 1}, r"unknown key\(s\) colour"),
+        ({"inputs": good["inputs"]}, r"measurements: required"),
+    ]
+    for data, msg in bad:
+        with pytest.raises(ValueError, match=msg):
+            parse_mapping(data, man, "map.json")
+    f = tmp_path / "m.json"
+    f.write_text("{not json")
+    assert main(["connect", "opc.tcp://127.0.0.1:1", "--plant", "tts", "--controller", "gpc", "--mapping", str(f), "--out", str(tmp_path / "o"),
+                 "--connect-timeout", "0.2"]) == 2
+
+
+def test_safety_declaration_is_validated_and_typed():
+    from rkctl.codegen.validate_data import check_safety
+    from rkctl.codegen import load_plant
+
+    tts = load_plant("tts")
+    man = load_manifest("tts")
+    assert man.safety is not None and man.safety.fallback == "safe" and man.safety.u_safe == (0.0, 0.0)
+    assert load_manifest("quadruple_tank").safety.fallback == "hold"
+    import dataclasses
+
+    for safety, msg in [({"fallback": "off", "u_safe": [0, 0]}, r"^safety.fallback: must be 'safe'"),
+                        ({"fallback": "safe"}, r"^safety.u_safe: required"),
+                        ({"fallback": "safe", "u_safe": [0.0, 1.0]}, r"^safety.u_safe: u2 = 1.0 \[m\^3/s\] lies outside its bounds"),
+                        ({"fallback": "safe", "u_safe": [0.0]}, r"^safety.u_safe: has 1 entries, expected 2"),
+                        ({"fallback": "hold", "u_safe": [0, 0], "when": 1}, r"^safety: unknown key\(s\) when")]:
+        with pytest.raises(PlantError, match=msg):
+            check_safety(dataclasses.replace(tts, safety=safety))
+    assert check_safety(dataclasses.replace(tts, safety={})) is None
