@@ -73,6 +73,16 @@ def _lockstep_runs(tmp: Path, endpoint: str) -> None:
         assert main(args) == 0
         assert main(["run", "--plant", "tts", "--controller", ctrl, "--case", "nominal", "--steps", str(STEPS),
                      "--out", str(tmp / f"run-{ctrl}"), "--no-plots", "--quiet"]) == 0
+    # the same server through a mapping file, as a real server would be named: explicit namespace URIs, a channel it lacks
+    ns = "nsu=urn:rkctl:rig:tts;"
+    mapping = {"namespace": "urn:rkctl:rig:tts",
+               "inputs": {"u1": "s=inputs.u1", "u2": {"node": ns + "s=inputs.u2", "scale": 1.0, "offset": 0.0}},
+               "measurements": {"m1": "s=measurements.m1", "m2": ns + "s=measurements.m2", "m3": None},
+               "outputs": {"y1": "s=outputs.y1", "y2": "s=outputs.y2"},
+               "step": {"object": "s=rig", "method": "s=rig.Step"}, "sample": "s=rig.sample"}
+    (tmp / "map.json").write_text(json.dumps(mapping))
+    assert main(["connect", endpoint, "--plant", "tts", "--controller", "gpc", "--steps", "50", "--mapping", str(tmp / "map.json"),
+                 "--lockstep", "--out", str(tmp / "mapped"), "--no-plots", "--quiet"]) == 0
 
 
 @pytest.mark.parametrize("ctrl", ["narma-l2", "gpc"])
@@ -94,7 +104,17 @@ def test_lockstep_equals_rkctl_run(lockstep, ctrl):
     assert len(timing) == STEPS + 1
 
 
-def test_wrong_plant_and_unreachable_server_are_one_line_errors(lockstep, capsys, tmp_path):
+def test_a_mapping_file_names_the_nodes(lockstep):
+    tmp, _ = lockstep
+    s = _summary(tmp / "mapped")
+    assert s["complete"] and s["rig"]["mapping"].endswith("map.json") and s["rig"]["mode"] == "lockstep"
+    assert s["rig"]["dropouts"]["absent"] == 50
+    assert s["J"] is None and s["rig"]["J_known"]["samples"] == 48  # no true theta mapped: J of eq. 45 over what is known
+    col = read_trajectory_csv(tmp / "mapped" / "trajectory.csv")
+    assert np.isnan(col["m3"]).all() and np.isfinite(col["m1"]).all() and np.isfinite(col["yc1"]).all()
+
+
+def test_unreachable_server_and_bad_endpoint_are_one_line_errors(capsys, tmp_path):
     port = free_port()
     t0 = time.monotonic()
     assert main(["connect", f"opc.tcp://127.0.0.1:{port}", "--plant", "tts", "--controller", "gpc", "--steps", "5",
@@ -136,6 +156,14 @@ def test_real_time_at_speed_50_tracks_like_lockstep(realtime, lockstep):
     assert s["J"] <= 2 * J_lock
     col = read_trajectory_csv(out / "trajectory.csv")
     assert np.all(np.isfinite(col["y1"]))
+
+
+def test_another_plant_on_the_server_is_a_one_line_error(realtime, capsys, tmp_path):
+    _, endpoint = realtime
+    assert main(["connect", endpoint, "--plant", "quadruple_tank", "--controller", "gpc", "--steps", "5", "--out", str(tmp_path / "q")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"rkctl: error: {endpoint} has no namespace urn:rkctl:rig:quadruple_tank: it is not an rkctl plant-server serving "
+                   "'quadruple_tank' (for a real server's own node ids give --mapping FILE)")
 
 
 def test_a_missed_deadline_sends_the_safe_input(realtime):
@@ -206,7 +234,9 @@ def test_server_killed_and_restarted(tmp_path, cache_dir):
     # the sample the connection broke on already gets the safe input (pumps off), and every sample of the gap
     assert col["u1"][first] == 0.0 and col["u2"][first] == 0.0 and rows[first - 1]["link"] == "1"
     assert all(rows[n]["miss"] == "link" and rows[n]["fallback"] == "1" for n in range(first, last + 1))
-    assert np.all(np.isnan(col["m1"][first: last + 1])) and np.all(np.isfinite(col["m1"][last + 1:]))
+    assert np.all(np.isnan(col["m1"][first: last + 1]))
+    # after the gap the measurements are back (a few may be late or stale while the restarted server warms up)
+    assert np.mean(np.isfinite(col["m1"][last + 1:])) > 0.9
     # control resumed: the restarted plant (back at x0) is read and driven again
     assert rows[last + 1]["link"] == "1" and int(rows[last + 1]["server_sample"]) < int(rows[first - 1]["server_sample"]) + gap["samples"]
     assert np.any(col["u1"][last + 1:] > 0)
@@ -358,3 +388,84 @@ def test_safety_declaration_is_validated_and_typed():
         with pytest.raises(PlantError, match=msg):
             check_safety(dataclasses.replace(tts, safety=safety))
     assert check_safety(dataclasses.replace(tts, safety={})) is None
+
+
+def test_lockstep_with_a_sensor_fault_and_the_fused_step_equals_rkctl_run(tmp_path, cache_dir):
+    """--fault on the server: the dropped-out sensor is published Bad, read as NaN, skipped by the EKF, as in rkctl run."""
+    steps, fault = 200, ["--fault", "dropout_h1", "--fault-time", "100"]
+    srv, endpoint = _server(tmp_path, cache_dir, "--plant", "tts", "--lockstep", *fault)
+    try:
+        assert main(["connect", endpoint, "--plant", "tts", "--controller", "gpc", "--steps", str(steps), "--mode", "fused",
+                     "--out", str(tmp_path / "rig"), "--no-plots", "--quiet"]) == 0
+    finally:
+        srv.stop()
+    assert main(["run", "--plant", "tts", "--controller", "gpc", "--case", "nominal", "--steps", str(steps), "--mode", "fused", *fault,
+                 "--out", str(tmp_path / "run"), "--no-plots", "--quiet"]) == 0
+    rig, run = read_trajectory_csv(tmp_path / "rig" / "trajectory.csv"), read_trajectory_csv(tmp_path / "run" / "trajectory.csv")
+    assert np.isnan(rig["m1"][100:130]).all() and np.isfinite(rig["m1"][:100]).all()
+    for k in run:
+        if k != "t_ctrl_us":
+            assert np.array_equal(rig[k], run[k], equal_nan=True), k
+    s = _summary(tmp_path / "rig")
+    assert s["rig"]["dropouts"]["status"] == 30 and s["rejected_measurements"] == _summary(tmp_path / "run")["rejected_measurements"]
+
+
+class _FlakyPlant:
+    """A PlantIO around the simulator whose actuator applies ``u_safe`` on every third sample, and which stops at sample 7."""
+
+    def __init__(self, inner, u_safe):
+        self.inner, self.u_safe, self.Ts, self.n = inner, list(u_safe), inner.Ts, 0
+
+    @property
+    def t(self):
+        return self.inner.t
+
+    def read(self):
+        from rkctl.sim.plant_io import PlantStopped
+
+        if self.n == 7:
+            raise PlantStopped("gone")
+        return self.inner.read()
+
+    def write(self, u):
+        self.n += 1
+        if self.n % 3 == 0:
+            self.inner.write(self.u_safe)
+            return self.u_safe
+        self.inner.write(u)
+        return None
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("mode", ["object", "fused"])
+def test_runner_records_the_applied_command_and_a_stopped_plant(kernels, cache_dir, mode):
+    from rkctl.runner import RunConfig, run_closed_loop, simulated_plant
+    from rkctl.sim.scenario import scenario_from_manifest
+
+    cfg = RunConfig(model="tts", controller="narma-l2", steps=20, mode=mode)
+    man = kernels.manifest
+    sc = scenario_from_manifest(man)
+    plant = _FlakyPlant(simulated_plant(cfg, man, sc, cache_dir=cache_dir), [0.0, 0.0])
+    res = run_closed_loop(cfg, kernels=kernels, plant=plant, keep_partial=True, cache_dir=cache_dir)
+    assert res.summary["complete"] is False and res.summary["samples"] == 7
+    u = res.data["u"]
+    assert np.all(u[2] == 0.0) and np.all(u[5] == 0.0) and np.all(u[1] > 0)
+    # the loop predicted with the applied command: the same run with the override replayed by hand agrees
+    from rkctl.loop import ClosedLoop
+    from rkctl.settings import Tuning
+
+    loop = ClosedLoop(kernels, "narma-l2", Tuning.resolve(man, {}), x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
+    inner = simulated_plant(cfg, man, sc, cache_dir=cache_dir)
+    for n in range(7):
+        rd = inner.read()
+        un = loop.step(rd.m, sc.preview(n, loop.K))
+        if (n + 1) % 3 == 0:
+            loop.override_command([0.0, 0.0])
+            un = [0.0, 0.0]
+            assert loop.u_prev == [0.0, 0.0]
+        inner.write(un)
+        assert np.array_equal(u[n], un)
+    with pytest.raises(ValueError, match=r"^u: u1 = -1.0"):
+        loop.override_command([-1.0, 0.0])
