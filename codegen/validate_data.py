@@ -208,25 +208,27 @@ def check_faults(plant: Plant) -> None:
 def check_safety(plant: Plant) -> dict[str, Any] | None:
     """The safety declaration, normalised for the manifest (None when empty); ``PlantError`` naming the field otherwise.
 
-    ``fallback`` must be one of :data:`FALLBACKS`; ``u_safe`` one finite value
+    ``fallback`` (a missed deadline) and ``lost_connection`` (default: as
+    ``fallback``) must be one of :data:`FALLBACKS`; ``u_safe`` one finite value
     per input within its bounds [input units]; ``description`` a string.
     """
     s = _mapping(plant.safety, "safety")
     if not s:
         return None
     _json(s, "safety")
-    unknown = sorted(set(s) - {"fallback", "u_safe", "description"})
+    unknown = sorted(set(s) - {"fallback", "lost_connection", "u_safe", "description"})
     if unknown:
-        raise PlantError(f"safety: unknown key(s) {', '.join(map(str, unknown))} (allowed: description, fallback, u_safe)")
+        raise PlantError(f"safety: unknown key(s) {', '.join(map(str, unknown))} (allowed: description, fallback, lost_connection, u_safe)")
     for key in ("fallback", "u_safe"):
         if key not in s:
             raise PlantError(f"safety.{key}: required field is missing")
-    if s["fallback"] not in FALLBACKS:
-        raise PlantError(f"safety.fallback: must be 'safe' (send u_safe) or 'hold' (hold the last good command), got {s['fallback']!r}")
+    for key in ("fallback", "lost_connection"):
+        if key in s and s[key] not in FALLBACKS:
+            raise PlantError(f"safety.{key}: must be 'safe' (send u_safe) or 'hold' (hold the last good command), got {s[key]!r}")
     if isinstance(s["u_safe"], (str, bytes)) or not isinstance(s["u_safe"], Sequence):
         raise PlantError(f"safety.u_safe: expected {plant.nu} numbers ({', '.join(q.name for q in plant.inputs)}), got {s['u_safe']!r}")
     u_safe = check_point("safety.u_safe", s["u_safe"], plant.inputs)
     description = s.get("description", "")
     if not isinstance(description, str):
         raise PlantError("safety.description: must be a string")
-    return {"fallback": s["fallback"], "u_safe": u_safe, "description": description}
+    return {"fallback": s["fallback"], "lost_connection": s.get("lost_connection", s["fallback"]), "u_safe": u_safe, "description": description}

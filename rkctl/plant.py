@@ -205,9 +205,11 @@ class Plant:
         What a client of the real plant does when it cannot control it
         (``rkctl connect``, :mod:`rkctl.rig`): ``fallback`` is ``"safe"`` (send
         the safe input) or ``"hold"`` (hold the last good command) for a sample
-        that misses its deadline or loses the connection; ``u_safe`` is the safe
-        input, one value per input within its bounds [input units], also sent
-        when a run stops; optional ``description`` (one line). Empty: none declared.
+        that misses its deadline; optional ``lost_connection``, the same choice
+        for the samples of a lost connection (default: as ``fallback``);
+        ``u_safe`` is the safe input, one value per input within its bounds
+        [input units], also sent when a run stops; optional ``description``
+        (one line). Empty: none declared.
     source : str
         The plant file it was loaded from (set by the loader; recorded in the manifest).
     """

@@ -148,14 +148,16 @@ def test_real_time_at_speed_50_tracks_like_lockstep(realtime, lockstep):
     assert wall >= STEPS * 0.02 * 0.95  # paced by the clock, not as fast as possible
     J_lock = _summary(lockstep[0] / "rig-narma-l2")["J"]
     misses = rig["deadline_misses"]
-    print(f"real time x50: J = {s['J']:.4f} (lockstep {J_lock:.4f}, ratio {s['J'] / J_lock:.3f}), {misses} deadline misses "
+    # a sample whose read missed its deadline has no true outputs: J (null then) over the samples that have them
+    J = s["J"] if s["J"] is not None else rig["J_known"]["J"]
+    print(f"real time x50: J = {J:.4f} (lockstep {J_lock:.4f}, ratio {J / J_lock:.3f}), {misses} deadline misses "
           f"{rig['misses']}, cycle median {rig['cycle_ms']['median']:.2f} ms p99 {rig['cycle_ms']['p99']:.2f} ms")
     assert s["complete"] and s["samples"] == STEPS
     assert sum(rig["misses"].values()) == misses + rig["lost_samples"]
     assert rig["lost_samples"] == 0
-    assert s["J"] <= 2 * J_lock
+    assert J <= 2 * J_lock
     col = read_trajectory_csv(out / "trajectory.csv")
-    assert np.all(np.isfinite(col["y1"]))
+    assert np.mean(np.isfinite(col["y1"])) > 0.95
 
 
 def test_another_plant_on_the_server_is_a_one_line_error(realtime, capsys, tmp_path):
@@ -166,32 +168,33 @@ def test_another_plant_on_the_server_is_a_one_line_error(realtime, capsys, tmp_p
                    "'quadruple_tank' (for a real server's own node ids give --mapping FILE)")
 
 
-def test_a_missed_deadline_sends_the_safe_input(realtime):
-    """A budget of 0.1 % of the period (20 µs) no sample can meet: every command is the TTS's safe input (pumps off)."""
+def test_a_missed_deadline_holds_the_last_good_command(realtime):
+    """A budget of 0.1 % of the period (20 µs) no sample can meet: the TTS holds its last good command (none yet: u_init)."""
     tmp, endpoint = realtime
     out = tmp / "miss"
     assert main(["connect", endpoint, "--plant", "tts", "--controller", "gpc", "--steps", "20", "--budget", "0.001",
                  "--out", str(out), "--no-plots", "--quiet"]) == 0
     s = _summary(out)
+    assert s["rig"]["fallback"] == "hold" and s["rig"]["lost_connection"] == "safe"
     assert s["rig"]["deadline_misses"] == 20 and s["rig"]["fallback_samples"] == 20
+    u_init = json.loads((REPO / "generated" / "tts" / "manifest.json").read_text())["scenarios"]["TTS-A"]["u_init"]
     col = read_trajectory_csv(out / "trajectory.csv")
-    assert np.all(col["u1"] == 0.0) and np.all(col["u2"] == 0.0)
+    assert np.all(col["u1"] == u_init[0]) and np.all(col["u2"] == u_init[1])
 
 
-def test_hold_fallback_keeps_the_last_good_command(tmp_path, cache_dir):
-    """The quadruple tank declares "hold": with no command in time, the plant keeps u_init."""
+def test_a_missed_deadline_sends_the_safe_input_where_declared(tmp_path, cache_dir):
+    """The quadruple tank declares "safe" for missed deadlines: with no command in time, the pumps go off."""
     srv, endpoint = _server(tmp_path, cache_dir, "--plant", "quadruple_tank", "--speed", "50")
     try:
-        out = tmp_path / "hold"
+        out = tmp_path / "safe"
         assert main(["connect", endpoint, "--plant", "quadruple_tank", "--controller", "narma-l2", "--steps", "15",
                      "--budget", "0.001", "--out", str(out), "--no-plots", "--quiet"]) == 0
     finally:
         srv.stop()
     s = _summary(out)
-    assert s["rig"]["fallback"] == "hold" and s["rig"]["fallback_samples"] == 15
-    u_init = json.loads((REPO / "generated" / "quadruple_tank" / "manifest.json").read_text())["scenarios"]["QT-A"]["u_init"]
+    assert s["rig"]["fallback"] == "safe" and s["rig"]["fallback_samples"] == 15
     col = read_trajectory_csv(out / "trajectory.csv")
-    assert np.allclose(col["u1"], u_init[0], rtol=0, atol=0) and np.allclose(col["u2"], u_init[1], rtol=0, atol=0)
+    assert np.all(col["u1"] == 0.0) and np.all(col["u2"] == 0.0)
 
 
 # --------------------------------------------------------------------------- server killed and restarted
@@ -231,7 +234,7 @@ def test_server_killed_and_restarted(tmp_path, cache_dir):
     timing = (out / "timing.csv").read_text().splitlines()
     head = timing[0].split(",")
     rows = [dict(zip(head, line.split(","))) for line in timing[1:]]
-    # the sample the connection broke on already gets the safe input (pumps off), and every sample of the gap
+    # the sample the connection broke on already gets the lost-connection fallback, the safe input (pumps off), and every sample of the gap
     assert col["u1"][first] == 0.0 and col["u2"][first] == 0.0 and rows[first - 1]["link"] == "1"
     assert all(rows[n]["miss"] == "link" and rows[n]["fallback"] == "1" for n in range(first, last + 1))
     assert np.all(np.isnan(col["m1"][first: last + 1]))
@@ -376,18 +379,22 @@ def test_safety_declaration_is_validated_and_typed():
 
     tts = load_plant("tts")
     man = load_manifest("tts")
-    assert man.safety is not None and man.safety.fallback == "safe" and man.safety.u_safe == (0.0, 0.0)
-    assert load_manifest("quadruple_tank").safety.fallback == "hold"
+    assert man.safety is not None and man.safety.u_safe == (0.0, 0.0)
+    assert (man.safety.fallback, man.safety.lost_connection) == ("hold", "safe")
+    qt = load_manifest("quadruple_tank").safety
+    assert (qt.fallback, qt.lost_connection) == ("safe", "safe")
     import dataclasses
 
     for safety, msg in [({"fallback": "off", "u_safe": [0, 0]}, r"^safety.fallback: must be 'safe'"),
                         ({"fallback": "safe"}, r"^safety.u_safe: required"),
                         ({"fallback": "safe", "u_safe": [0.0, 1.0]}, r"^safety.u_safe: u2 = 1.0 \[m\^3/s\] lies outside its bounds"),
                         ({"fallback": "safe", "u_safe": [0.0]}, r"^safety.u_safe: has 1 entries, expected 2"),
+                        ({"fallback": "hold", "u_safe": [0, 0], "lost_connection": "off"}, r"^safety.lost_connection: must be"),
                         ({"fallback": "hold", "u_safe": [0, 0], "when": 1}, r"^safety: unknown key\(s\) when")]:
         with pytest.raises(PlantError, match=msg):
             check_safety(dataclasses.replace(tts, safety=safety))
     assert check_safety(dataclasses.replace(tts, safety={})) is None
+    assert check_safety(dataclasses.replace(tts, safety={"fallback": "hold", "u_safe": [0, 0]}))["lost_connection"] == "hold"
 
 
 def test_lockstep_with_a_sensor_fault_and_the_fused_step_equals_rkctl_run(tmp_path, cache_dir):

@@ -203,14 +203,12 @@ SCENARIOS = {
 _LEVEL = dict(unit="cm", lo=0.0, hi=HMAX)
 _SIGNAL = dict(unit="V", lo=0.0, hi=KC * HMAX)
 
-#: What a rig client (rkctl connect) does when it cannot control the plant: a sample that misses its
-#: deadline or loses the connection holds the last command that reached the pumps; the end of a run
-#: switches them off.
+#: What a rig client (rkctl connect) does when it cannot control the plant: any sample it cannot
+#: control in time, and the end of a run, switch the pumps off.
 SAFETY = {
-    "fallback": "hold",
+    "fallback": "safe",
     "u_safe": [0.0, 0.0],
-    "description": "a held pump voltage keeps the levels near the operating point over a missed sample; "
-    "pumps off (0 V) when a run stops: the tanks drain and cannot overflow",
+    "description": "pumps off (0 V): the tanks drain and cannot overflow",
 }
 
 PLANT = Plant(

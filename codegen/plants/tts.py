@@ -170,10 +170,13 @@ FAULTS = {
     },
 }
 
-#: What a rig client (rkctl connect) does when it cannot control the plant: a sample that misses its
-#: deadline or loses the connection gets the safe input, and so does the end of a run.
+#: What a rig client (rkctl connect) does when it cannot control the plant. A sample that misses its
+#: deadline holds the last good command: one late sample of a plant with minutes of time constants is
+#: harmless, and switching the pumps off and on again for it costs more than it saves (measured in
+#: docs/rig.md). A lost connection may last: the pumps go off, and so they do at the end of a run.
 SAFETY = {
-    "fallback": "safe",
+    "fallback": "hold",
+    "lost_connection": "safe",
     "u_safe": [0.0, 0.0],
     "description": "pumps off: the tanks drain through their outlets and cannot overflow",
 }

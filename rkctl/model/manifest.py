@@ -134,19 +134,25 @@ class SafetyInfo:
     Attributes
     ----------
     fallback : {"safe", "hold"}
-        For a sample that misses its deadline or loses the connection:
-        ``"safe"`` sends :attr:`u_safe`, ``"hold"`` holds the last command
-        that reached the plant in time.
+        For a sample that misses its deadline: ``"safe"`` sends :attr:`u_safe`,
+        ``"hold"`` holds the last command that reached the plant in time.
     u_safe : tuple of float
         The safe input, one value per input, within the input bounds [input
         units]; also sent when a run stops (Ctrl-C, end of run).
     description : str
         One line: why this input is safe.
+    lost_connection : {"safe", "hold"}
+        The same choice for the samples of a lost connection (default: as ``fallback``).
     """
 
     fallback: str
     u_safe: tuple[float, ...]
     description: str = ""
+    lost_connection: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.lost_connection:
+            object.__setattr__(self, "lost_connection", self.fallback)
 
 
 @dataclass(frozen=True)
@@ -281,7 +287,8 @@ class Manifest:
         d = self.document.get("safety")
         if not d:
             return None
-        return SafetyInfo(str(d["fallback"]), tuple(float(v) for v in d["u_safe"]), str(d.get("description", "")))
+        return SafetyInfo(str(d["fallback"]), tuple(float(v) for v in d["u_safe"]), str(d.get("description", "")),
+                          str(d.get("lost_connection") or d["fallback"]))
 
     @property
     def x_nominal(self) -> tuple[float, ...]:

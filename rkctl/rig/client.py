@@ -29,7 +29,8 @@ must have read, computed and written within ``budget``·P of its release.
 Watchdog. A sample that misses its deadline (released too late, read, compute
 or write late), or whose connection is lost, is counted and logged; its command
 is the plant's declared fallback (:attr:`rkctl.model.Manifest.safety`): the
-safe input or the last command that reached the plant in time. ``write``
+safe input or the last command that reached the plant in time (``fallback``
+for a missed deadline, ``lost_connection`` for a lost connection). ``write``
 returns it, so the run records it and the loop predicts with it.
 
 Data quality. Each measurement is read with its status code and source
@@ -571,6 +572,7 @@ class OpcUaPlant:
         self._generation = 0
         self._aligned_generation = -1
         self._lost_since: float | None = None
+        self._last_ok = time.monotonic()
         self._fatal: str | None = None
         self._reconnecting: concurrent.futures.Future[Any] | None = None
         self._last_log = 0.0
@@ -653,6 +655,7 @@ class OpcUaPlant:
                 continue
             self._generation += 1
             self.stats.reconnects += 1
+            self._last_ok = time.monotonic()
             self._connected = True
             return
 
@@ -750,8 +753,8 @@ class OpcUaPlant:
         try:
             dvs = self._io.call(self._session.read(), min(deadline - start, o.io_timeout))
         except _Deadline:
-            if time.monotonic() - start >= o.io_timeout:
-                self._lose(f"no answer within {o.io_timeout:g} s")
+            if time.monotonic() - self._last_ok >= o.io_timeout:  # a server that no longer answers at all
+                self._lose(f"no answer for {o.io_timeout:g} s")
                 return self._miss("link")
             return self._miss("read")
         except KeyboardInterrupt:
@@ -759,7 +762,7 @@ class OpcUaPlant:
         except BaseException as exc:
             self._lose(" ".join(str(exc).split()) or type(exc).__name__)
             return self._miss("link")
-        done = time.monotonic()
+        done = self._last_ok = time.monotonic()
         cur["read_ms"] = 1e3 * (done - start)
         cur["_read_done"] = done
         return self._reading(dvs, cur)
@@ -826,9 +829,16 @@ class OpcUaPlant:
         else:
             gaps.append(_Gap(self._n, self._n, t, t))
 
-    def fallback_command(self) -> list[float]:
-        """The command of a sample that cannot be controlled: the safe input, or the last good command [input units]."""
-        return list(self.safety.u_safe) if self.safety.fallback == "safe" else list(self._last_good)
+    def fallback_command(self, lost: bool = False) -> list[float]:
+        """The command of a sample that cannot be controlled: the safe input, or the last good command [input units].
+
+        Parameters
+        ----------
+        lost : bool
+            The connection is lost (the plant's ``lost_connection`` policy), rather than a deadline missed (``fallback``).
+        """
+        policy = self.safety.lost_connection if lost else self.safety.fallback
+        return list(self.safety.u_safe) if policy == "safe" else list(self._last_good)
 
     def _send(self, u: Sequence[float], timeout: float, step: bool) -> None:
         raw = [r.to_server(v) for r, v in zip(self.mapping.nodes("inputs"), u) if r is not None]
@@ -837,8 +847,8 @@ class OpcUaPlant:
 
     def _apply_fallback(self) -> list[float]:
         """Record the fallback for this sample and try to put it on the plant (best effort, within the io timeout)."""
-        fb = self.fallback_command()
         cur = self._cur
+        fb = self.fallback_command(lost=cur["miss"] == "link")
         cur["fallback"] = 1
         self.stats.fallback_samples += 1
         if self._connected and self._last_sent != fb:
@@ -878,14 +888,15 @@ class OpcUaPlant:
                 timeout = self.options.io_timeout if self.lockstep else min(cur["_deadline"] - t_w, self.options.io_timeout)
                 try:
                     self._send(u, timeout, step=self.lockstep)
-                    cur["write_ms"] = 1e3 * (time.monotonic() - t_w)
+                    self._last_ok = time.monotonic()
+                    cur["write_ms"] = 1e3 * (self._last_ok - t_w)
                     self._last_good = list(u)
                 except _Deadline:
                     cur["write_ms"] = 1e3 * (time.monotonic() - t_w)
-                    if time.monotonic() - t_w >= self.options.io_timeout:
+                    if time.monotonic() - self._last_ok >= self.options.io_timeout:
                         cur["miss"] = "link"
                         self._mark_gap()
-                        self._lose(f"no answer within {self.options.io_timeout:g} s")
+                        self._lose(f"no answer for {self.options.io_timeout:g} s")
                     else:
                         cur["miss"] = "write"
                         self._event(f"sample {self._n}: deadline missed (write)")
@@ -893,7 +904,7 @@ class OpcUaPlant:
                 except _Fatal as exc:
                     self._fatal = str(exc)
                     cur["miss"] = "link"
-                    applied = self.fallback_command()
+                    applied = self.fallback_command(lost=True)
                 except KeyboardInterrupt:
                     raise
                 except BaseException as exc:
@@ -982,6 +993,7 @@ class OpcUaPlant:
             "security": self._session.security.mode,
             "user": self._session.security.user,
             "fallback": self.safety.fallback,
+            "lost_connection": self.safety.lost_connection,
             "u_safe": list(self.safety.u_safe),
             "deadline_misses": sum(misses[k] for k in MISS_KINDS if k != "link"),
             "misses": misses,
