@@ -47,6 +47,15 @@ def _shared_cache(monkeypatch, cache_dir):
     monkeypatch.setenv("RKCTL_CACHE_DIR", str(cache_dir))
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _collect_garbage():
+    """asyncua's clients leave reference cycles behind; collect them here, not inside a later test's memory window (test_soak)."""
+    yield
+    import gc
+
+    gc.collect()
+
+
 def _summary(out: Path) -> dict:
     return json.loads((out / "summary.json").read_text())
 
