@@ -204,6 +204,15 @@ class Plant:
     kmax : int, optional
         Largest prediction horizon to generate kernels for [samples] (default 5,
         or the declared ``tuning["horizon"]`` if larger); ``rkctl codegen --kmax`` overrides it.
+    safety : mapping
+        What a client of the real plant does when it cannot control it
+        (``rkctl connect``, :mod:`rkctl.rig`): ``fallback`` is ``"safe"`` (send
+        the safe input) or ``"hold"`` (hold the last good command) for a sample
+        that misses its deadline; optional ``lost_connection``, the same choice
+        for the samples of a lost connection (default: as ``fallback``);
+        ``u_safe`` is the safe input, one value per input within its bounds
+        [input units], also sent when a run stops; optional ``description``
+        (one line). Empty: none declared.
     source : str
         The plant file it was loaded from (set by the loader; recorded in the manifest).
     """
@@ -227,6 +236,7 @@ class Plant:
     scenarios: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     faults: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     kmax: int | None = None
+    safety: Mapping[str, object] = field(default_factory=dict)
     source: str = field(default="", compare=False)
 
     # -- sizes -------------------------------------------------------------

@@ -23,13 +23,14 @@ from rkctl.metrics import index_scales, output_metrics, performance_index, task_
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
 from rkctl.settings import Tuning
-from rkctl.sim.faults import fault_from_manifest
+from rkctl.model.manifest import Manifest
+from rkctl.sim.faults import Fault, fault_from_manifest
 from rkctl.sim.scenario import Scenario, reference_from_csv, scenario_from_manifest
 from rkctl.sim.sensors import SensorFault, Sensors
-from rkctl.sim.plant_io import PlantIO, SensedPlant, SimulatedPlant
+from rkctl.sim.plant_io import PlantIO, PlantStopped, SensedPlant, SimulatedPlant
 from rkctl.sim.simulator import PlantSimulator
 
-__all__ = ["RunConfig", "RunResult", "run_closed_loop"]
+__all__ = ["RunConfig", "RunResult", "run_closed_loop", "requested_fault", "simulated_plant", "plant_conditions"]
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,8 @@ def run_closed_loop(
     cache_dir : path, optional
         Library cache root (default: the user cache).
     keep_partial : bool
-        On Ctrl-C (``KeyboardInterrupt``), return what was recorded with
+        On Ctrl-C (``KeyboardInterrupt``) or a plant that cannot go on
+        (:class:`rkctl.sim.PlantStopped`), return what was recorded with
         ``summary["complete"] = False`` instead of raising (the CLI writes it).
     plant : PlantIO, optional
         The plant to run against, measurements included (a rig); default:
@@ -162,23 +164,15 @@ def run_closed_loop(
         sc = sc.with_steps(config.steps)
     st = Tuning.resolve(man, case.tuning, config.tuning, names=("case tuning", "tuning"))
 
-    params = case.param_functions()
-    params.update(plant_params or {})
-    if config.fault_time is not None and config.fault is None:
-        raise ValueError("fault_time: an onset [s] was given without a fault")
-    fault = fault_from_manifest(man, config.fault, time=config.fault_time) if config.fault is not None else None
-    if fault is not None:  # issue 8: true-plant parameter change or sensor fault (rkctl.sim.faults)
-        params = fault.plant_params(params, {p.name: p.value for p in man.parameters})
-        sensor_faults = [*sensor_faults, *fault.sensor_faults(k.measurements)]
-    if plant is None and true_plant is not None:  # e.g. an FMU: the case's parameters, then its sensors in front
+    fault = requested_fault(config, man)
+    if plant is None and true_plant is not None:  # e.g. an FMU: the case's parameters on it, its sensors in front
+        params, sensors = plant_conditions(config, man, sc, fault=fault, sensor_faults=sensor_faults, plant_params=plant_params)
         for name, value in params.items():
             true_plant.set_parameter(name, value)
         true_plant.reset(sc.x0)
-        plant = SensedPlant(true_plant, Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults), k.theta_names)
+        plant = SensedPlant(true_plant, sensors, k.theta_names)
     if plant is None:
-        sim = PlantSimulator(man, sc.x0, params=params, cache_dir=cache_dir)
-        sensors = Sensors(k.measurements, case.noise_std, seed=config.seed, faults=sensor_faults)
-        plant = SimulatedPlant(sim, sensors, sc.u_init, k.theta_names)
+        plant = simulated_plant(config, man, sc, fault=fault, sensor_faults=sensor_faults, plant_params=plant_params, cache_dir=cache_dir)
     elif not isinstance(plant, PlantIO):
         raise ValueError(f"plant: expected an object with read(), write(u), t, Ts and close() (rkctl.sim.PlantIO), got {type(plant).__name__}")
     loop = ClosedLoop(k, config.controller, st, x0=sc.x0, u_init=sc.u_init, mode=config.mode, cache_dir=cache_dir)
@@ -189,12 +183,12 @@ def run_closed_loop(
         "m": np.empty((N, nm)), "u": np.empty((N, nu)), "ustar": np.empty((N, nu)), "du": np.empty((N, nu)),
         "xhat": np.empty((N, nx)), "x": np.empty((N, nx)), "theta_hat": np.empty((N, nth)), "theta_true": np.empty((N, nth)),
         "t_ctrl_us": np.empty(N), "accepted": np.empty((N, nm), bool), "saturated": np.empty((N, nu), bool),
-        "ill_conditioned": np.empty(N, bool), "fallback": np.empty(N, bool),
+        "ill_conditioned": np.empty(N, bool), "fallback": np.empty(N, bool), "truth": np.empty(N, bool),
     }
     done = 0
     try:
         done = _loop(N, plant, loop, sc, rec, progress)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, PlantStopped):  # Ctrl-C / SIGTERM, or a plant that cannot go on (a lost rig)
         if not keep_partial:
             raise
         done = int(rec.pop("_done", 0))
@@ -208,6 +202,94 @@ def run_closed_loop(
     summary["samples"] = done
     summary["fault"] = fault.to_dict() if fault is not None else None
     return RunResult(config, st, k, sc, rec, summary)
+
+
+def requested_fault(config: RunConfig, manifest: Manifest) -> Fault | None:
+    """The declared fault ``config.fault`` with its onset (``config.fault_time`` or the declared one), or None.
+
+    Parameters
+    ----------
+    config : RunConfig
+        What to run (``fault``, ``fault_time`` [s]).
+    manifest : Manifest
+        The generated model whose faults are looked up.
+    """
+    if config.fault_time is not None and config.fault is None:
+        raise ValueError("fault_time: an onset [s] was given without a fault")
+    return fault_from_manifest(manifest, config.fault, time=config.fault_time) if config.fault is not None else None
+
+
+def simulated_plant(
+    config: RunConfig,
+    manifest: Manifest,
+    scenario: Scenario,
+    *,
+    fault: Fault | None = None,
+    sensor_faults: Sequence[SensorFault] = (),
+    plant_params: Mapping[str, Any] | None = None,
+    cache_dir: str | Path | None = None,
+) -> SimulatedPlant:
+    """The built-in true plant of a run: the case's parameters, the fault, sensors with the case's noise and seed.
+
+    The plant :func:`run_closed_loop` runs against when it is given none, and
+    the one ``rkctl plant-server`` serves.
+
+    Parameters
+    ----------
+    config : RunConfig
+        What to run (``case``, ``seed``).
+    manifest : Manifest
+        The generated model.
+    scenario : Scenario
+        The scenario (x0 [state units], u_init [input units], cases).
+    fault : Fault, optional
+        A fault to inject (:func:`requested_fault`).
+    sensor_faults : sequence, optional
+        Extra sensor faults (see :mod:`rkctl.sim.sensors`).
+    plant_params : mapping, optional
+        Extra true-plant parameter overrides (constants or functions of t [s]).
+    cache_dir : path, optional
+        Library cache root.
+    """
+    params, sensors = plant_conditions(config, manifest, scenario, fault=fault, sensor_faults=sensor_faults, plant_params=plant_params)
+    sim = PlantSimulator(manifest, scenario.x0, params=params, cache_dir=cache_dir)
+    return SimulatedPlant(sim, sensors, scenario.u_init, manifest.theta)
+
+
+def plant_conditions(
+    config: RunConfig,
+    manifest: Manifest,
+    scenario: Scenario,
+    *,
+    fault: Fault | None = None,
+    sensor_faults: Sequence[SensorFault] = (),
+    plant_params: Mapping[str, Any] | None = None,
+) -> tuple[dict[str, Any], Sensors]:
+    """The true plant's parameters (constants or functions of t [s]) and the sensors of a run's case and fault.
+
+    Parameters
+    ----------
+    config : RunConfig
+        What to run (``case``, ``seed``).
+    manifest : Manifest
+        The generated model.
+    scenario : Scenario
+        The scenario (its cases).
+    fault : Fault, optional
+        A fault to inject (:func:`requested_fault`).
+    sensor_faults : sequence, optional
+        Extra sensor faults.
+    plant_params : mapping, optional
+        Extra true-plant parameter overrides.
+    """
+    case = scenario.case(config.case)
+    measurements = manifest.signals("measurements")
+    params = case.param_functions()
+    params.update(plant_params or {})
+    if fault is not None:  # issue 8: true-plant parameter change or sensor fault (rkctl.sim.faults)
+        params = fault.plant_params(params, {p.name: p.value for p in manifest.parameters})
+        sensor_faults = [*sensor_faults, *fault.sensor_faults(measurements)]
+    return params, Sensors(measurements, case.noise_std, seed=config.seed, faults=sensor_faults)
 
 
 def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str, Any], progress: Callable[[int, int], None] | None) -> int:
@@ -224,6 +306,8 @@ def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str,
         # --- record (what the plant does not report is NaN)
         cs, upd = loop.last, loop.ekf_last
         rec["y"][n] = rd.y if rd.y is not None else nan
+        rec["truth"][n] = (rd.y is not None and rd.theta is not None  # a real rig may not know its true outputs and parameters
+                           and all(v == v for v in rd.y) and all(v == v for v in rd.theta))
         rec["y_meas_true"][n] = rd.m_true if rd.m_true is not None else nan
         rec["m"][n] = rd.m
         rec["u"][n], rec["ustar"][n], rec["du"][n] = u, cs.ustar, cs.du
@@ -234,7 +318,10 @@ def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str,
         rec["accepted"][n] = upd.accepted if upd else [True] * nm
         rec["saturated"][n], rec["ill_conditioned"][n], rec["fallback"][n] = cs.saturated, cs.ill_conditioned, cs.fallback
         rec["_done"] = n + 1
-        plant.write(u)
+        applied = plant.write(u)
+        if applied is not None:  # the plant applied another command (a rig's watchdog fallback): record it, predict with it
+            rec["u"][n] = applied
+            loop.override_command(applied)
         if progress is not None and (n % 100 == 99 or n == N - 1):
             progress(n + 1, N)
     return N
@@ -243,7 +330,11 @@ def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str,
 def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Tuning, config: RunConfig) -> dict[str, Any]:
     """The JSON summary of a run (keys of issue 4 plus diagnostics and every setting)."""
     scales = index_scales(sc.index, k.outputs, k.inputs, k.theta_info, y_scale=k.manifest.tuning.get("y_scale"))
-    J = performance_index(rec["r"], rec["y"], rec["u"], scales, rec["theta_true"], rec["theta_hat"])
+    if rec["truth"].all():  # a NaN in a known true output is an error (performance_index raises), never a silent null
+        J: dict[str, Any] = performance_index(rec["r"], rec["y"], rec["u"], scales, rec["theta_true"], rec["theta_hat"])
+    else:  # undefined, and said so: the plant did not report its true outputs and parameters (a real rig)
+        J = {"J": None, "J_track": None, "J_du": None, "J_theta": None,
+             "J_undefined": f"the plant reported its true outputs and parameters at {int(rec['truth'].sum())} of {len(rec['truth'])} samples"}
     share = task_share(rec["ustar"], rec["du"])
     lead = float(st.horizon) * k.Ts  # a controller with preview moves K samples before a step
     err = tracking_after_steps(rec["t"], rec["r"], rec["y"], sc.changes, settle=sc.settle_s, lead=lead)

@@ -204,6 +204,14 @@ SCENARIOS = {
 _LEVEL = dict(unit="cm", lo=0.0, hi=HMAX)
 _SIGNAL = dict(unit="V", lo=0.0, hi=KC * HMAX)
 
+#: What a rig client (rkctl connect) does when it cannot control the plant: any sample it cannot
+#: control in time, and the end of a run, switch the pumps off.
+SAFETY = {
+    "fallback": "safe",
+    "u_safe": [0.0, 0.0],
+    "description": "pumps off (0 V): the tanks drain and cannot overflow",
+}
+
 PLANT = Plant(
     name="quadruple_tank",
     description="Quadruple-tank process (Johansson 2000), minimum-phase operating point P-",
@@ -236,4 +244,5 @@ PLANT = Plant(
     u_nominal=list(V0),
     tuning=TUNING,
     scenarios=SCENARIOS,
+    safety=SAFETY,
 )

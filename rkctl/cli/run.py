@@ -90,8 +90,7 @@ def main(args: argparse.Namespace) -> int:
     if not args.no_plots:
         plot_tracking(res, out / "tracking.png")
         plot_share(res, out / "share.png")
-    print(
-        f"{args.controller} {args.case}: J = {s['J']:.4f} (track {s['J_track']:.4f}, du {s['J_du']:.4f}, theta {s['J_theta']:.4f}); "
-        f"step time median {s['t_ctrl_median_us']:.1f} us, max {s['t_ctrl_max_us']:.1f} us -> {out}"
-    )
+    index = (f"J = {s['J']:.4f} (track {s['J_track']:.4f}, du {s['J_du']:.4f}, theta {s['J_theta']:.4f})" if s["J"] is not None
+             else f"J undefined ({s['J_undefined']})")
+    print(f"{args.controller} {args.case}: {index}; step time median {s['t_ctrl_median_us']:.1f} us, max {s['t_ctrl_max_us']:.1f} us -> {out}")
     return 0
