@@ -28,3 +28,15 @@ def test_readme_closed_loop_object_example():
     u = ns["u"]
     assert len(u) == 2 and all(0.0 <= v <= 1e-4 for v in u)
     assert len(ns["loop"].x_hat) == 3 and ns["loop"].samples == 1
+
+
+def test_readme_speed_claim_is_the_benchmarks():
+    """The README's object/fused figures are the ones make bench wrote into BENCHMARKS.md (issue 14)."""
+    readme = (REPO / "README.md").read_text()
+    bench = (REPO / "BENCHMARKS.md").read_text()
+    m = re.search(r"about (\d+)x faster per step in `BENCHMARKS.md`: ([\d.]+) µs against ([\d.]+) µs median", readme)
+    assert m, "the README's speed claim moved; keep it tied to BENCHMARKS.md"
+    obj = re.search(r"^\| narma-l2 \(object\) \| ([\d.]+) \|", bench, re.M).group(1)
+    fused = re.search(r"^\| narma-l2 \(fused\) \| ([\d.]+) \|", bench, re.M).group(1)
+    assert (m.group(2), m.group(3)) == (obj, fused)
+    assert int(m.group(1)) == round(float(obj) / float(fused))
