@@ -47,7 +47,8 @@ import casadi as ca
 from rkctl.algebra.correction import corrected_input, safe_command
 from rkctl.control.registry import FUSED
 from rkctl.model.checks import check_horizon
-from rkctl.settings import TUNING_DEFAULTS, check_expand_about, check_iterations
+from rkctl.model.setting_checks import check_expand_about, check_iterations
+from rkctl.settings import TUNING_DEFAULTS
 from rkctl.algebra.linalg import is_identity
 from rkctl.algebra.kalman import predict_covariance, update_sequential
 from rkctl.algebra.parameter import estimator_update

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
 
-import numpy as np
-
-from rkctl.model.checks import as_vector
+from rkctl.model.setting_checks import (
+    common_unit, plausible_range, as_covariance, as_diagonal, check_covariance_scale, check_variance_scale, as_penalty, check_horizon_any, check_iterations, check_expand_about, check_gate_sigma, check_range_margin, check_step_size, check_nonnegative, check_theta_bounds, check_theta0, default_output_scales, check_output_scales, check_rate_limits, check_pi_tau_c, check_nmpc_tol, MAX_ITERATIONS,
+)
 from rkctl.model.manifest import Manifest, ParameterInfo, SignalInfo
 
 __all__ = ["TUNING_DEFAULTS", "RANGE_MARGIN", "MAX_ITERATIONS", "TUNING_KEYS", "ModelSignals", "Tuning"]
@@ -40,14 +40,6 @@ TUNING_DEFAULTS: Mapping[str, Any] = MappingProxyType(
 #: Plausible range of a measurement or state: its declared bounds widened by this
 #: fraction of their span on each side [-].
 RANGE_MARGIN = 0.25
-
-#: Upper limit on Gauss-Newton iterations per sample: each is unrolled into the traced step.
-MAX_ITERATIONS = 100
-
-#: Standard deviations allowed in Q, R and P0, as multiples of the declared range of the state
-#: or channel (1 in its unit when unbounded). Below, products of P underflow into denormals and
-#: the update divides by nothing; above, the Joseph update cancels every digit of R.
-SIGMA_RANGE = (1e-12, 1e3)
 
 #: Every setting a run understands, with its meaning (units are the plant's).
 TUNING_KEYS: Mapping[str, str] = MappingProxyType({
@@ -103,270 +95,6 @@ class ModelSignals:
         """The signals of a generated model."""
         return cls(manifest.model, manifest.signals("states"), manifest.signals("inputs"), manifest.signals("outputs"),
                    manifest.signals("measurements"), manifest.theta_info, manifest.kmax)
-
-
-def _unit(signals: Sequence[SignalInfo], what: str) -> str:
-    units = {s.unit for s in signals}
-    return signals[0].unit if len(units) == 1 else f"{what} units"
-
-
-def _span(s: SignalInfo) -> float:
-    d = s.hi - s.lo
-    return d if math.isfinite(d) and d > 0 else 1.0
-
-
-# --------------------------------------------------------------------------- field checks
-def plausible_range(signals: Sequence[Any], margin: float) -> tuple[list[float], list[float]]:
-    """Declared bounds widened by ``margin`` times their span on each side (unbounded: unchanged)."""
-    lo, hi = [], []
-    for s in signals:
-        span = (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0
-        lo.append(s.lo - margin * span)
-        hi.append(s.hi + margin * span)
-    return lo, hi
-
-
-def as_covariance(value: object, n: int, name: str, unit: str) -> list[float]:
-    """Scalar (σ²·I), vector (diagonal) or matrix -> flat symmetric PD n x n; ``ValueError`` otherwise."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a scalar, ({n},) variances or an ({n}, {n}) matrix [{unit}], got {value!r}") from None
-    if arr.ndim == 0:
-        arr = np.eye(n) * float(arr)
-    elif arr.shape == (n,):
-        arr = np.diag(arr)
-    elif arr.shape == (n * n,):
-        arr = arr.reshape(n, n)
-    elif arr.shape != (n, n):
-        raise ValueError(f"{name}: expected a scalar, ({n},) variances or an ({n}, {n}) matrix [{unit}], got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: entries must be finite [{unit}]")
-    if not np.allclose(arr, arr.T, rtol=1e-12, atol=0.0):
-        raise ValueError(f"{name}: covariance must be symmetric [{unit}]")
-    eig = np.linalg.eigvalsh(arr)
-    if eig.min() <= 0:
-        raise ValueError(f"{name}: covariance must be positive definite [{unit}], smallest eigenvalue {eig.min():.3g}")
-    return [float(v) for v in (0.5 * arr + 0.5 * arr.T).ravel()]  # halves first: no overflow near the largest double
-
-
-def as_diagonal(value: object, n: int, name: str, unit: str) -> list[float]:
-    """Scalar, vector or diagonal matrix of variances > 0 -> list of n variances."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a scalar, ({n},) variances or a diagonal ({n}, {n}) matrix [{unit}], got {value!r}") from None
-    if arr.ndim == 2:
-        if arr.shape != (n, n):
-            raise ValueError(f"{name}: expected ({n}, {n}) [{unit}], got shape {arr.shape}")
-        if np.any(arr - np.diag(np.diag(arr))):
-            raise ValueError(f"{name}: must be diagonal [{unit}] (channels are updated one at a time)")
-        arr = np.diag(arr)
-    elif arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise ValueError(f"{name}: expected a scalar, ({n},) variances or a diagonal ({n}, {n}) matrix [{unit}], got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ValueError(f"{name}: variances must be finite and > 0 [{unit}], got {arr.tolist()}")
-    return [float(v) for v in arr]
-
-
-def _check_scale(v: float, span_lo: float, span_hi: float, label: str, unit: str, what: str) -> None:
-    lo, hi = (SIGMA_RANGE[0] * span_lo) ** 2, (SIGMA_RANGE[1] * span_hi) ** 2
-    if not lo <= v <= hi:
-        raise ValueError(
-            f"{label}: variance {v:.3g} [{unit}] outside the numerically safe range [{lo:.3g}, {hi:.3g}] "
-            f"(standard deviations {SIGMA_RANGE[0]:g} to {SIGMA_RANGE[1]:g} times the {what} range)"
-        )
-
-
-def check_covariance_scale(flat: Sequence[float], states: Sequence[SignalInfo], name: str, unit: str) -> None:
-    """Eigenvalues of the flat n x n covariance within :data:`SIGMA_RANGE` of the states' ranges."""
-    n, spans = len(states), [_span(s) for s in states]
-    eig = np.linalg.eigvalsh(np.array(flat).reshape(n, n)).tolist() if all(map(math.isfinite, flat)) else [math.inf]
-    for v in eig:
-        _check_scale(v, min(spans), max(spans), name, unit, "state")
-
-
-def check_variance_scale(variances: Sequence[float], channels: Sequence[SignalInfo]) -> None:
-    """Each channel's variance within :data:`SIGMA_RANGE` of its declared range."""
-    for v, s in zip(variances, channels):
-        _check_scale(v, _span(s), _span(s), f"R[{s.name}]", f"{s.unit}^2", "channel")
-
-
-def as_penalty(value: object, nu: int, inputs: Sequence[Any]) -> list[float]:
-    """λ: scalar or one per input, finite and > 0 [(output unit / input unit)²]."""
-    unit = f"(output unit/{inputs[0].unit})^2" if inputs else "(output unit/input unit)^2"
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"lam: expected a number or {nu} numbers, one per input [{unit}], got {value!r}") from None
-    if arr.ndim == 0:
-        arr = np.full(nu, float(arr))
-    if arr.shape != (nu,):
-        raise ValueError(f"lam: expected a scalar or {nu} move penalties, one per input [{unit}], got shape {arr.shape}")
-    lam = arr.tolist()
-    for j, v in enumerate(lam):
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"lam: move penalty for {inputs[j].name} must be > 0 and finite [(output unit/{inputs[j].unit})^2], got {v}")
-    return lam
-
-
-def check_horizon_any(value: object) -> int:
-    """A prediction horizon K >= 1 [samples]. The RK controllers also need K <= kmax (their
-    generated kernels) and check it; NMPC, which builds its own prediction, may go beyond."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"horizon: prediction horizon K must be an integer >= 1 [samples], got {value!r}")
-    return int(value)
-
-
-def check_iterations(value: object) -> int:
-    """Gauss-Newton iterations per sample: an integer in 1..:data:`MAX_ITERATIONS`."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= MAX_ITERATIONS:
-        raise ValueError(
-            f"iterations: Gauss-Newton iterations per sample must be an integer in 1..{MAX_ITERATIONS} [-] "
-            f"(each one is unrolled into the traced step), got {value!r}"
-        )
-    return int(value)
-
-
-def check_expand_about(value: object) -> str:
-    """NARMA-L2's Taylor point: ``"zero"`` (eq. 5) or ``"previous"`` (u[n−1])."""
-    if value not in ("zero", "previous"):
-        raise ValueError(f"expand_about: expected 'zero' or 'previous', got {value!r}")
-    return str(value)
-
-
-def check_gate_sigma(value: object) -> float | None:
-    """EKF innovation gate [standard deviations]: a finite number > 0, or None (off)."""
-    if value is None:
-        return None
-    g = float(value) if isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) else math.nan
-    if not math.isfinite(g) or g <= 0:
-        raise ValueError(f"gate_sigma: must be a finite number > 0 [innovation standard deviations] or None, got {value!r}")
-    return g
-
-
-def check_range_margin(value: object) -> float:
-    """Widening of the declared bounds into the plausible range [fraction of the span], finite and >= 0."""
-    m = float(value) if isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) else math.nan
-    if not math.isfinite(m) or m < 0:
-        raise ValueError(f"range_margin: must be finite and >= 0 [fraction of the range], got {value!r}")
-    return m
-
-
-def check_step_size(value: object) -> float:
-    """Estimator step size μ in (0, 1] [-]."""
-    if isinstance(value, bool) or not (isinstance(value, (int, float, np.floating)) and 0 < value <= 1):
-        raise ValueError(f"mu: step size must be in (0, 1] [-], got {value!r}")
-    return float(value)
-
-
-def check_nonnegative(value: object, name: str, unit: str, what: str) -> float:
-    """A finite number >= 0."""
-    if isinstance(value, bool) or not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name}: {what + ' ' if what else ''}must be finite and >= 0 [{unit}], got {value!r}")
-    return float(value)
-
-
-def check_theta_bounds(bounds: tuple[object, object] | None, info: Sequence[ParameterInfo]) -> tuple[list[float], list[float]]:
-    """(lo, hi) of the parameter estimates: the declared ranges when None [parameter units]."""
-    nth = len(info)
-    if bounds is None:
-        lo, hi = [p.lo for p in info], [p.hi for p in info]
-    else:
-        if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
-            raise ValueError("bounds: expected (lo, hi)")
-        lo = as_vector(bounds[0], nth, "bounds[0] (theta lower bound)", info, allow_nonfinite=True)
-        hi = as_vector(bounds[1], nth, "bounds[1] (theta upper bound)", info, allow_nonfinite=True)
-    for j, p in enumerate(info):
-        if math.isnan(lo[j]) or math.isnan(hi[j]) or lo[j] > hi[j]:
-            raise ValueError(f"bounds: for {p.name} lo={lo[j]} must be <= hi={hi[j]} [{p.unit}]")
-    return list(lo), list(hi)
-
-
-def check_theta0(value: object, info: Sequence[ParameterInfo], lo: Sequence[float], hi: Sequence[float]) -> list[float]:
-    """θ̂[0]: one finite value per parameter, within (lo, hi) [parameter units]."""
-    th = as_vector(value, len(info), "theta0", info)
-    for j, p in enumerate(info):
-        if not lo[j] <= th[j] <= hi[j]:
-            raise ValueError(f"theta0: {p.name} = {th[j]} [{p.unit}] lies outside its bounds [{lo[j]}, {hi[j]}]")
-    return th
-
-
-def check_initial_estimate(x0: object, states: Sequence[SignalInfo], margin: float) -> list[float]:
-    """x̂[0]: nx finite values within the states' plausible range (bounds widened by ``margin``) [state units]."""
-    x = as_vector(x0, len(states), "x0", states)
-    xlo, xhi = plausible_range(states, margin)
-    for i, s in enumerate(states):
-        if not xlo[i] <= x[i] <= xhi[i]:
-            raise ValueError(
-                f"x0: {s.name} = {x[i]} [{s.unit}] lies outside its plausible range "
-                f"[{xlo[i]:g}, {xhi[i]:g}] (declared bounds widened by range_margin)"
-            )
-    return x
-
-
-def default_output_scales(outputs: Sequence[SignalInfo]) -> list[float]:
-    """Output scales s_q of objective (37) when the plant declares none [output units].
-
-    Outputs that share one unit need no weighting: s = 1 (the paper's objective,
-    bit for bit). Outputs in different units are scaled by their declared
-    ranges hi − lo, so that a 1 % move of each weighs the same; an output in a
-    mixed-unit plant without a finite range needs ``y_scale`` declared (NaN here,
-    refused when the objective is built).
-    """
-    if len({s.unit for s in outputs}) <= 1:
-        return [1.0] * len(outputs)
-    return [(s.hi - s.lo) if math.isfinite(s.hi - s.lo) and s.hi > s.lo else math.nan for s in outputs]
-
-
-def check_output_scales(value: object, outputs: Sequence[SignalInfo]) -> list[float]:
-    """y_scale: one finite value > 0 per controlled output (scalar: the same for all) [output units]."""
-    n = len(outputs)
-    try:
-        arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).tolist()
-    except (TypeError, ValueError):
-        raise ValueError(f"y_scale: expected {n} output scales, one per output (" + ", ".join(f"{s.name} [{s.unit}]" for s in outputs) + f"), got {value!r}") from None
-    for v, s in zip(arr, outputs):
-        if not (math.isfinite(v) and v > 0):
-            hint = " (outputs in different units are scaled by their declared ranges: declare finite bounds or y_scale)" if math.isnan(v) else ""
-            raise ValueError(f"y_scale: scale of output {s.name} must be finite and > 0 [{s.unit}], got {v}{hint}")
-    return [float(v) for v in arr]
-
-
-def check_rate_limits(value: object, inputs: Sequence[SignalInfo]) -> list[float]:
-    """du_max: one value > 0 per input, inf or None for none (scalar: the same for all) [input units per sample]."""
-    n = len(inputs)
-    if value is None:
-        value = math.inf
-    elif isinstance(value, (list, tuple)):
-        value = [math.inf if v is None else v for v in value]
-    try:
-        arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).tolist()
-    except (TypeError, ValueError):
-        raise ValueError(f"du_max: expected {n} rate limits, one per input, got {value!r}") from None
-    for v, s in zip(arr, inputs):
-        if math.isnan(v) or not v > 0:
-            raise ValueError(f"du_max: rate limit of input {s.name} must be > 0 (inf: none) [{s.unit} per sample], got {v}")
-    return [float(v) for v in arr]
-
-
-def _pi_tau_c(value: object) -> Any:
-    if value is None:
-        return None
-    arr = np.asarray(value, dtype=float) if not isinstance(value, bool) else np.array(math.nan)
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ValueError(f"pi_tau_c: closed-loop time constant(s) must be finite and > 0 [s], got {value!r}")
-    return value
-
-
-def _nmpc_tol(value: object) -> Any:
-    if value is None:
-        return None
-    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"nmpc_tol: IPOPT tolerance must be finite and > 0 [-], got {value!r}")
-    return float(value)
 
 
 # --------------------------------------------------------------------------- the object
@@ -500,7 +228,7 @@ class Tuning:
     def _checks(self) -> dict[str, Callable[[Any], Any]]:
         s, v = self.signals, self._values
         nx, nm, nu = len(s.states), len(s.measurements), len(s.inputs)
-        ux, um = _unit(s.states, "state"), _unit(s.measurements, "measurement")
+        ux, um = common_unit(s.states, "state"), common_unit(s.measurements, "measurement")
 
         def cov(name: str) -> Callable[[Any], list[float]]:
             def check(value: Any) -> list[float]:
@@ -539,8 +267,8 @@ class Tuning:
             "range_margin": check_range_margin,
             "y_scale": lambda x: check_output_scales(x, s.outputs),
             "du_max": lambda x: check_rate_limits(x, s.inputs),
-            "pi_tau_c": _pi_tau_c,
-            "nmpc_tol": _nmpc_tol,
+            "pi_tau_c": check_pi_tau_c,
+            "nmpc_tol": check_nmpc_tol,
         }
 
     # -- read-only mapping view (``tuning["lam"]``, ``{**tuning}``) ---------------------

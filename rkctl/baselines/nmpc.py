@@ -45,7 +45,7 @@ import numpy as np
 
 from rkctl.control.base import ControlStep, as_initial_command
 
-from rkctl.settings import as_penalty, check_output_scales, check_rate_limits, default_output_scales
+from rkctl.model.setting_checks import as_penalty, check_output_scales, check_rate_limits, default_output_scales
 from rkctl.model.kernels import Kernels
 from rkctl.settings import Tuning
 from rkctl.baselines.symbolic import SymbolicModel, symbolic_model

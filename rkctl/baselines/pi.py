@@ -55,7 +55,8 @@ import numpy as np
 
 from rkctl.control.base import ControlStep, as_initial_command
 from rkctl.model.kernels import Kernels
-from rkctl.settings import Tuning, check_rate_limits
+from rkctl.model.setting_checks import check_rate_limits
+from rkctl.settings import Tuning
 from rkctl.baselines.symbolic import symbolic_model
 
 __all__ = ["FOPDT", "PITuning", "fit_fopdt", "linearise", "simc_tuning", "PIController"]

@@ -17,9 +17,8 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from rkctl.algebra.correction import corrected_input, safe_command
-from rkctl.settings import (
-    TUNING_DEFAULTS, Tuning, as_penalty, check_iterations, check_output_scales, check_rate_limits, default_output_scales,
-)
+from rkctl.model.setting_checks import as_penalty, check_iterations, check_output_scales, check_rate_limits, default_output_scales
+from rkctl.settings import TUNING_DEFAULTS, Tuning
 from rkctl.model.kernels import Kernels
 from rkctl.algebra.trace import Tracer, compile_traced
 from rkctl.model.checks import as_vector

@@ -35,7 +35,8 @@ from rkctl.estimation.estimator import EstimatorUpdate
 from rkctl.model.build import build_library
 from rkctl.model.checks import as_vector
 from rkctl.model.kernels import Kernels
-from rkctl.settings import Tuning, check_initial_estimate
+from rkctl.model.setting_checks import check_initial_estimate
+from rkctl.settings import Tuning
 
 __all__ = ["FusedController"]
 

@@ -21,7 +21,8 @@ from typing import Any, Sequence
 
 from rkctl.control.base import PredictiveController
 from rkctl.algebra.narma import narma_candidate
-from rkctl.settings import TUNING_DEFAULTS, Tuning, check_expand_about
+from rkctl.model.setting_checks import check_expand_about
+from rkctl.settings import TUNING_DEFAULTS, Tuning
 from rkctl.model.kernels import Kernels
 from rkctl.algebra.trace import Tracer
 

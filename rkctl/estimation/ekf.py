@@ -22,10 +22,12 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from rkctl.settings import (
-    RANGE_MARGIN, Tuning, as_covariance, as_diagonal, check_covariance_scale, check_gate_sigma, check_initial_estimate,
-    check_range_margin, check_variance_scale, plausible_range,
+from rkctl.model.setting_checks import (
+    as_covariance, as_diagonal, check_covariance_scale, check_gate_sigma, check_initial_estimate, check_range_margin,
+    check_variance_scale, plausible_range,
 )
+
+from rkctl.settings import RANGE_MARGIN, Tuning
 from rkctl.model.kernels import Kernels
 from rkctl.algebra.kalman import predict_covariance, update_sequential
 from rkctl.algebra.trace import Tracer, compile_traced

@@ -15,7 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from rkctl.settings import TUNING_DEFAULTS, Tuning, check_nonnegative, check_step_size, check_theta0, check_theta_bounds
+from rkctl.model.setting_checks import check_nonnegative, check_step_size, check_theta0, check_theta_bounds
+
+from rkctl.settings import TUNING_DEFAULTS, Tuning
 from rkctl.model.kernels import Kernels
 from rkctl.algebra.parameter import estimator_update
 from rkctl.algebra.trace import Tracer, compile_traced
