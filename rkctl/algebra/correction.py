@@ -44,15 +44,19 @@ def gauss_newton_step(
 
     Parameters
     ----------
+    ops : Ops
+        Scalar back end (:data:`rkctl.algebra.ops.FLOAT`, the tracer, or CasADi SX).
     pred : sequence
         Flat ``predict_K`` output at (x̂[n], u, θ̂): Ŷ (K·ny, k-major) then
-        ∂Ŷ/∂u (K·ny x nu, column-major).
+        ∂Ŷ/∂u (K·ny x nu, column-major) [output units, output unit / input unit].
     u, u_prev : sequence (nu,)
         Linearisation point and the previous input u[n−1] [input units].
     r_preview : sequence (K·ny,)
         r[n+1..n+K], k-major [output units].
     lam : sequence (nu,)
         Move penalties λ_r [(output unit / input unit)²; with weights: (1 / input unit)²].
+    K, ny, nu : int
+        Horizon [samples] and sizes.
     w_y : sequence (ny,), optional
         Output weights w_q = 1/s_q² [1/output unit²] (None: all 1, the paper's objective).
     """
@@ -75,7 +79,23 @@ def gauss_newton_step(
 
 def objective(pred: Sequence[float], u: Sequence[float], u_prev: Sequence[float], r_preview: Sequence[float], lam: Sequence[float], K: int, ny: int,
               w_y: Sequence[float] | None = None) -> float:
-    """F(u) of eq. (37) from a ``predict_K`` output at u (output weights ``w_y``: None for all 1)."""
+    """F(u) of eq. (37) from a ``predict_K`` output at u (output weights ``w_y``: None for all 1).
+
+    Parameters
+    ----------
+    pred : sequence
+        Flat ``predict_K`` output at u (Ŷ first, k-major) [output units].
+    u, u_prev : sequence (nu,)
+        The input and u[n−1] [input units].
+    r_preview : sequence (K·ny,)
+        r[n+1..n+K], k-major [output units].
+    lam : sequence (nu,)
+        Move penalties λ_r [(output unit / input unit)²].
+    K, ny : int
+        Horizon [samples] and number of outputs.
+    w_y : sequence (ny,), optional
+        Output weights [1/output unit²].
+    """
     rows = K * ny
     f = 0.0
     for i in range(rows):
@@ -88,7 +108,17 @@ def objective(pred: Sequence[float], u: Sequence[float], u_prev: Sequence[float]
 
 
 def clip(ops: Ops, u: Sequence[Scalar], lo: Sequence[float], hi: Sequence[float]) -> list[Scalar]:
-    """Clip each input to [lo, hi]."""
+    """Clip each input to [lo, hi].
+
+    Parameters
+    ----------
+    ops : Ops
+        Scalar back end (:data:`rkctl.algebra.ops.FLOAT`, the tracer, or CasADi SX).
+    u : sequence (nu,)
+        Inputs [input units].
+    lo, hi : sequence (nu,)
+        Bounds [input units].
+    """
     return [ops.fmin(ops.fmax(u[j], lo[j]), hi[j]) for j in range(len(u))]
 
 
@@ -116,6 +146,33 @@ def corrected_input(
     and clips to the bounds; the first is exactly u[n] = clip(u_start + δu).
     With ``du_max`` [input units] the bounds are narrowed to
     [max(lo, u[n−1] − Δu_max), min(hi, u[n−1] + Δu_max)] (inf: no limit, the same bits).
+
+    Parameters
+    ----------
+    ops : Ops
+        Scalar back end (:data:`rkctl.algebra.ops.FLOAT`, the tracer, or CasADi SX).
+    predict_K : callable
+        The ``predict_K`` kernel: (x, u, θ) -> flat Ŷ and ∂Ŷ/∂u.
+    x_hat : sequence (nx,)
+        State estimate x̂[n] [state units].
+    theta : sequence (nθ,)
+        Parameter estimate θ̂[n] [parameter units].
+    u_start : sequence (nu,)
+        Where the iterations start (NARMA-L2's u*, or u[n−1]) [input units].
+    u_prev : sequence (nu,)
+        u[n−1] [input units].
+    r_preview : sequence (K·ny,)
+        r[n+1..n+K], k-major [output units].
+    lam : sequence (nu,)
+        Move penalties [(output unit / input unit)²].
+    K, iterations, ny, nu : int
+        Horizon [samples], Gauss-Newton iterations and sizes.
+    lo, hi : sequence (nu,)
+        Input bounds [input units].
+    w_y : sequence (ny,), optional
+        Output weights [1/output unit²] (None: all 1).
+    du_max : sequence (nu,), optional
+        Rate limits [input units per sample] (None: none).
     """
     if du_max is not None:
         lo = [ops.fmax(lo[j], u_prev[j] - du_max[j]) for j in range(nu)]
@@ -131,7 +188,19 @@ def corrected_input(
 
 
 def safe_command(ops: Ops, u: Sequence[Scalar], u_prev: Sequence[Scalar], lo: Sequence[float], hi: Sequence[float]) -> tuple[list[Scalar], Scalar]:
-    """Replace non-finite entries by the (clipped) previous command; returns (u, all_finite)."""
+    """Replace non-finite entries by the (clipped) previous command; returns (u, all_finite).
+
+    Parameters
+    ----------
+    ops : Ops
+        Scalar back end (:data:`rkctl.algebra.ops.FLOAT`, the tracer, or CasADi SX).
+    u : sequence (nu,)
+        The computed command [input units].
+    u_prev : sequence (nu,)
+        u[n−1], the fallback [input units].
+    lo, hi : sequence (nu,)
+        Input bounds [input units].
+    """
     out, ok = [], True
     for j in range(len(u)):
         fin = ops.is_finite(u[j])

@@ -17,7 +17,19 @@ Scalar = Any
 
 
 def predict_covariance(A_cm: Sequence[Scalar], P: Sequence[Scalar], Q: Sequence[Scalar], n: int) -> list[Scalar]:
-    """P⁻ = A P Aᵀ + Q (eq. 20); A column-major, P and Q symmetric flat (n x n)."""
+    """P⁻ = A P Aᵀ + Q (eq. 20); A column-major, P and Q symmetric flat (n x n).
+
+    Parameters
+    ----------
+    A_cm : sequence (n·n,)
+        A = ∂F/∂x, column-major [state unit / state unit].
+    P : sequence (n·n,)
+        Covariance P[n−1], row-major flat [state unit²].
+    Q : sequence (n·n,)
+        Process noise covariance [state unit²].
+    n : int
+        Number of states.
+    """
     # AP[i][j] = sum_k A[i][k] P[k][j]; A[i][k] = A_cm[k*n + i]
     AP = [0.0] * (n * n)
     for i in range(n):
@@ -57,13 +69,28 @@ def update_sequential(
 
     Parameters
     ----------
-    x, P : predicted state (n) and covariance (n x n, flat).
-    m_pred, H_cm : predicted measurement h(x⁻) (nm) and H = ∂h/∂x (nm x n, column-major).
-    z : measurements (nm); non-finite entries are skipped.
-    mask : 1/0 per channel: 0 skips the channel (e.g. a known dropout).
-    R : measurement noise variances (nm), > 0.
-    lo, hi : plausible range per channel; outside it the value is rejected.
-    gate2 : squared Mahalanobis gate; a channel with ν² > gate2·s is rejected.
+    ops : Ops
+        Scalar back end (:data:`rkctl.algebra.ops.FLOAT`, the tracer, or CasADi SX).
+    x : sequence (n,)
+        Predicted state x⁻ [state units].
+    P : sequence (n·n,)
+        Predicted covariance, flat [state unit²].
+    m_pred : sequence (nm,)
+        Predicted measurement h(x⁻) [measurement units].
+    H_cm : sequence (nm·n,)
+        H = ∂h/∂x at x⁻, column-major [measurement unit / state unit].
+    z : sequence (nm,)
+        Measurements [measurement units]; non-finite entries are skipped.
+    mask : sequence (nm,)
+        1/0 per channel: 0 skips the channel (e.g. a known dropout).
+    R : sequence (nm,)
+        Measurement noise variances, > 0 [measurement unit²].
+    lo, hi : sequence (nm,)
+        Plausible range per channel; outside it the value is rejected [measurement units].
+    gate2 : scalar
+        Squared Mahalanobis gate; a channel with ν² > gate2·s is rejected [standard deviations²].
+    n, nm : int
+        Numbers of states and measurements.
 
     Returns
     -------

@@ -84,12 +84,28 @@ def spd_solve(ops: Ops, M: Sequence[Scalar], b: Sequence[Scalar], n: int, rel_fl
 
 
 def is_identity(M_cm: Sequence[float | None], n: int) -> bool:
-    """True when the flat ``n x n`` matrix is exactly the identity (None entries: not known, so False)."""
+    """True when the flat ``n x n`` matrix is exactly the identity (None entries: not known, so False).
+
+    Parameters
+    ----------
+    M_cm : sequence (n·n,)
+        Flat matrix; None entries are unknown.
+    n : int
+        Size.
+    """
     return len(M_cm) == n * n and all(M_cm[j * n + i] == (1.0 if i == j else 0.0) for i in range(n) for j in range(n))
 
 
 def normal_equations(J_cm: Sequence[Scalar], rows: int, cols: int) -> list[Scalar]:
-    """JᵀJ (cols x cols, flat) for a column-major ``rows x cols`` J."""
+    """JᵀJ (cols x cols, flat) for a column-major ``rows x cols`` J.
+
+    Parameters
+    ----------
+    J_cm : sequence (rows·cols,)
+        J, column-major.
+    rows, cols : int
+        Its shape.
+    """
     out = [0.0] * (cols * cols)
     for a in range(cols):
         ca_ = J_cm[a * rows:(a + 1) * rows]
@@ -108,6 +124,15 @@ def weighted_normal_equations(J_cm: Sequence[Scalar], w: Sequence[Scalar], rows:
 
     Each product is (w_r·J_ra)·J_rb, summed in the order of :func:`normal_equations`,
     so with w = 1 the result equals JᵀJ to the last bit.
+
+    Parameters
+    ----------
+    J_cm : sequence (rows·cols,)
+        J, column-major.
+    w : sequence (rows,)
+        Row weights.
+    rows, cols : int
+        The shape of J.
     """
     out = [0.0] * (cols * cols)
     for a in range(cols):
@@ -124,7 +149,17 @@ def weighted_normal_equations(J_cm: Sequence[Scalar], w: Sequence[Scalar], rows:
 
 
 def at_b(J_cm: Sequence[Scalar], v: Sequence[Scalar], rows: int, cols: int) -> list[Scalar]:
-    """Jᵀv (length cols) for a column-major ``rows x cols`` J."""
+    """Jᵀv (length cols) for a column-major ``rows x cols`` J.
+
+    Parameters
+    ----------
+    J_cm : sequence (rows·cols,)
+        J, column-major.
+    v : sequence (rows,)
+        The vector.
+    rows, cols : int
+        The shape of J.
+    """
     out = []
     for a in range(cols):
         col = J_cm[a * rows:(a + 1) * rows]

@@ -31,7 +31,27 @@ def narma_candidate(
     ny: int,
     nu: int,
 ) -> tuple[list[Scalar], Scalar]:
-    """u* of eq. (10) expanded about ``u0``; returns (clipped u*, G well-conditioned)."""
+    """u* of eq. (10) expanded about ``u0``; returns (clipped u*, G well-conditioned).
+
+    Parameters
+    ----------
+    ops : Ops
+        Scalar back end (:data:`rkctl.algebra.ops.FLOAT`, the tracer, or CasADi SX).
+    predict_1 : callable
+        The ``predict_1`` kernel: (x, u, θ) -> ŷ[n+1] and ∂ŷ/∂u.
+    x_hat : sequence (nx,)
+        State estimate [state units].
+    theta : sequence (nθ,)
+        Parameter estimate [parameter units].
+    u0 : sequence (nu,)
+        Taylor point: 0 (eq. 5) or u[n−1] [input units].
+    r_next : sequence (ny,)
+        r[n+1] [output units].
+    lo, hi : sequence (nu,)
+        Input bounds [input units].
+    ny, nu : int
+        Sizes (ny == nu).
+    """
     pred = predict_1(*x_hat, *u0, *theta)
     f, G = pred[:ny], pred[ny:]
     b = [r_next[i] - f[i] for i in range(ny)]

@@ -38,6 +38,29 @@ def estimator_update(
     (J0ᵀJ0)_jj < ``hold_tol``: its row and column are replaced by the identity
     and its right-hand side by 0, so Δθ_j = 0 exactly. A non-finite Δθ_j (NaN or
     inf in the inputs) leaves θ̂_j unchanged, so θ̂ is always finite and within bounds.
+
+    Parameters
+    ----------
+    ops : Ops
+        Scalar back end (:data:`rkctl.algebra.ops.FLOAT`, the tracer, or CasADi SX).
+    theta : sequence (nθ,)
+        θ̂[n−1] [parameter units].
+    x_hat : sequence (n,)
+        EKF estimate x̂[n] [state units].
+    x_pred : sequence (n,)
+        Prediction F(x̂[n−1], u[n−1], θ̂) [state units].
+    dF_dtheta_cm : sequence (n·nθ,)
+        ∂F/∂θ, column-major [state unit / parameter unit].
+    mu : scalar
+        Step size (0, 1] [-].
+    delta : scalar
+        Regularisation of J0ᵀJ0 [(state unit / parameter unit)²].
+    hold_tol : scalar
+        Hold threshold on (J0ᵀJ0)_jj [(state unit / parameter unit)²].
+    lo, hi : sequence (nθ,)
+        Bounds of the estimate [parameter units].
+    n, nth : int
+        Numbers of states and parameters.
     """
     e = [x_hat[i] - x_pred[i] for i in range(n)]
     M = normal_equations(dF_dtheta_cm, n, nth)
