@@ -15,9 +15,9 @@ into the fused C step (``codegen/fused_trace.py``). One source, two targets.
 
 from rkctl.algebra.correction import clip, corrected_input, gauss_newton_step, objective, safe_command
 from rkctl.algebra.kalman import predict_covariance, update_sequential
-from rkctl.algebra.linalg import at_b, is_identity, normal_equations, spd_solve, weighted_normal_equations
+from rkctl.algebra.linalg import at_b, is_identity, normal_equations, spd_solve
 from rkctl.algebra.narma import narma_candidate
 from rkctl.algebra.parameter import estimator_update
 
 __all__ = ["clip", "corrected_input", "gauss_newton_step", "objective", "safe_command", "predict_covariance", "update_sequential",
-           "at_b", "is_identity", "normal_equations", "spd_solve", "weighted_normal_equations", "narma_candidate", "estimator_update"]
+           "at_b", "is_identity", "normal_equations", "spd_solve", "narma_candidate", "estimator_update"]

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from typing import Any, Callable, Sequence
 
-from rkctl.algebra.linalg import at_b, normal_equations, spd_solve, weighted_normal_equations
+from rkctl.algebra.linalg import at_b, normal_equations, spd_solve
 from rkctl.algebra.ops import Ops
 
 __all__ = ["gauss_newton_step", "objective", "clip", "corrected_input", "safe_command"]
@@ -68,7 +68,7 @@ def gauss_newton_step(
         g = at_b(dY, e, rows, nu)
     else:
         w = [w_y[i % ny] for i in range(rows)]  # rows are k-major: r[n+k], output q = i mod ny
-        M = weighted_normal_equations(dY, w, rows, nu)
+        M = normal_equations(dY, rows, nu, w)
         g = at_b(dY, [w[i] * e[i] for i in range(rows)], rows, nu)
     for j in range(nu):
         M[j * nu + j] = M[j * nu + j] + lam[j]

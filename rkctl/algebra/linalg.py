@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 from rkctl.algebra.ops import Ops
 
-__all__ = ["spd_solve", "normal_equations", "weighted_normal_equations", "at_b", "is_identity"]
+__all__ = ["spd_solve", "normal_equations", "at_b", "is_identity"]
 
 Scalar = Any
 
@@ -96,8 +96,11 @@ def is_identity(M_cm: Sequence[float | None], n: int) -> bool:
     return len(M_cm) == n * n and all(M_cm[j * n + i] == (1.0 if i == j else 0.0) for i in range(n) for j in range(n))
 
 
-def normal_equations(J_cm: Sequence[Scalar], rows: int, cols: int) -> list[Scalar]:
-    """JᵀJ (cols x cols, flat) for a column-major ``rows x cols`` J.
+def normal_equations(J_cm: Sequence[Scalar], rows: int, cols: int, w: Sequence[Scalar] | None = None) -> list[Scalar]:
+    """JᵀJ, or JᵀWJ with W = diag(w) (cols x cols, flat) for a column-major ``rows x cols`` J.
+
+    With weights each product is (w_r·J_ra)·J_rb, summed in the same order, so
+    w = 1 gives JᵀJ to the last bit.
 
     Parameters
     ----------
@@ -105,44 +108,19 @@ def normal_equations(J_cm: Sequence[Scalar], rows: int, cols: int) -> list[Scala
         J, column-major.
     rows, cols : int
         Its shape.
+    w : sequence (rows,), optional
+        Row weights (None: all 1, nothing multiplied).
     """
     out = [0.0] * (cols * cols)
     for a in range(cols):
         ca_ = J_cm[a * rows:(a + 1) * rows]
+        if w is not None:
+            ca_ = [w[r] * ca_[r] for r in range(rows)]
         for b in range(a + 1):
             cb = J_cm[b * rows:(b + 1) * rows]
             s = ca_[0] * cb[0]
             for r in range(1, rows):
                 s = s + ca_[r] * cb[r]
-            out[a * cols + b] = s
-            out[b * cols + a] = s
-    return out
-
-
-def weighted_normal_equations(J_cm: Sequence[Scalar], w: Sequence[Scalar], rows: int, cols: int) -> list[Scalar]:
-    """JᵀWJ (cols x cols, flat) for a column-major ``rows x cols`` J and W = diag(w).
-
-    Each product is (w_r·J_ra)·J_rb, summed in the order of :func:`normal_equations`,
-    so with w = 1 the result equals JᵀJ to the last bit.
-
-    Parameters
-    ----------
-    J_cm : sequence (rows·cols,)
-        J, column-major.
-    w : sequence (rows,)
-        Row weights.
-    rows, cols : int
-        The shape of J.
-    """
-    out = [0.0] * (cols * cols)
-    for a in range(cols):
-        ca_ = J_cm[a * rows:(a + 1) * rows]
-        wa = [w[r] * ca_[r] for r in range(rows)]
-        for b in range(a + 1):
-            cb = J_cm[b * rows:(b + 1) * rows]
-            s = wa[0] * cb[0]
-            for r in range(1, rows):
-                s = s + wa[r] * cb[r]
             out[a * cols + b] = s
             out[b * cols + a] = s
     return out
