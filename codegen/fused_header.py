@@ -43,20 +43,8 @@ def default_parameters(plant: Plant, theta: Sequence[str], kmax: int) -> dict[st
     if th0 is None or len(th0) != len(theta):  # not declared for this choice of theta: the parameters' nominal values
         declared["theta0"] = [float(plant.parameter(n).value) for n in theta]
     t = Tuning(plant_signals(plant, theta, kmax), **declared)
-    v = t.fused_values()
-    out = {
-        "Q": v["Q"], "R": v["R"], "P0": t.get("P0", [math.nan] * (plant.nx * plant.nx)),
-        "x0": [float(x) for x in plant.x_nominal],
-        "theta0": t.theta0,
-        "u_init": [float(u) for u in plant.u_nominal],
-        "meas_lo": v["meas_lo"], "meas_hi": v["meas_hi"],
-        "gate_sigma": [0.0 if t.gate_sigma is None else float(t.gate_sigma)],
-    }
-    for name in ("mu", "delta", "hold_tol", "theta_lo", "theta_hi", "lam", "u_lo", "u_hi"):
-        out[name] = v[name]
-    out["y_scale"] = t.y_scale  # the C library turns these into the weights w_y = 1/y_scale^2 of p
-    out["du_max"] = v["du_max"]
-    return out
+    return t.c_params([float(x) for x in plant.x_nominal], t.get("P0", [math.nan] * (plant.nx * plant.nx)), t.theta0,
+                      [float(u) for u in plant.u_nominal])
 
 
 def _c_num(v: float) -> str:

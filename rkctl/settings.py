@@ -342,6 +342,30 @@ class Tuning:
             "u_lo": [s.lo for s in self.signals.inputs], "u_hi": [s.hi for s in self.signals.inputs],
         }
 
+    def c_params(self, x0: Sequence[float], P0: Sequence[float], theta0: Sequence[float], u_init: Sequence[float]) -> dict[str, list[float]]:
+        """The fields of the C ``<model>_ctrl_params`` struct (embedded/rkctl_ctrl.h), each as a list.
+
+        Parameters
+        ----------
+        x0 : sequence (nx,)
+            Initial estimate [state units].
+        P0 : sequence (nx·nx,)
+            Initial covariance [state unit²].
+        theta0 : sequence (nθ,)
+            Initial parameter estimate [parameter units].
+        u_init : sequence (nu,)
+            u[−1] [input units].
+        """
+        v = self.fused_values()
+        out = {"Q": v["Q"], "R": v["R"], "P0": list(P0), "x0": list(x0), "theta0": list(theta0), "u_init": list(u_init),
+               "meas_lo": v["meas_lo"], "meas_hi": v["meas_hi"],
+               "gate_sigma": [0.0 if self.gate_sigma is None else float(self.gate_sigma)]}  # the struct's 0 = no gate
+        for name in ("mu", "delta", "hold_tol", "theta_lo", "theta_hi", "lam", "u_lo", "u_hi"):
+            out[name] = v[name]
+        out["y_scale"] = self.y_scale  # the C library turns these into the weights w_y = 1/y_scale^2 of p
+        out["du_max"] = v["du_max"]
+        return out
+
     def fused_parameters(self, layout: Sequence[Mapping[str, Any]]) -> list[float]:
         """The settings vector ``p`` of a fused step, packed by name.
 

@@ -178,19 +178,9 @@ class FusedController:
         self._bind.const[: self._nm] = vals
 
     def c_settings(self) -> dict[str, Any]:
-        """The resolved settings as the fields of the C ``<model>_ctrl_params`` (embedded/rkctl_ctrl.h)."""
-        t = self.tuning
+        """The resolved settings as the fields of the C ``<model>_ctrl_params`` (embedded/rkctl_ctrl.h), each a list."""
         x0, P0, theta0, u0 = self._initial
-        v = t.fused_values()
-        out: dict[str, Any] = {"Q": v["Q"], "R": v["R"], "P0": list(P0), "x0": list(x0), "theta0": list(theta0), "u_init": list(u0),
-                               "meas_lo": v["meas_lo"], "meas_hi": v["meas_hi"],
-                               "gate_sigma": 0.0 if t.gate_sigma is None else float(t.gate_sigma)}
-        for name in ("mu", "delta", "hold_tol"):
-            out[name] = v[name][0]
-        for name in ("theta_lo", "theta_hi", "lam", "u_lo", "u_hi"):
-            out[name] = v[name]
-        out["y_scale"], out["du_max"] = t.y_scale, v["du_max"]
-        return out
+        return self.tuning.c_params(x0, P0, theta0, u0)
 
     def override_command(self, u: Sequence[float]) -> None:
         """Make ``u`` the u[n−1] of the next step (the plant applied it instead of the last command).
