@@ -83,6 +83,7 @@ def performance_index(
     theta_true: np.ndarray,
     theta_hat: np.ndarray,
     start: int = 2,
+    known: np.ndarray | None = None,
 ) -> dict[str, float]:
     """Index J and its three parts: eq. (45), or the scaled index of any plant.
 
@@ -104,6 +105,10 @@ def performance_index(
         True and estimated parameters [parameter units].
     start : int
         First sample index included (2, as the sum in eq. 45 starts at n = 2).
+    known : ndarray of bool (N,), optional
+        Samples whose true outputs are known (a real rig with gaps): the tracking
+        and θ terms sum over those only (θ also only where θ is finite; NaN when
+        nowhere, and then left out of J), the move term over all samples.
 
     Raises
     ------
@@ -113,21 +118,39 @@ def performance_index(
     sc = u_max if isinstance(u_max, IndexScales) else IndexScales("eq45", tuple(float(v) for v in u_max))
     r, y, u = np.asarray(r, float), np.asarray(y, float), np.asarray(u, float)
     tt, th = np.atleast_2d(np.asarray(theta_true, float).T).T, np.atleast_2d(np.asarray(theta_hat, float).T).T
-    y_div = r[start:] if sc.y is None else np.asarray(sc.y, float)
-    th_div = tt[start:] if sc.theta is None else np.asarray(sc.theta, float)
-    if sc.theta is None and sc.theta_range is not None:  # a true value of 0 (a leak that has not started): relative to the range
-        th_div = np.where(th_div == 0, np.asarray(sc.theta_range, float), th_div)
-    if np.any(y_div == 0):
-        raise ValueError("r: eq. (45) divides by the reference, which is 0 in this run: use the scaled index (scenario index 'scaled')")
-    if np.any(th_div == 0):
-        raise ValueError("theta: eq. (45) divides by the true parameter, which is 0 in this run: use the scaled index")
-    track = float(np.sum(((r[start:] - y[start:]) / y_div) ** 2))
     du = float(np.sum(((u[start:] - u[start - 1:-1]) / np.asarray(sc.u, float)) ** 2))
-    theta = float(np.sum(((tt[start:] - th[start:]) / th_div) ** 2))
+    if known is not None:  # only the rows with known truth enter the tracking and θ terms
+        rows = np.asarray(known, bool).copy()
+        rows[:start] = False
+        th_rows = rows & np.all(np.isfinite(tt), axis=1)
+        track = _tracking(r[rows], y[rows], sc) if rows.any() else math.nan
+        theta = _theta_error(tt[th_rows], th[th_rows], sc) if th_rows.any() else math.nan
+        J = (track if math.isfinite(track) else 0.0) + du + (theta if math.isfinite(theta) else 0.0)
+        return {"J": J, "J_track": track, "J_du": du, "J_theta": theta}
+    track = _tracking(r[start:], y[start:], sc)
+    theta = _theta_error(tt[start:], th[start:], sc)
     J = track + du + theta
     if not math.isfinite(J):
         raise ValueError(f"J: the index is not finite (track {track}, du {du}, theta {theta}): a true output or state was not finite")
     return {"J": J, "J_track": track, "J_du": du, "J_theta": theta}
+
+
+def _tracking(r: np.ndarray, y: np.ndarray, sc: IndexScales) -> float:
+    """Σ ((r − y)/s)² with s = r (eq. 45) or the output scales."""
+    y_div = r if sc.y is None else np.asarray(sc.y, float)
+    if np.any(y_div == 0):
+        raise ValueError("r: eq. (45) divides by the reference, which is 0 in this run: use the scaled index (scenario index 'scaled')")
+    return float(np.sum(((r - y) / y_div) ** 2))
+
+
+def _theta_error(tt: np.ndarray, th: np.ndarray, sc: IndexScales) -> float:
+    """Σ ((θ − θ̂)/s)² with s = θ (eq. 45; its range where θ = 0) or the parameter ranges."""
+    th_div = tt if sc.theta is None else np.asarray(sc.theta, float)
+    if sc.theta is None and sc.theta_range is not None:  # a true value of 0 (a leak that has not started): relative to the range
+        th_div = np.where(th_div == 0, np.asarray(sc.theta_range, float), th_div)
+    if np.any(th_div == 0):
+        raise ValueError("theta: eq. (45) divides by the true parameter, which is 0 in this run: use the scaled index")
+    return float(np.sum(((tt - th) / th_div) ** 2))
 
 
 def task_share(ustar: np.ndarray, du: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ import numpy as np
 
 from rkctl.control.registry import spec
 from rkctl.loop import ClosedLoop
-from rkctl.metrics import index_scales, output_metrics, performance_index, task_share, timing_stats, tracking_after_steps
+from rkctl.metrics import IndexScales, index_scales, output_metrics, performance_index, task_share, timing_stats, tracking_after_steps
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
 from rkctl.settings import Tuning
@@ -30,7 +30,7 @@ from rkctl.sim.sensors import SensorFault, Sensors
 from rkctl.sim.plant_io import PlantIO, PlantStopped, SensedPlant, SimulatedPlant
 from rkctl.sim.simulator import PlantSimulator
 
-__all__ = ["RunConfig", "RunResult", "run_closed_loop", "requested_fault", "simulated_plant", "plant_conditions"]
+__all__ = ["RunConfig", "RunResult", "run_closed_loop", "requested_fault", "simulated_plant", "plant_conditions", "run_index_scales"]
 
 
 @dataclass(frozen=True)
@@ -327,9 +327,22 @@ def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str,
     return N
 
 
+def run_index_scales(kernels: Kernels, scenario: Scenario) -> IndexScales:
+    """The scales of index J for runs of ``scenario``: its index kind, the plant's signals and declared output scales.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        The model.
+    scenario : Scenario
+        The scenario (its ``index``: eq45 or scaled).
+    """
+    return index_scales(scenario.index, kernels.outputs, kernels.inputs, kernels.theta_info, y_scale=kernels.manifest.tuning.get("y_scale"))
+
+
 def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Tuning, config: RunConfig) -> dict[str, Any]:
     """The JSON summary of a run (keys of issue 4 plus diagnostics and every setting)."""
-    scales = index_scales(sc.index, k.outputs, k.inputs, k.theta_info, y_scale=k.manifest.tuning.get("y_scale"))
+    scales = run_index_scales(k, sc)
     if rec["truth"].all():  # a NaN in a known true output is an error (performance_index raises), never a silent null
         J: dict[str, Any] = performance_index(rec["r"], rec["y"], rec["u"], scales, rec["theta_true"], rec["theta_hat"])
     else:  # undefined, and said so: the plant did not report its true outputs and parameters (a real rig)

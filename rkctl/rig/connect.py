@@ -23,7 +23,8 @@ from rkctl.atomic import atomic_path
 from rkctl.model.store import load
 from rkctl.rig.client import TIMING_COLUMNS, OpcUaPlant, RigOptions, Security
 from rkctl.rig.mapping import load_mapping
-from rkctl.runner import RunConfig, RunResult, run_closed_loop
+from rkctl.metrics import performance_index
+from rkctl.runner import RunConfig, RunResult, run_closed_loop, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
 
 __all__ = ["ConnectedRun", "run_connected", "write_timing_csv", "known_J"]
@@ -97,7 +98,7 @@ def run_connected(
 
 
 def known_J(result: RunResult, start: int = 2) -> dict[str, float | int] | None:
-    """J of eq. (45) over the samples whose true outputs are known (a connection gap leaves them NaN).
+    """J (the scenario's index) over the samples whose true outputs are known (a connection gap leaves them NaN).
 
     The tracking and θ terms sum over those samples only, the move term over all;
     ``samples`` says how many entered. None when the server reports no true outputs at all.
@@ -109,17 +110,13 @@ def known_J(result: RunResult, start: int = 2) -> dict[str, float | int] | None:
     start : int
         First sample included [samples] (2, as in :func:`rkctl.metrics.performance_index`).
     """
-    d, k = result.data, result.kernels
-    y, r, u = d["y"][start:], d["r"][start:], d["u"]
-    ok = np.all(np.isfinite(y), axis=1)
-    if not ok.any():
+    d = result.data
+    ok = np.all(np.isfinite(d["y"]), axis=1)
+    if not ok[start:].any():
         return None
-    track = float(np.sum(((r[ok] - y[ok]) / r[ok]) ** 2))
-    du = float(np.sum(((u[start:] - u[start - 1:-1]) / np.asarray(k.u_hi, float)) ** 2))
-    tt, th = d["theta_true"][start:], d["theta_hat"][start:]
-    okt = ok & np.all(np.isfinite(tt), axis=1)
-    theta = float(np.sum(((tt[okt] - th[okt]) / tt[okt]) ** 2)) if okt.any() else float("nan")
-    return {"J": track + du + (theta if math.isfinite(theta) else 0.0), "J_track": track, "J_du": du, "J_theta": theta, "samples": int(ok.sum())}
+    J = performance_index(d["r"], d["y"], d["u"], run_index_scales(result.kernels, result.scenario), d["theta_true"], d["theta_hat"],
+                          start, known=ok)
+    return {**J, "samples": int(ok[start:].sum())}
 
 
 def write_timing_csv(timing: dict[str, np.ndarray], path: str | Path) -> Path:

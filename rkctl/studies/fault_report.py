@@ -42,7 +42,7 @@ from rkctl.sim.faults import KINDS, Fault, declared_faults
 from rkctl.model.kernels import Kernels
 from rkctl.metrics import performance_index
 from rkctl.model.store import load
-from rkctl.runner import RunConfig, RunResult, run_closed_loop
+from rkctl.runner import RunConfig, RunResult, run_closed_loop, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.studies.results import error_scale
 
@@ -114,9 +114,11 @@ class FaultRun:
 
 
 def _measure(res: RunResult, fault: Fault | None, t_fault: float, n_theta: int | None = None, tol: float = TOL) -> tuple[float, float, dict[str, Any]]:
-    d, k = res.data, res.kernels
+    d = res.data
     th = slice(0, n_theta)
-    J = performance_index(d["r"], d["y"], d["u"], k.u_hi, d["theta_true"][:, th], d["theta_hat"][:, th])
+    sc = run_index_scales(res.kernels, res.scenario)  # the scenario's index, over the first n_theta parameters
+    sc = replace(sc, theta=sc.theta[th] if sc.theta else None, theta_range=sc.theta_range[th] if sc.theta_range else None)
+    J = performance_index(d["r"], d["y"], d["u"], sc, d["theta_true"][:, th], d["theta_hat"][:, th])
     return J["J"], J["J_theta"], fault_response(d["t"], d["r"], d["y"], t_fault, res.scenario.changes, tol=tol)
 
 
