@@ -94,51 +94,6 @@ class PlantIO(Protocol):
         ...
 
 
-class SimulatedPlant:
-    """The built-in true plant (:class:`PlantSimulator`) with its sensors (:class:`Sensors`), as a :class:`PlantIO`.
-
-    Parameters
-    ----------
-    simulator : PlantSimulator
-        The true plant, at its initial state.
-    sensors : Sensors
-        Noise and sensor faults on its measurements.
-    u_init : sequence (nu,)
-        The command held before the first sample [input units] (the first reading is taken with it).
-    theta_names : sequence of str
-        Parameters reported as the true θ in each reading.
-    """
-
-    def __init__(self, simulator: PlantSimulator, sensors: Sensors, u_init: Sequence[float], theta_names: Sequence[str] = ()):
-        self.simulator, self.sensors = simulator, sensors
-        self.Ts = simulator.Ts
-        self._u = list(u_init)
-        self._theta_names = list(theta_names)
-        self._n = 0
-
-    @property
-    def t(self) -> float:
-        """Time of the current sample, n·Ts [s]."""
-        return self._n * self.Ts
-
-    def read(self) -> Reading:
-        """y and the noise-free measurements from the simulator, then the sensors' reading of them."""
-        t = self.t
-        y, m_true = self.simulator.outputs(self._u)
-        m = self.sensors.measure(t, m_true)
-        theta = [self.simulator.param(name, t) for name in self._theta_names]
-        return Reading(t, m, y, m_true, self.simulator.state, theta)
-
-    def write(self, u: Sequence[float]) -> None:
-        """One sample of the true plant with ``u`` held (RK4 sub-steps)."""
-        self.simulator.make_step(u)
-        self._u = list(u)
-        self._n += 1
-
-    def close(self) -> None:
-        """Nothing to release."""
-
-
 class SensedPlant:
     """Any true-plant model with the case's sensors in front of it, as a :class:`PlantIO`.
 
@@ -159,6 +114,7 @@ class SensedPlant:
         self.plant, self.sensors = plant, sensors
         self.Ts = float(plant.Ts)
         self._theta_names = list(theta_names)
+        self._parameter = getattr(plant, "parameter", None)
 
     @property
     def t(self) -> float:
@@ -170,14 +126,69 @@ class SensedPlant:
         t = self.t
         y, m_true = self.plant.read()
         x = getattr(self.plant, "x", None)
-        get = getattr(self.plant, "parameter", None)
-        theta = [get(name, t) for name in self._theta_names] if get is not None else None
-        return Reading(t, self.sensors.measure(t, list(m_true)), list(y), list(m_true), x, theta)
+        theta = [self._parameter(name, t) for name in self._theta_names] if self._parameter is not None else None
+        return Reading(t, self.sensors.measure(t, m_true), list(y), list(m_true), x, theta)  # measure copies m_true
 
-    def write(self, u: Sequence[float]) -> None:
-        """Apply ``u`` [input units] and advance one sample."""
-        self.plant.write(u)
+    def write(self, u: Sequence[float]) -> Any:
+        """Apply ``u`` [input units] and advance one sample; returns what the plant's ``write`` returns."""
+        return self.plant.write(u)
 
     def close(self) -> None:
         """Close the plant."""
         self.plant.close()
+
+
+class _SimulatorTruth:
+    """:class:`PlantSimulator` as a true plant for :class:`SensedPlant`: it reads with the command held over the last sample."""
+
+    def __init__(self, simulator: PlantSimulator, u_init: Sequence[float]):
+        self.simulator, self.Ts = simulator, simulator.Ts
+        self._u = list(u_init)
+        self._n = 0
+
+    @property
+    def t(self) -> float:
+        """Time of the current sample, n·Ts [s]."""
+        return self._n * self.Ts
+
+    @property
+    def x(self) -> list[float]:
+        """True state [state units]."""
+        return self.simulator.state
+
+    def read(self) -> tuple[list[float], list[float]]:
+        """(y, m_true) at the current state with the held command (direct feedthrough included)."""
+        return self.simulator.outputs(self._u)
+
+    def parameter(self, name: str, t: float) -> float:
+        """Value of plant parameter ``name`` at t [s]."""
+        return self.simulator.param(name, t)
+
+    def write(self, u: Sequence[float]) -> None:
+        """One sample of the true plant with ``u`` held (RK4 sub-steps)."""
+        self.simulator.make_step(u)
+        self._u = list(u)
+        self._n += 1
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class SimulatedPlant(SensedPlant):
+    """The built-in true plant (:class:`PlantSimulator`) with its sensors (:class:`Sensors`), as a :class:`PlantIO`.
+
+    Parameters
+    ----------
+    simulator : PlantSimulator
+        The true plant, at its initial state.
+    sensors : Sensors
+        Noise and sensor faults on its measurements.
+    u_init : sequence (nu,)
+        The command held before the first sample [input units] (the first reading is taken with it).
+    theta_names : sequence of str
+        Parameters reported as the true θ in each reading.
+    """
+
+    def __init__(self, simulator: PlantSimulator, sensors: Sensors, u_init: Sequence[float], theta_names: Sequence[str] = ()):
+        super().__init__(_SimulatorTruth(simulator, u_init), sensors, theta_names)
+        self.simulator = simulator
