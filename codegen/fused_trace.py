@@ -53,6 +53,7 @@ from rkctl.algebra.linalg import is_identity
 from rkctl.algebra.kalman import predict_covariance, update_sequential
 from rkctl.algebra.parameter import estimator_update
 from rkctl.algebra.narma import narma_candidate
+from rkctl.algebra.fdi import MEMORY as FDI_MEMORY, SETTINGS as FDI_SETTINGS, STATES as FDI_STATES, monitor_step
 
 from .kernel_specs import Kernel, ModelSymbols, Port, _ratio, _unit
 from rkctl.plant import Plant
@@ -124,6 +125,9 @@ def param_layout(plant: Plant, theta: Sequence[str]) -> list[Port]:
         Port("u_hi", nu, 1, uu, "input upper bounds"),
         Port("w_y", ny, 1, f"1/({uy})^2", "output weights 1/y_scale^2 of objective (37) (1: the paper's)"),
         Port("du_max", nu, 1, f"{uu} per sample", "input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds"),
+        Port("fdi", len(FDI_SETTINGS), 1, "mixed",
+             "sensor FDI: CUSUM k, h [innovation standard deviations] (h = inf: no CUSUM), stuck run (0: off), "
+             "dropout run, offset samples, recovery samples [samples]"),
     ]
 
 
@@ -170,6 +174,8 @@ def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], co
         Port("r", K * ny, 1, uy, f"reference preview r[n+1..n+K] (K = {K}), k-major"),
         Port("p", sum(b.size for b in layout), 1, "mixed", "settings vector (layout: manifest controller.params)"),
         Port("first", 1, 1, "-", "1 at the first sample (initial estimate, no EKF/estimator step), else 0"),
+        Port("fdi_prev", len(FDI_MEMORY) * nm, 1, "mixed",
+             "sensor FDI memory after the last sample (zeros at the start); per channel: " + ", ".join(FDI_MEMORY)),
     ]
     outs = [
         Port("x_hat", nx, 1, ux, "x_hat[n] after the EKF update"),
@@ -179,9 +185,11 @@ def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], co
         Port("ustar", nu, 1, uu, "where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)"),
         Port("du", nu, 1, uu, "total Gauss-Newton correction (eq. 41)"),
         Port("status", 2 + 3 * nm + nth, 1, "-", "0/1 flags: " + ", ".join(status_layout(plant, theta))),
+        Port("fdi_mem", len(FDI_MEMORY) * nm, 1, "mixed",
+             "sensor FDI memory; per channel its state code first (" + ", ".join(f"{i} {n}" for i, n in enumerate(FDI_STATES)) + ")"),
     ]
     with exact_sx():
-        syms, (x_prev, P_prev, th_prev, u_prev, m, mask, r, pv, (first,)) = zip(*[_inputs(p) for p in ins])
+        syms, (x_prev, P_prev, th_prev, u_prev, m, mask, r, pv, (first,), fdi_prev) = zip(*[_inputs(p) for p in ins])
         pb, off = {}, 0
         for b in layout:
             pb[b.name] = pv[off:off + b.size]
@@ -194,8 +202,11 @@ def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], co
         pred = sx_kernel(ks["ekf_predict"])(*x_prev, *u_prev, *th_prev)
         x_pred, A, dth, m_pred, H = pred[:nx], pred[nx:o1], pred[o1:o2], pred[o2:o3], pred[o3:]
         P_pred = predict_covariance(A, P_prev, pb["Q"], nx)
+        # sensor FDI on the prior innovations (SensorMonitor): what the update uses, and which channels
+        z_used, fdi_mask, fdi_mem = monitor_step(ops, fdi_prev, m, m_pred, H, P_pred, pb["R"], pb["fdi"], nx, nm)
+        use = [mask[i] * fdi_mask[i] for i in range(nm)]
         x_upd, P_upd, flags = update_sequential(
-            ops, x_pred, P_pred, m_pred, H, m, mask, pb["R"], pb["meas_lo"], pb["meas_hi"], gate2, nx, nm
+            ops, x_pred, P_pred, m_pred, H, z_used, use, pb["R"], pb["meas_lo"], pb["meas_hi"], gate2, nx, nm
         )
         th_upd, held = estimator_update(
             ops, th_prev, x_upd, x_pred, dth, pb["mu"][0], pb["delta"][0], pb["hold_tol"][0],
@@ -212,6 +223,7 @@ def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], co
         th = [ops.if_else(first, th_prev[j], th_upd[j]) for j in range(nth)]
         flag_out = [ops.if_else(first, 1.0, f) for fl in flags for f in fl]
         held_out = [ops.if_else(first, 0.0, h) for h in held]
+        fdi_out = [ops.if_else(first, fdi_prev[i], fdi_mem[i]) for i in range(len(fdi_mem))]
 
         # 4-6: controller (NarmaL2Controller / GPCController._start, PredictiveController._compile)
         lo, hi = pb["u_lo"], pb["u_hi"]
@@ -225,7 +237,7 @@ def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], co
                                 pb["w_y"], pb["du_max"])
         u, finite = safe_command(ops, u, u_prev, lo, hi)
         status = [ill, finite, *flag_out, *held_out]
-        out_ex = [column(v) for v in (x_hat, P, th, u, ustar, du, status)]
+        out_ex = [column(v) for v in (x_hat, P, th, u, ustar, du, status, fdi_out)]
         name = f"{plant.name}_ctrl_{controller}"
         fn = ca.Function(name, list(syms), out_ex, [p.name for p in ins], [p.name for p in outs], {"cse": True})
     title = "RK-NARMA-L2" if controller == "narma_l2" else "RK-GPC"

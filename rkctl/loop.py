@@ -25,6 +25,7 @@ from rkctl.control.base import ControlStep, as_initial_command
 from rkctl.control.registry import FUSED, spec
 from rkctl.estimation.ekf import RKEKF, EkfUpdate
 from rkctl.estimation.estimator import RKEstimator
+from rkctl.estimation.fdi import ChannelHealth, SensorMonitor
 from rkctl.model.kernels import Kernels
 from rkctl.settings import Tuning
 
@@ -116,6 +117,7 @@ class ClosedLoop:
             self._ctrl = sp.build(kernels, tuning, self._x0, self._u_init)
             self.K = self._ctrl.K
             self._est = RKEstimator.from_tuning(kernels, tuning)
+            self._fdi = SensorMonitor.from_tuning(kernels, tuning)
             self._ekf: RKEKF | None = None
         self.samples = 0
         self._u_prev = list(u_init)
@@ -147,7 +149,8 @@ class ClosedLoop:
                 x_hat = ekf.estimate
             else:
                 pred = ekf.predict(self._u_prev, est.theta)
-                x_hat = ekf.update(m)
+                z, mask = self._fdi.step(m, pred.m_pred, pred.H, ekf.covariance)  # sensor FDI on the prior innovations
+                x_hat = ekf.update(z, mask)
                 est.update(x_hat, pred.x_pred, pred.dtheta)
             u = self._ctrl.make_step(x_hat, est.theta, r_preview)
         self._u_prev = u
@@ -201,6 +204,13 @@ class ClosedLoop:
     def last(self) -> ControlStep | None:
         """Diagnostics of the last command (None before the first step)."""
         return self._fused.last if self._fused is not None else self._ctrl.last
+
+    @property
+    def sensor_health(self) -> tuple[ChannelHealth, ...]:
+        """Per measurement channel after the last sample: FDI state, used or excluded, corrected offset."""
+        if self._fused is not None:
+            return self._fused.sensor_health
+        return self._fdi.health
 
     @property
     def ekf_last(self) -> EkfUpdate | None:

@@ -24,7 +24,7 @@ from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
 
 from rkctl.model.setting_checks import (
-    common_unit, plausible_range, as_covariance, as_diagonal, check_covariance_scale, check_variance_scale, as_penalty, check_horizon_any, check_iterations, check_expand_about, check_gate_sigma, check_range_margin, check_step_size, check_nonnegative, check_theta_bounds, check_theta0, default_output_scales, check_output_scales, check_rate_limits, check_pi_tau_c, check_nmpc_tol, MAX_ITERATIONS,
+    common_unit, plausible_range, as_covariance, as_diagonal, check_covariance_scale, check_variance_scale, as_penalty, check_horizon_any, check_iterations, check_expand_about, check_gate_sigma, check_range_margin, check_step_size, check_nonnegative, check_theta_bounds, check_theta0, default_output_scales, check_output_scales, check_rate_limits, check_pi_tau_c, check_nmpc_tol, check_fdi_sigma, check_fdi_samples, MAX_ITERATIONS,
 )
 from rkctl.model.manifest import Manifest, ParameterInfo, SignalInfo
 
@@ -34,7 +34,10 @@ __all__ = ["TUNING_DEFAULTS", "RANGE_MARGIN", "MAX_ITERATIONS", "TUNING_KEYS", "
 #: gate [standard deviations] (None: off), estimator observability threshold, step size
 #: mu [-] and regularisation delta (SPEC.md). Read-only.
 TUNING_DEFAULTS: Mapping[str, Any] = MappingProxyType(
-    {"horizon": 1, "iterations": 1, "expand_about": "zero", "gate_sigma": None, "hold_tol": 1e-9, "mu": 0.5, "delta": 1e-7}
+    {"horizon": 1, "iterations": 1, "expand_about": "zero", "gate_sigma": None, "hold_tol": 1e-9, "mu": 0.5, "delta": 1e-7,
+     # sensor FDI (rkctl.algebra.fdi): CUSUM reference and threshold [innovation standard deviations],
+     # stuck / dropout runs, offset estimate and recovery lengths [samples]
+     "fdi_k": 1.0, "fdi_h": 40.0, "fdi_flat": 10, "fdi_dropout": 3, "fdi_bias_samples": 30, "fdi_recover": 30}
 )
 
 #: Plausible range of a measurement or state: its declared bounds widened by this
@@ -59,6 +62,12 @@ TUNING_KEYS: Mapping[str, str] = MappingProxyType({
     "du_max": "input rate limits |u[n] - u[n-1]| <= du_max [input units per sample] (default: inf, no limit)",
     "pi_tau_c": "PI closed-loop time constant tau_c [s] (scalar or one per loop; default tau/10 of the fitted model)",
     "nmpc_tol": "NMPC IPOPT convergence tolerance on the scaled problem [-]",
+    "fdi_k": "sensor FDI: CUSUM reference value k, half the smallest shift to detect [innovation standard deviations]",
+    "fdi_h": "sensor FDI: CUSUM alarm threshold h [innovation standard deviations]; inf: no CUSUM",
+    "fdi_flat": "sensor FDI: consecutive unchanged readings that mark a channel stuck [samples]; 0: off",
+    "fdi_dropout": "sensor FDI: consecutive missing values that mark a dropout [samples]",
+    "fdi_bias_samples": "sensor FDI: samples over which an offset is estimated before it is corrected [samples]",
+    "fdi_recover": "sensor FDI: consecutive good samples that clear a stuck or dropped-out channel [samples]",
 })
 
 
@@ -269,6 +278,12 @@ class Tuning:
             "du_max": lambda x: check_rate_limits(x, s.inputs),
             "pi_tau_c": check_pi_tau_c,
             "nmpc_tol": check_nmpc_tol,
+            "fdi_k": lambda x: check_fdi_sigma(x, "fdi_k", allow_inf=False),
+            "fdi_h": lambda x: check_fdi_sigma(x, "fdi_h", allow_inf=True),
+            "fdi_flat": lambda x: check_fdi_samples(x, "fdi_flat", minimum=0),
+            "fdi_dropout": lambda x: check_fdi_samples(x, "fdi_dropout", minimum=1),
+            "fdi_bias_samples": lambda x: check_fdi_samples(x, "fdi_bias_samples", minimum=1),
+            "fdi_recover": lambda x: check_fdi_samples(x, "fdi_recover", minimum=1),
         }
 
     # -- read-only mapping view (``tuning["lam"]``, ``{**tuning}``) ---------------------
@@ -315,6 +330,12 @@ class Tuning:
         return math.inf if g is None else g * g
 
     @property
+    def fdi_settings(self) -> list[float]:
+        """The sensor-FDI settings block (:data:`rkctl.algebra.fdi.SETTINGS` order) as floats."""
+        v = self._values
+        return [float(v[f"fdi_{n}"]) for n in ("k", "h", "flat", "dropout", "bias_samples", "recover")]
+
+    @property
     def output_weights(self) -> list[float]:
         """Weights w_q = 1/s_q² of objective (37) [1/output unit²] (exactly 1 when s = 1)."""
         return [1.0 / (s * s) for s in self._values["y_scale"]]
@@ -338,7 +359,7 @@ class Tuning:
             "Q": list(v.get("Q", [nan] * (nx * nx))), "R": list(v.get("R", [nan] * nm)), "meas_lo": lo, "meas_hi": hi,
             "gate2": [self.gate2], "mu": [v["mu"]], "delta": [v["delta"]], "hold_tol": [v["hold_tol"]],
             "theta_lo": list(v["theta_lo"]), "theta_hi": list(v["theta_hi"]), "lam": list(v.get("lam", [nan] * nu)),
-            "w_y": self.output_weights, "du_max": list(v["du_max"]),
+            "w_y": self.output_weights, "du_max": list(v["du_max"]), "fdi": self.fdi_settings,
             "u_lo": [s.lo for s in self.signals.inputs], "u_hi": [s.hi for s in self.signals.inputs],
         }
 
@@ -364,6 +385,7 @@ class Tuning:
             out[name] = v[name]
         out["y_scale"] = self.y_scale  # the C library turns these into the weights w_y = 1/y_scale^2 of p
         out["du_max"] = v["du_max"]
+        out["fdi"] = v["fdi"]
         return out
 
     def fused_parameters(self, layout: Sequence[Mapping[str, Any]]) -> list[float]:

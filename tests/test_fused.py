@@ -20,6 +20,7 @@ from rkctl.codegen import generate, load_plant
 from rkctl.plant import Parameter, Plant, Signal
 from rkctl.estimation.ekf import RKEKF
 from rkctl.estimation.estimator import RKEstimator
+from rkctl.estimation.fdi import SensorMonitor
 from rkctl.control.fused import FusedController
 from rkctl.control.gpc import GPCController
 from rkctl.control.narma_l2 import NarmaL2Controller
@@ -67,7 +68,17 @@ def _objects(kernels, controller, st, sc, m0, **over):
     extra = {"expand_about": s["expand_about"]} if controller == "narma-l2" else {}
     ctl = CLASSES[controller](kernels, u_init=sc.u_init, lam=s["lam"], horizon=s["horizon"], iterations=s["iterations"], **extra)
     fused = FusedController.from_settings(kernels, controller, s, x0=sc.x0, u_init=sc.u_init)
+    ekf.monitor = SensorMonitor(kernels, st.replace(**over))  # the loop's sensor FDI
     return ekf, est, ctl, fused
+
+
+def _update(ekf, m, mask=None):
+    """The loop's measurement update: sensor FDI on the prior innovations, then the EKF update (rkctl.loop.ClosedLoop)."""
+    pred = ekf.prediction
+    z, use = ekf.monitor.step(m, pred.m_pred, pred.H, ekf.covariance)
+    if mask is not None:
+        use = [a * b for a, b in zip(use, mask)]
+    return ekf.update(z, use)
 
 
 def assert_same_step(a, b):
@@ -116,7 +127,7 @@ def test_fused_step_equals_object_step_on_bad_inputs(kernels, tts_setup, control
             x_hat, theta = ekf.x.tolist(), est.theta
         else:
             pred = ekf.predict(ctl.u_prev, est.theta)
-            x_hat = ekf.update(m)
+            x_hat = _update(ekf, m)
             theta = est.update(x_hat, pred.x_pred, pred.dtheta)
         u = ctl.make_step(x_hat, theta, r)
         uf = fused.make_step(m, r)
@@ -146,7 +157,7 @@ def test_mask_skips_channels_as_in_object_mode(kernels, tts_setup):
     for n in range(5):
         if n:
             pred = ekf.predict(ctl.u_prev, est.theta)
-            x_hat = ekf.update(m, mask=[1, 0, 1])
+            x_hat = _update(ekf, m, mask=[1, 0, 1])
             theta = est.update(x_hat, pred.x_pred, pred.dtheta)
         else:
             x_hat, theta = ekf.x.tolist(), est.theta
@@ -214,7 +225,7 @@ def test_controller_group_is_in_the_manifest_and_hash(kernels):
     info = raw["controller"]
     assert set(info["functions"]) == {"narma_l2", "gpc"}
     assert info["horizon"] == 1 and info["iterations"] == 1 and info["expand_about"] == "zero"
-    assert sum(b["size"] for b in info["params"]) == 34  # 30 + w_y (2) + du_max (2), issue 13
+    assert sum(b["size"] for b in info["params"]) == 40  # 30 + w_y (2) + du_max (2), issue 13; + the sensor FDI block (6), issue 14
     assert "tts_ctrl.c" in kernels.manifest.source_bytes()  # covered by the content hash
 
 
@@ -269,12 +280,13 @@ def test_fused_step_is_generic_in_plant_sizes(tmp_path):
         extra = {"expand_about": "zero"} if controller == "narma-l2" else {}
         ctl = CLASSES[controller](k, u_init=u0, lam=st["lam"], horizon=2, **extra)
         fused = FusedController.from_settings(k, controller, st, x0=x0, u_init=u0, cache_dir=tmp_path / "cache")
+        ekf.monitor = SensorMonitor(k, st)
         for n in range(60):
             m = [0.6 + 0.05 * np.sin(0.1 * n) + 0.001 * rng.normal()] if n % 13 else [math.nan]
             r = [0.42 + 0.02 * rng.random(), 0.43]
             if n:
                 pred = ekf.predict(ctl.u_prev, est.theta)
-                x_hat = ekf.update(m)
+                x_hat = _update(ekf, m)
                 theta = est.update(x_hat, pred.x_pred, pred.dtheta)
             else:
                 x_hat, theta = ekf.x.tolist(), est.theta

@@ -128,7 +128,9 @@ SCENARIOS = {
             "noise": {
                 "description": "N(0, 0.03^2) m noise on y1 and y2",
                 "noise_std": {"m1": 0.03, "m2": 0.03},
-                "tuning": {"R": [0.03**2, 0.03**2, 0.03**2]},
+                # sensor FDI (issue 14): CUSUM reference k = 0.25 sigma, for a shift of ~0.5 sigma (a 2 cm offset
+                # under 3 cm noise); h stays 40 sigma: no false alarm over the 10^6-sample soak (docs/faults.md)
+                "tuning": {"R": [0.03**2, 0.03**2, 0.03**2], "fdi_k": 0.25},
             },
             "param": {
                 "description": "az13(t) = 0.52 + 0.28 sin(0.0133 pi t) in the true plant",

@@ -25,7 +25,7 @@
 #define QUADRUPLE_TANK_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define QUADRUPLE_TANK_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define QUADRUPLE_TANK_CTRL_TS 1.0 /* sample time [s] */
-#define QUADRUPLE_TANK_CTRL_NP 38 /* length of the settings vector p */
+#define QUADRUPLE_TANK_CTRL_NP 44 /* length of the settings vector p */
 #define QUADRUPLE_TANK_CTRL_NSTATUS 9 /* length of the status output */
 
 /* Layout of the settings vector p (offset, then length): */
@@ -44,6 +44,7 @@
 #define QUADRUPLE_TANK_CTRL_P_U_HI 32 /* 2: input upper bounds [V] */
 #define QUADRUPLE_TANK_CTRL_P_W_Y 34 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(V)^2] */
 #define QUADRUPLE_TANK_CTRL_P_DU_MAX 36 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [V per sample] */
+#define QUADRUPLE_TANK_CTRL_P_FDI 38 /* 6: sensor FDI: CUSUM k, h [innovation standard deviations] (h = inf: no CUSUM), stuck run (0: off), dropout run, offset samples, recovery samples [samples] [mixed] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED 0
@@ -76,6 +77,7 @@
 #define QUADRUPLE_TANK_CTRL_DEFAULT_U_HI {10.0, 10.0}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_Y_SCALE {1.0, 1.0}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_DU_MAX {INFINITY, INFINITY}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI {1.0, 40.0, 10.0, 3.0, 30.0, 30.0}
 
 /*
  * Binding for the controller library embedded/rkctl_ctrl.h (one model per
@@ -107,6 +109,7 @@
 #define RKCTL_P_U_HI QUADRUPLE_TANK_CTRL_P_U_HI
 #define RKCTL_P_W_Y QUADRUPLE_TANK_CTRL_P_W_Y
 #define RKCTL_P_DU_MAX QUADRUPLE_TANK_CTRL_P_DU_MAX
+#define RKCTL_P_FDI QUADRUPLE_TANK_CTRL_P_FDI
 #define RKCTL_DEFAULT_Q QUADRUPLE_TANK_CTRL_DEFAULT_Q
 #define RKCTL_DEFAULT_R QUADRUPLE_TANK_CTRL_DEFAULT_R
 #define RKCTL_DEFAULT_P0 QUADRUPLE_TANK_CTRL_DEFAULT_P0
@@ -126,6 +129,7 @@
 #define RKCTL_DEFAULT_U_HI QUADRUPLE_TANK_CTRL_DEFAULT_U_HI
 #define RKCTL_DEFAULT_Y_SCALE QUADRUPLE_TANK_CTRL_DEFAULT_Y_SCALE
 #define RKCTL_DEFAULT_DU_MAX QUADRUPLE_TANK_CTRL_DEFAULT_DU_MAX
+#define RKCTL_DEFAULT_FDI QUADRUPLE_TANK_CTRL_DEFAULT_FDI
 #define RKCTL_S_ILL_CONDITIONED QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED
 #define RKCTL_S_ALL_FINITE QUADRUPLE_TANK_CTRL_S_ALL_FINITE
 #define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */
@@ -154,8 +158,9 @@
  *   arg[4] m        2x1    [V]  measurements y[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K] (K = 1), k-major
- *   arg[7] p        38x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        44x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
+ *   arg[9] fdi_prev 20x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
  *   res[1] P        4x4    [(cm)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [cm^2]  parameter estimate theta_hat[n]
@@ -163,6 +168,7 @@
  *   res[4] ustar    2x1    [V]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [V]  total Gauss-Newton correction (eq. 41)
  *   res[6] status   9x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, a1_held
+ *   res[7] fdi_mem  20x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
  *
  * quadruple_tank_ctrl_gpc: RK-GPC, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from u[n-1] (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
  *   arg[0] x_prev   4x1    [cm]  x_hat[n-1] (at the first sample: the fallback initial estimate)
@@ -172,8 +178,9 @@
  *   arg[4] m        2x1    [V]  measurements y[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K] (K = 1), k-major
- *   arg[7] p        38x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        44x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
+ *   arg[9] fdi_prev 20x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
  *   res[1] P        4x4    [(cm)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [cm^2]  parameter estimate theta_hat[n]
@@ -181,6 +188,7 @@
  *   res[4] ustar    2x1    [V]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [V]  total Gauss-Newton correction (eq. 41)
  *   res[6] status   9x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, a1_held
+ *   res[7] fdi_mem  20x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
  *
  */
 
@@ -217,8 +225,8 @@ const casadi_int* quadruple_tank_ctrl_narma_l2_sparsity_in(casadi_int i);
 const casadi_int* quadruple_tank_ctrl_narma_l2_sparsity_out(casadi_int i);
 int quadruple_tank_ctrl_narma_l2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadruple_tank_ctrl_narma_l2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define quadruple_tank_ctrl_narma_l2_SZ_ARG 9
-#define quadruple_tank_ctrl_narma_l2_SZ_RES 7
+#define quadruple_tank_ctrl_narma_l2_SZ_ARG 10
+#define quadruple_tank_ctrl_narma_l2_SZ_RES 8
 #define quadruple_tank_ctrl_narma_l2_SZ_IW 0
 #define quadruple_tank_ctrl_narma_l2_SZ_W 0
 int quadruple_tank_ctrl_gpc(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -235,8 +243,8 @@ const casadi_int* quadruple_tank_ctrl_gpc_sparsity_in(casadi_int i);
 const casadi_int* quadruple_tank_ctrl_gpc_sparsity_out(casadi_int i);
 int quadruple_tank_ctrl_gpc_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadruple_tank_ctrl_gpc_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define quadruple_tank_ctrl_gpc_SZ_ARG 9
-#define quadruple_tank_ctrl_gpc_SZ_RES 7
+#define quadruple_tank_ctrl_gpc_SZ_ARG 10
+#define quadruple_tank_ctrl_gpc_SZ_RES 8
 #define quadruple_tank_ctrl_gpc_SZ_IW 0
 #define quadruple_tank_ctrl_gpc_SZ_W 0
 void quadruple_tank_ctrl_casadi_version(int* major, int* minor, int* patch);

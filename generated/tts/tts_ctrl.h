@@ -25,7 +25,7 @@
 #define TTS_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define TTS_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define TTS_CTRL_TS 1.0 /* sample time [s] */
-#define TTS_CTRL_NP 34 /* length of the settings vector p */
+#define TTS_CTRL_NP 40 /* length of the settings vector p */
 #define TTS_CTRL_NSTATUS 12 /* length of the status output */
 
 /* Layout of the settings vector p (offset, then length): */
@@ -44,6 +44,7 @@
 #define TTS_CTRL_P_U_HI 28 /* 2: input upper bounds [m^3/s] */
 #define TTS_CTRL_P_W_Y 30 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(m)^2] */
 #define TTS_CTRL_P_DU_MAX 32 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [m^3/s per sample] */
+#define TTS_CTRL_P_FDI 34 /* 6: sensor FDI: CUSUM k, h [innovation standard deviations] (h = inf: no CUSUM), stuck run (0: off), dropout run, offset samples, recovery samples [samples] [mixed] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define TTS_CTRL_S_ILL_CONDITIONED 0
@@ -79,6 +80,7 @@
 #define TTS_CTRL_DEFAULT_U_HI {0.0001, 0.0001}
 #define TTS_CTRL_DEFAULT_Y_SCALE {1.0, 1.0}
 #define TTS_CTRL_DEFAULT_DU_MAX {INFINITY, INFINITY}
+#define TTS_CTRL_DEFAULT_FDI {1.0, 40.0, 10.0, 3.0, 30.0, 30.0}
 
 /*
  * Binding for the controller library embedded/rkctl_ctrl.h (one model per
@@ -110,6 +112,7 @@
 #define RKCTL_P_U_HI TTS_CTRL_P_U_HI
 #define RKCTL_P_W_Y TTS_CTRL_P_W_Y
 #define RKCTL_P_DU_MAX TTS_CTRL_P_DU_MAX
+#define RKCTL_P_FDI TTS_CTRL_P_FDI
 #define RKCTL_DEFAULT_Q TTS_CTRL_DEFAULT_Q
 #define RKCTL_DEFAULT_R TTS_CTRL_DEFAULT_R
 #define RKCTL_DEFAULT_P0 TTS_CTRL_DEFAULT_P0
@@ -129,6 +132,7 @@
 #define RKCTL_DEFAULT_U_HI TTS_CTRL_DEFAULT_U_HI
 #define RKCTL_DEFAULT_Y_SCALE TTS_CTRL_DEFAULT_Y_SCALE
 #define RKCTL_DEFAULT_DU_MAX TTS_CTRL_DEFAULT_DU_MAX
+#define RKCTL_DEFAULT_FDI TTS_CTRL_DEFAULT_FDI
 #define RKCTL_S_ILL_CONDITIONED TTS_CTRL_S_ILL_CONDITIONED
 #define RKCTL_S_ALL_FINITE TTS_CTRL_S_ALL_FINITE
 #define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */
@@ -157,8 +161,9 @@
  *   arg[4] m        3x1    [m]  measurements y[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
- *   arg[7] p        34x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        40x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
+ *   arg[9] fdi_prev 30x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
  *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [-]  parameter estimate theta_hat[n]
@@ -166,6 +171,7 @@
  *   res[4] ustar    2x1    [m^3/s]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [m^3/s]  total Gauss-Newton correction (eq. 41)
  *   res[6] status   12x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, m3_finite, m3_in_range, m3_in_gate, az13_held
+ *   res[7] fdi_mem  30x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
  *
  * tts_ctrl_gpc: RK-GPC, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from u[n-1] (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
  *   arg[0] x_prev   3x1    [m]  x_hat[n-1] (at the first sample: the fallback initial estimate)
@@ -175,8 +181,9 @@
  *   arg[4] m        3x1    [m]  measurements y[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
- *   arg[7] p        34x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        40x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
+ *   arg[9] fdi_prev 30x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
  *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [-]  parameter estimate theta_hat[n]
@@ -184,6 +191,7 @@
  *   res[4] ustar    2x1    [m^3/s]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [m^3/s]  total Gauss-Newton correction (eq. 41)
  *   res[6] status   12x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, m3_finite, m3_in_range, m3_in_gate, az13_held
+ *   res[7] fdi_mem  30x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
  *
  */
 
@@ -220,8 +228,8 @@ const casadi_int* tts_ctrl_narma_l2_sparsity_in(casadi_int i);
 const casadi_int* tts_ctrl_narma_l2_sparsity_out(casadi_int i);
 int tts_ctrl_narma_l2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int tts_ctrl_narma_l2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define tts_ctrl_narma_l2_SZ_ARG 9
-#define tts_ctrl_narma_l2_SZ_RES 7
+#define tts_ctrl_narma_l2_SZ_ARG 10
+#define tts_ctrl_narma_l2_SZ_RES 8
 #define tts_ctrl_narma_l2_SZ_IW 0
 #define tts_ctrl_narma_l2_SZ_W 0
 int tts_ctrl_gpc(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -238,8 +246,8 @@ const casadi_int* tts_ctrl_gpc_sparsity_in(casadi_int i);
 const casadi_int* tts_ctrl_gpc_sparsity_out(casadi_int i);
 int tts_ctrl_gpc_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int tts_ctrl_gpc_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define tts_ctrl_gpc_SZ_ARG 9
-#define tts_ctrl_gpc_SZ_RES 7
+#define tts_ctrl_gpc_SZ_ARG 10
+#define tts_ctrl_gpc_SZ_RES 8
 #define tts_ctrl_gpc_SZ_IW 0
 #define tts_ctrl_gpc_SZ_W 0
 void tts_ctrl_casadi_version(int* major, int* minor, int* patch);

@@ -32,6 +32,7 @@ from rkctl.control.base import ControlStep, as_initial_command
 from rkctl.control.registry import FUSED
 from rkctl.estimation.ekf import EkfUpdate
 from rkctl.estimation.estimator import EstimatorUpdate
+from rkctl.estimation.fdi import ChannelHealth, channel_health
 from rkctl.model.build import build_library
 from rkctl.model.checks import as_vector
 from rkctl.model.kernels import Kernels
@@ -250,7 +251,8 @@ class FusedController:
         """Which measurement channels the last EKF update used (None until the second sample)."""
         if self.samples == 0 or self._was_first:
             return None
-        status, mask = self._status(), self.mask
+        status = self._status()
+        mask = [m and h.used for m, h in zip(self.mask, self.sensor_health)]  # the user's mask and the sensor FDI's
         acc, why = [], []
         for i in range(self._nm):
             fin, rng, gate = status[2 + 3 * i: 5 + 3 * i]
@@ -258,6 +260,11 @@ class FusedController:
             acc.append(ok)
             why.append("ok" if ok else "missing" if not (fin and mask[i]) else "range" if not rng else "gate")
         return EkfUpdate(tuple(acc), tuple(why))
+
+    @property
+    def sensor_health(self) -> tuple[ChannelHealth, ...]:
+        """Per measurement channel after the last step: FDI state, used or excluded, corrected offset."""
+        return channel_health(self._bind.last_fdi().tolist(), self.tuning.fdi_bias_samples, self._nm)
 
     @property
     def estimator_last(self) -> EstimatorUpdate | None:
@@ -286,12 +293,13 @@ class _Binding:
         si = [int(function.nnz_in(i)) for i in range(function.n_in())]
         so = [int(function.nnz_out(i)) for i in range(function.n_out())]
         nx, nP, nth, nu = so[:4]
-        if si[:4] != so[:4] or si[4] != nm or si[6] != nr or si[8] != 1 or len(so) != 7:
+        if si[:4] != so[:4] or si[4] != nm or si[6] != nr or si[8] != 1 or len(so) != 8 or si[9] != so[7]:
             raise RuntimeError(f"{function.name()}: unexpected port sizes {si} -> {so}; regenerate the model")
         self.sizes = (nx, nP, nth, nu)
-        # hot: u, x_hat, theta; cold: P, ustar, du, status
+        # hot: u, x_hat, theta; cold: P, ustar, du, status; fdi: the sensor monitor's memory
         self.hot = [np.zeros(nu + nx + nth) for _ in range(2)]
         self.cold = [np.zeros(nP + so[4] + so[5] + so[6]) for _ in range(2)]
+        self.fdi = [np.zeros(so[7]) for _ in range(2)]
         self.dyn = [np.zeros(nm + nr + 1) for _ in range(2)]
         self.const = np.zeros(si[5] + si[7])  # mask, then p
         self.pack = struct.Struct(f"={nm + nr + 1}d").pack_into
@@ -315,8 +323,10 @@ class _Binding:
             buf.set_arg(6, memoryview(self.dyn[b][nm: nm + nr]))
             buf.set_arg(7, memoryview(self.const[nm:]))
             buf.set_arg(8, memoryview(self.dyn[b][nm + nr:]))
+            buf.set_arg(9, memoryview(self.fdi[1 - b]))  # fdi_prev <- the other buffer's fdi_mem
             for i, v in enumerate(views(self.hot[b], self.cold[b])):
                 buf.set_res(i, v)
+            buf.set_res(7, memoryview(self.fdi[b]))
             self._bufs.append(buf)
             self.eval.append(ev)
         self.cur = 0
@@ -347,6 +357,7 @@ class _Binding:
         b = 1 - self.cur
         self.hot[b][:] = [*u, *x, *theta]
         self.cold[b][:nP] = P
+        self.fdi[b][:] = 0.0  # every channel healthy, no history (rkctl.algebra.fdi.initial_memory)
 
     def set_command(self, u: Sequence[float]) -> None:
         """u[n−1] for the next step (the other fields as the last step left them)."""
@@ -355,3 +366,7 @@ class _Binding:
     def last(self) -> tuple[np.ndarray, np.ndarray]:
         """(hot, cold) of the last step."""
         return self.hot[1 - self.cur], self.cold[1 - self.cur]
+
+    def last_fdi(self) -> np.ndarray:
+        """The sensor monitor's memory after the last step."""
+        return self.fdi[1 - self.cur]

@@ -16,7 +16,7 @@ import numpy as np
 from rkctl.model.checks import as_vector
 from rkctl.model.manifest import ParameterInfo, SignalInfo
 
-__all__ = ["MAX_ITERATIONS", "SIGMA_RANGE", "common_unit", "check_pi_tau_c", "check_nmpc_tol", "plausible_range", "as_covariance", "as_diagonal", "check_covariance_scale", "check_variance_scale", "as_penalty", "check_horizon_any", "check_iterations", "check_expand_about", "check_gate_sigma", "check_range_margin", "check_step_size", "check_nonnegative", "check_theta_bounds", "check_theta0", "check_initial_estimate", "default_output_scales", "check_output_scales", "check_rate_limits"]
+__all__ = ["MAX_ITERATIONS", "SIGMA_RANGE", "common_unit", "check_pi_tau_c", "check_nmpc_tol", "plausible_range", "as_covariance", "as_diagonal", "check_covariance_scale", "check_variance_scale", "as_penalty", "check_horizon_any", "check_iterations", "check_expand_about", "check_gate_sigma", "check_range_margin", "check_step_size", "check_nonnegative", "check_theta_bounds", "check_theta0", "check_initial_estimate", "default_output_scales", "check_output_scales", "check_rate_limits", "check_fdi_sigma", "check_fdi_samples"]
 
 #: Upper limit on Gauss-Newton iterations per sample: each is unrolled into the traced step.
 MAX_ITERATIONS = 100
@@ -167,6 +167,24 @@ def check_gate_sigma(value: object) -> float | None:
     if not math.isfinite(g) or g <= 0:
         raise ValueError(f"gate_sigma: must be a finite number > 0 [innovation standard deviations] or None, got {value!r}")
     return g
+
+
+def check_fdi_sigma(value: object, name: str, *, allow_inf: bool) -> float:
+    """A sensor-FDI level [innovation standard deviations]: a number >= 0 (``fdi_k``) or > 0, inf allowed (``fdi_h``)."""
+    g = float(value) if isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) else math.nan
+    ok = (g >= 0 and math.isfinite(g)) if not allow_inf else (g > 0 and not math.isnan(g))
+    if not ok:
+        what = "a number > 0 (inf: no CUSUM)" if allow_inf else "a finite number >= 0"
+        raise ValueError(f"{name}: must be {what} [innovation standard deviations], got {value!r}")
+    return g
+
+
+def check_fdi_samples(value: object, name: str, *, minimum: int) -> int:
+    """A sensor-FDI run length [samples]: an integer >= ``minimum``."""
+    ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool) or (isinstance(value, float) and value.is_integer())
+    if not ok or int(value) < minimum or int(value) > 10**9:  # type: ignore[arg-type]
+        raise ValueError(f"{name}: must be a whole number of samples >= {minimum}, got {value!r}")
+    return int(value)  # type: ignore[arg-type]
 
 
 def check_range_margin(value: object) -> float:

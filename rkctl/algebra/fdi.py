@@ -1,0 +1,176 @@
+"""Sensor fault detection, isolation and accommodation (FDI) on scalars, per measurement channel.
+
+Written once on :class:`~rkctl.algebra.ops.Ops` scalars, like the EKF algebra:
+:class:`rkctl.estimation.SensorMonitor` traces it into straight-line Python,
+``codegen/fused_trace.py`` into the fused C step (and so the embedded library).
+Nothing here is plant-specific: it sees the measurements, the EKF's predicted
+measurements and the prior innovation variances.
+
+It runs between the EKF prediction and the update of each sample, on the
+*prior* innovation of channel i (before any channel's correction)::
+
+    ν_i = z_i − b̂_i − h_i(x⁻),     s_i = h_iᵀ P⁻ h_i + R_i,     e_i = ν_i / √s_i
+
+- **Detection** — a two-sided CUSUM on e_i (Page 1954): g⁺ ← max(0, g⁺ + e − k),
+  g⁻ ← max(0, g⁻ − e − k), alarm when max(g⁺, g⁻) > h. k is the reference
+  value (half the smallest shift worth detecting) and h the threshold, both in
+  innovation standard deviations.
+- **Isolation** — *dropout*: ``dropout`` consecutive missing (non-finite)
+  values; *stuck*: ``flat`` consecutive samples with a bit-for-bit unchanged
+  reading (a live sensor with any noise never repeats itself); *bias*: a CUSUM
+  alarm on a reading that is neither.
+- **Accommodation** — a stuck or dropped-out channel is excluded from the EKF
+  update until it has read ``recover`` consecutive changing values that agree
+  with the model (CUSUM quiet); on a bias alarm the channel is excluded while
+  its offset b̂_i is estimated as the mean prior residual z_i − h_i(x⁻) over
+  ``bias_samples`` samples (a separate-bias, two-stage estimate: the other
+  channels and the model carry the state meanwhile); then it is used again as
+  z_i − b̂_i. A new alarm on the corrected channel re-estimates b̂_i; an offset
+  within the detectable shift 2k√s_i is no fault and clears it.
+
+Per channel the memory holds :data:`MEMORY` (floats, so it is a plain vector
+in C); the state codes are :data:`STATES`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from rkctl.algebra.ops import Ops
+
+__all__ = ["STATES", "MEMORY", "SETTINGS", "HEALTHY", "BIAS", "STUCK", "DROPOUT", "initial_memory", "monitor_step"]
+
+Scalar = Any
+
+#: Channel state codes (index = code).
+STATES = ("healthy", "bias", "stuck", "dropout")
+HEALTHY, BIAS, STUCK, DROPOUT = 0, 1, 2, 3
+
+#: Memory entries per channel, in order.
+MEMORY = ("state", "g_pos", "g_neg", "flat", "z_last", "missing", "bias", "count", "acc", "ok")
+
+#: The settings block, in order: CUSUM reference k [σ], threshold h [σ] (inf: no
+#: CUSUM), flat run for stuck [samples] (0: off), missing run for dropout
+#: [samples], samples to estimate an offset, good samples to clear a fault.
+SETTINGS = ("k", "h", "flat", "dropout", "bias_samples", "recover")
+
+_M = len(MEMORY)
+
+
+def initial_memory(nm: int) -> list[float]:
+    """Memory of ``nm`` healthy channels with no history."""
+    return [0.0] * (_M * nm)
+
+
+def _is(state: Scalar, code: int) -> Scalar:
+    """1 when ``state`` holds ``code`` (codes are small integers stored as floats)."""
+    return (state >= code - 0.5) * (state <= code + 0.5)
+
+
+def monitor_step(
+    ops: Ops,
+    memory: Sequence[Scalar],
+    z: Sequence[Scalar],
+    m_pred: Sequence[Scalar],
+    H_cm: Sequence[Scalar],
+    P: Sequence[Scalar],
+    R: Sequence[Scalar],
+    settings: Sequence[Scalar],
+    n: int,
+    nm: int,
+) -> tuple[list[Scalar], list[Scalar], list[Scalar]]:
+    """One sample of FDI for every channel: the measurements and mask the EKF update is to use.
+
+    Parameters
+    ----------
+    ops : Ops
+        Scalar back end.
+    memory : sequence (len(MEMORY)·nm,)
+        The channels' memory after the last sample (:func:`initial_memory` at the start).
+    z : sequence (nm,)
+        Measurements y[n] [measurement units]; non-finite = missing.
+    m_pred : sequence (nm,)
+        Predicted measurements h(x⁻) [measurement units].
+    H_cm : sequence (nm·n,)
+        H = ∂h/∂x at x⁻, column-major [measurement unit / state unit].
+    P : sequence (n·n,)
+        Prior covariance P⁻ [state unit²].
+    R : sequence (nm,)
+        Measurement noise variances [measurement unit²].
+    settings : sequence (6,)
+        The values of :data:`SETTINGS`.
+    n, nm : int
+        Numbers of states and measurements.
+
+    Returns
+    -------
+    z_used : list (nm,)
+        z_i − b̂_i where an offset is being corrected, else z_i [measurement units].
+    mask : list (nm,)
+        1 to use the channel in the update, 0 to exclude it.
+    memory : list
+        The new memory (its ``state`` entries: :data:`STATES` codes).
+    """
+    k, h, n_flat, n_drop, n_bias, n_rec = settings
+    z_used, mask, out = [], [], []
+    for i in range(nm):
+        st, gp, gn, flat, z_last, miss, b, cnt, acc, ok = memory[_M * i: _M * (i + 1)]
+        hv = [H_cm[j * nm + i] for j in range(n)]
+        s = R[i]
+        for r in range(n):
+            pr = P[r * n] * hv[0]
+            for c in range(1, n):
+                pr = pr + P[r * n + c] * hv[c]
+            s = s + hv[r] * pr
+        sd = ops.sqrt(s)
+        fin = ops.is_finite(z[i])
+        zs = ops.if_else(fin, z[i], m_pred[i])
+        raw = zs - m_pred[i]  # prior residual [measurement unit]
+        in_bias = _is(st, BIAS)
+        corrected = in_bias * (cnt >= n_bias)  # an estimated offset is being corrected
+        e = (raw - ops.if_else(corrected, b, 0.0)) / sd
+        gp1 = ops.if_else(fin, ops.fmax(0.0, gp + e - k), gp)
+        gn1 = ops.if_else(fin, ops.fmax(0.0, gn - e - k), gn)
+        alarm = ops.fmax(gp1, gn1) > h
+        same = fin * (z[i] <= z_last) * (z[i] >= z_last)
+        flat1 = ops.if_else(same, flat + 1.0, 0.0)
+        zl1 = ops.if_else(fin, z[i], z_last)
+        miss1 = ops.if_else(fin, 0.0, miss + 1.0)
+        stuck_now = (n_flat > 0.5) * (flat1 >= n_flat)
+        drop_now = miss1 >= n_drop
+        healthy = _is(st, HEALTHY)
+        lost = _is(st, STUCK) + _is(st, DROPOUT)  # excluded until it reads well again
+
+        # recovery of a stuck or dropped-out channel: changing, finite, CUSUM quiet
+        good = fin * (flat1 < 0.5) * (alarm < 0.5)
+        ok1 = ops.if_else(good, ok + 1.0, 0.0)
+        recovered = lost * (ok1 >= n_rec)
+
+        # bias: estimate (excluded) -> correct; an alarm while correcting re-estimates
+        estimating = in_bias * (1 - corrected)
+        restart = corrected * alarm
+        acc1 = ops.if_else(estimating * fin, acc + raw, ops.if_else(restart, 0.0, acc))
+        cnt1 = ops.if_else(estimating * fin, cnt + 1.0, ops.if_else(restart, 0.0, cnt))
+        done = estimating * (cnt1 >= n_bias)
+        b1 = ops.if_else(done, acc1 / ops.fmax(n_bias, 1.0), b)
+        cleared = done * (b1 * b1 <= 4.0 * k * k * s)  # within the detectable shift: no fault
+
+        new_bias = healthy * alarm
+        st1 = ops.if_else(drop_now, float(DROPOUT), ops.if_else(stuck_now, float(STUCK), ops.if_else(
+            new_bias, float(BIAS), ops.if_else(recovered + cleared, float(HEALTHY), st))))
+        now_healthy = _is(st1, HEALTHY)
+        now_bias = _is(st1, BIAS)
+        entered = (st1 < st - 0.5) + (st1 > st + 0.5)  # a new state: counters start again
+        reset_g = entered + alarm * (1 - healthy) + (1 - good) * lost
+        gp2 = ops.if_else(reset_g, 0.0, gp1)
+        gn2 = ops.if_else(reset_g, 0.0, gn1)
+        fresh_bias = new_bias * now_bias  # the alarm sample is the first of the estimate
+        acc2 = ops.if_else(fresh_bias, raw, ops.if_else(now_bias, acc1, 0.0))
+        cnt2 = ops.if_else(fresh_bias, 1.0 * fin, ops.if_else(now_bias, cnt1, 0.0))
+        b2 = ops.if_else(now_bias, b1, 0.0)
+        ok2 = ops.if_else(entered, 0.0, ok1)
+        use = now_healthy + now_bias * (cnt2 >= n_bias)
+        z_used.append(z[i] - ops.if_else(now_bias * (cnt2 >= n_bias), b2, 0.0))
+        mask.append(ops.if_else(use, 1.0, 0.0))
+        out += [st1, gp2, gn2, flat1, zl1, miss1, b2, cnt2, acc2, ok2]
+    return z_used, mask, out

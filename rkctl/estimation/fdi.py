@@ -1,0 +1,164 @@
+"""SensorMonitor: sensor fault detection, isolation and accommodation in front of the RK-EKF update.
+
+Per measurement channel, a CUSUM on the EKF's normalised prior innovation
+detects; a flat reading (stuck), a run of missing values (dropout) or neither
+(bias) isolates; excluding the channel, or correcting it by an estimated
+offset, accommodates (:mod:`rkctl.algebra.fdi`, the one source traced here and
+into the fused C step). Generic: it needs no model of any particular plant.
+
+::
+
+    pred = ekf.predict(u, θ̂)
+    z, mask = monitor.step(m, pred.m_pred, pred.H, ekf.covariance)   # prior P⁻
+    x̂ = ekf.update(z, mask)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+from rkctl.algebra.fdi import MEMORY, SETTINGS, STATES, initial_memory, monitor_step
+from rkctl.algebra.trace import Tracer, compile_traced
+from rkctl.model.kernels import Kernels
+from rkctl.settings import Tuning
+
+__all__ = ["SensorMonitor", "ChannelHealth", "channel_health", "state_codes"]
+
+_M = len(MEMORY)
+
+
+@dataclass(frozen=True)
+class ChannelHealth:
+    """What the monitor concluded about one channel after the last sample.
+
+    Attributes
+    ----------
+    state : str
+        One of :data:`rkctl.algebra.fdi.STATES`: ``healthy``, ``bias``, ``stuck``, ``dropout``.
+    used : bool
+        The EKF update used the channel.
+    bias : float
+        Estimated offset being corrected (0 unless ``state == "bias"``) [measurement unit].
+    """
+
+    state: str
+    used: bool
+    bias: float
+
+
+class SensorMonitor:
+    """Per-channel FDI between the EKF prediction and update (filterpy-style public state).
+
+    Parameters
+    ----------
+    kernels : Kernels
+        Loaded kernels of the controller model.
+    tuning : Tuning
+        Settings: ``R`` [measurement unit²] and the ``fdi_*`` thresholds
+        (``fdi_k``, ``fdi_h`` [innovation standard deviations], ``fdi_flat``,
+        ``fdi_dropout``, ``fdi_bias_samples``, ``fdi_recover`` [samples]).
+
+    Attributes
+    ----------
+    memory : list of float
+        Per channel the entries of :data:`rkctl.algebra.fdi.MEMORY` (read-only copy).
+    states : tuple of str
+        Each channel's state.
+    """
+
+    def __init__(self, kernels: Kernels, tuning: Tuning):
+        if not isinstance(tuning, Tuning):
+            raise ValueError(f"tuning: expected an rkctl.settings.Tuning, got {type(tuning).__name__}")
+        self.kernels = kernels
+        self.settings = tuning.fdi_settings
+        self._R = list(tuning.R)
+        self._mem = initial_memory(kernels.nm)
+        self._fn = self._compile()
+
+    def _compile(self) -> Callable[..., list[float]]:
+        k = self.kernels
+        nx, nm = k.nx, k.nm
+        const = k.constants("ekf_predict")
+        o3 = nx + nx * nx + nx * k.ntheta + nm
+        h_idx = range(o3, o3 + nm * nx)
+        self._H_const = [const[i] for i in h_idx] if all(i in const for i in h_idx) else None
+        R, settings, H_const = self._R, self.settings, self._H_const
+
+        def build(tr: Tracer, mem: list, z: list, m_pred: list, H: list, P: list) -> list:
+            zu, mask, mem1 = monitor_step(tr.ops, mem, z, m_pred, H_const or H, P, R, settings, nx, nm)
+            return [*zu, *mask, *mem1]
+
+        sizes = [_M * nm, nm, nm, 0 if H_const else nm * nx, nx * nx]
+        return compile_traced(build, sizes, name=f"{k.model}_sensor_monitor")
+
+    @classmethod
+    def from_tuning(cls, kernels: Kernels, tuning: Tuning) -> "SensorMonitor":
+        """The monitor with the settings of ``tuning``."""
+        return cls(kernels, tuning)
+
+    def step(self, z: Sequence[float], m_pred: Sequence[float], H: Sequence[float], P: Sequence[float]) -> tuple[list[float], list[float]]:
+        """Judge the measurements of one sample; returns (z_used, mask) for :meth:`RKEKF.update`.
+
+        Parameters
+        ----------
+        z : sequence (nm,)
+            Measurements y[n] [measurement units]; NaN marks a missing value.
+        m_pred : sequence (nm,)
+            Predicted measurements h(x⁻) [measurement units].
+        H : sequence (nm·nx,)
+            ∂h/∂x at x⁻, column-major [measurement unit / state unit].
+        P : sequence (nx·nx,)
+            Prior covariance P⁻ [state unit²].
+        """
+        nm = self.kernels.nm
+        if len(z) != nm:
+            raise ValueError(f"z: expected {nm} measurements [measurement units], got {len(z)}")
+        out = self._fn(*self._mem, *z, *m_pred, *(() if self._H_const else H), *P)
+        self._mem = out[2 * nm:]
+        return out[:nm], out[nm: 2 * nm]
+
+    @property
+    def memory(self) -> list[float]:
+        """The channels' memory (entries of :data:`rkctl.algebra.fdi.MEMORY` per channel), a copy."""
+        return list(self._mem)
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """Each channel's state after the last sample (``healthy``, ``bias``, ``stuck``, ``dropout``)."""
+        return tuple(STATES[int(round(self._mem[_M * i]))] for i in range(self.kernels.nm))
+
+    @property
+    def health(self) -> tuple[ChannelHealth, ...]:
+        """Per channel: state, whether the update used it, and the offset corrected [measurement unit]."""
+        return channel_health(self._mem, int(self.settings[SETTINGS.index("bias_samples")]), self.kernels.nm)
+
+
+def channel_health(memory: Sequence[float], bias_samples: int, nm: int) -> tuple[ChannelHealth, ...]:
+    """:class:`ChannelHealth` per channel from a monitor memory (object mode or the fused step's ``fdi_mem``).
+
+    Parameters
+    ----------
+    memory : sequence
+        The monitor memory (:data:`rkctl.algebra.fdi.MEMORY` per channel).
+    bias_samples : int
+        ``fdi_bias_samples`` [samples]: a bias channel is used (corrected) once its offset has that many samples.
+    nm : int
+        Number of measurement channels.
+    """
+    out = []
+    ib, ic = MEMORY.index("bias"), MEMORY.index("count")
+    for i in range(nm):
+        st = STATES[int(round(memory[_M * i]))]
+        corrected = st == "bias" and memory[_M * i + ic] >= bias_samples
+        used = st == "healthy" or corrected
+        b = memory[_M * i + ib]
+        out.append(ChannelHealth(st, used, float(b) if corrected and math.isfinite(b) else 0.0))
+    return tuple(out)
+
+
+def state_codes(memory: Sequence[float], nm: int) -> list[int]:
+    """The state code of each channel in a monitor memory."""
+    return [int(round(memory[_M * i])) for i in range(nm)]
+
