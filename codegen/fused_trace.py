@@ -53,7 +53,7 @@ from rkctl.algebra.linalg import is_identity
 from rkctl.algebra.kalman import predict_covariance, update_sequential
 from rkctl.algebra.parameter import estimator_update
 from rkctl.algebra.narma import narma_candidate
-from rkctl.algebra.fdi import MEMORY as FDI_MEMORY, SETTINGS as FDI_SETTINGS, STATES as FDI_STATES, monitor_step
+from rkctl.algebra.fdi import GLOBAL as FDI_GLOBAL, MEMORY as FDI_MEMORY, SETTINGS as FDI_SETTINGS, STATES as FDI_STATES, memory_size as fdi_memory_size, monitor_step
 
 from .kernel_specs import Kernel, ModelSymbols, Port, _ratio, _unit
 from rkctl.plant import Plant
@@ -174,8 +174,9 @@ def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], co
         Port("r", K * ny, 1, uy, f"reference preview r[n+1..n+K] (K = {K}), k-major"),
         Port("p", sum(b.size for b in layout), 1, "mixed", "settings vector (layout: manifest controller.params)"),
         Port("first", 1, 1, "-", "1 at the first sample (initial estimate, no EKF/estimator step), else 0"),
-        Port("fdi_prev", len(FDI_MEMORY) * nm, 1, "mixed",
-             "sensor FDI memory after the last sample (zeros at the start); per channel: " + ", ".join(FDI_MEMORY)),
+        Port("fdi_prev", fdi_memory_size(nm), 1, "mixed",
+             "sensor FDI memory after the last sample (zeros at the start); per channel: " + ", ".join(FDI_MEMORY)
+             + "; then " + ", ".join(FDI_GLOBAL)),
     ]
     outs = [
         Port("x_hat", nx, 1, ux, "x_hat[n] after the EKF update"),
@@ -185,7 +186,7 @@ def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], co
         Port("ustar", nu, 1, uu, "where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)"),
         Port("du", nu, 1, uu, "total Gauss-Newton correction (eq. 41)"),
         Port("status", 2 + 3 * nm + nth, 1, "-", "0/1 flags: " + ", ".join(status_layout(plant, theta))),
-        Port("fdi_mem", len(FDI_MEMORY) * nm, 1, "mixed",
+        Port("fdi_mem", fdi_memory_size(nm), 1, "mixed",
              "sensor FDI memory; per channel its state code first (" + ", ".join(f"{i} {n}" for i, n in enumerate(FDI_STATES)) + ")"),
     ]
     with exact_sx():

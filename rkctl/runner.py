@@ -17,7 +17,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from rkctl.algebra.fdi import STATES
 from rkctl.control.registry import spec
+from rkctl.estimation.fdi import sensor_events
 from rkctl.loop import ClosedLoop
 from rkctl.metrics import IndexScales, index_scales, output_metrics, performance_index, task_share, timing_stats, tracking_after_steps
 from rkctl.model.kernels import Kernels
@@ -184,6 +186,7 @@ def run_closed_loop(
         "xhat": np.empty((N, nx)), "x": np.empty((N, nx)), "theta_hat": np.empty((N, nth)), "theta_true": np.empty((N, nth)),
         "t_ctrl_us": np.empty(N), "accepted": np.empty((N, nm), bool), "saturated": np.empty((N, nu), bool),
         "ill_conditioned": np.empty(N, bool), "fallback": np.empty(N, bool), "truth": np.empty(N, bool),
+        "sensor_state": np.empty((N, nm)), "sensor_bias": np.empty((N, nm)),
     }
     done = 0
     try:
@@ -317,6 +320,9 @@ def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str,
         rec["t_ctrl_us"][n] = t_ctrl
         rec["accepted"][n] = upd.accepted if upd else [True] * nm
         rec["saturated"][n], rec["ill_conditioned"][n], rec["fallback"][n] = cs.saturated, cs.ill_conditioned, cs.fallback
+        health = loop.sensor_health
+        rec["sensor_state"][n] = [STATES.index(h.state) for h in health]
+        rec["sensor_bias"][n] = [h.bias for h in health]
         rec["_done"] = n + 1
         applied = plant.write(u)
         if applied is not None:  # the plant applied another command (a rig's watchdog fallback): record it, predict with it
@@ -375,6 +381,8 @@ def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Tunin
         "ill_conditioned_samples": int(rec["ill_conditioned"].sum()),
         "fallback_samples": int(rec["fallback"].sum()),
         "rejected_measurements": int((~rec["accepted"]).sum()),
+        # sensor FDI (issue 14): every episode with its channel, kind, detection and clearing times [s]
+        "sensor_faults": sensor_events(rec["t"], rec["sensor_state"], [s.name for s in k.measurements]),
         "model": k.model,
         "controller": config.controller,
         "case": config.case,

@@ -28,7 +28,7 @@ from rkctl.model.setting_checks import (
 )
 from rkctl.model.manifest import Manifest, ParameterInfo, SignalInfo
 
-__all__ = ["TUNING_DEFAULTS", "RANGE_MARGIN", "MAX_ITERATIONS", "TUNING_KEYS", "ModelSignals", "Tuning"]
+__all__ = ["TUNING_DEFAULTS", "FDI_OFF", "RANGE_MARGIN", "MAX_ITERATIONS", "TUNING_KEYS", "ModelSignals", "Tuning"]
 
 #: horizon K [samples], Gauss-Newton iterations, NARMA-L2 Taylor point, EKF innovation
 #: gate [standard deviations] (None: off), estimator observability threshold, step size
@@ -39,6 +39,10 @@ TUNING_DEFAULTS: Mapping[str, Any] = MappingProxyType(
      # stuck / dropout runs, offset estimate and recovery lengths [samples]
      "fdi_k": 1.0, "fdi_h": 40.0, "fdi_flat": 10, "fdi_dropout": 3, "fdi_bias_samples": 30, "fdi_recover": 30}
 )
+
+#: Tuning overrides that turn the sensor FDI off (no CUSUM, no stuck or dropout isolation):
+#: the loop then behaves as before issue 14 (the "before" rows of docs/faults.md).
+FDI_OFF: Mapping[str, Any] = MappingProxyType({"fdi_h": math.inf, "fdi_flat": 0, "fdi_dropout": 10**9})
 
 #: Plausible range of a measurement or state: its declared bounds widened by this
 #: fraction of their span on each side [-].

@@ -27,9 +27,16 @@ It runs between the EKF prediction and the update of each sample, on the
   channels and the model carry the state meanwhile); then it is used again as
   z_i − b̂_i. A new alarm on the corrected channel re-estimates b̂_i; an offset
   within the detectable shift 2k√s_i is no fault and clears it.
+- **Model mismatch is not a sensor fault** — a process fault (a leak, a
+  clogged pipe, a weak pump) upsets one channel, then the others. An alarm
+  while another channel alarms or is being treated for an offset sets the
+  monitor's ``mismatch`` flag: offsets are dismissed (the channels are used
+  as measured) and no new offset is isolated until no channel has alarmed for
+  10·``recover`` samples. Stuck and dropout isolation stay on: they do not
+  rest on the model.
 
-Per channel the memory holds :data:`MEMORY` (floats, so it is a plain vector
-in C); the state codes are :data:`STATES`.
+Per channel the memory holds :data:`MEMORY`, then once :data:`GLOBAL` (floats,
+so it is a plain vector in C, :func:`memory_size`); the state codes are :data:`STATES`.
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ from typing import Any, Sequence
 
 from rkctl.algebra.ops import Ops
 
-__all__ = ["STATES", "MEMORY", "SETTINGS", "HEALTHY", "BIAS", "STUCK", "DROPOUT", "initial_memory", "monitor_step"]
+__all__ = ["STATES", "MEMORY", "GLOBAL", "SETTINGS", "memory_size", "HEALTHY", "BIAS", "STUCK", "DROPOUT", "initial_memory", "monitor_step"]
 
 Scalar = Any
 
@@ -57,9 +64,18 @@ SETTINGS = ("k", "h", "flat", "dropout", "bias_samples", "recover")
 _M = len(MEMORY)
 
 
+#: Memory entries shared by the channels, after theirs: model mismatch flag, samples without any alarm.
+GLOBAL = ("mismatch", "quiet")
+
+
+def memory_size(nm: int) -> int:
+    """Length of the monitor memory for ``nm`` channels."""
+    return _M * nm + len(GLOBAL)
+
+
 def initial_memory(nm: int) -> list[float]:
-    """Memory of ``nm`` healthy channels with no history."""
-    return [0.0] * (_M * nm)
+    """Memory of ``nm`` healthy channels with no history, no model mismatch."""
+    return [0.0] * memory_size(nm)
 
 
 def _is(state: Scalar, code: int) -> Scalar:
@@ -85,8 +101,8 @@ def monitor_step(
     ----------
     ops : Ops
         Scalar back end.
-    memory : sequence (len(MEMORY)·nm,)
-        The channels' memory after the last sample (:func:`initial_memory` at the start).
+    memory : sequence (memory_size(nm),)
+        The monitor's memory after the last sample (:func:`initial_memory` at the start).
     z : sequence (nm,)
         Measurements y[n] [measurement units]; non-finite = missing.
     m_pred : sequence (nm,)
@@ -112,8 +128,9 @@ def monitor_step(
         The new memory (its ``state`` entries: :data:`STATES` codes).
     """
     k, h, n_flat, n_drop, n_bias, n_rec = settings
-    z_used, mask, out = [], [], []
-    for i in range(nm):
+    mismatch, quiet = memory[_M * nm], memory[_M * nm + 1]
+    ch = []
+    for i in range(nm):  # pass 1: each channel's statistics and evidence
         st, gp, gn, flat, z_last, miss, b, cnt, acc, ok = memory[_M * i: _M * (i + 1)]
         hv = [H_cm[j * nm + i] for j in range(n)]
         s = R[i]
@@ -132,6 +149,20 @@ def monitor_step(
         gp1 = ops.if_else(fin, ops.fmax(0.0, gp + e - k), gp)
         gn1 = ops.if_else(fin, ops.fmax(0.0, gn - e - k), gn)
         alarm = ops.fmax(gp1, gn1) > h
+        ch.append((st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm))
+
+    # model mismatch, not a sensor: an alarm while another channel alarms or is being treated for an offset
+    # (a process fault, e.g. a leak, upsets several channels in turn; a sensor fault only its own)
+    n_alarm = sum((c[15] for c in ch), 0.0)
+    n_treated = sum((c[11] for c in ch), 0.0)
+    conflict = sum((c[15] * ((n_treated - c[11]) + (n_alarm - c[15])) for c in ch), 0.0) > 0.5
+    quiet1 = ops.if_else(n_alarm > 0.5, 0.0, quiet + 1.0)
+    mismatch1 = ops.if_else(conflict, 1.0, ops.if_else(quiet1 >= 10.0 * n_rec, 0.0, mismatch))
+    sensor_ok = mismatch1 < 0.5  # offsets are isolated only while the model agrees with the other channels
+
+    z_used, mask, out = [], [], []
+    for i in range(nm):  # pass 2: each channel's state
+        st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm = ch[i]
         same = fin * (z[i] <= z_last) * (z[i] >= z_last)
         flat1 = ops.if_else(same, flat + 1.0, 0.0)
         zl1 = ops.if_else(fin, z[i], z_last)
@@ -154,14 +185,15 @@ def monitor_step(
         done = estimating * (cnt1 >= n_bias)
         b1 = ops.if_else(done, acc1 / ops.fmax(n_bias, 1.0), b)
         cleared = done * (b1 * b1 <= 4.0 * k * k * s)  # within the detectable shift: no fault
+        dismissed = in_bias * (1 - sensor_ok)  # it was the model, not this sensor
 
-        new_bias = healthy * alarm
+        new_bias = healthy * alarm * sensor_ok
         st1 = ops.if_else(drop_now, float(DROPOUT), ops.if_else(stuck_now, float(STUCK), ops.if_else(
-            new_bias, float(BIAS), ops.if_else(recovered + cleared, float(HEALTHY), st))))
+            new_bias, float(BIAS), ops.if_else(recovered + cleared + dismissed, float(HEALTHY), st))))
         now_healthy = _is(st1, HEALTHY)
         now_bias = _is(st1, BIAS)
         entered = (st1 < st - 0.5) + (st1 > st + 0.5)  # a new state: counters start again
-        reset_g = entered + alarm * (1 - healthy) + (1 - good) * lost
+        reset_g = entered + alarm * (1 - healthy) + (1 - good) * lost + alarm * (1 - sensor_ok)
         gp2 = ops.if_else(reset_g, 0.0, gp1)
         gn2 = ops.if_else(reset_g, 0.0, gn1)
         fresh_bias = new_bias * now_bias  # the alarm sample is the first of the estimate
@@ -173,4 +205,5 @@ def monitor_step(
         z_used.append(z[i] - ops.if_else(now_bias * (cnt2 >= n_bias), b2, 0.0))
         mask.append(ops.if_else(use, 1.0, 0.0))
         out += [st1, gp2, gn2, flat1, zl1, miss1, b2, cnt2, acc2, ok2]
+    out += [mismatch1, quiet1]
     return z_used, mask, out

@@ -19,12 +19,12 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-from rkctl.algebra.fdi import MEMORY, SETTINGS, STATES, initial_memory, monitor_step
+from rkctl.algebra.fdi import MEMORY, SETTINGS, STATES, initial_memory, memory_size, monitor_step
 from rkctl.algebra.trace import Tracer, compile_traced
 from rkctl.model.kernels import Kernels
 from rkctl.settings import Tuning
 
-__all__ = ["SensorMonitor", "ChannelHealth", "channel_health", "state_codes"]
+__all__ = ["SensorMonitor", "ChannelHealth", "channel_health", "state_codes", "sensor_events", "REASONS"]
 
 _M = len(MEMORY)
 
@@ -90,7 +90,7 @@ class SensorMonitor:
             zu, mask, mem1 = monitor_step(tr.ops, mem, z, m_pred, H_const or H, P, R, settings, nx, nm)
             return [*zu, *mask, *mem1]
 
-        sizes = [_M * nm, nm, nm, 0 if H_const else nm * nx, nx * nx]
+        sizes = [memory_size(nm), nm, nm, 0 if H_const else nm * nx, nx * nx]
         return compile_traced(build, sizes, name=f"{k.model}_sensor_monitor")
 
     @classmethod
@@ -130,6 +130,11 @@ class SensorMonitor:
         return tuple(STATES[int(round(self._mem[_M * i]))] for i in range(self.kernels.nm))
 
     @property
+    def mismatch(self) -> bool:
+        """True while the monitor blames the model, not a sensor, for its alarms (no offsets isolated)."""
+        return self._mem[_M * self.kernels.nm] > 0.5
+
+    @property
     def health(self) -> tuple[ChannelHealth, ...]:
         """Per channel: state, whether the update used it, and the offset corrected [measurement unit]."""
         return channel_health(self._mem, int(self.settings[SETTINGS.index("bias_samples")]), self.kernels.nm)
@@ -162,3 +167,50 @@ def state_codes(memory: Sequence[float], nm: int) -> list[int]:
     """The state code of each channel in a monitor memory."""
     return [int(round(memory[_M * i])) for i in range(nm)]
 
+
+
+#: Why a state is entered, for the run's summary.
+REASONS = {
+    "bias": "CUSUM alarm on the normalised innovation (fdi_k, fdi_h): an offset, estimated and corrected",
+    "stuck": "reading unchanged for fdi_flat samples: excluded",
+    "dropout": "fdi_dropout consecutive missing values: excluded",
+}
+
+
+def sensor_events(t: Sequence[float], codes: Any, names: Sequence[str]) -> list[dict[str, Any]]:
+    """The sensor-fault episodes of a run, from its per-sample FDI state codes.
+
+    Parameters
+    ----------
+    t : sequence (N,)
+        Sample times [s].
+    codes : array_like (N, nm)
+        State code per sample and channel (:data:`rkctl.algebra.fdi.STATES`).
+    names : sequence of str
+        Measurement channel names.
+
+    Returns
+    -------
+    list of dict
+        One per episode (a channel leaving ``healthy`` until it is healthy
+        again): ``channel``, ``state`` (the first isolated kind), ``states``
+        (every kind in it, in order), ``detected_s`` and ``cleared_s`` [s]
+        (None: not cleared by the end), ``reason``.
+    """
+    out: list[dict[str, Any]] = []
+    n = len(t)
+    for i, name in enumerate(names):
+        col = [int(round(float(codes[j][i]))) for j in range(n)]
+        j = 0
+        while j < n:
+            if col[j] == 0:
+                j += 1
+                continue
+            start, kinds = j, []
+            while j < n and col[j] != 0:
+                if not kinds or kinds[-1] != STATES[col[j]]:
+                    kinds.append(STATES[col[j]])
+                j += 1
+            out.append({"channel": name, "state": kinds[0], "states": kinds, "detected_s": float(t[start]),
+                        "cleared_s": float(t[j]) if j < n else None, "reason": REASONS[kinds[0]]})
+    return sorted(out, key=lambda e: (e["detected_s"], e["channel"]))

@@ -42,6 +42,7 @@ from rkctl.sim.faults import KINDS, Fault, declared_faults
 from rkctl.model.kernels import Kernels
 from rkctl.metrics import performance_index
 from rkctl.model.store import load
+from rkctl.settings import FDI_OFF
 from rkctl.runner import RunConfig, RunResult, run_closed_loop, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.studies.results import error_scale
@@ -107,10 +108,12 @@ class FaultRun:
     J_theta: float
     response: dict[str, Any]
     theta: str = ""  #: "" for the model's own θ, else the extended θ names
+    fdi: bool = True  #: False: the same run with the sensor FDI off (:data:`rkctl.settings.FDI_OFF`)
 
     @property
     def label(self) -> str:
-        return self.fault.name if self.fault else "none (baseline)"
+        name = self.fault.name if self.fault else "none (baseline)"
+        return name if self.fdi else f"{name}, FDI off"
 
 
 def _measure(res: RunResult, fault: Fault | None, t_fault: float, n_theta: int | None = None, tol: float = TOL) -> tuple[float, float, dict[str, Any]]:
@@ -145,14 +148,31 @@ def run_fault_benchmark(
     onset = min((declared[n].time for n in names), default=0.0)
     runs = []
     for name in [None, *names]:
-        for ctrl in controllers:
-            if progress:
-                progress(f"{name or 'baseline'} / {ctrl}")
-            res = run_closed_loop(RunConfig(model=model, controller=ctrl, case=case, steps=steps, fault=name), kernels=k, cache_dir=cache_dir)
-            f = declared[name] if name else None
-            J, Jt, resp = _measure(res, f, f.time if f else onset, tol=tol)
-            runs.append(FaultRun(f, ctrl, res, J, Jt, resp))
+        f = declared[name] if name else None
+        # sensor faults also run with the sensor FDI off: the table shows both (issue 14)
+        for fdi in ((False, True) if f is not None and f.is_sensor_fault else (True,)):
+            for ctrl in controllers:
+                if progress:
+                    progress(f"{name or 'baseline'} / {ctrl}" + ("" if fdi else " / FDI off"))
+                cfg = RunConfig(model=model, controller=ctrl, case=case, steps=steps, fault=name, tuning={} if fdi else dict(FDI_OFF))
+                res = run_closed_loop(cfg, kernels=k, cache_dir=cache_dir)
+                J, Jt, resp = _measure(res, f, f.time if f else onset, tol=tol)
+                runs.append(FaultRun(f, ctrl, res, J, Jt, resp, fdi=fdi))
     return runs
+
+
+def _detections(fr: FaultRun) -> str:
+    """The sensor FDI's episodes of a run, relative to the fault onset: "m2 bias +0 s", or "-"."""
+    if not fr.fdi:
+        return "off"
+    t0 = fr.fault.time if fr.fault else 0.0
+    ev = fr.result.summary.get("sensor_faults") or []
+    if not ev:
+        return "none"
+    def one(e: dict[str, Any]) -> str:
+        end = "" if e["cleared_s"] is None else f", cleared +{e['cleared_s'] - t0:.0f} s"
+        return f"{e['channel']} {'/'.join(e['states'])} +{e['detected_s'] - t0:.0f} s{end}"
+    return "; ".join(one(e) for e in ev)
 
 
 def extended_theta_runs(
@@ -221,6 +241,7 @@ def fault_table(runs: Sequence[FaultRun], *, extended: bool = False, tol: float 
     head = ["fault", "kind", "controller"] + (["estimated θ"] if extended else [])
     head += ["J", "J_θ", f"max error [{unit}]", f"back within {f * tol:g} {unit}", f"final {th.name} estimate (true)",
              "final estimate of the faulted parameter (true)" if extended else "inputs at a bound [%]"]
+    head += [] if extended else ["sensor FDI (from onset)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for fr in runs:
         d = fr.result.data
@@ -236,6 +257,7 @@ def fault_table(runs: Sequence[FaultRun], *, extended: bool = False, tol: float 
         else:
             sat = 100 * d["saturated"].mean(axis=0)
             row.append(", ".join(f"{v:.0f}" for v in sat))
+            row.append(_detections(fr))
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines)
 
@@ -255,6 +277,7 @@ def _json_row(fr: FaultRun) -> dict[str, Any]:
         "J": fr.J, "J_theta": fr.J_theta, **fr.response,
         "theta_hat_end": d["theta_hat"][-1].tolist(), "theta_true_end": d["theta_true"][-1].tolist(),
         "saturated_fraction": d["saturated"].mean(axis=0).tolist(), "fallback_samples": int(d["fallback"].sum()),
+        "fdi": fr.fdi, "sensor_faults": fr.result.summary.get("sensor_faults", []),
     }
 
 

@@ -40,7 +40,9 @@ def trajectory_columns(result: RunResult) -> dict[str, tuple[np.ndarray, str, st
     the correction started (NARMA-L2's u*, GPC's u[n−1]) and ``du.<input>`` the
     correction δu; ``x.<state>`` the true state and ``xhat.<state>`` the EKF
     estimate; ``theta_true.<param>`` and ``theta_hat.<param>``; ``share.<input>``
-    the task share [%]; ``t_ctrl_us`` the controller step time [µs].
+    the task share [%]; ``sensor.<meas>`` the sensor FDI state code (0 healthy,
+    1 bias, 2 stuck, 3 dropout) and ``sensor_bias.<meas>`` the offset it
+    corrects; ``t_ctrl_us`` the controller step time [µs].
     """
     from rkctl.metrics import task_share
 
@@ -64,6 +66,8 @@ def trajectory_columns(result: RunResult) -> dict[str, tuple[np.ndarray, str, st
     group("theta_true", "theta_true", k.theta_info, "true value of")
     group("theta_hat", "theta_hat", k.theta_info, "estimate of")
     group("share", task_share(d["ustar"], d["du"]), k.inputs, "task share of u* in", "%")
+    group("sensor", "sensor_state", k.measurements, "sensor FDI state (0 healthy, 1 bias, 2 stuck, 3 dropout) of", "-")
+    group("sensor_bias", "sensor_bias", k.measurements, "offset corrected by the sensor FDI on")
     cols["t_ctrl_us"] = (d["t_ctrl_us"], "us", "controller step time")
     return cols
 
