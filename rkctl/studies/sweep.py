@@ -24,26 +24,18 @@ step times).
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
-import itertools
 import json
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-import numpy as np
-
 from rkctl.atomic import write_text
-from rkctl.control.registry import FUSED, spec as controller_spec
-from rkctl.model.manifest import Manifest
 from rkctl.model.store import load, load_manifest
-from rkctl.runner import RunConfig, run_closed_loop
-from rkctl.settings import Tuning
-from rkctl.sim.faults import declared_faults
-from rkctl.sim.scenario import scenario_from_manifest
+from rkctl.runner import run_closed_loop
+from rkctl.studies.sweep_grid import Point, SweepSpec, grid_points, plain, point_mode
 from rkctl.studies.sweep_table import sweep_row
 
 __all__ = ["Point", "SweepSpec", "SweepResult", "grid_points", "point_mode", "chunk_key", "run_chunk", "run_sweep", "INSTALL_HINT"]
@@ -51,83 +43,6 @@ __all__ = ["Point", "SweepSpec", "SweepResult", "grid_points", "point_mode", "ch
 #: What to install when Dask distributed is missing (one line).
 INSTALL_HINT = "Dask distributed is needed for --workers/--scheduler: pip install 'rkctl[sweep]' (or: pip install 'dask[distributed]')"
 _FORMAT = 1  #: version of the cached chunk format; part of every key
-
-
-@dataclass(frozen=True)
-class Point:
-    """One closed-loop run of a sweep.
-
-    Attributes
-    ----------
-    index : int
-        Position in the sweep (rows are sorted by it).
-    config : RunConfig
-        What to run (its ``mode`` is the one that runs: see :func:`point_mode`).
-    params : mapping
-        True-plant parameter overrides, constants [parameter units] (``run_closed_loop(plant_params=)``).
-    axes : mapping
-        The axis values of this point, as they appear in the table.
-    """
-
-    index: int
-    config: RunConfig
-    params: Mapping[str, float] = field(default_factory=dict)
-    axes: Mapping[str, Any] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Canonical, JSON-ready form (what the cache key hashes)."""
-        cfg = dataclasses.asdict(self.config)
-        cfg["tuning"] = {k: _plain(v) for k, v in sorted(dict(self.config.tuning).items())}
-        return {"index": self.index, "config": cfg, "params": {k: float(v) for k, v in sorted(self.params.items())},
-                "axes": {k: _plain(v) for k, v in self.axes.items()}}
-
-
-@dataclass(frozen=True)
-class SweepSpec:
-    """A grid over the axes of a sweep; every combination is one point.
-
-    Attributes
-    ----------
-    model : str
-        Generated model name or folder.
-    controllers, cases : tuple of str
-        Controllers (:mod:`rkctl.control.registry`) and cases of the scenario.
-    faults : tuple of (str or None)
-        Declared faults; None: no fault.
-    seeds : tuple of int
-        Measurement noise seeds.
-    lam_scales : tuple of float
-        Multiples of the resolved move penalty λ [-].
-    horizons, iterations : tuple of (int or None)
-        K [samples] and Gauss-Newton iterations; None: the plant's.
-    params : mapping
-        Parameter name -> fractions of its nominal value [-] in the true plant.
-    theta0_scales : tuple of float
-        Multiples of the initial parameter estimate θ0 [-].
-    steps : int or None
-        Samples per run (None: the scenario's).
-    mode : {"fused", "object"}
-        Preferred mode; ``fused`` falls back to ``object`` where no fused step exists.
-    tuning : mapping
-        Fixed overrides of every run (:data:`rkctl.settings.TUNING_KEYS`).
-    scenario : str or None
-        Declared scenario (None: the plant's first).
-    """
-
-    model: str = "tts"
-    controllers: tuple[str, ...] = ("narma-l2",)
-    cases: tuple[str, ...] = ("nominal",)
-    faults: tuple[str | None, ...] = (None,)
-    seeds: tuple[int, ...] = (0,)
-    lam_scales: tuple[float, ...] = (1.0,)
-    horizons: tuple[int | None, ...] = (None,)
-    iterations: tuple[int | None, ...] = (None,)
-    params: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
-    theta0_scales: tuple[float, ...] = (1.0,)
-    steps: int | None = None
-    mode: str = "fused"
-    tuning: Mapping[str, Any] = field(default_factory=dict)
-    scenario: str | None = None
 
 
 @dataclass
@@ -150,81 +65,6 @@ class SweepResult:
     chunks: int
     executed: int
     wall_s: float
-
-
-def point_mode(manifest: Manifest, controller: str, tuning: Tuning, preferred: str = "fused") -> str:
-    """``"fused"`` when ``preferred`` is and the model has a fused step generated for these settings, else ``"object"``.
-
-    Parameters
-    ----------
-    manifest : Manifest
-        The generated model.
-    controller : str
-        Controller name.
-    tuning : Tuning
-        The run's resolved settings (K, iterations, Taylor point are fixed in the fused C).
-    preferred : {"fused", "object"}
-        The mode asked for.
-    """
-    info = manifest.controller
-    if preferred != "fused" or info is None or FUSED.get(controller) not in info.functions:
-        return "object"
-    same = (tuning.horizon, tuning.iterations) == (info.horizon, info.iterations)
-    if controller == "narma-l2":
-        same = same and tuning.expand_about == info.expand_about
-    return "fused" if same else "object"
-
-
-def grid_points(spec: SweepSpec) -> list[Point]:
-    """Every combination of ``spec``'s axes, checked against the model before any run.
-
-    Parameters
-    ----------
-    spec : SweepSpec
-        The grid.
-
-    Raises
-    ------
-    ValueError
-        An unknown controller, case, fault or parameter, a fraction <= 0, or settings the model refuses.
-    """
-    man = load_manifest(spec.model)
-    sc = scenario_from_manifest(man, spec.scenario)
-    for c in spec.controllers:
-        controller_spec(c)
-    for c in spec.cases:
-        sc.case(c)
-    known = declared_faults(man)
-    bad = [f for f in spec.faults if f is not None and f not in known]
-    if bad:
-        raise ValueError(f"fault: unknown fault(s) {', '.join(bad)} for {man.model} (known: {', '.join(known) or 'none'})")
-    nominal = {p.name: p.value for p in man.parameters}
-    for name, fracs in spec.params.items():
-        if name not in nominal:
-            raise ValueError(f"param: {man.model} has no parameter {name!r} (known: {', '.join(nominal)})")
-        if not fracs or min(fracs) <= 0:
-            raise ValueError(f"param: fractions of {name} must be > 0, got {list(fracs)}")
-    if min(spec.lam_scales, default=0) <= 0 or min(spec.theta0_scales, default=0) <= 0:
-        raise ValueError("lam-scale, theta0: scales must be > 0")
-    pnames = list(spec.params)
-    axes = itertools.product(spec.controllers, spec.cases, spec.faults, spec.horizons, spec.iterations, spec.lam_scales,
-                             spec.theta0_scales, itertools.product(*(spec.params[n] for n in pnames)), spec.seeds)
-    points = []
-    for i, (ctrl, case, fault, K, it, ls, ts, fracs, seed) in enumerate(axes):
-        base = Tuning.resolve(man, sc.case(case).tuning, spec.tuning, names=("case tuning", "tuning"))
-        over = {**spec.tuning, "lam": [float(v) * ls for v in base.lam], "theta0": [float(v) * ts for v in base.theta0]}
-        if K is not None:
-            over["horizon"] = int(K)
-        if it is not None:
-            over["iterations"] = int(it)
-        st = Tuning.resolve(man, sc.case(case).tuning, over, names=("case tuning", "sweep"))
-        mode = point_mode(man, ctrl, st, spec.mode)
-        cfg = RunConfig(model=spec.model, controller=ctrl, case=case, scenario=spec.scenario, steps=spec.steps, seed=int(seed),
-                        tuning=over, fault=fault, mode=mode)
-        ax = {"controller": ctrl, "case": case, "fault": fault or "none", "seed": int(seed), "lam_scale": float(ls), "K": st.horizon,
-              "iterations": st.iterations, "theta0_scale": float(ts), **{f"param:{n}": float(f) for n, f in zip(pnames, fracs)}}
-        points.append(Point(i, cfg, {n: nominal[n] * float(f) for n, f in zip(pnames, fracs)}, ax))
-    return points
 
 
 def chunk_key(points: Sequence[Point], measure: Callable[..., dict[str, Any]], content_hash: str) -> tuple[str, str]:
@@ -265,7 +105,7 @@ def run_chunk(model: str, points: Sequence[Point], measure: Callable[..., dict[s
     for p in points:
         t0 = time.perf_counter()
         res = run_closed_loop(p.config, kernels=k, plant_params=dict(p.params) or None, cache_dir=cache_dir)
-        row = {"index": p.index, **p.axes, **{k_: _plain(v) for k_, v in measure(res).items()}, "mode": p.config.mode}
+        row = {"index": p.index, **p.axes, **{k_: plain(v) for k_, v in measure(res).items()}, "mode": p.config.mode}
         rows.append({**row, "wall_s": time.perf_counter() - t0})
     return rows
 
@@ -383,19 +223,6 @@ def _read_cached(cache: str | Path | None, key: str, text: str) -> list[dict[str
     if doc.get("config") != json.loads(text) or not isinstance(doc.get("rows"), list):
         return None
     return doc["rows"]
-
-
-def _plain(v: Any) -> Any:
-    """A JSON-ready copy of ``v`` (NumPy scalars and arrays to Python)."""
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, Mapping):
-        return {str(k): _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
 
 
 class _Bar:
