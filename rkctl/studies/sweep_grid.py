@@ -26,6 +26,8 @@ from rkctl.sim.scenario import scenario_from_manifest
 
 __all__ = ["Point", "SweepSpec", "grid_points", "point_mode", "plain"]
 
+_ANY_HORIZON = ("nmpc", "pi")  #: controllers whose K is not bounded by the kernels' kmax (rkctl.control.registry)
+
 
 @dataclass(frozen=True)
 class Point:
@@ -175,6 +177,9 @@ def grid_points(spec: SweepSpec) -> list[Point]:
         if it is not None:
             over["iterations"] = int(it)
         st = Tuning.resolve(man, sc.case(case).tuning, over, names=("case tuning", "sweep"))
+        if st.horizon > man.kmax and ctrl not in _ANY_HORIZON:  # checked here too, so that it fails before any run
+            raise ValueError(f"K: prediction horizon must be an integer in 1..{man.kmax} [samples] (the generated kernels of "
+                             f"'{man.model}'), got {st.horizon}")
         mode = point_mode(man, ctrl, st, spec.mode)
         cfg = RunConfig(model=spec.model, controller=ctrl, case=case, scenario=spec.scenario, steps=spec.steps, seed=int(seed),
                         tuning=over, fault=fault, mode=mode)

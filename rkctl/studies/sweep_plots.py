@@ -78,8 +78,7 @@ def _heat(ax: Any, rows: Rows, xkey: str, ykey: str) -> Any:
             js = _finite_j([r for r in rows if r[xkey] == xv and r[ykey] == yv])
             if js:
                 med[i, j] = float(np.median(js))
-    im = ax.imshow(np.ma.masked_invalid(med), origin="lower", aspect="auto", cmap="viridis")
-    im.cmap.set_bad("0.8")
+    im = ax.imshow(np.ma.masked_invalid(med), origin="lower", aspect="auto", cmap=plt.get_cmap("viridis").with_extremes(bad="0.8"))
     for i in range(len(ys)):
         for j in range(len(xs)):
             if np.isfinite(med[i, j]):
