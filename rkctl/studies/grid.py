@@ -27,9 +27,9 @@ from rkctl.algebra.correction import objective
 from rkctl.control.gpc import GPCController
 from rkctl.model.kernels import Kernels
 from rkctl.control.narma_l2 import NarmaL2Controller
-from rkctl.runner import RunConfig, RunResult, run_closed_loop
+from rkctl.runner import RunConfig, RunResult
 
-__all__ = ["GridConfig", "chattering", "settling_error_before_preview", "row_of", "run_grid", "gn_mechanism", "Mechanism", "summarize_mechanism"]
+__all__ = ["GridConfig", "chattering", "settling_error_before_preview", "row_of", "grid_row", "run_grid", "gn_mechanism", "Mechanism", "summarize_mechanism"]
 
 
 def chattering(u: np.ndarray, u_max: Sequence[float], start: int = 1) -> dict[str, float]:
@@ -103,21 +103,55 @@ class GridConfig:
     extra_tuning: Mapping[str, Any] = field(default_factory=dict)
 
 
-def run_grid(kernels: Kernels, cfg: GridConfig, progress: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
-    """Closed-loop runs over the grid; one :func:`row_of` per run, plus ``lam_factor``."""
+def grid_row(res: RunResult) -> dict[str, Any]:
+    """:func:`row_of`, the row function of the grid's sweep (importable by Dask workers).
+
+    Parameters
+    ----------
+    res : RunResult
+        A finished run.
+    """
+    return row_of(res)
+
+
+def run_grid(kernels: Kernels, cfg: GridConfig, progress: Callable[[str], None] | None = None, *, workers: int = 0,
+             scheduler: str | None = None) -> list[dict[str, Any]]:
+    """Closed-loop runs over the grid, on the sweep engine; one :func:`row_of` per run, plus ``lam_factor``.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        The model's loaded kernels (used by in-process runs; Dask workers load their own).
+    cfg : GridConfig
+        The grid.
+    progress : callable, optional
+        ``progress(line)`` after each run.
+    workers : int
+        0: in this process (default); N: a Dask LocalCluster of N processes (:func:`rkctl.studies.sweep.run_sweep`).
+    scheduler : str, optional
+        Address of an existing Dask scheduler.
+    """
+    from rkctl.studies.sweep import Point, run_sweep
+
     lam0 = np.asarray(kernels.manifest.tuning["lam"], float)
-    rows = []
+    points = []
     for case in cfg.cases:
         for ctrl in cfg.controllers:
             for K in cfg.horizons:
                 for lf in cfg.lam_factors:
                     for it in cfg.iterations:
                         tuning = {**cfg.extra_tuning, "horizon": K, "iterations": it, "lam": list(lam0 * lf)}
-                        res = run_closed_loop(RunConfig(model=kernels.model, controller=ctrl, case=case, steps=cfg.steps, seed=cfg.seed, tuning=tuning), kernels=kernels)
-                        rows.append({**row_of(res), "lam_factor": float(lf)})
-                        if progress:
-                            progress(f"{case} {ctrl} K={K} lam x{lf:g} it={it}: J={res.summary['J']:.4f}")
-    return rows
+                        rc = RunConfig(model=kernels.model, controller=ctrl, case=case, steps=cfg.steps, seed=cfg.seed, tuning=tuning)
+                        points.append(Point(len(points), rc, axes={"lam_factor": float(lf)}))
+
+    def report(rows: list[dict[str, Any]]) -> None:
+        for r in rows:
+            progress(f"{r['case']} {r['controller']} K={r['K']} lam x{r['lam_factor']:g} it={r['iterations']}: J={r['J']:.4f}")
+
+    res = run_sweep(points, workers=workers, scheduler=scheduler, chunk_size=1, measure=grid_row, progress=False,
+                    on_rows=report if progress else None, kernels=kernels)
+    skip = ("index", "lam_factor", "mode", "wall_s")
+    return [{**{k: v for k, v in r.items() if k not in skip}, "lam_factor": r["lam_factor"]} for r in res.rows]
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from rkctl.atomic import write_text
+from rkctl.model.kernels import Kernels
 from rkctl.model.store import load, load_manifest
 from rkctl.runner import run_closed_loop
 from rkctl.studies.sweep_grid import Point, SweepSpec, grid_points, plain, point_mode
@@ -86,7 +87,7 @@ def chunk_key(points: Sequence[Point], measure: Callable[..., dict[str, Any]], c
 
 
 def run_chunk(model: str, points: Sequence[Point], measure: Callable[..., dict[str, Any]] = sweep_row,
-              cache_dir: str | None = None) -> list[dict[str, Any]]:
+              cache_dir: str | None = None, kernels: Kernels | None = None) -> list[dict[str, Any]]:
     """Run the points of one chunk (in a worker or in-process); the kernels are loaded here.
 
     Parameters
@@ -99,8 +100,10 @@ def run_chunk(model: str, points: Sequence[Point], measure: Callable[..., dict[s
         ``measure(result) -> dict`` row of a :class:`rkctl.runner.RunResult`.
     cache_dir : str, optional
         Library cache root.
+    kernels : Kernels, optional
+        Already loaded kernels of ``model`` (in-process runs); loaded here if omitted.
     """
-    k = load(model, cache_dir=cache_dir)
+    k = kernels if kernels is not None else load(model, cache_dir=cache_dir)
     rows = []
     for p in points:
         t0 = time.perf_counter()
@@ -121,6 +124,7 @@ def run_sweep(
     progress: bool = True,
     on_rows: Callable[[list[dict[str, Any]]], None] | None = None,
     cache_dir: str | Path | None = None,
+    kernels: Kernels | None = None,
 ) -> SweepResult:
     """Run ``points`` in chunks, skipping chunks cached in ``cache``; rows sorted by index.
 
@@ -144,6 +148,8 @@ def run_sweep(
         Called with each chunk's rows as it finishes (in completion order).
     cache_dir : path, optional
         Library cache root of the kernels.
+    kernels : Kernels, optional
+        Loaded kernels of the model, for the in-process runs (workers load their own).
     """
     t0 = time.perf_counter()
     if not points:
@@ -155,7 +161,7 @@ def run_sweep(
         raise ValueError(f"points: one model per sweep, got {sorted(models)}")
     model = models.pop()
     chunks = [list(points[i:i + chunk_size]) for i in range(0, len(points), chunk_size)]
-    chash = load_manifest(model).content_hash
+    chash = (kernels.manifest if kernels is not None else load_manifest(model)).content_hash
     keyed = [(*chunk_key(c, measure, chash), c) for c in chunks]
     rows: list[dict[str, Any]] = []
     todo = []
@@ -179,7 +185,7 @@ def run_sweep(
     try:
         if todo and workers == 0 and scheduler is None:
             for key, text, c in todo:
-                finished(key, text, run_chunk(model, c, measure, lib))
+                finished(key, text, run_chunk(model, c, measure, lib, kernels))
         elif todo:
             _run_distributed(todo, model, measure, lib, workers, scheduler, finished)
     finally:
