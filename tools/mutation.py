@@ -111,6 +111,31 @@ MUTANTS = (
         "generated ekf_predict: H = ∂h/∂x at x̂[n−1] instead of at x⁻ = F(x̂, u, θ)",
         (("Hn = ca.substitute(H, x, xe)", "Hn = H"),),
     ),
+    # sensor FDI (rkctl/algebra/fdi.py), killed by tests/test_fdi.py
+    Mutant(
+        "fdi-cusum-sign",
+        "FDI: the upper CUSUM accumulates −e (g⁺ ← max(0, g⁺ − e − k))",
+        (("ops.fmax(0.0, gp + e - k)", "ops.fmax(0.0, gp - e - k)"),),
+        tests=("tests/test_fdi.py",),
+    ),
+    Mutant(
+        "fdi-s-without-P",
+        "FDI: innovation variance s = R_i, the h P hᵀ term dropped",
+        (("            s = s + hv[r] * pr", "            s = s + 0.0 * hv[r] * pr"),),
+        tests=("tests/test_fdi.py",),
+    ),
+    Mutant(
+        "fdi-bias-not-corrected",
+        "FDI: a biased channel is used again uncorrected (z instead of z − b̂)",
+        (("z_used.append(z[i] - ops.if_else(now_bias * (cnt2 >= n_bias), b2, 0.0))", "z_used.append(z[i])"),),
+        tests=("tests/test_fdi.py",),
+    ),
+    Mutant(
+        "fdi-no-mismatch",
+        "FDI: an alarm while another channel is treated is still taken for a sensor fault",
+        (("    sensor_ok = mismatch1 < 0.5", "    sensor_ok = True"),),
+        tests=("tests/test_fdi.py",),
+    ),
     Mutant(
         "h-at-prior-state",
         "generated ekf_predict: predicted measurement h(x̂[n−1]) instead of h(x⁻)",

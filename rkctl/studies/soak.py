@@ -163,6 +163,7 @@ def soak(
     m = sensors.measure(0.0, m_true)
     loop = ClosedLoop(k, controller, st, x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
     step = loop.step
+    was_faulty = False
     t_start = time.perf_counter()
     traced_s = 0.0
     for n in range(samples):
@@ -207,6 +208,11 @@ def soak(
                 break
         if not all_finite:
             rep.fallback_samples += 1
+        faulty = any(h.state != "healthy" for h in loop.sensor_health)  # sensor FDI: no sensor is faulty here
+        if faulty:
+            rep.sensor_alarm_samples += 1
+            rep.sensor_alarms += not was_faulty
+        was_faulty = faulty
         r = ref[i]
         for q in range(ny):
             e = abs(r[q] - y[q])

@@ -34,6 +34,8 @@ class SoakReport:
     theta_out_of_bounds: int = 0
     u_out_of_bounds: int = 0
     fallback_samples: int = 0
+    sensor_alarms: int = 0  #: sensor-FDI episodes (a channel leaving healthy); no sensor is faulty in a soak
+    sensor_alarm_samples: int = 0  #: samples with any channel not healthy
     max_abs_error: float = 0.0
     blocks_after_warmup: int = 0
     blocks_at_end: int = 0
@@ -97,6 +99,8 @@ class SoakReport:
             out.append(f"u outside its bounds in {self.u_out_of_bounds} samples")
         if self.fallback_samples:
             out.append(f"{self.fallback_samples} non-finite commands replaced by the previous one")
+        if self.sensor_alarms:
+            out.append(f"{self.sensor_alarms} false sensor-fault alarms ({self.sensor_alarm_samples} samples with a channel not healthy)")
         g = self.traced_growth_bytes
         if g is not None and g > max_traced_growth:
             out.append(f"traced memory grew by {g} bytes over the last {self.traced_window} samples (> {max_traced_growth})")
