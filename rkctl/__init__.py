@@ -5,7 +5,9 @@ One sample of the loop, from the plant to the actuator (:class:`rkctl.loop.Close
     plant ──► sensors ──► m[n]                                      rkctl.sim (or a real rig)
                            │
                            ▼
-              RKEKF.predict(u[n−1], θ̂) / update(m[n]) ─► x̂[n], P[n]  rkctl.estimation  (eq. 19-28)
+              RKEKF.predict(u[n−1], θ̂)                              rkctl.estimation  (eq. 19-28)
+              SensorMonitor.step: sensor FDI → z, mask              rkctl.estimation  (issue 14)
+              RKEKF.update(z, mask) ─► x̂[n], P[n]
                            │
               RKEstimator.update(x̂[n], prediction) ─► θ̂[n]          rkctl.estimation  (eq. 29-33)
                            │

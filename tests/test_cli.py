@@ -16,7 +16,8 @@ from tests.conftest import REPO
 
 COLUMNS = ["t", "r.y1", "r.y2", "y.y1", "y.y2", "m.m1", "m.m2", "m.m3", "m_true.m1", "m_true.m2", "m_true.m3", "u.u1", "u.u2",
            "ustar.u1", "ustar.u2", "du.u1", "du.u2", "x.h1", "x.h2", "x.h3", "xhat.h1", "xhat.h2", "xhat.h3",
-           "theta_true.az13", "theta_hat.az13", "share.u1", "share.u2", "t_ctrl_us"]
+           "theta_true.az13", "theta_hat.az13", "share.u1", "share.u2",
+           "sensor.m1", "sensor.m2", "sensor.m3", "sensor_bias.m1", "sensor_bias.m2", "sensor_bias.m3", "t_ctrl_us"]
 
 
 @pytest.fixture(autouse=True)
@@ -35,7 +36,7 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path, capsys):
     assert list(units) == COLUMNS and units["u.u1"] == "m^3/s" and units["x.h3"] == "m" and units["t"] == "s"
     assert len(cols["t"]) == 250 and cols["t"][1] - cols["t"][0] == 1.0
     s = json.loads((out / "summary.json").read_text())
-    for key in ("J", "J_track", "J_du", "J_theta", "share", "t_ctrl_median_us", "t_ctrl_p99_us", "t_ctrl_max_us", "settings"):
+    for key in ("J", "J_track", "J_du", "J_theta", "share", "t_ctrl_median_us", "t_ctrl_p99_us", "t_ctrl_max_us", "settings", "sensor_faults"):
         assert key in s
     assert s["steps"] == 250 and s["seed"] == 3 and s["case"] == "param" and s["controller"] == "narma-l2"
     # J recomputed from the CSV equals the summary's

@@ -2,6 +2,8 @@
 
 - :class:`RKEKF` (:mod:`~rkctl.estimation.ekf`): x̂[n] and P[n] from the measurements (eq. 19-28).
 - :class:`RKEstimator` (:mod:`~rkctl.estimation.estimator`): θ̂[n] from the EKF's one-step error (eq. 29-33).
+- :class:`SensorMonitor` (:mod:`~rkctl.estimation.fdi`): sensor fault detection, isolation and
+  accommodation on the EKF's prior innovations, between its prediction and update.
 
 Both keep their state public (``RKEKF.x``, ``RKEKF.P``, ``RKEstimator.theta``)
 and are built from a :class:`rkctl.settings.Tuning` with ``from_tuning``.
@@ -9,5 +11,6 @@ and are built from a :class:`rkctl.settings.Tuning` with ``from_tuning``.
 
 from rkctl.estimation.ekf import RKEKF, EkfUpdate, Prediction
 from rkctl.estimation.estimator import EstimatorUpdate, RKEstimator
+from rkctl.estimation.fdi import ChannelHealth, SensorMonitor
 
-__all__ = ["RKEKF", "EkfUpdate", "Prediction", "RKEstimator", "EstimatorUpdate"]
+__all__ = ["RKEKF", "EkfUpdate", "Prediction", "RKEstimator", "EstimatorUpdate", "SensorMonitor", "ChannelHealth"]
