@@ -204,7 +204,8 @@ def fused_step(plant: Plant, theta: Sequence[str], kernels: Sequence[Kernel], co
         x_pred, A, dth, m_pred, H = pred[:nx], pred[nx:o1], pred[o1:o2], pred[o2:o3], pred[o3:]
         P_pred = predict_covariance(A, P_prev, pb["Q"], nx)
         # sensor FDI on the prior innovations (SensorMonitor): what the update uses, and which channels
-        z_used, fdi_mask, fdi_mem = monitor_step(ops, fdi_prev, m, m_pred, H, P_pred, pb["R"], pb["fdi"], nx, nm)
+        z_used, fdi_mask, fdi_mem = monitor_step(ops, fdi_prev, m, m_pred, H, P_pred, pb["R"],
+                                                [c.lo for c in plant.measurements], [c.hi for c in plant.measurements], pb["fdi"], nx, nm)
         use = [mask[i] * fdi_mask[i] for i in range(nm)]
         x_upd, P_upd, flags = update_sequential(
             ops, x_pred, P_pred, m_pred, H, z_used, use, pb["R"], pb["meas_lo"], pb["meas_hi"], gate2, nx, nm

@@ -36,11 +36,12 @@ def page_cusum(e, k, h):
     return None, hist
 
 
-def _run(z_seq, m_pred_seq, *, H=(1.0,), P=(0.0,), R=(1.0,), settings=SET, n=1, nm=1):
+def _run(z_seq, m_pred_seq, *, H=(1.0,), P=(0.0,), R=(1.0,), settings=SET, n=1, nm=1, lo=None, hi=None):
     mem = initial_memory(nm)
+    lo, hi = lo or [-math.inf] * nm, hi or [math.inf] * nm
     out = []
     for z, mp in zip(z_seq, m_pred_seq):
-        zu, mask, mem = monitor_step(FLOAT, mem, list(z), list(mp), list(H), list(P), list(R), settings, n, nm)
+        zu, mask, mem = monitor_step(FLOAT, mem, list(z), list(mp), list(H), list(P), list(R), lo, hi, settings, n, nm)
         out.append((zu, mask, list(mem)))
     return out
 
@@ -57,7 +58,7 @@ def test_innovation_variance_is_h_P_h_plus_R_with_a_full_P_and_H():
     nu = np.array([0.7, -0.3]) * np.sqrt(s)
     z, m_pred = list(nu + 0.5), [0.5, 0.5]
     _, _, mem = monitor_step(FLOAT, initial_memory(nm), z, m_pred, H.T.ravel().tolist(), P.ravel().tolist(), R.tolist(),
-                             [0.1, 40.0, 10.0, 3.0, 30.0, 30.0], nx, nm)
+                             [-math.inf] * nm, [math.inf] * nm, [0.1, 40.0, 10.0, 3.0, 30.0, 30.0], nx, nm)
     # one sample: g+ = max(0, e - k), g- = max(0, -e - k)
     np.testing.assert_allclose([mem[1], mem[2]], [0.7 - 0.1, 0.0], rtol=1e-12)
     np.testing.assert_allclose([mem[M + 1], mem[M + 2]], [0.0, 0.3 - 0.1], rtol=1e-12)
@@ -122,6 +123,30 @@ def test_stuck_dropout_and_recovery():
     assert st[201] == HEALTHY and st[202] == DROPOUT  # third missing value
     assert all(o[1] == [0.0] for o in out[202:239])
     assert st[238] == DROPOUT and st[239] == HEALTHY  # finite again from 210: 30 samples
+
+
+def test_a_reading_at_its_declared_bound_is_not_stuck():
+    """An empty tank reads exactly 0 for ever: flat for a physical reason, not a frozen sensor."""
+    out = _run([[0.0]] * 50 + [[0.3]] * 20, [[0.0]] * 50 + [[0.3]] * 20, R=(1e-6,), lo=[0.0], hi=[0.6])
+    states = [o[2][0] for o in out]
+    assert states[:50] == [HEALTHY] * 50
+    assert states[59] == HEALTHY and states[60] == STUCK  # the same 0.3 inside the range is: 51..60 unchanged
+
+
+def test_a_growing_residual_is_the_model_not_an_offset():
+    """One channel only (nm = 1): a residual that ramps over the offset window is dismissed as a model mismatch."""
+    rng = np.random.default_rng(6)
+    N = 200
+    z = 0.2 + 0.01 * rng.normal(size=N) + np.clip((np.arange(N) - 50) * 0.004, 0, None)
+    out = _run([[v] for v in z], [[0.2]] * N, R=(1e-4,), settings=[1.0, 20.0, 10.0, 3.0, 30.0, 30.0])
+    st = [o[2][0] for o in out]
+    n0 = st.index(BIAS)
+    n1 = next(n for n in range(n0, N) if st[n] == HEALTHY)
+    assert n0 + 5 <= n1 < n0 + 29 and out[n1][2][M] == 1.0  # dismissed within the window, mismatch set
+    assert BIAS not in st[n1:]
+    step = 0.2 + 0.01 * rng.normal(size=N) + np.where(np.arange(N) >= 50, 0.05, 0.0)
+    out = _run([[v] for v in step], [[0.2]] * N, R=(1e-4,), settings=[1.0, 20.0, 10.0, 3.0, 30.0, 30.0])
+    assert [o[2][0] for o in out][-1] == BIAS and out[-1][2][M] == 0.0  # a constant offset is kept
 
 
 def test_a_model_mismatch_is_not_a_sensor_fault():

@@ -163,7 +163,7 @@
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
  *   arg[7] p        40x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
- *   arg[9] fdi_prev 32x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok; then mismatch, quiet
+ *   arg[9] fdi_prev 38x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
  *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [-]  parameter estimate theta_hat[n]
@@ -171,7 +171,7 @@
  *   res[4] ustar    2x1    [m^3/s]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [m^3/s]  total Gauss-Newton correction (eq. 41)
  *   res[6] status   12x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, m3_finite, m3_in_range, m3_in_gate, az13_held
- *   res[7] fdi_mem  32x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
+ *   res[7] fdi_mem  38x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
  *
  * tts_ctrl_gpc: RK-GPC, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from u[n-1] (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
  *   arg[0] x_prev   3x1    [m]  x_hat[n-1] (at the first sample: the fallback initial estimate)
@@ -183,7 +183,7 @@
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
  *   arg[7] p        40x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
- *   arg[9] fdi_prev 32x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok; then mismatch, quiet
+ *   arg[9] fdi_prev 38x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
  *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [-]  parameter estimate theta_hat[n]
@@ -191,7 +191,7 @@
  *   res[4] ustar    2x1    [m^3/s]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [m^3/s]  total Gauss-Newton correction (eq. 41)
  *   res[6] status   12x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, m3_finite, m3_in_range, m3_in_gate, az13_held
- *   res[7] fdi_mem  32x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
+ *   res[7] fdi_mem  38x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
  *
  */
 

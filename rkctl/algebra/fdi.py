@@ -23,7 +23,10 @@ It runs between the EKF prediction and the update of each sample, on the
   update until it has read ``recover`` consecutive changing values that agree
   with the model (CUSUM quiet); on a bias alarm the channel is excluded while
   its offset b̂_i is estimated as the mean prior residual z_i − h_i(x⁻) over
-  ``bias_samples`` samples (a separate-bias, two-stage estimate: the other
+  ``bias_samples`` samples (when, from the window's sixth sample on, the mean
+  of the samples after the first three differs from theirs by more than
+  √(b̄²/25 + 16 s (1/3 + 1/n₂)), b̄ the mean so far, the residual grows: the
+  model is drifting away, not the sensor — see below) (a separate-bias, two-stage estimate: the other
   channels and the model carry the state meanwhile); then it is used again as
   z_i − b̂_i. A new alarm on the corrected channel re-estimates b̂_i; an offset
   within the detectable shift 2k√s_i is no fault and clears it.
@@ -54,7 +57,7 @@ STATES = ("healthy", "bias", "stuck", "dropout")
 HEALTHY, BIAS, STUCK, DROPOUT = 0, 1, 2, 3
 
 #: Memory entries per channel, in order.
-MEMORY = ("state", "g_pos", "g_neg", "flat", "z_last", "missing", "bias", "count", "acc", "ok")
+MEMORY = ("state", "g_pos", "g_neg", "flat", "z_last", "missing", "bias", "count", "acc", "ok", "count_first", "acc_first")
 
 #: The settings block, in order: CUSUM reference k [σ], threshold h [σ] (inf: no
 #: CUSUM), flat run for stuck [samples] (0: off), missing run for dropout
@@ -91,6 +94,8 @@ def monitor_step(
     H_cm: Sequence[Scalar],
     P: Sequence[Scalar],
     R: Sequence[Scalar],
+    lo: Sequence[float],
+    hi: Sequence[float],
     settings: Sequence[Scalar],
     n: int,
     nm: int,
@@ -113,6 +118,9 @@ def monitor_step(
         Prior covariance P⁻ [state unit²].
     R : sequence (nm,)
         Measurement noise variances [measurement unit²].
+    lo, hi : sequence of float (nm,)
+        Declared bounds of the measurements [measurement units]: a reading at
+        a bound (an empty tank) is never taken for a stuck sensor.
     settings : sequence (6,)
         The values of :data:`SETTINGS`.
     n, nm : int
@@ -131,7 +139,7 @@ def monitor_step(
     mismatch, quiet = memory[_M * nm], memory[_M * nm + 1]
     ch = []
     for i in range(nm):  # pass 1: each channel's statistics and evidence
-        st, gp, gn, flat, z_last, miss, b, cnt, acc, ok = memory[_M * i: _M * (i + 1)]
+        st, gp, gn, flat, z_last, miss, b, cnt, acc, ok, cnth, acch = memory[_M * i: _M * (i + 1)]
         hv = [H_cm[j * nm + i] for j in range(n)]
         s = R[i]
         for r in range(n):
@@ -149,7 +157,7 @@ def monitor_step(
         gp1 = ops.if_else(fin, ops.fmax(0.0, gp + e - k), gp)
         gn1 = ops.if_else(fin, ops.fmax(0.0, gn - e - k), gn)
         alarm = ops.fmax(gp1, gn1) > h
-        ch.append((st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm))
+        ch.append((st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm, cnth, acch))
 
     # model mismatch, not a sensor: an alarm while another channel alarms or is being treated for an offset
     # (a process fault, e.g. a leak, upsets several channels in turn; a sensor fault only its own)
@@ -161,9 +169,12 @@ def monitor_step(
     sensor_ok = mismatch1 < 0.5  # offsets are isolated only while the model agrees with the other channels
 
     z_used, mask, out = [], [], []
+    any_drift: Scalar = 0.0
     for i in range(nm):  # pass 2: each channel's state
-        st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm = ch[i]
-        same = fin * (z[i] <= z_last) * (z[i] >= z_last)
+        st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm, cnth, acch = ch[i]
+        # unchanged, bit for bit, and strictly inside the declared range (a level pinned at a bound, e.g. an
+        # empty tank, is flat for a physical reason)
+        same = fin * (z[i] <= z_last) * (z[i] >= z_last) * (z[i] > lo[i]) * (z[i] < hi[i])
         flat1 = ops.if_else(same, flat + 1.0, 0.0)
         zl1 = ops.if_else(fin, z[i], z_last)
         miss1 = ops.if_else(fin, 0.0, miss + 1.0)
@@ -180,12 +191,23 @@ def monitor_step(
         # bias: estimate (excluded) -> correct; an alarm while correcting re-estimates
         estimating = in_bias * (1 - corrected)
         restart = corrected * alarm
-        acc1 = ops.if_else(estimating * fin, acc + raw, ops.if_else(restart, 0.0, acc))
-        cnt1 = ops.if_else(estimating * fin, cnt + 1.0, ops.if_else(restart, 0.0, cnt))
+        take = estimating * fin
+        acc1 = ops.if_else(take, acc + raw, ops.if_else(restart, 0.0, acc))
+        cnt1 = ops.if_else(take, cnt + 1.0, ops.if_else(restart, 0.0, cnt))
+        half = take * (cnt1 <= 3.0)  # one of the window's first three samples
+        acch1 = ops.if_else(half, acch + raw, ops.if_else(restart, 0.0, acch))
+        cnth1 = ops.if_else(half, cnth + 1.0, ops.if_else(restart, 0.0, cnth))
         done = estimating * (cnt1 >= n_bias)
         b1 = ops.if_else(done, acc1 / ops.fmax(n_bias, 1.0), b)
         cleared = done * (b1 * b1 <= 4.0 * k * k * s)  # within the detectable shift: no fault
-        dismissed = in_bias * (1 - sensor_ok)  # it was the model, not this sensor
+        # an offset is constant; a residual that grows over the window is the model drifting away (a process
+        # fault): from the sixth sample on, the mean of the samples after the first three against theirs
+        second = cnt1 - cnth1
+        ready = estimating * (second >= 3.0)
+        d = (acc1 - acch1) / ops.fmax(second, 1.0) - acch1 / ops.fmax(cnth1, 1.0)
+        bm = acc1 / ops.fmax(cnt1, 1.0)
+        drifted = ready * (d * d > 0.04 * bm * bm + 16.0 * s * (1.0 / ops.fmax(cnth1, 1.0) + 1.0 / ops.fmax(second, 1.0)))
+        dismissed = in_bias * (1 - sensor_ok) + drifted  # it was the model, not this sensor
 
         new_bias = healthy * alarm * sensor_ok
         st1 = ops.if_else(drop_now, float(DROPOUT), ops.if_else(stuck_now, float(STUCK), ops.if_else(
@@ -199,11 +221,15 @@ def monitor_step(
         fresh_bias = new_bias * now_bias  # the alarm sample is the first of the estimate
         acc2 = ops.if_else(fresh_bias, raw, ops.if_else(now_bias, acc1, 0.0))
         cnt2 = ops.if_else(fresh_bias, 1.0 * fin, ops.if_else(now_bias, cnt1, 0.0))
+        first_half = fresh_bias
+        acch2 = ops.if_else(first_half, raw, ops.if_else(fresh_bias + (1 - now_bias), 0.0, acch1))
+        cnth2 = ops.if_else(first_half, 1.0 * fin, ops.if_else(fresh_bias + (1 - now_bias), 0.0, cnth1))
         b2 = ops.if_else(now_bias, b1, 0.0)
         ok2 = ops.if_else(entered, 0.0, ok1)
         use = now_healthy + now_bias * (cnt2 >= n_bias)
         z_used.append(z[i] - ops.if_else(now_bias * (cnt2 >= n_bias), b2, 0.0))
         mask.append(ops.if_else(use, 1.0, 0.0))
-        out += [st1, gp2, gn2, flat1, zl1, miss1, b2, cnt2, acc2, ok2]
-    out += [mismatch1, quiet1]
+        out += [st1, gp2, gn2, flat1, zl1, miss1, b2, cnt2, acc2, ok2, cnth2, acch2]
+        any_drift = any_drift + drifted
+    out += [ops.if_else(any_drift, 1.0, mismatch1), quiet1]
     return z_used, mask, out

@@ -85,9 +85,10 @@ class SensorMonitor:
         h_idx = range(o3, o3 + nm * nx)
         self._H_const = [const[i] for i in h_idx] if all(i in const for i in h_idx) else None
         R, settings, H_const = self._R, self.settings, self._H_const
+        lo, hi = [c.lo for c in k.measurements], [c.hi for c in k.measurements]
 
         def build(tr: Tracer, mem: list, z: list, m_pred: list, H: list, P: list) -> list:
-            zu, mask, mem1 = monitor_step(tr.ops, mem, z, m_pred, H_const or H, P, R, settings, nx, nm)
+            zu, mask, mem1 = monitor_step(tr.ops, mem, z, m_pred, H_const or H, P, R, lo, hi, settings, nx, nm)
             return [*zu, *mask, *mem1]
 
         sizes = [memory_size(nm), nm, nm, 0 if H_const else nm * nx, nx * nx]
