@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
+from rkctl.algebra.fdi import MEMORY as FDI_MEMORY, STATES as FDI_STATES
 from rkctl.model.manifest import ParameterInfo, SignalInfo
 from rkctl.settings import ModelSignals, Tuning
 
@@ -86,6 +87,12 @@ def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fu
         f"#define {P}_TS {_c_num(plant.Ts)} /* sample time [s] */",
         f"#define {P}_NP {sum(b.size for b in layout)} /* length of the settings vector p */",
         f"#define {P}_NSTATUS {len(status)} /* length of the status output */",
+        f"#define {P}_FDI_MEM {len(FDI_MEMORY) * plant.nm} /* length of the sensor FDI memory fdi_prev / fdi_mem */",
+        "",
+        f"/* Sensor FDI memory: {len(FDI_MEMORY)} entries per channel (channel i at {len(FDI_MEMORY)}*i), at these offsets; "
+        "the state code: " + ", ".join(f"{i} {n}" for i, n in enumerate(FDI_STATES)) + ". */",
+        f"#define {P}_FDI_STRIDE {len(FDI_MEMORY)}",
+        *[f"#define {P}_FDI_{n.upper()} {i}" for i, n in enumerate(FDI_MEMORY)],
         "",
         "/* Layout of the settings vector p (offset, then length): */",
     ]
@@ -109,7 +116,8 @@ def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fu
         "#ifndef RKCTL_MODEL",
         f'#define RKCTL_MODEL "{name}"',
         f"#define RKCTL_PREFIX(id) {name}_##id",
-        *[f"#define RKCTL_{s} {P}_{s}" for s in ("NX", "NU", "NY", "NM", "NTHETA", "K", "NP", "NSTATUS")],
+        *[f"#define RKCTL_{s} {P}_{s}" for s in ("NX", "NU", "NY", "NM", "NTHETA", "K", "NP", "NSTATUS", "FDI_MEM", "FDI_STRIDE")],
+        *[f"#define RKCTL_FDI_{n.upper()} {P}_FDI_{n.upper()}" for n in FDI_MEMORY],
         *[f"#define RKCTL_P_{b.name.upper()} {P}_P_{b.name.upper()}" for b in layout],
         *[f"#define RKCTL_DEFAULT_{key.upper()} {P}_DEFAULT_{key.upper()}" for key in defaults],
         f"#define RKCTL_S_ILL_CONDITIONED {P}_S_ILL_CONDITIONED",

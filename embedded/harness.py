@@ -43,7 +43,7 @@ __all__ = [
 EMBEDDED = Path(__file__).resolve().parent
 #: Fields of <model>_ctrl_params, in declaration order (embedded/rkctl_ctrl.h).
 SETTINGS_ORDER = ("Q", "R", "P0", "x0", "theta0", "u_init", "meas_lo", "meas_hi", "gate_sigma", "mu", "delta",
-                  "hold_tol", "theta_lo", "theta_hi", "lam", "u_lo", "u_hi", "y_scale", "du_max")
+                  "hold_tol", "theta_lo", "theta_hi", "lam", "u_lo", "u_hi", "y_scale", "du_max", "fdi")
 QEMU_MACHINE = "mps2-an386"
 #: Debian packages of the cross toolchain and the emulator (`make embedded-deps`).
 PACKAGES = ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm")

@@ -81,6 +81,7 @@ void RKCTL_PREFIX(ctrl_default_params)(PARAMS *params) {
   static const double tlo[] = RKCTL_DEFAULT_THETA_LO, thi[] = RKCTL_DEFAULT_THETA_HI;
   static const double lam[] = RKCTL_DEFAULT_LAM, ulo[] = RKCTL_DEFAULT_U_LO, uhi[] = RKCTL_DEFAULT_U_HI;
   static const double ysc[] = RKCTL_DEFAULT_Y_SCALE, dumax[] = RKCTL_DEFAULT_DU_MAX;
+  static const double fdi[] = RKCTL_DEFAULT_FDI;
   if (!params) return;
   fill(params->Q, q, RKCTL_NX * RKCTL_NX);
   fill(params->R, r, RKCTL_NM);
@@ -101,6 +102,20 @@ void RKCTL_PREFIX(ctrl_default_params)(PARAMS *params) {
   fill(params->u_hi, uhi, RKCTL_NU);
   fill(params->y_scale, ysc, RKCTL_NY);
   fill(params->du_max, dumax, RKCTL_NU);
+  fill(params->fdi, fdi, 6);
+}
+
+/* A whole number in [lo, 1e9] (false for NaN and inf), as rkctl.model.setting_checks.check_fdi_samples. */
+static int is_count(casadi_real v, casadi_real lo) {
+  if (!(v >= lo && v <= (casadi_real)1e9)) return 0;
+  return (casadi_real)(long)v == v;
+}
+
+/* The FDI settings, as rkctl.model.setting_checks.check_fdi_sigma / check_fdi_samples. */
+static int fdi_ok(const casadi_real *f) {
+  if (!(isfinite(f[0]) && f[0] >= 0)) return 0; /* k */
+  if (!(f[1] > 0)) return 0;                    /* h; false for NaN, INFINITY = no CUSUM */
+  return is_count(f[2], 0) && is_count(f[3], 1) && is_count(f[4], 1) && is_count(f[5], 1);
 }
 
 static int check(const PARAMS *p) {
@@ -139,6 +154,7 @@ static int check(const PARAMS *p) {
   for (i = 0; i < RKCTL_NU; ++i) {
     if (!(p->du_max[i] > 0)) return RKCTL_ERR_DU_MAX; /* false for NaN; INFINITY is no limit */
   }
+  if (!fdi_ok(p->fdi)) return RKCTL_ERR_FDI;
   return 0;
 }
 
@@ -165,13 +181,16 @@ int RKCTL_PREFIX(ctrl_init)(CTRL *ctrl, const PARAMS *params) {
   copy(p + RKCTL_P_U_HI, params->u_hi, RKCTL_NU);
   for (i = 0; i < RKCTL_NY; ++i) p[RKCTL_P_W_Y + i] = 1 / (params->y_scale[i] * params->y_scale[i]);
   copy(p + RKCTL_P_DU_MAX, params->du_max, RKCTL_NU);
+  copy(p + RKCTL_P_FDI, params->fdi, 6);
   copy(ctrl->x_hat, params->x0, RKCTL_NX);
   symmetrize(ctrl->P, params->P0);
   copy(ctrl->theta, params->theta0, RKCTL_NTHETA);
   copy(ctrl->u_prev, params->u_init, RKCTL_NU);
   for (i = 0; i < RKCTL_NM; ++i) ctrl->mask[i] = 1;
+  for (i = 0; i < RKCTL_FDI_MEM; ++i) ctrl->fdi[i] = 0; /* every channel healthy, no history */
   for (i = 0; i < RKCTL_NU; ++i) ctrl->last.ustar[i] = ctrl->last.du[i] = 0;
   for (i = 0; i < RKCTL_NM; ++i) ctrl->last.meas[i] = RKCTL_MEAS_OK;
+  for (i = 0; i < RKCTL_NM; ++i) ctrl->last.sensor[i] = RKCTL_SENSOR_HEALTHY;
   for (i = 0; i < RKCTL_NTHETA; ++i) ctrl->last.held[i] = 0;
   ctrl->last.flags = 0;
   ctrl->samples = 0;
@@ -186,6 +205,21 @@ static unsigned char meas_reason(const casadi_real *flag3, casadi_real mask) {
   if (flag3[1] == 0) return RKCTL_MEAS_RANGE;
   if (flag3[2] == 0) return RKCTL_MEAS_GATE;
   return RKCTL_MEAS_OK;
+}
+
+/* The state code of channel memory `m` (codes are small integers stored as reals). */
+static unsigned char sensor_state(const casadi_real *m) {
+  casadi_real st = m[RKCTL_FDI_STATE];
+  if (st < (casadi_real)0.5) return RKCTL_SENSOR_HEALTHY;
+  if (st < (casadi_real)1.5) return RKCTL_SENSOR_BIAS;
+  if (st < (casadi_real)2.5) return RKCTL_SENSOR_STUCK;
+  return RKCTL_SENSOR_DROPOUT;
+}
+
+/* The FDI let the EKF update use the channel: healthy, or biased with its offset
+ * estimated over bias_samples samples (rkctl.estimation.fdi.channel_health). */
+static int sensor_used(const casadi_real *m, unsigned char state, casadi_real bias_samples) {
+  return state == RKCTL_SENSOR_HEALTHY || (state == RKCTL_SENSOR_BIAS && m[RKCTL_FDI_COUNT] >= bias_samples);
 }
 
 static int step(CTRL *c, fused_fn fn, const casadi_real *y_meas, const casadi_real *r_next, casadi_real *u_out) {
@@ -210,6 +244,7 @@ static int step(CTRL *c, fused_fn fn, const casadi_real *y_meas, const casadi_re
   c->arg[6] = r_next;
   c->arg[7] = c->p;
   c->arg[8] = &c->first;
+  c->arg[9] = c->fdi;
   c->res[0] = c->out_x;
   c->res[1] = c->out_P;
   c->res[2] = c->out_theta;
@@ -217,6 +252,7 @@ static int step(CTRL *c, fused_fn fn, const casadi_real *y_meas, const casadi_re
   c->res[4] = c->last.ustar;
   c->res[5] = c->last.du;
   c->res[6] = c->out_status;
+  c->res[7] = c->out_fdi;
   if (fn(c->arg, c->res, c->iw, c->w, 0) != 0) {
     copy(u_out, c->u_prev, RKCTL_NU); /* within bounds: it was applied */
     return RKCTL_ERR_STEP;
@@ -226,14 +262,21 @@ static int step(CTRL *c, fused_fn fn, const casadi_real *y_meas, const casadi_re
   copy(c->theta, c->out_theta, RKCTL_NTHETA);
   copy(c->u_prev, c->out_u, RKCTL_NU);
   copy(u_out, c->out_u, RKCTL_NU);
+  copy(c->fdi, c->out_fdi, RKCTL_FDI_MEM);
   if (c->out_status[RKCTL_S_ALL_FINITE] == 0) flags |= RKCTL_FLAG_FALLBACK;
   if (c->out_status[RKCTL_S_ILL_CONDITIONED] != 0) flags |= RKCTL_FLAG_ILL_CONDITIONED;
   for (i = 0; i < RKCTL_NU; ++i) {
     if (c->out_u[i] <= p[RKCTL_P_U_LO + i] || c->out_u[i] >= p[RKCTL_P_U_HI + i]) flags |= RKCTL_FLAG_SATURATED;
   }
   for (i = 0; i < RKCTL_NM; ++i) {
+    const casadi_real *m = c->fdi + RKCTL_FDI_STRIDE * i;
+    unsigned char st = sensor_state(m);
+    /* a channel the FDI excludes is not used, as one the application masks */
+    casadi_real use = c->mask[i] != 0 && sensor_used(m, st, p[RKCTL_P_FDI + 4]) ? (casadi_real)1 : (casadi_real)0;
+    c->last.sensor[i] = st;
+    if (st != RKCTL_SENSOR_HEALTHY) flags |= RKCTL_FLAG_SENSOR_FAULT;
     /* the first sample sets x_hat[0] from y[0]: no EKF update, nothing rejected */
-    c->last.meas[i] = first ? (unsigned char)RKCTL_MEAS_OK : meas_reason(c->out_status + RKCTL_S_MEAS + 3 * i, c->mask[i]);
+    c->last.meas[i] = first ? (unsigned char)RKCTL_MEAS_OK : meas_reason(c->out_status + RKCTL_S_MEAS + 3 * i, use);
     if (c->last.meas[i] != RKCTL_MEAS_OK) flags |= RKCTL_FLAG_MEAS_REJECTED;
   }
   for (i = 0; i < RKCTL_NTHETA; ++i) {
@@ -278,6 +321,9 @@ const char *RKCTL_PREFIX(ctrl_error_name)(int code) {
     case RKCTL_ERR_DELTA: return "RKCTL_ERR_DELTA";
     case RKCTL_ERR_HOLD_TOL: return "RKCTL_ERR_HOLD_TOL";
     case RKCTL_ERR_LAM: return "RKCTL_ERR_LAM";
+    case RKCTL_ERR_Y_SCALE: return "RKCTL_ERR_Y_SCALE";
+    case RKCTL_ERR_DU_MAX: return "RKCTL_ERR_DU_MAX";
+    case RKCTL_ERR_FDI: return "RKCTL_ERR_FDI";
     default: return "unknown";
   }
 }

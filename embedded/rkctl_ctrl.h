@@ -41,6 +41,10 @@
 #error "RKCTL_MODEL_HEADER is not a generated <model>_ctrl.h (or another model was bound first)"
 #endif
 
+#ifndef RKCTL_FDI_MEM
+#error "the generated <model>_ctrl.h predates the sensor FDI (no RKCTL_FDI_MEM): regenerate the model"
+#endif
+
 #ifndef RKCTL_CTRL_H
 #define RKCTL_CTRL_H
 
@@ -53,12 +57,23 @@
 #define RKCTL_FLAG_MEAS_REJECTED 8u  /* some measurement channel was not used (see diag.meas) */
 #define RKCTL_FLAG_THETA_HELD 16u    /* some parameter was unobservable and held */
 #define RKCTL_FLAG_THETA_AT_BOUND 32u /* some parameter estimate is at a bound */
+#define RKCTL_FLAG_SENSOR_FAULT 64u  /* the sensor FDI holds some channel not healthy (see diag.sensor) */
 
 /* Per measurement channel, why it was (not) used in the EKF update. */
 #define RKCTL_MEAS_OK 0u      /* used */
 #define RKCTL_MEAS_MISSING 1u /* NaN/inf (dropout) or masked out */
 #define RKCTL_MEAS_RANGE 2u   /* outside [meas_lo, meas_hi] */
 #define RKCTL_MEAS_GATE 3u    /* innovation beyond gate_sigma standard deviations */
+
+/* Per measurement channel, the sensor FDI's state (diag.sensor; rkctl.algebra.fdi.STATES).
+ * A stuck or dropped-out channel, and a biased one while its offset is being
+ * estimated, is excluded from the EKF update (diag.meas = RKCTL_MEAS_MISSING);
+ * a biased one is used again, corrected by the estimated offset, after
+ * fdi[4] (bias_samples) samples. */
+#define RKCTL_SENSOR_HEALTHY 0u /* used as measured */
+#define RKCTL_SENSOR_BIAS 1u    /* CUSUM alarm on a changing reading: offset estimated, then corrected */
+#define RKCTL_SENSOR_STUCK 2u   /* fdi[2] (flat) bit-equal readings in a row: excluded until it recovers */
+#define RKCTL_SENSOR_DROPOUT 3u /* fdi[3] (dropout) missing values in a row: excluded until it recovers */
 
 /* Errors (negative return values). */
 #define RKCTL_ERR_NULL (-1)         /* a pointer argument is NULL */
@@ -80,6 +95,7 @@
 #define RKCTL_ERR_LAM (-23)         /* lam: a penalty is not finite and > 0 */
 #define RKCTL_ERR_Y_SCALE (-24)     /* y_scale: a scale is not finite and > 0 */
 #define RKCTL_ERR_DU_MAX (-25)      /* du_max: a rate limit is NaN or not > 0 */
+#define RKCTL_ERR_FDI (-26)         /* fdi: k not finite >= 0, h not > 0, or a sample count not a whole number in range */
 
 #define RKCTL_CAT_(a, b) a##b
 #define RKCTL_CAT(a, b) RKCTL_CAT_(a, b)
@@ -107,6 +123,16 @@ typedef struct {
   casadi_real u_hi[RKCTL_NU];
   casadi_real y_scale[RKCTL_NY];       /* output scales of eq. (37): weights 1/y_scale^2, > 0 [output units] */
   casadi_real du_max[RKCTL_NU];        /* rate limits |u[n] - u[n-1]| > 0, INFINITY = none [input units] */
+  /* sensor fault detection/isolation/accommodation (rkctl.algebra.fdi), per channel on the
+   * normalised prior innovation e = (y - h(x-)) / sqrt(H P- H' + R):
+   *   fdi[0] k            CUSUM reference value, finite >= 0 [innovation standard deviations]
+   *   fdi[1] h            CUSUM alarm threshold, > 0; INFINITY = no CUSUM [innovation standard deviations]
+   *   fdi[2] flat         bit-equal readings in a row that mark a channel stuck, whole >= 0; 0 = off [samples]
+   *   fdi[3] dropout      missing values in a row that mark a dropout, whole >= 1 [samples]
+   *   fdi[4] bias_samples samples over which an offset is estimated before it is corrected, whole >= 1 [samples]
+   *   fdi[5] recover      good samples in a row that clear a stuck or dropped-out channel, whole >= 1 [samples]
+   * (whole numbers up to 1e9) */
+  casadi_real fdi[6];
 } RKCTL_PREFIX(ctrl_params);
 
 /* Diagnostics of the last step. */
@@ -114,6 +140,7 @@ typedef struct {
   casadi_real ustar[RKCTL_NU];          /* start of the correction: NARMA-L2 u* or u[n-1] (GPC) */
   casadi_real du[RKCTL_NU];             /* total Gauss-Newton correction */
   unsigned char meas[RKCTL_NM];         /* RKCTL_MEAS_* per channel */
+  unsigned char sensor[RKCTL_NM];       /* RKCTL_SENSOR_* per channel (the FDI's state after the step) */
   unsigned char held[RKCTL_NTHETA];     /* 1: parameter held (unobservable) */
   unsigned flags;                       /* RKCTL_FLAG_* */
 } RKCTL_PREFIX(ctrl_diag);
@@ -125,6 +152,9 @@ typedef struct {
   casadi_real P[RKCTL_NX * RKCTL_NX];   /* its covariance */
   casadi_real theta[RKCTL_NTHETA];      /* parameter estimate */
   casadi_real u_prev[RKCTL_NU];         /* last command u[n-1] [input units] */
+  /* sensor FDI memory after the last step: RKCTL_FDI_STRIDE entries per channel
+   * (RKCTL_FDI_STATE, RKCTL_FDI_COUNT, ... offsets; zeros = healthy, no history) */
+  casadi_real fdi[RKCTL_FDI_MEM];
   unsigned long samples;                /* steps taken since init */
   RKCTL_PREFIX(ctrl_diag) last;         /* diagnostics of the last step */
   /* 1 to use a measurement channel (default), 0 to skip it; the application may set it */
@@ -134,7 +164,7 @@ typedef struct {
   casadi_real p[RKCTL_NP];              /* settings vector of the generated step */
   casadi_real first;
   casadi_real out_x[RKCTL_NX], out_P[RKCTL_NX * RKCTL_NX], out_theta[RKCTL_NTHETA];
-  casadi_real out_u[RKCTL_NU], out_status[RKCTL_NSTATUS];
+  casadi_real out_u[RKCTL_NU], out_status[RKCTL_NSTATUS], out_fdi[RKCTL_FDI_MEM];
   const casadi_real *arg[RKCTL_SZ_ARG];
   casadi_real *res[RKCTL_SZ_RES];
   casadi_int iw[RKCTL_SZ_IW + 1];
@@ -148,7 +178,7 @@ typedef struct {
 void RKCTL_PREFIX(ctrl_default_params)(RKCTL_PREFIX(ctrl_params) *params);
 
 /* Check the settings and reset the state: x_hat = x0, P = P0, theta = theta0,
- * u_prev = u_init, all channels used. Returns 0, or RKCTL_ERR_* naming the first
+ * u_prev = u_init, all channels used and healthy (FDI memory zero). Returns 0, or RKCTL_ERR_* naming the first
  * invalid setting (the controller is then not ready). */
 int RKCTL_PREFIX(ctrl_init)(RKCTL_PREFIX(ctrl) *ctrl, const RKCTL_PREFIX(ctrl_params) *params);
 

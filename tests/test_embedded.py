@@ -26,6 +26,7 @@ import pytest
 import rkctl
 from rkctl.codegen import generate
 from embedded import harness as H
+from rkctl.algebra.fdi import SETTINGS as FDI_SETTINGS, STATES
 from rkctl.control.fused import FusedController
 from rkctl.metrics import performance_index
 from rkctl.settings import Tuning
@@ -121,7 +122,11 @@ def _script(kernels, cache_dir):
     return sc, st, m, r, mask
 
 
+SENSOR_CODE = {name: code for code, name in enumerate(STATES)}  # RKCTL_SENSOR_*
+
+
 def _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir):
+    """The lines of embedded/test/api_check.c, from FusedController: n u x_hat theta flags meas[] held[] sensor[]."""
     f = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
     reason = {"ok": 0, "missing": 1, "range": 2, "gate": 3}
     lines = []
@@ -131,17 +136,22 @@ def _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir):
         cs, ek, es = f.last, f.ekf_last, f.estimator_last
         flags = (1 * cs.fallback | 2 * cs.ill_conditioned | 4 * any(cs.saturated)
                  | 8 * bool(ek and not all(ek.accepted)) | 16 * bool(es and any(es.held))
-                 | 32 * any(v <= lo or v >= hi for v, lo, hi in zip(f.theta, f.c_settings()["theta_lo"], f.c_settings()["theta_hi"])))
+                 | 32 * any(v <= lo or v >= hi for v, lo, hi in zip(f.theta, f.c_settings()["theta_lo"], f.c_settings()["theta_hi"]))
+                 | 64 * any(h.state != "healthy" for h in f.sensor_health))
         meas = [reason[w] for w in ek.reason] if ek else [0] * kernels.nm
         held = [int(h) for h in es.held] if es else [0] * kernels.ntheta
-        lines.append([n, *u, *f.x_hat, *f.theta, flags, *meas, *held])
+        sensor = [SENSOR_CODE[h.state] for h in f.sensor_health]
+        lines.append([n, *u, *f.x_hat, *f.theta, flags, *meas, *held, *sensor])
     return np.array(lines)
 
 
 EXPECTED_INIT = {
     "Q_nan": -10, "Q_indefinite": -10, "Q_asymmetric": -10, "R_zero": -11, "P0_indefinite": -12, "x0_inf": -13,
     "theta_bounds": -14, "theta0_out": -15, "u_bounds": -16, "u_init_out": -17, "meas_range": -18, "gate_negative": -19,
-    "mu_zero": -20, "mu_big": -20, "delta_negative": -21, "hold_tol_nan": -22, "lam_zero": -23, "good": 0,
+    "mu_zero": -20, "mu_big": -20, "delta_negative": -21, "hold_tol_nan": -22, "lam_zero": -23, "y_scale_zero": -24,
+    "du_max_nan": -25, "fdi_k_negative": -26, "fdi_k_inf": -26, "fdi_h_zero": -26, "fdi_h_nan": -26, "fdi_h_inf": 0,
+    "fdi_flat_fraction": -26, "fdi_flat_off": 0, "fdi_dropout_zero": -26, "fdi_bias_samples_big": -26, "fdi_recover_nan": -26,
+    "good": 0,
 }
 
 
@@ -172,7 +182,9 @@ def test_c_api_behaves_as_python_on_bad_inputs(kernels, build, cache_dir, contro
     assert np.all(np.isfinite(u)) and np.all(u >= np.asarray(kernels.u_lo)) and np.all(u <= np.asarray(kernels.u_hi))
     # the same invalid settings are refused by the Python runtime too
     bad = [{"Q": [[1e-8, 0, 0], [0, -1e-8, 0], [0, 0, 1e-8]]}, {"R": [0.0, 1e-8, 1e-8]}, {"P0": -1e-6}, {"mu": 0.0},
-           {"mu": 1.5}, {"lam": [0.0, 1.0]}, {"gate_sigma": -1.0}, {"delta": -1.0}, {"theta0": [99.0]}]
+           {"mu": 1.5}, {"lam": [0.0, 1.0]}, {"gate_sigma": -1.0}, {"delta": -1.0}, {"theta0": [99.0]},
+           {"fdi_k": -1.0}, {"fdi_k": math.inf}, {"fdi_h": 0.0}, {"fdi_h": math.nan}, {"fdi_flat": 2.5}, {"fdi_dropout": 0},
+           {"fdi_bias_samples": 2e9}, {"fdi_recover": math.nan}]
     for over in bad:
         with pytest.raises(ValueError):
             FusedController.from_settings(kernels, controller, {**st, **over}, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)

@@ -82,9 +82,9 @@ static int cmp(const void *a, const void *b) {
 static void load_params(params_t *p, const double *s) {
   casadi_real *fields[] = {p->Q, p->R, p->P0, p->x0, p->theta0, p->u_init, p->meas_lo, p->meas_hi, &p->gate_sigma,
                            &p->mu, &p->delta, &p->hold_tol, p->theta_lo, p->theta_hi, p->lam, p->u_lo, p->u_hi,
-                           p->y_scale, p->du_max};
+                           p->y_scale, p->du_max, p->fdi};
   int sizes[] = {RKCTL_NX * RKCTL_NX, RKCTL_NM, RKCTL_NX * RKCTL_NX, RKCTL_NX, RKCTL_NTHETA, RKCTL_NU, RKCTL_NM, RKCTL_NM,
-                 1, 1, 1, 1, RKCTL_NTHETA, RKCTL_NTHETA, RKCTL_NU, RKCTL_NU, RKCTL_NU, RKCTL_NY, RKCTL_NU};
+                 1, 1, 1, 1, RKCTL_NTHETA, RKCTL_NTHETA, RKCTL_NU, RKCTL_NU, RKCTL_NU, RKCTL_NY, RKCTL_NU, 6};
   int f, i;
   for (f = 0; f < (int)(sizeof sizes / sizeof sizes[0]); ++f) {
     for (i = 0; i < sizes[f]; ++i) fields[f][i] = (casadi_real)*s++;

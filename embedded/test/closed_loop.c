@@ -64,7 +64,8 @@ static void load_params(params_t *p, const double *s) {
   s = take(p->u_lo, s, RKCTL_NU);
   s = take(p->u_hi, s, RKCTL_NU);
   s = take(p->y_scale, s, RKCTL_NY);
-  (void)take(p->du_max, s, RKCTL_NU);
+  s = take(p->du_max, s, RKCTL_NU);
+  (void)take(p->fdi, s, 6);
 }
 
 static void put(const char *sep, double v) { printf("%s%.17g", sep, v); }

@@ -27,6 +27,20 @@
 #define TTS_CTRL_TS 1.0 /* sample time [s] */
 #define TTS_CTRL_NP 40 /* length of the settings vector p */
 #define TTS_CTRL_NSTATUS 12 /* length of the status output */
+#define TTS_CTRL_FDI_MEM 30 /* length of the sensor FDI memory fdi_prev / fdi_mem */
+
+/* Sensor FDI memory: 10 entries per channel (channel i at 10*i), at these offsets; the state code: 0 healthy, 1 bias, 2 stuck, 3 dropout. */
+#define TTS_CTRL_FDI_STRIDE 10
+#define TTS_CTRL_FDI_STATE 0
+#define TTS_CTRL_FDI_G_POS 1
+#define TTS_CTRL_FDI_G_NEG 2
+#define TTS_CTRL_FDI_FLAT 3
+#define TTS_CTRL_FDI_Z_LAST 4
+#define TTS_CTRL_FDI_MISSING 5
+#define TTS_CTRL_FDI_BIAS 6
+#define TTS_CTRL_FDI_COUNT 7
+#define TTS_CTRL_FDI_ACC 8
+#define TTS_CTRL_FDI_OK 9
 
 /* Layout of the settings vector p (offset, then length): */
 #define TTS_CTRL_P_Q 0 /* 9: EKF process noise covariance (symmetric) [(m)^2] */
@@ -97,6 +111,18 @@
 #define RKCTL_K TTS_CTRL_K
 #define RKCTL_NP TTS_CTRL_NP
 #define RKCTL_NSTATUS TTS_CTRL_NSTATUS
+#define RKCTL_FDI_MEM TTS_CTRL_FDI_MEM
+#define RKCTL_FDI_STRIDE TTS_CTRL_FDI_STRIDE
+#define RKCTL_FDI_STATE TTS_CTRL_FDI_STATE
+#define RKCTL_FDI_G_POS TTS_CTRL_FDI_G_POS
+#define RKCTL_FDI_G_NEG TTS_CTRL_FDI_G_NEG
+#define RKCTL_FDI_FLAT TTS_CTRL_FDI_FLAT
+#define RKCTL_FDI_Z_LAST TTS_CTRL_FDI_Z_LAST
+#define RKCTL_FDI_MISSING TTS_CTRL_FDI_MISSING
+#define RKCTL_FDI_BIAS TTS_CTRL_FDI_BIAS
+#define RKCTL_FDI_COUNT TTS_CTRL_FDI_COUNT
+#define RKCTL_FDI_ACC TTS_CTRL_FDI_ACC
+#define RKCTL_FDI_OK TTS_CTRL_FDI_OK
 #define RKCTL_P_Q TTS_CTRL_P_Q
 #define RKCTL_P_R TTS_CTRL_P_R
 #define RKCTL_P_MEAS_LO TTS_CTRL_P_MEAS_LO

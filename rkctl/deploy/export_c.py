@@ -76,7 +76,7 @@ def _sizes(man: Manifest) -> dict[str, int]:
     header = (man.directory / man.sources["controller"]["h"]).read_text()
     prefix = f"{man.model.upper()}_CTRL_"
     out = {}
-    for key in ("NX", "NU", "NY", "NM", "NTHETA", "K", "NP", "NSTATUS"):
+    for key in ("NX", "NU", "NY", "NM", "NTHETA", "K", "NP", "NSTATUS", "FDI_MEM"):
         m = re.search(rf"^#define {prefix}{key} (\d+)", header, re.M)
         if not m:
             raise ValueError(f"{man.directory}: {prefix}{key} not found in the generated controller header; regenerate the model")
@@ -111,11 +111,12 @@ def ram_bytes(model: str | os.PathLike | Manifest, real: str = "double", abi: st
     r = 8 if real == "double" else 4
     R = (r, r)
     nx, nu, nm, nth = n["NX"], n["NU"], n["NM"], n["NTHETA"]
-    diag = _struct([(*R, nu), (*R, nu), (1, 1, nm), (1, 1, nth), (4, 4, 1)])
+    nf = n["FDI_MEM"]
+    diag = _struct([(*R, nu), (*R, nu), (1, 1, nm), (1, 1, nm), (1, 1, nth), (4, 4, 1)])  # ustar du meas sensor held flags
     size, _ = _struct([
-        (*R, nx), (*R, nx * nx), (*R, nth), (*R, nu), (a.ulong, a.ulong, 1),  # x_hat P theta u_prev samples
+        (*R, nx), (*R, nx * nx), (*R, nth), (*R, nu), (*R, nf), (a.ulong, a.ulong, 1),  # x_hat P theta u_prev fdi samples
         (diag[0], diag[1], 1), (*R, nm), (a.ulong, a.ulong, 1),  # last mask ready
-        (*R, n["NP"]), (*R, 1), (*R, nx), (*R, nx * nx), (*R, nth), (*R, nu), (*R, n["NSTATUS"]),  # p first out_*
+        (*R, n["NP"]), (*R, 1), (*R, nx), (*R, nx * nx), (*R, nth), (*R, nu), (*R, n["NSTATUS"]), (*R, nf),  # p first out_*
         (a.pointer, a.pointer, n["SZ_ARG"]), (a.pointer, a.pointer, n["SZ_RES"]),
         (8, a.long_long_align, n["SZ_IW"] + 1), (*R, n["SZ_W"] + 1),
     ])
@@ -169,6 +170,9 @@ _SETTINGS = [  # struct field, length key, unit source, meaning
     ("u_hi", "NU", "u_hi", "... upper"),
     ("y_scale", "NY", "outputs", "output scales of eq. (37), weights 1/y_scale², > 0"),
     ("du_max", "NU", "du_max", "rate limits |u[n] − u[n−1]| per sample, INFINITY = none"),
+    ("fdi", "6", "σ, σ, samples ×4", "sensor FDI: CUSUM reference k (finite ≥ 0) and threshold h (> 0, INFINITY = no CUSUM) in "
+     "innovation standard deviations; runs that mark a channel stuck (0 = off) or dropped out; samples to estimate an offset; "
+     "good samples to clear a fault (whole numbers ≥ 1)"),
 ]
 
 

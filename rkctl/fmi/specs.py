@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from rkctl.algebra.fdi import SETTINGS as FDI_SETTINGS, STATES as FDI_STATES
 from rkctl.model.manifest import FusedInfo, Manifest
 from rkctl.model.manifest import SignalInfo
 from rkctl.sim.scenario import scenario_from_manifest
@@ -23,6 +24,7 @@ from rkctl.fmi.variables import c_double
 from rkctl.fmi.variables import finite_or_none
 from rkctl.resources import resource_dir
 from rkctl.fmi.variables import plain_names
+from rkctl.settings import TUNING_KEYS
 
 __all__ = ["plant_spec", "controller_spec", "CONTROLLER_KEYS", "C_DIR", "EMBEDDED_DIR"]
 
@@ -32,6 +34,9 @@ CONTROLLER_KEYS = {"narma-l2": "narma_l2", "gpc": "gpc"}
 C_DIR = Path(__file__).resolve().parent / "c"
 #: The static-memory controller library (a source checkout's embedded/).
 EMBEDDED_DIR = resource_dir("embedded")  # the installed copy, else the checkout's
+
+#: The controller FMU's sensor-FDI parameters: the tuning keys, in the order of the settings block (params.fdi).
+FDI_NAMES = tuple(f"fdi_{n}" for n in FDI_SETTINGS)
 
 _HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 _CORE = ("fmu_common.c", "fmu_values.c", "fmu_stubs.c")  # the FMI functions, shared by both FMUs
@@ -145,7 +150,7 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
     x0, u0, origin = st.x0, st.u0, st.origin
     y0, m0 = PlantSimulator(man, x0, cache_dir=cache_dir).outputs(u0)  # noise-free, at the start state
     ref0 = st.ref0 if st.ref0 is not None else y0
-    fixed = ["flags", "K", "iterations", "gate_sigma", "mu", "delta", "hold_tol"]
+    fixed = ["flags", "K", "iterations", "gate_sigma", "mu", "delta", "hold_tol", *FDI_NAMES]
     names = plain_names({"measurements": [s.name for s in meas], "inputs": [s.name for s in inputs]}, fixed)
     m_names = names["measurements"]
     r_names = [f"r[{k}].{s.name}" for k in range(1, K + 1) for s in outputs]
@@ -196,8 +201,14 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
     per("u_lo", "tunable", inputs, "command lower bound (commands are clipped)")
     per("u_hi", "tunable", inputs, "command upper bound")
     per("y_scale", "tunable", outputs, "output scale of objective (37): weight 1/y_scale^2 (> 0)")
+    for n, v in zip(FDI_NAMES, d["fdi"]):
+        V.append(Variable(n, "tunable", TUNING_KEYS[n], None, float(v)))
     V.append(Variable("flags", "output", "RKCTL_FLAG_* of the step: 1 fallback, 2 ill-conditioned, 4 saturated, "
-                      "8 measurement rejected, 16 parameter held, 32 parameter at a bound", type="Integer", depends=every))
+                      "8 measurement rejected, 16 parameter held, 32 parameter at a bound, 64 sensor fault",
+                      type="Integer", depends=every))
+    for s, n in zip(meas, m_names):
+        V.append(Variable(f"sensor.{n}", "output", f"sensor FDI state of {s.name} after the step: "
+                          + ", ".join(f"{i} {st}" for i, st in enumerate(FDI_STATES)), type="Integer", depends=tuple(m_names)))
     V.append(Variable("K", "constant", "prediction horizon [samples] (fixed in the generated step)", start=K, type="Integer"))
     V.append(Variable("iterations", "constant", "Gauss-Newton iterations per sample (fixed)", start=iterations, type="Integer"))
     groups = {"MEAS": m_names[0], "REF": r_names[0], "U": names["inputs"][0], "X_HAT": f"x_hat.{states[0].name}",
@@ -205,7 +216,8 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
               **{g.upper(): f"{g}.{sig[0].name}" for g, sig in (("x0", states), ("theta0", theta), ("u_init", inputs),
                  ("meas_lo", meas), ("meas_hi", meas), ("theta_lo", theta), ("theta_hi", theta), ("lam", inputs),
                  ("u_lo", inputs), ("u_hi", inputs), ("y_scale", outputs))},
-              **{n.upper(): n for n in ("gate_sigma", "mu", "delta", "hold_tol", "flags")}}
+              **{n.upper(): n for n in ("gate_sigma", "mu", "delta", "hold_tol", "flags")},
+              "FDI": FDI_NAMES[0], "SENSOR": f"sensor.{m_names[0]}"}
     src = man.sources["controller"]
     sources = {src["c"]: man.directory / src["c"], src["h"]: man.directory / src["h"],
                "rkctl_ctrl.c": EMBEDDED_DIR / "rkctl_ctrl.c", "rkctl_ctrl.h": EMBEDDED_DIR / "rkctl_ctrl.h",

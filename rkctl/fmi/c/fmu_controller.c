@@ -4,7 +4,7 @@
  * compiled in fmu_ctrl_lib.c) behind the FMI 2.0 co-simulation interface of
  * fmu_common.c. One controller sample per fmi2DoStep of exactly Ts:
  *
- *   at t_n: outputs u[n], x_hat[n], theta_hat[n], flags = step(state, m[n], r[n+1..n+K])
+ *   at t_n: outputs u[n], x_hat[n], theta_hat[n], flags, sensor[] = step(state, m[n], r[n+1..n+K])
  *           computed on the first fmi2Get* after the inputs changed (direct
  *           feedthrough m, r -> u, as a sampled controller at t_n), on a copy
  *           of the state;
@@ -48,6 +48,8 @@ static const char *explain(int err) {
     case RKCTL_ERR_LAM: return "every lam must be finite and > 0";
     case RKCTL_ERR_Y_SCALE: return "every y_scale must be finite and > 0";
     case RKCTL_ERR_DU_MAX: return "every du_max must be > 0 (inf: no limit)";
+    case RKCTL_ERR_FDI: return "fdi_k must be finite and >= 0, fdi_h > 0 (inf: no CUSUM), fdi_flat a whole number >= 0, "
+                               "fdi_dropout, fdi_bias_samples and fdi_recover whole numbers >= 1";
     default: return "internal error";
   }
 }
@@ -78,6 +80,7 @@ static void load_params(const fmu_instance *c, params_t *p) {
   take(p->u_lo, c, FMU_VR_U_LO, RKCTL_NU);
   take(p->u_hi, c, FMU_VR_U_HI, RKCTL_NU);
   take(p->y_scale, c, FMU_VR_Y_SCALE, RKCTL_NY);
+  take(p->fdi, c, FMU_VR_FDI, 6);
 }
 
 /* ctrl_init on `into` with the current parameters; logs what is wrong. */
@@ -114,6 +117,7 @@ fmi2Status fmu_model_compute(fmu_instance *c) {
   for (i = 0; i < RKCTL_NX; ++i) c->r[FMU_VR_X_HAT + i] = s->tent.x_hat[i];
   for (i = 0; i < RKCTL_NTHETA; ++i) c->r[FMU_VR_THETA_HAT + i] = s->tent.theta[i];
   c->i[FMU_VR_FLAGS] = flags;
+  for (i = 0; i < RKCTL_NM; ++i) c->i[FMU_VR_SENSOR + i] = (fmi2Integer)s->tent.last.sensor[i];
   if (flags & RKCTL_FLAG_FALLBACK) {
     fmu_log(c, fmi2Warning, "t = %.17g s: non-finite command replaced by the previous one (flags %d)", fmu_time(c), flags);
   }
