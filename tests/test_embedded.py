@@ -190,6 +190,59 @@ def test_c_api_behaves_as_python_on_bad_inputs(kernels, build, cache_dir, contro
             FusedController.from_settings(kernels, controller, {**st, **over}, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
 
 
+def _fdi_script(kernels):
+    """Sensor faults on a quiet steady state: a stuck, a biased and a dropped-out channel, each recovering."""
+    sc = scenario_from_manifest(kernels.manifest)
+    st = Tuning.resolve(kernels.manifest).replace(fdi_bias_samples=20, fdi_recover=15)
+    rng = np.random.default_rng(5)
+    N, nm = 230, kernels.nm
+    sd = math.sqrt(st.R[0])
+    m = np.asarray(sc.x0) + rng.normal(0, sd, (N, nm))
+    m[40:80, 0] = m[39, 0]  # stuck: the same reading, bit for bit
+    m[60:150, 1] += 50 * sd  # an offset of 50 standard deviations, then gone again
+    m[100:106, 2] = math.nan  # dropout
+    m[170:175, 2] = m[169, 2]  # flat, but shorter than fdi_flat: no fault
+    y0 = [sc.x0[i] for i in range(kernels.ny)]
+    r = np.tile(y0, (N, 1))
+    mask = np.ones((N, nm))
+    mask[120:125, 0] = 0.0  # the application masks a channel meanwhile
+    return sc, st, m, r, mask
+
+
+@pytest.mark.parametrize("controller", ["narma-l2", "gpc"])
+def test_c_sensor_fdi_equals_python_sensor_health(kernels, build, cache_dir, controller):
+    """Stuck, bias and dropout faults: the library's last.sensor[] and flags equal FusedController.sensor_health, sample by sample."""
+    sc, st, m, r, mask = _fdi_script(kernels)
+    f = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    cs = f.c_settings()
+    assert len(cs["fdi"]) == len(FDI_SETTINGS) and cs["fdi"][FDI_SETTINGS.index("bias_samples")] == 20
+    script = H.write_script(build / f"fdi-{controller}.h", cs, m, r, mask, controller == "gpc")
+    sub = build / f"fdi-{controller}"
+    H.make("host-api", sub, script=script)
+    proc = H.run_host(sub / "host" / "api_check")
+    assert proc.returncode == 0, proc.stderr
+    got = np.array([[float(v) for v in ln.split()] for ln in proc.stdout.splitlines() if ln[0].isdigit()])
+    want = _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir)
+    np.testing.assert_array_equal(got, want)  # bit for bit, sensor states, flags and reasons included
+    nm, o = kernels.nm, 1 + kernels.nu + kernels.nx + kernels.ntheta
+    flags, meas, sensor = got[:, o].astype(int), got[:, o + 1: o + 1 + nm].astype(int), got[:, -nm:].astype(int)
+    # the FDI acted as scripted: each fault isolated on its channel, and each channel healthy again at the end
+    assert (sensor[50, 0], sensor[65, 1], sensor[104, 2]) == (STATES.index("stuck"), STATES.index("bias"), STATES.index("dropout"))
+    assert set(sensor.ravel().tolist()) == {0, 1, 2, 3} and not sensor[-1].any()
+    assert not sensor[160:, 0].any() and not sensor[:60, 1].any() and not sensor[170:, 2].any()
+    np.testing.assert_array_equal((flags & 64) != 0, sensor.any(axis=1))  # RKCTL_FLAG_SENSOR_FAULT
+    # an excluded channel is reported missing: stuck, dropout and a bias whose offset is still being estimated
+    health = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    for n in range(len(m)):
+        health.mask = mask[n].tolist()
+        health.make_step(m[n].tolist(), r[n].tolist())
+        for i, h in enumerate(health.sensor_health):
+            assert sensor[n, i] == STATES.index(h.state)
+            if n > 0 and not h.used:
+                assert meas[n, i] == 1, (n, i, h)
+    assert (meas[66:80, 1] == 1).all() and (meas[85:100, 1] == 0).all()  # estimating, then corrected and used
+
+
 # ------------------------------------------------------------------ safety
 def test_sanitizers_address_and_undefined_are_clean(kernels, build, cases, runs, cache_dir):
     H.make("asan", build, cases)
