@@ -289,6 +289,11 @@ def test_controller_fmu_settings_errors_and_tuning(unzipped):
         c.set(**{"Q[1,1]": -1.0})  # tunable, but not positive definite: refused, nothing changes
     assert "RKCTL_ERR_Q" in c.log[-1]
     with pytest.raises(Exception):
+        c.set(fdi_dropout=0.0)  # the sensor FDI settings are checked too
+    assert "RKCTL_ERR_FDI" in c.log[-1]
+    c.set(fdi_h=math.inf)  # inf: no CUSUM, valid
+    assert [c.fmu.getInteger([c.vr[f"sensor.{m}"]])[0] for m in ("m1", "m2", "m3")] == [0, 0, 0]  # RKCTL_SENSOR_HEALTHY
+    with pytest.raises(Exception):
         c.set(**{"P0[1,1]": 1.0})  # fixed
     with pytest.raises(Exception):
         c.fmu.doStep(0.0, 2.0)  # one sample per step
