@@ -26,6 +26,7 @@ import pytest
 import rkctl
 from rkctl.codegen import generate
 from embedded import harness as H
+from rkctl.algebra.fdi import SETTINGS as FDI_SETTINGS, STATES
 from rkctl.control.fused import FusedController
 from rkctl.metrics import performance_index
 from rkctl.settings import Tuning
@@ -121,7 +122,11 @@ def _script(kernels, cache_dir):
     return sc, st, m, r, mask
 
 
+SENSOR_CODE = {name: code for code, name in enumerate(STATES)}  # RKCTL_SENSOR_*
+
+
 def _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir):
+    """The lines of embedded/test/api_check.c, from FusedController: n u x_hat theta flags meas[] held[] sensor[]."""
     f = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
     reason = {"ok": 0, "missing": 1, "range": 2, "gate": 3}
     lines = []
@@ -131,17 +136,22 @@ def _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir):
         cs, ek, es = f.last, f.ekf_last, f.estimator_last
         flags = (1 * cs.fallback | 2 * cs.ill_conditioned | 4 * any(cs.saturated)
                  | 8 * bool(ek and not all(ek.accepted)) | 16 * bool(es and any(es.held))
-                 | 32 * any(v <= lo or v >= hi for v, lo, hi in zip(f.theta, f.c_settings()["theta_lo"], f.c_settings()["theta_hi"])))
+                 | 32 * any(v <= lo or v >= hi for v, lo, hi in zip(f.theta, f.c_settings()["theta_lo"], f.c_settings()["theta_hi"]))
+                 | 64 * any(h.state != "healthy" for h in f.sensor_health))
         meas = [reason[w] for w in ek.reason] if ek else [0] * kernels.nm
         held = [int(h) for h in es.held] if es else [0] * kernels.ntheta
-        lines.append([n, *u, *f.x_hat, *f.theta, flags, *meas, *held])
+        sensor = [SENSOR_CODE[h.state] for h in f.sensor_health]
+        lines.append([n, *u, *f.x_hat, *f.theta, flags, *meas, *held, *sensor])
     return np.array(lines)
 
 
 EXPECTED_INIT = {
     "Q_nan": -10, "Q_indefinite": -10, "Q_asymmetric": -10, "R_zero": -11, "P0_indefinite": -12, "x0_inf": -13,
     "theta_bounds": -14, "theta0_out": -15, "u_bounds": -16, "u_init_out": -17, "meas_range": -18, "gate_negative": -19,
-    "mu_zero": -20, "mu_big": -20, "delta_negative": -21, "hold_tol_nan": -22, "lam_zero": -23, "good": 0,
+    "mu_zero": -20, "mu_big": -20, "delta_negative": -21, "hold_tol_nan": -22, "lam_zero": -23, "y_scale_zero": -24,
+    "du_max_nan": -25, "fdi_k_negative": -26, "fdi_k_inf": -26, "fdi_h_zero": -26, "fdi_h_nan": -26, "fdi_h_inf": 0,
+    "fdi_flat_fraction": -26, "fdi_flat_off": 0, "fdi_dropout_zero": -26, "fdi_bias_samples_big": -26, "fdi_recover_nan": -26,
+    "good": 0,
 }
 
 
@@ -172,10 +182,65 @@ def test_c_api_behaves_as_python_on_bad_inputs(kernels, build, cache_dir, contro
     assert np.all(np.isfinite(u)) and np.all(u >= np.asarray(kernels.u_lo)) and np.all(u <= np.asarray(kernels.u_hi))
     # the same invalid settings are refused by the Python runtime too
     bad = [{"Q": [[1e-8, 0, 0], [0, -1e-8, 0], [0, 0, 1e-8]]}, {"R": [0.0, 1e-8, 1e-8]}, {"P0": -1e-6}, {"mu": 0.0},
-           {"mu": 1.5}, {"lam": [0.0, 1.0]}, {"gate_sigma": -1.0}, {"delta": -1.0}, {"theta0": [99.0]}]
+           {"mu": 1.5}, {"lam": [0.0, 1.0]}, {"gate_sigma": -1.0}, {"delta": -1.0}, {"theta0": [99.0]},
+           {"fdi_k": -1.0}, {"fdi_k": math.inf}, {"fdi_h": 0.0}, {"fdi_h": math.nan}, {"fdi_flat": 2.5}, {"fdi_dropout": 0},
+           {"fdi_bias_samples": 2e9}, {"fdi_recover": math.nan}]
     for over in bad:
         with pytest.raises(ValueError):
             FusedController.from_settings(kernels, controller, {**st, **over}, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+
+
+def _fdi_script(kernels):
+    """Sensor faults on a quiet steady state: a stuck, a biased and a dropped-out channel, each recovering."""
+    sc = scenario_from_manifest(kernels.manifest)
+    st = Tuning.resolve(kernels.manifest).replace(fdi_bias_samples=20, fdi_recover=15)
+    rng = np.random.default_rng(5)
+    N, nm = 230, kernels.nm
+    sd = math.sqrt(st.R[0])
+    m = np.asarray(sc.x0) + rng.normal(0, sd, (N, nm))
+    m[40:80, 0] = m[39, 0]  # stuck: the same reading, bit for bit
+    m[60:150, 1] += 50 * sd  # an offset of 50 standard deviations, then gone again
+    m[100:106, 2] = math.nan  # dropout
+    m[170:175, 2] = m[169, 2]  # flat, but shorter than fdi_flat: no fault
+    y0 = [sc.x0[i] for i in range(kernels.ny)]
+    r = np.tile(y0, (N, 1))
+    mask = np.ones((N, nm))
+    mask[120:125, 0] = 0.0  # the application masks a channel meanwhile
+    return sc, st, m, r, mask
+
+
+@pytest.mark.parametrize("controller", ["narma-l2", "gpc"])
+def test_c_sensor_fdi_equals_python_sensor_health(kernels, build, cache_dir, controller):
+    """Stuck, bias and dropout faults: the library's last.sensor[] and flags equal FusedController.sensor_health, sample by sample."""
+    sc, st, m, r, mask = _fdi_script(kernels)
+    f = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    cs = f.c_settings()
+    assert len(cs["fdi"]) == len(FDI_SETTINGS) and cs["fdi"][FDI_SETTINGS.index("bias_samples")] == 20
+    script = H.write_script(build / f"fdi-{controller}.h", cs, m, r, mask, controller == "gpc")
+    sub = build / f"fdi-{controller}"
+    H.make("host-api", sub, script=script)
+    proc = H.run_host(sub / "host" / "api_check")
+    assert proc.returncode == 0, proc.stderr
+    got = np.array([[float(v) for v in ln.split()] for ln in proc.stdout.splitlines() if ln[0].isdigit()])
+    want = _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir)
+    np.testing.assert_array_equal(got, want)  # bit for bit, sensor states, flags and reasons included
+    nm, o = kernels.nm, 1 + kernels.nu + kernels.nx + kernels.ntheta
+    flags, meas, sensor = got[:, o].astype(int), got[:, o + 1: o + 1 + nm].astype(int), got[:, -nm:].astype(int)
+    # the FDI acted as scripted: each fault isolated on its channel, and each channel healthy again at the end
+    assert (sensor[50, 0], sensor[65, 1], sensor[104, 2]) == (STATES.index("stuck"), STATES.index("bias"), STATES.index("dropout"))
+    assert set(sensor.ravel().tolist()) == {0, 1, 2, 3} and not sensor[-1].any()
+    assert not sensor[160:, 0].any() and not sensor[:60, 1].any() and not sensor[170:, 2].any()
+    np.testing.assert_array_equal((flags & 64) != 0, sensor.any(axis=1))  # RKCTL_FLAG_SENSOR_FAULT
+    # an excluded channel is reported missing: stuck, dropout and a bias whose offset is still being estimated
+    health = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    for n in range(len(m)):
+        health.mask = mask[n].tolist()
+        health.make_step(m[n].tolist(), r[n].tolist())
+        for i, h in enumerate(health.sensor_health):
+            assert sensor[n, i] == STATES.index(h.state)
+            if n > 0 and not h.used:
+                assert meas[n, i] == 1, (n, i, h)
+    assert (meas[66:80, 1] == 1).all() and (meas[85:100, 1] == 0).all()  # estimating, then corrected and used
 
 
 # ------------------------------------------------------------------ safety
