@@ -127,7 +127,7 @@ def param_layout(plant: Plant, theta: Sequence[str]) -> list[Port]:
         Port("du_max", nu, 1, f"{uu} per sample", "input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds"),
         Port("fdi", len(FDI_SETTINGS), 1, "mixed",
              "sensor FDI: CUSUM k, h [innovation standard deviations] (h = inf: no CUSUM), stuck run (0: off), "
-             "dropout run, offset samples, recovery samples [samples]"),
+             "dropout run, offset samples, recovery samples [samples], machine epsilon of casadi_real (set by the library)"),
     ]
 
 

@@ -1,10 +1,12 @@
 /*
  * rkctl controller library: state, settings checks and diagnostics around the
  * generated fused step (see rkctl_ctrl.h). Hand-written; C99; static memory;
- * nothing from libc but <math.h>. Builds warning-free with
+ * nothing from libc but <math.h> (and the freestanding <float.h>). Builds warning-free with
  *   -std=c99 -Wall -Wextra -Werror -pedantic -Wconversion
  * for casadi_real = double and float.
  */
+#include <float.h>
+
 #include "rkctl_ctrl.h"
 
 #define CTRL RKCTL_PREFIX(ctrl)
@@ -182,6 +184,8 @@ int RKCTL_PREFIX(ctrl_init)(CTRL *ctrl, const PARAMS *params) {
   for (i = 0; i < RKCTL_NY; ++i) p[RKCTL_P_W_Y + i] = 1 / (params->y_scale[i] * params->y_scale[i]);
   copy(p + RKCTL_P_DU_MAX, params->du_max, RKCTL_NU);
   copy(p + RKCTL_P_FDI, params->fdi, 6);
+  /* the working precision's resolution: a repeated reading is evidence of a stuck sensor only well above it */
+  p[RKCTL_P_FDI + 6] = sizeof(casadi_real) == sizeof(float) ? (casadi_real)FLT_EPSILON : (casadi_real)DBL_EPSILON;
   copy(ctrl->x_hat, params->x0, RKCTL_NX);
   symmetrize(ctrl->P, params->P0);
   copy(ctrl->theta, params->theta0, RKCTL_NTHETA);

@@ -19,6 +19,7 @@ arguments, so a class built by hand accepts and rejects the same values.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
@@ -363,7 +364,8 @@ class Tuning:
             "Q": list(v.get("Q", [nan] * (nx * nx))), "R": list(v.get("R", [nan] * nm)), "meas_lo": lo, "meas_hi": hi,
             "gate2": [self.gate2], "mu": [v["mu"]], "delta": [v["delta"]], "hold_tol": [v["hold_tol"]],
             "theta_lo": list(v["theta_lo"]), "theta_hi": list(v["theta_hi"]), "lam": list(v.get("lam", [nan] * nu)),
-            "w_y": self.output_weights, "du_max": list(v["du_max"]), "fdi": self.fdi_settings,
+            "w_y": self.output_weights, "du_max": list(v["du_max"]),
+            "fdi": [*self.fdi_settings, sys.float_info.epsilon],  # + the precision's resolution (double here)
             "u_lo": [s.lo for s in self.signals.inputs], "u_hi": [s.hi for s in self.signals.inputs],
         }
 
@@ -389,7 +391,7 @@ class Tuning:
             out[name] = v[name]
         out["y_scale"] = self.y_scale  # the C library turns these into the weights w_y = 1/y_scale^2 of p
         out["du_max"] = v["du_max"]
-        out["fdi"] = v["fdi"]
+        out["fdi"] = self.fdi_settings  # the C library adds its own precision's epsilon
         return out
 
     def fused_parameters(self, layout: Sequence[Mapping[str, Any]]) -> list[float]:

@@ -195,17 +195,18 @@ def _fdi_script(kernels):
     sc = scenario_from_manifest(kernels.manifest)
     st = Tuning.resolve(kernels.manifest).replace(fdi_bias_samples=20, fdi_recover=15)
     rng = np.random.default_rng(5)
-    N, nm = 230, kernels.nm
+    N, nm = 280, kernels.nm
     sd = math.sqrt(st.R[0])
     m = np.asarray(sc.x0) + rng.normal(0, sd, (N, nm))
-    m[40:80, 0] = m[39, 0]  # stuck: the same reading, bit for bit
-    m[60:150, 1] += 50 * sd  # an offset of 50 standard deviations, then gone again
-    m[100:106, 2] = math.nan  # dropout
-    m[170:175, 2] = m[169, 2]  # flat, but shorter than fdi_flat: no fault
+    # one fault at a time: two at once leave the EKF too few channels to tell an offset from a drifting model
+    m[30:60, 0] = m[29, 0]  # stuck: the same reading, bit for bit
+    m[100:180, 1] += 50 * sd  # an offset of 50 standard deviations, then gone again
+    m[215:221, 2] = math.nan  # dropout
+    m[250:255, 2] = m[249, 2]  # flat, but shorter than fdi_flat: no fault
     y0 = [sc.x0[i] for i in range(kernels.ny)]
     r = np.tile(y0, (N, 1))
     mask = np.ones((N, nm))
-    mask[120:125, 0] = 0.0  # the application masks a channel meanwhile
+    mask[260:265, 0] = 0.0  # the application masks a channel meanwhile
     return sc, st, m, r, mask
 
 
@@ -215,7 +216,7 @@ def test_c_sensor_fdi_equals_python_sensor_health(kernels, build, cache_dir, con
     sc, st, m, r, mask = _fdi_script(kernels)
     f = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
     cs = f.c_settings()
-    assert len(cs["fdi"]) == len(FDI_SETTINGS) and cs["fdi"][FDI_SETTINGS.index("bias_samples")] == 20
+    assert len(cs["fdi"]) == len(FDI_SETTINGS) - 1 and cs["fdi"][FDI_SETTINGS.index("bias_samples")] == 20  # eps: the library's
     script = H.write_script(build / f"fdi-{controller}.h", cs, m, r, mask, controller == "gpc")
     sub = build / f"fdi-{controller}"
     H.make("host-api", sub, script=script)
@@ -227,9 +228,9 @@ def test_c_sensor_fdi_equals_python_sensor_health(kernels, build, cache_dir, con
     nm, o = kernels.nm, 1 + kernels.nu + kernels.nx + kernels.ntheta
     flags, meas, sensor = got[:, o].astype(int), got[:, o + 1: o + 1 + nm].astype(int), got[:, -nm:].astype(int)
     # the FDI acted as scripted: each fault isolated on its channel, and each channel healthy again at the end
-    assert (sensor[50, 0], sensor[65, 1], sensor[104, 2]) == (STATES.index("stuck"), STATES.index("bias"), STATES.index("dropout"))
+    assert (sensor[45, 0], sensor[110, 1], sensor[218, 2]) == (STATES.index("stuck"), STATES.index("bias"), STATES.index("dropout"))
     assert set(sensor.ravel().tolist()) == {0, 1, 2, 3} and not sensor[-1].any()
-    assert not sensor[160:, 0].any() and not sensor[:60, 1].any() and not sensor[170:, 2].any()
+    assert not sensor[80:, 0].any() and not sensor[:100, 1].any() and not sensor[240:, 2].any()
     np.testing.assert_array_equal((flags & 64) != 0, sensor.any(axis=1))  # RKCTL_FLAG_SENSOR_FAULT
     # an excluded channel is reported missing: stuck, dropout and a bias whose offset is still being estimated
     health = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
@@ -240,7 +241,7 @@ def test_c_sensor_fdi_equals_python_sensor_health(kernels, build, cache_dir, con
             assert sensor[n, i] == STATES.index(h.state)
             if n > 0 and not h.used:
                 assert meas[n, i] == 1, (n, i, h)
-    assert (meas[66:80, 1] == 1).all() and (meas[85:100, 1] == 0).all()  # estimating, then corrected and used
+    assert (meas[102:119, 1] == 1).all() and (meas[125:175, 1] == 0).all()  # estimating, then corrected and used
 
 
 # ------------------------------------------------------------------ safety
@@ -287,7 +288,10 @@ def test_cortex_m4_size_report(build, toolchain):
         assert total, block
         assert int(total.group(1)) > 1000 and int(total.group(2)) == 0 and int(total.group(3)) == 0  # code only, no static data
         assert re.search(r"RAM: controller struct \(tts_ctrl, static\) \d+ bytes", block)
-        assert "tts_ctrl_narma_l2" in block and "tts_ctrl_gpc" in block
+        # both steps' bodies are listed; GCC may move one into a specialised copy of CasADi's inner function
+        # (tts_ctrl_f0.constprop.0) and keep only a thunk under the exported name
+        bodies = re.findall(r"^\s*tts_ctrl_(narma_l2|gpc|f\d+\.constprop\.\d+)\s+(\d+)$", block, re.M)
+        assert len(bodies) >= 2 and all(int(size) > 10000 for _, size in bodies[:2]), bodies
 
 
 def test_cortex_m4_closed_loop_on_qemu(kernels, build, cases, runs, toolchain):

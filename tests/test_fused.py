@@ -225,7 +225,7 @@ def test_controller_group_is_in_the_manifest_and_hash(kernels):
     info = raw["controller"]
     assert set(info["functions"]) == {"narma_l2", "gpc"}
     assert info["horizon"] == 1 and info["iterations"] == 1 and info["expand_about"] == "zero"
-    assert sum(b["size"] for b in info["params"]) == 40  # 30 + w_y (2) + du_max (2), issue 13; + the sensor FDI block (6), issue 14
+    assert sum(b["size"] for b in info["params"]) == 41  # 30 + w_y (2) + du_max (2), issue 13; + the sensor FDI block (6 + epsilon), issue 14
     assert "tts_ctrl.c" in kernels.manifest.source_bytes()  # covered by the content hash
 
 

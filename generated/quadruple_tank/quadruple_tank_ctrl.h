@@ -25,7 +25,7 @@
 #define QUADRUPLE_TANK_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define QUADRUPLE_TANK_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define QUADRUPLE_TANK_CTRL_TS 1.0 /* sample time [s] */
-#define QUADRUPLE_TANK_CTRL_NP 44 /* length of the settings vector p */
+#define QUADRUPLE_TANK_CTRL_NP 45 /* length of the settings vector p */
 #define QUADRUPLE_TANK_CTRL_NSTATUS 9 /* length of the status output */
 #define QUADRUPLE_TANK_CTRL_FDI_MEM 26 /* length of the sensor FDI memory fdi_prev / fdi_mem */
 
@@ -60,7 +60,7 @@
 #define QUADRUPLE_TANK_CTRL_P_U_HI 32 /* 2: input upper bounds [V] */
 #define QUADRUPLE_TANK_CTRL_P_W_Y 34 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(V)^2] */
 #define QUADRUPLE_TANK_CTRL_P_DU_MAX 36 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [V per sample] */
-#define QUADRUPLE_TANK_CTRL_P_FDI 38 /* 6: sensor FDI: CUSUM k, h [innovation standard deviations] (h = inf: no CUSUM), stuck run (0: off), dropout run, offset samples, recovery samples [samples] [mixed] */
+#define QUADRUPLE_TANK_CTRL_P_FDI 38 /* 7: sensor FDI: CUSUM k, h [innovation standard deviations] (h = inf: no CUSUM), stuck run (0: off), dropout run, offset samples, recovery samples [samples], machine epsilon of casadi_real (set by the library) [mixed] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED 0
@@ -188,7 +188,7 @@
  *   arg[4] m        2x1    [V]  measurements y[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K] (K = 1), k-major
- *   arg[7] p        44x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        45x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   arg[9] fdi_prev 26x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
@@ -208,7 +208,7 @@
  *   arg[4] m        2x1    [V]  measurements y[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K] (K = 1), k-major
- *   arg[7] p        44x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        45x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   arg[9] fdi_prev 26x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update

@@ -17,15 +17,18 @@ It runs between the EKF prediction and the update of each sample, on the
   innovation standard deviations.
 - **Isolation** — *dropout*: ``dropout`` consecutive missing (non-finite)
   values; *stuck*: ``flat`` consecutive samples with a bit-for-bit unchanged
-  reading (a live sensor with any noise never repeats itself); *bias*: a CUSUM
-  alarm on a reading that is neither.
+  reading strictly inside its declared range, on a channel whose declared
+  noise √R is at least 10⁴ units in the last place of the working precision
+  (a sensor with that much noise never repeats itself; a noise-free reading
+  rounded to single precision may); *bias*: a CUSUM alarm on a reading that
+  is neither.
 - **Accommodation** — a stuck or dropped-out channel is excluded from the EKF
   update until it has read ``recover`` consecutive changing values that agree
   with the model (CUSUM quiet); on a bias alarm the channel is excluded while
   its offset b̂_i is estimated as the mean prior residual z_i − h_i(x⁻) over
   ``bias_samples`` samples (when, from the window's sixth sample on, the mean
   of the samples after the first three differs from theirs by more than
-  √(b̄²/25 + 16 s (1/3 + 1/n₂)), b̄ the mean so far, the residual grows: the
+  √(b̄²/4 + 16 s (1/3 + 1/n₂)), b̄ the mean so far, the residual grows: the
   model is drifting away, not the sensor — see below) (a separate-bias, two-stage estimate: the other
   channels and the model carry the state meanwhile); then it is used again as
   z_i − b̂_i. A new alarm on the corrected channel re-estimates b̂_i; an offset
@@ -61,8 +64,10 @@ MEMORY = ("state", "g_pos", "g_neg", "flat", "z_last", "missing", "bias", "count
 
 #: The settings block, in order: CUSUM reference k [σ], threshold h [σ] (inf: no
 #: CUSUM), flat run for stuck [samples] (0: off), missing run for dropout
-#: [samples], samples to estimate an offset, good samples to clear a fault.
-SETTINGS = ("k", "h", "flat", "dropout", "bias_samples", "recover")
+#: [samples], samples to estimate an offset, good samples to clear a fault; then the
+#: working precision's relative resolution ε (machine epsilon, set by the runtime or
+#: the C library, not a tuning).
+SETTINGS = ("k", "h", "flat", "dropout", "bias_samples", "recover", "eps")
 
 _M = len(MEMORY)
 
@@ -121,8 +126,8 @@ def monitor_step(
     lo, hi : sequence of float (nm,)
         Declared bounds of the measurements [measurement units]: a reading at
         a bound (an empty tank) is never taken for a stuck sensor.
-    settings : sequence (6,)
-        The values of :data:`SETTINGS`.
+    settings : sequence (7,)
+        The values of :data:`SETTINGS` (the last, ε, is the working precision's machine epsilon).
     n, nm : int
         Numbers of states and measurements.
 
@@ -135,7 +140,7 @@ def monitor_step(
     memory : list
         The new memory (its ``state`` entries: :data:`STATES` codes).
     """
-    k, h, n_flat, n_drop, n_bias, n_rec = settings
+    k, h, n_flat, n_drop, n_bias, n_rec, eps = settings
     mismatch, quiet = memory[_M * nm], memory[_M * nm + 1]
     ch = []
     for i in range(nm):  # pass 1: each channel's statistics and evidence
@@ -178,7 +183,10 @@ def monitor_step(
         flat1 = ops.if_else(same, flat + 1.0, 0.0)
         zl1 = ops.if_else(fin, z[i], z_last)
         miss1 = ops.if_else(fin, 0.0, miss + 1.0)
-        stuck_now = (n_flat > 0.5) * (flat1 >= n_flat)
+        # a repeat is evidence only where the declared noise dwarfs the working precision (√R ≥ 10⁴ ulp):
+        # a noisy value then never repeats, while a noise-free one rounded to float may
+        noisy = R[i] >= 1e8 * (eps * zl1) * (eps * zl1)
+        stuck_now = (n_flat > 0.5) * (flat1 >= n_flat) * noisy
         drop_now = miss1 >= n_drop
         healthy = _is(st, HEALTHY)
         lost = _is(st, STUCK) + _is(st, DROPOUT)  # excluded until it reads well again
@@ -206,7 +214,7 @@ def monitor_step(
         ready = estimating * (second >= 3.0)
         d = (acc1 - acch1) / ops.fmax(second, 1.0) - acch1 / ops.fmax(cnth1, 1.0)
         bm = acc1 / ops.fmax(cnt1, 1.0)
-        drifted = ready * (d * d > 0.04 * bm * bm + 16.0 * s * (1.0 / ops.fmax(cnth1, 1.0) + 1.0 / ops.fmax(second, 1.0)))
+        drifted = ready * (d * d > 0.25 * bm * bm + 16.0 * s * (1.0 / ops.fmax(cnth1, 1.0) + 1.0 / ops.fmax(second, 1.0)))
         dismissed = in_bias * (1 - sensor_ok) + drifted  # it was the model, not this sensor
 
         new_bias = healthy * alarm * sensor_ok

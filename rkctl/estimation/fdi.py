@@ -16,6 +16,7 @@ into the fused C step). Generic: it needs no model of any particular plant.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
@@ -72,7 +73,7 @@ class SensorMonitor:
         if not isinstance(tuning, Tuning):
             raise ValueError(f"tuning: expected an rkctl.settings.Tuning, got {type(tuning).__name__}")
         self.kernels = kernels
-        self.settings = tuning.fdi_settings
+        self.settings = [*tuning.fdi_settings, sys.float_info.epsilon]  # Python floats are double
         self._R = list(tuning.R)
         self._mem = initial_memory(kernels.nm)
         self._fn = self._compile()
@@ -116,7 +117,8 @@ class SensorMonitor:
         nm = self.kernels.nm
         if len(z) != nm:
             raise ValueError(f"z: expected {nm} measurements [measurement units], got {len(z)}")
-        out = self._fn(*self._mem, *z, *m_pred, *(() if self._H_const else H), *P)
+        zf = [float(v) for v in z]  # NumPy scalars would make the 0/1 flags NumPy booleans (no 1 - flag)
+        out = self._fn(*self._mem, *zf, *m_pred, *(() if self._H_const else H), *P)
         self._mem = out[2 * nm:]
         return out[:nm], out[nm: 2 * nm]
 
