@@ -57,6 +57,7 @@ __all__ = [
     "cache_root",
     "cache_key",
     "build_library",
+    "build_source",
     "compile_library",
     "prebuilt_library",
     "prebuild_model",
@@ -267,8 +268,42 @@ def build_library(manifest: "Manifest", group: str = "kernels", cache_dir: Path 
     if pre is not None:
         return pre
     root = Path(cache_dir) if cache_dir is not None else cache_root()
-    entry = root / f"{manifest.model}-{group}-{cache_key(digest, group)}"
-    lib_name = _library_name(manifest, group)
+    return _cached_or_built(root, manifest.model, group, digest, manifest.directory, sources[group]["c"], _library_name(manifest, group), CFLAGS)
+
+
+def build_source(source: Path, group: str, cache_dir: Path | None = None, cflags: Sequence[str] = CFLAGS) -> Path:
+    """Compile one self-contained C file of rkctl's own (not a generated model), or reuse the cached library.
+
+    The same cache as :func:`build_library`: the entry
+    ``<stem>-<group>-<key>/<compiler>/lib<stem>.so``, where ``key`` hashes the
+    file's bytes, the group and the flags, so a changed file or flag is a new
+    entry and a stale library is never loaded.
+
+    Parameters
+    ----------
+    source : Path
+        The C file (compiled in its folder, on its bare name).
+    group : str
+        Its cache group (e.g. ``"engine"``).
+    cache_dir : Path, optional
+        Cache root (default :func:`cache_root`).
+    cflags : sequence of str
+        Compiler flags (default :data:`CFLAGS`).
+
+    Returns
+    -------
+    Path
+        The shared library.
+    """
+    source = Path(source)
+    digest = hashlib.sha256(source.read_bytes()).hexdigest()
+    root = Path(cache_dir) if cache_dir is not None else cache_root()
+    return _cached_or_built(root, source.stem, group, digest, source.parent, source.name, f"lib{source.stem}{LIB_SUFFIX}", tuple(cflags))
+
+
+def _cached_or_built(root: Path, name: str, group: str, digest: str, directory: Path, c_file: str, lib_name: str, cflags: Sequence[str]) -> Path:
+    """The cache entry's library, compiled first if no compiler has built it yet."""
+    entry = root / f"{name}-{group}-{cache_key(digest, group, cflags)}"
     hit = _cached_library(entry, lib_name)
     if hit is not None:
         return hit
@@ -279,10 +314,10 @@ def build_library(manifest: "Manifest", group: str = "kernels", cache_dir: Path 
     lib = out_dir / lib_name
     if lib.is_file():  # built meanwhile by another process
         return lib
-    compile_library(cmd, manifest.directory, sources[group]["c"], lib)
+    compile_library(cmd, directory, c_file, lib, cflags)
     info = {
-        "model": manifest.model, "group": group, "content_hash": digest, "cflags": list(CFLAGS),
-        "compiler": identity, "command": shlex.join(cmd), "source": str(manifest.directory / sources[group]["c"]),
+        "model": name, "group": group, "content_hash": digest, "cflags": list(cflags),
+        "compiler": identity, "command": shlex.join(cmd), "source": str(Path(directory) / c_file),
         "built": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     _write_atomic(out_dir / BUILD_INFO_NAME, json.dumps(info, indent=2, sort_keys=True) + "\n")

@@ -31,6 +31,15 @@ class Sensors:
         Seed of the noise generator (``numpy.random.default_rng``).
     faults : sequence of callables
         Sensor faults applied in order after the noise (see :data:`SensorFault`).
+
+    Attributes
+    ----------
+    sigma : list of float
+        σ per channel [channel unit] (0: exact).
+    seed : int
+        Seed of the noise generator.
+    faults : list of callables
+        The sensor faults, in the order they apply.
     """
 
     def __init__(self, channels: Sequence[SignalInfo], noise_std: Mapping[str, float] | None = None, *, seed: int = 0, faults: Sequence[SensorFault] = ()):
@@ -53,12 +62,39 @@ class Sensors:
             self.sigma[names.index(name)] = s
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
-        self._rng = np.random.default_rng(int(seed))
+        self.seed = int(seed)
+        self._rng = np.random.default_rng(self.seed)
         self._noisy = [(i, s) for i, s in enumerate(self.sigma) if s > 0]
         self.faults = list(faults)
         for i, f in enumerate(self.faults):
             if not callable(f):
                 raise ValueError(f"faults: entry {i} is not callable (expected f(t [s], values) -> values), got {type(f).__name__}")
+
+    def noise(self, steps: int) -> np.ndarray:
+        """The noise :meth:`measure` adds over the first ``steps`` samples, drawn ahead from a fresh generator.
+
+        One ``standard_normal((steps, k))`` from ``numpy.random.default_rng(seed)``
+        (k: the noisy channels) gives the same numbers, in the same order, as
+        ``steps`` calls drawing k each; row n, channel i holds σ_i·v (0 on exact
+        channels, which :meth:`measure` leaves untouched: see :attr:`sigma`).
+        This generator's own state is not used.
+
+        Parameters
+        ----------
+        steps : int
+            Number of samples.
+
+        Returns
+        -------
+        ndarray, shape (steps, nm)
+            σ·v per sample and channel [channel unit].
+        """
+        out = np.zeros((steps, len(self.sigma)))
+        if self._noisy:
+            idx = [i for i, _ in self._noisy]
+            v = np.random.default_rng(self.seed).standard_normal((steps, len(idx)))
+            out[:, idx] = np.array([s for _, s in self._noisy]) * v
+        return out
 
     def measure(self, t: float, m_true: Sequence[float]) -> list[float]:
         """Measured values at time t [s] from the true noise-free measurements."""

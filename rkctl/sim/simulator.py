@@ -26,7 +26,7 @@ from rkctl.model.manifest import Manifest
 from rkctl.model.store import load_manifest
 from rkctl.model.checks import as_vector
 
-__all__ = ["PlantSimulator", "ParamValue"]
+__all__ = ["PlantSimulator", "ParamValue", "plant_parameters", "parameter_values", "parameter_table", "initial_state"]
 
 ParamValue = Union[float, Callable[[float], float]]
 
@@ -77,27 +77,8 @@ class PlantSimulator:
         self.ny = len(self.manifest.signals("outputs"))
         self.Ts = self.manifest.Ts
         self.parameter_names = [p.name for p in self.manifest.parameters]
-        self._nominal = {p.name: p.value for p in self.manifest.parameters}
-        self._params: dict[str, ParamValue] = dict(self._nominal)
-        if params is not None and not isinstance(params, Mapping):
-            raise ValueError(f"params: expected a mapping of parameter names to values or functions of t [s], got {type(params).__name__}")
-        for name, value in (params or {}).items():
-            if name not in self._nominal:
-                raise ValueError(f"params: unknown parameter {name!r} (known: {', '.join(self.parameter_names)})")
-            if not callable(value):
-                try:
-                    v = float(value) if not isinstance(value, bool) else math.nan
-                except (TypeError, ValueError):
-                    v = math.nan
-                if not math.isfinite(v):
-                    unit = next(p.unit for p in self.manifest.parameters if p.name == name)
-                    raise ValueError(f"params: {name} must be a finite number [{unit}] or a function of t [s], got {value!r}")
-                value = v
-            self._params[name] = value
-        self._x = as_vector(x0, self.nx, "x0", self.states)
-        for i, s in enumerate(self.states):
-            if not s.lo <= self._x[i] <= s.hi:
-                raise ValueError(f"x0: {s.name} = {self._x[i]} [{s.unit}] lies outside its bounds [{s.lo}, {s.hi}]")
+        self._params: dict[str, ParamValue] = plant_parameters(self.manifest, params)
+        self._x = initial_state(self.manifest, x0)
         t = float(t0) if isinstance(t0, (int, float)) and not isinstance(t0, bool) else math.nan
         if not math.isfinite(t):
             raise ValueError(f"t0: time of x0 must be a finite number [s], got {t0!r}")
@@ -116,15 +97,7 @@ class PlantSimulator:
 
     def params_at(self, t: float) -> list[float]:
         """All parameter values at time t [s], in manifest order."""
-        out = []
-        for name in self.parameter_names:
-            v = self._params[name]
-            val = float(v(t)) if callable(v) else v
-            if not math.isfinite(val):
-                unit = next(p.unit for p in self.manifest.parameters if p.name == name)
-                raise ValueError(f"params: {name}(t={t} s) is not finite ({val}) [{unit}]")
-            out.append(val)
-        return out
+        return parameter_values(self.manifest, self._params, t)
 
     def param(self, name: str, t: float) -> float:
         """One parameter's value at time t [s]."""
@@ -158,3 +131,112 @@ class PlantSimulator:
         self._x = self._step(*self._x, *uu, *p)
         self.t += self.Ts
         return self._x
+
+
+def plant_parameters(manifest: Manifest, params: Mapping[str, ParamValue] | None = None) -> dict[str, ParamValue]:
+    """Every true-plant parameter: the nominal values with ``params`` over them, checked.
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The generated model (its parameters, nominal values and units).
+    params : mapping, optional
+        Overrides: a finite number [the parameter's unit] or a function of t [s] per name.
+
+    Raises
+    ------
+    ValueError
+        ``params`` is not a mapping, names an unknown parameter, or gives a value that is not finite.
+    """
+    out: dict[str, ParamValue] = {p.name: p.value for p in manifest.parameters}
+    if params is not None and not isinstance(params, Mapping):
+        raise ValueError(f"params: expected a mapping of parameter names to values or functions of t [s], got {type(params).__name__}")
+    for name, value in (params or {}).items():
+        if name not in out:
+            raise ValueError(f"params: unknown parameter {name!r} (known: {', '.join(p.name for p in manifest.parameters)})")
+        if not callable(value):
+            try:
+                v = float(value) if not isinstance(value, bool) else math.nan
+            except (TypeError, ValueError):
+                v = math.nan
+            if not math.isfinite(v):
+                unit = next(p.unit for p in manifest.parameters if p.name == name)
+                raise ValueError(f"params: {name} must be a finite number [{unit}] or a function of t [s], got {value!r}")
+            value = v
+        out[name] = value
+    return out
+
+
+def parameter_values(manifest: Manifest, params: Mapping[str, ParamValue], t: float) -> list[float]:
+    """All parameter values at time t [s], in manifest order (each checked finite).
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The generated model.
+    params : mapping
+        Every parameter in manifest order, a number or a function of t [s] (:func:`plant_parameters`).
+    t : float
+        Time [s].
+    """
+    out = []
+    for name, v in params.items():  # manifest order (plant_parameters)
+        val = float(v(t)) if callable(v) else v
+        if not math.isfinite(val):
+            unit = next(p.unit for p in manifest.parameters if p.name == name)
+            raise ValueError(f"params: {name}(t={t} s) is not finite ({val}) [{unit}]")
+        out.append(val)
+    return out
+
+
+def parameter_table(manifest: Manifest, params: Mapping[str, ParamValue], steps: int, *, t0: float = 0.0) -> np.ndarray:
+    """The parameters :meth:`PlantSimulator.make_step` uses over ``steps`` samples, one row per sample.
+
+    Row n holds the values at the middle of sample n, ``t_n + Ts/2``, with
+    ``t_n`` accumulated as the simulator does (``t += Ts`` per sample), so
+    each row equals the simulator's to the last bit.
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The generated model (Ts [s]).
+    params : mapping
+        Every parameter, a number or a function of t [s] (:func:`plant_parameters`).
+    steps : int
+        Number of samples.
+    t0 : float
+        Time of the first sample [s].
+
+    Returns
+    -------
+    ndarray, shape (steps, n_p)
+        Parameter values [parameter units], manifest order.
+    """
+    Ts = manifest.Ts
+    if not any(callable(v) for v in params.values()):
+        row = parameter_values(manifest, params, t0)
+        return np.tile(np.array(row, dtype=float), (steps, 1))
+    out = np.empty((steps, len(manifest.parameters)))
+    t = float(t0)
+    for n in range(steps):
+        out[n] = parameter_values(manifest, params, t + 0.5 * Ts)
+        t += Ts
+    return out
+
+
+def initial_state(manifest: Manifest, x0: object) -> list[float]:
+    """The true plant's initial state, checked against the states' bounds [state units].
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The generated model (its states and their bounds).
+    x0 : array_like (nx,)
+        Initial true state [state units].
+    """
+    states = manifest.signals("states")
+    x = as_vector(x0, len(states), "x0", states)
+    for i, s in enumerate(states):
+        if not s.lo <= x[i] <= s.hi:
+            raise ValueError(f"x0: {s.name} = {x[i]} [{s.unit}] lies outside its bounds [{s.lo}, {s.hi}]")
+    return x
