@@ -17,9 +17,12 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from rkctl.control.registry import spec
+from rkctl.control.fused import FusedController
+from rkctl.control.registry import FUSED, spec
+from rkctl.engine import CompiledModel, LoopRun, fault_table, run_loops
 from rkctl.loop import ClosedLoop
 from rkctl.metrics import IndexScales, index_scales, output_metrics, performance_index, task_share, timing_stats, tracking_after_steps
+from rkctl.model.build import CompilerNotFoundError
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
 from rkctl.settings import Tuning
@@ -30,7 +33,7 @@ from rkctl.sim.sensors import SensorFault, Sensors
 from rkctl.sim.plant_io import PlantIO, PlantStopped, SensedPlant, SimulatedPlant
 from rkctl.sim.simulator import PlantSimulator
 
-__all__ = ["RunConfig", "RunResult", "run_closed_loop", "requested_fault", "simulated_plant", "plant_conditions", "run_index_scales"]
+__all__ = ["RunConfig", "RunResult", "ENGINES", "CompiledRun", "resolve_run", "compile_run", "compiled_result", "run_closed_loop", "requested_fault", "simulated_plant", "plant_conditions", "run_index_scales"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +66,16 @@ class RunConfig:
         around the kernels). ``"fused"``: the whole step in one generated C
         call (:class:`rkctl.control.fused.FusedController`, the code of
         ``embedded/``); same results to the last bit, ~10x faster.
+    engine : {"auto", "c", "python"}
+        Who runs the samples of a fused run against the built-in simulator:
+        ``"c"`` the closed loop in C (:mod:`rkctl.engine`: plant, sensors,
+        fused step and recording in one call), ``"python"`` the loop of
+        :func:`run_closed_loop` around the fused call, ``"auto"`` (default)
+        C where it can (the built-in plant, sensor faults of
+        :mod:`rkctl.sim.faults`, a C compiler or a cached engine), else
+        Python. Same samples and summary to the last bit; ``t_ctrl_us`` is
+        timed around the C call of the fused step in C, around
+        ``ClosedLoop.step`` in Python.
     """
 
     model: str = "tts"
@@ -76,6 +89,11 @@ class RunConfig:
     fault: str | None = None
     fault_time: float | None = None
     mode: str = "object"
+    engine: str = "auto"
+
+
+#: Values of :attr:`RunConfig.engine`.
+ENGINES = ("auto", "c", "python")
 
 
 @dataclass
@@ -153,18 +171,22 @@ def run_closed_loop(
     RunResult
     """
     spec(config.controller)  # a known controller, before any work
+    if config.engine not in ENGINES:
+        raise ValueError(f"engine: expected one of {', '.join(ENGINES)}, got {config.engine!r}")
     k = kernels if kernels is not None else load(config.model, cache_dir=cache_dir)
     man = k.manifest
-    sc = scenario_from_manifest(man, config.scenario)
-    case = sc.case(config.case)
-    if config.reference_file is not None:
-        ref, changes = reference_from_csv(config.reference_file, man, config.steps, index=sc.index, default_steps=sc.steps)
-        sc = sc.with_reference(ref, changes, f"{sc.name}:{Path(config.reference_file).name}")
-    elif config.steps is not None:
-        sc = sc.with_steps(config.steps)
-    st = Tuning.resolve(man, case.tuning, config.tuning, names=("case tuning", "tuning"))
-
-    fault = requested_fault(config, man)
+    sc, st, fault = resolve_run(config, k)
+    if plant is None and true_plant is None:
+        compiled = compile_run(config, k, resolved=(sc, st, fault), sensor_faults=sensor_faults, plant_params=plant_params, cache_dir=cache_dir)
+        if compiled is not None:
+            try:
+                run_loops(compiled.loop.model, [compiled.loop], samples=100 if progress is not None else 10_000, progress=progress)
+            except KeyboardInterrupt:  # Ctrl-C between two segments: what was recorded
+                if not keep_partial:
+                    raise
+            return compiled_result(compiled, k)
+    if config.engine == "c":
+        raise ValueError("engine: 'c' runs the built-in simulator in fused mode only (got a plant or true_plant; use 'auto' or 'python')")
     if plant is None and true_plant is not None:  # e.g. an FMU: the case's parameters on it, its sensors in front
         params, sensors = plant_conditions(config, man, sc, fault=fault, sensor_faults=sensor_faults, plant_params=plant_params)
         for name, value in params.items():
@@ -196,12 +218,142 @@ def run_closed_loop(
     complete = done == N
     if not complete:  # cut short (Ctrl-C / SIGTERM): what was recorded, marked incomplete
         rec = {key: arr[:done] for key, arr in rec.items()}
+    return _result(config, k, sc, st, fault, rec, done)
+
+
+def _result(config: RunConfig, k: Kernels, sc: Scenario, st: Tuning, fault: Fault | None, rec: dict[str, np.ndarray], done: int) -> RunResult:
+    """The run's result from its records (``done`` samples of ``sc.steps``): the summary computed here."""
+    complete = done == sc.steps
+    if not complete:
         sc = sc.with_steps(done) if done >= 3 else sc
     summary = summarize(rec, k, sc, st, config) if done > 2 else {"model": k.model, "controller": config.controller, "case": config.case}
     summary["complete"] = complete
     summary["samples"] = done
     summary["fault"] = fault.to_dict() if fault is not None else None
     return RunResult(config, st, k, sc, rec, summary)
+
+
+def resolve_run(config: RunConfig, kernels: Kernels) -> tuple[Scenario, Tuning, Fault | None]:
+    """What a run's configuration resolves to: the scenario as run, the settings, the fault.
+
+    Parameters
+    ----------
+    config : RunConfig
+        What to run.
+    kernels : Kernels
+        The model's kernels.
+    """
+    man = kernels.manifest
+    sc = scenario_from_manifest(man, config.scenario)
+    case = sc.case(config.case)
+    if config.reference_file is not None:
+        ref, changes = reference_from_csv(config.reference_file, man, config.steps, index=sc.index, default_steps=sc.steps)
+        sc = sc.with_reference(ref, changes, f"{sc.name}:{Path(config.reference_file).name}")
+    elif config.steps is not None:
+        sc = sc.with_steps(config.steps)
+    st = Tuning.resolve(man, case.tuning, config.tuning, names=("case tuning", "tuning"))
+    return sc, st, requested_fault(config, man)
+
+
+@dataclass(frozen=True)
+class CompiledRun:
+    """A run laid out for the C loop (:mod:`rkctl.engine`): what its configuration resolved to, and the loop.
+
+    Attributes
+    ----------
+    config : RunConfig
+        What is run.
+    scenario : Scenario
+        The scenario as run.
+    settings : Tuning
+        The resolved settings.
+    fault : Fault or None
+        The injected fault.
+    loop : LoopRun
+        Its inputs and records (run it with :func:`rkctl.engine.run_loops`).
+    """
+
+    config: RunConfig
+    scenario: Scenario
+    settings: Tuning
+    fault: Fault | None
+    loop: LoopRun
+
+
+def compile_run(
+    config: RunConfig,
+    kernels: Kernels,
+    *,
+    resolved: tuple[Scenario, Tuning, Fault | None] | None = None,
+    sensor_faults: Sequence[SensorFault] = (),
+    plant_params: Mapping[str, Any] | None = None,
+    cache_dir: str | Path | None = None,
+    shared: dict[Any, Any] | None = None,
+    timed: bool = True,
+) -> CompiledRun | None:
+    """The run of ``config`` against the built-in simulator, laid out for the C loop; None where the Python loop must run it.
+
+    None when ``config.engine`` is ``"python"``, the mode is not fused, a
+    sensor fault is not one of :mod:`rkctl.sim.faults`, or (engine ``"auto"``)
+    no C compiler can build the engine; with engine ``"c"`` these raise ``ValueError``.
+
+    Parameters
+    ----------
+    config : RunConfig
+        What to run.
+    kernels : Kernels
+        The model's kernels.
+    resolved : tuple, optional
+        ``resolve_run(config, kernels)``, if already at hand.
+    sensor_faults : sequence, optional
+        Extra sensor faults.
+    plant_params : mapping, optional
+        Extra true-plant parameter overrides (constants or functions of t [s]).
+    cache_dir : path, optional
+        Library cache root.
+    shared : dict, optional
+        The bound functions and fused controllers built so far, keyed by what
+        they depend on; pass one dict to many calls to build each once (:func:`rkctl.batch.run`).
+    timed : bool
+        Time each controller call (``t_ctrl_us``; else NaN).
+    """
+    if config.engine not in ENGINES:
+        raise ValueError(f"engine: expected one of {', '.join(ENGINES)}, got {config.engine!r}")
+    if config.engine == "python" or config.mode != "fused" or config.controller not in FUSED:
+        if config.engine == "c":
+            raise ValueError(f"engine: 'c' needs mode='fused' and a controller with a fused step ({', '.join(FUSED)}), "
+                             f"got mode={config.mode!r}, controller={config.controller!r}")
+        return None
+    sc, st, fault = resolved if resolved is not None else resolve_run(config, kernels)
+    params, sensors = plant_conditions(config, kernels.manifest, sc, fault=fault, sensor_faults=sensor_faults, plant_params=plant_params)
+    if fault_table(sensors.faults) is None:
+        if config.engine == "c":
+            raise ValueError("sensor_faults: engine 'c' applies the sensor faults of rkctl.sim.faults only (bias, dropout, stuck)")
+        return None
+    shared = {} if shared is None else shared
+    try:
+        key = ("model", kernels.model, config.controller)
+        model = shared[key] = shared.get(key) or CompiledModel(kernels, config.controller, cache_dir=cache_dir)
+    except CompilerNotFoundError:
+        if config.engine == "c":
+            raise
+        return None
+    key = ("fused", kernels.model, config.controller, repr(st.as_dict()), tuple(sc.x0), tuple(sc.u_init))
+    fused = shared[key] = shared.get(key) or FusedController(kernels, config.controller, tuning=st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    return CompiledRun(config, sc, st, fault, LoopRun(model, fused, sc, params, sensors, timed=timed))
+
+
+def compiled_result(run: CompiledRun, kernels: Kernels) -> RunResult:
+    """The result of a run the C loop has run (all its samples, or those before a Ctrl-C), summarised.
+
+    Parameters
+    ----------
+    run : CompiledRun
+        The run, after :func:`rkctl.engine.run_loops`.
+    kernels : Kernels
+        The model's kernels.
+    """
+    return _result(run.config, kernels, run.scenario, run.settings, run.fault, run.loop.data(run.scenario.reference), run.loop.done)
 
 
 def requested_fault(config: RunConfig, manifest: Manifest) -> Fault | None:
