@@ -12,7 +12,7 @@ __all__ = ["run_loops"]
 
 
 def run_loops(model: CompiledModel, runs: Sequence[LoopRun], *, samples: int | None = None,
-              progress: Callable[[int, int], None] | None = None) -> None:
+              progress: Callable[[int, int], None] | None = None, check: bool = True) -> None:
     """Run every loop of ``runs`` to its end, one after another in one C call (per segment).
 
     Parameters
@@ -26,6 +26,8 @@ def run_loops(model: CompiledModel, runs: Sequence[LoopRun], *, samples: int | N
         runs again: ``progress`` is called and Ctrl-C is seen.
     progress : callable, optional
         ``progress(n, N)`` after each segment (single loop: its samples).
+    check : bool
+        Raise for the first loop that stopped (else leave it to :meth:`LoopRun.check`).
 
     Raises
     ------
@@ -45,12 +47,14 @@ def run_loops(model: CompiledModel, runs: Sequence[LoopRun], *, samples: int | N
     while begin < N:
         end = min(begin + step, N)
         for i, r in enumerate(runs):
-            arr[i].begin, arr[i].end = min(arr[i].done, r.steps), min(end, r.steps)
+            arr[i].begin = min(arr[i].done, r.steps)
+            arr[i].end = arr[i].begin if arr[i].error else max(arr[i].begin, min(end, r.steps))  # a stopped loop stays stopped
         model.engine.rk_run_loops(model.struct, arr, len(runs))
         for i, r in enumerate(runs):
             r.struct = arr[i]
-        for r in runs:
-            r.check()
+        if check:
+            for r in runs:
+                r.check()
         begin = end
         if progress is not None:
             progress(end, N)
