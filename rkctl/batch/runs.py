@@ -12,7 +12,7 @@ import numpy as np
 from rkctl.engine import run_loops
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
-from rkctl.runner import CompiledRun, RunConfig, compile_run, compiled_result
+from rkctl.runner import CompiledRun, RunConfig, compile_run, compiled_result, resolve_run
 
 __all__ = ["BatchRun", "run"]
 
@@ -122,8 +122,10 @@ def run(
 
     def prepare(i: int) -> CompiledRun:
         cfg = replace(configs[i], mode="fused", engine="c")
+        key = ("resolved", repr(replace(cfg, seed=0)))  # runs that differ only in their seed share scenario, settings, fault
         try:
-            out = compile_run(cfg, k, plant_params=plant_params[i], cache_dir=cache_dir, shared=shared, timed=timed)
+            resolved = shared[key] = shared.get(key) or resolve_run(cfg, k)
+            out = compile_run(cfg, k, resolved=resolved, plant_params=plant_params[i], cache_dir=cache_dir, shared=shared, timed=timed)
         except ValueError as exc:
             raise ValueError(f"configs[{i}]: {exc}") from exc
         assert out is not None  # engine "c" raises instead

@@ -23,8 +23,8 @@ import numpy as np
 
 from rkctl.control.fused import FusedController
 from rkctl.engine.binding import CompiledModel
-from rkctl.engine.native import FAULT_KINDS, RkRun
-from rkctl.engine.ports import CONSTANTS, FEEDBACK, RECORDED, STREAMS, status_flags
+from rkctl.engine.native import ERRORS, FAULT_KINDS, RkRun
+from rkctl.engine.ports import FEEDBACK, RECORDED, status_flags
 from rkctl.sim.faults import SensorBias, SensorDropout, SensorStuck
 from rkctl.sim.scenario import Scenario
 from rkctl.sim.sensors import Sensors
@@ -137,7 +137,6 @@ class LoopRun:
             if arr is not None and arr.size != (nnz if role == "constant" else N * nnz):
                 raise ValueError(f"{name}: the fused step takes {nnz} values per sample, got {arr.size // (1 if role == 'constant' else N)}")
             self._data.append(arr)
-        assert set(CONSTANTS) | set(STREAMS) >= {n for n, (r, _) in zip(model.names_in, model.roles) if r in ("constant", "stream")}
         self._out = np.zeros(2 * model.total_out)
         off = model.offsets
         for name, (role, src) in zip(model.names_in, model.roles):
@@ -183,8 +182,6 @@ class LoopRun:
             inputs = self.model.kernels.inputs
             i = next(j for j, v in enumerate(u) if not math.isfinite(v))
             raise ValueError(f"u: non-finite actuator command {float(u[i])} for {inputs[i].name} [{inputs[i].unit}]")
-        from rkctl.engine.native import ERRORS
-
         raise RuntimeError(f"C loop stopped at sample {n}: {ERRORS.get(err, f'error {err}')}")
 
     def data(self, reference: np.ndarray) -> dict[str, np.ndarray]:
@@ -203,13 +200,13 @@ class LoopRun:
         for i, fault in enumerate(self.sensors.faults):
             if type(fault) is SensorStuck and f["has_held"][i]:
                 fault.held = float(f["held"][i])
-        flags = status_flags(rec["status"][:n], self.struct_mask())
+        flags = status_flags(rec["status"][:n], self.mask)
         u = rec["u"][:n]
         theta = self.theta_true[:n]
         y = rec["y"][:n]
         return {
-            "t": np.arange(self.steps) * k.Ts if n == self.steps else (np.arange(self.steps) * k.Ts)[:n],
-            "r": reference[:n], "y": y, "y_meas_true": rec["y_meas_true"][:n],
+            "t": (np.arange(self.steps) * k.Ts)[:n],
+            "r": reference[:n].copy(), "y": y, "y_meas_true": rec["y_meas_true"][:n],
             "m": rec["m"][:n], "u": u, "ustar": rec["ustar"][:n], "du": rec["du"][:n],
             "xhat": rec["xhat"][:n], "x": rec["x"][:n], "theta_hat": rec["theta_hat"][:n], "theta_true": theta,
             "t_ctrl_us": rec["t_ctrl_us"][:n], "accepted": flags["accepted"],
@@ -218,7 +215,8 @@ class LoopRun:
             "truth": ~(np.isnan(y).any(axis=1) | np.isnan(theta).any(axis=1)),
         }
 
-    def struct_mask(self) -> np.ndarray:
+    @property
+    def mask(self) -> np.ndarray:
         """The channel mask the run uses (1 use, 0 skip)."""
         i = self.model.names_in.index("mask")
         return self._data[i]
