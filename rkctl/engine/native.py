@@ -25,6 +25,7 @@ ENGINE_CFLAGS: tuple[str, ...] = (*CFLAGS, "-Wall", "-Wextra", "-Werror", "-peda
 _int = ctypes.c_longlong
 _dp = ctypes.POINTER(ctypes.c_double)
 _ip = ctypes.POINTER(_int)
+_vp = ctypes.c_void_p
 #: ``int f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem)``
 EVAL = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(_dp), ctypes.POINTER(_dp), _ip, _dp, ctypes.c_int)
 
@@ -51,16 +52,20 @@ class RkModel(ctypes.Structure):
 
 
 class RkRun(ctypes.Structure):
-    """``rk_run``: one loop's inputs, the state carried between calls and its records."""
+    """``rk_run``: one loop's inputs, the state carried between calls and its records.
+
+    Its pointers are set as plain addresses (``c_void_p``; the C side types
+    them), the cheapest for the many arrays of a batch.
+    """
 
     _fields_ = [("begin", _int), ("end", _int), ("steps", _int),
-                ("params", _dp), ("noise", _dp), ("noisy", _ip), ("t", _dp),
-                ("n_faults", _int), ("fault_kind", _ip), ("fault_channel", _ip),
-                ("fault_start", _dp), ("fault_end", _dp), ("fault_bias", _dp),
-                ("data", ctypes.POINTER(_dp)),
-                ("x", _dp), ("u_held", _dp), ("held", _dp), ("has_held", _ip), ("out", _dp), ("current", _int),
-                ("rec_x", _dp), ("rec_y", _dp), ("rec_m_true", _dp), ("rec_m", _dp),
-                ("rec_out", ctypes.POINTER(_dp)), ("rec_t_ctrl", _dp),
+                ("params", _vp), ("noise", _vp), ("noisy", _vp), ("t", _vp),
+                ("n_faults", _int), ("fault_kind", _vp), ("fault_channel", _vp),
+                ("fault_start", _vp), ("fault_end", _vp), ("fault_bias", _vp),
+                ("data", _vp),
+                ("x", _vp), ("u_held", _vp), ("held", _vp), ("has_held", _vp), ("out", _vp), ("current", _int),
+                ("rec_x", _vp), ("rec_y", _vp), ("rec_m_true", _vp), ("rec_m", _vp),
+                ("rec_out", _vp), ("rec_t_ctrl", _vp),
                 ("done", _int), ("error", _int), ("error_sample", _int)]
 
 

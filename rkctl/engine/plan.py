@@ -32,8 +32,6 @@ from rkctl.sim.simulator import ParamValue, initial_state, parameter_table, plan
 
 __all__ = ["LoopRun", "fault_table"]
 
-_dp = ctypes.POINTER(ctypes.c_double)
-_ip = ctypes.POINTER(ctypes.c_longlong)
 
 
 def fault_table(faults: Sequence[Any]) -> dict[str, np.ndarray] | None:
@@ -68,10 +66,9 @@ def fault_table(faults: Sequence[Any]) -> dict[str, np.ndarray] | None:
             "has_held": np.array(cols[6], i64)}
 
 
-def _ptr(a: np.ndarray | None) -> Any:
-    if a is None:
-        return None
-    return a.ctypes.data_as(_ip if a.dtype == np.int64 else _dp)
+def _ptr(a: np.ndarray | None) -> int | None:
+    """The address of an array's data (None: a NULL pointer)."""
+    return None if a is None else a.__array_interface__["data"][0]
 
 
 class LoopRun:
@@ -158,14 +155,14 @@ class LoopRun:
             else:
                 self._rec_out.append(None)
         self.theta_true = theta
-        self._data_ptrs = (_dp * len(self._data))(*[_ptr(a) for a in self._data])
-        self._rec_ptrs = (_dp * len(self._rec_out))(*[_ptr(a) for a in self._rec_out])
+        self._data_ptrs = (ctypes.c_void_p * len(self._data))(*[_ptr(a) for a in self._data])
+        self._rec_ptrs = (ctypes.c_void_p * len(self._rec_out))(*[_ptr(a) for a in self._rec_out])
         f = self._faults
         self.struct = RkRun(0, 0, N, _ptr(self._params), _ptr(self._noise), _ptr(self._noisy), _ptr(self._t),
                             len(f["kind"]), _ptr(f["kind"]), _ptr(f["channel"]), _ptr(f["start"]), _ptr(f["end"]), _ptr(f["bias"]),
-                            self._data_ptrs, _ptr(self._x), _ptr(self._u_held), _ptr(f["held"]), _ptr(f["has_held"]), _ptr(self._out), 0,
+                            ctypes.addressof(self._data_ptrs), _ptr(self._x), _ptr(self._u_held), _ptr(f["held"]), _ptr(f["has_held"]), _ptr(self._out), 0,
                             _ptr(self.records["x"]), _ptr(self.records["y"]), _ptr(self.records["y_meas_true"]), _ptr(self.records["m"]),
-                            self._rec_ptrs, _ptr(self.records["t_ctrl_us"]) if timed else None, 0, 0, 0)
+                            ctypes.addressof(self._rec_ptrs), _ptr(self.records["t_ctrl_us"]) if timed else None, 0, 0, 0)
 
     @property
     def done(self) -> int:
