@@ -159,3 +159,15 @@ def test_engine_setting_is_checked(kernels, cache_dir):
         run_closed_loop(RunConfig(engine="fortran", steps=20), kernels=kernels, cache_dir=cache_dir)
     with pytest.raises(ValueError, match="engine"):
         run_closed_loop(RunConfig(engine="c", mode="object", steps=20), kernels=kernels, cache_dir=cache_dir)
+
+
+def test_port_roles_come_from_the_table_by_name():
+    from rkctl.engine.ports import input_roles
+
+    ins = ["x_prev", "P_prev", "theta_prev", "u_prev", "m", "mask", "r", "p", "first"]
+    outs = ["x_hat", "P", "theta", "u", "ustar", "du", "status"]
+    roles = input_roles(ins, outs, "f")
+    assert roles[:4] == [("feedback", 0), ("feedback", 1), ("feedback", 2), ("feedback", 3)]
+    assert [r for r, _ in roles[4:]] == ["measurement", "constant", "stream", "constant", "stream"]
+    with pytest.raises(ValueError, match="fdi_prev.*rkctl.engine.ports"):  # a new state pair: one FEEDBACK entry to add
+        input_roles([*ins, "fdi_prev"], [*outs, "fdi"], "f")

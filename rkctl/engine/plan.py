@@ -138,7 +138,12 @@ class LoopRun:
         off = model.offsets
         for name, (role, src) in zip(model.names_in, model.roles):
             if role == "feedback":
-                init = np.ravel(np.asarray(getattr(fused, FEEDBACK[name][1]), dtype=float))
+                attr = FEEDBACK[name][1]
+                if not hasattr(fused, attr):
+                    raise ValueError(f"{name}: rkctl.engine.ports.FEEDBACK takes its initial value from FusedController.{attr}, which does not exist")
+                init = np.ravel(np.asarray(getattr(fused, attr), dtype=float))
+                if init.size != off[src + 1] - off[src]:
+                    raise ValueError(f"{name}: FusedController.{attr} has {init.size} values, the fused step's output has {off[src + 1] - off[src]}")
                 self._out[off[src]: off[src + 1]] = init
         self._x = np.array(x0, dtype=float)
         self._u_held = np.array(list(scenario.u_init), dtype=float)

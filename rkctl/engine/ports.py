@@ -22,6 +22,7 @@ is one :data:`FEEDBACK` entry (``"fdi_prev": ("fdi", "fdi")``).
 
 from __future__ import annotations
 
+from types import MappingProxyType
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -29,9 +30,9 @@ import numpy as np
 __all__ = ["FEEDBACK", "MEASUREMENT", "CONSTANTS", "STREAMS", "COMMAND", "RECORDED", "input_roles", "status_flags"]
 
 #: input -> (output it is fed from, FusedController attribute with its initial value)
-FEEDBACK: Mapping[str, tuple[str, str]] = {
+FEEDBACK: Mapping[str, tuple[str, str]] = MappingProxyType({
     "x_prev": ("x_hat", "x_hat"), "P_prev": ("P", "P"), "theta_prev": ("theta", "theta"), "u_prev": ("u", "u_prev"),
-}
+})
 MEASUREMENT = "m"
 #: constant inputs: the channel mask (FusedController.mask) and the settings vector (Tuning.fused_parameters)
 CONSTANTS: tuple[str, ...] = ("mask", "p")
@@ -40,7 +41,8 @@ STREAMS: tuple[str, ...] = ("r", "first")
 #: the output holding the command u[n]
 COMMAND = "u"
 #: outputs recorded per sample -> key of the run's data (None: kept under the output's name)
-RECORDED: Mapping[str, str | None] = {"x_hat": "xhat", "theta": "theta_hat", "u": "u", "ustar": "ustar", "du": "du", "status": None}
+RECORDED: Mapping[str, str | None] = MappingProxyType(
+    {"x_hat": "xhat", "theta": "theta_hat", "u": "u", "ustar": "ustar", "du": "du", "status": None})
 
 
 def input_roles(names_in: Sequence[str], names_out: Sequence[str], function: str) -> list[tuple[str, int | None]]:
