@@ -67,6 +67,13 @@ def run() -> str:
             batch.run(k, configs, chunk=16, threads=threads)
             times.append(time.perf_counter() - t0)
         rates[threads] = BATCH / statistics.median(times)
+    engine_only = []  # the C calls alone: prepared runs, no summaries
+    for _ in range(3):
+        prepared = [compile_run(c, k, shared=shared, timed=False) for c in configs]
+        t0 = time.perf_counter()
+        run_loops(prepared[0].loop.model, [p.loop for p in prepared])
+        engine_only.append(time.perf_counter() - t0)
+    rates["engine"] = BATCH / statistics.median(engine_only)
     cores = min(2, os.cpu_count() or 1)
     return "\n".join([
         "## Closed loop in C and batch engine (issue 17)",
@@ -86,6 +93,9 @@ def run() -> str:
         "| ---: | ---: | ---: |",
         f"| 1 | {rates[1]:.1f} | **{rates[1]:.1f}** |",
         f"| 2 | {rates[2]:.1f} | {rates[2] / cores:.1f} |",
+        f"| 1, the C call alone (runs prepared beforehand, no summaries) | {rates['engine']:.1f} | {rates['engine']:.1f} |",
+        "",
+        f"Load average while measuring: {os.getloadavg()[0]:.1f} on {os.cpu_count()} logical cores.",
         "",
     ])
 

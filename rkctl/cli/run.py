@@ -33,6 +33,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=["object", "fused"], default="object",
                      help="object: RKEKF/RKEstimator/controller objects (default); fused: the generated C step, same results")
     p.add_argument("--plant-fmu", default=None, help="a co-simulation FMU (FMI 2.0) as the true plant instead of the built-in simulator")
+    p.add_argument("--engine", choices=["auto", "c", "python"], default="auto",
+                   help="fused mode: who runs the samples, the closed loop in C (auto: where it can) or Python; same results (docs/batch.md)")
     p.add_argument("--fmu-map", default=None, help="JSON mapping of model names to the FMU's variable names (docs/fmi.md)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -62,7 +64,7 @@ def main(args: argparse.Namespace) -> int:
     cfg = RunConfig(
         model=args.model, controller=args.controller, case=args.case, scenario=args.scenario,
         reference_file=args.reference, steps=args.steps, seed=args.seed, tuning=tuning_overrides(args),
-        fault=args.fault, fault_time=args.fault_time, mode=args.mode,
+        fault=args.fault, fault_time=args.fault_time, mode=args.mode, engine=args.engine,
     )
     out = check_writable_dir(args.out or f"results/run-{args.controller}-{args.case}" + (f"-{args.fault}" if args.fault else ""), "--out")
     if args.fmu_map is not None and args.plant_fmu is None:
