@@ -119,10 +119,10 @@ def test_batch_runs_are_the_single_runs(kernels, cache_dir):
     for cfg, r in zip(cfgs, out):
         single = run_closed_loop(replace(cfg, engine="python"), kernels=kernels, cache_dir=cache_dir)
         _assert_same_run(single, r)
-    lean = batch.run(kernels, cfgs[:3], chunk=16, cache_dir=cache_dir)
+    lean = batch.run(kernels, cfgs[:3], chunk=16, cache_dir=cache_dir, timed=False)
     assert all(r.data is None for r in lean)
     assert [r.summary["J"] for r in lean] == [r.summary["J"] for r in out[:3]]
-    assert math.isnan(lean[0].summary.get("t_ctrl_median_us", math.nan))  # not timed by default
+    assert math.isnan(lean[0].summary["t_ctrl_median_us"]) and out[0].summary["t_ctrl_median_us"] > 0
 
 
 def test_batch_plant_params_per_run(kernels, cache_dir):

@@ -50,7 +50,7 @@ def run(
     threads: int = 1,
     trajectories: bool = False,
     plant_params: Sequence[Mapping[str, Any] | None] | None = None,
-    timed: bool = False,
+    timed: bool = True,
     cache_dir: str | Path | None = None,
 ) -> list[BatchRun]:
     """Run B closed loops in C, ``chunk`` of them per call, each the same to the last bit as ``rkctl run``.
@@ -81,7 +81,8 @@ def run(
         Per run, extra true-plant parameter overrides (constants or functions
         of t [s]; None for none), as ``run_closed_loop(plant_params=...)``.
     timed : bool
-        Time each controller call (``t_ctrl_us`` and the summary's timing); else NaN.
+        Time each controller call in C (``t_ctrl_us`` and the summary's timing, about
+        0.1 ms per 1200-sample run); else NaN.
     cache_dir : path, optional
         Library cache root.
 
