@@ -59,21 +59,25 @@ def run() -> str:
 
     configs = [RunConfig(model="tts", controller="narma-l2", case="noise", mode="fused", seed=s) for s in range(BATCH)]
     batch.run(k, configs[:4])  # warm up
-    rates = {}
+    rates, cpu = {}, {}
     for threads in (1, 2):
-        times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
+        times, cpus = [], []
+        for _ in range(5):
+            t0, c0 = time.perf_counter(), time.process_time()
             batch.run(k, configs, chunk=16, threads=threads)
             times.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
         rates[threads] = BATCH / statistics.median(times)
-    engine_only = []  # the C calls alone: prepared runs, no summaries
-    for _ in range(3):
+        cpu[threads] = BATCH / statistics.median(cpus)
+    engine_only, engine_cpu = [], []  # the C calls alone: prepared runs, no summaries
+    for _ in range(5):
         prepared = [compile_run(c, k, shared=shared, timed=False) for c in configs]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run_loops(prepared[0].loop.model, [p.loop for p in prepared])
         engine_only.append(time.perf_counter() - t0)
+        engine_cpu.append(time.process_time() - c0)
     rates["engine"] = BATCH / statistics.median(engine_only)
+    cpu["engine"] = BATCH / statistics.median(engine_cpu)
     cores = min(2, os.cpu_count() or 1)
     return "\n".join([
         "## Closed loop in C and batch engine (issue 17)",
@@ -89,11 +93,13 @@ def run() -> str:
         "",
         f"Batch engine (`rkctl.batch.run`), {BATCH} TTS-A noise runs (seeds 0..{BATCH - 1}), 1200 samples each, chunks of 16, summaries included:",
         "",
-        "| threads | runs/s | runs/s per core |",
-        "| ---: | ---: | ---: |",
-        f"| 1 | {rates[1]:.1f} | **{rates[1]:.1f}** |",
-        f"| 2 | {rates[2]:.1f} | {rates[2] / cores:.1f} |",
-        f"| 1, the C call alone (runs prepared beforehand, no summaries) | {rates['engine']:.1f} | {rates['engine']:.1f} |",
+        "| threads | runs/s (wall clock) | runs/s per core (wall clock / cores used) | runs per CPU second |",
+        "| ---: | ---: | ---: | ---: |",
+        f"| 1 | {rates[1]:.1f} | **{rates[1]:.1f}** | {cpu[1]:.1f} |",
+        f"| 2 | {rates[2]:.1f} | {rates[2] / cores:.1f} | {cpu[2]:.1f} |",
+        f"| 1, the C call alone (runs prepared beforehand, no summaries) | {rates['engine']:.1f} | {rates['engine']:.1f} | {cpu['engine']:.1f} |",
+        "",
+        "Runs per CPU second (this process's CPU time, all threads) is what one fully used core does, whatever else the machine runs.",
         "",
         f"Load average while measuring: {os.getloadavg()[0]:.1f} on {os.cpu_count()} logical cores.",
         "",
