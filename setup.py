@@ -9,6 +9,9 @@
   (:func:`rkctl.model.build.prebuild_model`); ``rkctl.load("tts")``, ``rkctl run``
   and the fused mode then need no C compiler on the installed machine;
 - ``embedded/``: the static-memory C controller library (rkctl_ctrl.h/.c);
+- next to ``rkctl/engine/engine.c``: the closed loop in C compiled, with
+  ``engine.prebuilt.json`` (:func:`rkctl.model.build.prebuild_source`), so
+  fused runs go through it without a compiler;
 - ``examples/plants/``: the example plant declarations.
 
 The compiled libraries make this a platform wheel, tagged ``py3-none-<platform>``:
@@ -99,6 +102,10 @@ class BuildPy(build_py):
             if cmd is not None:
                 info = build_mod.prebuild_model(man, cmd)
                 print(f"rkctl: {src.name}: {', '.join(info['libraries'].values())}")
+        if cmd is not None:  # the closed loop in C (rkctl/engine), next to its source in the build tree
+            engine = Path(self.build_lib) / "rkctl" / "engine" / "engine.c"
+            info = build_mod.prebuild_source(engine, build_mod.STRICT_CFLAGS, cmd)
+            print(f"rkctl: engine: {info['library']}")
         (data / "embedded").mkdir(parents=True)
         for name in EMBEDDED_FILES:
             shutil.copyfile(HERE / "embedded" / name, data / "embedded" / name)

@@ -171,3 +171,24 @@ def test_port_roles_come_from_the_table_by_name():
     assert [r for r, _ in roles[4:]] == ["measurement", "constant", "stream", "constant", "stream"]
     with pytest.raises(ValueError, match="fdi_prev.*rkctl.engine.ports"):  # a new state pair: one FEEDBACK entry to add
         input_roles([*ins, "fdi_prev"], [*outs, "fdi"], "f")
+
+
+def test_engine_prebuilt_next_to_its_source_needs_no_compiler(tmp_path, monkeypatch):
+    import shutil
+
+    from rkctl.engine.native import ENGINE_CFLAGS, ENGINE_SOURCE
+    from rkctl.model.build import CompilerNotFoundError, build_source, prebuild_source
+
+    src = tmp_path / "engine.c"
+    shutil.copyfile(ENGINE_SOURCE, src)
+    info = prebuild_source(src, ENGINE_CFLAGS)  # as setup.py does in the wheel's build tree
+    empty = tmp_path / "bin"
+    empty.mkdir()
+    monkeypatch.setenv("CC", "/nonexistent")
+    monkeypatch.setenv("PATH", str(empty))
+    assert build_source(src, "engine", tmp_path / "cache", ENGINE_CFLAGS) == tmp_path / info["library"]
+    with pytest.raises(CompilerNotFoundError):  # other flags: not this library, and no compiler to build one
+        build_source(src, "engine", tmp_path / "cache", (*ENGINE_CFLAGS, "-DOTHER"))
+    src.write_text(src.read_text() + "\n/* edited */\n")
+    with pytest.raises(CompilerNotFoundError):  # edited source: the prebuilt library is stale, never loaded
+        build_source(src, "engine", tmp_path / "cache", ENGINE_CFLAGS)

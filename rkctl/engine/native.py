@@ -1,8 +1,8 @@
 """The C closed loop (``engine.c``): built into the library cache once, loaded with ctypes.
 
 ``engine.c`` ships with the package and is compiled by
-:func:`rkctl.model.build.build_source`, cached like the generated kernels by a
-hash of its bytes and the flags (:data:`ENGINE_CFLAGS`: the kernels' flags,
+:func:`rkctl.model.build.build_source` (a wheel carries it prebuilt), cached
+like the generated kernels by a hash of its bytes and the flags (:data:`ENGINE_CFLAGS`: the kernels' flags,
 warnings as errors, no floating-point contraction; never ``-ffast-math``).
 The structures below mirror ``rk_function``, ``rk_model`` and ``rk_run`` of
 ``engine.c`` field for field. ctypes releases the GIL for the call, so loops on
@@ -14,13 +14,13 @@ from __future__ import annotations
 import ctypes
 from pathlib import Path
 
-from rkctl.model.build import CFLAGS, build_source
+from rkctl.model.build import STRICT_CFLAGS, build_source
 
 __all__ = ["ENGINE_SOURCE", "ENGINE_CFLAGS", "EVAL", "RkFunction", "RkModel", "RkRun", "engine_library", "ROLES", "FAULT_KINDS", "ERRORS"]
 
 ENGINE_SOURCE = Path(__file__).with_name("engine.c")
 #: The kernels' flags, plus warnings as errors and no contraction of a*b+c into an FMA (results as Python's).
-ENGINE_CFLAGS: tuple[str, ...] = (*CFLAGS, "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off")
+ENGINE_CFLAGS: tuple[str, ...] = STRICT_CFLAGS
 
 _int = ctypes.c_longlong
 _dp = ctypes.POINTER(ctypes.c_double)

@@ -53,6 +53,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CFLAGS",
+    "STRICT_CFLAGS",
     "CompilerNotFoundError",
     "BuildError",
     "compiler_command",
@@ -65,12 +66,15 @@ __all__ = [
     "compile_library",
     "prebuilt_library",
     "prebuild_model",
+    "prebuild_source",
     "PREBUILT_NAME",
     "BUILD_INFO_NAME",
     "LIB_SUFFIX",
 ]
 
 CFLAGS: tuple[str, ...] = ("-std=c99", "-O3", "-fno-math-errno", "-fno-semantic-interposition", "-fPIC", "-shared")
+#: rkctl's own C (the closed loop, rkctl/engine/engine.c): the same, warnings as errors, no a*b+c contracted into an FMA.
+STRICT_CFLAGS: tuple[str, ...] = (*CFLAGS, "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off")
 LIB_SUFFIX = ".dylib" if sys.platform == "darwin" else ".so"
 #: Written next to the sources of a model whose libraries were compiled at wheel-build time.
 PREBUILT_NAME = "prebuilt.json"
@@ -278,7 +282,9 @@ def build_library(manifest: "Manifest", group: str = "kernels", cache_dir: Path 
 def build_source(source: Path, group: str, cache_dir: Path | None = None, cflags: Sequence[str] = CFLAGS) -> Path:
     """Compile one self-contained C file of rkctl's own (not a generated model), or reuse the cached library.
 
-    The same cache as :func:`build_library`: the entry
+    A library compiled at wheel-build time next to the file
+    (:func:`prebuild_source`) for exactly these bytes, flags and platform is
+    used first. Else the same cache as :func:`build_library`: the entry
     ``<stem>-<group>-<key>/<compiler>/lib<stem>.so``, where ``key`` hashes the
     file's bytes, the group and the flags, so a changed file or flag is a new
     entry and a stale library is never loaded.
@@ -301,6 +307,9 @@ def build_source(source: Path, group: str, cache_dir: Path | None = None, cflags
     """
     source = Path(source)
     digest = hashlib.sha256(source.read_bytes()).hexdigest()
+    pre = _prebuilt_source(source, digest, cflags)
+    if pre is not None:
+        return pre
     root = Path(cache_dir) if cache_dir is not None else cache_root()
     return _cached_or_built(root, source.stem, group, digest, source.parent, source.name, f"lib{source.stem}{LIB_SUFFIX}", tuple(cflags))
 
@@ -361,4 +370,51 @@ def prebuild_model(manifest: "Manifest", cmd: Sequence[str] | None = None) -> di
         "platform": _platform(), "compiler": identity, "libraries": libs,
     }
     (manifest.directory / PREBUILT_NAME).write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
+    return info
+
+
+def _prebuilt_info_path(source: Path) -> Path:
+    return source.with_name(f"{source.stem}.{PREBUILT_NAME}")
+
+
+def _prebuilt_source(source: Path, digest: str, cflags: Sequence[str]) -> Path | None:
+    """The library :func:`prebuild_source` left next to ``source`` for exactly these bytes, flags and platform, if any."""
+    try:
+        info = json.loads(_prebuilt_info_path(source).read_text())
+    except (OSError, ValueError):
+        return None
+    if (info.get("format") != PREBUILT_FORMAT or info.get("content_hash") != digest
+            or info.get("cflags") != list(cflags) or info.get("platform") != _platform()):
+        return None
+    lib = source.with_name(str(info.get("library", "")))
+    return lib if info.get("library") and lib.is_file() else None
+
+
+def prebuild_source(source: Path, cflags: Sequence[str] = CFLAGS, cmd: Sequence[str] | None = None) -> dict:
+    """Compile one of rkctl's own C files next to itself, with ``<stem>.prebuilt.json`` (wheel-build time).
+
+    :func:`build_source` then uses it without a compiler while the file, the
+    flags and the platform are those it was built for.
+
+    Parameters
+    ----------
+    source : Path
+        The C file (e.g. the build tree's ``rkctl/engine/engine.c``).
+    cflags : sequence of str
+        Compiler flags (those :func:`build_source` will be called with).
+    cmd : sequence of str, optional
+        The compiler command (default :func:`compiler_command`).
+
+    Returns
+    -------
+    dict
+        The ``prebuilt.json`` content.
+    """
+    source = Path(source)
+    cmd = list(cmd) if cmd is not None else compiler_command()
+    name = f"lib{source.stem}{LIB_SUFFIX}"
+    compile_library(cmd, source.parent, source.name, source.parent / name, cflags)
+    info = {"format": PREBUILT_FORMAT, "content_hash": hashlib.sha256(source.read_bytes()).hexdigest(), "cflags": list(cflags),
+            "platform": _platform(), "compiler": compiler_identity(cmd), "library": name}
+    _prebuilt_info_path(source).write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
     return info
