@@ -131,6 +131,8 @@ class LoopRun:
         self._data = []
         for name, (role, _), nnz in zip(model.names_in, model.roles, model.nnz_in):
             arr = values.get(name) if role in ("constant", "stream") else None
+            if arr is None and role in ("constant", "stream"):
+                raise ValueError(f"{name}: a {role} input of the fused step that rkctl.engine.plan has no values for")
             if arr is not None and arr.size != (nnz if role == "constant" else N * nnz):
                 raise ValueError(f"{name}: the fused step takes {nnz} values per sample, got {arr.size // (1 if role == 'constant' else N)}")
             self._data.append(arr)
