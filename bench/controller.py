@@ -67,7 +67,8 @@ def run(model: str = "tts") -> str:
     for mode in ("object", "fused"):
         for ctrl in PAPER_CONTROLLERS:
             # three closed-loop runs; per-sample step times are measured inside the runner
-            cfg = RunConfig(model=model, controller=ctrl, case="nominal", mode=mode)
+            # engine="python": the step as ClosedLoop.step takes it from Python (the C loop times the C call alone: bench/batch.py)
+            cfg = RunConfig(model=model, controller=ctrl, case="nominal", mode=mode, engine="python")
             t = np.concatenate([run_closed_loop(cfg, kernels=kernels).data["t_ctrl_us"][1:] for _ in range(3)])
             rows.append((f"{ctrl} ({mode})", float(np.median(t)), float(np.percentile(t, 99)), float(np.max(t))))
     naive = _naive_step_us(kernels)
