@@ -262,6 +262,11 @@ class FusedController:
         return EkfUpdate(tuple(acc), tuple(why))
 
     @property
+    def fdi_memory(self) -> list[float]:
+        """The sensor FDI's memory after the last step (before the first: all channels healthy, no history)."""
+        return self._bind.last_fdi().tolist()
+
+    @property
     def sensor_health(self) -> tuple[ChannelHealth, ...]:
         """Per measurement channel after the last step: FDI state, used or excluded, corrected offset."""
         return channel_health(self._bind.last_fdi().tolist(), self.tuning.fdi_bias_samples, self._nm)

@@ -25,7 +25,7 @@ from rkctl.algebra.trace import Tracer, compile_traced
 from rkctl.model.kernels import Kernels
 from rkctl.settings import Tuning
 
-__all__ = ["SensorMonitor", "ChannelHealth", "channel_health", "state_codes", "sensor_events", "REASONS"]
+__all__ = ["SensorMonitor", "ChannelHealth", "channel_health", "state_codes", "sensor_events", "REASONS", "health_arrays"]
 
 _M = len(MEMORY)
 
@@ -164,6 +164,28 @@ def channel_health(memory: Sequence[float], bias_samples: int, nm: int) -> tuple
         b = memory[_M * i + ib]
         out.append(ChannelHealth(st, used, float(b) if corrected and math.isfinite(b) else 0.0))
     return tuple(out)
+
+
+def health_arrays(memory_rows: Any, bias_samples: int, nm: int) -> tuple[Any, Any, Any]:
+    """:func:`channel_health` for many samples at once: state codes, corrected offsets and use, shape (N, nm) each.
+
+    Parameters
+    ----------
+    memory_rows : ndarray, shape (N, memory_size(nm))
+        The monitor memory after each sample.
+    bias_samples : int
+        ``fdi_bias_samples`` [samples].
+    nm : int
+        Number of measurement channels.
+    """
+    import numpy as np
+
+    rows = np.asarray(memory_rows, dtype=float)
+    ch = rows[:, : _M * nm].reshape(len(rows), nm, _M)
+    codes = np.rint(ch[:, :, 0])
+    corrected = (codes == STATES.index("bias")) & (ch[:, :, MEMORY.index("count")] >= bias_samples)
+    offset = np.where(corrected, ch[:, :, MEMORY.index("bias")], 0.0)
+    return codes, offset, (codes == 0) | corrected
 
 
 def state_codes(memory: Sequence[float], nm: int) -> list[int]:
