@@ -10,6 +10,10 @@ Output, in ``<out>/<model>/``:
   (EKF, estimator, NARMA-L2 or GPC, correction, safety) as one fused function
   per controller (:mod:`rkctl.codegen.fused_trace`), for ``embedded/rkctl_ctrl.h`` and the
   runtime's fast mode (:mod:`rkctl.control.fused`);
+- ``<model>_objects.c`` / ``<model>_objects.h``: the object-mode steps, one function per
+  object (EKF predict and update, sensor monitor, estimator, controllers;
+  :mod:`rkctl.codegen.object_trace`), which the runtime's classes call instead of
+  their traced Python;
 - ``manifest.json``: names, argument order, shapes, units, θ, ε, Ts, CasADi
   version and a content hash (:mod:`rkctl.model.manifest`).
 
@@ -31,6 +35,7 @@ from rkctl.model.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
 
 from .fused_trace import fused_kernels, fused_settings
 from .fused_header import header_block, manifest_section
+from .object_trace import manifest_section as objects_section, object_kernels
 from .kernel_specs import Kernel, controller_kernels, model_symbols, plant_kernels
 from rkctl.plant import Parameter, Plant, Signal
 from .validate import check_identifier, validate
@@ -189,6 +194,7 @@ def generate(
     sim = plant_kernels(plant, n_sub)
     ctrl_settings = fused_settings(plant, kmax)
     fused = fused_kernels(ms, kernels, ctrl_settings)
+    objects = object_kernels(ms, kernels, ctrl_settings)
 
     out = Path(out_root) / name
     out.mkdir(parents=True, exist_ok=True)
@@ -203,6 +209,11 @@ def generate(
             f"Fused controller steps of plant '{name}': EKF + estimator + controller + correction + safety in one call "
             f"(K = {ctrl_settings.horizon}, {ctrl_settings.iterations} Gauss-Newton iteration(s)). Use with embedded/rkctl_ctrl.h.",
         )
+    groups["objects"] = (
+        f"{name}_objects", objects,
+        f"Object-mode steps of plant '{name}': one function per runtime object (EKF predict/update, sensor monitor, "
+        f"estimator, controllers with K = {ctrl_settings.horizon}, {ctrl_settings.iterations} iteration(s)), settings as inputs.",
+    )
     prefix = name.upper()
     for group, (base, ks, what) in groups.items():
         c, h = _casadi_sources(base, ks)
@@ -214,6 +225,10 @@ def generate(
             c = c.replace("#include <math.h>\n", "#include <math.h>\n#include <tgmath.h>\n", 1)
             files[f"{base}.c"] = _postprocess_c(c, banner, base)
             files[f"{base}.h"] = _postprocess_h(h, banner, base, {}, header_block(plant, theta, ctrl_settings, ks) + "\n" + _doc_block(ks))
+            continue
+        if group == "objects":
+            files[f"{base}.c"] = _postprocess_c(c, banner, base)
+            files[f"{base}.h"] = _postprocess_h(h, banner, base, {}, _doc_block(ks))
             continue
         if group == "kernels":
             macros.update({
@@ -269,6 +284,7 @@ def generate(
     }
     if fused:
         manifest["controller"] = manifest_section(plant, theta, ctrl_settings, fused)
+    manifest["objects"] = objects_section(ctrl_settings, objects)
     manifest["content_hash"] = content_hash(manifest, {k: v.encode() for k, v in files.items()})
     for fname, text in files.items():
         _write_if_changed(out / fname, text)

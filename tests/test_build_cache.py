@@ -117,7 +117,7 @@ def test_prebuilt_libraries_are_used_without_compiler_or_cache(tmp_path, monkeyp
     model = tmp_path / "site" / "tts"
     shutil.copytree(GENERATED / "tts", model)
     info = B.prebuild_model(read_manifest(model), [cc])
-    assert set(info["libraries"]) == {"kernels", "plant", "controller"} and info["cflags"] == list(B.CFLAGS)
+    assert set(info["libraries"]) == {"kernels", "plant", "controller", "objects"} and info["cflags"] == list(B.CFLAGS)
     first = {g: (model / n).read_bytes() for g, n in info["libraries"].items()}
     B.prebuild_model(read_manifest(model), [cc])  # deterministic: the same bytes again
     assert {g: (model / n).read_bytes() for g, n in info["libraries"].items()} == first

@@ -9,6 +9,16 @@ the controllers use every sample (:meth:`KernelCall.__call__`).
 The array methods of :class:`Kernels` (:meth:`~Kernels.step`,
 :meth:`~Kernels.step_jacobians`, :meth:`~Kernels.predict`, ...) validate shapes
 and finiteness and return NumPy arrays; use them for design and testing.
+Float64 arrays of the right shapes take a fast path (one finiteness test on
+the packed values, the C writing into the bound buffer, one copy per returned
+array; ``make bench`` gives the cost beside the raw call); anything else is
+checked entry by entry by :func:`~rkctl.model.checks.as_vector`, which names
+the argument and its units.
+
+:meth:`Kernels.object_step` binds the object-mode steps of the ``objects``
+source group (``<model>_objects.c``) that :class:`~rkctl.estimation.RKEKF`,
+:class:`~rkctl.estimation.SensorMonitor`, :class:`~rkctl.estimation.RKEstimator`
+and the RK controllers call instead of their traced Python.
 """
 
 from __future__ import annotations
@@ -21,6 +31,7 @@ from typing import TYPE_CHECKING, Any, Callable, NamedTuple, Sequence
 import casadi as ca
 import numpy as np
 
+from rkctl.model.build import CompilerNotFoundError, build_library
 from rkctl.model.manifest import Manifest, SignalInfo
 from rkctl.model.checks import as_vector, check_horizon
 
@@ -93,6 +104,49 @@ class KernelCall:
         """Pack inputs, run the C, return all outputs as one flat list."""
         return self.fast(*values)
 
+    def with_settings(self, settings: Sequence[float]) -> Callable[..., list[float]]:
+        """Write ``settings`` into the last inputs once; the returned call packs only the others.
+
+        For the object steps (:meth:`Kernels.object_step`), whose trailing
+        inputs are the object's settings. ``fast(*values)`` then takes the
+        first ``n_in - len(settings)`` input values and returns all outputs.
+
+        Parameters
+        ----------
+        settings : sequence of float
+            Values of the trailing inputs, concatenated (each dense, column-major).
+        """
+        n = len(settings)
+        if n > self.n_in:
+            raise ValueError(f"{self.name}: {n} settings for {self.n_in} inputs")
+        if n:
+            self._in[self.n_in - n:self.n_in] = settings
+        pack = struct.Struct(f"={self.n_in - n}d").pack_into
+        return _fast_call(pack, self._inbytes, self._eval, self._out.tolist, self)
+
+    def output_views(self, matrix: Sequence[bool]) -> list[np.ndarray]:
+        """Each output as a view of the bound output buffer: 1-D, or (rows, cols) where ``matrix[i]``.
+
+        Overwritten by the next call of this kernel; copy what you keep.
+
+        Parameters
+        ----------
+        matrix : sequence of bool
+            Per output: a (rows, cols) matrix (column-major in the buffer, as CasADi writes it) or a flat vector.
+        """
+        f = self.function
+        out = []
+        for i, n in enumerate(self.out_sizes):
+            rows, cols = int(f.size1_out(i)), int(f.size2_out(i))
+            v = self._out[self.out_cuts[i]:self.out_cuts[i] + n]
+            out.append(v.reshape(cols, rows).T if matrix[i] else v)
+        return out
+
+    def write_inputs(self, *values: float) -> None:
+        """Pack input values into the bound buffer and run the C (the outputs are then in :meth:`output_views`)."""
+        self._pack(self._inbytes, 0, *values)
+        self._eval()
+
     def trigger(self) -> None:
         """Run the C on whatever is in the input buffer (benchmarks only)."""
         self._eval()
@@ -125,6 +179,10 @@ class EkfPrediction(NamedTuple):
     H_next: np.ndarray  #: ∂h/∂x at F(x, u, θ), shape (nm, nx)
 
 
+_new_tuple = tuple.__new__
+_F64 = np.dtype(np.float64)  # a NamedTuple from a tuple, without the Python-level __new__
+
+
 def _mat(flat: Sequence[float], rows: int, cols: int) -> np.ndarray:
     """Column-major flat list -> (rows, cols) array."""
     return np.array(flat, dtype=float).reshape(cols, rows).T.copy()
@@ -143,11 +201,20 @@ class Kernels:
         The model's parsed manifest.
     library : path
         The compiled shared library of its kernels (:func:`rkctl.model.build.build_library`).
+    cache_dir : path, optional
+        Library cache root the other source groups (the object steps) are built into (default: the default cache).
+
+    Attributes
+    ----------
+    cache_dir : Path or None
+        As given.
     """
 
-    def __init__(self, manifest: Manifest, library: Path):
+    def __init__(self, manifest: Manifest, library: Path, *, cache_dir: str | Path | None = None):
         self.manifest = manifest
         self.library = Path(library)
+        self.cache_dir = Path(cache_dir) if cache_dir is not None else None
+        self._objects_lib: Path | None = None
         self.model = manifest.model
         self.states: tuple[SignalInfo, ...] = manifest.signals("states")
         self.inputs: tuple[SignalInfo, ...] = manifest.signals("inputs")
@@ -166,6 +233,11 @@ class Kernels:
         self._calls: dict[str, KernelCall] = {}
         for key, info in manifest.kernels.items():
             self._calls[key] = KernelCall(ca.external(info["symbol"], str(self.library)))
+        self._shape_x, self._shape_u, self._shape_t = (self.nx,), (self.nu,), (self.ntheta,)
+        shapes = {"step": (False, False), "step_jac": (False, True, True, True), "ekf_predict": (False, True, True, False, True),
+                  "measure": (False, True)}
+        self._views = {key: self._calls[key].output_views(m) for key, m in shapes.items() if key in self._calls}
+        self._write_step_jac = self._calls["step_jac"].write_inputs
 
     def __repr__(self) -> str:
         return (
@@ -200,6 +272,34 @@ class Kernels:
         c = self.call(key)
         return tracer.kernel(c.fast, c.n_out, self.constants(key))
 
+    def object_step(self, key: str) -> KernelCall | None:
+        """A fresh binding of the compiled object step ``key``, or None where there is none.
+
+        The steps of the ``objects`` source group (``<model>_objects.c``,
+        :mod:`rkctl.codegen.object_trace`): ``ekf_predict``, ``sensor_monitor``,
+        ``ekf_update``, ``estimator``, ``narma_l2``, ``gpc``. Each call returns
+        its own buffers, so each object binds its own settings
+        (:meth:`KernelCall.with_settings`). The library is built into
+        :attr:`cache_dir` on first use (cached by content hash). None when
+        the model was generated without the group or without this step, or
+        when the library is neither prebuilt nor cached and there is no C
+        compiler: the objects then run their traced Python.
+
+        Parameters
+        ----------
+        key : str
+            The step's key in ``manifest.objects.functions``.
+        """
+        info = self.manifest.objects
+        if info is None or key not in info.functions:
+            return None
+        if self._objects_lib is None:
+            try:
+                self._objects_lib = build_library(self.manifest, "objects", self.cache_dir)
+            except CompilerNotFoundError:
+                return None
+        return KernelCall(ca.external(str(info.functions[key]["symbol"]), str(self._objects_lib)))
+
     def predict_call(self, K: int) -> KernelCall:
         """The K-step prediction kernel; ``ValueError`` if K is not in 1..kmax."""
         self.check_horizon(K)
@@ -214,10 +314,11 @@ class Kernels:
         """x, u, θ checked and flattened. Float arrays of the right shapes take a fast path (one
         concatenation, one finiteness test); anything else, or a value the fast path refuses,
         goes through :func:`~rkctl.model.checks.as_vector`, which names the argument and its units."""
-        if type(x) is np.ndarray and type(u) is np.ndarray and x.shape == (self.nx,) and u.shape == (self.nu,) \
-                and x.dtype == np.float64 and u.dtype == np.float64:
-            if type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (self.ntheta,):
-                v = x.tolist() + u.tolist() + theta.tolist()
+        nd = np.ndarray
+        if type(x) is nd and type(u) is nd and x.dtype is _F64 and u.dtype is _F64 and x.shape == self._shape_x \
+                and u.shape == self._shape_u:
+            if type(theta) is nd:
+                v = x.tolist() + u.tolist() + theta.tolist() if theta.dtype is _F64 and theta.shape == self._shape_t else None
             elif type(theta) is float and self.ntheta == 1:
                 v = x.tolist() + u.tolist() + [theta]
             else:
@@ -229,11 +330,10 @@ class Kernels:
         ts = as_vector(theta, self.ntheta, "theta", self.theta_info)
         return [*xs, *us, *ts]
 
-    def _outputs(self, c: KernelCall, values: list[float]) -> list[np.ndarray]:
-        """One call of ``c``, its outputs as arrays (flat views of one fresh array per call)."""
-        out = c.fast_array(*values)
-        cuts = c.out_cuts
-        return [out[cuts[i]:cuts[i + 1]] for i in range(len(cuts) - 1)]
+    def _outputs(self, key: str, values: list[float]) -> list[np.ndarray]:
+        """One call of kernel ``key``; each output a fresh array, matrices (rows, cols)."""
+        self._calls[key].write_inputs(*values)
+        return [v.copy() for v in self._views[key]]
 
     def step(self, x: object, u: object, theta: object) -> tuple[np.ndarray, np.ndarray]:
         """One RK4 step of the controller model (eq. 14-17).
@@ -254,31 +354,28 @@ class Kernels:
         y_next : ndarray, shape (ny,)
             Controlled outputs g(x[n+1], u[n]).
         """
-        xn, yn = self._outputs(self._calls["step"], self._xut(x, u, theta))
+        xn, yn = self._outputs("step", self._xut(x, u, theta))
         return xn, yn
 
     def step_jacobians(self, x: object, u: object, theta: object) -> StepJacobians:
         """RK4 step with exact Jacobians A = ∂x⁺/∂x, B = ∂x⁺/∂u, ∂x⁺/∂θ (eq. 22-28, 30-33).
 
-        Same arguments as :meth:`step`; returns a :class:`StepJacobians`.
+        Same arguments as :meth:`step`; returns a :class:`StepJacobians` of fresh arrays.
         """
-        xn, A, B, P = self._outputs(self._calls["step_jac"], self._xut(x, u, theta))
-        nx = self.nx
-        return StepJacobians(xn, A.reshape(nx, nx).T, B.reshape(self.nu, nx).T, P.reshape(self.ntheta, nx).T)
+        self._write_step_jac(*self._xut(x, u, theta))
+        xn, A, B, P = self._views["step_jac"]
+        return _new_tuple(StepJacobians, (xn.copy(), A.copy(), B.copy(), P.copy()))
 
     def measure(self, x: object, u: object) -> tuple[np.ndarray, np.ndarray]:
         """Measurement map m = h(x, u) and H = ∂h/∂x, shapes (nm,) and (nm, nx)."""
         xs = as_vector(x, self.nx, "x", self.states)
         us = as_vector(u, self.nu, "u", self.inputs)
-        c = self._calls["measure"]
-        m, H = c.split(c(*xs, *us))
-        return np.array(m), _mat(H, self.nm, self.nx)
+        m, H = self._outputs("measure", [*xs, *us])
+        return m, H
 
     def ekf_predict(self, x: object, u: object, theta: object) -> EkfPrediction:
         """EKF prediction phase in one call (eq. 20, 22, 30); see :class:`EkfPrediction`."""
-        c = self._calls["ekf_predict"]
-        xn, A, P, m, H = c.split(c(*self._xut(x, u, theta)))
-        return EkfPrediction(np.array(xn), _mat(A, self.nx, self.nx), _mat(P, self.nx, self.ntheta), np.array(m), _mat(H, self.nm, self.nx))
+        return _new_tuple(EkfPrediction, tuple(self._outputs("ekf_predict", self._xut(x, u, theta))))
 
     def predict(self, x: object, u: object, theta: object, K: int) -> tuple[np.ndarray, np.ndarray]:
         """K-step output prediction with u held (eq. 18) and ∂ŷ/∂u[n] (eq. 34-36).

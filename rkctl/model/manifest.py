@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-__all__ = ["MANIFEST_NAME", "FORMAT", "FusedInfo", "Manifest", "SafetyInfo", "SignalInfo", "ParameterInfo", "content_hash", "dumps", "read_manifest"]
+__all__ = ["MANIFEST_NAME", "FORMAT", "FusedInfo", "Manifest", "ObjectsInfo", "SafetyInfo", "SignalInfo", "ParameterInfo", "content_hash", "dumps", "read_manifest"]
 
 MANIFEST_NAME = "manifest.json"
 FORMAT = 1
@@ -125,6 +125,25 @@ class FusedInfo:
     iterations: int
     expand_about: str
     defaults: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class ObjectsInfo:
+    """What the manifest says of the object-mode steps (``<model>_objects.c``, :mod:`rkctl.codegen.object_trace`).
+
+    Attributes
+    ----------
+    functions : dict
+        Object key (``ekf_predict``, ``sensor_monitor``, ``ekf_update``, ``estimator``, ``narma_l2``, ``gpc``)
+        -> its manifest entry (``symbol``, ``inputs``, ``outputs``: per-call values first, then settings).
+    horizon, iterations, expand_about
+        What the controller functions were generated for (fixed in the C) [samples, -, -].
+    """
+
+    functions: Mapping[str, Mapping[str, Any]]
+    horizon: int
+    iterations: int
+    expand_about: str
 
 
 @dataclass(frozen=True)
@@ -254,7 +273,7 @@ class Manifest:
 
     @property
     def sources(self) -> Mapping[str, Mapping[str, str]]:
-        """Source groups (``kernels``, ``plant``, ``controller``) -> ``{"c": file, "h": file}``."""
+        """Source groups (``kernels``, ``plant``, ``controller``, ``objects``) -> ``{"c": file, "h": file}``."""
         return self.document["sources"]
 
     def has_group(self, group: str) -> bool:
@@ -312,6 +331,15 @@ class Manifest:
             horizon=int(info["horizon"]), iterations=int(info["iterations"]), expand_about=str(info["expand_about"]),
             defaults={k: [float(v) for v in vals] for k, vals in info.get("defaults", {}).items()},  # "inf"/"nan" in JSON
         )
+
+    @property
+    def objects(self) -> ObjectsInfo | None:
+        """The object-mode steps (``<model>_objects.c``), or None when the model was generated without them."""
+        info = self.document.get("objects")
+        if not info or not self.has_group("objects"):
+            return None
+        return ObjectsInfo(functions=dict(info["functions"]), horizon=int(info["horizon"]),
+                           iterations=int(info["iterations"]), expand_about=str(info["expand_about"]))
 
     @property
     def symbolic_model(self) -> Path | None:

@@ -158,5 +158,5 @@ def load(model: str | os.PathLike, *, cache_dir: str | os.PathLike | None = None
         The library is neither prebuilt nor cached and no C compiler was found.
     """
     manifest = load_manifest(model)
-    lib = build_library(manifest, "kernels", Path(cache_dir) if cache_dir is not None else None)
-    return Kernels(manifest, lib)
+    root = Path(cache_dir) if cache_dir is not None else None
+    return Kernels(manifest, build_library(manifest, "kernels", root), cache_dir=root)
