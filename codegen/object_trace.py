@@ -74,8 +74,8 @@ def object_kernels(ms: ModelSymbols, kernels: Sequence[Kernel], settings: FusedS
     ops = SX_EXACT
     ux, uu, um, uy = _unit(plant.states), _unit(plant.inputs), _unit(plant.measurements), _unit(plant.outputs)
     uth = ", ".join(plant.parameter(n).unit for n in theta)
-    H_const = "H" in ks["ekf_predict"].constant_outputs()
-    nH = 0 if H_const else nm * nx
+    H_port = ks["ekf_predict"].outputs[-1].name  # H at the predicted state, the last output (rkctl.model.kernels.EkfPrediction)
+    H_const = H_port in ks["ekf_predict"].constant_outputs()
     name = plant.name
     out: list[Kernel] = []
 
@@ -101,7 +101,7 @@ def object_kernels(ms: ModelSymbols, kernels: Sequence[Kernel], settings: FusedS
     ], predict)
 
     H_in = [] if H_const else [Port("H", nm, nx, _ratio(um, ux), "dh/dx at x_pred")]
-    H_fixed = [float(v) for v in ks["ekf_predict"].constant_outputs().get("H", [])]
+    H_fixed = [float(v) for v in ks["ekf_predict"].constant_outputs().get(H_port, [])]
 
     # SensorMonitor.step
     def monitor(mem: list, z: list, m_pred: list, *rest: list) -> list:

@@ -9,9 +9,11 @@
              controller.make_step(x̂[n], θ̂[n], r[n+1..n+K]) ─► u[n] ──► actuator
 
 :class:`ClosedLoop` is that sample, shared by every loop rkctl runs (the
-simulation runner, soak runs, the fused mode); with ``mode="fused"`` the same
-sample runs as one generated C call (:class:`rkctl.control.FusedController`),
-to the last bit. The plant side (simulator, sensors, or a real rig) is not
+simulation runner, soak runs, the fused mode). In the object mode each object
+calls its own generated C step (``<model>_objects.c``) and stays a separate,
+swappable object; ``backend="traced"`` runs their straight-line Python traces
+instead. With ``mode="fused"`` the same sample runs as one generated C call
+(:class:`rkctl.control.FusedController`). All three give the same bits. The plant side (simulator, sensors, or a real rig) is not
 here: a loop only sees measurements and returns commands.
 """
 
@@ -26,6 +28,7 @@ from rkctl.control.registry import FUSED, spec
 from rkctl.estimation.ekf import RKEKF, EkfUpdate
 from rkctl.estimation.estimator import RKEstimator
 from rkctl.estimation.fdi import ChannelHealth, SensorMonitor
+from rkctl.model.checks import check_backend
 from rkctl.model.kernels import Kernels
 from rkctl.settings import Tuning
 
@@ -78,6 +81,10 @@ class ClosedLoop:
         Python objects (default), or the generated fused C step (RK-NARMA-L2 and RK-GPC only).
     cache_dir : path, optional
         Library cache root (fused mode).
+    backend : {"auto", "compiled", "traced"}
+        Object mode: each object's generated C step where there is one
+        (``auto``, default), only those (``compiled``), or the traced Python
+        of every object (``traced``). The baselines (PI, NMPC, ablations) take ``auto`` only.
 
     Attributes
     ----------
@@ -97,6 +104,7 @@ class ClosedLoop:
         u_init: Sequence[float],
         mode: str = "object",
         cache_dir: str | Path | None = None,
+        backend: str = "auto",
     ):
         if mode not in MODES:
             raise ValueError(f"mode: expected 'object' or 'fused', got {mode!r}")
@@ -114,11 +122,15 @@ class ClosedLoop:
             self._fused = FusedController(kernels, controller, tuning=tuning, x0=x0, u_init=u_init, cache_dir=cache_dir)
             self.K = self._fused.K
         else:
-            self._ctrl = sp.build(kernels, tuning, self._x0, self._u_init)
+            backend = check_backend(backend)
+            if backend != "auto" and controller not in FUSED:
+                raise ValueError(f"backend: {backend!r} applies to {', '.join(FUSED)}; controller {controller!r} takes 'auto'")
+            self._ctrl = sp.build(kernels, tuning, self._x0, self._u_init, **({} if backend == "auto" else {"backend": backend}))
             self.K = self._ctrl.K
-            self._est = RKEstimator.from_tuning(kernels, tuning)
-            self._fdi = SensorMonitor.from_tuning(kernels, tuning)
+            self._est = RKEstimator.from_tuning(kernels, tuning, backend=backend)
+            self._fdi = SensorMonitor.from_tuning(kernels, tuning, backend=backend)
             self._ekf: RKEKF | None = None
+            self._backend = backend
         self.samples = 0
         self._u_prev = list(u_init)
 
@@ -145,7 +157,7 @@ class ClosedLoop:
         else:
             ekf, est = self._ekf, self._est
             if ekf is None:
-                self._ekf = ekf = RKEKF.from_tuning(self.kernels, self.tuning, initial_estimate(self.kernels, m, self._x0))
+                self._ekf = ekf = RKEKF.from_tuning(self.kernels, self.tuning, initial_estimate(self.kernels, m, self._x0), backend=self._backend)
                 x_hat = ekf.estimate
             else:
                 pred = ekf.predict(self._u_prev, est.theta)

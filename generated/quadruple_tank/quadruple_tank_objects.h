@@ -28,17 +28,15 @@
  *   res[0] x_pred   4x1    [cm]  F(x, u, theta)
  *   res[1] dtheta   4x1    [cm/cm^2]  dF/dtheta
  *   res[2] m_pred   2x1    [V]  h(x_pred)
- *   res[3] H        2x4    [V/cm]  dh/dx at x_pred
- *   res[4] P_pred   4x4    [(cm)^2]  A P A' + Q
+ *   res[3] P_pred   4x4    [(cm)^2]  A P A' + Q
  *
  * quadruple_tank_obj_sensor_monitor: SensorMonitor.step: sensor FDI on the prior innovations (CUSUM, stuck, dropout; offset correction).
  *   arg[0] memory   22x1    [mixed]  monitor memory; per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok; then mismatch, quiet
  *   arg[1] z        2x1    [V]  measurements y[n] (NaN: missing)
  *   arg[2] m_pred   2x1    [V]  h(x_pred)
- *   arg[3] H        2x4    [V/cm]  dh/dx at x_pred
- *   arg[4] P        4x4    [(cm)^2]  prior covariance P_pred
- *   arg[5] R        2x1    [(V)^2]  setting: measurement noise variances
- *   arg[6] fdi      6x1    [mixed]  setting: k, h, flat, dropout, bias_samples, recover
+ *   arg[3] P        4x4    [(cm)^2]  prior covariance P_pred
+ *   arg[4] R        2x1    [(V)^2]  setting: measurement noise variances
+ *   arg[5] fdi      6x1    [mixed]  setting: k, h, flat, dropout, bias_samples, recover
  *   res[0] z_used   2x1    [V]  measurements for the update (offsets corrected)
  *   res[1] mask     2x1    [-]  1: use the channel
  *   res[2] memory_next 22x1    [mixed]  new monitor memory
@@ -47,13 +45,12 @@
  *   arg[0] x        4x1    [cm]  x_pred
  *   arg[1] P        4x4    [(cm)^2]  P_pred
  *   arg[2] m_pred   2x1    [V]  h(x_pred)
- *   arg[3] H        2x4    [V/cm]  dh/dx at x_pred
- *   arg[4] z        2x1    [V]  measurements (non-finite: skipped)
- *   arg[5] mask     2x1    [-]  1: use the channel
- *   arg[6] R        2x1    [(V)^2]  setting: measurement noise variances
- *   arg[7] meas_lo  2x1    [V]  setting: plausible range, low
- *   arg[8] meas_hi  2x1    [V]  setting: plausible range, high
- *   arg[9] gate2    1x1    [-]  setting: squared innovation gate (inf: off)
+ *   arg[3] z        2x1    [V]  measurements (non-finite: skipped)
+ *   arg[4] mask     2x1    [-]  1: use the channel
+ *   arg[5] R        2x1    [(V)^2]  setting: measurement noise variances
+ *   arg[6] meas_lo  2x1    [V]  setting: plausible range, low
+ *   arg[7] meas_hi  2x1    [V]  setting: plausible range, high
+ *   arg[8] gate2    1x1    [-]  setting: squared innovation gate (inf: off)
  *   res[0] x_hat    4x1    [cm]  x_hat[n]
  *   res[1] P_upd    4x4    [(cm)^2]  P[n]
  *   res[2] flags    6x1    [-]  per channel: finite, in range, in gate
@@ -137,7 +134,7 @@ const casadi_int* quadruple_tank_obj_ekf_predict_sparsity_out(casadi_int i);
 int quadruple_tank_obj_ekf_predict_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadruple_tank_obj_ekf_predict_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define quadruple_tank_obj_ekf_predict_SZ_ARG 5
-#define quadruple_tank_obj_ekf_predict_SZ_RES 5
+#define quadruple_tank_obj_ekf_predict_SZ_RES 4
 #define quadruple_tank_obj_ekf_predict_SZ_IW 0
 #define quadruple_tank_obj_ekf_predict_SZ_W 0
 int quadruple_tank_obj_sensor_monitor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -154,7 +151,7 @@ const casadi_int* quadruple_tank_obj_sensor_monitor_sparsity_in(casadi_int i);
 const casadi_int* quadruple_tank_obj_sensor_monitor_sparsity_out(casadi_int i);
 int quadruple_tank_obj_sensor_monitor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadruple_tank_obj_sensor_monitor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define quadruple_tank_obj_sensor_monitor_SZ_ARG 7
+#define quadruple_tank_obj_sensor_monitor_SZ_ARG 6
 #define quadruple_tank_obj_sensor_monitor_SZ_RES 3
 #define quadruple_tank_obj_sensor_monitor_SZ_IW 0
 #define quadruple_tank_obj_sensor_monitor_SZ_W 0
@@ -172,7 +169,7 @@ const casadi_int* quadruple_tank_obj_ekf_update_sparsity_in(casadi_int i);
 const casadi_int* quadruple_tank_obj_ekf_update_sparsity_out(casadi_int i);
 int quadruple_tank_obj_ekf_update_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadruple_tank_obj_ekf_update_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define quadruple_tank_obj_ekf_update_SZ_ARG 10
+#define quadruple_tank_obj_ekf_update_SZ_ARG 9
 #define quadruple_tank_obj_ekf_update_SZ_RES 3
 #define quadruple_tank_obj_ekf_update_SZ_IW 0
 #define quadruple_tank_obj_ekf_update_SZ_W 0

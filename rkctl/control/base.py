@@ -5,6 +5,14 @@ Both controllers end with the same Gauss-Newton correction (eq. 37-42,
 its candidate u* (eq. 10), GPC at u[n−1] (SPEC.md, item 6). The algebra is
 written on scalars (:mod:`rkctl.algebra.ops`) so it also traces into the fused C step.
 
+Each controller's step (start, correction, safety) runs the generated C
+function ``<model>_obj_narma_l2`` / ``<model>_obj_gpc`` of the model's
+``objects`` group (:mod:`rkctl.codegen.object_trace`, from the same algebra)
+when its K, iterations and Taylor point are those the C was generated for;
+otherwise (another horizon or iteration count, a subclass with its own
+algebra such as the study's ablations, no compiler, or ``backend="traced"``)
+the algebra traced into straight-line Python, which gives the same bits.
+
 Safety: every command is clipped to the input bounds, and a non-finite value
 (which the algebra should never produce) is replaced by the previous command;
 both are reported in :class:`ControlStep`.
@@ -95,12 +103,23 @@ class PredictiveController:
         1 when the outputs share a unit, else their declared ranges).
     du_max : float or array_like (nu,), optional
         Rate limits |u[n] − u[n−1]| [input units per sample] (default: none).
+    backend : {"auto", "compiled", "traced"}
+        The generated C step where it applies (``auto``), only that (else
+        ``ValueError``), or the traced Python (same bits).
+
+    Attributes
+    ----------
+    compiled : bool
+        :meth:`make_step` runs the generated C step (False: the traced Python).
     """
 
     name = "controller"
+    #: Key of this class's step in ``manifest.objects.functions`` (None: none generated).
+    compiled_key: str | None = None
 
     def __init__(self, kernels: Kernels, *, u_init: object, lam: object, horizon: int = TUNING_DEFAULTS["horizon"],
-                 iterations: int = TUNING_DEFAULTS["iterations"], y_scale: object = None, du_max: object = None):
+                 iterations: int = TUNING_DEFAULTS["iterations"], y_scale: object = None, du_max: object = None,
+                 backend: str = "auto"):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         self.kernels = kernels
@@ -112,10 +131,37 @@ class PredictiveController:
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
         self.u_prev: list[float] = as_initial_command(u_init, kernels)
         self._raw: list[float] | None = None
-        self._step_fn = self._compile()
+        fn = self._compiled_step(backend)
+        self.compiled = fn is not None
+        self._step_fn = fn if fn is not None else self._compile()
+
+    def _generated_for(self) -> dict[str, Any]:
+        """Settings fixed in the generated step that this controller must share (K, iterations; NARMA-L2 adds its Taylor point)."""
+        return {"horizon": self.K, "iterations": self.iterations}
+
+    def _compiled_step(self, backend: str) -> Callable[..., list[float]] | None:
+        """The generated step of this class, if it computes what :meth:`_compile` would trace."""
+        cls = type(self)
+        mro = cls.__mro__
+        i = next(i for i, c in enumerate(mro) if "compiled_key" in vars(c))  # the class the step was generated for
+        owner = mro[i]
+        # the same algebra: nothing below it redefines the start, nothing at or below it the trace
+        same_algebra = owner.compiled_key and not any("_start" in vars(c) for c in mro[:i]) \
+            and not any("_compile" in vars(c) for c in mro[:i + 1])
+        info = self.kernels.manifest.objects
+        fixed = info is not None and all(getattr(info, name) == value for name, value in self._generated_for().items())
+        if backend != "traced" and not (same_algebra and fixed):
+            if backend == "compiled":
+                raise ValueError(f"backend: no compiled step for this {cls.__name__} (its algebra, or K/iterations/Taylor point, "
+                                 "differ from the generated one); use backend='auto' or 'traced'")
+            backend = "traced"
+        k = self.kernels
+        w_y, du_max = self.objective_terms()
+        settings = [*self.lam, *self.lo, *self.hi, *(w_y or [1.0] * k.ny), *(du_max or [math.inf] * k.nu)]
+        return k.bound_object_step(str(owner.compiled_key), settings, k.nx + k.ntheta + k.nu + self.K * k.ny, backend)
 
     @classmethod
-    def from_tuning(cls, kernels: Kernels, tuning: Tuning, u_init: object) -> "PredictiveController":
+    def from_tuning(cls, kernels: Kernels, tuning: Tuning, u_init: object, *, backend: str = "auto") -> "PredictiveController":
         """The controller with the settings of ``tuning`` (lam, horizon, iterations, and expand_about for NARMA-L2).
 
         Parameters
@@ -126,9 +172,11 @@ class PredictiveController:
             Resolved settings.
         u_init : array_like (nu,)
             u[−1] [input units].
+        backend : {"auto", "compiled", "traced"}
+            As in :class:`PredictiveController`.
         """
         return cls(kernels, u_init=u_init, lam=tuning.lam, horizon=tuning.horizon, iterations=tuning.iterations,
-                   y_scale=tuning.y_scale, du_max=tuning.du_max, **cls._extra(tuning))
+                   y_scale=tuning.y_scale, du_max=tuning.du_max, backend=backend, **cls._extra(tuning))
 
     @staticmethod
     def _extra(tuning: Tuning) -> dict[str, Any]:

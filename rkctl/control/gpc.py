@@ -25,11 +25,12 @@ class GPCController(PredictiveController):
     kernels : Kernels
         Loaded kernels; needs at least as many controlled outputs as inputs.
     **settings
-        ``u_init``, ``lam``, ``horizon``, ``iterations``: see
+        ``u_init``, ``lam``, ``horizon``, ``iterations``, ``y_scale``, ``du_max``, ``backend``: see
         :class:`~rkctl.control.base.PredictiveController`.
     """
 
     name = "gpc"
+    compiled_key = "gpc"
 
     def __init__(self, kernels: Kernels, **settings: Any):
         if not isinstance(kernels, Kernels):
@@ -45,6 +46,6 @@ class GPCController(PredictiveController):
         return list(u_prev), False
 
 
-def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> GPCController:
+def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float], *, backend: str = "auto") -> GPCController:
     """Registry factory (:mod:`rkctl.control.registry`): RK-GPC from the resolved settings."""
-    return GPCController.from_tuning(kernels, tuning, u_init)
+    return GPCController.from_tuning(kernels, tuning, u_init, backend=backend)

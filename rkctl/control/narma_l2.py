@@ -38,11 +38,12 @@ class NarmaL2Controller(PredictiveController):
     expand_about : {"zero", "previous"}
         Taylor point of eq. (4): u[n] = 0 as in eq. (5) (default), or u[n−1].
     **settings
-        ``u_init``, ``lam``, ``horizon``, ``iterations``: see
+        ``u_init``, ``lam``, ``horizon``, ``iterations``, ``y_scale``, ``du_max``, ``backend``: see
         :class:`~rkctl.control.base.PredictiveController`.
     """
 
     name = "narma-l2"
+    compiled_key = "narma_l2"
 
     def __init__(self, kernels: Kernels, *, expand_about: str = TUNING_DEFAULTS["expand_about"], **settings: Any):
         if not isinstance(kernels, Kernels):
@@ -54,6 +55,10 @@ class NarmaL2Controller(PredictiveController):
             )
         self.expand_about = check_expand_about(expand_about)
         super().__init__(kernels, **settings)
+
+    def _generated_for(self) -> dict[str, Any]:
+        """K, iterations and the Taylor point, fixed in the generated step."""
+        return {**super()._generated_for(), "expand_about": self.expand_about}
 
     @staticmethod
     def _extra(tuning: Tuning) -> dict[str, Any]:
@@ -67,6 +72,6 @@ class NarmaL2Controller(PredictiveController):
         return ustar, 1 - ok
 
 
-def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> NarmaL2Controller:
+def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float], *, backend: str = "auto") -> NarmaL2Controller:
     """Registry factory (:mod:`rkctl.control.registry`): RK-NARMA-L2 from the resolved settings."""
-    return NarmaL2Controller.from_tuning(kernels, tuning, u_init)
+    return NarmaL2Controller.from_tuning(kernels, tuning, u_init, backend=backend)

@@ -23,7 +23,7 @@ from rkctl.settings import Tuning
 
 __all__ = ["ControllerSpec", "CONTROLLERS", "PAPER_CONTROLLERS", "FUSED", "spec", "label"]
 
-Factory = Callable[[Kernels, Tuning, Sequence[float], Sequence[float]], Any]
+Factory = Callable[..., Any]
 
 
 @dataclass(frozen=True)
@@ -52,11 +52,16 @@ class ControllerSpec:
     factory: str
     fused_key: str | None = None
 
-    def build(self, kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> Any:
-        """The controller, built by its factory from the resolved settings."""
+    def build(self, kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float], **options: Any) -> Any:
+        """The controller, built by its factory from the resolved settings.
+
+        ``options`` go to the factory: ``backend`` (``"auto"``, ``"compiled"``,
+        ``"traced"``) for the controllers with a compiled object step
+        (:data:`FUSED`; :class:`rkctl.control.PredictiveController`).
+        """
         module, _, func = self.factory.partition(":")
         fn: Factory = getattr(importlib.import_module(module), func)
-        return fn(kernels, tuning, x0, u_init)
+        return fn(kernels, tuning, x0, u_init, **options)
 
 
 #: name -> spec; read-only. NMPC's horizon may exceed the generated kernels' kmax.

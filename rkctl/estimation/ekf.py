@@ -10,15 +10,22 @@ for any gain. A channel is skipped, and the filter keeps predicting, when its
 value is NaN/inf (sensor dropout), outside the plausible range, or outside
 an optional Mahalanobis gate; :attr:`RKEKF.last` says which and why.
 
-The algebra is written once on scalars (:mod:`rkctl.algebra.ops`): the same functions
-run here on Python floats and are traced by CasADi into the fused C step.
+The algebra is written once on scalars (:mod:`rkctl.algebra.ops`). Predict and
+update each call their own generated C step (``<model>_objects.c``,
+:mod:`rkctl.codegen.object_trace`: the same functions traced by CasADi), bound
+once to preallocated buffers with the settings written in at construction.
+Where a model was generated without that source group (or no compiler can
+build it), or with ``backend="traced"``, the same functions are traced at
+construction into straight-line Python on floats instead (same bits, about
+three times slower); that trace is also what a user's own variant of the
+algebra runs on without regenerating C.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -38,8 +45,7 @@ Scalar = Any
 
 
 # --------------------------------------------------------------------------- filter
-@dataclass(frozen=True)
-class Prediction:
+class Prediction(NamedTuple):
     """Output of :meth:`RKEKF.predict` (the point the estimator also linearises at).
 
     ``x_pred`` = F(x̂[n−1], u[n−1], θ̂) [state units]; ``dtheta`` = ∂F/∂θ
@@ -62,6 +68,9 @@ class Prediction:
     dtheta: list[float]
     m_pred: list[float]
     H: list[float]
+
+
+_new_prediction = tuple.__new__  # Prediction(...) without the Python-level __new__ of a NamedTuple (hot path)
 
 
 @dataclass(frozen=True)
@@ -107,6 +116,10 @@ class RKEKF:
     range_margin : float
         Plausible measurement range: the declared bounds widened by this
         fraction of their span on each side (dimensionless, default 0.25).
+    backend : {"auto", "compiled", "traced"}
+        ``auto`` (default): the generated C steps of the model's ``objects``
+        group where there are, else the traced Python; ``compiled``: those
+        or ``ValueError``; ``traced``: the straight-line Python (same bits).
 
     Attributes
     ----------
@@ -116,6 +129,8 @@ class RKEKF:
         Current covariance [state unit²].
     last : EkfUpdate or None
         Diagnostics of the last update.
+    compiled : bool
+        Predict and update run the generated C steps (False: the traced Python).
     """
 
     def __init__(
@@ -128,6 +143,7 @@ class RKEKF:
         x0: object,
         gate_sigma: float | None = None,
         range_margin: float = RANGE_MARGIN,
+        backend: str = "auto",
     ):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
@@ -147,19 +163,35 @@ class RKEKF:
         self._lo, self._hi = plausible_range(kernels.measurements, m)
         self._x = check_initial_estimate(x0, kernels.states, m)
         self._ones = [1.0] * nm
-        self._predict_fn, self._update_fn, self._H_const = self._compile()
+        self._predict_fn, self._update_fn, self._H_const = self._bind(backend)
+        nth = kernels.ntheta
+        o1 = nx + nx * nth
+        self._cuts = (nx, o1, o1 + nm, o1 + nm + (0 if self._H_const else nm * nx))
         self.prediction: Prediction | None = None
         self._raw_flags: tuple[list[float], list[float]] | None = None
 
-    def _compile(self) -> tuple[Callable[..., list[float]], Callable[..., list[float]], list[float] | None]:
+    def _bind(self, backend: str) -> tuple[Callable[..., list[float]], Callable[..., list[float]], list[float] | None]:
+        """Predict and update: the compiled object steps where there are (and ``backend`` allows), else traced."""
+        k = self.kernels
+        nx, nu, nm, nth = k.nx, k.nu, k.nm, k.ntheta
+        o3 = nx + nx * nx + nx * nth + nm
+        const = k.constants("ekf_predict")
+        h_idx = range(o3, o3 + nm * nx)
+        H_const = [const[i] for i in h_idx] if all(i in const for i in h_idx) else None
+        nH = 0 if H_const else nm * nx
+        predict = k.bound_object_step("ekf_predict", self._Q, nx + nu + nth + nx * nx, backend)
+        update = k.bound_object_step("ekf_update", [*self._R, *self._lo, *self._hi, self._gate2], nx + nx * nx + nm + nH + 2 * nm, backend)
+        self.compiled = predict is not None and update is not None
+        if not self.compiled:
+            predict, update = self._compile(H_const)
+        return predict, update, H_const
+
+    def _compile(self, H_const: list[float] | None) -> tuple[Callable[..., list[float]], Callable[..., list[float]]]:
         """Trace predict and update into straight-line Python (:mod:`rkctl.algebra.trace`)."""
         k = self.kernels
         nx, nu, nm, nth = k.nx, k.nu, k.nm, k.ntheta
         o1, o2 = nx + nx * nx, nx + nx * nx + nx * nth
         o3 = o2 + nm
-        const = k.constants("ekf_predict")
-        h_idx = range(o3, o3 + nm * nx)
-        H_const = [const[i] for i in h_idx] if all(i in const for i in h_idx) else None
         Q = self._Q
 
         def build_predict(tr: Tracer, x: list, u: list, th: list, P: list) -> list:
@@ -175,12 +207,25 @@ class RKEKF:
 
         predict = compile_traced(build_predict, [nx, nu, nth, nx * nx], name=f"{k.model}_ekf_predict")
         update = compile_traced(build_update, [nx, nx * nx, nm, 0 if H_const else nm * nx, nm, nm], name=f"{k.model}_ekf_update")
-        return predict, update, H_const
+        return predict, update
 
     @classmethod
-    def from_tuning(cls, kernels: Kernels, tuning: Tuning, x0: object) -> "RKEKF":
-        """The filter with the EKF settings of ``tuning`` (Q, R, P0, gate_sigma, range_margin), started at ``x0`` [state units]."""
-        return cls(kernels, Q=tuning.Q, R=tuning.R, P0=tuning.P0, x0=x0, gate_sigma=tuning.gate_sigma, range_margin=tuning.range_margin)
+    def from_tuning(cls, kernels: Kernels, tuning: Tuning, x0: object, *, backend: str = "auto") -> "RKEKF":
+        """The filter with the EKF settings of ``tuning`` (Q, R, P0, gate_sigma, range_margin), started at ``x0`` [state units].
+
+        Parameters
+        ----------
+        kernels : Kernels
+            Loaded kernels of the controller model.
+        tuning : Tuning
+            Resolved settings.
+        x0 : array_like (nx,)
+            Initial estimate [state units].
+        backend : {"auto", "compiled", "traced"}
+            As in :class:`RKEKF`.
+        """
+        return cls(kernels, Q=tuning.Q, R=tuning.R, P0=tuning.P0, x0=x0, gate_sigma=tuning.gate_sigma, range_margin=tuning.range_margin,
+                   backend=backend)
 
     @property
     def x(self) -> np.ndarray:
@@ -234,16 +279,12 @@ class RKEKF:
         theta : sequence (nθ,)
             Current parameter estimate.
         """
-        k = self.kernels
-        nx, nm, nth = k.nx, k.nm, k.ntheta
+        nx, o1, o2, o3 = self._cuts
         out = self._predict_fn(*self._x, *u, *theta, *self._P)
-        o1 = nx + nx * nth
-        o2 = o1 + nm
-        o3 = o2 + (0 if self._H_const else nm * nx)
-        self._x = out[:nx]
+        self._x = x = out[:nx]
         self._P = out[o3:]
-        self.prediction = Prediction(out[:nx], out[nx:o1], out[o1:o2], self._H_const or out[o2:o3])
-        return self.prediction
+        self.prediction = p = _new_prediction(Prediction, (x, out[nx:o1], out[o1:o2], self._H_const or out[o2:o3]))
+        return p
 
     def update(self, z: Sequence[float], mask: Sequence[float] | None = None) -> list[float]:
         """Measurement update (eq. 21) with y[n]; returns x̂[n] as a list.
@@ -261,7 +302,7 @@ class RKEKF:
             raise RuntimeError("RKEKF.update: call predict() first")
         if len(z) != k.nm:
             raise ValueError(f"z: expected {k.nm} measurements, got {len(z)}")
-        mk = self._ones if mask is None else [float(v) for v in mask]
+        mk = self._ones if mask is None else list(mask)
         H = () if self._H_const else p.H
         out = self._update_fn(*self._x, *self._P, *p.m_pred, *H, *z, *mk)
         nx = k.nx

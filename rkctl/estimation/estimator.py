@@ -8,6 +8,11 @@ both taken from the EKF's prediction call (no extra kernel call):
 
 A parameter whose column of J0 is nearly zero (unobservable, e.g. az13 when
 h1 ≈ h3) is held instead of being pushed by noise through a tiny denominator.
+
+The step runs the generated C function ``<model>_obj_estimator``
+(:mod:`rkctl.codegen.object_trace`, from :func:`rkctl.algebra.parameter.estimator_update`);
+without it (a model generated without the ``objects`` group, no compiler, or
+``backend="traced"``) the same function traced into straight-line Python.
 """
 
 from __future__ import annotations
@@ -62,12 +67,16 @@ class RKEstimator:
     hold_tol : float
         Hold a parameter while (J0ᵀJ0)_jj < hold_tol [(state unit / θ unit)²]
         (default 1e-9; at the TTS-A operating point it is ~6e-5).
+    backend : {"auto", "compiled", "traced"}
+        The generated C step where there is one (``auto``), only that, or the traced Python (same bits).
 
     Attributes
     ----------
     theta : list of float
         Current estimate θ̂.
     last : EstimatorUpdate or None
+    compiled : bool
+        :meth:`update` runs the generated C step (False: the traced Python).
     """
 
     def __init__(
@@ -79,6 +88,7 @@ class RKEstimator:
         delta: float = TUNING_DEFAULTS["delta"],
         bounds: tuple[object, object] | None = None,
         hold_tol: float = TUNING_DEFAULTS["hold_tol"],
+        backend: str = "auto",
     ):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
@@ -95,6 +105,11 @@ class RKEstimator:
         self._held: list[float] | None = None
         n, nth = kernels.nx, kernels.ntheta
         consts = (self.mu, self.delta, self.hold_tol, self._lo, self._hi)
+        fn = kernels.bound_object_step("estimator", [self.mu, self.delta, self.hold_tol, *self._lo, *self._hi], nth + 2 * n + n * nth, backend)
+        self.compiled = fn is not None
+        if fn is not None:
+            self._update_fn = fn
+            return
 
         def build(tr: Tracer, theta: list, x_hat: list, x_pred: list, dth: list) -> list:
             new, held = estimator_update(tr.ops, theta, x_hat, x_pred, dth, *consts, n, nth)
@@ -103,10 +118,20 @@ class RKEstimator:
         self._update_fn = compile_traced(build, [nth, n, n, n * nth], name=f"{kernels.model}_estimator_update")
 
     @classmethod
-    def from_tuning(cls, kernels: Kernels, tuning: Tuning) -> "RKEstimator":
-        """The estimator with the settings of ``tuning`` (theta0, mu, delta, hold_tol, theta bounds)."""
+    def from_tuning(cls, kernels: Kernels, tuning: Tuning, *, backend: str = "auto") -> "RKEstimator":
+        """The estimator with the settings of ``tuning`` (theta0, mu, delta, hold_tol, theta bounds).
+
+        Parameters
+        ----------
+        kernels : Kernels
+            Loaded kernels of the controller model.
+        tuning : Tuning
+            Resolved settings.
+        backend : {"auto", "compiled", "traced"}
+            As in :class:`RKEstimator`.
+        """
         return cls(kernels, theta0=tuning.theta0, mu=tuning.mu, delta=tuning.delta, hold_tol=tuning.hold_tol,
-                   bounds=(tuning.theta_lo, tuning.theta_hi))
+                   bounds=(tuning.theta_lo, tuning.theta_hi), backend=backend)
 
     @property
     def bounds(self) -> tuple[list[float], list[float]]:
@@ -127,9 +152,8 @@ class RKEstimator:
         """
         nth = self.kernels.ntheta
         out = self._update_fn(*self.theta, *x_hat, *x_pred, *dtheta)
-        new, held = out[:nth], out[nth:]
-        self.theta = new
-        self._held = held
+        self.theta = new = out[:nth]
+        self._held = out[nth:]
         return new
 
     @property

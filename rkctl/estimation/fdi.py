@@ -3,8 +3,11 @@
 Per measurement channel, a CUSUM on the EKF's normalised prior innovation
 detects; a flat reading (stuck), a run of missing values (dropout) or neither
 (bias) isolates; excluding the channel, or correcting it by an estimated
-offset, accommodates (:mod:`rkctl.algebra.fdi`, the one source traced here and
-into the fused C step). Generic: it needs no model of any particular plant.
+offset, accommodates (:mod:`rkctl.algebra.fdi`, the one source of the generated
+C step ``<model>_obj_sensor_monitor`` this monitor calls, of the fused C step,
+and of the straight-line Python it traces where the model has no compiled
+object steps or ``backend="traced"``). Generic: it needs no model of any
+particular plant.
 
 ::
 
@@ -59,6 +62,8 @@ class SensorMonitor:
         Settings: ``R`` [measurement unit²] and the ``fdi_*`` thresholds
         (``fdi_k``, ``fdi_h`` [innovation standard deviations], ``fdi_flat``,
         ``fdi_dropout``, ``fdi_bias_samples``, ``fdi_recover`` [samples]).
+    backend : {"auto", "compiled", "traced"}
+        The generated C step where there is one (``auto``), only that, or the traced Python (same bits).
 
     Attributes
     ----------
@@ -66,24 +71,32 @@ class SensorMonitor:
         Per channel the entries of :data:`rkctl.algebra.fdi.MEMORY` (read-only copy).
     states : tuple of str
         Each channel's state.
+    compiled : bool
+        :meth:`step` runs the generated C step (False: the traced Python).
     """
 
-    def __init__(self, kernels: Kernels, tuning: Tuning):
+    def __init__(self, kernels: Kernels, tuning: Tuning, *, backend: str = "auto"):
         if not isinstance(tuning, Tuning):
             raise ValueError(f"tuning: expected an rkctl.settings.Tuning, got {type(tuning).__name__}")
         self.kernels = kernels
         self.settings = tuning.fdi_settings
         self._R = list(tuning.R)
         self._mem = initial_memory(kernels.nm)
-        self._fn = self._compile()
-
-    def _compile(self) -> Callable[..., list[float]]:
-        k = self.kernels
+        k = kernels
         nx, nm = k.nx, k.nm
         const = k.constants("ekf_predict")
         o3 = nx + nx * nx + nx * k.ntheta + nm
         h_idx = range(o3, o3 + nm * nx)
         self._H_const = [const[i] for i in h_idx] if all(i in const for i in h_idx) else None
+        n_values = len(self._mem) + 2 * nm + (0 if self._H_const else nm * nx) + nx * nx
+        fn = k.bound_object_step("sensor_monitor", [*self._R, *self.settings], n_values, backend)
+        self.compiled = fn is not None
+        self._fn = fn if fn is not None else self._compile()
+
+    def _compile(self) -> Callable[..., list[float]]:
+        """Trace :func:`~rkctl.algebra.fdi.monitor_step` into straight-line Python (:mod:`rkctl.algebra.trace`)."""
+        k = self.kernels
+        nx, nm = k.nx, k.nm
         R, settings, H_const = self._R, self.settings, self._H_const
 
         def build(tr: Tracer, mem: list, z: list, m_pred: list, H: list, P: list) -> list:
@@ -94,9 +107,19 @@ class SensorMonitor:
         return compile_traced(build, sizes, name=f"{k.model}_sensor_monitor")
 
     @classmethod
-    def from_tuning(cls, kernels: Kernels, tuning: Tuning) -> "SensorMonitor":
-        """The monitor with the settings of ``tuning``."""
-        return cls(kernels, tuning)
+    def from_tuning(cls, kernels: Kernels, tuning: Tuning, *, backend: str = "auto") -> "SensorMonitor":
+        """The monitor with the settings of ``tuning``.
+
+        Parameters
+        ----------
+        kernels : Kernels
+            Loaded kernels of the controller model.
+        tuning : Tuning
+            Resolved settings.
+        backend : {"auto", "compiled", "traced"}
+            As in :class:`SensorMonitor`.
+        """
+        return cls(kernels, tuning, backend=backend)
 
     def step(self, z: Sequence[float], m_pred: Sequence[float], H: Sequence[float], P: Sequence[float]) -> tuple[list[float], list[float]]:
         """Judge the measurements of one sample; returns (z_used, mask) for :meth:`RKEKF.update`.

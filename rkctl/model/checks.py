@@ -9,7 +9,11 @@ import numpy as np
 
 from rkctl.model.manifest import SignalInfo
 
-__all__ = ["as_vector", "describe", "check_positive", "check_finite_scalar", "check_horizon"]
+__all__ = ["as_vector", "describe", "check_positive", "check_finite_scalar", "check_horizon", "check_backend", "BACKENDS"]
+
+#: How an object runs its algebra: its compiled C step where there is one (``auto``), only that
+#: (``compiled``), or the straight-line Python traced at construction (``traced``).
+BACKENDS = ("auto", "compiled", "traced")
 
 
 def describe(signals: Sequence[SignalInfo] | None) -> str:
@@ -74,3 +78,10 @@ def check_horizon(K: object, kmax: int, model: str) -> int:
             f"(the generated kernels of '{model}'; for more, declare kmax in the plant file or regenerate with rkctl codegen --kmax), got {K!r}"
         )
     return int(K)
+
+
+def check_backend(backend: object) -> str:
+    """One of :data:`BACKENDS`, else ``ValueError``."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: expected one of {', '.join(map(repr, BACKENDS))}, got {backend!r}")
+    return str(backend)
