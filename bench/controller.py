@@ -17,6 +17,7 @@ from rkctl.algebra.kalman import predict_covariance, update_sequential
 from rkctl.algebra.parameter import estimator_update
 from rkctl.algebra.narma import narma_candidate
 from rkctl.algebra.ops import FLOAT
+from rkctl.loop import ClosedLoop
 from rkctl.runner import RunConfig, run_closed_loop
 
 from .timing import fmt_ns
@@ -61,27 +62,50 @@ def _naive_step_us(kernels: rkctl.Kernels, repeats: int = 300) -> float:
     return statistics.median(times)
 
 
+def _replay_us(kernels: rkctl.Kernels, run, backend: str) -> np.ndarray:
+    """Per-sample step times [µs] of a ClosedLoop with ``backend`` replaying a run's measurements (samples 1..N-1)."""
+    loop = ClosedLoop(kernels, run.config.controller, run.settings, x0=run.scenario.x0, u_init=run.scenario.u_init, backend=backend)
+    ms = run.data["m"].tolist()
+    pre = [run.scenario.preview(n, loop.K) for n in range(len(ms))]
+    t = np.empty(len(ms))
+    clock = time.perf_counter_ns
+    for n, m in enumerate(ms):
+        t0 = clock()
+        loop.step(m, pre[n])
+        t[n] = (clock() - t0) * 1e-3
+    return t[1:]
+
+
 def run(model: str = "tts") -> str:
     kernels = rkctl.load(model)
     rows = []
-    for mode in ("object", "fused"):
-        for ctrl in PAPER_CONTROLLERS:
-            # three closed-loop runs; per-sample step times are measured inside the runner
-            cfg = RunConfig(model=model, controller=ctrl, case="nominal", mode=mode)
-            t = np.concatenate([run_closed_loop(cfg, kernels=kernels).data["t_ctrl_us"][1:] for _ in range(3)])
-            rows.append((f"{ctrl} ({mode})", float(np.median(t)), float(np.percentile(t, 99)), float(np.max(t))))
+    for ctrl in PAPER_CONTROLLERS:
+        ref = run_closed_loop(RunConfig(model=model, controller=ctrl, case="nominal"), kernels=kernels)
+        for label, how in (("object mode, compiled objects", "auto"), ("object mode, traced Python", "traced"), ("fused", "fused")):
+            # three interleaved rounds of the same closed loop (TTS-A nominal); fused: per-sample times of the runner
+            parts = []
+            for _ in range(3):
+                if how == "fused":
+                    parts.append(run_closed_loop(RunConfig(model=model, controller=ctrl, case="nominal", mode="fused"), kernels=kernels).data["t_ctrl_us"][1:])
+                else:
+                    parts.append(_replay_us(kernels, ref, how))
+            t = np.concatenate(parts)
+            rows.append((f"{ctrl} ({label})", float(np.median(t)), float(np.percentile(t, 99)), float(np.max(t))))
     naive = _naive_step_us(kernels)
-    n_med = rows[0][1]
+    n_med, n_p99 = rows[0][1], rows[0][2]
+    t_med = rows[1][1]
     f_med, f_p99 = rows[2][1], rows[2][2]
     out = [
         "## Controller step (issue 4)",
         "",
         "Full step per sample = EKF predict + update + estimator + controller (candidate + Gauss-Newton",
         "correction + clipping), measured inside the closed loop of TTS-A nominal (3 x 1199 samples), in µs.",
-        "Object mode: RKEKF, RKEstimator and the controller, their algebra traced once into straight-line Python on",
-        "floats (`rkctl/algebra/trace.py`), three compiled-kernel calls per NARMA-L2 step (two for GPC).",
-        "Fused mode (`RunConfig(mode=\"fused\")`, `rkctl run --mode fused`): the same algebra traced by CasADi into one",
-        "generated C function per controller, one call per step; results equal to the object mode bit for bit (tested).",
+        "Object mode, compiled objects (the default): RKEKF (predict, update), SensorMonitor, RKEstimator and the controller",
+        "each call their own generated C step (`<model>_objects.c`, `codegen/object_trace.py`), five calls per sample,",
+        "the objects kept separate. Object mode, traced Python (`backend=\"traced\"`): the same algebra traced once into",
+        "straight-line Python on floats (`rkctl/algebra/trace.py`) around the kernel calls. Both replay the measurements of",
+        "the same closed loop. Fused mode (`RunConfig(mode=\"fused\")`, `rkctl run --mode fused`): one generated C function",
+        "per controller, one call per step. All three give the same bits (tests/test_fused.py, tests/test_objects.py).",
         "",
         "| controller | median | p99 | max |",
         "|---|---:|---:|---:|",
@@ -89,11 +113,12 @@ def run(model: str = "tts") -> str:
         "",
         f"Naive path for comparison (same algebra as plain loops, kernels as CasADi SX Functions called with numpy "
         f"arrays): median **{naive:,.0f} µs** per NARMA-L2 step, **{naive / n_med:.0f} x** the object mode's {n_med:.1f} µs "
-        f"and **{naive / f_med:.0f} x** the fused mode's {f_med:.1f} µs.",
+        f"and **{naive / f_med:.0f} x** the fused mode's {f_med:.1f} µs. Compiled objects against the traced Python: "
+        f"**{t_med / n_med:.1f} x** faster.",
         "",
-        f"Targets (issue 4, full NARMA-L2 step, median <= 10 µs and p99 <= 20 µs): object mode "
-        f"**{'met' if n_med <= 10 and rows[0][2] <= 20 else 'NOT met'}** ({n_med:.1f} / {rows[0][2]:.1f} µs); fused mode "
-        f"**{'met' if f_med <= 10 and f_p99 <= 20 else 'NOT met'}** ({f_med:.1f} / {f_p99:.1f} µs), on this machine.",
+        f"Targets (issue 17, whole NARMA-L2 sample in object mode, median <= 5 µs and p99 <= 10 µs): "
+        f"**{'met' if n_med <= 5 and n_p99 <= 10 else 'NOT met'}** ({n_med:.1f} / {n_p99:.1f} µs); fused mode (issue 4, "
+        f"<= 10 / 20 µs) **{'met' if f_med <= 10 and f_p99 <= 20 else 'NOT met'}** ({f_med:.1f} / {f_p99:.1f} µs), on this machine.",
         "",
     ]
     return "\n".join(out)

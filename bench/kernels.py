@@ -107,8 +107,30 @@ def run(model: str = "tts") -> str:
     ]
     for key, av, b0, b, c in rows:
         out.append(f"| `{key}` | {fmt_ns(av)} | {fmt_ns(b0)} | {fmt_ns(b)} | {fmt_ns(c)} | {b0 / av:.2f} | {b / av:.2f} | {c / b:.0f} |")
+    # the public array API (validated, numpy in, fresh numpy arrays out) beside the raw call, same run
+    api = []
+    for key, label, call in (
+        ("step", "kernels.step(x, u, theta)", lambda: kernels.step(x, u, th)),
+        ("step_jac", "kernels.step_jacobians(x, u, theta)", lambda: kernels.step_jacobians(x, u, th)),
+        ("ekf_predict", "kernels.ekf_predict(x, u, theta)", lambda: kernels.ekf_predict(x, u, th)),
+        ("predict_1", "kernels.predict(x, u, theta, K=1)", lambda: kernels.predict(x, u, th, 1)),
+    ):
+        fast, vals = kernels.call(key).fast, [*x.tolist(), *u.tolist(), *th.tolist()]
+        raw = ns_per_call(lambda: fast(*vals))
+        api.append((label, raw, ns_per_call(call)))
     sj = next(r for r in rows if r[0] == "step_jac")
+    sja = api[1]
     out += [
+        "",
+        "Public array API (numpy float64 inputs validated: shapes, finiteness; fresh arrays returned) beside the raw",
+        "`call.fast` of the same kernel, ns per call, this run:",
+        "",
+        "| call | raw `call.fast` | public API | API/raw |",
+        "|---|---:|---:|---:|",
+        *[f"| `{label}` | {fmt_ns(r)} | {fmt_ns(a)} | {a / r:.2f} |" for label, r, a in api],
+        "",
+        f"Target (issue 17) for `step_jacobians`: <= 2 us and <= 2.5 x the raw call: **{sja[2] / 1000:.2f} us, {sja[2] / sja[1]:.2f} x** "
+        f"({'met' if sja[2] <= 2000 and sja[2] <= 2.5 * sja[1] else 'NOT met'}).",
         "",
         f"Targets for `step_jac`: (b0) <= 1.5 x (a): **{sj[2] / sj[1]:.2f} x** "
         f"({'met' if sj[2] <= 1.5 * sj[1] else 'NOT met'}); (b) <= 1 us: **{sj[3] / 1000:.2f} us** "

@@ -142,6 +142,10 @@ class KernelCall:
             out.append(v.reshape(cols, rows).T if matrix[i] else v)
         return out
 
+    def binding(self) -> tuple[Callable[..., None], memoryview, Callable[[], None]]:
+        """(pack_into, input bytes, trigger): ``pack_into(buf, 0, *values)`` then ``trigger()`` is one call (hot paths)."""
+        return self._pack, self._inbytes, self._eval
+
     def write_inputs(self, *values: float) -> None:
         """Pack input values into the bound buffer and run the C (the outputs are then in :meth:`output_views`)."""
         self._pack(self._inbytes, 0, *values)
@@ -237,7 +241,36 @@ class Kernels:
         shapes = {"step": (False, False), "step_jac": (False, True, True, True), "ekf_predict": (False, True, True, False, True),
                   "measure": (False, True)}
         self._views = {key: self._calls[key].output_views(m) for key, m in shapes.items() if key in self._calls}
-        self._write_step_jac = self._calls["step_jac"].write_inputs
+        self._step_jac_fast = self._array_call("step_jac", StepJacobians)
+        self._step_fast = self._array_call("step", tuple)
+        self._ekf_predict_fast = self._array_call("ekf_predict", EkfPrediction)
+
+    def _array_call(self, key: str, result: type) -> Callable[[object, object, object], Any]:
+        """``f(x, u, theta)`` -> ``result`` of fresh arrays, for kernel ``key`` of inputs (x, u, θ): the array API's hot path.
+
+        One closure over the bound buffers and their views: float64 arrays of
+        the right shapes are packed after one finiteness test of their sum;
+        anything else goes through :meth:`_xut` (the full checks).
+        """
+        c = self._calls[key]
+        pack, inbytes, run = c.binding()
+        views = tuple(self._views[key])
+        nd, f64, sx, su, st, xut = np.ndarray, _F64, self._shape_x, self._shape_u, self._shape_t, self._xut
+        isfinite, new = math.isfinite, _new_tuple
+
+        def call(x: object, u: object, theta: object) -> Any:
+            if type(x) is nd and type(u) is nd and type(theta) is nd and x.dtype is f64 and u.dtype is f64 and theta.dtype is f64 \
+                    and x.shape == sx and u.shape == su and theta.shape == st:
+                v = x.tolist() + u.tolist() + theta.tolist()
+                if not isfinite(sum(v)):
+                    v = xut(x, u, theta)
+            else:
+                v = xut(x, u, theta)
+            pack(inbytes, 0, *v)
+            run()
+            return new(result, [w.copy() for w in views])
+
+        return call
 
     def __repr__(self) -> str:
         return (
@@ -388,17 +421,14 @@ class Kernels:
         y_next : ndarray, shape (ny,)
             Controlled outputs g(x[n+1], u[n]).
         """
-        xn, yn = self._outputs("step", self._xut(x, u, theta))
-        return xn, yn
+        return self._step_fast(x, u, theta)
 
     def step_jacobians(self, x: object, u: object, theta: object) -> StepJacobians:
         """RK4 step with exact Jacobians A = ∂x⁺/∂x, B = ∂x⁺/∂u, ∂x⁺/∂θ (eq. 22-28, 30-33).
 
         Same arguments as :meth:`step`; returns a :class:`StepJacobians` of fresh arrays.
         """
-        self._write_step_jac(*self._xut(x, u, theta))
-        xn, A, B, P = self._views["step_jac"]
-        return _new_tuple(StepJacobians, (xn.copy(), A.copy(), B.copy(), P.copy()))
+        return self._step_jac_fast(x, u, theta)
 
     def measure(self, x: object, u: object) -> tuple[np.ndarray, np.ndarray]:
         """Measurement map m = h(x, u) and H = ∂h/∂x, shapes (nm,) and (nm, nx)."""
@@ -409,7 +439,7 @@ class Kernels:
 
     def ekf_predict(self, x: object, u: object, theta: object) -> EkfPrediction:
         """EKF prediction phase in one call (eq. 20, 22, 30); see :class:`EkfPrediction`."""
-        return _new_tuple(EkfPrediction, tuple(self._outputs("ekf_predict", self._xut(x, u, theta))))
+        return self._ekf_predict_fast(x, u, theta)
 
     def predict(self, x: object, u: object, theta: object, K: int) -> tuple[np.ndarray, np.ndarray]:
         """K-step output prediction with u held (eq. 18) and ∂ŷ/∂u[n] (eq. 34-36).
