@@ -81,7 +81,7 @@ def run(model: str = "tts") -> str:
     rows = []
     for ctrl in PAPER_CONTROLLERS:
         ref = run_closed_loop(RunConfig(model=model, controller=ctrl, case="nominal"), kernels=kernels)
-        for label, how in (("object mode, compiled objects", "auto"), ("object mode, traced Python", "traced"), ("fused", "fused")):
+        for label, how in (("object", "auto"), ("object, traced Python", "traced"), ("fused", "fused")):
             # three interleaved rounds of the same closed loop (TTS-A nominal); fused: per-sample times of the runner
             parts = []
             for _ in range(3):
@@ -100,9 +100,9 @@ def run(model: str = "tts") -> str:
         "",
         "Full step per sample = EKF predict + update + estimator + controller (candidate + Gauss-Newton",
         "correction + clipping), measured inside the closed loop of TTS-A nominal (3 x 1199 samples), in µs.",
-        "Object mode, compiled objects (the default): RKEKF (predict, update), SensorMonitor, RKEstimator and the controller",
+        "Object mode (`object`, the default, compiled objects): RKEKF (predict, update), SensorMonitor, RKEstimator and the controller",
         "each call their own generated C step (`<model>_objects.c`, `codegen/object_trace.py`), five calls per sample,",
-        "the objects kept separate. Object mode, traced Python (`backend=\"traced\"`): the same algebra traced once into",
+        "the objects kept separate. Object mode, traced Python (`object, traced Python`; `backend=\"traced\"`): the same algebra traced once into",
         "straight-line Python on floats (`rkctl/algebra/trace.py`) around the kernel calls. Both replay the measurements of",
         "the same closed loop. Fused mode (`RunConfig(mode=\"fused\")`, `rkctl run --mode fused`): one generated C function",
         "per controller, one call per step. All three give the same bits (tests/test_fused.py, tests/test_objects.py).",
