@@ -106,7 +106,8 @@ def object_kernels(ms: ModelSymbols, kernels: Sequence[Kernel], settings: FusedS
     # SensorMonitor.step
     def monitor(mem: list, z: list, m_pred: list, *rest: list) -> list:
         H, P, R, fdi = (H_fixed, *rest) if H_const else rest
-        zu, mask, mem1 = monitor_step(ops, mem, z, m_pred, H, P, R, fdi, nx, nm)
+        zu, mask, mem1 = monitor_step(ops, mem, z, m_pred, H, P, R, [c.lo for c in plant.measurements],
+                                      [c.hi for c in plant.measurements], fdi, nx, nm)
         return [zu, mask, mem1]
 
     nmem = fdi_memory_size(nm)
