@@ -154,7 +154,8 @@ def test_unknown_fault_and_bad_onset(kernels):
 @pytest.fixture(scope="module")
 def runs(kernels):
     """Every declared fault and the baseline, both controllers, nominal case (the benchmark itself)."""
-    return {(fr.fault.name if fr.fault else None, fr.controller): fr for fr in run_fault_benchmark(kernels=kernels)}
+    return {(fr.fault.name if fr.fault else None, fr.controller) + (() if fr.fdi else ("FDI off",)): fr
+            for fr in run_fault_benchmark(kernels=kernels)}
 
 
 def test_faults_act_in_the_loop_from_their_onset(runs):
@@ -164,9 +165,11 @@ def test_faults_act_in_the_loop_from_their_onset(runs):
     d = runs[("bias_h2", "gpc")].result.data
     np.testing.assert_array_equal(d["m"][:n0, 1], d["y_meas_true"][:n0, 1])
     np.testing.assert_allclose(d["m"][n0:, 1] - d["y_meas_true"][n0:, 1], 0.02, rtol=0, atol=1e-15)
-    d = runs[("dropout_h1", "narma-l2")].result.data
+    d = runs[("dropout_h1", "narma-l2", "FDI off")].result.data
     assert np.all(np.isnan(d["m"][150:180, 0])) and np.all(np.isfinite(d["m"][:150, 0])) and np.all(np.isfinite(d["m"][180:, 0]))
     assert not d["accepted"][150:180, 0].any() and d["accepted"][181:, 0].all()
+    d = runs[("dropout_h1", "narma-l2")].result.data  # with the FDI: used again after fdi_recover consistent readings
+    assert not d["accepted"][150:209, 0].any() and d["accepted"][209:, 0].all()
     d = runs[("stuck_h2", "narma-l2")].result.data
     assert np.all(d["m"][n0:, 1] == d["m"][n0 - 1, 1]) and np.ptp(d["y"][n0:, 1]) > 0.05  # the sensor froze, the level did not
 
@@ -180,17 +183,19 @@ def test_no_fault_ever_breaks_the_safety_guarantees(runs, kernels):
 
 
 def test_what_the_estimator_accommodates(runs):
-    """The claims of docs/faults.md, measured: parametric az13 fault accommodated, sensor faults not."""
+    """The claims of docs/faults.md, measured: parametric az13 fault accommodated; sensor faults not by the estimator, by the FDI."""
     for ctrl in ("narma-l2", "gpc"):
         base = runs[(None, ctrl)].response
         assert base["never_left"] and base["max_error"] < 1e-3
         clog = runs[("clog13", ctrl)]
         assert clog.response["recovery_s"] is not None and clog.response["end_error"] < 1e-3
         assert clog.result.data["theta_hat"][-1, 0] == pytest.approx(0.208, rel=0.01)  # θ̂ found the clogged pipe
-        bias = runs[("bias_h2", ctrl)]
+        bias = runs[("bias_h2", ctrl, "FDI off")]
         assert bias.response["recovery_s"] is None and bias.response["end_error"] > 0.01  # tracks the wrong level
-        stuck = runs[("stuck_h2", ctrl)]
+        stuck = runs[("stuck_h2", ctrl, "FDI off")]
         assert stuck.response["recovery_s"] is None and stuck.response["max_error"] > 0.1
+        for name in ("bias_h2", "stuck_h2"):  # with the sensor FDI
+            assert runs[(name, ctrl)].response["never_left"] and runs[(name, ctrl)].J < 1.01 * runs[(None, ctrl)].J
         pump = runs[("pump1", ctrl)]
         assert pump.response["recovery_s"] is None and pump.result.data["saturated"][200:, 0].mean() > 0.8  # u1 at umax: infeasible
         assert runs[("dropout_h1", ctrl)].response["never_left"]  # the EKF predicts through 30 s without h1
@@ -205,6 +210,17 @@ def test_faults_act_the_same_in_the_fused_mode(kernels, name):
     b = run_closed_loop(RunConfig(controller="narma-l2", case="noise", fault=name, steps=400, mode="fused"), kernels=kernels)
     np.testing.assert_array_equal(a.data["u"], b.data["u"])
     assert b.summary["fault"]["name"] == name
+
+
+def test_the_benchmark_runs_on_the_sweep_engine_as_single_runs(kernels, runs):
+    """run_fault_benchmark goes through rkctl.studies.sweep: the same arrays as rkctl run's run_closed_loop."""
+    for key, cfg in ((("bias_h2", "gpc"), RunConfig(controller="gpc", fault="bias_h2")),
+                     (("stuck_h2", "narma-l2", "FDI off"), RunConfig(fault="stuck_h2", tuning={"fdi_h": math.inf, "fdi_flat": 0, "fdi_dropout": 10**9}))):
+        ref = run_closed_loop(cfg, kernels=kernels)
+        got = runs[key].result
+        for name in ("y", "u", "theta_hat", "m", "sensor_state"):
+            np.testing.assert_array_equal(got.data[name], ref.data[name], err_msg=f"{key} {name}")
+        assert got.summary["sensor_faults"] == ref.summary["sensor_faults"]
 
 
 def test_extended_theta_identifies_the_fault_parameter(kernels, tmp_path, cache_dir):

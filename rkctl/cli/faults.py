@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from rkctl.cli.common import model_arg, positive_int, say
+from rkctl.cli.common import CliError, model_arg, positive_int, say
 
 from rkctl.atomic import check_writable_dir
 
@@ -23,6 +23,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--case", action="append", default=None, help="case to run, repeatable (default: every case of the scenario)")
     p.add_argument("--steps", type=positive_int, default=None, help="number of samples per run")
     p.add_argument("--no-extended", action="store_true", help="skip the reruns with the faulted parameter added to theta")
+    p.add_argument("--workers", type=int, default=0, help="run on a Dask LocalCluster of N processes (0: in this process; same numbers)")
     p.add_argument("--quiet", action="store_true")
     return p
 
@@ -40,8 +41,11 @@ def main(args: argparse.Namespace) -> int:
         if not faults:
             print(f"model {args.model!r} declares no faults", file=sys.stderr)
         return 0
+    if args.workers < 0:
+        raise CliError(f"--workers: expected a number of processes >= 0, got {args.workers}")
     say_ = say(args.quiet)
     check_writable_dir(Path(args.doc).parent / "faults", "--doc")
-    runs = write_fault_report(args.doc, args.model, cases=args.case, steps=args.steps, extended=not args.no_extended, progress=say_)
+    runs = write_fault_report(args.doc, args.model, cases=args.case, steps=args.steps, extended=not args.no_extended, progress=say_,
+                              workers=args.workers)
     print(f"faults: {len(runs)} runs; table in {args.doc}, figures and faults.json in {Path(args.doc).parent / 'faults'}")
     return 0

@@ -42,12 +42,12 @@ from rkctl.sim.faults import KINDS, Fault, declared_faults
 from rkctl.model.kernels import Kernels
 from rkctl.metrics import performance_index
 from rkctl.model.store import load
-from rkctl.settings import FDI_OFF
-from rkctl.runner import RunConfig, RunResult, run_closed_loop, run_index_scales
+from rkctl.settings import FDI_OFF, Tuning
+from rkctl.runner import RunConfig, RunResult, requested_fault, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.studies.results import error_scale
 
-__all__ = ["fault_response", "FaultRun", "run_fault_benchmark", "extended_theta_runs", "fault_table", "write_fault_report", "TOL", "SETTLE"]
+__all__ = ["fault_response", "FaultRun", "run_fault_benchmark", "extended_theta_runs", "fault_table", "write_fault_report", "fault_run_row", "TOL", "SETTLE"]
 
 TOL = 5e-3  #: default recovery band [output units] (issue 8: 5 mm for tank levels)
 SETTLE = 60.0  #: samples this long after a set-point change are not checked [s]
@@ -136,8 +136,13 @@ def run_fault_benchmark(
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
     tol: float = TOL,
+    workers: int = 0,
 ) -> list[FaultRun]:
-    """Baseline and every declared fault (or ``faults``) for each controller, in ``case`` (default: the scenario's first)."""
+    """Baseline and every declared fault (or ``faults``) for each controller, in ``case`` (default: the scenario's first).
+
+    The runs go through the sweep engine (:func:`rkctl.studies.sweep.run_sweep`): in this process
+    (``workers=0``) or on a Dask LocalCluster of ``workers`` processes; the same numbers either way.
+    """
     k = kernels if kernels is not None else load(model, cache_dir=cache_dir)
     case = case or next(iter(scenario_from_manifest(k.manifest).cases))
     declared = declared_faults(k.manifest)
@@ -146,19 +151,56 @@ def run_fault_benchmark(
     if unknown:
         raise ValueError(f"faults: unknown fault(s) {', '.join(unknown)} (known: {', '.join(declared) or 'none'})")
     onset = min((declared[n].time for n in names), default=0.0)
-    runs = []
+    todo = []
     for name in [None, *names]:
         f = declared[name] if name else None
         # sensor faults also run with the sensor FDI off: the table shows both (issue 14)
         for fdi in ((False, True) if f is not None and f.is_sensor_fault else (True,)):
             for ctrl in controllers:
-                if progress:
-                    progress(f"{name or 'baseline'} / {ctrl}" + ("" if fdi else " / FDI off"))
                 cfg = RunConfig(model=model, controller=ctrl, case=case, steps=steps, fault=name, tuning={} if fdi else dict(FDI_OFF))
-                res = run_closed_loop(cfg, kernels=k, cache_dir=cache_dir)
-                J, Jt, resp = _measure(res, f, f.time if f else onset, tol=tol)
-                runs.append(FaultRun(f, ctrl, res, J, Jt, resp, fdi=fdi))
+                todo.append((f"{name or 'baseline'} / {ctrl}" + ("" if fdi else " / FDI off"), cfg, (f, ctrl, fdi)))
+    runs = []
+    for (f, ctrl, fdi), res in zip((w for _, _, w in todo), _sweep_runs(k, todo, workers, cache_dir, progress)):
+        J, Jt, resp = _measure(res, f, f.time if f else onset, tol=tol)
+        runs.append(FaultRun(f, ctrl, res, J, Jt, resp, fdi=fdi))
     return runs
+
+
+#: What the report needs of a run's recorded arrays (a sweep worker sends them back).
+_KEYS = ("t", "r", "y", "m", "y_meas_true", "u", "xhat", "theta_hat", "theta_true", "saturated", "fallback", "accepted", "sensor_state")
+
+
+def fault_run_row(res: RunResult) -> dict[str, Any]:
+    """The sweep row of one benchmark run: its arrays and what the table reads of its summary (module level: Dask workers import it)."""
+    return {"data": {key: res.data[key] for key in _KEYS}, "sensor_faults": res.summary.get("sensor_faults", [])}
+
+
+def _sweep_runs(k: Kernels, todo: Sequence[tuple[str, RunConfig, Any]], workers: int, cache_dir: str | Path | None,
+                progress: Callable[[str], None] | None) -> list[RunResult]:
+    """The runs ``todo`` (label, config, tag) of one model on the sweep engine (:func:`rkctl.studies.sweep.run_sweep`), in order."""
+    from rkctl.studies.sweep import Point, run_sweep
+
+    points = [Point(i, cfg) for i, (_, cfg, _) in enumerate(todo)]
+    labels = [label for label, _, _ in todo]
+
+    def done(rows: list[dict[str, Any]]) -> None:
+        for row in rows:
+            if progress:
+                progress(labels[row["index"]])
+
+    rows = run_sweep(points, workers=workers, chunk_size=1, measure=fault_run_row, progress=False, on_rows=done,
+                     cache_dir=cache_dir, kernels=k if workers == 0 else None).rows
+    man = k.manifest
+    out = []
+    for (_, cfg, _), row in zip(todo, rows):
+        sc = scenario_from_manifest(man, cfg.scenario)
+        sc = sc.with_steps(cfg.steps) if cfg.steps is not None else sc
+        settings = Tuning.resolve(man, sc.case(cfg.case).tuning, cfg.tuning, names=("case tuning", "tuning"))
+        data = {key: np.asarray(row["data"][key], dtype=bool if key in ("saturated", "fallback", "accepted") else float) for key in _KEYS}
+        fault = requested_fault(cfg, man)
+        summary = {"sensor_faults": row["sensor_faults"], "fault": fault.to_dict() if fault is not None else None}
+        out.append(RunResult(cfg, settings, k, sc, data, summary))
+    return out
 
 
 def _detections(fr: FaultRun) -> str:
@@ -187,6 +229,7 @@ def extended_theta_runs(
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
     tol: float = TOL,
+    workers: int = 0,
 ) -> list[FaultRun]:
     """Parameter/actuator faults outside θ, rerun with kernels generated for θ + the faulted parameter.
 
@@ -213,12 +256,11 @@ def extended_theta_runs(
         ext_plant = replace(plant, tuning={**plant.tuning, "theta0": [*theta0, nominal[f.target]]})
         folder = generate(ext_plant, Path(work_dir) / f"theta-{'-'.join(theta)}", theta=theta)
         kx = load(folder, cache_dir=cache_dir)
-        for ctrl in controllers:
-            if progress:
-                progress(f"{name} / {ctrl} / theta = {', '.join(theta)}")
-            cfg = RunConfig(model=str(folder), controller=ctrl, case=case, steps=steps, fault=name)
-            with np.errstate(divide="ignore", invalid="ignore"):  # the run's own J divides by a true S_leak = 0
-                res = run_closed_loop(cfg, kernels=kx, cache_dir=cache_dir)
+        todo = [(f"{name} / {ctrl} / theta = {', '.join(theta)}", RunConfig(model=str(folder), controller=ctrl, case=case, steps=steps, fault=name), ctrl)
+                for ctrl in controllers]
+        with np.errstate(divide="ignore", invalid="ignore"):  # the run's own J divides by a true S_leak = 0
+            results = _sweep_runs(kx, todo, workers, cache_dir, progress)
+        for (_, _, ctrl), res in zip(todo, results):
             J, Jt, resp = _measure(res, f, f.time, n_theta=len(base_theta), tol=tol)
             runs.append(FaultRun(f, ctrl, res, J, Jt, resp, theta=", ".join(theta)))
     return runs
@@ -290,6 +332,7 @@ def write_fault_report(
     extended: bool = True,
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
+    workers: int = 0,
 ) -> list[FaultRun]:
     """Run the benchmark for each case (default: every case of the scenario); figures into
     ``<doc folder>/faults/``, tables into ``doc``.
@@ -313,8 +356,9 @@ def write_fault_report(
     parts, every = [], []
     with tempfile.TemporaryDirectory(prefix="rkctl-faults-") as tmp:
         for case in cases:
-            runs = run_fault_benchmark(model, case=case, steps=steps, kernels=k, cache_dir=cache_dir, progress=progress)
-            ext = extended_theta_runs(model, case=case, steps=steps, kernels=k, work_dir=tmp, cache_dir=cache_dir, progress=progress) if extended else []
+            runs = run_fault_benchmark(model, case=case, steps=steps, kernels=k, cache_dir=cache_dir, progress=progress, workers=workers)
+            ext = (extended_theta_runs(model, case=case, steps=steps, kernels=k, work_dir=tmp, cache_dir=cache_dir, progress=progress, workers=workers)
+                   if extended else [])
             every += runs + ext
             base = [fr for fr in runs if fr.fault is None]
             figures = []

@@ -82,7 +82,8 @@ def chunk_key(points: Sequence[Point], measure: Callable[..., dict[str, Any]], c
     """
     doc = {"format": _FORMAT, "measure": f"{measure.__module__}.{measure.__qualname__}", "model_hash": content_hash,
            "points": [p.to_dict() for p in points]}
-    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    # settings may be infinite (fdi_h = inf turns the CUSUM off): JSON's Infinity, deterministic like the rest
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(text.encode()).hexdigest(), text
 
 
