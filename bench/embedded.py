@@ -151,11 +151,13 @@ def _size_lines(build: Path, model: str) -> list[str]:
         block = out.split(f"casadi_real = {v}")[1].split("==")[0]
         lib = int(re.search(r"^\s*(\d+)\s+\d+\s+\d+\s+\d+\s+\w+\s+\S*rkctl_ctrl\.o", block, re.M).group(1))
         total = int(re.search(r"^\s*(\d+)\s+\d+\s+\d+\s+\d+\s+\w+\s+\(TOTALS\)", block, re.M).group(1))
-        fn = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\s+(\w+)\s+(\d+)$", block.split("RAM:")[0], re.M)}
         stack = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\s+(\w+)\s+(\d+)$", block.split("stack (bytes")[1], re.M)}
         ram = int(re.search(r"static\) (\d+) bytes", block).group(1))
-        st = stack[f"{model}_ctrl_narma_l2"] + stack["step"] + stack[f"{model}_narma_l2_step"]
-        lines.append(f"| {v} | {lib:,} B | {fn[f'{model}_ctrl_narma_l2']:,} B | {fn[f'{model}_ctrl_gpc']:,} B | {total:,} B | {ram} B | {st} B |")
+        gen = H.EMBEDDED.parent / "generated" / model  # as H.make builds it
+        steps = H.step_listing(block, gen / f"{model}_ctrl.c", [f"{model}_ctrl_narma_l2", f"{model}_ctrl_gpc"])
+        (n_flash, n_stack), (g_flash, _) = steps[f"{model}_ctrl_narma_l2"], steps[f"{model}_ctrl_gpc"]
+        st = n_stack + stack["step"] + stack[f"{model}_narma_l2_step"]
+        lines.append(f"| {v} | {lib:,} B | {n_flash:,} B | {g_flash:,} B | {total:,} B | {ram} B | {st} B |")
     return lines
 
 

@@ -20,6 +20,7 @@ see a different plant response.
 from __future__ import annotations
 
 import math
+import re
 import os
 import shutil
 import subprocess
@@ -37,7 +38,7 @@ from rkctl.sim.simulator import PlantSimulator
 
 __all__ = [
     "EMBEDDED", "SETTINGS_ORDER", "CRun", "python_runs", "write_cases", "write_script", "make", "run_host", "run_qemu",
-    "parse_output", "max_rel_dev", "toolchain", "QEMU_MACHINE",
+    "parse_output", "max_rel_dev", "toolchain", "QEMU_MACHINE", "step_listing",
 ]
 
 EMBEDDED = Path(__file__).resolve().parent
@@ -215,6 +216,37 @@ def max_rel_dev(a: np.ndarray, b: np.ndarray, scale: Sequence[float] | float) ->
     a, b = np.asarray(a, float), np.asarray(b, float)
     den = np.maximum(np.abs(b), np.asarray(scale, float))
     return float(np.max(np.abs(a - b) / den)) if a.size else 0.0
+
+
+def step_listing(block: str, c_source: Path, symbols: Sequence[str]) -> dict[str, tuple[int, int]]:
+    """Flash and stack [bytes] of each exported step in one ``make size`` block.
+
+    A generated step ``<model>_ctrl_<name>`` only calls CasADi's body
+    ``casadi_f<i>`` (``<model>_ctrl_f<i>``); GCC may inline that body into it or
+    keep it as a separate, renamed copy (``.isra.0``, ``.constprop.0``). Both
+    are counted: the wrapper's entry and every entry of its body.
+
+    Parameters
+    ----------
+    block : str
+        The listing of one precision (between ``casadi_real = ...`` and the next ``==``).
+    c_source : path
+        The generated ``<model>_ctrl.c`` (which body each step calls).
+    symbols : sequence of str
+        The exported steps, e.g. ``tts_ctrl_narma_l2``.
+    """
+    text = Path(c_source).read_text()
+    prefix = symbols[0].rsplit("_ctrl_", 1)[0] + "_ctrl_"
+    body = {m.group(1): f"{prefix}f{m.group(2)}" for m in re.finditer(r"CASADI_SYMBOL_EXPORT int (\w+)\([^)]*\)\{\s*return casadi_f(\d+)\(", text)}
+    head, _, tail = block.partition("stack (bytes")
+    fn = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\s+(\S+)\s+(\d+)$", head.split("RAM:")[0], re.M)}
+    st = {m.group(1): int(m.group(2)) for m in re.finditer(r"^\s+(\S+)\s+(\d+)$", tail, re.M)}
+
+    def total(table: dict[str, int], sym: str) -> int:
+        names = [sym, *(n for n in table if sym in body and (n == body[sym] or n.startswith(body[sym] + ".")))]
+        return sum(table.get(n, 0) for n in dict.fromkeys(names))
+
+    return {sym: (total(fn, sym), total(st, sym)) for sym in symbols}
 
 
 def toolchain() -> tuple[bool, str]:

@@ -288,10 +288,9 @@ def test_cortex_m4_size_report(build, toolchain):
         assert total, block
         assert int(total.group(1)) > 1000 and int(total.group(2)) == 0 and int(total.group(3)) == 0  # code only, no static data
         assert re.search(r"RAM: controller struct \(tts_ctrl, static\) \d+ bytes", block)
-        # both steps' bodies are listed; GCC may move one into a specialised copy of CasADi's inner function
-        # (tts_ctrl_f0.constprop.0) and keep only a thunk under the exported name
-        bodies = re.findall(r"^\s*tts_ctrl_(narma_l2|gpc|f\d+\.constprop\.\d+)\s+(\d+)$", block, re.M)
-        assert len(bodies) >= 2 and all(int(size) > 10000 for _, size in bodies[:2]), bodies
+        # each step with its CasADi body, inlined or kept as GCC's renamed copy (tts_ctrl_f0.isra.0)
+        steps = H.step_listing(block, H.EMBEDDED.parent / "generated" / "tts" / "tts_ctrl.c", ["tts_ctrl_narma_l2", "tts_ctrl_gpc"])
+        assert all(flash > 10_000 and stack > 0 for flash, stack in steps.values()), steps
 
 
 def test_cortex_m4_closed_loop_on_qemu(kernels, build, cases, runs, toolchain):
