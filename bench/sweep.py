@@ -1,6 +1,6 @@
 """Sweep scaling (issue 17): runs per second of ``rkctl sweep`` in-process and on a Dask LocalCluster of 1 and 2 workers.
 
-The same 16 TTS-A runs (RK-NARMA-L2, fused mode, 1200 samples, seeds 0..15,
+The same 32 TTS-A runs (RK-NARMA-L2, fused mode, 1200 samples, seeds 0..15,
 noise case) on each; a cluster is started and warmed up (every worker loads
 the kernels and runs once) before its timed rounds, so the rates are the
 sweep's, not the cluster's start-up. Median of the rounds; the ratio is
@@ -15,16 +15,18 @@ import time
 
 from rkctl.studies.sweep import SweepSpec, grid_points, run_sweep
 
-RUNS, SAMPLES, ROUNDS = 16, 1200, 3
+RUNS, SAMPLES, ROUNDS = 32, 1200, 3
+#: runs per task: a fused run takes ~25 ms in the C loop, so one run per task would time Dask's per-task cost
+CHUNK = 4
 
 
 def _rate(points: list, **where: object) -> float:
     times = []
     for _ in range(ROUNDS):
         t0 = time.perf_counter()
-        res = run_sweep(points, chunk_size=1, progress=False, **where)
+        res = run_sweep(points, chunk_size=CHUNK, progress=False, **where)
         times.append(time.perf_counter() - t0)
-        assert res.executed == len(points)
+        assert res.executed == -(-len(points) // CHUNK)
     return len(points) / statistics.median(times)
 
 
@@ -32,7 +34,7 @@ def _cluster_rate(points: list, warm: list, workers: int) -> float:
     from distributed import LocalCluster
 
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
-        run_sweep(warm, scheduler=cluster.scheduler_address, chunk_size=1, progress=False)
+        run_sweep(warm, scheduler=cluster.scheduler_address, chunk_size=1, progress=False)  # every worker loads the kernels
         return _rate(points, scheduler=cluster.scheduler_address)
 
 
@@ -51,7 +53,7 @@ def run() -> str:
         "## Sweep scaling (issue 17)",
         "",
         f"`rkctl sweep`'s engine on {RUNS} TTS-A runs (RK-NARMA-L2, noise case, fused mode, {SAMPLES} samples, seeds 0..{RUNS - 1}),",
-        f"one run per task; LocalCluster of single-threaded worker processes on 127.0.0.1, started and warmed up before timing;",
+        f"{CHUNK} runs per task; LocalCluster of single-threaded worker processes on 127.0.0.1, started and warmed up before timing;",
         f"median of {ROUNDS} rounds; {os.cpu_count()} logical cores.",
         "",
         "| engine | runs/s | s per run |",

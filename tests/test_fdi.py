@@ -221,3 +221,16 @@ def test_object_and_fused_modes_agree_on_the_fdi(tmp_path):
     for key in ("sensor_state", "sensor_bias", "u", "xhat"):
         np.testing.assert_array_equal(a.data[key], b.data[key], err_msg=key)
     assert a.summary["sensor_faults"] == b.summary["sensor_faults"] != []
+
+
+def test_sensor_events_by_hand():
+    """Episodes from per-sample state codes: kinds in order, detection and clearing times, still open at the end."""
+    from rkctl.estimation.fdi import sensor_events
+
+    codes = np.zeros((10, 2))
+    codes[2:4, 0], codes[4:6, 0], codes[8:, 1] = BIAS, STUCK, DROPOUT
+    codes[7, 0] = BIAS  # a second episode, one sample long
+    ev = sensor_events(np.arange(10.0) * 2.0, codes, ["a", "b"])
+    assert [(e["channel"], e["states"], e["detected_s"], e["cleared_s"]) for e in ev] == [
+        ("a", ["bias", "stuck"], 4.0, 12.0), ("a", ["bias"], 14.0, 16.0), ("b", ["dropout"], 16.0, None)]
+    assert sensor_events(np.arange(5.0), np.zeros((5, 3)), ["x", "y", "z"]) == []

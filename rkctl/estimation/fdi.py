@@ -245,20 +245,23 @@ def sensor_events(t: Sequence[float], codes: Any, names: Sequence[str]) -> list[
         (every kind in it, in order), ``detected_s`` and ``cleared_s`` [s]
         (None: not cleared by the end), ``reason``.
     """
+    import numpy as np
+
     out: list[dict[str, Any]] = []
-    n = len(t)
+    c = np.rint(np.asarray(codes, dtype=float)).astype(int).reshape(len(t), len(names))
     for i, name in enumerate(names):
-        col = [int(round(float(codes[j][i]))) for j in range(n)]
-        j = 0
-        while j < n:
-            if col[j] == 0:
-                j += 1
-                continue
-            start, kinds = j, []
-            while j < n and col[j] != 0:
-                if not kinds or kinds[-1] != STATES[col[j]]:
-                    kinds.append(STATES[col[j]])
-                j += 1
-            out.append({"channel": name, "state": kinds[0], "states": kinds, "detected_s": float(t[start]),
-                        "cleared_s": float(t[j]) if j < n else None, "reason": REASONS[kinds[0]]})
+        col = c[:, i]
+        bad = np.flatnonzero(col != 0)
+        if not bad.size:  # the usual case: healthy throughout
+            continue
+        breaks = np.flatnonzero(np.diff(bad) > 1)
+        starts = [int(bad[0]), *(int(bad[b + 1]) for b in breaks)]
+        ends = [*(int(bad[b]) + 1 for b in breaks), int(bad[-1]) + 1]  # one past each episode's last sample
+        for a, e in zip(starts, ends):
+            seg = col[a:e]
+            change = np.flatnonzero(np.diff(seg)) + 1
+            kinds = [STATES[int(seg[0])], *(STATES[int(seg[j])] for j in change)]
+            kinds = [k for j, k in enumerate(kinds) if j == 0 or k != kinds[j - 1]]
+            out.append({"channel": name, "state": kinds[0], "states": kinds, "detected_s": float(t[a]),
+                        "cleared_s": float(t[e]) if e < len(t) else None, "reason": REASONS[kinds[0]]})
     return sorted(out, key=lambda e: (e["detected_s"], e["channel"]))

@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -201,6 +201,8 @@ class Manifest:
 
     directory: Path
     document: Mapping[str, Any]  #: the parsed JSON; read it through the properties below
+    #: the last verification: (size, mtime) of every source -> the digest it gave (a re-check of unchanged files is free)
+    _verified: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def model(self) -> str:
@@ -361,13 +363,27 @@ class Manifest:
         return out
 
     def verify(self) -> str:
-        """Recompute the content hash; raise ``RuntimeError`` if the sources changed."""
+        """Recompute the content hash; raise ``RuntimeError`` if the sources changed.
+
+        The files' sizes and modification times are remembered with the digest: while
+        they are unchanged, a second call returns it without reading and hashing again.
+        """
+        names = [f for group in self.document["sources"].values() for f in group.values()]
+        if self.document.get("symbolic_model"):
+            names.append(self.document["symbolic_model"])
+        try:
+            stamp = tuple((n, (s := (self.directory / n).stat()).st_size, s.st_mtime_ns) for n in names)
+        except OSError:
+            stamp = None  # a missing file: source_bytes() says which
+        if stamp is not None and self._verified.get("stamp") == stamp:
+            return self._verified["digest"]
         actual = content_hash(self.document, self.source_bytes())
         if actual != self.document.get("content_hash"):
             raise RuntimeError(
                 f"generated sources in {self.directory} do not match their manifest hash "
                 "(edited by hand or partly regenerated); run 'make codegen'"
             )
+        self._verified.update(stamp=stamp, digest=actual)
         return actual
 
 
