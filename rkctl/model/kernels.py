@@ -256,7 +256,7 @@ class Kernels:
         pack, inbytes, run = c.binding()
         views = tuple(self._views[key])
         nd, f64, sx, su, st, xut = np.ndarray, _F64, self._shape_x, self._shape_u, self._shape_t, self._xut
-        isfinite, new = math.isfinite, _new_tuple
+        isfinite, new, copy = math.isfinite, _new_tuple, np.ndarray.copy
 
         def call(x: object, u: object, theta: object) -> Any:
             if type(x) is nd and type(u) is nd and type(theta) is nd and x.dtype is f64 and u.dtype is f64 and theta.dtype is f64 \
@@ -268,7 +268,7 @@ class Kernels:
                 v = xut(x, u, theta)
             pack(inbytes, 0, *v)
             run()
-            return new(result, [w.copy() for w in views])
+            return new(result, map(copy, views))  # fresh arrays (numpy's ~0.3 us per array is most of the cost)
 
         return call
 
