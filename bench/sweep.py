@@ -1,6 +1,6 @@
 """Sweep scaling (issue 17): runs per second of ``rkctl sweep`` in-process and on a Dask LocalCluster of 1 and 2 workers.
 
-The same 32 TTS-A runs (RK-NARMA-L2, fused mode, 1200 samples, seeds 0..15,
+The same 64 TTS-A runs (RK-NARMA-L2, fused mode, 1200 samples, seeds 0..15,
 noise case) on each; a cluster is started and warmed up (every worker loads
 the kernels and runs once) before its timed rounds, so the rates are the
 sweep's, not the cluster's start-up. Median of the rounds; the ratio is
@@ -15,9 +15,9 @@ import time
 
 from rkctl.studies.sweep import SweepSpec, grid_points, run_sweep
 
-RUNS, SAMPLES, ROUNDS = 32, 1200, 3
+RUNS, SAMPLES, ROUNDS = 64, 1200, 3
 #: runs per task: a fused run takes ~25 ms in the C loop, so one run per task would time Dask's per-task cost
-CHUNK = 4
+CHUNK = 8
 
 
 def _rate(points: list, **where: object) -> float:

@@ -23,12 +23,14 @@ import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
+import numpy as np
+
 from rkctl.algebra.fdi import MEMORY, SETTINGS, STATES, initial_memory, memory_size, monitor_step
 from rkctl.algebra.trace import Tracer, compile_traced
 from rkctl.model.kernels import Kernels
 from rkctl.settings import Tuning
 
-__all__ = ["SensorMonitor", "ChannelHealth", "channel_health", "state_codes", "sensor_events", "REASONS", "health_arrays"]
+__all__ = ["SensorMonitor", "ChannelHealth", "channel_health", "health_arrays", "sensor_events", "REASONS"]
 
 _M = len(MEMORY)
 
@@ -201,20 +203,12 @@ def health_arrays(memory_rows: Any, bias_samples: int, nm: int) -> tuple[Any, An
     nm : int
         Number of measurement channels.
     """
-    import numpy as np
-
     rows = np.asarray(memory_rows, dtype=float)
     ch = rows[:, : _M * nm].reshape(len(rows), nm, _M)
     codes = np.rint(ch[:, :, 0])
     corrected = (codes == STATES.index("bias")) & (ch[:, :, MEMORY.index("count")] >= bias_samples)
     offset = np.where(corrected, ch[:, :, MEMORY.index("bias")], 0.0)
     return codes, offset, (codes == 0) | corrected
-
-
-def state_codes(memory: Sequence[float], nm: int) -> list[int]:
-    """The state code of each channel in a monitor memory."""
-    return [int(round(memory[_M * i])) for i in range(nm)]
-
 
 
 #: Why a state is entered, for the run's summary.
@@ -245,8 +239,6 @@ def sensor_events(t: Sequence[float], codes: Any, names: Sequence[str]) -> list[
         (every kind in it, in order), ``detected_s`` and ``cleared_s`` [s]
         (None: not cleared by the end), ``reason``.
     """
-    import numpy as np
-
     out: list[dict[str, Any]] = []
     c = np.rint(np.asarray(codes, dtype=float)).astype(int).reshape(len(t), len(names))
     for i, name in enumerate(names):
