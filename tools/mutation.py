@@ -2,8 +2,9 @@
 
 Each mutant is a textual patch (old -> new) of the package sources. For each,
 this script copies the repository (tracked and untracked-but-not-ignored
-files) to a temporary folder, applies the patch there, runs the relevant
-tests in that copy, and reports whether they failed (the mutant is
+files) to a temporary folder, applies the patch there, regenerates the
+kernels there (the compiled objects and the fused step are traced from the
+patched algebra), runs the relevant tests in that copy, and reports whether they failed (the mutant is
 *killed*) or passed (it *survived*). The working tree is never modified.
 
     python tools/mutation.py            # all mutants (make mutation)
@@ -223,6 +224,14 @@ def run_tests(dest: Path, tests: tuple[str, ...]) -> tuple[bool, list[str], floa
     return proc.returncode == 0, failed, time.perf_counter() - t0
 
 
+def regenerate(dest: Path) -> str | None:
+    """``make codegen`` in the copy: the generated C (compiled objects, fused step) is traced from the
+    algebra a mutant patches, so a mutant must reach it. Returns why generation failed, or None."""
+    proc = subprocess.run([sys.executable, "-m", "rkctl.codegen", "--out", "generated"], cwd=dest, env=env_for(dest),
+                          capture_output=True, text=True)
+    return None if proc.returncode == 0 else f"codegen failed: {(proc.stderr.strip() or proc.stdout.strip())[-300:]}"
+
+
 def run_one(m: Mutant | None, tests_override: tuple[str, ...] | None) -> dict:
     with tempfile.TemporaryDirectory(prefix="rkctl-mutant-") as tmp:
         dest = Path(tmp)
@@ -230,6 +239,9 @@ def run_one(m: Mutant | None, tests_override: tuple[str, ...] | None) -> dict:
         check_imports(dest)
         files = apply(dest, m) if m is not None else []
         tests = tests_override or (m.tests if m is not None else TESTS)
+        why = regenerate(dest)
+        if why is not None:  # a mutant that breaks the generator is rejected before any test
+            return {"mutant": m, "files": files, "passed": False, "failed": [why], "seconds": 0.0}
         passed, failed, dt = run_tests(dest, tests)
     return {"mutant": m, "files": files, "passed": passed, "failed": failed, "seconds": dt}
 
