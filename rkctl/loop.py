@@ -218,6 +218,11 @@ class ClosedLoop:
         return self._fused.last if self._fused is not None else self._ctrl.last
 
     @property
+    def fdi_memory(self) -> list[float]:
+        """The sensor FDI's memory after the last sample (:data:`rkctl.algebra.fdi.MEMORY` per channel, then the shared entries)."""
+        return self._fused.fdi_memory if self._fused is not None else self._fdi.memory
+
+    @property
     def sensor_health(self) -> tuple[ChannelHealth, ...]:
         """Per measurement channel after the last sample: FDI state, used or excluded, corrected offset."""
         if self._fused is not None:

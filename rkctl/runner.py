@@ -17,11 +17,10 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from rkctl.algebra.fdi import STATES
 from rkctl.control.fused import FusedController
 from rkctl.control.registry import FUSED, spec
 from rkctl.engine import CompiledModel, LoopRun, fault_table, run_loops
-from rkctl.estimation.fdi import sensor_events
+from rkctl.estimation.fdi import health_arrays, sensor_events
 from rkctl.loop import ClosedLoop
 from rkctl.metrics import IndexScales, index_scales, output_metrics, performance_index, task_share, timing_stats, tracking_after_steps
 from rkctl.model.build import CompilerNotFoundError
@@ -208,7 +207,7 @@ def run_closed_loop(
         "xhat": np.empty((N, nx)), "x": np.empty((N, nx)), "theta_hat": np.empty((N, nth)), "theta_true": np.empty((N, nth)),
         "t_ctrl_us": np.empty(N), "accepted": np.empty((N, nm), bool), "saturated": np.empty((N, nu), bool),
         "ill_conditioned": np.empty(N, bool), "fallback": np.empty(N, bool), "truth": np.empty(N, bool),
-        "sensor_state": np.empty((N, nm)), "sensor_bias": np.empty((N, nm)),
+        "fdi_mem": np.empty((N, len(loop.fdi_memory))),  # the sensor FDI's memory, turned into states below
     }
     done = 0
     try:
@@ -221,6 +220,8 @@ def run_closed_loop(
     complete = done == N
     if not complete:  # cut short (Ctrl-C / SIGTERM): what was recorded, marked incomplete
         rec = {key: arr[:done] for key, arr in rec.items()}
+    # states and corrected offsets per sample, by the rule the C loop's records go through too
+    rec["sensor_state"], rec["sensor_bias"], _ = health_arrays(rec.pop("fdi_mem"), st.fdi_bias_samples, nm)
     return _result(config, k, sc, st, fault, rec, done)
 
 
@@ -472,9 +473,7 @@ def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str,
         rec["t_ctrl_us"][n] = t_ctrl
         rec["accepted"][n] = upd.accepted if upd else [True] * nm
         rec["saturated"][n], rec["ill_conditioned"][n], rec["fallback"][n] = cs.saturated, cs.ill_conditioned, cs.fallback
-        health = loop.sensor_health
-        rec["sensor_state"][n] = [STATES.index(h.state) for h in health]
-        rec["sensor_bias"][n] = [h.bias for h in health]
+        rec["fdi_mem"][n] = loop.fdi_memory
         rec["_done"] = n + 1
         applied = plant.write(u)
         if applied is not None:  # the plant applied another command (a rig's watchdog fallback): record it, predict with it

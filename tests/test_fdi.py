@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from rkctl.algebra.fdi import BIAS, DROPOUT, HEALTHY, MEMORY, STUCK, initial_memory, memory_size, monitor_step
+from rkctl.algebra.fdi import BIAS, DROPOUT, HEALTHY, MEMORY, STATES as STATES_, STUCK, initial_memory, memory_size, monitor_step
 from rkctl.algebra.ops import FLOAT
 from rkctl.runner import RunConfig, run_closed_loop
 from rkctl.settings import FDI_OFF
@@ -234,3 +234,21 @@ def test_sensor_events_by_hand():
     assert [(e["channel"], e["states"], e["detected_s"], e["cleared_s"]) for e in ev] == [
         ("a", ["bias", "stuck"], 4.0, 12.0), ("a", ["bias"], 14.0, 16.0), ("b", ["dropout"], 16.0, None)]
     assert sensor_events(np.arange(5.0), np.zeros((5, 3)), ["x", "y", "z"]) == []
+
+
+def test_one_sample_and_many_samples_read_the_memory_alike():
+    """channel_health (one sample, the fused diagnostics) and health_arrays (a run's records) give the same verdicts."""
+    from rkctl.estimation.fdi import channel_health, health_arrays
+
+    rng = np.random.default_rng(8)
+    nm = 3
+    rows = rng.normal(size=(200, memory_size(nm)))
+    for i in range(nm):
+        rows[:, M * i] = rng.integers(0, 4, 200)  # state codes
+        rows[:, M * i + MEMORY.index("count")] = rng.integers(0, 40, 200)
+    rows[5, MEMORY.index("bias")] = math.nan
+    codes, offset, used = health_arrays(rows, 30, nm)
+    for n, row in enumerate(rows):
+        h = channel_health(row.tolist(), 30, nm)
+        assert [STATES_.index(c.state) for c in h] == codes[n].tolist()
+        assert [c.used for c in h] == used[n].tolist() and [c.bias for c in h] == offset[n].tolist()

@@ -180,14 +180,15 @@ def channel_health(memory: Sequence[float], bias_samples: int, nm: int) -> tuple
     nm : int
         Number of measurement channels.
     """
+    # the rule of health_arrays, for one sample without NumPy's per-call cost (~20 us): the fused step's
+    # diagnostics read it every sample
     out = []
     ib, ic = MEMORY.index("bias"), MEMORY.index("count")
     for i in range(nm):
         st = STATES[int(round(memory[_M * i]))]
         corrected = st == "bias" and memory[_M * i + ic] >= bias_samples
-        used = st == "healthy" or corrected
         b = memory[_M * i + ib]
-        out.append(ChannelHealth(st, used, float(b) if corrected and math.isfinite(b) else 0.0))
+        out.append(ChannelHealth(st, st == "healthy" or corrected, float(b) if corrected and math.isfinite(b) else 0.0))
     return tuple(out)
 
 
@@ -207,7 +208,8 @@ def health_arrays(memory_rows: Any, bias_samples: int, nm: int) -> tuple[Any, An
     ch = rows[:, : _M * nm].reshape(len(rows), nm, _M)
     codes = np.rint(ch[:, :, 0])
     corrected = (codes == STATES.index("bias")) & (ch[:, :, MEMORY.index("count")] >= bias_samples)
-    offset = np.where(corrected, ch[:, :, MEMORY.index("bias")], 0.0)
+    bias = ch[:, :, MEMORY.index("bias")]
+    offset = np.where(corrected & np.isfinite(bias), bias, 0.0)
     return codes, offset, (codes == 0) | corrected
 
 
