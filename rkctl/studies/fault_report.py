@@ -42,8 +42,8 @@ from rkctl.sim.faults import KINDS, Fault, declared_faults
 from rkctl.model.kernels import Kernels
 from rkctl.metrics import performance_index
 from rkctl.model.store import load
-from rkctl.settings import FDI_OFF, Tuning
-from rkctl.runner import RunConfig, RunResult, requested_fault, run_index_scales
+from rkctl.settings import FDI_OFF
+from rkctl.runner import RunConfig, RunResult, resolve_run, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.studies.results import error_scale
 
@@ -190,14 +190,10 @@ def _sweep_runs(k: Kernels, todo: Sequence[tuple[str, RunConfig, Any]], workers:
 
     rows = run_sweep(points, workers=workers, chunk_size=1, measure=fault_run_row, progress=False, on_rows=done,
                      cache_dir=cache_dir, kernels=k if workers == 0 else None).rows
-    man = k.manifest
     out = []
     for (_, cfg, _), row in zip(todo, rows):
-        sc = scenario_from_manifest(man, cfg.scenario)
-        sc = sc.with_steps(cfg.steps) if cfg.steps is not None else sc
-        settings = Tuning.resolve(man, sc.case(cfg.case).tuning, cfg.tuning, names=("case tuning", "tuning"))
+        sc, settings, fault = resolve_run(cfg, k)  # as the run resolved them
         data = {key: np.asarray(row["data"][key], dtype=bool if key in ("saturated", "fallback", "accepted") else float) for key in _KEYS}
-        fault = requested_fault(cfg, man)
         summary = {"sensor_faults": row["sensor_faults"], "fault": fault.to_dict() if fault is not None else None}
         out.append(RunResult(cfg, settings, k, sc, data, summary))
     return out
