@@ -229,9 +229,8 @@ def monitor_step(
         fresh_bias = new_bias * now_bias  # the alarm sample is the first of the estimate
         acc2 = ops.if_else(fresh_bias, raw, ops.if_else(now_bias, acc1, 0.0))
         cnt2 = ops.if_else(fresh_bias, 1.0 * fin, ops.if_else(now_bias, cnt1, 0.0))
-        first_half = fresh_bias
-        acch2 = ops.if_else(first_half, raw, ops.if_else(fresh_bias + (1 - now_bias), 0.0, acch1))
-        cnth2 = ops.if_else(first_half, 1.0 * fin, ops.if_else(fresh_bias + (1 - now_bias), 0.0, cnth1))
+        acch2 = ops.if_else(fresh_bias, raw, ops.if_else(now_bias, acch1, 0.0))  # the first three: as acc2, cnt2
+        cnth2 = ops.if_else(fresh_bias, 1.0 * fin, ops.if_else(now_bias, cnth1, 0.0))
         b2 = ops.if_else(now_bias, b1, 0.0)
         ok2 = ops.if_else(entered, 0.0, ok1)
         use = now_healthy + now_bias * (cnt2 >= n_bias)
