@@ -1,7 +1,7 @@
 """The C header macros and manifest entry of the fused controller step (``<model>_ctrl.h``).
 
 Sizes, the layout of the settings vector ``p`` and of the ``status`` output,
-the plant's default tuning as the runtime resolves it, and the binding
+the settings struct and its defaults (:mod:`rkctl.codegen.params_c`), and the binding
 macros ``RKCTL_*`` that configure the controller library
 ``embedded/rkctl_ctrl.h`` for this model. The step itself: :mod:`rkctl.codegen.fused_trace`.
 """
@@ -13,17 +13,20 @@ from typing import Any, Sequence
 
 from rkctl.algebra.fdi import GLOBAL as FDI_GLOBAL, MEMORY as FDI_MEMORY, STATES as FDI_STATES, memory_size as fdi_memory_size
 from rkctl.model.manifest import ParameterInfo, SignalInfo
-from rkctl.settings import ModelSignals, Tuning
-
-from .fused_trace import FusedSettings, param_layout, status_layout
-from .kernel_specs import Kernel
 from rkctl.plant import Plant
+from rkctl.settings import C_FIELDS, ModelSignals, Settings
+from rkctl.settings.targets import c_values, p_layout
 
-__all__ = ["default_parameters", "plant_signals", "header_block", "manifest_section"]
+from .fused_trace import status_layout
+from .kernel_specs import Kernel
+from .params_c import c_num
+from .steps_sx import FusedSettings
+
+__all__ = ["declared_settings", "default_parameters", "plant_signals", "header_block", "manifest_section"]
 
 
 def plant_signals(plant: Plant, theta: Sequence[str], kmax: int) -> ModelSignals:
-    """The signals a :class:`~rkctl.settings.Tuning` is checked against, from the plant declaration."""
+    """The signals a :class:`~rkctl.settings.Settings` is checked against, from the plant declaration."""
     def info(group: Sequence[Any]) -> tuple[SignalInfo, ...]:
         return tuple(SignalInfo(s.name, s.unit, s.lo, s.hi, s.description) for s in group)
 
@@ -31,29 +34,29 @@ def plant_signals(plant: Plant, theta: Sequence[str], kmax: int) -> ModelSignals
     return ModelSignals(plant.name, info(plant.states), info(plant.inputs), info(plant.outputs), info(plant.measurements), params, kmax)
 
 
+def declared_settings(plant: Plant, theta: Sequence[str]) -> dict[str, Any]:
+    """The plant's declared settings for this choice of θ (the manifest's): a declared ``theta0`` that does not
+    fit θ (generated with ``--theta``) becomes the chosen parameters' nominal values."""
+    declared = dict(plant.settings)
+    th0 = declared.get("theta0")
+    if th0 is not None and len(th0) != len(theta):
+        declared["theta0"] = [float(plant.parameter(n).value) for n in theta]
+    return declared
+
+
 def default_parameters(plant: Plant, theta: Sequence[str], kmax: int) -> dict[str, list[float]]:
-    """Default values of the C parameter struct: the plant's declared tuning, resolved by :class:`rkctl.settings.Tuning`.
+    """Default values of the C parameter struct: the plant's declared settings, resolved by :class:`rkctl.settings.Settings`.
 
     Settings the plant does not declare (and the runtime has no default for)
     are NaN, which ``<model>_ctrl_init`` rejects naming the field; θ̂[0]
     defaults to the parameters' nominal values when the declared ``theta0``
     does not fit the chosen θ.
     """
-    declared = dict(plant.tuning)
-    th0 = declared.get("theta0")
-    if th0 is None or len(th0) != len(theta):  # not declared for this choice of theta: the parameters' nominal values
+    declared = declared_settings(plant, theta)
+    if "theta0" not in declared:
         declared["theta0"] = [float(plant.parameter(n).value) for n in theta]
-    t = Tuning(plant_signals(plant, theta, kmax), **declared)
-    return t.c_params([float(x) for x in plant.x_nominal], t.get("P0", [math.nan] * (plant.nx * plant.nx)), t.theta0,
-                      [float(u) for u in plant.u_nominal])
-
-
-def _c_num(v: float) -> str:
-    if math.isnan(v):
-        return "NAN"
-    if math.isinf(v):
-        return "INFINITY" if v > 0 else "(-INFINITY)"
-    return repr(float(v))  # shortest round-trip form; always has '.' or 'e'
+    t = Settings(plant_signals(plant, theta, kmax), **declared)
+    return c_values(t, [float(x) for x in plant.x_nominal], [float(u) for u in plant.u_nominal])
 
 
 def _c_max(names: Sequence[str]) -> str:
@@ -65,13 +68,13 @@ def _c_max(names: Sequence[str]) -> str:
 
 
 def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fused: Sequence[Kernel]) -> str:
-    """Macros of ``<model>_ctrl.h``: sizes, ``p`` layout, status layout, defaults, library binding."""
+    """Macros of ``<model>_ctrl.h``: sizes, ``p`` layout, status layout, the settings struct, library binding."""
     name = plant.name
     P = f"{name.upper()}_CTRL"
     nth = len(theta)
-    layout = param_layout(plant, theta)
+    signals = plant_signals(plant, theta, settings.kmax)
+    layout = p_layout(signals)
     status = status_layout(plant, theta)
-    defaults = default_parameters(plant, theta, settings.kmax)
     L = [
         "#include <math.h> /* INFINITY, NAN in the defaults below */",
         "",
@@ -84,8 +87,8 @@ def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fu
         f"#define {P}_K {settings.horizon} /* prediction horizon [samples], fixed in the generated step */",
         f"#define {P}_ITERATIONS {settings.iterations} /* Gauss-Newton iterations per sample, fixed */",
         f"#define {P}_EXPAND_ABOUT_PREVIOUS {int(settings.expand_about == 'previous')} /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */",
-        f"#define {P}_TS {_c_num(plant.Ts)} /* sample time [s] */",
-        f"#define {P}_NP {sum(b.size for b in layout)} /* length of the settings vector p */",
+        f"#define {P}_TS {c_num(plant.Ts)} /* sample time [s] */",
+        f"#define {P}_NP {sum(b['size'] for b in layout)} /* length of the settings vector p */",
         f"#define {P}_NSTATUS {len(status)} /* length of the status output */",
         f"#define {P}_FDI_MEM {fdi_memory_size(plant.nm)} /* length of the sensor FDI memory fdi_prev / fdi_mem */",
         "",
@@ -97,19 +100,15 @@ def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fu
         "",
         "/* Layout of the settings vector p (offset, then length): */",
     ]
-    off = 0
     for b in layout:
-        L.append(f"#define {P}_P_{b.name.upper()} {off} /* {b.size}: {b.description} [{b.unit}] */")
-        off += b.size
+        L.append(f"#define {P}_P_{b['name'].upper()} {b['offset']} /* {b['size']}: {b['description']} [{b['unit']}] */")
     L += ["", "/* Layout of the status output (each entry 0 or 1): */"]
     for i, s in enumerate(status):
         L.append(f"#define {P}_S_{s.upper()} {i}")
-    L += ["", "/* Defaults: the plant's declared tuning as the Python runtime resolves it (NAN: not declared, must be set). */"]
-    for key, vals in defaults.items():
-        L.append(f"#define {P}_DEFAULT_{key.upper()} {{{', '.join(_c_num(v) for v in vals)}}}")
+    L.append("")
     have = {k.key for k in fused}
+    errors = sorted({r.c_error for r in C_FIELDS if r.c is not None and r.c.kind != "none"})
     L += [
-        "",
         "/*",
         " * Binding for the controller library embedded/rkctl_ctrl.h (one model per",
         " * translation unit): its types and functions get the prefix '" + name + "_'.",
@@ -117,10 +116,10 @@ def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fu
         "#ifndef RKCTL_MODEL",
         f'#define RKCTL_MODEL "{name}"',
         f"#define RKCTL_PREFIX(id) {name}_##id",
-        *[f"#define RKCTL_{s} {P}_{s}" for s in ("NX", "NU", "NY", "NM", "NTHETA", "K", "NP", "NSTATUS", "FDI_MEM", "FDI_STRIDE")],
+        *[f"#define RKCTL_{s} {P}_{s}" for s in ("NX", "NU", "NY", "NM", "NTHETA", "K", "NP", "NSTATUS", "FDI_MEM", "FDI_STRIDE", "PARAMS_N")],
         *[f"#define RKCTL_FDI_{n.upper()} {P}_FDI_{n.upper()}" for n in FDI_MEMORY],
-        *[f"#define RKCTL_P_{b.name.upper()} {P}_P_{b.name.upper()}" for b in layout],
-        *[f"#define RKCTL_DEFAULT_{key.upper()} {P}_DEFAULT_{key.upper()}" for key in defaults],
+        *[f"#define RKCTL_P_{b['name'].upper()} {P}_P_{b['name'].upper()}" for b in layout],
+        *[f"#define {e} {P}_{e[len('RKCTL_'):]}" for e in errors],
         f"#define RKCTL_S_ILL_CONDITIONED {P}_S_ILL_CONDITIONED",
         f"#define RKCTL_S_ALL_FINITE {P}_S_ALL_FINITE",
         "#define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */",
@@ -139,13 +138,9 @@ def header_block(plant: Plant, theta: Sequence[str], settings: FusedSettings, fu
 
 def manifest_section(plant: Plant, theta: Sequence[str], settings: FusedSettings, fused: Sequence[Kernel]) -> dict[str, Any]:
     """The manifest's ``controller`` entry: fixed settings, p and status layouts, defaults, functions."""
-    layout, off = [], 0
-    for b in param_layout(plant, theta):
-        layout.append({**b.as_dict(), "offset": off, "size": b.size})
-        off += b.size
     return {
         **settings.as_dict(),
-        "params": layout,
+        "params": p_layout(plant_signals(plant, theta, settings.kmax)),
         "status": status_layout(plant, theta),
         "defaults": {k: [v if math.isfinite(v) else str(v) for v in vals] for k, vals in default_parameters(plant, theta, settings.kmax).items()},
         "functions": {k.key: k.as_dict() for k in fused},

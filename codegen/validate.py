@@ -15,7 +15,7 @@ look. The rules, in the order they are checked:
    cannot take CasADi symbols (``math.sqrt``) are reported with the map's name;
 6. ODE (smoothed and exact), outputs and measurements finite at the nominal
    point, and the smoothed ODE's Jacobian finite there (the EKF needs it);
-7. tuning and scenarios: JSON data with finite numbers and the plant's
+7. settings and scenarios: JSON data with finite numbers and the plant's
    dimensions (:mod:`rkctl.codegen.validate_data`);
 8. the safety declaration: a known fallback and a safe input within the
    input bounds.
@@ -32,7 +32,7 @@ import casadi as ca
 
 from rkctl.plant import Parameter, Plant, PlantError, Signal
 
-from .validate_data import check_faults, check_point, check_safety, check_scenarios, check_tuning
+from .validate_data import check_faults, check_point, check_safety, check_scenarios, check_settings
 
 __all__ = ["validate", "check_identifier", "REQUIRED_FIELDS"]
 
@@ -229,7 +229,7 @@ def validate(plant: Plant, theta: Sequence[str] | None = None) -> None:
     x0 = check_point("x_nominal", plant.x_nominal, plant.states)
     u0 = check_point("u_nominal", plant.u_nominal, plant.inputs)
     _check_maps(plant, th, x0, u0)
-    check_tuning(plant, plant.tuning, "tuning", theta_default=list(th) == list(plant.theta))
+    check_settings(plant, plant.settings, "settings", theta_default=list(th) == list(plant.theta))
     check_scenarios(plant, th)
     check_faults(plant)
     check_safety(plant)

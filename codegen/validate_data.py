@@ -1,4 +1,4 @@
-"""Checks on the data a plant file declares: tuning, scenarios and faults.
+"""Checks on the data a plant file declares: settings, scenarios and faults.
 
 Part of :func:`codegen.validate.validate`: the same values reach the
 manifest and, at run time, :mod:`rkctl.runner` / :mod:`rkctl.sim.scenario`, so a
@@ -17,7 +17,7 @@ import numpy as np
 
 from rkctl.plant import Plant, PlantError, Signal
 
-__all__ = ["check_tuning", "check_scenarios", "check_faults", "check_safety", "check_point", "FALLBACKS"]
+__all__ = ["check_settings", "check_scenarios", "check_faults", "check_safety", "check_point", "FALLBACKS"]
 
 #: What a rig client does with the command of a sample it cannot control (``safety.fallback``).
 FALLBACKS = ("safe", "hold")
@@ -68,54 +68,25 @@ def _unit(signals: Sequence[Signal]) -> str:
     return units[0] if len(units) == 1 else "/".join(units)
 
 
-def check_tuning(plant: Plant, tuning: object, where: str, *, theta_default: bool, theta: Sequence[str] | None = None) -> None:
-    """Dimensions and ranges of the tuning keys rkctl knows (others pass through).
+def check_settings(plant: Plant, settings: object, where: str, *, theta_default: bool, theta: Sequence[str] | None = None) -> None:
+    """The declared settings, checked by their rows (:mod:`rkctl.settings.table`), as the runtime will check them.
 
     ``theta0`` is checked only when θ is the plant's default (``theta_default``):
     with another θ chosen at generation time the caller passes its own.
     """
-    t = _mapping(tuning, where)
+    from rkctl.settings import Settings
+
+    from .fused_header import plant_signals  # the signals the runtime checks against
+
+    t = dict(_mapping(settings, where))
     _json(t, where)
+    if not theta_default:
+        t.pop("theta0", None)
+    names = list(plant.theta if theta is None else theta)
     try:
-        if "lam" in t:
-            lam = _vector(t["lam"], plant.nu, f"{where}.lam", "(output unit/input unit)^2") if np.ndim(t["lam"]) else [float(t["lam"])] * plant.nu
-            if not all(v > 0 for v in lam):
-                raise PlantError(f"{where}.lam: move penalties must be > 0, got {lam}")
-        for key, n, unit in (("Q", plant.nx, _unit(plant.states)), ("P0", plant.nx, _unit(plant.states))):
-            if key in t:
-                _covariance(t[key], n, f"{where}.{key}", f"({unit})^2", diagonal=False)
-        if "R" in t:
-            _covariance(t["R"], plant.nm, f"{where}.R", f"({_unit(plant.measurements)})^2", diagonal=True)
-        if "theta0" in t and theta_default:
-            names = list(plant.theta if theta is None else theta)
-            th0 = _vector(t["theta0"], len(names), f"{where}.theta0", "parameter units")
-            for name, v in zip(names, th0):
-                q = plant.parameter(name)
-                if not q.lo <= v <= q.hi:
-                    raise PlantError(f"{where}.theta0: {name} = {v} [{q.unit}] lies outside its bounds [{q.lo}, {q.hi}]")
-    except (TypeError, ValueError) as exc:
-        if isinstance(exc, PlantError):
-            raise
-        raise PlantError(f"{where}: malformed numbers ({exc})") from None
-    if "mu" in t and not (_is_number(t["mu"]) and 0 < t["mu"] <= 1):
-        raise PlantError(f"{where}.mu: estimator step size must be in (0, 1], got {t['mu']!r}")
-    if "delta" in t and not (_is_number(t["delta"]) and t["delta"] >= 0):
-        raise PlantError(f"{where}.delta: estimator regularisation must be >= 0, got {t['delta']!r}")
-    for key in ("horizon", "iterations"):
-        if key in t and not (isinstance(t[key], int) and not isinstance(t[key], bool) and t[key] >= 1):
-            raise PlantError(f"{where}.{key}: must be an integer >= 1, got {t[key]!r}")
-    for key, signals, rule in (("y_scale", plant.outputs, "finite and > 0"), ("du_max", plant.inputs, "> 0 (None: no limit)")):
-        if key not in t:
-            continue
-        vals = t[key] if isinstance(t[key], (list, tuple)) else [t[key]] * len(signals)
-        if key == "du_max":  # JSON has no inf: None is "no limit"
-            vals = [math.inf if v is None else v for v in vals]
-        if len(vals) != len(signals) or not all(_is_number(v) or v == math.inf for v in vals):
-            raise PlantError(f"{where}.{key}: expected {len(signals)} numbers, one per " + ", ".join(f"{q.name} [{q.unit}]" for q in signals) + f", got {t[key]!r}")
-        for q, v in zip(signals, vals):
-            ok = (math.isfinite(v) and v > 0) if key == "y_scale" else (v > 0)
-            if not ok:
-                raise PlantError(f"{where}.{key}: {q.name} = {v!r} [{q.unit}] must be {rule}")
+        Settings.from_layers(plant_signals(plant, names, 1 << 30), {}, t, names=(where,))
+    except ValueError as exc:
+        raise PlantError(f"{where}: {exc}") from None
 
 
 def _positive_reference(values: Sequence[Any], where: str, outputs: Sequence[Signal]) -> None:
@@ -162,8 +133,8 @@ def _check_case(plant: Plant, name: str, case: object, where: str, theta: Sequen
             param_function(pname, spec)
         except ValueError as exc:
             raise PlantError(f"{where}.{exc}") from None
-    if "tuning" in c:
-        check_tuning(plant, c["tuning"], f"{where}.tuning", theta_default=list(theta) == list(plant.theta))
+    if "settings" in c:
+        check_settings(plant, c["settings"], f"{where}.settings", theta_default=list(theta) == list(plant.theta))
 
 
 def check_scenarios(plant: Plant, theta: Sequence[str]) -> None:

@@ -31,6 +31,7 @@ from typing import Sequence
 import numpy as np
 
 from rkctl.control.fused import FusedController
+from rkctl.settings import C_FIELDS
 from rkctl.model.kernels import Kernels
 from rkctl.runner import RunConfig, RunResult, run_closed_loop
 from rkctl.sim.sensors import Sensors
@@ -42,9 +43,8 @@ __all__ = [
 ]
 
 EMBEDDED = Path(__file__).resolve().parent
-#: Fields of <model>_ctrl_params, in declaration order (embedded/rkctl_ctrl.h).
-SETTINGS_ORDER = ("Q", "R", "P0", "x0", "theta0", "u_init", "meas_lo", "meas_hi", "gate_sigma", "mu", "delta",
-                  "hold_tol", "theta_lo", "theta_hi", "lam", "u_lo", "u_hi", "y_scale", "du_max", "fdi")
+#: Fields of <model>_ctrl_params, in declaration order (the settings rows: rkctl.settings.C_FIELDS).
+SETTINGS_ORDER = tuple(r.name for r in C_FIELDS)
 QEMU_MACHINE = "mps2-an386"
 #: Debian packages of the cross toolchain and the emulator (`make embedded-deps`).
 PACKAGES = ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm")
@@ -76,7 +76,7 @@ def python_runs(kernels: Kernels, controllers: Sequence[str] = ("narma-l2", "gpc
             res = run_closed_loop(cfg, kernels=kernels, cache_dir=cache_dir)
             sc, N, Ts = res.scenario, res.scenario.steps, kernels.Ts
             c = sc.case(case)
-            fused = FusedController.from_settings(kernels, controller, res.settings, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+            fused = FusedController(kernels, controller, settings=res.settings, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
             sim = PlantSimulator(kernels.manifest, sc.x0, params=c.param_functions(), cache_dir=cache_dir)
             rows = np.array([sim.params_at(n * Ts + 0.5 * Ts) for n in range(N)])
             plant_p = rows if np.any(rows != rows[0]) else rows[:1]
@@ -84,7 +84,7 @@ def python_runs(kernels: Kernels, controllers: Sequence[str] = ("narma-l2", "gpc
             if any(v > 0 for v in c.noise_std.values()):
                 sens = Sensors(kernels.measurements, c.noise_std, seed=seed)
                 noise = np.array([sens.measure(n * Ts, [0.0] * kernels.nm) for n in range(N)])  # exactly s * v
-            runs.append(CRun(f"{controller}/{case}", controller, case, res, fused.c_settings(), list(sc.x0), plant_p, noise,
+            runs.append(CRun(f"{controller}/{case}", controller, case, res, fused.c_params(), list(sc.x0), plant_p, noise,
                              np.asarray(sc.reference[:N], float)))
     return runs
 
@@ -207,7 +207,7 @@ def columns(kernels: Kernels, table: np.ndarray) -> dict[str, np.ndarray]:
     """Split a parsed run into named columns (u, xhat, theta_hat, y, flags)."""
     nu, nx, nth, ny = kernels.nu, kernels.nx, kernels.ntheta, kernels.ny
     o = np.cumsum([1, nu, nx, nth, ny]).tolist()
-    return {"n": table[:, 0], "u": table[:, o[0]:o[1]], "xhat": table[:, o[1]:o[2]], "theta_hat": table[:, o[2]:o[3]],
+    return {"n": table[:, 0], "u": table[:, o[0]:o[1]], "x_hat": table[:, o[1]:o[2]], "theta_hat": table[:, o[2]:o[3]],
             "y": table[:, o[3]:o[4]], "flags": table[:, o[4]]}
 
 

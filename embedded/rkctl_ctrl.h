@@ -18,15 +18,15 @@
  * tts_narma_l2_step, ...). Units are the plant's (see the generated header and
  * manifest.json); for the three-tank system: levels [m], pump flows [m^3/s].
  *
- * Use (per sample n, at t_n = n Ts: y[n] is measured before u[n] is applied):
+ * Use (per sample n, at t_n = n Ts: m[n] is measured before u[n] is applied):
  *
  *   static tts_ctrl ctrl;                 // all memory, no malloc
  *   tts_ctrl_params p;
  *   tts_ctrl_default_params(&p);          // the plant's declared tuning
- *   p.R[0] = 0.03 * 0.03;                 // ... adjust
+ *   p.R[0] = 0.03 * 0.03;                 // ... adjust (fields: rkctl.settings.table, docs/settings.md)
  *   if (tts_ctrl_init(&ctrl, &p) != 0) { ... }   // < 0: a setting is invalid
  *   for (;;) {
- *     int flags = tts_narma_l2_step(&ctrl, y_meas, r_next, u);   // r_next = r[n+1..n+K]
+ *     int flags = tts_narma_l2_step(&ctrl, m, r_next, u);   // m = m[n], r_next = r[n+1..n+K]
  *     apply(u);                           // always finite and within [u_lo, u_hi]
  *   }
  *
@@ -59,81 +59,37 @@
 #define RKCTL_FLAG_THETA_AT_BOUND 32u /* some parameter estimate is at a bound */
 #define RKCTL_FLAG_SENSOR_FAULT 64u  /* the sensor FDI holds some channel not healthy (see diag.sensor) */
 
-/* Per measurement channel, why it was (not) used in the EKF update. */
+/* Per measurement channel, why it was (not) used in the EKF update (rkctl.algebra.decode.MEAS_REASONS),
+ * decided in this order: missing, fdi, range, gate. */
 #define RKCTL_MEAS_OK 0u      /* used */
-#define RKCTL_MEAS_MISSING 1u /* NaN/inf (dropout) or masked out */
+#define RKCTL_MEAS_MISSING 1u /* NaN/inf (dropout) or masked out by the application */
 #define RKCTL_MEAS_RANGE 2u   /* outside [meas_lo, meas_hi] */
 #define RKCTL_MEAS_GATE 3u    /* innovation beyond gate_sigma standard deviations */
+#define RKCTL_MEAS_FDI 4u     /* excluded by the sensor FDI (stuck, dropped out, or an offset being estimated) */
 
 /* Per measurement channel, the sensor FDI's state (diag.sensor; rkctl.algebra.fdi.STATES).
  * A stuck or dropped-out channel, and a biased one while its offset is being
- * estimated, is excluded from the EKF update (diag.meas = RKCTL_MEAS_MISSING);
+ * estimated, is excluded from the EKF update (diag.meas = RKCTL_MEAS_FDI);
  * a biased one is used again, corrected by the estimated offset, after
- * fdi[4] (bias_samples) samples. */
+ * fdi_bias_samples samples. */
 #define RKCTL_SENSOR_HEALTHY 0u /* used as measured */
 #define RKCTL_SENSOR_BIAS 1u    /* CUSUM alarm on a changing reading: offset estimated, then corrected */
-#define RKCTL_SENSOR_STUCK 2u   /* fdi[2] (flat) bit-equal readings in a row: excluded until it recovers */
-#define RKCTL_SENSOR_DROPOUT 3u /* fdi[3] (dropout) missing values in a row: excluded until it recovers */
+#define RKCTL_SENSOR_STUCK 2u   /* fdi_flat bit-equal readings in a row: excluded until it recovers */
+#define RKCTL_SENSOR_DROPOUT 3u /* fdi_dropout missing values in a row: excluded until it recovers */
 
-/* Errors (negative return values). */
+/* Errors (negative return values). The settings' own (RKCTL_ERR_Q, RKCTL_ERR_MU, ...: one per
+ * field of <model>_ctrl_params) are in the generated <model>_ctrl.h. */
 #define RKCTL_ERR_NULL (-1)         /* a pointer argument is NULL */
 #define RKCTL_ERR_NOT_INIT (-2)     /* step before a successful init */
 #define RKCTL_ERR_STEP (-3)         /* the generated step failed (never expected) */
-#define RKCTL_ERR_Q (-10)           /* Q: not finite, symmetric and positive definite */
-#define RKCTL_ERR_R (-11)           /* R: a variance is not finite and > 0 */
-#define RKCTL_ERR_P0 (-12)          /* P0: not finite, symmetric and positive definite */
-#define RKCTL_ERR_X0 (-13)          /* x0: not finite */
-#define RKCTL_ERR_THETA_BOUNDS (-14) /* theta_lo > theta_hi or NaN */
-#define RKCTL_ERR_THETA0 (-15)      /* theta0: not finite or outside [theta_lo, theta_hi] */
-#define RKCTL_ERR_U_BOUNDS (-16)    /* u_lo > u_hi or not finite */
-#define RKCTL_ERR_U_INIT (-17)      /* u_init: not finite or outside [u_lo, u_hi] */
-#define RKCTL_ERR_MEAS_RANGE (-18)  /* meas_lo > meas_hi or NaN */
-#define RKCTL_ERR_GATE (-19)        /* gate_sigma: not 0 (off) or finite and > 0 */
-#define RKCTL_ERR_MU (-20)          /* mu: not in (0, 1] */
-#define RKCTL_ERR_DELTA (-21)       /* delta: not finite and >= 0 */
-#define RKCTL_ERR_HOLD_TOL (-22)    /* hold_tol: not finite and >= 0 */
-#define RKCTL_ERR_LAM (-23)         /* lam: a penalty is not finite and > 0 */
-#define RKCTL_ERR_Y_SCALE (-24)     /* y_scale: a scale is not finite and > 0 */
-#define RKCTL_ERR_DU_MAX (-25)      /* du_max: a rate limit is NaN or not > 0 */
-#define RKCTL_ERR_FDI (-26)         /* fdi: k not finite >= 0, h not > 0, or a sample count not a whole number in range */
 
 #define RKCTL_CAT_(a, b) a##b
 #define RKCTL_CAT(a, b) RKCTL_CAT_(a, b)
 
 /* ---- the model's types ------------------------------------------------------------ */
 
-/* Settings, in the plant's units. Matrices are dense, column-major (symmetric here). */
-typedef struct {
-  casadi_real Q[RKCTL_NX * RKCTL_NX];  /* EKF process noise covariance [state unit^2] */
-  casadi_real R[RKCTL_NM];             /* EKF measurement noise variances [meas. unit^2] */
-  casadi_real P0[RKCTL_NX * RKCTL_NX]; /* initial EKF covariance [state unit^2] */
-  casadi_real x0[RKCTL_NX];            /* initial estimate where y[0] gives none [state units] */
-  casadi_real theta0[RKCTL_NTHETA];    /* initial parameter estimate */
-  casadi_real u_init[RKCTL_NU];        /* u[-1], the command before the first step [input units] */
-  casadi_real meas_lo[RKCTL_NM];       /* plausible measurement range: values outside */
-  casadi_real meas_hi[RKCTL_NM];       /*   are rejected [meas. units] */
-  casadi_real gate_sigma;              /* innovation gate [standard deviations]; 0 = off */
-  casadi_real mu;                      /* estimator step size, (0, 1] */
-  casadi_real delta;                   /* estimator regularisation, >= 0 */
-  casadi_real hold_tol;                /* hold a parameter while (J0'J0)_jj < hold_tol */
-  casadi_real theta_lo[RKCTL_NTHETA];  /* parameter estimate bounds */
-  casadi_real theta_hi[RKCTL_NTHETA];
-  casadi_real lam[RKCTL_NU];           /* move penalties lambda_r > 0 (eq. 37) */
-  casadi_real u_lo[RKCTL_NU];          /* actuator limits: every command is clipped */
-  casadi_real u_hi[RKCTL_NU];
-  casadi_real y_scale[RKCTL_NY];       /* output scales of eq. (37): weights 1/y_scale^2, > 0 [output units] */
-  casadi_real du_max[RKCTL_NU];        /* rate limits |u[n] - u[n-1]| > 0, INFINITY = none [input units] */
-  /* sensor fault detection/isolation/accommodation (rkctl.algebra.fdi), per channel on the
-   * normalised prior innovation e = (y - h(x-)) / sqrt(H P- H' + R):
-   *   fdi[0] k            CUSUM reference value, finite >= 0 [innovation standard deviations]
-   *   fdi[1] h            CUSUM alarm threshold, > 0; INFINITY = no CUSUM [innovation standard deviations]
-   *   fdi[2] flat         bit-equal readings in a row that mark a channel stuck, whole >= 0; 0 = off [samples]
-   *   fdi[3] dropout      missing values in a row that mark a dropout, whole >= 1 [samples]
-   *   fdi[4] bias_samples samples over which an offset is estimated before it is corrected, whole >= 1 [samples]
-   *   fdi[5] recover      good samples in a row that clear a stuck or dropped-out channel, whole >= 1 [samples]
-   * (whole numbers up to 1e9) */
-  casadi_real fdi[6];
-} RKCTL_PREFIX(ctrl_params);
+/* Settings: RKCTL_PREFIX(ctrl_params), one field per row of rkctl.settings.table, is generated into
+ * <model>_ctrl.h with its defaults (<model>_ctrl_default_params), its checks and its packing. */
 
 /* Diagnostics of the last step. */
 typedef struct {
@@ -173,9 +129,8 @@ typedef struct {
 
 /* ---- functions -------------------------------------------------------------------- */
 
-/* The plant's declared tuning (generated defaults). Settings the plant does not
- * declare are NaN and must be set before init. */
-void RKCTL_PREFIX(ctrl_default_params)(RKCTL_PREFIX(ctrl_params) *params);
+/* RKCTL_PREFIX(ctrl_default_params)(&params): the plant's declared settings (generated, in <model>_ctrl.c).
+ * Settings the plant does not declare are NaN and must be set before init. */
 
 /* Check the settings and reset the state: x_hat = x0, P = P0, theta = theta0,
  * u_prev = u_init, all channels used and healthy (FDI memory zero). Returns 0, or RKCTL_ERR_* naming the first
@@ -184,21 +139,31 @@ int RKCTL_PREFIX(ctrl_init)(RKCTL_PREFIX(ctrl) *ctrl, const RKCTL_PREFIX(ctrl_pa
 
 #if RKCTL_HAS_NARMA_L2
 /* One RK-NARMA-L2 sample step.
- *   y_meas [RKCTL_NM]: measurements y[n]; NaN/inf marks a missing value (the
+ *   m      [RKCTL_NM]: measurements m[n]; NaN/inf marks a missing value (the
  *                      channel is skipped, the filter keeps predicting)
  *   r_next [RKCTL_K * RKCTL_NY]: reference r[n+1..n+K], k-major
  *   u_out  [RKCTL_NU]: command u[n], finite and within [u_lo, u_hi]
  * Returns the RKCTL_FLAG_* of the step (>= 0), or RKCTL_ERR_* (< 0; then u_out
  * holds the previous command if the controller is ready, else is untouched). */
-int RKCTL_PREFIX(narma_l2_step)(RKCTL_PREFIX(ctrl) *ctrl, const casadi_real *y_meas, const casadi_real *r_next, casadi_real *u_out);
+int RKCTL_PREFIX(narma_l2_step)(RKCTL_PREFIX(ctrl) *ctrl, const casadi_real *m, const casadi_real *r_next, casadi_real *u_out);
 #endif
 
 #if RKCTL_HAS_GPC
 /* One RK-GPC sample step (the same correction started from u[n-1]); as above. */
-int RKCTL_PREFIX(gpc_step)(RKCTL_PREFIX(ctrl) *ctrl, const casadi_real *y_meas, const casadi_real *r_next, casadi_real *u_out);
+int RKCTL_PREFIX(gpc_step)(RKCTL_PREFIX(ctrl) *ctrl, const casadi_real *m, const casadi_real *r_next, casadi_real *u_out);
 #endif
 
-/* The name of an RKCTL_ERR_* code, e.g. "RKCTL_ERR_Q" (a static string). */
+/* The name of an RKCTL_ERR_* code, e.g. "RKCTL_ERR_Q" (a static string; "unknown" for another code). */
 const char *RKCTL_PREFIX(ctrl_error_name)(int code);
+
+/* The decoding rules (rkctl.algebra.decode; tests/test_decode.py runs them against the Python ones):
+ * why channel i was (not) used, from the step's (finite, in_range, in_gate) flags, the application's
+ * mask and whether the sensor FDI lets the update use it; whether a command is at a bound. */
+unsigned char RKCTL_PREFIX(ctrl_meas_reason)(const casadi_real *flag3, casadi_real mask, int fdi_used);
+int RKCTL_PREFIX(ctrl_saturated)(casadi_real u, casadi_real lo, casadi_real hi);
+/* A channel's sensor-FDI state (RKCTL_SENSOR_*) from its memory (RKCTL_FDI_STRIDE entries), and whether the
+ * EKF update uses it: healthy, or biased with its offset estimated over bias_samples samples. */
+unsigned char RKCTL_PREFIX(ctrl_sensor_state)(const casadi_real *channel_memory);
+int RKCTL_PREFIX(ctrl_sensor_used)(const casadi_real *channel_memory, unsigned char state, casadi_real bias_samples);
 
 #endif /* RKCTL_CTRL_H */

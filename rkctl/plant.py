@@ -124,7 +124,7 @@ class Namespace:
 class Smoothing:
     """Square roots used by flow laws, exact (ε = 0) or smoothed (ε > 0).
 
-    The smoothed form follows SPEC.md: sgn(d)·√|d| becomes d / (d² + ε²)^(1/4),
+    The smoothed form follows docs/assumptions.md: sgn(d)·√|d| becomes d / (d² + ε²)^(1/4),
     written as ``d / sqrt(sqrt(d*d + eps*eps))`` (``pow(., 0.25)`` is ~4x slower
     in C). It is C-infinity, odd, and within ε/… of the exact root for |d| ≫ ε;
     its derivative at d = 0 is 1/√ε instead of infinity.
@@ -146,7 +146,7 @@ class Smoothing:
     def sqrt_abs(self, h: object) -> object:
         """√|h| for an outflow through a bottom orifice.
 
-        Exact: √|h|. Smoothed: the same odd form as :meth:`ssqrt` (SPEC.md), which
+        Exact: √|h|. Smoothed: the same odd form as :meth:`ssqrt` (docs/assumptions.md), which
         equals √h for h ≫ ε ≥ 0 and stays differentiable at an empty tank.
         """
         if self.eps == 0.0:
@@ -191,10 +191,10 @@ class Plant:
         An operating point; the ODE must be finite there (checked).
     description : str
         One paragraph for the manifest and the generated header.
-    tuning : mapping
+    settings : mapping
         Default controller settings for this plant, copied into the manifest:
         ``lam`` (one per input), ``Q``, ``R``, ``P0``, ``theta0``, ``mu``,
-        ``delta`` (see :mod:`rkctl.settings`).
+        ``delta``, ... (the rows of :mod:`rkctl.settings.table`, ``docs/settings.md``).
     scenarios : mapping
         Named closed-loop scenarios (JSON data: steps, x0, u_init, reference,
         cases); the first is the default (see :mod:`rkctl.sim.scenario`).
@@ -203,7 +203,7 @@ class Plant:
         ``rkctl run --fault`` (see :mod:`rkctl.sim.faults`).
     kmax : int, optional
         Largest prediction horizon to generate kernels for [samples] (default 5,
-        or the declared ``tuning["horizon"]`` if larger); ``rkctl codegen --kmax`` overrides it.
+        or the declared ``settings["horizon"]`` if larger); ``rkctl codegen --kmax`` overrides it.
     safety : mapping
         What a client of the real plant does when it cannot control it
         (``rkctl connect``, :mod:`rkctl.rig`): ``fallback`` is ``"safe"`` (send
@@ -232,7 +232,7 @@ class Plant:
     x_nominal: Sequence[float]
     u_nominal: Sequence[float]
     description: str = ""
-    tuning: Mapping[str, object] = field(default_factory=dict)
+    settings: Mapping[str, object] = field(default_factory=dict)
     scenarios: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     faults: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
     kmax: int | None = None

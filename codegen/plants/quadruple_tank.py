@@ -56,7 +56,7 @@ Project choices (assumptions, documented here and in docs/plants.md)
 - Ts = 1 s: the fastest time constant at P− is T3 = 23 s (Table II), so one
   sample is < 1/20 of it and |λ|·Ts ≈ 0.04 is deep inside RK4's stability
   region (see the 4e-8 cm above); it also keeps the project's time convention
-  (SPEC.md). The one-sample NARMA-L2 gain G is then nearly diagonal,
+  (docs/assumptions.md). The one-sample NARMA-L2 gain G is then nearly diagonal,
   G_ii ≈ kc·γi·ki·Ts/Ai ≈ 0.04 V/V, and well conditioned.
 """
 
@@ -158,7 +158,7 @@ _R0 = [KC * _X0[0], KC * _X0[1]]  # initial reference: the P- output signals [V]
 #: move penalty follows the three-tank rule lam = 10·G² with G the one-sample
 #: gain kc·gamma·k·Ts/A of each pump onto its lower tank [V/V].
 _G = [KC * _P["gamma1"] * _P["k1"] / _P["A1"], KC * _P["gamma2"] * _P["k2"] / _P["A2"]]
-TUNING = {
+SETTINGS = {
     "lam": [10 * g * g for g in _G],  # move penalty [(V/V)^2]
     "Q": 1e-6,  # EKF process noise [cm^2]
     "R": 1e-6,  # EKF measurement noise [V^2] (0.05^2 in the noise case)
@@ -191,7 +191,7 @@ SCENARIOS = {
             "noise": {
                 "description": "N(0, 0.05^2) V noise (0.1 cm) on both level signals",
                 "noise_std": {"m1": 0.05, "m2": 0.05},
-                "tuning": {"R": [0.05**2, 0.05**2]},
+                "settings": {"R": [0.05**2, 0.05**2]},
             },
             "param": {
                 "description": "tank 1 outlet partly clogged: a1 steps from 0.071 to 0.060 cm^2 at t = 300 s (true plant)",
@@ -242,7 +242,7 @@ PLANT = Plant(
     eps=0.1,
     x_nominal=_X0,
     u_nominal=list(V0),
-    tuning=TUNING,
+    settings=SETTINGS,
     scenarios=SCENARIOS,
     safety=SAFETY,
 )

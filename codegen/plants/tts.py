@@ -4,13 +4,13 @@ Three cylindrical tanks in series: pump 1 fills tank 1, pump 2 fills tank 2,
 tank 3 sits between them. Controlled outputs are the levels of tanks 1 and 2;
 all three levels are measured (the DTS200 has a level sensor on every tank).
 
-Assumptions (SPEC.md):
+Assumptions (docs/assumptions.md):
 
 - Level range [0, 0.6] m; the true-plant simulator clips levels to it.
 - The controller model replaces every sgn(d)·√(2g|d|) and √(2g|h|) by
   √(2g)·d/(d² + ε²)^(1/4), ε = 1e-3 m; ε = 0 is the exact eq. (44).
 - θ = az13 by default.
-- Three fault parameters (issue 8) with neutral nominal values: a leak hole in
+- Three fault parameters with neutral nominal values: a leak hole in
   tank 1 of area ``S_leak`` (0 m²), and pump efficiencies ``k_p1``, ``k_p2`` (1).
 """
 
@@ -94,8 +94,8 @@ def steady_state(h1: float, h2: float) -> tuple[list[float], list[float]]:
 _X0, _U0 = steady_state(0.29, 0.14)
 _TS_OVER_A = 1.0 / _P["A"]
 
-#: SPEC.md defaults, found by a grid search in an independent prototype on TTS-A.
-TUNING = {
+#: docs/assumptions.md defaults, found by a grid search in an independent prototype on TTS-A.
+SETTINGS = {
     "lam": [10 * _TS_OVER_A**2] * 2,  # move penalty lambda_r = 10 (Ts/A)^2 [(m/(m^3/s))^2]
     "Q": (1e-4) ** 2,  # EKF process noise [m^2]
     "R": (1e-4) ** 2,  # EKF measurement noise [m^2] (0.03^2 in the noise case)
@@ -107,10 +107,10 @@ TUNING = {
     "iterations": 1,
 }
 
-#: Benchmark scenario TTS-A (SPEC.md): x0 is the exact steady state of r(0).
+#: Benchmark scenario TTS-A (docs/assumptions.md): x0 is the exact steady state of r(0).
 SCENARIOS = {
     "TTS-A": {
-        "description": "SPEC.md benchmark: alternating level steps inside the feasible wedge",
+        "description": "The benchmark of docs/assumptions.md: alternating level steps inside the feasible wedge",
         "paper": True,  # the paper's benchmark: rkctl reproduce numbers figures and tables as the paper does
         "steps": 1200,
         "x0": _X0,
@@ -128,9 +128,9 @@ SCENARIOS = {
             "noise": {
                 "description": "N(0, 0.03^2) m noise on y1 and y2",
                 "noise_std": {"m1": 0.03, "m2": 0.03},
-                # sensor FDI (issue 14): CUSUM reference k = 0.25 sigma, for a shift of ~0.5 sigma (a 2 cm offset
+                # sensor FDI: CUSUM reference k = 0.25 sigma, for a shift of ~0.5 sigma (a 2 cm offset
                 # under 3 cm noise); h stays 40 sigma: no false alarm over the 10^6-sample soak (docs/faults.md)
-                "tuning": {"R": [0.03**2, 0.03**2, 0.03**2], "fdi_k": 0.25},
+                "settings": {"R": [0.03**2, 0.03**2, 0.03**2], "fdi_k": 0.25},
             },
             "param": {
                 "description": "az13(t) = 0.52 + 0.28 sin(0.0133 pi t) in the true plant",
@@ -140,7 +140,7 @@ SCENARIOS = {
     },
 }
 
-#: Named faults (issue 8) for ``rkctl run --fault NAME``; the kinds are in rkctl/sim/faults.py.
+#: Named faults for ``rkctl run --fault NAME``; the kinds are in rkctl/sim/faults.py.
 #: Onset 150 s: 50 s before the next set-point change of TTS-A, after the first one has settled.
 LEAK_DIAMETER = 2e-3  # [m]: a round 2 mm hole in the bottom of tank 1
 FAULT_TIME = 150.0  # [s]
@@ -210,7 +210,7 @@ PLANT = Plant(
     eps=1e-3,
     x_nominal=_X0,
     u_nominal=_U0,
-    tuning=TUNING,
+    settings=SETTINGS,
     scenarios=SCENARIOS,
     faults=FAULTS,
     safety=SAFETY,

@@ -21,16 +21,10 @@ typedef RKCTL_PREFIX(ctrl_params) params_t;
 
 static ctrl_t ctrl;
 
+/* The settings struct from its entries in flat order (<model>_ctrl_params_entry; the harness writes them so). */
 static void load_params(params_t *p, const double *s) {
-  casadi_real *fields[] = {p->Q, p->R, p->P0, p->x0, p->theta0, p->u_init, p->meas_lo, p->meas_hi, &p->gate_sigma,
-                           &p->mu, &p->delta, &p->hold_tol, p->theta_lo, p->theta_hi, p->lam, p->u_lo, p->u_hi,
-                           p->y_scale, p->du_max, p->fdi};
-  int sizes[] = {RKCTL_NX * RKCTL_NX, RKCTL_NM, RKCTL_NX * RKCTL_NX, RKCTL_NX, RKCTL_NTHETA, RKCTL_NU, RKCTL_NM, RKCTL_NM,
-                 1, 1, 1, 1, RKCTL_NTHETA, RKCTL_NTHETA, RKCTL_NU, RKCTL_NU, RKCTL_NU, RKCTL_NY, RKCTL_NU, 6};
-  int f, i;
-  for (f = 0; f < (int)(sizeof sizes / sizeof sizes[0]); ++f) {
-    for (i = 0; i < sizes[f]; ++i) fields[f][i] = (casadi_real)*s++;
-  }
+  int i;
+  for (i = 0; i < RKCTL_PARAMS_N; ++i) *RKCTL_PREFIX(ctrl_params_entry)(p, i) = (casadi_real)s[i];
 }
 
 static void try_init(const char *label, const params_t *p) {
@@ -60,16 +54,16 @@ static void invalid_settings(const params_t *good) {
   p = *good; p.lam[0] = 0; try_init("lam_zero", &p);
   p = *good; p.y_scale[0] = 0; try_init("y_scale_zero", &p);
   p = *good; p.du_max[0] = (casadi_real)NAN; try_init("du_max_nan", &p);
-  p = *good; p.fdi[0] = -1; try_init("fdi_k_negative", &p);
-  p = *good; p.fdi[0] = (casadi_real)INFINITY; try_init("fdi_k_inf", &p);
-  p = *good; p.fdi[1] = 0; try_init("fdi_h_zero", &p);
-  p = *good; p.fdi[1] = (casadi_real)NAN; try_init("fdi_h_nan", &p);
-  p = *good; p.fdi[1] = (casadi_real)INFINITY; try_init("fdi_h_inf", &p); /* no CUSUM: valid */
-  p = *good; p.fdi[2] = (casadi_real)2.5; try_init("fdi_flat_fraction", &p);
-  p = *good; p.fdi[2] = 0; try_init("fdi_flat_off", &p); /* valid */
-  p = *good; p.fdi[3] = 0; try_init("fdi_dropout_zero", &p);
-  p = *good; p.fdi[4] = (casadi_real)2e9; try_init("fdi_bias_samples_big", &p);
-  p = *good; p.fdi[5] = (casadi_real)NAN; try_init("fdi_recover_nan", &p);
+  p = *good; p.fdi_k = -1; try_init("fdi_k_negative", &p);
+  p = *good; p.fdi_k = (casadi_real)INFINITY; try_init("fdi_k_inf", &p);
+  p = *good; p.fdi_h = 0; try_init("fdi_h_zero", &p);
+  p = *good; p.fdi_h = (casadi_real)NAN; try_init("fdi_h_nan", &p);
+  p = *good; p.fdi_h = (casadi_real)INFINITY; try_init("fdi_h_inf", &p); /* no CUSUM: valid */
+  p = *good; p.fdi_flat = (casadi_real)2.5; try_init("fdi_flat_fraction", &p);
+  p = *good; p.fdi_flat = 0; try_init("fdi_flat_off", &p); /* valid */
+  p = *good; p.fdi_dropout = 0; try_init("fdi_dropout_zero", &p);
+  p = *good; p.fdi_bias_samples = (casadi_real)2e9; try_init("fdi_bias_samples_big", &p);
+  p = *good; p.fdi_recover = (casadi_real)NAN; try_init("fdi_recover_nan", &p);
   try_init("good", good);
 }
 

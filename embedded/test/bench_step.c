@@ -79,16 +79,10 @@ static int cmp(const void *a, const void *b) {
   return (d > 0) - (d < 0);
 }
 
+/* The settings struct from its entries in flat order (<model>_ctrl_params_entry; the harness writes them so). */
 static void load_params(params_t *p, const double *s) {
-  casadi_real *fields[] = {p->Q, p->R, p->P0, p->x0, p->theta0, p->u_init, p->meas_lo, p->meas_hi, &p->gate_sigma,
-                           &p->mu, &p->delta, &p->hold_tol, p->theta_lo, p->theta_hi, p->lam, p->u_lo, p->u_hi,
-                           p->y_scale, p->du_max, p->fdi};
-  int sizes[] = {RKCTL_NX * RKCTL_NX, RKCTL_NM, RKCTL_NX * RKCTL_NX, RKCTL_NX, RKCTL_NTHETA, RKCTL_NU, RKCTL_NM, RKCTL_NM,
-                 1, 1, 1, 1, RKCTL_NTHETA, RKCTL_NTHETA, RKCTL_NU, RKCTL_NU, RKCTL_NU, RKCTL_NY, RKCTL_NU, 6};
-  int f, i;
-  for (f = 0; f < (int)(sizeof sizes / sizeof sizes[0]); ++f) {
-    for (i = 0; i < sizes[f]; ++i) fields[f][i] = (casadi_real)*s++;
-  }
+  int i;
+  for (i = 0; i < RKCTL_PARAMS_N; ++i) *RKCTL_PREFIX(ctrl_params_entry)(p, i) = (casadi_real)s[i];
 }
 
 static step_fn pick(int gpc) {

@@ -24,7 +24,7 @@ typedef struct {
   const char *name;
   int gpc;                /* 0: RK-NARMA-L2, 1: RK-GPC */
   int steps;              /* samples */
-  const double *settings; /* the fields of <model>_ctrl_params, in declaration order */
+  const double *settings; /* the entries of <model>_ctrl_params, in flat order */
   const double *x0;       /* true initial state */
   const double *plant_p;  /* true-plant parameters: one row, or one row per sample */
   int plant_p_rows;
@@ -39,33 +39,10 @@ typedef RKCTL_PREFIX(ctrl_params) params_t;
 
 static ctrl_t ctrl; /* static storage, as in firmware */
 
-static const double *take(casadi_real *dst, const double *src, int n) {
-  int i;
-  for (i = 0; i < n; ++i) dst[i] = (casadi_real)src[i];
-  return src + n;
-}
-
+/* The settings struct from its entries in flat order (<model>_ctrl_params_entry; the harness writes them so). */
 static void load_params(params_t *p, const double *s) {
-  s = take(p->Q, s, RKCTL_NX * RKCTL_NX);
-  s = take(p->R, s, RKCTL_NM);
-  s = take(p->P0, s, RKCTL_NX * RKCTL_NX);
-  s = take(p->x0, s, RKCTL_NX);
-  s = take(p->theta0, s, RKCTL_NTHETA);
-  s = take(p->u_init, s, RKCTL_NU);
-  s = take(p->meas_lo, s, RKCTL_NM);
-  s = take(p->meas_hi, s, RKCTL_NM);
-  s = take(&p->gate_sigma, s, 1);
-  s = take(&p->mu, s, 1);
-  s = take(&p->delta, s, 1);
-  s = take(&p->hold_tol, s, 1);
-  s = take(p->theta_lo, s, RKCTL_NTHETA);
-  s = take(p->theta_hi, s, RKCTL_NTHETA);
-  s = take(p->lam, s, RKCTL_NU);
-  s = take(p->u_lo, s, RKCTL_NU);
-  s = take(p->u_hi, s, RKCTL_NU);
-  s = take(p->y_scale, s, RKCTL_NY);
-  s = take(p->du_max, s, RKCTL_NU);
-  (void)take(p->fdi, s, 6);
+  int i;
+  for (i = 0; i < RKCTL_PARAMS_N; ++i) *RKCTL_PREFIX(ctrl_params_entry)(p, i) = (casadi_real)s[i];
 }
 
 static void put(const char *sep, double v) { printf("%s%.17g", sep, v); }

@@ -41,7 +41,7 @@ def measure(x, u):
 X0 = [0.6879682796, 0.3120317204, 38.94774787, 30.94774787]  # steady state at F = 0.2 L/s, Qc = -4000 W
 U0 = [0.2, -4000.0]
 
-TUNING = {
+SETTINGS = {
     # objective (37) in scaled outputs (default y_scale: the outputs' ranges, 1 mol/L and 50 degC);
     # lam in (1/input unit)^2: a full-range move of either input weighs like a 1 % output error
     "lam": [1e-2, 1e-10],
@@ -113,7 +113,7 @@ PLANT = Plant(
     eps=0.0,
     x_nominal=X0,
     u_nominal=U0,
-    tuning=TUNING,
+    settings=SETTINGS,
     scenarios=SCENARIOS,
     kmax=10,
 )

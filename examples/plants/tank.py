@@ -21,7 +21,7 @@ def measure(x, u):
     return [x.h]
 
 
-TUNING = {
+SETTINGS = {
     "lam": [4e-3],  # move penalty: 10 G^2 with G = Ts/A = 0.02 m per L/s
     "Q": 1e-8,  # EKF process noise [m^2]
     "R": 1e-8,  # EKF measurement noise [m^2]
@@ -64,6 +64,6 @@ PLANT = Plant(
     eps=1e-3,
     x_nominal=[0.5],
     u_nominal=[0.31321],
-    tuning=TUNING,
+    settings=SETTINGS,
     scenarios=SCENARIOS,
 )

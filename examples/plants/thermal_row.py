@@ -48,7 +48,7 @@ def measure(x, u):
 _T = dict(unit="degC", lo=-20.0, hi=80.0)
 REF = [20.0, 18.0][:NU]  # set points of the end rooms [degC]
 REF_STEP = [REF[0] + 2.0, *REF[1:]]  # room 1 two degrees warmer at t = 400 s
-TUNING = {"lam": [0.1] * NU, "Q": 1e-6, "R": 1e-6, "P0": 1e-4, "theta0": [0.1], "mu": 0.5, "delta": 1e-9}
+SETTINGS = {"lam": [0.1] * NU, "Q": 1e-6, "R": 1e-6, "P0": 1e-4, "theta0": [0.1], "mu": 0.5, "delta": 1e-9}
 SCENARIOS = {
     "warmup": {
         "steps": 800,
@@ -87,6 +87,6 @@ PLANT = Plant(
     eps=0.0,
     x_nominal=[15.0] * N_ROOMS,
     u_nominal=[0.5] * NU,
-    tuning=TUNING,
+    settings=SETTINGS,
     scenarios=SCENARIOS,
 )

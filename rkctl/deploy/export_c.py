@@ -2,11 +2,11 @@
 
 :func:`export_c` writes, for a generated model (shipped or the user's):
 
-- ``<model>_ctrl.c/.h``: the fused controller step (``codegen/fused.py``);
+- ``<model>_ctrl.c/.h``: the fused controller step and the settings struct (``codegen/fused_trace.py``, ``codegen/params_c.py``);
 - ``rkctl_ctrl.c/.h``: the static-memory controller library (``embedded/``);
 - ``<model>.c/.h``: the separate kernels (RK4 step, Jacobians, predictions) and
   ``<model>_plant.c/.h``: the exact plant simulator, neither needed in firmware;
-- ``manifest.json``: names, units, bounds, tuning;
+- ``manifest.json``: names, units, bounds, settings;
 - ``Makefile``: ``lib<model>_ctrl.a`` for the host, or with
   ``CROSS=arm-none-eabi-`` for a Cortex-M4, and a closed-loop example program;
 - ``example.c``: the controller against the simulated plant over the model's
@@ -33,6 +33,7 @@ from rkctl.atomic import atomic_path, write_text
 from rkctl.control.registry import FUSED, label
 from rkctl.model.manifest import Manifest
 from rkctl.model.store import load_manifest
+from rkctl.settings import C_FIELDS, ModelSignals
 from rkctl.resources import resource_dir
 from rkctl.sim.scenario import scenario_from_manifest
 
@@ -150,54 +151,25 @@ def _signal_rows(man: Manifest) -> list[str]:
     return rows
 
 
-_SETTINGS = [  # struct field, length key, unit source, meaning
-    ("Q", "NX*NX", "Q", "EKF process noise covariance, symmetric positive definite"),
-    ("R", "NM", "R", "measurement noise variances, > 0"),
-    ("P0", "NX*NX", "Q", "initial EKF covariance"),
-    ("x0", "NX", "states", "initial estimate where y[0] gives none"),
-    ("theta0", "NTHETA", "theta", "initial parameter estimate"),
-    ("u_init", "NU", "inputs", "u[−1], the command before the first step"),
-    ("meas_lo", "NM", "meas_lo", "plausible measurement range (values outside are rejected), lower end"),
-    ("meas_hi", "NM", "meas_hi", "... upper end"),
-    ("gate_sigma", "1", "σ", "innovation gate in standard deviations; 0 = off"),
-    ("mu", "1", "mu", "estimator step size, (0, 1]"),
-    ("delta", "1", "delta", "estimator regularisation, ≥ 0"),
-    ("hold_tol", "1", "hold_tol", "hold a parameter while it is unobservable (J0ᵀJ0)_jj < hold_tol"),
-    ("theta_lo", "NTHETA", "theta_lo", "parameter estimate bounds, lower"),
-    ("theta_hi", "NTHETA", "theta_hi", "... upper"),
-    ("lam", "NU", "lam", "move penalties λ_r > 0"),
-    ("u_lo", "NU", "u_lo", "actuator limits: every command is clipped, lower"),
-    ("u_hi", "NU", "u_hi", "... upper"),
-    ("y_scale", "NY", "outputs", "output scales of eq. (37), weights 1/y_scale², > 0"),
-    ("du_max", "NU", "du_max", "rate limits |u[n] − u[n−1]| per sample, INFINITY = none"),
-    ("fdi", "6", "σ, σ, samples ×4", "sensor FDI: CUSUM reference k (finite ≥ 0) and threshold h (> 0, INFINITY = no CUSUM) in "
-     "innovation standard deviations; runs that mark a channel stuck (0 = off) or dropped out; samples to estimate an offset; "
-     "good samples to clear a fault (whole numbers ≥ 1)"),
-]
+_LENGTH = {"scalar": "1", "states": "NX", "states2": "NX*NX", "inputs": "NU", "outputs": "NY", "meas": "NM", "theta": "NTHETA"}
 
 
 def _settings_rows(man: Manifest, model: str) -> list[str]:
+    """The fields of ``<model>_ctrl_params``, from the settings rows (:mod:`rkctl.settings.table`)."""
     info = man.controller
-    params = {p["name"]: p for p in info.params} if info else {}
     defaults = info.defaults if info else {}
-    rows = [f"| field of `{model}_ctrl_params` | length | unit | meaning | default |", "|---|---|---|---|---|"]
-    for field, length, unit_key, meaning in _SETTINGS:
-        if unit_key in ("states", "inputs", "outputs"):
-            unit = _units(man.signals(unit_key))
-        elif unit_key == "theta":
-            unit = _units(man.theta_info)
-        elif unit_key in params:
-            unit = params[unit_key]["unit"]
-        else:
-            unit = unit_key
-        d = defaults.get(field)
+    signals = ModelSignals.from_manifest(man)
+    rows = [f"| field of `{model}_ctrl_params` | length | unit | meaning | default | error |", "|---|---|---|---|---|---|"]
+    for r in C_FIELDS:
+        d = defaults.get(r.name)
         if d is None:
             dflt = "must be set"
         elif len(d) <= 4:
             dflt = ", ".join(_fmt(v) for v in d)
         else:
-            dflt = f"{len(d)} values (`{model.upper()}_CTRL_DEFAULT_{field.upper()}`)"
-        rows.append(f"| `{field}` | {length} | {unit} | {meaning} | {dflt} |")
+            dflt = f"{len(d)} values (`{model.upper()}_CTRL_DEFAULT_{r.name.upper()}`)"
+        err = f"`{r.c_error}`" if r.c is not None and r.c.kind != "none" else "—"
+        rows.append(f"| `{r.name}` | {_LENGTH[r.shape]} | {r.unit_for(signals)} | {r.doc} | {dflt} | {err} |")
     return rows
 
 
@@ -210,17 +182,17 @@ def _footprint_rows(man: Manifest) -> list[str]:
 
 def _api_rows(model: str, steps: Sequence[str]) -> list[str]:
     rows = [
-        f"- `void {model}_ctrl_default_params({model}_ctrl_params *p)`: the plant's declared tuning "
+        f"- `void {model}_ctrl_default_params({model}_ctrl_params *p)`: the plant's declared settings "
         f"(the `{model.upper()}_CTRL_DEFAULT_*` macros); a setting the plant does not declare is NaN and must be set.",
         f"- `int {model}_ctrl_init({model}_ctrl *c, const {model}_ctrl_params *p)`: checks every setting, then "
         "x̂ = x0, P = P0, θ̂ = θ0, u[−1] = u_init. Returns 0 or the `RKCTL_ERR_*` code of the first invalid setting.",
     ]
     names = {key: label(name) for name, key in FUSED.items()}
     for i, step in enumerate(steps):
-        sig = f"`int {model}_{step}_step({model}_ctrl *c, const casadi_real *y_meas, const casadi_real *r_next, casadi_real *u_out)`"
+        sig = f"`int {model}_{step}_step({model}_ctrl *c, const casadi_real *m, const casadi_real *r_next, casadi_real *u_out)`"
         if i == 0:
             rows.append(
-                f"- {sig}: one {names[step]} sample: `y_meas[NM]` = y[n] (NaN/inf = missing), `r_next[K·NY]` = r[n+1..n+K] "
+                f"- {sig}: one {names[step]} sample: `m[NM]` = m[n] (NaN/inf = missing), `r_next[K·NY]` = r[n+1..n+K] "
                 "(k-major), `u_out[NU]` = u[n], always finite and within [u_lo, u_hi]. Returns the step's `RKCTL_FLAG_*` (≥ 0) "
                 "or an `RKCTL_ERR_*` (< 0; `u_out` then holds u[n−1] if the controller is ready)."
             )

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-from rkctl.algebra.fdi import SETTINGS as FDI_SETTINGS, STATES as FDI_STATES
+from rkctl.algebra.fdi import STATES as FDI_STATES
 from rkctl.model.manifest import FusedInfo, Manifest
 from rkctl.model.manifest import SignalInfo
 from rkctl.sim.scenario import scenario_from_manifest
@@ -24,7 +24,8 @@ from rkctl.fmi.variables import c_double
 from rkctl.fmi.variables import finite_or_none
 from rkctl.resources import resource_dir
 from rkctl.fmi.variables import plain_names
-from rkctl.settings import TUNING_KEYS
+from rkctl.settings import C_FIELDS, ModelSignals
+from rkctl.settings.targets import FlatEntry, flat_entries
 
 __all__ = ["plant_spec", "controller_spec", "CONTROLLER_KEYS", "C_DIR", "EMBEDDED_DIR"]
 
@@ -35,8 +36,6 @@ C_DIR = Path(__file__).resolve().parent / "c"
 #: The static-memory controller library (a source checkout's embedded/).
 EMBEDDED_DIR = resource_dir("embedded")  # the installed copy, else the checkout's
 
-#: The controller FMU's sensor-FDI parameters: the tuning keys, in the order of the settings block (params.fdi).
-FDI_NAMES = tuple(f"fdi_{n}" for n in FDI_SETTINGS)
 
 _HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 _CORE = ("fmu_common.c", "fmu_values.c", "fmu_stubs.c")  # the FMI functions, shared by both FMUs
@@ -122,10 +121,6 @@ def plant_spec(man: Manifest) -> FmuSpec:
     )
 
 
-def _pair_unit(a: str, b: str) -> str:
-    return f"({a})^2" if a == b else f"({a})*({b})"
-
-
 def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: str | Path | None = None) -> FmuSpec:
     """The controller FMU: the fused ``controller`` step of ``<model>_ctrl.c`` in ``embedded/rkctl_ctrl.c``.
 
@@ -145,12 +140,11 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
     outputs, meas, theta = man.signals("outputs"), man.signals("measurements"), man.theta_info
     d, K = _fused(man).defaults, _fused(man).horizon
     iterations = _fused(man).iterations
-    units = {p["name"]: p["unit"] for p in _fused(man).params}
     st = _start(man)
     x0, u0, origin = st.x0, st.u0, st.origin
     y0, m0 = PlantSimulator(man, x0, cache_dir=cache_dir).outputs(u0)  # noise-free, at the start state
     ref0 = st.ref0 if st.ref0 is not None else y0
-    fixed = ["flags", "K", "iterations", "gate_sigma", "mu", "delta", "hold_tol", *FDI_NAMES]
+    fixed = ["flags", "K", "iterations", *(r.name for r in C_FIELDS if r.shape == "scalar")]
     names = plain_names({"measurements": [s.name for s in meas], "inputs": [s.name for s in inputs]}, fixed)
     m_names = names["measurements"]
     r_names = [f"r[{k}].{s.name}" for k in range(1, K + 1) for s in outputs]
@@ -170,39 +164,10 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
         V.append(Variable(f"theta_hat.{p.name}", "output", f"parameter estimate theta_hat[n]: {p.description}{_unit(p)}", p.unit,
                           discrete=True, depends=tuple(m_names)))
 
-    def mat(name: str, kind: str, what: str) -> None:
-        for j, b in enumerate(states):  # column-major, as the C settings struct
-            for i, a in enumerate(states):
-                V.append(Variable(f"{name}[{i + 1},{j + 1}]", kind, f"{what} entry ({a.name}, {b.name}) [{_pair_unit(a.unit, b.unit)}]",
-                                  _pair_unit(a.unit, b.unit), float(d[name][j * len(states) + i])))
-
-    def per(name: str, kind: str, sigs: Sequence[SignalInfo], what: str, unit: str | None = None) -> None:
-        for s, v in zip(sigs, d[name]):
-            u = unit if unit is not None else s.unit
-            V.append(Variable(f"{name}.{s.name}", kind, f"{what} ({s.name}) [{u}]", u, float(v)))
-
-    mat("Q", "tunable", "EKF process noise covariance (symmetric, positive definite)")
-    for s, v in zip(meas, d["R"]):
-        V.append(Variable(f"R.{s.name}", "tunable", f"EKF measurement noise variance of {s.name} (> 0) [({s.unit})^2]", f"({s.unit})^2", float(v)))
-    mat("P0", "fixed", "initial EKF covariance (symmetric, positive definite)")
-    per("x0", "fixed", states, f"initial estimate where y[0] gives none (default: {origin})")
-    per("theta0", "fixed", theta, "initial parameter estimate")
-    per("u_init", "fixed", inputs, "u[-1], the command before the first sample")
-    per("meas_lo", "tunable", meas, "plausible measurement range, lower end")
-    per("meas_hi", "tunable", meas, "plausible measurement range, upper end")
-    for n, what, u in (("gate_sigma", "EKF innovation gate [standard deviations]; 0 = no gate", None),
-                       ("mu", "estimator step size in (0, 1]", None),
-                       ("delta", "estimator regularisation (>= 0)", units.get("delta")),
-                       ("hold_tol", "hold a parameter while (J0'J0)_jj is below this (>= 0)", units.get("hold_tol"))):
-        V.append(Variable(n, "tunable", what, u, float(d[n][0])))
-    per("theta_lo", "tunable", theta, "parameter estimate lower bound")
-    per("theta_hi", "tunable", theta, "parameter estimate upper bound")
-    per("lam", "tunable", inputs, "move penalty lambda (> 0, eq. 37)", units.get("lam", ""))
-    per("u_lo", "tunable", inputs, "command lower bound (commands are clipped)")
-    per("u_hi", "tunable", inputs, "command upper bound")
-    per("y_scale", "tunable", outputs, "output scale of objective (37): weight 1/y_scale^2 (> 0)")
-    for n, v in zip(FDI_NAMES, d["fdi"]):
-        V.append(Variable(n, "tunable", TUNING_KEYS[n], None, float(v)))
+    entries = [e for e in flat_entries(ModelSignals.from_manifest(man)) if e.row.fmu is not None]
+    for e in entries:  # the settings struct's fields, in flat order (rkctl.settings.table): a contiguous block of Reals
+        origin_note = f" (default: {origin})" if e.row.kind == "initial" else ""
+        V.append(Variable(e.label, e.row.fmu, f"{e.row.doc}{origin_note} [{e.unit}]", e.unit, float(d[e.row.name][e.index])))
     V.append(Variable("flags", "output", "RKCTL_FLAG_* of the step: 1 fallback, 2 ill-conditioned, 4 saturated, "
                       "8 measurement rejected, 16 parameter held, 32 parameter at a bound, 64 sensor fault",
                       type="Integer", depends=every))
@@ -212,18 +177,15 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
     V.append(Variable("K", "constant", "prediction horizon [samples] (fixed in the generated step)", start=K, type="Integer"))
     V.append(Variable("iterations", "constant", "Gauss-Newton iterations per sample (fixed)", start=iterations, type="Integer"))
     groups = {"MEAS": m_names[0], "REF": r_names[0], "U": names["inputs"][0], "X_HAT": f"x_hat.{states[0].name}",
-              "THETA_HAT": f"theta_hat.{theta[0].name}", "Q": "Q[1,1]", "R": f"R.{meas[0].name}", "P0": "P0[1,1]",
-              **{g.upper(): f"{g}.{sig[0].name}" for g, sig in (("x0", states), ("theta0", theta), ("u_init", inputs),
-                 ("meas_lo", meas), ("meas_hi", meas), ("theta_lo", theta), ("theta_hi", theta), ("lam", inputs),
-                 ("u_lo", inputs), ("u_hi", inputs), ("y_scale", outputs))},
-              **{n.upper(): n for n in ("gate_sigma", "mu", "delta", "hold_tol", "flags")},
-              "FDI": FDI_NAMES[0], "SENSOR": f"sensor.{m_names[0]}"}
+              "THETA_HAT": f"theta_hat.{theta[0].name}", "PARAMS": entries[0].label, "FLAGS": "flags", "SENSOR": f"sensor.{m_names[0]}"}
     src = man.sources["controller"]
     sources = {src["c"]: man.directory / src["c"], src["h"]: man.directory / src["h"],
                "rkctl_ctrl.c": EMBEDDED_DIR / "rkctl_ctrl.c", "rkctl_ctrl.h": EMBEDDED_DIR / "rkctl_ctrl.h",
                **{f: C_DIR / f for f in (*_CORE, "fmu_common.h", "fmu_controller.c", "fmu_ctrl_lib.c")},
                **{h: C_DIR / "fmiheaders" / h for h in _HEADERS}}
-    config = {"RKCTL_MODEL_HEADER": f'"{src["h"]}"', "FMU_CTRL_STEP": f"RKCTL_PREFIX({key}_step)"}
+    config = {"RKCTL_MODEL_HEADER": f'"{src["h"]}"', "FMU_CTRL_STEP": f"RKCTL_PREFIX({key}_step)",
+              # parameter k of the FMU is entry FMU_PARAM_ENTRIES[k] of the settings struct (<model>_ctrl_params_entry)
+              "FMU_N_PARAMS": str(len(entries)), "FMU_PARAM_ENTRIES": "{" + ", ".join(str(_flat_index(e, man)) for e in entries) + "}"}
     label = {"narma-l2": "RK-NARMA-L2", "gpc": "RK-GPC"}[controller]
     return FmuSpec(
         identifier=f"{man.model}_{key}",
@@ -234,6 +196,11 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
         compile=[*_CORE, "fmu_controller.c", "fmu_ctrl_lib.c", src["c"]], Ts=man.Ts, stop_time=st.stop_time,
         max_samples=1,
     )
+
+
+def _flat_index(entry: FlatEntry, man: Manifest) -> int:
+    """The entry's index in the settings struct's flat order."""
+    return flat_entries(ModelSignals.from_manifest(man)).index(entry)
 
 
 def _fused(man: Manifest) -> FusedInfo:

@@ -19,7 +19,7 @@ from typing import Any, Mapping
 __all__ = ["MANIFEST_NAME", "FORMAT", "FusedInfo", "Manifest", "ObjectsInfo", "SafetyInfo", "SignalInfo", "ParameterInfo", "content_hash", "dumps", "read_manifest"]
 
 MANIFEST_NAME = "manifest.json"
-FORMAT = 1
+FORMAT = 2
 
 
 def _finite_or_none(v: float) -> float | None:
@@ -102,7 +102,7 @@ class ParameterInfo(SignalInfo):
 
 @dataclass(frozen=True)
 class FusedInfo:
-    """What the manifest says of the fused controller steps (issue 6).
+    """What the manifest says of the fused controller steps.
 
     Attributes
     ----------
@@ -283,9 +283,9 @@ class Manifest:
         return group in self.document.get("sources", {})
 
     @property
-    def tuning(self) -> Mapping[str, Any]:
-        """The plant's declared tuning (settings by name; :class:`rkctl.settings.Tuning` resolves them)."""
-        return self.document.get("tuning", {}) or {}
+    def settings(self) -> Mapping[str, Any]:
+        """The plant's declared settings, by name (:class:`rkctl.settings.Settings` resolves them)."""
+        return self.document.get("settings", {}) or {}
 
     @property
     def scenarios(self) -> Mapping[str, Mapping[str, Any]]:

@@ -30,57 +30,16 @@ typedef struct {
 
 size_t fmu_model_size(void) { return sizeof(ctrl_state); }
 
-static const char *explain(int err) {
-  switch (err) {
-    case RKCTL_ERR_Q: return "Q must be finite, symmetric and positive definite";
-    case RKCTL_ERR_R: return "every R must be finite and > 0";
-    case RKCTL_ERR_P0: return "P0 must be finite, symmetric and positive definite";
-    case RKCTL_ERR_X0: return "x0 must be finite";
-    case RKCTL_ERR_THETA_BOUNDS: return "theta_lo must be <= theta_hi (and not NaN)";
-    case RKCTL_ERR_THETA0: return "theta0 must be finite and within [theta_lo, theta_hi]";
-    case RKCTL_ERR_U_BOUNDS: return "u_lo and u_hi must be finite with u_lo <= u_hi";
-    case RKCTL_ERR_U_INIT: return "u_init must be finite and within [u_lo, u_hi]";
-    case RKCTL_ERR_MEAS_RANGE: return "meas_lo must be <= meas_hi (and not NaN)";
-    case RKCTL_ERR_GATE: return "gate_sigma must be 0 (no gate) or finite and > 0";
-    case RKCTL_ERR_MU: return "mu must be in (0, 1]";
-    case RKCTL_ERR_DELTA: return "delta must be finite and >= 0";
-    case RKCTL_ERR_HOLD_TOL: return "hold_tol must be finite and >= 0";
-    case RKCTL_ERR_LAM: return "every lam must be finite and > 0";
-    case RKCTL_ERR_Y_SCALE: return "every y_scale must be finite and > 0";
-    case RKCTL_ERR_DU_MAX: return "every du_max must be > 0 (inf: no limit)";
-    case RKCTL_ERR_FDI: return "fdi_k must be finite and >= 0, fdi_h > 0 (inf: no CUSUM), fdi_flat a whole number >= 0, "
-                               "fdi_dropout, fdi_bias_samples and fdi_recover whole numbers >= 1";
-    default: return "internal error";
-  }
-}
-
-static void take(casadi_real *dst, const fmu_instance *c, int vr0, int n) {
-  int i;
-  for (i = 0; i < n; ++i) dst[i] = c->r[vr0 + i];
-}
-
-/* The settings struct from the parameter variables (matrices column-major). */
+/* The settings struct from the parameter variables: parameter k is entry FMU_PARAM_ENTRIES[k] of the struct
+ * in its flat order (generated from the settings rows, rkctl.settings.table). */
 static void load_params(const fmu_instance *c, params_t *p) {
-  RKCTL_PREFIX(ctrl_default_params)(p); /* settings the FMU does not expose (du_max): the plant file's */
-  take(p->Q, c, FMU_VR_Q, RKCTL_NX * RKCTL_NX);
-  take(p->R, c, FMU_VR_R, RKCTL_NM);
-  take(p->P0, c, FMU_VR_P0, RKCTL_NX * RKCTL_NX);
-  take(p->x0, c, FMU_VR_X0, RKCTL_NX);
-  take(p->theta0, c, FMU_VR_THETA0, RKCTL_NTHETA);
-  take(p->u_init, c, FMU_VR_U_INIT, RKCTL_NU);
-  take(p->meas_lo, c, FMU_VR_MEAS_LO, RKCTL_NM);
-  take(p->meas_hi, c, FMU_VR_MEAS_HI, RKCTL_NM);
-  take(&p->gate_sigma, c, FMU_VR_GATE_SIGMA, 1);
-  take(&p->mu, c, FMU_VR_MU, 1);
-  take(&p->delta, c, FMU_VR_DELTA, 1);
-  take(&p->hold_tol, c, FMU_VR_HOLD_TOL, 1);
-  take(p->theta_lo, c, FMU_VR_THETA_LO, RKCTL_NTHETA);
-  take(p->theta_hi, c, FMU_VR_THETA_HI, RKCTL_NTHETA);
-  take(p->lam, c, FMU_VR_LAM, RKCTL_NU);
-  take(p->u_lo, c, FMU_VR_U_LO, RKCTL_NU);
-  take(p->u_hi, c, FMU_VR_U_HI, RKCTL_NU);
-  take(p->y_scale, c, FMU_VR_Y_SCALE, RKCTL_NY);
-  take(p->fdi, c, FMU_VR_FDI, 6);
+  static const int entry[FMU_N_PARAMS] = FMU_PARAM_ENTRIES;
+  int k;
+  RKCTL_PREFIX(ctrl_default_params)(p); /* fields the FMU does not expose: the plant file's */
+  for (k = 0; k < FMU_N_PARAMS; ++k) {
+    casadi_real *e = RKCTL_PREFIX(ctrl_params_entry)(p, entry[k]);
+    if (e) *e = c->r[FMU_VR_PARAMS + k];
+  }
 }
 
 /* ctrl_init on `into` with the current parameters; logs what is wrong. */
@@ -90,7 +49,10 @@ static fmi2Status init_from_parameters(const fmu_instance *c, const char *fn, ct
   load_params(c, &p);
   err = RKCTL_PREFIX(ctrl_init)(into, &p);
   if (err == 0) return fmi2OK;
-  fmu_log(c, fmi2Error, "%s: invalid controller settings: %s (%s)", fn, RKCTL_PREFIX(ctrl_error_name)(err), explain(err));
+  {
+    const char *why = RKCTL_PREFIX(ctrl_param_error_text)(err);
+    fmu_log(c, fmi2Error, "%s: invalid controller settings: %s (%s)", fn, RKCTL_PREFIX(ctrl_error_name)(err), why ? why : "internal error");
+  }
   return fmi2Error;
 }
 

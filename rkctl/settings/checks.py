@@ -1,6 +1,7 @@
 """The checks of each setting of a loop: shape, range and units in one-line messages.
 
-:class:`rkctl.settings.Tuning` runs them when a field is set, and the object
+:class:`rkctl.settings.Settings` runs them when a field is set (each row of
+:mod:`rkctl.settings.table` names its check), and the object
 classes (:class:`~rkctl.estimation.RKEKF`, :class:`~rkctl.estimation.RKEstimator`,
 the controllers) run the same ones on their own keyword arguments, so every path
 accepts and rejects the same values.
@@ -209,19 +210,18 @@ def check_nonnegative(value: object, name: str, unit: str, what: str) -> float:
     return float(value)
 
 
-def check_theta_bounds(bounds: tuple[object, object] | None, info: Sequence[ParameterInfo]) -> tuple[list[float], list[float]]:
-    """(lo, hi) of the parameter estimates: the declared ranges when None [parameter units]."""
+def check_theta_bounds(lo_value: object, hi_value: object, info: Sequence[ParameterInfo], name: str) -> tuple[list[float], list[float]]:
+    """(theta_lo, theta_hi) of the parameter estimates, each one value per parameter, lo <= hi [parameter units].
+
+    ``name`` is the setting being set (``theta_lo`` or ``theta_hi``), for a message on its shape; a pair out
+    of order names both.
+    """
     nth = len(info)
-    if bounds is None:
-        lo, hi = [p.lo for p in info], [p.hi for p in info]
-    else:
-        if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
-            raise ValueError("bounds: expected (lo, hi)")
-        lo = as_vector(bounds[0], nth, "bounds[0] (theta lower bound)", info, allow_nonfinite=True)
-        hi = as_vector(bounds[1], nth, "bounds[1] (theta upper bound)", info, allow_nonfinite=True)
+    lo = as_vector(lo_value, nth, "theta_lo", info, allow_nonfinite=True)
+    hi = as_vector(hi_value, nth, "theta_hi", info, allow_nonfinite=True)
     for j, p in enumerate(info):
         if math.isnan(lo[j]) or math.isnan(hi[j]) or lo[j] > hi[j]:
-            raise ValueError(f"bounds: for {p.name} lo={lo[j]} must be <= hi={hi[j]} [{p.unit}]")
+            raise ValueError(f"theta_lo, theta_hi: for {p.name} theta_lo = {lo[j]} must be <= theta_hi = {hi[j]} [{p.unit}]")
     return list(lo), list(hi)
 
 

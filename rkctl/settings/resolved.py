@@ -1,0 +1,199 @@
+"""The settings of one closed loop: a :class:`Settings` object, checked row by row.
+
+One place for every setting a loop has (acados' options object): each is a
+row of :mod:`rkctl.settings.table` with its default, its check and its unit.
+A :class:`Settings` is resolved once, from the runtime defaults, the plant's
+declared settings (manifest), the case's overrides (e.g. R in the noise case)
+and the caller's overrides, in that order; each field is checked where it is
+set, against the model's signals. Everything downstream reads its public
+fields: the object classes (:class:`~rkctl.estimation.RKEKF`,
+:class:`~rkctl.estimation.RKEstimator`, the controllers, ...), the fused C
+step (:func:`rkctl.settings.targets.pack_p` packs its settings vector from
+them), the C library's parameter struct and the controller FMU.
+"""
+
+from __future__ import annotations
+
+import math
+from types import MappingProxyType
+from typing import Any, Mapping, Sequence
+
+from rkctl.model.manifest import Manifest
+from rkctl.settings.checks import plausible_range
+from rkctl.settings.signals import ModelSignals
+from rkctl.settings.table import REQUIRED, SETTINGS, CheckContext
+
+__all__ = ["Settings", "FDI_OFF"]
+
+#: Overrides that turn the sensor FDI off (no CUSUM, no stuck or dropout isolation):
+#: the "FDI off" rows of docs/faults.md.
+FDI_OFF: Mapping[str, Any] = MappingProxyType({"fdi_h": math.inf, "fdi_flat": 0, "fdi_dropout": 10**9})
+
+
+class Settings:
+    """Every setting of one closed loop, each checked when it is set (rows of :data:`rkctl.settings.SETTINGS`).
+
+    Build it with :meth:`resolve` (defaults, then the plant's declared
+    settings, then overrides). Assigning a field re-checks it, so a
+    :class:`Settings` is never invalid; unknown names raise ``ValueError``. A
+    setting without a default that nobody set (``lam``, ``Q``, ``R``, ``P0``,
+    ``theta0`` for a plant that declares none) raises ``ValueError`` when read.
+
+    Parameters
+    ----------
+    signals : ModelSignals
+        The model the settings are for.
+    **values
+        Initial values, by setting name.
+
+    Attributes
+    ----------
+    signals : ModelSignals
+        The model.
+    """
+
+    def __init__(self, signals: ModelSignals, **values: Any):
+        object.__setattr__(self, "signals", signals)
+        object.__setattr__(self, "_values", {})
+        unknown = [k for k in values if k not in SETTINGS]
+        if unknown:
+            raise ValueError(f"settings: unknown setting {unknown[0]!r} (known: {', '.join(SETTINGS)})")
+        for name, row in SETTINGS.items():  # in table order: a check sees the rows before it, checked, the later ones as given
+            value = values[name] if name in values else row.default_for(signals)
+            if value is REQUIRED:
+                continue
+            seen = {**{k: v for k, v in values.items() if k not in self._values}, **self._values}
+            self._values[name] = row.check(value, CheckContext(signals, seen)) if row.check else value
+
+    # -- construction -----------------------------------------------------------
+    @classmethod
+    def resolve(cls, manifest: Manifest, *layers: Mapping[str, Any], names: Sequence[str] = ()) -> "Settings":
+        """Defaults, the manifest's declared settings, then each of ``layers`` in order.
+
+        Parameters
+        ----------
+        manifest : Manifest
+            The generated model.
+        *layers : mapping
+            Overrides by setting name; a ``None`` value means "not set"
+            (except where None is a value, ``gate_sigma``: no gate).
+        names : sequence of str, optional
+            What each layer is called in error messages (default "settings").
+
+        Raises
+        ------
+        ValueError
+            Unknown setting or a value its check refuses.
+        """
+        return cls.from_layers(ModelSignals.from_manifest(manifest), manifest.settings, *layers, names=names)
+
+    @classmethod
+    def from_layers(cls, signals: ModelSignals, declared: Mapping[str, Any], *layers: Mapping[str, Any], names: Sequence[str] = ()) -> "Settings":
+        """As :meth:`resolve`, from a model's signals and its declared settings."""
+        merged: dict[str, Any] = {}
+        for i, src in enumerate((declared, *layers)):
+            what = "plant settings" if i == 0 else (names[i - 1] if i - 1 < len(names) else "settings")
+            if not isinstance(src, Mapping):
+                raise ValueError(f"{what}: expected a mapping of setting names to values, got {type(src).__name__}")
+            for key, value in src.items():
+                if key not in SETTINGS:
+                    raise ValueError(f"{what}: unknown setting {key!r} (known: {', '.join(SETTINGS)})")
+                if value is not None or SETTINGS[key].none_is_value:
+                    merged[key] = value
+        return cls(signals, **merged)
+
+    # -- checked fields -----------------------------------------------------------
+    def __setattr__(self, key: str, value: Any) -> None:
+        self._values.update(self._checked(key, value, self._values))
+
+    def _checked(self, key: str, value: Any, current: Mapping[str, Any]) -> dict[str, Any]:
+        """``{key: value}`` checked against ``current``, with the rows that depend on it re-checked (theta0 on new bounds)."""
+        row = SETTINGS.get(key)
+        if row is None:
+            raise ValueError(f"settings: unknown setting {key!r} (known: {', '.join(SETTINGS)})")
+        values = dict(current)
+        values[key] = row.check(value, CheckContext(self.signals, values)) if row.check else value
+        if key in ("theta_lo", "theta_hi"):
+            other = "theta_hi" if key == "theta_lo" else "theta_lo"
+            if other in values:  # the pair stays ordered
+                SETTINGS[other].check(values[other], CheckContext(self.signals, values))
+            if "theta0" in values:
+                SETTINGS["theta0"].check(values["theta0"], CheckContext(self.signals, values))
+        return {key: values[key]}
+
+    def __getattr__(self, key: str) -> Any:
+        values = self.__dict__.get("_values")
+        if values is None or key not in SETTINGS:
+            raise AttributeError(key)
+        if key not in values:
+            raise ValueError(f"settings: model '{self.signals.model}' declares no {key} and none was given; pass {key}=...")
+        v = values[key]
+        return list(v) if isinstance(v, list) else v
+
+    # -- read-only mapping view (``settings["lam"]``, ``{**settings}``) ---------------------
+    def __getitem__(self, key: str) -> Any:
+        if key not in self._values:
+            raise KeyError(key)
+        v = self._values[key]
+        return list(v) if isinstance(v, list) else v
+
+    def keys(self) -> list[str]:
+        """The names of the settings that have a value."""
+        return list(self._values)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._values
+
+    def get(self, key: str, default: Any = None) -> Any:
+        """A setting's value, or ``default`` when it has none."""
+        return self[key] if key in self._values else default
+
+    def missing(self) -> list[str]:
+        """Settings without a value (no default, none declared or given)."""
+        return [k for k in SETTINGS if k not in self._values]
+
+    # -- views ------------------------------------------------------------------
+    def as_dict(self) -> dict[str, Any]:
+        """Every setting with a value, by name (lists copied), e.g. for ``summary.json``."""
+        return {k: (list(v) if isinstance(v, list) else v) for k, v in self._values.items()}
+
+    def replace(self, **changes: Any) -> "Settings":
+        """A copy with ``changes`` applied (each checked; None leaves a setting as it is, except where None is a value)."""
+        values = dict(self._values)
+        for key, value in changes.items():
+            if value is None and key in SETTINGS and not SETTINGS[key].none_is_value:
+                continue
+            values.update(self._checked(key, value, values))
+        out = Settings.__new__(Settings)
+        object.__setattr__(out, "signals", self.signals)
+        object.__setattr__(out, "_values", values)
+        return out
+
+    def __repr__(self) -> str:
+        return f"Settings({self.signals.model!r}, " + ", ".join(f"{k}={v!r}" for k, v in self._values.items()) + ")"
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Settings) and other.signals == self.signals and other.as_dict() == self.as_dict()
+
+    __hash__ = None  # type: ignore[assignment]
+
+    # -- derived values -------------------------------------------------------------
+    @property
+    def gate2(self) -> float:
+        """Squared innovation gate [standard deviations²]; inf when the gate is off."""
+        g = self._values["gate_sigma"]
+        return math.inf if g is None else g * g
+
+    @property
+    def output_weights(self) -> list[float]:
+        """Weights w_q = 1/s_q² of objective (37) [1/output unit²] (exactly 1 when s = 1)."""
+        return [1.0 / (s * s) for s in self._values["y_scale"]]
+
+    @property
+    def meas_range(self) -> tuple[list[float], list[float]]:
+        """Plausible measurement range (lo, hi) [measurement units]: the declared bounds widened by ``range_margin``."""
+        return plausible_range(self.signals.measurements, self._values["range_margin"])
+
+    def values_of(self, names: Sequence[str]) -> dict[str, Any]:
+        """The values of ``names`` (each checked; a missing required one raises ``ValueError``)."""
+        return {n: getattr(self, n) for n in names}
