@@ -26,16 +26,18 @@ from __future__ import annotations
 import re
 import tempfile
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import casadi as ca
 
 from rkctl.atomic import write_text
 from rkctl.model.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
 
-from .fused_trace import fused_kernels, fused_settings
-from .fused_header import header_block, manifest_section
+from .fused_trace import fused_kernels
+from .fused_header import declared_settings, default_parameters, header_block, manifest_section, plant_signals
 from .object_trace import manifest_section as objects_section, object_kernels
+from .params_c import params_header, params_source
+from .steps_sx import fused_settings
 from .kernel_specs import Kernel, controller_kernels, model_symbols, plant_kernels
 from rkctl.plant import Parameter, Plant, Signal
 from .validate import check_identifier, validate
@@ -106,10 +108,11 @@ def _postprocess_c(c: str, banner: str, basename: str) -> str:
     return banner + f'\n#include "{basename}.h"\n\n' + c
 
 
-def _postprocess_h(h: str, banner: str, basename: str, macros: dict[str, str], docs: str) -> str:
+def _postprocess_h(h: str, banner: str, basename: str, macros: dict[str, str], docs: str, tail: str = "") -> str:
     guard = f"{basename.upper()}_H"
     mac = "".join(f"#define {k} {v}\n" for k, v in macros.items())
-    return f"{banner}\n#ifndef {guard}\n#define {guard}\n\n{mac}\n{docs}\n{h}\n#endif /* {guard} */\n"
+    end = f"\n{tail}" if tail else ""
+    return f"{banner}\n#ifndef {guard}\n#define {guard}\n\n{mac}\n{docs}\n{h}{end}\n#endif /* {guard} */\n"
 
 
 def _signal(s: Signal) -> dict:
@@ -134,11 +137,108 @@ def resolve_kmax(plant: Plant, kmax: int | None) -> int:
     if kmax is None:
         kmax = plant.kmax
     if kmax is None:
-        horizon = plant.tuning.get("horizon", 1)
+        horizon = plant.settings.get("horizon", 1)
         kmax = max(DEFAULT_KMAX, horizon) if isinstance(horizon, int) and not isinstance(horizon, bool) else DEFAULT_KMAX
     if isinstance(kmax, bool) or not isinstance(kmax, int) or kmax < 1:
         raise ValueError(f"kmax: largest prediction horizon must be an integer >= 1 [samples] (plant file kmax or --kmax), got {kmax!r}")
     return kmax
+
+
+def _groups(name: str, eps: float, theta: Sequence[str], n_sub: int, kernels: Sequence[Kernel], sim: Sequence[Kernel],
+            fused: Sequence[Kernel], objects: Sequence[Kernel], ctrl_settings: Any) -> dict:
+    """The source groups: group -> (file base name, kernels, what the files hold)."""
+    groups = {
+        "kernels": (name, kernels, f"Runge-Kutta controller-model kernels of plant '{name}' (eps = {eps:g}, theta = {', '.join(theta)})."),
+        "plant": (f"{name}_plant", sim, f"True-plant simulator of '{name}' (exact ODE, {n_sub} RK4 sub-steps). For simulation and testing only."),
+    }
+    if fused:
+        groups["controller"] = (
+            f"{name}_ctrl", fused,
+            f"Fused controller steps of plant '{name}': EKF + estimator + controller + correction + safety in one call "
+            f"(K = {ctrl_settings.horizon}, {ctrl_settings.iterations} Gauss-Newton iteration(s)). Use with embedded/rkctl_ctrl.h.",
+        )
+    groups["objects"] = (
+        f"{name}_objects", objects,
+        f"Object-mode steps of plant '{name}': one function per runtime object (EKF predict/update, sensor monitor, "
+        f"estimator, controllers with K = {ctrl_settings.horizon}, {ctrl_settings.iterations} iteration(s)), settings as inputs.",
+    )
+    return groups
+
+
+def _group_sources(groups: dict, plant: Plant, theta: Sequence[str], eps: float, kmax: int, ctrl_settings: Any, signals: Any,
+                   src: str) -> dict[str, str]:
+    """The C file and header of every source group (kernels, plant, controller, objects), by file name."""
+    name = plant.name
+    files: dict[str, str] = {}
+    prefix = name.upper()
+    for group, (base, ks, what) in groups.items():
+        c, h = _casadi_sources(base, ks)
+        banner = _banner(name, what, src)
+        macros = {f"{prefix}_NX": str(plant.nx), f"{prefix}_NU": str(plant.nu)}
+        if group == "controller":
+            # type-generic sqrt/fabs (C99 <tgmath.h>): sqrtf when casadi_real is float, so a
+            # single-precision build never falls back to (software) double on an FPU-less-double MCU
+            c = c.replace("#include <math.h>\n", "#include <math.h>\n#include <tgmath.h>\n", 1)
+            files[f"{base}.c"] = _postprocess_c(c, banner, base) + params_source(name, signals)
+            files[f"{base}.h"] = _postprocess_h(h, banner, base, {}, header_block(plant, theta, ctrl_settings, ks) + "\n" + _doc_block(ks),
+                                                params_header(name, signals, default_parameters(plant, theta, kmax)))
+            continue
+        if group == "objects":
+            files[f"{base}.c"] = _postprocess_c(c, banner, base)
+            files[f"{base}.h"] = _postprocess_h(h, banner, base, {}, _doc_block(ks))
+            continue
+        if group == "kernels":
+            macros.update({
+                f"{prefix}_NY": str(plant.ny), f"{prefix}_NM": str(plant.nm),
+                f"{prefix}_NTHETA": str(len(theta)), f"{prefix}_KMAX": str(kmax),
+                f"{prefix}_TS": repr(float(plant.Ts)), f"{prefix}_EPS": repr(eps),
+            })
+        else:
+            macros[f"{prefix}_NP"] = str(len(plant.parameters))
+        files[f"{base}.c"] = _postprocess_c(c, banner, base)
+        files[f"{base}.h"] = _postprocess_h(h, banner, base, macros, _doc_block(ks))
+
+    return files
+
+
+def _manifest(plant: Plant, theta: Sequence[str], eps: float, kmax: int, n_sub: int, src: str, groups: dict, model_file: str,
+              kernels: Sequence[Kernel], sim: Sequence[Kernel]) -> dict:
+    """The manifest, without the controller and objects sections and the content hash."""
+    name = plant.name
+    return {
+        "format": FORMAT,
+        "model": name,
+        "description": plant.description,
+        "generator": GENERATOR,
+        "plant_source": src,
+        "casadi_version": ca.__version__,
+        "Ts": float(plant.Ts),
+        "eps": eps,
+        "kmax": kmax,
+        "n_sub_plant": n_sub,
+        "theta": theta,
+        "states": [_signal(s) for s in plant.states],
+        "inputs": [_signal(s) for s in plant.inputs],
+        "outputs": [_signal(s) for s in plant.outputs],
+        "measurements": [_signal(s) for s in plant.measurements],
+        "parameters": [_param(q) for q in plant.parameters],
+        "x_nominal": [float(v) for v in plant.x_nominal],
+        "u_nominal": [float(v) for v in plant.u_nominal],
+        "settings": declared_settings(plant, theta),
+        # cases as a list: JSON objects are written with sorted keys, and the
+        # declared order of cases is the order of the tables and figures
+        "scenarios": {
+            k: {**dict(v), "cases": [{"name": c, **dict(cv)} for c, cv in dict(v.get("cases", {"nominal": {}})).items()]}
+            for k, v in plant.scenarios.items()
+        },
+        "default_scenario": next(iter(plant.scenarios), None),
+        "faults": {k: dict(v) for k, v in plant.faults.items()},
+        "safety": check_safety(plant),
+        "sources": {g: {"c": f"{b}.c", "h": f"{b}.h"} for g, (b, _, _) in groups.items()},
+        "symbolic_model": model_file,
+        "kernels": {k.key: k.as_dict() for k in kernels},
+        "plant_kernels": {k.key: k.as_dict() for k in sim},
+    }
 
 
 def generate(
@@ -193,54 +293,14 @@ def generate(
     kernels = controller_kernels(ms, kmax)
     sim = plant_kernels(plant, n_sub)
     ctrl_settings = fused_settings(plant, kmax)
-    fused = fused_kernels(ms, kernels, ctrl_settings)
-    objects = object_kernels(ms, kernels, ctrl_settings)
+    signals = plant_signals(plant, theta, kmax)
+    fused = fused_kernels(ms, kernels, ctrl_settings, signals)
+    objects = object_kernels(ms, kernels, ctrl_settings, signals)
 
     out = Path(out_root) / name
     out.mkdir(parents=True, exist_ok=True)
-    files: dict[str, str] = {}
-    groups = {
-        "kernels": (name, kernels, f"Runge-Kutta controller-model kernels of plant '{name}' (eps = {eps:g}, theta = {', '.join(theta)})."),
-        "plant": (f"{name}_plant", sim, f"True-plant simulator of '{name}' (exact ODE, {n_sub} RK4 sub-steps). For simulation and testing only."),
-    }
-    if fused:
-        groups["controller"] = (
-            f"{name}_ctrl", fused,
-            f"Fused controller steps of plant '{name}': EKF + estimator + controller + correction + safety in one call "
-            f"(K = {ctrl_settings.horizon}, {ctrl_settings.iterations} Gauss-Newton iteration(s)). Use with embedded/rkctl_ctrl.h.",
-        )
-    groups["objects"] = (
-        f"{name}_objects", objects,
-        f"Object-mode steps of plant '{name}': one function per runtime object (EKF predict/update, sensor monitor, "
-        f"estimator, controllers with K = {ctrl_settings.horizon}, {ctrl_settings.iterations} iteration(s)), settings as inputs.",
-    )
-    prefix = name.upper()
-    for group, (base, ks, what) in groups.items():
-        c, h = _casadi_sources(base, ks)
-        banner = _banner(name, what, src)
-        macros = {f"{prefix}_NX": str(plant.nx), f"{prefix}_NU": str(plant.nu)}
-        if group == "controller":
-            # type-generic sqrt/fabs (C99 <tgmath.h>): sqrtf when casadi_real is float, so a
-            # single-precision build never falls back to (software) double on an FPU-less-double MCU
-            c = c.replace("#include <math.h>\n", "#include <math.h>\n#include <tgmath.h>\n", 1)
-            files[f"{base}.c"] = _postprocess_c(c, banner, base)
-            files[f"{base}.h"] = _postprocess_h(h, banner, base, {}, header_block(plant, theta, ctrl_settings, ks) + "\n" + _doc_block(ks))
-            continue
-        if group == "objects":
-            files[f"{base}.c"] = _postprocess_c(c, banner, base)
-            files[f"{base}.h"] = _postprocess_h(h, banner, base, {}, _doc_block(ks))
-            continue
-        if group == "kernels":
-            macros.update({
-                f"{prefix}_NY": str(plant.ny), f"{prefix}_NM": str(plant.nm),
-                f"{prefix}_NTHETA": str(len(theta)), f"{prefix}_KMAX": str(kmax),
-                f"{prefix}_TS": repr(float(plant.Ts)), f"{prefix}_EPS": repr(eps),
-            })
-        else:
-            macros[f"{prefix}_NP"] = str(len(plant.parameters))
-        files[f"{base}.c"] = _postprocess_c(c, banner, base)
-        files[f"{base}.h"] = _postprocess_h(h, banner, base, macros, _doc_block(ks))
-
+    groups = _groups(name, eps, theta, n_sub, kernels, sim, fused, objects, ctrl_settings)
+    files = _group_sources(groups, plant, theta, eps, kmax, ctrl_settings, signals, src)
     # the controller model as a serialised CasADi Function, for the baselines (PI, NMPC) that
     # need it symbolically: a generated folder is then self-contained, no plant file needed
     model_file = f"{name}_model.casadi"
@@ -248,40 +308,7 @@ def generate(
     files[model_file] = ca.Function(f"{name}_rk_model", [x, u, th], [ms.step(x, u, th), plant.g(x, u)],
                                     ["x", "u", "theta"], ["x_next", "y"]).serialize() + "\n"
 
-    manifest = {
-        "format": FORMAT,
-        "model": name,
-        "description": plant.description,
-        "generator": GENERATOR,
-        "plant_source": src,
-        "casadi_version": ca.__version__,
-        "Ts": float(plant.Ts),
-        "eps": eps,
-        "kmax": kmax,
-        "n_sub_plant": n_sub,
-        "theta": theta,
-        "states": [_signal(s) for s in plant.states],
-        "inputs": [_signal(s) for s in plant.inputs],
-        "outputs": [_signal(s) for s in plant.outputs],
-        "measurements": [_signal(s) for s in plant.measurements],
-        "parameters": [_param(q) for q in plant.parameters],
-        "x_nominal": [float(v) for v in plant.x_nominal],
-        "u_nominal": [float(v) for v in plant.u_nominal],
-        "tuning": dict(plant.tuning),
-        # cases as a list: JSON objects are written with sorted keys, and the
-        # declared order of cases is the order of the tables and figures
-        "scenarios": {
-            k: {**dict(v), "cases": [{"name": c, **dict(cv)} for c, cv in dict(v.get("cases", {"nominal": {}})).items()]}
-            for k, v in plant.scenarios.items()
-        },
-        "default_scenario": next(iter(plant.scenarios), None),
-        "faults": {k: dict(v) for k, v in plant.faults.items()},
-        "safety": check_safety(plant),
-        "sources": {g: {"c": f"{b}.c", "h": f"{b}.h"} for g, (b, _, _) in groups.items()},
-        "symbolic_model": model_file,
-        "kernels": {k.key: k.as_dict() for k in kernels},
-        "plant_kernels": {k.key: k.as_dict() for k in sim},
-    }
+    manifest = _manifest(plant, theta, eps, kmax, n_sub, src, groups, model_file, kernels, sim)
     if fused:
         manifest["controller"] = manifest_section(plant, theta, ctrl_settings, fused)
     manifest["objects"] = objects_section(ctrl_settings, objects)

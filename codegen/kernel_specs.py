@@ -28,7 +28,7 @@ kernel                    use
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import casadi as ca
 
@@ -244,7 +244,16 @@ def controller_kernels(ms: ModelSymbols, kmax: int) -> list[Kernel]:
         [p_xn, p_A, p_P, Port("m_next", nm, 1, um, "predicted measurement h(x_next, u)"), Port("H_next", nm, nx, _ratio(um, ux), "dh/dx at x_next")],
         [xe, Se[:, :nx], Se[:, nx:], mn, Hn],
     )
-    # K-step prediction with u held (eq. 18); dx[n+k]/du[n] carried from step to step (eq. 35-36).
+    _prediction_kernels(ms, kmax, (p_x, p_u, p_th), gjac, add)
+    return kernels
+
+
+def _prediction_kernels(ms: ModelSymbols, kmax: int, ports: tuple[Port, Port, Port], gjac: ca.Function, add: Any) -> None:
+    """``predict_1`` .. ``predict_kmax``: the K-step prediction with u held (eq. 18); dx[n+k]/du[n] carried from step to step (eq. 35-36)."""
+    plant = ms.plant
+    x, u, th = ms.x, ms.u, ms.theta
+    nx, nu, ny = plant.nx, plant.nu, plant.ny
+    uy, uu = _unit(plant.outputs), _unit(plant.inputs)
     xk, Sk, Ys, dYs = x, ca.DM.zeros(nx, nu), [], []
     for K in range(1, kmax + 1):
         xk, Sk = ms.step_sensitivity(xk, u, th, Sk, ("u",))
@@ -256,7 +265,7 @@ def controller_kernels(ms: ModelSymbols, kmax: int) -> list[Kernel]:
             f"predict_{K}",
             f"{K}-step prediction with u held (eq. 18) and its exact input Jacobian (eq. 34-36). "
             "Y is k-major: y[n+1] (all outputs), then y[n+2], ...",
-            [p_x, p_u, p_th],
+            list(ports),
             [x, u, th],
             [
                 Port("Y", K * ny, 1, uy, f"predicted outputs y[n+1..n+{K}]"),
@@ -264,7 +273,6 @@ def controller_kernels(ms: ModelSymbols, kmax: int) -> list[Kernel]:
             ],
             [Y, dY],
         )
-    return kernels
 
 
 def plant_kernels(plant: Plant, n_sub: int) -> list[Kernel]:

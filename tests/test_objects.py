@@ -3,7 +3,7 @@
 Each object of the object mode (RKEKF predict/update, SensorMonitor,
 RKEstimator, NarmaL2Controller/GPCController) calls its generated C step by
 default and runs the straight-line Python trace of the same algebra with
-``backend="traced"``; every comparison here is exact.
+``compiled=False``; every comparison here is exact.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from rkctl.estimation.estimator import RKEstimator
 from rkctl.estimation.fdi import SensorMonitor
 from rkctl.loop import ClosedLoop, initial_estimate
 from rkctl.runner import RunConfig, run_closed_loop
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 from rkctl.sim.scenario import scenario_from_manifest
 from tests.conftest import GENERATED
 
@@ -33,7 +33,7 @@ CLASSES = {"narma-l2": NarmaL2Controller, "gpc": GPCController}
 
 @pytest.fixture(scope="module")
 def setup(kernels):
-    return scenario_from_manifest(kernels.manifest), Tuning.resolve(kernels.manifest)
+    return scenario_from_manifest(kernels.manifest), Settings.resolve(kernels.manifest)
 
 
 def _same(a, b, what):
@@ -46,10 +46,11 @@ def test_each_compiled_object_equals_its_traced_twin_over_a_faulty_closed_loop(k
     run = run_closed_loop(RunConfig(controller=controller, case="noise", fault="bias_h2"), kernels=kernels, cache_dir=cache_dir)
     sc, st, ms = run.scenario, run.settings, run.data["m"]
     twins = {}
-    for b in ("compiled", "traced"):
+    for b, compiled in (("compiled", True), ("traced", False)):
         x0 = initial_estimate(kernels, ms[0].tolist(), sc.x0)
-        twins[b] = (RKEKF.from_tuning(kernels, st, x0, backend=b), SensorMonitor.from_tuning(kernels, st, backend=b),
-                    RKEstimator.from_tuning(kernels, st, backend=b), CLASSES[controller].from_tuning(kernels, st, sc.u_init, backend=b))
+        twins[b] = (RKEKF(kernels, x0=x0, settings=st, compiled=compiled), SensorMonitor(kernels, settings=st, compiled=compiled),
+                    RKEstimator(kernels, settings=st, compiled=compiled),
+                    CLASSES[controller](kernels, u_init=sc.u_init, settings=st, compiled=compiled))
     assert all(o.compiled for o in twins["compiled"]) and not any(o.compiled for o in twins["traced"])
     states = set()
     for n in range(len(ms)):
@@ -57,15 +58,15 @@ def test_each_compiled_object_equals_its_traced_twin_over_a_faulty_closed_loop(k
         got = {}
         for b, (ekf, mon, est, ctl) in twins.items():
             if n == 0:
-                x_hat = ekf.estimate
+                x_hat = ekf.x.tolist()
             else:
                 p = ekf.predict(ctl.u_prev, est.theta)
-                P_prior = ekf.covariance
+                P_prior = p.P_pred
                 z, mask = mon.step(m, p.m_pred, p.H, P_prior)
                 x_hat = ekf.update(z, mask)
                 est.update(x_hat, p.x_pred, p.dtheta)
                 got[b] = {"predict": [*p.x_pred, *p.dtheta, *p.m_pred, *p.H, *P_prior], "monitor": [*z, *mask, *mon.memory],
-                          "update": [*x_hat, *ekf.covariance], "flags": ekf.last, "estimator": est.theta, "held": est.last}
+                          "update": [*x_hat, *ekf.P.ravel()], "flags": ekf.last, "estimator": est.theta, "held": est.last}
             u = ctl.make_step(x_hat, est.theta, r)
             got.setdefault(b, {})["controller"] = [*u, *ctl.last.ustar, *ctl.last.du, ctl.last.ill_conditioned, ctl.last.fallback]
         for key in got["compiled"]:
@@ -82,11 +83,11 @@ def test_a_traced_loop_reproduces_the_compiled_closed_loop(kernels, cache_dir):
     """Replaying a compiled run's measurements, the all-traced loop gives its commands and estimates to the last bit."""
     run = run_closed_loop(RunConfig(controller="narma-l2", case="param", fault="bias_h2"), kernels=kernels, cache_dir=cache_dir)
     sc, st = run.scenario, run.settings
-    loop = ClosedLoop(kernels, "narma-l2", st, x0=sc.x0, u_init=sc.u_init, backend="traced")
+    loop = ClosedLoop(kernels, "narma-l2", st, x0=sc.x0, u_init=sc.u_init, mode="traced")
     for n, m in enumerate(run.data["m"]):
         u = loop.step(m.tolist(), sc.preview(n, loop.K))
         _same(u, run.data["u"][n], f"u[{n}]")
-        _same(loop.x_hat, run.data["xhat"][n], f"xhat[{n}]")
+        _same(loop.x_hat, run.data["x_hat"][n], f"xhat[{n}]")
         _same(loop.theta, run.data["theta_hat"][n], f"theta[{n}]")
 
 
@@ -101,29 +102,30 @@ def test_objects_swap_one_at_a_time(kernels, setup):
         def update(self, x_hat, x_pred, dtheta):
             return self.theta
 
-    ekf = RKEKF.from_tuning(kernels, st, sc.x0)
-    mon, est = SensorMonitor.from_tuning(kernels, st), MyEstimator(st.theta0)
-    ctl = NarmaL2Controller.from_tuning(kernels, st, sc.u_init)
+    ekf = RKEKF(kernels, x0=sc.x0, settings=st)
+    mon, est = SensorMonitor(kernels, settings=st), MyEstimator(st.theta0)
+    ctl = NarmaL2Controller(kernels, u_init=sc.u_init, settings=st)
     assert ekf.compiled and mon.compiled and ctl.compiled
     for n in range(30):
         p = ekf.predict(ctl.u_prev, est.theta)
-        z, mask = mon.step(list(sc.x0), p.m_pred, p.H, ekf.covariance)
-        est.update(ekf.update(z, mask), p.x_pred, p.dtheta)
-        u = ctl.make_step(ekf.estimate, est.theta, sc.preview(n, ctl.K))
+        z, mask = mon.step(list(sc.x0), p.m_pred, p.H, p.P_pred)
+        x_hat = ekf.update(z, mask)
+        est.update(x_hat, p.x_pred, p.dtheta)
+        u = ctl.make_step(x_hat, est.theta, sc.preview(n, ctl.K))
         assert all(math.isfinite(v) for v in u)
 
 
 def test_the_traced_python_is_the_fallback_where_no_step_applies(kernels, setup):
     sc, st = setup
-    other_k = NarmaL2Controller(kernels, u_init=sc.u_init, lam=st.lam, horizon=3)  # K = 3: the C was generated for K = 1
+    other_k = NarmaL2Controller(kernels, u_init=sc.u_init, settings=st, horizon=3)  # K = 3: the C was generated for K = 1
     assert not other_k.compiled
-    assert not UncorrectedNarmaL2.from_tuning(kernels, st, sc.u_init).compiled  # its own algebra
-    with pytest.raises(ValueError, match="backend"):
-        NarmaL2Controller(kernels, u_init=sc.u_init, lam=st.lam, horizon=3, backend="compiled")
-    with pytest.raises(ValueError, match="backend"):
-        RKEstimator.from_tuning(kernels, st, backend="fast")
-    with pytest.raises(ValueError, match="backend"):
-        ClosedLoop(kernels, "pi", st, x0=sc.x0, u_init=sc.u_init, backend="traced")
+    assert not UncorrectedNarmaL2(kernels, u_init=sc.u_init, settings=st).compiled  # its own algebra
+    with pytest.raises(ValueError, match="^compiled: model 'tts' has no compiled step 'narma_l2'"):
+        NarmaL2Controller(kernels, u_init=sc.u_init, settings=st, horizon=3, compiled=True)
+    with pytest.raises(ValueError, match="^settings: unknown setting 'backend'"):
+        RKEstimator(kernels, settings=st, backend="fast")
+    with pytest.raises(ValueError, match="^mode: 'traced' exists for narma-l2, gpc, not for controller 'pi'"):
+        ClosedLoop(kernels, "pi", st, x0=sc.x0, u_init=sc.u_init, mode="traced")
 
 
 def test_a_model_without_the_objects_group_runs_traced(tmp_path, cache_dir, setup):
@@ -144,10 +146,10 @@ def test_a_model_without_the_objects_group_runs_traced(tmp_path, cache_dir, setu
     k = rkctl.load(d, cache_dir=cache_dir)
     assert k.manifest.objects is None and k.object_step("ekf_update") is None
     sc, st = setup
-    ekf = RKEKF.from_tuning(k, st, sc.x0)
+    ekf = RKEKF(k, x0=sc.x0, settings=st)
     assert not ekf.compiled
-    with pytest.raises(ValueError, match="backend"):
-        RKEKF.from_tuning(k, st, sc.x0, backend="compiled")
+    with pytest.raises(ValueError, match="^compiled: model 'tts' has no compiled step 'ekf_predict'"):
+        RKEKF(k, x0=sc.x0, settings=st, compiled=True)
 
 
 def _sources(d, raw):

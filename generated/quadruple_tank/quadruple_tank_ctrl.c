@@ -5196,3 +5196,295 @@ CASADI_SYMBOL_EXPORT int quadruple_tank_ctrl_gpc_work_bytes(casadi_int *sz_arg, 
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
+
+/* ---- settings of the controller library (rkctl.settings.table; rkctl.codegen.params_c) ---- */
+#include <float.h>
+
+/* Finite, symmetric (to 1e-12 relative, as the Python runtime checks) and positive definite (all LDL' pivots > 0). */
+static int is_covariance(const casadi_real *a) {
+  casadi_real L[QUADRUPLE_TANK_CTRL_NX * QUADRUPLE_TANK_CTRL_NX];
+  casadi_real d[QUADRUPLE_TANK_CTRL_NX];
+  int i, j, k;
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NX * QUADRUPLE_TANK_CTRL_NX; ++i) {
+    if (!isfinite(a[i])) return 0;
+  }
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NX; ++i) {
+    for (j = 0; j < i; ++j) {
+      casadi_real aij = a[j * QUADRUPLE_TANK_CTRL_NX + i], aji = a[i * QUADRUPLE_TANK_CTRL_NX + j];
+      casadi_real diff = aij - aji, ref = aji < 0 ? -aji : aji;
+      if ((diff < 0 ? -diff : diff) > (casadi_real)1e-12 * ref) return 0;
+    }
+  }
+  for (j = 0; j < QUADRUPLE_TANK_CTRL_NX; ++j) {
+    casadi_real s = a[j * QUADRUPLE_TANK_CTRL_NX + j];
+    for (k = 0; k < j; ++k) s -= L[j * QUADRUPLE_TANK_CTRL_NX + k] * L[j * QUADRUPLE_TANK_CTRL_NX + k] * d[k];
+    if (!(s > 0)) return 0;
+    d[j] = s;
+    for (i = j + 1; i < QUADRUPLE_TANK_CTRL_NX; ++i) {
+      casadi_real t = a[j * QUADRUPLE_TANK_CTRL_NX + i];
+      for (k = 0; k < j; ++k) t -= L[i * QUADRUPLE_TANK_CTRL_NX + k] * L[j * QUADRUPLE_TANK_CTRL_NX + k] * d[k];
+      L[i * QUADRUPLE_TANK_CTRL_NX + j] = t / s;
+    }
+  }
+  return 1;
+}
+
+/* A whole number in [lo, 1e9] (false for NaN and inf), as rkctl.settings.checks.check_fdi_samples. */
+static int is_count(casadi_real v, casadi_real lo) {
+  if (!(v >= lo && v <= (casadi_real)1e9)) return 0;
+  return (casadi_real)(long)v == v;
+}
+
+void quadruple_tank_ctrl_default_params(quadruple_tank_ctrl_params *params) {
+  int i;
+  (void)i;
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_Q;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NX * QUADRUPLE_TANK_CTRL_NX; ++i) params->Q[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_R;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NM; ++i) params->R[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_P0;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NX * QUADRUPLE_TANK_CTRL_NX; ++i) params->P0[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_GATE_SIGMA;
+    params->gate_sigma = (casadi_real)d[0]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_LO;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NM; ++i) params->meas_lo[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_HI;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NM; ++i) params->meas_hi[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_THETA_LO;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NTHETA; ++i) params->theta_lo[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_THETA_HI;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NTHETA; ++i) params->theta_hi[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_THETA0;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NTHETA; ++i) params->theta0[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_MU;
+    params->mu = (casadi_real)d[0]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_DELTA;
+    params->delta = (casadi_real)d[0]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_HOLD_TOL;
+    params->hold_tol = (casadi_real)d[0]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_LAM;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) params->lam[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_Y_SCALE;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NY; ++i) params->y_scale[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_DU_MAX;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) params->du_max[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_U_LO;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) params->u_lo[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_U_HI;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) params->u_hi[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_X0;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NX; ++i) params->x0[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_U_INIT;
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) params->u_init[i] = (casadi_real)d[i]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_FDI_K;
+    params->fdi_k = (casadi_real)d[0]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_FDI_H;
+    params->fdi_h = (casadi_real)d[0]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_FDI_FLAT;
+    params->fdi_flat = (casadi_real)d[0]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_FDI_DROPOUT;
+    params->fdi_dropout = (casadi_real)d[0]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_FDI_BIAS_SAMPLES;
+    params->fdi_bias_samples = (casadi_real)d[0]; }
+  { static const double d[] = QUADRUPLE_TANK_CTRL_DEFAULT_FDI_RECOVER;
+    params->fdi_recover = (casadi_real)d[0]; }
+}
+
+int quadruple_tank_ctrl_check_params(const quadruple_tank_ctrl_params *params) {
+  int i;
+  (void)i;
+  if (!is_covariance(params->Q)) return QUADRUPLE_TANK_CTRL_ERR_Q;
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NM; ++i) {
+    if (!(isfinite(params->R[i]) && params->R[i] > 0)) return QUADRUPLE_TANK_CTRL_ERR_R;
+  }
+  if (!is_covariance(params->P0)) return QUADRUPLE_TANK_CTRL_ERR_P0;
+  if (!(params->gate_sigma == 0 || (isfinite(params->gate_sigma) && params->gate_sigma > 0))) return QUADRUPLE_TANK_CTRL_ERR_GATE;
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NM; ++i) {
+    if (!(params->meas_hi[i] >= params->meas_lo[i])) return QUADRUPLE_TANK_CTRL_ERR_MEAS_RANGE;
+  }
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NTHETA; ++i) {
+    if (!(params->theta_hi[i] >= params->theta_lo[i])) return QUADRUPLE_TANK_CTRL_ERR_THETA_BOUNDS;
+  }
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NTHETA; ++i) {
+    if (!(isfinite(params->theta0[i]) && params->theta_lo[i] <= params->theta0[i] && params->theta0[i] <= params->theta_hi[i])) return QUADRUPLE_TANK_CTRL_ERR_THETA0;
+  }
+  if (!(params->mu > 0 && params->mu <= 1)) return QUADRUPLE_TANK_CTRL_ERR_MU;
+  if (!(isfinite(params->delta) && params->delta >= 0)) return QUADRUPLE_TANK_CTRL_ERR_DELTA;
+  if (!(isfinite(params->hold_tol) && params->hold_tol >= 0)) return QUADRUPLE_TANK_CTRL_ERR_HOLD_TOL;
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) {
+    if (!(isfinite(params->lam[i]) && params->lam[i] > 0)) return QUADRUPLE_TANK_CTRL_ERR_LAM;
+  }
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NY; ++i) {
+    if (!(isfinite(params->y_scale[i]) && params->y_scale[i] > 0)) return QUADRUPLE_TANK_CTRL_ERR_Y_SCALE;
+  }
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) {
+    if (!(params->du_max[i] > 0)) return QUADRUPLE_TANK_CTRL_ERR_DU_MAX;
+  }
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) {
+    if (!(isfinite(params->u_lo[i]))) return QUADRUPLE_TANK_CTRL_ERR_U_BOUNDS;
+  }
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) {
+    if (!(isfinite(params->u_hi[i]) && isfinite(params->u_lo[i]) && params->u_lo[i] <= params->u_hi[i])) return QUADRUPLE_TANK_CTRL_ERR_U_BOUNDS;
+  }
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NX; ++i) {
+    if (!(isfinite(params->x0[i]))) return QUADRUPLE_TANK_CTRL_ERR_X0;
+  }
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) {
+    if (!(isfinite(params->u_init[i]) && params->u_lo[i] <= params->u_init[i] && params->u_init[i] <= params->u_hi[i])) return QUADRUPLE_TANK_CTRL_ERR_U_INIT;
+  }
+  if (!(isfinite(params->fdi_k) && params->fdi_k >= 0)) return QUADRUPLE_TANK_CTRL_ERR_FDI_K;
+  if (!(params->fdi_h > 0)) return QUADRUPLE_TANK_CTRL_ERR_FDI_H;
+  if (!(is_count(params->fdi_flat, 0))) return QUADRUPLE_TANK_CTRL_ERR_FDI_FLAT;
+  if (!(is_count(params->fdi_dropout, 1))) return QUADRUPLE_TANK_CTRL_ERR_FDI_DROPOUT;
+  if (!(is_count(params->fdi_bias_samples, 1))) return QUADRUPLE_TANK_CTRL_ERR_FDI_BIAS_SAMPLES;
+  if (!(is_count(params->fdi_recover, 1))) return QUADRUPLE_TANK_CTRL_ERR_FDI_RECOVER;
+  return 0;
+}
+
+void quadruple_tank_ctrl_pack_params(const quadruple_tank_ctrl_params *params, casadi_real *p) {
+  int i, j;
+  (void)i;
+  (void)j;
+  for (j = 0; j < QUADRUPLE_TANK_CTRL_NX; ++j) {
+    for (i = 0; i < QUADRUPLE_TANK_CTRL_NX; ++i) {
+      p[QUADRUPLE_TANK_CTRL_P_Q + j * QUADRUPLE_TANK_CTRL_NX + i] = (casadi_real)0.5 * (params->Q[j * QUADRUPLE_TANK_CTRL_NX + i] + params->Q[i * QUADRUPLE_TANK_CTRL_NX + j]);
+    }
+  }
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NM; ++i) p[QUADRUPLE_TANK_CTRL_P_R + i] = params->R[i];
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NM; ++i) p[QUADRUPLE_TANK_CTRL_P_MEAS_LO + i] = params->meas_lo[i];
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NM; ++i) p[QUADRUPLE_TANK_CTRL_P_MEAS_HI + i] = params->meas_hi[i];
+  p[QUADRUPLE_TANK_CTRL_P_GATE2] = params->gate_sigma > 0 ? params->gate_sigma * params->gate_sigma : (casadi_real)INFINITY;
+  p[QUADRUPLE_TANK_CTRL_P_MU] = params->mu;
+  p[QUADRUPLE_TANK_CTRL_P_DELTA] = params->delta;
+  p[QUADRUPLE_TANK_CTRL_P_HOLD_TOL] = params->hold_tol;
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NTHETA; ++i) p[QUADRUPLE_TANK_CTRL_P_THETA_LO + i] = params->theta_lo[i];
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NTHETA; ++i) p[QUADRUPLE_TANK_CTRL_P_THETA_HI + i] = params->theta_hi[i];
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) p[QUADRUPLE_TANK_CTRL_P_LAM + i] = params->lam[i];
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) p[QUADRUPLE_TANK_CTRL_P_U_LO + i] = params->u_lo[i];
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) p[QUADRUPLE_TANK_CTRL_P_U_HI + i] = params->u_hi[i];
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NY; ++i) p[QUADRUPLE_TANK_CTRL_P_W_Y + i] = 1 / (params->y_scale[i] * params->y_scale[i]);
+  for (i = 0; i < QUADRUPLE_TANK_CTRL_NU; ++i) p[QUADRUPLE_TANK_CTRL_P_DU_MAX + i] = params->du_max[i];
+  p[QUADRUPLE_TANK_CTRL_P_FDI + 0] = params->fdi_k;
+  p[QUADRUPLE_TANK_CTRL_P_FDI + 1] = params->fdi_h;
+  p[QUADRUPLE_TANK_CTRL_P_FDI + 2] = params->fdi_flat;
+  p[QUADRUPLE_TANK_CTRL_P_FDI + 3] = params->fdi_dropout;
+  p[QUADRUPLE_TANK_CTRL_P_FDI + 4] = params->fdi_bias_samples;
+  p[QUADRUPLE_TANK_CTRL_P_FDI + 5] = params->fdi_recover;
+  p[QUADRUPLE_TANK_CTRL_P_FDI + 6] = sizeof(casadi_real) == sizeof(float) ? (casadi_real)FLT_EPSILON : (casadi_real)DBL_EPSILON;
+}
+
+casadi_real *quadruple_tank_ctrl_params_entry(quadruple_tank_ctrl_params *params, int i) {
+  casadi_real *e = 0;
+  if (i >= 0 && i < 16) {
+    e = &params->Q[i - 0];
+  } else if (i >= 16 && i < 18) {
+    e = &params->R[i - 16];
+  } else if (i >= 18 && i < 34) {
+    e = &params->P0[i - 18];
+  } else if (i >= 34 && i < 35) {
+    e = &params->gate_sigma;
+  } else if (i >= 35 && i < 37) {
+    e = &params->meas_lo[i - 35];
+  } else if (i >= 37 && i < 39) {
+    e = &params->meas_hi[i - 37];
+  } else if (i >= 39 && i < 40) {
+    e = &params->theta_lo[i - 39];
+  } else if (i >= 40 && i < 41) {
+    e = &params->theta_hi[i - 40];
+  } else if (i >= 41 && i < 42) {
+    e = &params->theta0[i - 41];
+  } else if (i >= 42 && i < 43) {
+    e = &params->mu;
+  } else if (i >= 43 && i < 44) {
+    e = &params->delta;
+  } else if (i >= 44 && i < 45) {
+    e = &params->hold_tol;
+  } else if (i >= 45 && i < 47) {
+    e = &params->lam[i - 45];
+  } else if (i >= 47 && i < 49) {
+    e = &params->y_scale[i - 47];
+  } else if (i >= 49 && i < 51) {
+    e = &params->du_max[i - 49];
+  } else if (i >= 51 && i < 53) {
+    e = &params->u_lo[i - 51];
+  } else if (i >= 53 && i < 55) {
+    e = &params->u_hi[i - 53];
+  } else if (i >= 55 && i < 59) {
+    e = &params->x0[i - 55];
+  } else if (i >= 59 && i < 61) {
+    e = &params->u_init[i - 59];
+  } else if (i >= 61 && i < 62) {
+    e = &params->fdi_k;
+  } else if (i >= 62 && i < 63) {
+    e = &params->fdi_h;
+  } else if (i >= 63 && i < 64) {
+    e = &params->fdi_flat;
+  } else if (i >= 64 && i < 65) {
+    e = &params->fdi_dropout;
+  } else if (i >= 65 && i < 66) {
+    e = &params->fdi_bias_samples;
+  } else if (i >= 66 && i < 67) {
+    e = &params->fdi_recover;
+  }
+  return e;
+}
+
+const char *quadruple_tank_ctrl_param_error_name(int code) {
+  const char *s = 0;
+  switch (code) {
+    case QUADRUPLE_TANK_CTRL_ERR_Q: s = "RKCTL_ERR_Q"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_R: s = "RKCTL_ERR_R"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_P0: s = "RKCTL_ERR_P0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_GATE: s = "RKCTL_ERR_GATE"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_MEAS_RANGE: s = "RKCTL_ERR_MEAS_RANGE"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_THETA_BOUNDS: s = "RKCTL_ERR_THETA_BOUNDS"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_THETA0: s = "RKCTL_ERR_THETA0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_MU: s = "RKCTL_ERR_MU"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_DELTA: s = "RKCTL_ERR_DELTA"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_HOLD_TOL: s = "RKCTL_ERR_HOLD_TOL"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_LAM: s = "RKCTL_ERR_LAM"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_Y_SCALE: s = "RKCTL_ERR_Y_SCALE"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_DU_MAX: s = "RKCTL_ERR_DU_MAX"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_U_BOUNDS: s = "RKCTL_ERR_U_BOUNDS"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_X0: s = "RKCTL_ERR_X0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_U_INIT: s = "RKCTL_ERR_U_INIT"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_K: s = "RKCTL_ERR_FDI_K"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_H: s = "RKCTL_ERR_FDI_H"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_FLAT: s = "RKCTL_ERR_FDI_FLAT"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_DROPOUT: s = "RKCTL_ERR_FDI_DROPOUT"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_BIAS_SAMPLES: s = "RKCTL_ERR_FDI_BIAS_SAMPLES"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_RECOVER: s = "RKCTL_ERR_FDI_RECOVER"; break;
+    default: break;
+  }
+  return s;
+}
+
+const char *quadruple_tank_ctrl_param_error_text(int code) {
+  const char *s = 0;
+  switch (code) {
+    case QUADRUPLE_TANK_CTRL_ERR_Q: s = "Q must be finite, symmetric and positive definite"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_R: s = "every R must be finite and > 0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_P0: s = "P0 must be finite, symmetric and positive definite"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_GATE: s = "gate_sigma must be 0 (no gate) or finite and > 0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_MEAS_RANGE: s = "meas_lo must be <= meas_hi (and not NaN)"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_THETA_BOUNDS: s = "theta_lo must be <= theta_hi (and not NaN)"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_THETA0: s = "theta0 must be finite and within [theta_lo, theta_hi]"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_MU: s = "mu must be in (0, 1]"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_DELTA: s = "delta must be finite and >= 0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_HOLD_TOL: s = "hold_tol must be finite and >= 0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_LAM: s = "every lam must be finite and > 0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_Y_SCALE: s = "every y_scale must be finite and > 0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_DU_MAX: s = "every du_max must be > 0 (inf: no limit)"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_U_BOUNDS: s = "u_lo and u_hi must be finite with u_lo <= u_hi"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_X0: s = "x0 must be finite"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_U_INIT: s = "u_init must be finite and within [u_lo, u_hi]"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_K: s = "fdi_k must be finite and >= 0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_H: s = "fdi_h must be > 0 (inf: no CUSUM)"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_FLAT: s = "fdi_flat must be a whole number of samples >= 0"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_DROPOUT: s = "fdi_dropout must be a whole number of samples >= 1"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_BIAS_SAMPLES: s = "fdi_bias_samples must be a whole number of samples >= 1"; break;
+    case QUADRUPLE_TANK_CTRL_ERR_FDI_RECOVER: s = "fdi_recover must be a whole number of samples >= 1"; break;
+    default: break;
+  }
+  return s;
+}

@@ -73,28 +73,6 @@
 #define QUADRUPLE_TANK_CTRL_S_M2_IN_GATE 7
 #define QUADRUPLE_TANK_CTRL_S_A1_HELD 8
 
-/* Defaults: the plant's declared tuning as the Python runtime resolves it (NAN: not declared, must be set). */
-#define QUADRUPLE_TANK_CTRL_DEFAULT_Q {1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_R {1e-06, 1e-06}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_P0 {0.0001, 0.0, 0.0, 0.0, 0.0, 0.0001, 0.0, 0.0, 0.0, 0.0, 0.0001, 0.0, 0.0, 0.0, 0.0, 0.0001}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_X0 {12.262967519550697, 12.78315840300897, 1.633941132256779, 1.409044702533737}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_THETA0 {0.071}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_U_INIT {3.0, 3.0}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_LO {-2.5, -2.5}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_HI {12.5, 12.5}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_GATE_SIGMA {0.0}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_MU {0.5}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_DELTA {1e-06}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_HOLD_TOL {1e-09}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_THETA_LO {0.01}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_THETA_HI {0.2}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_LAM {0.017326406250000002, 0.009863525390624997}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_U_LO {0.0, 0.0}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_U_HI {10.0, 10.0}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_Y_SCALE {1.0, 1.0}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_DU_MAX {INFINITY, INFINITY}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI {1.0, 40.0, 10.0, 3.0, 30.0, 30.0}
-
 /*
  * Binding for the controller library embedded/rkctl_ctrl.h (one model per
  * translation unit): its types and functions get the prefix 'quadruple_tank_'.
@@ -112,6 +90,7 @@
 #define RKCTL_NSTATUS QUADRUPLE_TANK_CTRL_NSTATUS
 #define RKCTL_FDI_MEM QUADRUPLE_TANK_CTRL_FDI_MEM
 #define RKCTL_FDI_STRIDE QUADRUPLE_TANK_CTRL_FDI_STRIDE
+#define RKCTL_PARAMS_N QUADRUPLE_TANK_CTRL_PARAMS_N
 #define RKCTL_FDI_STATE QUADRUPLE_TANK_CTRL_FDI_STATE
 #define RKCTL_FDI_G_POS QUADRUPLE_TANK_CTRL_FDI_G_POS
 #define RKCTL_FDI_G_NEG QUADRUPLE_TANK_CTRL_FDI_G_NEG
@@ -140,26 +119,28 @@
 #define RKCTL_P_W_Y QUADRUPLE_TANK_CTRL_P_W_Y
 #define RKCTL_P_DU_MAX QUADRUPLE_TANK_CTRL_P_DU_MAX
 #define RKCTL_P_FDI QUADRUPLE_TANK_CTRL_P_FDI
-#define RKCTL_DEFAULT_Q QUADRUPLE_TANK_CTRL_DEFAULT_Q
-#define RKCTL_DEFAULT_R QUADRUPLE_TANK_CTRL_DEFAULT_R
-#define RKCTL_DEFAULT_P0 QUADRUPLE_TANK_CTRL_DEFAULT_P0
-#define RKCTL_DEFAULT_X0 QUADRUPLE_TANK_CTRL_DEFAULT_X0
-#define RKCTL_DEFAULT_THETA0 QUADRUPLE_TANK_CTRL_DEFAULT_THETA0
-#define RKCTL_DEFAULT_U_INIT QUADRUPLE_TANK_CTRL_DEFAULT_U_INIT
-#define RKCTL_DEFAULT_MEAS_LO QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_LO
-#define RKCTL_DEFAULT_MEAS_HI QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_HI
-#define RKCTL_DEFAULT_GATE_SIGMA QUADRUPLE_TANK_CTRL_DEFAULT_GATE_SIGMA
-#define RKCTL_DEFAULT_MU QUADRUPLE_TANK_CTRL_DEFAULT_MU
-#define RKCTL_DEFAULT_DELTA QUADRUPLE_TANK_CTRL_DEFAULT_DELTA
-#define RKCTL_DEFAULT_HOLD_TOL QUADRUPLE_TANK_CTRL_DEFAULT_HOLD_TOL
-#define RKCTL_DEFAULT_THETA_LO QUADRUPLE_TANK_CTRL_DEFAULT_THETA_LO
-#define RKCTL_DEFAULT_THETA_HI QUADRUPLE_TANK_CTRL_DEFAULT_THETA_HI
-#define RKCTL_DEFAULT_LAM QUADRUPLE_TANK_CTRL_DEFAULT_LAM
-#define RKCTL_DEFAULT_U_LO QUADRUPLE_TANK_CTRL_DEFAULT_U_LO
-#define RKCTL_DEFAULT_U_HI QUADRUPLE_TANK_CTRL_DEFAULT_U_HI
-#define RKCTL_DEFAULT_Y_SCALE QUADRUPLE_TANK_CTRL_DEFAULT_Y_SCALE
-#define RKCTL_DEFAULT_DU_MAX QUADRUPLE_TANK_CTRL_DEFAULT_DU_MAX
-#define RKCTL_DEFAULT_FDI QUADRUPLE_TANK_CTRL_DEFAULT_FDI
+#define RKCTL_ERR_DELTA QUADRUPLE_TANK_CTRL_ERR_DELTA
+#define RKCTL_ERR_DU_MAX QUADRUPLE_TANK_CTRL_ERR_DU_MAX
+#define RKCTL_ERR_FDI_BIAS_SAMPLES QUADRUPLE_TANK_CTRL_ERR_FDI_BIAS_SAMPLES
+#define RKCTL_ERR_FDI_DROPOUT QUADRUPLE_TANK_CTRL_ERR_FDI_DROPOUT
+#define RKCTL_ERR_FDI_FLAT QUADRUPLE_TANK_CTRL_ERR_FDI_FLAT
+#define RKCTL_ERR_FDI_H QUADRUPLE_TANK_CTRL_ERR_FDI_H
+#define RKCTL_ERR_FDI_K QUADRUPLE_TANK_CTRL_ERR_FDI_K
+#define RKCTL_ERR_FDI_RECOVER QUADRUPLE_TANK_CTRL_ERR_FDI_RECOVER
+#define RKCTL_ERR_GATE QUADRUPLE_TANK_CTRL_ERR_GATE
+#define RKCTL_ERR_HOLD_TOL QUADRUPLE_TANK_CTRL_ERR_HOLD_TOL
+#define RKCTL_ERR_LAM QUADRUPLE_TANK_CTRL_ERR_LAM
+#define RKCTL_ERR_MEAS_RANGE QUADRUPLE_TANK_CTRL_ERR_MEAS_RANGE
+#define RKCTL_ERR_MU QUADRUPLE_TANK_CTRL_ERR_MU
+#define RKCTL_ERR_P0 QUADRUPLE_TANK_CTRL_ERR_P0
+#define RKCTL_ERR_Q QUADRUPLE_TANK_CTRL_ERR_Q
+#define RKCTL_ERR_R QUADRUPLE_TANK_CTRL_ERR_R
+#define RKCTL_ERR_THETA0 QUADRUPLE_TANK_CTRL_ERR_THETA0
+#define RKCTL_ERR_THETA_BOUNDS QUADRUPLE_TANK_CTRL_ERR_THETA_BOUNDS
+#define RKCTL_ERR_U_BOUNDS QUADRUPLE_TANK_CTRL_ERR_U_BOUNDS
+#define RKCTL_ERR_U_INIT QUADRUPLE_TANK_CTRL_ERR_U_INIT
+#define RKCTL_ERR_X0 QUADRUPLE_TANK_CTRL_ERR_X0
+#define RKCTL_ERR_Y_SCALE QUADRUPLE_TANK_CTRL_ERR_Y_SCALE
 #define RKCTL_S_ILL_CONDITIONED QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED
 #define RKCTL_S_ALL_FINITE QUADRUPLE_TANK_CTRL_S_ALL_FINITE
 #define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */
@@ -183,42 +164,42 @@
  * quadruple_tank_ctrl_narma_l2: RK-NARMA-L2, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from the NARMA-L2 candidate u* (eq. 5-10) (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
  *   arg[0] x_prev   4x1    [cm]  x_hat[n-1] (at the first sample: the fallback initial estimate)
  *   arg[1] P_prev   4x4    [(cm)^2]  EKF covariance P[n-1] (at the first sample: P0)
- *   arg[2] theta_prev 1x1    [cm^2]  parameter estimate theta_hat[n-1] (a1)
+ *   arg[2] theta_prev 1x1    [cm^2]  parameter estimate theta_hat[n-1]
  *   arg[3] u_prev   2x1    [V]  u[n-1], the command applied over the last sample
- *   arg[4] m        2x1    [V]  measurements y[n]; NaN or inf marks a missing value
+ *   arg[4] m        2x1    [V]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
- *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K] (K = 1), k-major
+ *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K], k-major
  *   arg[7] p        45x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
- *   arg[9] fdi_prev 26x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
+ *   arg[9] fdi_prev 26x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
  *   res[1] P        4x4    [(cm)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [cm^2]  parameter estimate theta_hat[n]
  *   res[3] u        2x1    [V]  command u[n]: finite and within [u_lo, u_hi]
  *   res[4] ustar    2x1    [V]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [V]  total Gauss-Newton correction (eq. 41)
- *   res[6] status   9x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, a1_held
- *   res[7] fdi_mem  26x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
+ *   res[6] status   9x1    [-]  0/1 flags (status_names)
+ *   res[7] fdi_mem  26x1    [mixed]  sensor FDI memory; per channel its state code first
  *
  * quadruple_tank_ctrl_gpc: RK-GPC, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from u[n-1] (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
  *   arg[0] x_prev   4x1    [cm]  x_hat[n-1] (at the first sample: the fallback initial estimate)
  *   arg[1] P_prev   4x4    [(cm)^2]  EKF covariance P[n-1] (at the first sample: P0)
- *   arg[2] theta_prev 1x1    [cm^2]  parameter estimate theta_hat[n-1] (a1)
+ *   arg[2] theta_prev 1x1    [cm^2]  parameter estimate theta_hat[n-1]
  *   arg[3] u_prev   2x1    [V]  u[n-1], the command applied over the last sample
- *   arg[4] m        2x1    [V]  measurements y[n]; NaN or inf marks a missing value
+ *   arg[4] m        2x1    [V]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
- *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K] (K = 1), k-major
+ *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K], k-major
  *   arg[7] p        45x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
- *   arg[9] fdi_prev 26x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
+ *   arg[9] fdi_prev 26x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
  *   res[1] P        4x4    [(cm)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [cm^2]  parameter estimate theta_hat[n]
  *   res[3] u        2x1    [V]  command u[n]: finite and within [u_lo, u_hi]
  *   res[4] ustar    2x1    [V]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [V]  total Gauss-Newton correction (eq. 41)
- *   res[6] status   9x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, a1_held
- *   res[7] fdi_mem  26x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
+ *   res[6] status   9x1    [-]  0/1 flags (status_names)
+ *   res[7] fdi_mem  26x1    [mixed]  sensor FDI memory; per channel its state code first
  *
  */
 
@@ -283,5 +264,99 @@ int quadruple_tank_ctrl_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
+
+/* Settings errors (negative return values of <model>_ctrl_init; the library's own are -1..-3). */
+#define QUADRUPLE_TANK_CTRL_ERR_Q (-10) /* Q must be finite, symmetric and positive definite */
+#define QUADRUPLE_TANK_CTRL_ERR_R (-11) /* every R must be finite and > 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_P0 (-12) /* P0 must be finite, symmetric and positive definite */
+#define QUADRUPLE_TANK_CTRL_ERR_GATE (-19) /* gate_sigma must be 0 (no gate) or finite and > 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_MEAS_RANGE (-18) /* meas_lo must be <= meas_hi (and not NaN) */
+#define QUADRUPLE_TANK_CTRL_ERR_THETA_BOUNDS (-14) /* theta_lo must be <= theta_hi (and not NaN) */
+#define QUADRUPLE_TANK_CTRL_ERR_THETA0 (-15) /* theta0 must be finite and within [theta_lo, theta_hi] */
+#define QUADRUPLE_TANK_CTRL_ERR_MU (-20) /* mu must be in (0, 1] */
+#define QUADRUPLE_TANK_CTRL_ERR_DELTA (-21) /* delta must be finite and >= 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_HOLD_TOL (-22) /* hold_tol must be finite and >= 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_LAM (-23) /* every lam must be finite and > 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_Y_SCALE (-24) /* every y_scale must be finite and > 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_DU_MAX (-25) /* every du_max must be > 0 (inf: no limit) */
+#define QUADRUPLE_TANK_CTRL_ERR_U_BOUNDS (-16) /* u_lo and u_hi must be finite with u_lo <= u_hi */
+#define QUADRUPLE_TANK_CTRL_ERR_X0 (-13) /* x0 must be finite */
+#define QUADRUPLE_TANK_CTRL_ERR_U_INIT (-17) /* u_init must be finite and within [u_lo, u_hi] */
+#define QUADRUPLE_TANK_CTRL_ERR_FDI_K (-26) /* fdi_k must be finite and >= 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_FDI_H (-27) /* fdi_h must be > 0 (inf: no CUSUM) */
+#define QUADRUPLE_TANK_CTRL_ERR_FDI_FLAT (-28) /* fdi_flat must be a whole number of samples >= 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_FDI_DROPOUT (-29) /* fdi_dropout must be a whole number of samples >= 1 */
+#define QUADRUPLE_TANK_CTRL_ERR_FDI_BIAS_SAMPLES (-30) /* fdi_bias_samples must be a whole number of samples >= 1 */
+#define QUADRUPLE_TANK_CTRL_ERR_FDI_RECOVER (-31) /* fdi_recover must be a whole number of samples >= 1 */
+
+/* Settings of the controller library, in the plant's units; matrices dense, column-major. */
+typedef struct {
+  casadi_real Q[QUADRUPLE_TANK_CTRL_NX * QUADRUPLE_TANK_CTRL_NX]; /* EKF process noise covariance, symmetric positive definite [(cm)^2] */
+  casadi_real R[QUADRUPLE_TANK_CTRL_NM];         /* EKF measurement noise variances, one per channel (R is diagonal), > 0 [(V)^2] */
+  casadi_real P0[QUADRUPLE_TANK_CTRL_NX * QUADRUPLE_TANK_CTRL_NX]; /* EKF initial covariance, symmetric positive definite [(cm)^2] */
+  casadi_real gate_sigma;                        /* EKF innovation gate: a channel whose innovation exceeds it is not used (None: no gate; the C struct's 0) [innovation standard deviations] */
+  casadi_real meas_lo[QUADRUPLE_TANK_CTRL_NM];   /* plausible measurement range, lower end (a value below is not used) [V] */
+  casadi_real meas_hi[QUADRUPLE_TANK_CTRL_NM];   /* plausible measurement range, upper end [V] */
+  casadi_real theta_lo[QUADRUPLE_TANK_CTRL_NTHETA]; /* lower bounds of the parameter estimates (default: the declared ranges) [cm^2] */
+  casadi_real theta_hi[QUADRUPLE_TANK_CTRL_NTHETA]; /* upper bounds of the parameter estimates (default: the declared ranges) [cm^2] */
+  casadi_real theta0[QUADRUPLE_TANK_CTRL_NTHETA]; /* initial parameter estimate, within [theta_lo, theta_hi] [cm^2] */
+  casadi_real mu;                                /* estimator step size, in (0, 1] [-] */
+  casadi_real delta;                             /* estimator regularisation of J0'J0, >= 0 [(cm/cm^2)^2] */
+  casadi_real hold_tol;                          /* hold a parameter while (J0'J0)_jj is below this (unobservable), >= 0 [(cm/cm^2)^2] */
+  casadi_real lam[QUADRUPLE_TANK_CTRL_NU];       /* move penalties lambda_r of objective (37), one per input, > 0 [(V/V)^2] */
+  casadi_real y_scale[QUADRUPLE_TANK_CTRL_NY];   /* output scales s_q of objective (37), weights 1/s_q^2 (default: 1 when the outputs share a unit, else their declared ranges) [V] */
+  casadi_real du_max[QUADRUPLE_TANK_CTRL_NU];    /* input rate limits |u[n] - u[n-1]|, > 0 (inf: none) [V per sample] */
+  casadi_real u_lo[QUADRUPLE_TANK_CTRL_NU];      /* actuator lower limits: every command is clipped (the declared input bounds) [V] */
+  casadi_real u_hi[QUADRUPLE_TANK_CTRL_NU];      /* actuator upper limits [V] */
+  casadi_real x0[QUADRUPLE_TANK_CTRL_NX];        /* initial estimate where the first measurement gives none [cm] */
+  casadi_real u_init[QUADRUPLE_TANK_CTRL_NU];    /* u[-1], the command before the first sample, within [u_lo, u_hi] [V] */
+  casadi_real fdi_k;                             /* sensor FDI: CUSUM reference value k, half the smallest shift to detect, finite >= 0 [innovation standard deviations] */
+  casadi_real fdi_h;                             /* sensor FDI: CUSUM alarm threshold h, > 0 (inf: no CUSUM) [innovation standard deviations] */
+  casadi_real fdi_flat;                          /* sensor FDI: unchanged readings in a row that mark a channel stuck (0: off) [samples] */
+  casadi_real fdi_dropout;                       /* sensor FDI: missing values in a row that mark a dropout, >= 1 [samples] */
+  casadi_real fdi_bias_samples;                  /* sensor FDI: samples over which an offset is estimated before it is corrected, >= 1 [samples] */
+  casadi_real fdi_recover;                       /* sensor FDI: good samples in a row that clear a stuck or dropped-out channel, >= 1 [samples] */
+} quadruple_tank_ctrl_params;
+
+#define QUADRUPLE_TANK_CTRL_PARAMS_N 67 /* entries of quadruple_tank_ctrl_params in flat order */
+
+/* Defaults: the plant's declared settings as the Python runtime resolves them (NAN: not declared, must be set). */
+#define QUADRUPLE_TANK_CTRL_DEFAULT_Q {1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_R {1e-06, 1e-06}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_P0 {0.0001, 0.0, 0.0, 0.0, 0.0, 0.0001, 0.0, 0.0, 0.0, 0.0, 0.0001, 0.0, 0.0, 0.0, 0.0, 0.0001}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_GATE_SIGMA {0.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_LO {-2.5, -2.5}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_MEAS_HI {12.5, 12.5}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_THETA_LO {0.01}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_THETA_HI {0.2}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_THETA0 {0.071}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_MU {0.5}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_DELTA {1e-06}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_HOLD_TOL {1e-09}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_LAM {0.017326406250000002, 0.009863525390624997}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_Y_SCALE {1.0, 1.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_DU_MAX {INFINITY, INFINITY}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_U_LO {0.0, 0.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_U_HI {10.0, 10.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_X0 {12.262967519550697, 12.78315840300897, 1.633941132256779, 1.409044702533737}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_U_INIT {3.0, 3.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_K {1.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_H {40.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_FLAT {10.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_DROPOUT {3.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_BIAS_SAMPLES {30.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_RECOVER {30.0}
+
+/* Fill *params with the defaults above. */
+void quadruple_tank_ctrl_default_params(quadruple_tank_ctrl_params *params);
+/* 0, or the error code of the first invalid field (row order). */
+int quadruple_tank_ctrl_check_params(const quadruple_tank_ctrl_params *params);
+/* The fused step's settings vector p (length QUADRUPLE_TANK_CTRL_NP) from valid settings. */
+void quadruple_tank_ctrl_pack_params(const quadruple_tank_ctrl_params *params, casadi_real *p);
+/* Entry i (0 <= i < QUADRUPLE_TANK_CTRL_PARAMS_N) of the struct in flat order, field by field; NULL outside. */
+casadi_real *quadruple_tank_ctrl_params_entry(quadruple_tank_ctrl_params *params, int i);
+/* A settings error's name ("RKCTL_ERR_Q") and what a valid value is; NULL for another code. */
+const char *quadruple_tank_ctrl_param_error_name(int code);
+const char *quadruple_tank_ctrl_param_error_text(int code);
 
 #endif /* QUADRUPLE_TANK_CTRL_H */

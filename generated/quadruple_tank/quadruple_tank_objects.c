@@ -871,7 +871,7 @@ CASADI_SYMBOL_EXPORT int quadruple_tank_obj_ekf_predict_work_bytes(casadi_int *s
   return 0;
 }
 
-/* quadruple_tank_obj_sensor_monitor:(memory[26],z[2],m_pred[2],P[16],R[2],fdi[7])->(z_used[2],mask[2],memory_next[26]) */
+/* quadruple_tank_obj_sensor_monitor:(memory[26],m[2],m_pred[2],P[16],R[2],fdi[7])->(m_used[2],mask[2],memory_next[26]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1568,7 +1568,7 @@ CASADI_SYMBOL_EXPORT casadi_real quadruple_tank_obj_sensor_monitor_default_in(ca
 CASADI_SYMBOL_EXPORT const char* quadruple_tank_obj_sensor_monitor_name_in(casadi_int i) {
   switch (i) {
     case 0: return "memory";
-    case 1: return "z";
+    case 1: return "m";
     case 2: return "m_pred";
     case 3: return "P";
     case 4: return "R";
@@ -1579,7 +1579,7 @@ CASADI_SYMBOL_EXPORT const char* quadruple_tank_obj_sensor_monitor_name_in(casad
 
 CASADI_SYMBOL_EXPORT const char* quadruple_tank_obj_sensor_monitor_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "z_used";
+    case 0: return "m_used";
     case 1: return "mask";
     case 2: return "memory_next";
     default: return 0;
@@ -1623,7 +1623,7 @@ CASADI_SYMBOL_EXPORT int quadruple_tank_obj_sensor_monitor_work_bytes(casadi_int
   return 0;
 }
 
-/* quadruple_tank_obj_ekf_update:(x[4],P[16],m_pred[2],z[2],mask[2],R[2],meas_lo[2],meas_hi[2],gate2)->(x_hat[4],P_upd[16],flags[6]) */
+/* quadruple_tank_obj_ekf_update:(x[4],P[16],m_pred[2],m[2],mask[2],R[2],meas_lo[2],meas_hi[2],gate2)->(x_hat[4],P_upd[16],flags[6]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1924,7 +1924,7 @@ CASADI_SYMBOL_EXPORT const char* quadruple_tank_obj_ekf_update_name_in(casadi_in
     case 0: return "x";
     case 1: return "P";
     case 2: return "m_pred";
-    case 3: return "z";
+    case 3: return "m";
     case 4: return "mask";
     case 5: return "R";
     case 6: return "meas_lo";

@@ -76,28 +76,6 @@
 #define TTS_CTRL_S_M3_IN_GATE 10
 #define TTS_CTRL_S_AZ13_HELD 11
 
-/* Defaults: the plant's declared tuning as the Python runtime resolves it (NAN: not declared, must be set). */
-#define TTS_CTRL_DEFAULT_Q {1e-08, 0.0, 0.0, 0.0, 1e-08, 0.0, 0.0, 0.0, 1e-08}
-#define TTS_CTRL_DEFAULT_R {1e-08, 1e-08, 1e-08}
-#define TTS_CTRL_DEFAULT_P0 {1e-06, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 1e-06}
-#define TTS_CTRL_DEFAULT_X0 {0.29, 0.14, 0.14285482378199055}
-#define TTS_CTRL_DEFAULT_THETA0 {0.52}
-#define TTS_CTRL_DEFAULT_U_INIT {7.51862559445808e-05, 1.669449768027751e-05}
-#define TTS_CTRL_DEFAULT_MEAS_LO {-0.15, -0.15, -0.15}
-#define TTS_CTRL_DEFAULT_MEAS_HI {0.75, 0.75, 0.75}
-#define TTS_CTRL_DEFAULT_GATE_SIGMA {0.0}
-#define TTS_CTRL_DEFAULT_MU {0.5}
-#define TTS_CTRL_DEFAULT_DELTA {1e-07}
-#define TTS_CTRL_DEFAULT_HOLD_TOL {1e-09}
-#define TTS_CTRL_DEFAULT_THETA_LO {0.05}
-#define TTS_CTRL_DEFAULT_THETA_HI {1.5}
-#define TTS_CTRL_DEFAULT_LAM {42165.62658121099, 42165.62658121099}
-#define TTS_CTRL_DEFAULT_U_LO {0.0, 0.0}
-#define TTS_CTRL_DEFAULT_U_HI {0.0001, 0.0001}
-#define TTS_CTRL_DEFAULT_Y_SCALE {1.0, 1.0}
-#define TTS_CTRL_DEFAULT_DU_MAX {INFINITY, INFINITY}
-#define TTS_CTRL_DEFAULT_FDI {1.0, 40.0, 10.0, 3.0, 30.0, 30.0}
-
 /*
  * Binding for the controller library embedded/rkctl_ctrl.h (one model per
  * translation unit): its types and functions get the prefix 'tts_'.
@@ -115,6 +93,7 @@
 #define RKCTL_NSTATUS TTS_CTRL_NSTATUS
 #define RKCTL_FDI_MEM TTS_CTRL_FDI_MEM
 #define RKCTL_FDI_STRIDE TTS_CTRL_FDI_STRIDE
+#define RKCTL_PARAMS_N TTS_CTRL_PARAMS_N
 #define RKCTL_FDI_STATE TTS_CTRL_FDI_STATE
 #define RKCTL_FDI_G_POS TTS_CTRL_FDI_G_POS
 #define RKCTL_FDI_G_NEG TTS_CTRL_FDI_G_NEG
@@ -143,26 +122,28 @@
 #define RKCTL_P_W_Y TTS_CTRL_P_W_Y
 #define RKCTL_P_DU_MAX TTS_CTRL_P_DU_MAX
 #define RKCTL_P_FDI TTS_CTRL_P_FDI
-#define RKCTL_DEFAULT_Q TTS_CTRL_DEFAULT_Q
-#define RKCTL_DEFAULT_R TTS_CTRL_DEFAULT_R
-#define RKCTL_DEFAULT_P0 TTS_CTRL_DEFAULT_P0
-#define RKCTL_DEFAULT_X0 TTS_CTRL_DEFAULT_X0
-#define RKCTL_DEFAULT_THETA0 TTS_CTRL_DEFAULT_THETA0
-#define RKCTL_DEFAULT_U_INIT TTS_CTRL_DEFAULT_U_INIT
-#define RKCTL_DEFAULT_MEAS_LO TTS_CTRL_DEFAULT_MEAS_LO
-#define RKCTL_DEFAULT_MEAS_HI TTS_CTRL_DEFAULT_MEAS_HI
-#define RKCTL_DEFAULT_GATE_SIGMA TTS_CTRL_DEFAULT_GATE_SIGMA
-#define RKCTL_DEFAULT_MU TTS_CTRL_DEFAULT_MU
-#define RKCTL_DEFAULT_DELTA TTS_CTRL_DEFAULT_DELTA
-#define RKCTL_DEFAULT_HOLD_TOL TTS_CTRL_DEFAULT_HOLD_TOL
-#define RKCTL_DEFAULT_THETA_LO TTS_CTRL_DEFAULT_THETA_LO
-#define RKCTL_DEFAULT_THETA_HI TTS_CTRL_DEFAULT_THETA_HI
-#define RKCTL_DEFAULT_LAM TTS_CTRL_DEFAULT_LAM
-#define RKCTL_DEFAULT_U_LO TTS_CTRL_DEFAULT_U_LO
-#define RKCTL_DEFAULT_U_HI TTS_CTRL_DEFAULT_U_HI
-#define RKCTL_DEFAULT_Y_SCALE TTS_CTRL_DEFAULT_Y_SCALE
-#define RKCTL_DEFAULT_DU_MAX TTS_CTRL_DEFAULT_DU_MAX
-#define RKCTL_DEFAULT_FDI TTS_CTRL_DEFAULT_FDI
+#define RKCTL_ERR_DELTA TTS_CTRL_ERR_DELTA
+#define RKCTL_ERR_DU_MAX TTS_CTRL_ERR_DU_MAX
+#define RKCTL_ERR_FDI_BIAS_SAMPLES TTS_CTRL_ERR_FDI_BIAS_SAMPLES
+#define RKCTL_ERR_FDI_DROPOUT TTS_CTRL_ERR_FDI_DROPOUT
+#define RKCTL_ERR_FDI_FLAT TTS_CTRL_ERR_FDI_FLAT
+#define RKCTL_ERR_FDI_H TTS_CTRL_ERR_FDI_H
+#define RKCTL_ERR_FDI_K TTS_CTRL_ERR_FDI_K
+#define RKCTL_ERR_FDI_RECOVER TTS_CTRL_ERR_FDI_RECOVER
+#define RKCTL_ERR_GATE TTS_CTRL_ERR_GATE
+#define RKCTL_ERR_HOLD_TOL TTS_CTRL_ERR_HOLD_TOL
+#define RKCTL_ERR_LAM TTS_CTRL_ERR_LAM
+#define RKCTL_ERR_MEAS_RANGE TTS_CTRL_ERR_MEAS_RANGE
+#define RKCTL_ERR_MU TTS_CTRL_ERR_MU
+#define RKCTL_ERR_P0 TTS_CTRL_ERR_P0
+#define RKCTL_ERR_Q TTS_CTRL_ERR_Q
+#define RKCTL_ERR_R TTS_CTRL_ERR_R
+#define RKCTL_ERR_THETA0 TTS_CTRL_ERR_THETA0
+#define RKCTL_ERR_THETA_BOUNDS TTS_CTRL_ERR_THETA_BOUNDS
+#define RKCTL_ERR_U_BOUNDS TTS_CTRL_ERR_U_BOUNDS
+#define RKCTL_ERR_U_INIT TTS_CTRL_ERR_U_INIT
+#define RKCTL_ERR_X0 TTS_CTRL_ERR_X0
+#define RKCTL_ERR_Y_SCALE TTS_CTRL_ERR_Y_SCALE
 #define RKCTL_S_ILL_CONDITIONED TTS_CTRL_S_ILL_CONDITIONED
 #define RKCTL_S_ALL_FINITE TTS_CTRL_S_ALL_FINITE
 #define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */
@@ -186,42 +167,42 @@
  * tts_ctrl_narma_l2: RK-NARMA-L2, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from the NARMA-L2 candidate u* (eq. 5-10) (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
  *   arg[0] x_prev   3x1    [m]  x_hat[n-1] (at the first sample: the fallback initial estimate)
  *   arg[1] P_prev   3x3    [(m)^2]  EKF covariance P[n-1] (at the first sample: P0)
- *   arg[2] theta_prev 1x1    [-]  parameter estimate theta_hat[n-1] (az13)
+ *   arg[2] theta_prev 1x1    [-]  parameter estimate theta_hat[n-1]
  *   arg[3] u_prev   2x1    [m^3/s]  u[n-1], the command applied over the last sample
- *   arg[4] m        3x1    [m]  measurements y[n]; NaN or inf marks a missing value
+ *   arg[4] m        3x1    [m]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
- *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
+ *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K], k-major
  *   arg[7] p        41x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
- *   arg[9] fdi_prev 38x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
+ *   arg[9] fdi_prev 38x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
  *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [-]  parameter estimate theta_hat[n]
  *   res[3] u        2x1    [m^3/s]  command u[n]: finite and within [u_lo, u_hi]
  *   res[4] ustar    2x1    [m^3/s]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [m^3/s]  total Gauss-Newton correction (eq. 41)
- *   res[6] status   12x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, m3_finite, m3_in_range, m3_in_gate, az13_held
- *   res[7] fdi_mem  38x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
+ *   res[6] status   12x1    [-]  0/1 flags (status_names)
+ *   res[7] fdi_mem  38x1    [mixed]  sensor FDI memory; per channel its state code first
  *
  * tts_ctrl_gpc: RK-GPC, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from u[n-1] (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
  *   arg[0] x_prev   3x1    [m]  x_hat[n-1] (at the first sample: the fallback initial estimate)
  *   arg[1] P_prev   3x3    [(m)^2]  EKF covariance P[n-1] (at the first sample: P0)
- *   arg[2] theta_prev 1x1    [-]  parameter estimate theta_hat[n-1] (az13)
+ *   arg[2] theta_prev 1x1    [-]  parameter estimate theta_hat[n-1]
  *   arg[3] u_prev   2x1    [m^3/s]  u[n-1], the command applied over the last sample
- *   arg[4] m        3x1    [m]  measurements y[n]; NaN or inf marks a missing value
+ *   arg[4] m        3x1    [m]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
- *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
+ *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K], k-major
  *   arg[7] p        41x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
- *   arg[9] fdi_prev 38x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel: state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
+ *   arg[9] fdi_prev 38x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
  *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [-]  parameter estimate theta_hat[n]
  *   res[3] u        2x1    [m^3/s]  command u[n]: finite and within [u_lo, u_hi]
  *   res[4] ustar    2x1    [m^3/s]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [m^3/s]  total Gauss-Newton correction (eq. 41)
- *   res[6] status   12x1    [-]  0/1 flags: ill_conditioned, all_finite, m1_finite, m1_in_range, m1_in_gate, m2_finite, m2_in_range, m2_in_gate, m3_finite, m3_in_range, m3_in_gate, az13_held
- *   res[7] fdi_mem  38x1    [mixed]  sensor FDI memory; per channel its state code first (0 healthy, 1 bias, 2 stuck, 3 dropout)
+ *   res[6] status   12x1    [-]  0/1 flags (status_names)
+ *   res[7] fdi_mem  38x1    [mixed]  sensor FDI memory; per channel its state code first
  *
  */
 
@@ -286,5 +267,99 @@ int tts_ctrl_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
+
+/* Settings errors (negative return values of <model>_ctrl_init; the library's own are -1..-3). */
+#define TTS_CTRL_ERR_Q (-10) /* Q must be finite, symmetric and positive definite */
+#define TTS_CTRL_ERR_R (-11) /* every R must be finite and > 0 */
+#define TTS_CTRL_ERR_P0 (-12) /* P0 must be finite, symmetric and positive definite */
+#define TTS_CTRL_ERR_GATE (-19) /* gate_sigma must be 0 (no gate) or finite and > 0 */
+#define TTS_CTRL_ERR_MEAS_RANGE (-18) /* meas_lo must be <= meas_hi (and not NaN) */
+#define TTS_CTRL_ERR_THETA_BOUNDS (-14) /* theta_lo must be <= theta_hi (and not NaN) */
+#define TTS_CTRL_ERR_THETA0 (-15) /* theta0 must be finite and within [theta_lo, theta_hi] */
+#define TTS_CTRL_ERR_MU (-20) /* mu must be in (0, 1] */
+#define TTS_CTRL_ERR_DELTA (-21) /* delta must be finite and >= 0 */
+#define TTS_CTRL_ERR_HOLD_TOL (-22) /* hold_tol must be finite and >= 0 */
+#define TTS_CTRL_ERR_LAM (-23) /* every lam must be finite and > 0 */
+#define TTS_CTRL_ERR_Y_SCALE (-24) /* every y_scale must be finite and > 0 */
+#define TTS_CTRL_ERR_DU_MAX (-25) /* every du_max must be > 0 (inf: no limit) */
+#define TTS_CTRL_ERR_U_BOUNDS (-16) /* u_lo and u_hi must be finite with u_lo <= u_hi */
+#define TTS_CTRL_ERR_X0 (-13) /* x0 must be finite */
+#define TTS_CTRL_ERR_U_INIT (-17) /* u_init must be finite and within [u_lo, u_hi] */
+#define TTS_CTRL_ERR_FDI_K (-26) /* fdi_k must be finite and >= 0 */
+#define TTS_CTRL_ERR_FDI_H (-27) /* fdi_h must be > 0 (inf: no CUSUM) */
+#define TTS_CTRL_ERR_FDI_FLAT (-28) /* fdi_flat must be a whole number of samples >= 0 */
+#define TTS_CTRL_ERR_FDI_DROPOUT (-29) /* fdi_dropout must be a whole number of samples >= 1 */
+#define TTS_CTRL_ERR_FDI_BIAS_SAMPLES (-30) /* fdi_bias_samples must be a whole number of samples >= 1 */
+#define TTS_CTRL_ERR_FDI_RECOVER (-31) /* fdi_recover must be a whole number of samples >= 1 */
+
+/* Settings of the controller library, in the plant's units; matrices dense, column-major. */
+typedef struct {
+  casadi_real Q[TTS_CTRL_NX * TTS_CTRL_NX];      /* EKF process noise covariance, symmetric positive definite [(m)^2] */
+  casadi_real R[TTS_CTRL_NM];                    /* EKF measurement noise variances, one per channel (R is diagonal), > 0 [(m)^2] */
+  casadi_real P0[TTS_CTRL_NX * TTS_CTRL_NX];     /* EKF initial covariance, symmetric positive definite [(m)^2] */
+  casadi_real gate_sigma;                        /* EKF innovation gate: a channel whose innovation exceeds it is not used (None: no gate; the C struct's 0) [innovation standard deviations] */
+  casadi_real meas_lo[TTS_CTRL_NM];              /* plausible measurement range, lower end (a value below is not used) [m] */
+  casadi_real meas_hi[TTS_CTRL_NM];              /* plausible measurement range, upper end [m] */
+  casadi_real theta_lo[TTS_CTRL_NTHETA];         /* lower bounds of the parameter estimates (default: the declared ranges) [-] */
+  casadi_real theta_hi[TTS_CTRL_NTHETA];         /* upper bounds of the parameter estimates (default: the declared ranges) [-] */
+  casadi_real theta0[TTS_CTRL_NTHETA];           /* initial parameter estimate, within [theta_lo, theta_hi] [-] */
+  casadi_real mu;                                /* estimator step size, in (0, 1] [-] */
+  casadi_real delta;                             /* estimator regularisation of J0'J0, >= 0 [(m/-)^2] */
+  casadi_real hold_tol;                          /* hold a parameter while (J0'J0)_jj is below this (unobservable), >= 0 [(m/-)^2] */
+  casadi_real lam[TTS_CTRL_NU];                  /* move penalties lambda_r of objective (37), one per input, > 0 [(m/(m^3/s))^2] */
+  casadi_real y_scale[TTS_CTRL_NY];              /* output scales s_q of objective (37), weights 1/s_q^2 (default: 1 when the outputs share a unit, else their declared ranges) [m] */
+  casadi_real du_max[TTS_CTRL_NU];               /* input rate limits |u[n] - u[n-1]|, > 0 (inf: none) [m^3/s per sample] */
+  casadi_real u_lo[TTS_CTRL_NU];                 /* actuator lower limits: every command is clipped (the declared input bounds) [m^3/s] */
+  casadi_real u_hi[TTS_CTRL_NU];                 /* actuator upper limits [m^3/s] */
+  casadi_real x0[TTS_CTRL_NX];                   /* initial estimate where the first measurement gives none [m] */
+  casadi_real u_init[TTS_CTRL_NU];               /* u[-1], the command before the first sample, within [u_lo, u_hi] [m^3/s] */
+  casadi_real fdi_k;                             /* sensor FDI: CUSUM reference value k, half the smallest shift to detect, finite >= 0 [innovation standard deviations] */
+  casadi_real fdi_h;                             /* sensor FDI: CUSUM alarm threshold h, > 0 (inf: no CUSUM) [innovation standard deviations] */
+  casadi_real fdi_flat;                          /* sensor FDI: unchanged readings in a row that mark a channel stuck (0: off) [samples] */
+  casadi_real fdi_dropout;                       /* sensor FDI: missing values in a row that mark a dropout, >= 1 [samples] */
+  casadi_real fdi_bias_samples;                  /* sensor FDI: samples over which an offset is estimated before it is corrected, >= 1 [samples] */
+  casadi_real fdi_recover;                       /* sensor FDI: good samples in a row that clear a stuck or dropped-out channel, >= 1 [samples] */
+} tts_ctrl_params;
+
+#define TTS_CTRL_PARAMS_N 55 /* entries of tts_ctrl_params in flat order */
+
+/* Defaults: the plant's declared settings as the Python runtime resolves them (NAN: not declared, must be set). */
+#define TTS_CTRL_DEFAULT_Q {1e-08, 0.0, 0.0, 0.0, 1e-08, 0.0, 0.0, 0.0, 1e-08}
+#define TTS_CTRL_DEFAULT_R {1e-08, 1e-08, 1e-08}
+#define TTS_CTRL_DEFAULT_P0 {1e-06, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 1e-06}
+#define TTS_CTRL_DEFAULT_GATE_SIGMA {0.0}
+#define TTS_CTRL_DEFAULT_MEAS_LO {-0.15, -0.15, -0.15}
+#define TTS_CTRL_DEFAULT_MEAS_HI {0.75, 0.75, 0.75}
+#define TTS_CTRL_DEFAULT_THETA_LO {0.05}
+#define TTS_CTRL_DEFAULT_THETA_HI {1.5}
+#define TTS_CTRL_DEFAULT_THETA0 {0.52}
+#define TTS_CTRL_DEFAULT_MU {0.5}
+#define TTS_CTRL_DEFAULT_DELTA {1e-07}
+#define TTS_CTRL_DEFAULT_HOLD_TOL {1e-09}
+#define TTS_CTRL_DEFAULT_LAM {42165.62658121099, 42165.62658121099}
+#define TTS_CTRL_DEFAULT_Y_SCALE {1.0, 1.0}
+#define TTS_CTRL_DEFAULT_DU_MAX {INFINITY, INFINITY}
+#define TTS_CTRL_DEFAULT_U_LO {0.0, 0.0}
+#define TTS_CTRL_DEFAULT_U_HI {0.0001, 0.0001}
+#define TTS_CTRL_DEFAULT_X0 {0.29, 0.14, 0.14285482378199055}
+#define TTS_CTRL_DEFAULT_U_INIT {7.51862559445808e-05, 1.669449768027751e-05}
+#define TTS_CTRL_DEFAULT_FDI_K {1.0}
+#define TTS_CTRL_DEFAULT_FDI_H {40.0}
+#define TTS_CTRL_DEFAULT_FDI_FLAT {10.0}
+#define TTS_CTRL_DEFAULT_FDI_DROPOUT {3.0}
+#define TTS_CTRL_DEFAULT_FDI_BIAS_SAMPLES {30.0}
+#define TTS_CTRL_DEFAULT_FDI_RECOVER {30.0}
+
+/* Fill *params with the defaults above. */
+void tts_ctrl_default_params(tts_ctrl_params *params);
+/* 0, or the error code of the first invalid field (row order). */
+int tts_ctrl_check_params(const tts_ctrl_params *params);
+/* The fused step's settings vector p (length TTS_CTRL_NP) from valid settings. */
+void tts_ctrl_pack_params(const tts_ctrl_params *params, casadi_real *p);
+/* Entry i (0 <= i < TTS_CTRL_PARAMS_N) of the struct in flat order, field by field; NULL outside. */
+casadi_real *tts_ctrl_params_entry(tts_ctrl_params *params, int i);
+/* A settings error's name ("RKCTL_ERR_Q") and what a valid value is; NULL for another code. */
+const char *tts_ctrl_param_error_name(int code);
+const char *tts_ctrl_param_error_text(int code);
 
 #endif /* TTS_CTRL_H */

@@ -995,7 +995,7 @@ CASADI_SYMBOL_EXPORT int tts_obj_ekf_predict_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* tts_obj_sensor_monitor:(memory[38],z[3],m_pred[3],P[9],R[3],fdi[7])->(z_used[3],mask[3],memory_next[38]) */
+/* tts_obj_sensor_monitor:(memory[38],m[3],m_pred[3],P[9],R[3],fdi[7])->(m_used[3],mask[3],memory_next[38]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -1989,7 +1989,7 @@ CASADI_SYMBOL_EXPORT casadi_real tts_obj_sensor_monitor_default_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const char* tts_obj_sensor_monitor_name_in(casadi_int i) {
   switch (i) {
     case 0: return "memory";
-    case 1: return "z";
+    case 1: return "m";
     case 2: return "m_pred";
     case 3: return "P";
     case 4: return "R";
@@ -2000,7 +2000,7 @@ CASADI_SYMBOL_EXPORT const char* tts_obj_sensor_monitor_name_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const char* tts_obj_sensor_monitor_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "z_used";
+    case 0: return "m_used";
     case 1: return "mask";
     case 2: return "memory_next";
     default: return 0;
@@ -2044,7 +2044,7 @@ CASADI_SYMBOL_EXPORT int tts_obj_sensor_monitor_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* tts_obj_ekf_update:(x[3],P[9],m_pred[3],z[3],mask[3],R[3],meas_lo[3],meas_hi[3],gate2)->(x_hat[3],P_upd[9],flags[9]) */
+/* tts_obj_ekf_update:(x[3],P[9],m_pred[3],m[3],mask[3],R[3],meas_lo[3],meas_hi[3],gate2)->(x_hat[3],P_upd[9],flags[9]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2340,7 +2340,7 @@ CASADI_SYMBOL_EXPORT const char* tts_obj_ekf_update_name_in(casadi_int i) {
     case 0: return "x";
     case 1: return "P";
     case 2: return "m_pred";
-    case 3: return "z";
+    case 3: return "m";
     case 4: return "mask";
     case 5: return "R";
     case 6: return "meas_lo";

@@ -31,13 +31,13 @@
  *   res[3] P_pred   3x3    [(m)^2]  A P A' + Q
  *
  * tts_obj_sensor_monitor: SensorMonitor.step: sensor FDI on the prior innovations (CUSUM, stuck, dropout; offset correction).
- *   arg[0] memory   38x1    [mixed]  monitor memory; per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
- *   arg[1] z        3x1    [m]  measurements y[n] (NaN: missing)
+ *   arg[0] memory   38x1    [mixed]  sensor FDI memory; per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
+ *   arg[1] m        3x1    [m]  measurements m[n] (NaN: missing)
  *   arg[2] m_pred   3x1    [m]  h(x_pred)
  *   arg[3] P        3x3    [(m)^2]  prior covariance P_pred
  *   arg[4] R        3x1    [(m)^2]  setting: measurement noise variances
  *   arg[5] fdi      7x1    [mixed]  setting: k, h, flat, dropout, bias_samples, recover, eps
- *   res[0] z_used   3x1    [m]  measurements for the update (offsets corrected)
+ *   res[0] m_used   3x1    [m]  measurements for the update (offsets corrected)
  *   res[1] mask     3x1    [-]  1: use the channel
  *   res[2] memory_next 38x1    [mixed]  new monitor memory
  *
@@ -45,7 +45,7 @@
  *   arg[0] x        3x1    [m]  x_pred
  *   arg[1] P        3x3    [(m)^2]  P_pred
  *   arg[2] m_pred   3x1    [m]  h(x_pred)
- *   arg[3] z        3x1    [m]  measurements (non-finite: skipped)
+ *   arg[3] m        3x1    [m]  measurements (non-finite: skipped)
  *   arg[4] mask     3x1    [-]  1: use the channel
  *   arg[5] R        3x1    [(m)^2]  setting: measurement noise variances
  *   arg[6] meas_lo  3x1    [m]  setting: plausible range, low
@@ -68,11 +68,11 @@
  *   res[0] theta_next 1x1    [-]  theta_hat[n]
  *   res[1] held     1x1    [-]  1: parameter held
  *
- * tts_obj_narma_l2: NarmaL2Controller.make_step: start, Gauss-Newton correction (K = 1, 1 iteration(s)), clipping, fallback (eq. 37-42).
+ * tts_obj_narma_l2: NarmaL2Controller.make_step: start at the NARMA-L2 candidate u* (eq. 5-10), Gauss-Newton correction, clipping, fallback (eq. 37-42). (K = 1, 1 iteration(s))
  *   arg[0] x_hat    3x1    [m]  x_hat[n]
  *   arg[1] theta    1x1    [-]  theta_hat[n]
  *   arg[2] u_prev   2x1    [m^3/s]  u[n-1]
- *   arg[3] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
+ *   arg[3] r        2x1    [m]  reference preview r[n+1..n+K], k-major
  *   arg[4] lam      2x1    [(m/(m^3/s))^2]  setting: move penalties
  *   arg[5] u_lo     2x1    [m^3/s]  setting: input lower bounds
  *   arg[6] u_hi     2x1    [m^3/s]  setting: input upper bounds
@@ -83,11 +83,11 @@
  *   res[2] du       2x1    [m^3/s]  total correction
  *   res[3] status   2x1    [-]  ill_conditioned, all_finite
  *
- * tts_obj_gpc: GPCController.make_step: start, Gauss-Newton correction (K = 1, 1 iteration(s)), clipping, fallback (eq. 37-42).
+ * tts_obj_gpc: GPCController.make_step: start at u[n-1], Gauss-Newton correction, clipping, fallback (eq. 37-42). (K = 1, 1 iteration(s))
  *   arg[0] x_hat    3x1    [m]  x_hat[n]
  *   arg[1] theta    1x1    [-]  theta_hat[n]
  *   arg[2] u_prev   2x1    [m^3/s]  u[n-1]
- *   arg[3] r        2x1    [m]  reference preview r[n+1..n+K] (K = 1), k-major
+ *   arg[3] r        2x1    [m]  reference preview r[n+1..n+K], k-major
  *   arg[4] lam      2x1    [(m/(m^3/s))^2]  setting: move penalties
  *   arg[5] u_lo     2x1    [m^3/s]  setting: input lower bounds
  *   arg[6] u_hi     2x1    [m^3/s]  setting: input upper bounds

@@ -2,6 +2,13 @@
 
 Written once on :class:`~rkctl.algebra.ops.Ops` scalars: :class:`rkctl.estimation.RKEKF`
 traces it into straight-line Python, ``codegen/fused_trace.py`` into the fused C step.
+
+The update (:func:`update_sequential`): for channel i with row h of H, b = P h, s = hᵀb + R_i, K = w·b/s, where
+w ∈ {0, 1} accepts or rejects it. The Joseph form
+(I − K hᵀ) P (I − K hᵀ)ᵀ + R_i K Kᵀ expands, using b = P h, to
+P − K bᵀ − b Kᵀ + s K Kᵀ, computed on the upper triangle and mirrored:
+exactly symmetric, and P unchanged when w = 0. The innovation accounts
+for earlier channels: ν = m_i − m̂_i − h·(x − x⁻), m̂ = h(x⁻) (exact for linear h).
 """
 
 from __future__ import annotations
@@ -56,7 +63,7 @@ def update_sequential(
     P: Sequence[Scalar],
     m_pred: Sequence[Scalar],
     H_cm: Sequence[Scalar],
-    z: Sequence[Scalar],
+    m: Sequence[Scalar],
     mask: Sequence[Scalar],
     R: Sequence[float],
     lo: Sequence[float],
@@ -79,7 +86,7 @@ def update_sequential(
         Predicted measurement h(x⁻) [measurement units].
     H_cm : sequence (nm·n,)
         H = ∂h/∂x at x⁻, column-major [measurement unit / state unit].
-    z : sequence (nm,)
+    m : sequence (nm,)
         Measurements [measurement units]; non-finite entries are skipped.
     mask : sequence (nm,)
         1/0 per channel: 0 skips the channel (e.g. a known dropout).
@@ -97,14 +104,7 @@ def update_sequential(
     x, P : updated state and covariance.
     flags : per channel (finite, in_range, in_gate), each 1/0 (or True/False).
 
-    Notes
-    -----
-    For channel i with row h of H, b = P h, s = hᵀb + R_i, K = w·b/s, where
-    w ∈ {0, 1} accepts or rejects it. The Joseph form
-    (I − K hᵀ) P (I − K hᵀ)ᵀ + R_i K Kᵀ expands, using b = P h, to
-    P − K bᵀ − b Kᵀ + s K Kᵀ, computed on the upper triangle and mirrored:
-    exactly symmetric, and P unchanged when w = 0. The innovation accounts
-    for earlier channels: ν = z_i − m_i − h·(x − x⁻) (exact for linear h).
+    See the module docstring for the form of the update.
     """
     x = list(x)
     P = list(P)
@@ -112,17 +112,12 @@ def update_sequential(
     flags = []
     for i in range(nm):
         h = [H_cm[j * nm + i] for j in range(n)]
-        b = []
-        for r in range(n):
-            s_ = P[r * n] * h[0]
-            for c in range(1, n):
-                s_ = s_ + P[r * n + c] * h[c]
-            b.append(s_)
+        b = _times(P, h, n)
         s = R[i]
         for r in range(n):
             s = s + h[r] * b[r]
-        finite = ops.is_finite(z[i])
-        zi = ops.if_else(finite, z[i], m_pred[i])
+        finite = ops.is_finite(m[i])
+        zi = ops.if_else(finite, m[i], m_pred[i])
         pred = m_pred[i]
         for r in range(n):
             pred = pred + h[r] * (x[r] - x_prior[r])
@@ -134,10 +129,26 @@ def update_sequential(
         K = [ws * b[r] for r in range(n)]
         for r in range(n):
             x[r] = x[r] + K[r] * nu
-        for r in range(n):
-            for c in range(r, n):
-                v = P[r * n + c] - K[r] * b[c] - b[r] * K[c] + s * K[r] * K[c]
-                P[r * n + c] = v
-                P[c * n + r] = v
+        _joseph(P, K, b, s, n)
         flags.append((finite, in_range, in_gate))
     return x, P, flags
+
+
+def _times(P: Sequence[Scalar], h: Sequence[Scalar], n: int) -> list[Scalar]:
+    """b = P h, each row summed left to right."""
+    b = []
+    for r in range(n):
+        s_ = P[r * n] * h[0]
+        for c in range(1, n):
+            s_ = s_ + P[r * n + c] * h[c]
+        b.append(s_)
+    return b
+
+
+def _joseph(P: list[Scalar], K: Sequence[Scalar], b: Sequence[Scalar], s: Scalar, n: int) -> None:
+    """P ← P − K bᵀ − b Kᵀ + s K Kᵀ in place (the Joseph form with b = P h), on the upper triangle, mirrored."""
+    for r in range(n):
+        for c in range(r, n):
+            v = P[r * n + c] - K[r] * b[c] - b[r] * K[c] + s * K[r] * K[c]
+            P[r * n + c] = v
+            P[c * n + r] = v

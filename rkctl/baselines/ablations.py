@@ -13,71 +13,94 @@ run in the same loop as the real controllers (``rkctl.baselines.registry``):
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from dataclasses import replace
+from typing import Any, Sequence
 
 from rkctl.algebra.correction import corrected_input, safe_command
 from rkctl.algebra.linalg import at_b, normal_equations, spd_solve
 from rkctl.algebra.narma import G_REL_FLOOR
+from rkctl.algebra.steps import STEPS, StepContext, narma_start
 from rkctl.control.narma_l2 import NarmaL2Controller
-from rkctl.algebra.trace import Tracer, compile_traced
 from rkctl.model.kernels import Kernels
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 
 __all__ = ["UncorrectedNarmaL2", "UnclippedNarmaL2"]
 
+Values = dict[str, list]
 
-def _raw_candidate(tr: Tracer, k: Any, x: list, th: list, u0: list, r_next: list) -> tuple[list, Any]:
-    """u* of eq. (10) about ``u0``, *not* clipped; returns (u*, G well-conditioned)."""
-    pred = k.traced(tr, "predict_1")(*x, *u0, *th)
-    f, G = pred[: k.ny], pred[k.ny:]
-    b = [r_next[i] - f[i] for i in range(k.ny)]
-    step, ok = spd_solve(tr.ops, normal_equations(G, k.ny, k.nu), at_b(G, b, k.ny, k.nu), k.nu, G_REL_FLOOR)
-    return [u0[j] + step[j] for j in range(k.nu)], ok
+
+def _uncorrected(ctx: StepContext, v: Values) -> Values:
+    """u[n] = clip(u*): eq. (10) alone."""
+    ustar, ill = narma_start(ctx, v)
+    u, ok = safe_command(ctx.ops, ustar, v["u_prev"], v["u_lo"], v["u_hi"])
+    return {"u": u, "ustar": ustar, "du": [0.0] * ctx.dims.nu, "status": [ill, ok]}
+
+
+def _raw_candidate(ctx: StepContext, v: Values) -> tuple[list, Any]:
+    """u* of eq. (10) about 0 or u[n−1], *not* clipped; returns (u*, G well-conditioned)."""
+    d = ctx.dims
+    u0 = [0.0] * d.nu if d.expand_about == "zero" else list(v["u_prev"])
+    pred = ctx.kernel("predict_1")(*v["x_hat"], *u0, *v["theta"])
+    f, G = pred[: d.ny], pred[d.ny:]
+    b = [v["r"][i] - f[i] for i in range(d.ny)]
+    step, ok = spd_solve(ctx.ops, normal_equations(G, d.ny, d.nu), at_b(G, b, d.ny, d.nu), d.nu, G_REL_FLOOR)
+    return [u0[j] + step[j] for j in range(d.nu)], ok
+
+
+def _unclipped(ctx: StepContext, v: Values) -> Values:
+    """The correction from the unclipped u*; the command is still clipped."""
+    d = ctx.dims
+    ustar, ok_g = _raw_candidate(ctx, v)
+    u, du = corrected_input(ctx.ops, ctx.kernel(f"predict_{d.K}"), v["x_hat"], v["theta"], ustar, v["u_prev"], v["r"], v["lam"], d.K,
+                            d.iterations, v["u_lo"], v["u_hi"], d.ny, d.nu, v["w_y"], v["du_max"])
+    u, ok = safe_command(ctx.ops, u, v["u_prev"], v["u_lo"], v["u_hi"])
+    return {"u": u, "ustar": ustar, "du": du, "status": [1 - ok_g, ok]}
 
 
 class UncorrectedNarmaL2(NarmaL2Controller):
     """RK-NARMA-L2 without the correction term: u[n] = clip(u*) (eq. 10 only)."""
 
     name = "narma-l2-uncorrected"
-
-    def _compile(self) -> Callable[..., list[float]]:
-        k = self.kernels
-        lo, hi = self.lo, self.hi
-
-        def build(tr: Tracer, x: list, th: list, up: list, r: list) -> list:
-            ustar, ill = self._start(tr, x, th, up, r)
-            u, ok = safe_command(tr.ops, ustar, up, lo, hi)
-            return [*u, *ustar, *([0.0] * k.nu), ill, ok]
-
-        return compile_traced(build, [k.nx, k.ntheta, k.nu, self.K * k.ny], name=f"{k.model}_narma_uncorrected_step")
+    step = replace(STEPS["narma_l2"], key="narma_l2_uncorrected", doc="u[n] = clip(u*), no correction (eq. 10 only).", body=_uncorrected)
 
 
 class UnclippedNarmaL2(NarmaL2Controller):
     """RK-NARMA-L2 whose correction starts from the unclipped u*; the command is still clipped."""
 
     name = "narma-l2-unclipped"
-
-    def _compile(self) -> Callable[..., list[float]]:
-        k = self.kernels
-        lam, lo, hi, iters, K = self.lam, self.lo, self.hi, self.iterations, self.K
-        w_y, du_max = self.objective_terms()
-
-        def build(tr: Tracer, x: list, th: list, up: list, r: list) -> list:
-            u0 = [0.0] * k.nu if self.expand_about == "zero" else up
-            ustar, ok_g = _raw_candidate(tr, k, x, th, u0, r[: k.ny])
-            predict_K = k.traced(tr, f"predict_{K}")
-            u, du = corrected_input(tr.ops, predict_K, x, th, ustar, up, r, lam, K, iters, lo, hi, k.ny, k.nu, w_y, du_max)
-            u, ok = safe_command(tr.ops, u, up, lo, hi)
-            return [*u, *ustar, *du, 1 - ok_g, ok]
-
-        return compile_traced(build, [k.nx, k.ntheta, k.nu, K * k.ny], name=f"{k.model}_narma_unclipped_step")
+    step = replace(STEPS["narma_l2"], key="narma_l2_unclipped", doc="the correction from the unclipped u*; the command clipped.",
+                   body=_unclipped)
 
 
-def build_uncorrected(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> UncorrectedNarmaL2:
-    """Registry factory (:mod:`rkctl.control.registry`): RK-NARMA-L2 without the correction."""
-    return UncorrectedNarmaL2.from_tuning(kernels, tuning, u_init)
+def build_uncorrected(kernels: Kernels, settings: Settings, x0: Sequence[float], u_init: Sequence[float]) -> UncorrectedNarmaL2:
+    """Registry factory (:mod:`rkctl.control.registry`): RK-NARMA-L2 without the correction.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        The model.
+    settings : Settings
+        Resolved settings.
+    x0 : sequence (nx,)
+        The scenario's initial state [state units] (not used).
+    u_init : sequence (nu,)
+        u[−1] [input units].
+    """
+    return UncorrectedNarmaL2(kernels, u_init=u_init, settings=settings)
 
 
-def build_unclipped(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> UnclippedNarmaL2:
-    """Registry factory (:mod:`rkctl.control.registry`): RK-NARMA-L2 correcting from the unclipped u*."""
-    return UnclippedNarmaL2.from_tuning(kernels, tuning, u_init)
+def build_unclipped(kernels: Kernels, settings: Settings, x0: Sequence[float], u_init: Sequence[float]) -> UnclippedNarmaL2:
+    """Registry factory (:mod:`rkctl.control.registry`): RK-NARMA-L2 correcting from the unclipped u*.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        The model.
+    settings : Settings
+        Resolved settings.
+    x0 : sequence (nx,)
+        The scenario's initial state [state units] (not used).
+    u_init : sequence (nu,)
+        u[−1] [input units].
+    """
+    return UnclippedNarmaL2(kernels, u_init=u_init, settings=settings)

@@ -45,9 +45,9 @@ import numpy as np
 
 from rkctl.control.base import ControlStep, as_initial_command
 
-from rkctl.model.setting_checks import as_penalty, check_output_scales, check_rate_limits, default_output_scales
 from rkctl.model.kernels import Kernels
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
+from rkctl.settings.consumers import settings_of, uses_settings
 from rkctl.baselines.symbolic import SymbolicModel, symbolic_model
 
 __all__ = ["NMPCController", "SolveStats", "MAX_HORIZON"]
@@ -70,8 +70,12 @@ class SolveStats:
     objective: float  #: F(u[n]) of eq. (37), unscaled [output unit²]
 
 
+@uses_settings("lam", "horizon", "y_scale", "du_max", "nmpc_tol")
 class NMPCController:
     """IPOPT on eq. (37) with the RK4 model, input held over the horizon.
+
+    The horizon may exceed the generated kernels' kmax (up to :data:`MAX_HORIZON`);
+    ``nmpc_tol`` None is IPOPT's tolerance 1e-12 on the scaled problem.
 
     Parameters
     ----------
@@ -79,20 +83,12 @@ class NMPCController:
         Loaded kernels of the controller model (its declaration is rebuilt in CasADi).
     u_init : array_like (nu,)
         u[−1] [input units].
-    lam : float or array_like (nu,)
-        Move penalties λ_r [(output unit / input unit)²], as for RK-NARMA-L2.
-    horizon : int
-        Prediction horizon K [samples], 1..:data:`MAX_HORIZON`.
-    tol : float
-        IPOPT tolerance on the scaled problem (default 1e-12).
+    settings : Settings, optional
+        Resolved settings (default: the plant's declared ones); keyword settings below override them.
     max_iter : int
         IPOPT iteration limit per sample.
     model : SymbolicModel, optional
         An already rebuilt model (saves the rebuild and check).
-    y_scale : float or array_like (ny,), optional
-        Output scales of eq. (37), weights 1/s² [output units] (default as RK-NARMA-L2's).
-    du_max : float or array_like (nu,), optional
-        Rate limits |u[n] − u[n−1]| [input units per sample], as extra bounds (default: none).
 
     Attributes
     ----------
@@ -105,31 +101,18 @@ class NMPCController:
 
     name = "nmpc"
 
-    def __init__(
-        self,
-        kernels: Kernels,
-        *,
-        u_init: object,
-        lam: object,
-        horizon: int = 1,
-        tol: float = 1e-12,
-        max_iter: int = 200,
-        model: SymbolicModel | None = None,
-        y_scale: object = None,
-        du_max: object = None,
-    ):
-        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or not 1 <= int(horizon) <= MAX_HORIZON:
-            raise ValueError(f"horizon: NMPC prediction horizon must be an integer in 1..{MAX_HORIZON} [samples], got {horizon!r}")
-        if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
-            raise ValueError(f"tol: IPOPT tolerance must be finite and > 0, got {tol!r}")
+    def __init__(self, kernels: Kernels, *, u_init: object, settings: Settings | None = None, max_iter: int = 200,
+                 model: SymbolicModel | None = None, **overrides: object):
+        self.settings = st = settings_of(kernels.manifest, settings, overrides, self.SETTINGS)  # type: ignore[attr-defined]
+        if st.horizon > MAX_HORIZON:
+            raise ValueError(f"horizon: NMPC prediction horizon must be an integer in 1..{MAX_HORIZON} [samples], got {st.horizon!r}")
         if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
             raise ValueError(f"max_iter: IPOPT iteration limit must be an integer >= 1, got {max_iter!r}")
+        tol = 1e-12 if st.nmpc_tol is None else st.nmpc_tol
         self.kernels = kernels
-        self.K = int(horizon)
+        self.K = st.horizon
         nu, ny = kernels.nu, kernels.ny
-        self.lam = as_penalty(lam, nu, kernels.inputs)
-        self.y_scale = check_output_scales(default_output_scales(kernels.outputs) if y_scale is None else y_scale, kernels.outputs)
-        self.du_max = check_rate_limits(math.inf if du_max is None else du_max, kernels.inputs)
+        self.lam, self.y_scale, self.du_max = st.lam, st.y_scale, st.du_max
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
         self.u_prev: list[float] = as_initial_command(u_init, kernels)
         self.model = model if model is not None else symbolic_model(kernels)
@@ -276,7 +259,18 @@ class NMPCController:
         return best
 
 
-def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> NMPCController:
-    """Registry factory (:mod:`rkctl.control.registry`): NMPC with λ, K and the IPOPT tolerance of ``tuning``."""
-    extra = {"tol": tuning.nmpc_tol} if tuning.nmpc_tol is not None else {}
-    return NMPCController(kernels, u_init=u_init, lam=tuning.lam, horizon=tuning.horizon, y_scale=tuning.y_scale, du_max=tuning.du_max, **extra)
+def build(kernels: Kernels, settings: Settings, x0: Sequence[float], u_init: Sequence[float]) -> NMPCController:
+    """Registry factory (:mod:`rkctl.control.registry`): NMPC with the resolved settings (λ, K, y_scale, du_max, nmpc_tol).
+
+    Parameters
+    ----------
+    kernels : Kernels
+        The model.
+    settings : Settings
+        Resolved settings.
+    x0 : sequence (nx,)
+        The scenario's initial state [state units] (not used).
+    u_init : sequence (nu,)
+        u[−1] [input units].
+    """
+    return NMPCController(kernels, u_init=u_init, settings=settings)

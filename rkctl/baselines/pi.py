@@ -55,11 +55,11 @@ import numpy as np
 
 from rkctl.control.base import ControlStep, as_initial_command
 from rkctl.model.kernels import Kernels
-from rkctl.model.setting_checks import check_rate_limits
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
+from rkctl.settings.consumers import settings_of, uses_settings
 from rkctl.baselines.symbolic import symbolic_model
 
-__all__ = ["FOPDT", "PITuning", "fit_fopdt", "linearise", "simc_tuning", "PIController"]
+__all__ = ["FOPDT", "PIGains", "fit_fopdt", "linearise", "simc_tuning", "PIController"]
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,7 @@ class FOPDT:
 
 
 @dataclass(frozen=True)
-class PITuning:
+class PIGains:
     """Gains of the decentralised PI and how they were obtained.
 
     Attributes
@@ -168,7 +168,7 @@ def simc_tuning(
     tau_c: float | Sequence[float] | None = None,
     tau_c_ratio: float = 0.1,
     tau_t: float | Sequence[float] | None = None,
-) -> PITuning:
+) -> PIGains:
     """SIMC PI gains for the pairing output i <- input i at the operating point.
 
     Parameters
@@ -211,9 +211,10 @@ def simc_tuning(
     nx = A.shape[0]
     G = C @ np.linalg.solve(np.eye(nx) - A, B) + D
     rga = G * np.linalg.inv(G).T
-    return PITuning(tuple(Kc), tuple(ti), tuple(tt), tuple(float(v) for v in tc), models, rga)
+    return PIGains(tuple(Kc), tuple(ti), tuple(tt), tuple(float(v) for v in tc), models, rga)
 
 
+@uses_settings("du_max", "pi_tau_c", "theta0")
 class PIController:
     """Decentralised discrete PI with back-calculation anti-windup (see module doc).
 
@@ -223,11 +224,14 @@ class PIController:
         Loaded kernels (ny == nu).
     u_init : array_like (nu,)
         u[−1] [input units]; the integrators start there (bumpless).
-    tuning : PITuning
-        Gains, e.g. from :func:`simc_tuning`.
-    du_max : float or array_like (nu,), optional
-        Rate limits |u[n] − u[n−1]| [input units per sample], applied with the
-        bounds (default: none). Output scales do not apply: a decentralised PI has no objective.
+    x0 : array_like (nx,), optional
+        The operating point the gains are tuned at (SIMC, :func:`simc_tuning` with ``pi_tau_c`` and ``theta0``) [state units];
+        needed unless ``gains`` is given.
+    gains : PIGains, optional
+        Gains of one's own (then ``x0``, ``pi_tau_c`` and ``theta0`` are not used).
+    settings : Settings, optional
+        Resolved settings (default: the plant's declared ones); the rate limits
+        ``du_max`` apply with the bounds. Output scales do not apply: a decentralised PI has no objective.
 
     Attributes
     ----------
@@ -241,21 +245,32 @@ class PIController:
 
     name = "pi"
 
-    def __init__(self, kernels: Kernels, *, u_init: object, tuning: PITuning, du_max: object = None):
+    def __init__(self, kernels: Kernels, *, u_init: object, x0: object = None, gains: PIGains | None = None,
+                 settings: Settings | None = None, **overrides: object):
         if kernels.ny != kernels.nu:
             raise ValueError(f"kernels: decentralised PI needs ny == nu; model '{kernels.model}' has ny={kernels.ny}, nu={kernels.nu}")
         self.kernels = kernels
-        self.tuning = tuning
+        self.settings = st = settings_of(kernels.manifest, settings, overrides, ("du_max",))
+        if gains is None:
+            if x0 is None:
+                raise ValueError("x0: the operating point [state units] to tune the PI gains at (or pass gains=)")
+            gains = simc_tuning(kernels, x0, u_init, st.theta0, tau_c=st.pi_tau_c)
+        self.gains = tuning = gains
         self.K = 1
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
         self.u_prev: list[float] = as_initial_command(u_init, kernels)
-        self.du_max = check_rate_limits(math.inf if du_max is None else du_max, kernels.inputs)
+        self.du_max = st.du_max
         self._integral: list[float] | None = None
         self._output = symbolic_model(kernels, check=False).output
         Ts = kernels.Ts
         self._ki = [kc * Ts / ti for kc, ti in zip(tuning.Kc, tuning.tau_i)]
         self._kt = [min(1.0, Ts / tt) for tt in tuning.tau_t]
         self.last: ControlStep | None = None
+
+    @property
+    def integral(self) -> list[float] | None:
+        """The integrators' states [input units] (None before the first step)."""
+        return None if self._integral is None else list(self._integral)
 
     def outputs(self, x_hat: Sequence[float]) -> list[float]:
         """Controlled outputs g(x̂, u[n−1]) [output units]."""
@@ -279,7 +294,7 @@ class PIController:
             raise ValueError(f"r_preview: expected at least ny = {k.ny} values (r[n+1]), got {len(r_preview)}")
         y = self.outputs(x_hat)
         e = [float(r_preview[i]) - y[i] for i in range(nu)]
-        Kc = self.tuning.Kc
+        Kc = self.gains.Kc
         if self._integral is None:  # bumpless start: the first command is u[−1]
             self._integral = [self.u_prev[j] - Kc[j] * e[j] for j in range(nu)]
         v = [Kc[j] * e[j] + self._integral[j] for j in range(nu)]
@@ -299,7 +314,18 @@ class PIController:
         return u
 
 
-def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float]) -> PIController:
-    """Registry factory (:mod:`rkctl.control.registry`): SIMC PI tuned at (x0 [state units], u_init [input units], θ0)."""
-    return PIController(kernels, u_init=u_init, tuning=simc_tuning(kernels, x0, u_init, tuning.theta0, tau_c=tuning.pi_tau_c),
-                        du_max=tuning.du_max)
+def build(kernels: Kernels, settings: Settings, x0: Sequence[float], u_init: Sequence[float]) -> PIController:
+    """Registry factory (:mod:`rkctl.control.registry`): SIMC PI tuned at the operating point (x0, u_init, θ0).
+
+    Parameters
+    ----------
+    kernels : Kernels
+        The model.
+    settings : Settings
+        Resolved settings (``theta0``, ``pi_tau_c`` [s], ``du_max``).
+    x0 : sequence (nx,)
+        Operating point [state units].
+    u_init : sequence (nu,)
+        u[−1] and the operating input [input units].
+    """
+    return PIController(kernels, u_init=u_init, x0=x0, settings=settings)

@@ -2,16 +2,14 @@
 
 Both controllers end with the same Gauss-Newton correction (eq. 37-42,
 :mod:`rkctl.algebra.correction`); they differ only in where it starts: NARMA-L2 at
-its candidate u* (eq. 10), GPC at u[n−1] (SPEC.md, item 6). The algebra is
+its candidate u* (eq. 10), GPC at u[n−1] (docs/assumptions.md). The algebra is
 written on scalars (:mod:`rkctl.algebra.ops`) so it also traces into the fused C step.
 
-Each controller's step (start, correction, safety) runs the generated C
-function ``<model>_obj_narma_l2`` / ``<model>_obj_gpc`` of the model's
-``objects`` group (:mod:`rkctl.codegen.object_trace`, from the same algebra)
-when its K, iterations and Taylor point are those the C was generated for;
-otherwise (another horizon or iteration count, a subclass with its own
-algebra such as the study's ablations, no compiler, or ``backend="traced"``)
-the algebra traced into straight-line Python, which gives the same bits.
+Each controller's step (start, correction, safety) is a step of
+:mod:`rkctl.algebra.steps` (``narma_l2``, ``gpc``; the study's ablations define
+their own), bound to its generated C function ``<model>_obj_<key>`` where the
+model has one for this horizon, iteration count and Taylor point, else traced
+into straight-line Python (:class:`rkctl.model.steps.BoundStep`; the same bits).
 
 Safety: every command is clipped to the input bounds, and a non-finite value
 (which the algebra should never produce) is replaced by the previous command;
@@ -20,20 +18,19 @@ both are reported in :class:`ControlStep`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
-from rkctl.algebra.correction import corrected_input, safe_command
-from rkctl.model.setting_checks import as_penalty, check_iterations, check_output_scales, check_rate_limits, default_output_scales
-from rkctl.settings import TUNING_DEFAULTS, Tuning
-from rkctl.model.kernels import Kernels
-from rkctl.algebra.trace import Tracer, compile_traced
+from rkctl.algebra.decode import saturated, task_share
+from rkctl.algebra.steps import Step
 from rkctl.model.checks import as_vector
+from rkctl.model.kernels import Kernels
+from rkctl.model.steps import BoundStep, model_dims
+from rkctl.settings import Settings
+from rkctl.settings.consumers import settings_of, uses_settings
+from rkctl.settings.targets import p_blocks
 
 __all__ = ["ControlStep", "PredictiveController", "as_initial_command"]
-
-Scalar = Any
 
 
 def as_initial_command(u_init: object, kernels: Kernels, name: str = "u_init") -> list[float]:
@@ -76,15 +73,13 @@ class ControlStep:
 
     @property
     def share(self) -> tuple[float, ...]:
-        out = []
-        for s, d in zip(self.ustar, self.du):
-            den = abs(s) + abs(d)
-            out.append(100.0 * abs(s) / den if den > 0 else 100.0)
-        return tuple(out)
+        """Control task share of u* per input [%] (:func:`rkctl.algebra.decode.task_share`)."""
+        return tuple(float(v) for v in task_share(self.ustar, self.du))
 
 
+@uses_settings("lam", "horizon", "iterations", "y_scale", "du_max", "expand_about")
 class PredictiveController:
-    """Common settings of the two RK controllers.
+    """What the two RK controllers share: settings, the step, the safe command, diagnostics.
 
     Parameters
     ----------
@@ -92,126 +87,43 @@ class PredictiveController:
         Loaded kernels of the controller model.
     u_init : array_like (nu,)
         u[−1], the command before the first step [input units].
-    lam : float or array_like (nu,)
-        Move penalties λ_r of eq. (37) [(output unit / input unit)²].
-    horizon : int
-        Prediction horizon K [samples], 1..kmax (default 1, as in the paper's comparison).
-    iterations : int
-        Gauss-Newton iterations per sample (default 1).
-    y_scale : float or array_like (ny,), optional
-        Output scales of objective (37), weights 1/s² [output units] (default:
-        1 when the outputs share a unit, else their declared ranges).
-    du_max : float or array_like (nu,), optional
-        Rate limits |u[n] − u[n−1]| [input units per sample] (default: none).
-    backend : {"auto", "compiled", "traced"}
-        The generated C step where it applies (``auto``), only that (else
-        ``ValueError``), or the traced Python (same bits).
+    settings : Settings, optional
+        Resolved settings (default: the plant's declared ones); keyword settings below override them.
+    compiled : bool or None
+        The generated C step where it applies (None), only that (True, else ``ValueError``), or the traced Python (False; same bits).
 
     Attributes
     ----------
+    K : int
+        Prediction horizon [samples].
+    u_prev : list of float
+        The last command [input units].
+    settings : Settings
+        The settings it runs with.
     compiled : bool
         :meth:`make_step` runs the generated C step (False: the traced Python).
     """
 
     name = "controller"
-    #: Key of this class's step in ``manifest.objects.functions`` (None: none generated).
-    compiled_key: str | None = None
+    #: The controller's step (:data:`rkctl.algebra.steps.STEPS`); a subclass with other algebra defines its own.
+    step: Step | None = None
 
-    def __init__(self, kernels: Kernels, *, u_init: object, lam: object, horizon: int = TUNING_DEFAULTS["horizon"],
-                 iterations: int = TUNING_DEFAULTS["iterations"], y_scale: object = None, du_max: object = None,
-                 backend: str = "auto"):
+    def __init__(self, kernels: Kernels, *, u_init: object, settings: Settings | None = None, compiled: bool | None = None, **overrides: Any):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
+        if self.step is None:
+            raise TypeError(f"{type(self).__name__}: no step (a subclass of PredictiveController sets one)")
         self.kernels = kernels
-        self.K = kernels.check_horizon(horizon)
-        self.iterations = check_iterations(iterations)
-        self.lam = as_penalty(lam, kernels.nu, kernels.inputs)
-        self.y_scale = check_output_scales(default_output_scales(kernels.outputs) if y_scale is None else y_scale, kernels.outputs)
-        self.du_max = check_rate_limits(math.inf if du_max is None else du_max, kernels.inputs)
+        self.settings = s = settings_of(kernels.manifest, settings, overrides, self.SETTINGS)  # type: ignore[attr-defined]
+        self.K = kernels.check_horizon(s.horizon, "horizon")
         self.lo, self.hi = list(kernels.u_lo), list(kernels.u_hi)
         self.u_prev: list[float] = as_initial_command(u_init, kernels)
         self._raw: list[float] | None = None
-        fn = self._compiled_step(backend)
-        self.compiled = fn is not None
-        self._step_fn = fn if fn is not None else self._compile()
-
-    def _generated_for(self) -> dict[str, Any]:
-        """Settings fixed in the generated step that this controller must share (K, iterations; NARMA-L2 adds its Taylor point)."""
-        return {"horizon": self.K, "iterations": self.iterations}
-
-    def _compiled_step(self, backend: str) -> Callable[..., list[float]] | None:
-        """The generated step of this class, if it computes what :meth:`_compile` would trace."""
-        cls = type(self)
-        mro = cls.__mro__
-        i = next(i for i, c in enumerate(mro) if "compiled_key" in vars(c))  # the class the step was generated for
-        owner = mro[i]
-        # the same algebra: nothing below it redefines the start, nothing at or below it the trace
-        same_algebra = owner.compiled_key and not any("_start" in vars(c) for c in mro[:i]) \
-            and not any("_compile" in vars(c) for c in mro[:i + 1])
-        info = self.kernels.manifest.objects
-        fixed = info is not None and all(getattr(info, name) == value for name, value in self._generated_for().items())
-        if backend != "traced" and not (same_algebra and fixed):
-            if backend == "compiled":
-                raise ValueError(f"backend: no compiled step for this {cls.__name__} (its algebra, or K/iterations/Taylor point, "
-                                 "differ from the generated one); use backend='auto' or 'traced'")
-            backend = "traced"
-        k = self.kernels
-        w_y, du_max = self.objective_terms()
-        settings = [*self.lam, *self.lo, *self.hi, *(w_y or [1.0] * k.ny), *(du_max or [math.inf] * k.nu)]
-        return k.bound_object_step(str(owner.compiled_key), settings, k.nx + k.ntheta + k.nu + self.K * k.ny, backend)
-
-    @classmethod
-    def from_tuning(cls, kernels: Kernels, tuning: Tuning, u_init: object, *, backend: str = "auto") -> "PredictiveController":
-        """The controller with the settings of ``tuning`` (lam, horizon, iterations, and expand_about for NARMA-L2).
-
-        Parameters
-        ----------
-        kernels : Kernels
-            Loaded kernels of the controller model.
-        tuning : Tuning
-            Resolved settings.
-        u_init : array_like (nu,)
-            u[−1] [input units].
-        backend : {"auto", "compiled", "traced"}
-            As in :class:`PredictiveController`.
-        """
-        return cls(kernels, u_init=u_init, lam=tuning.lam, horizon=tuning.horizon, iterations=tuning.iterations,
-                   y_scale=tuning.y_scale, du_max=tuning.du_max, backend=backend, **cls._extra(tuning))
-
-    @staticmethod
-    def _extra(tuning: Tuning) -> dict[str, Any]:
-        """Settings only this controller has (none here)."""
-        return {}
-
-    def objective_terms(self) -> tuple[list[float] | None, list[float] | None]:
-        """(output weights 1/s² [1/output unit²], rate limits [input units]) to trace, None where trivial.
-
-        All-1 weights and no rate limit leave the paper's objective: it is then
-        traced without them, which gives the same bits as with them.
-        """
-        w_y = None if all(s == 1.0 for s in self.y_scale) else [1.0 / (s * s) for s in self.y_scale]
-        du_max = None if all(math.isinf(d) for d in self.du_max) else list(self.du_max)
-        return w_y, du_max
-
-    def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
-        """Where the correction starts: (u_start, G ill-conditioned flag); traced."""
-        raise NotImplementedError
-
-    def _compile(self) -> Callable[..., list[float]]:
-        """Trace start + correction + safety into one straight-line Python function."""
-        k = self.kernels
-        nx, nu, ny, nth, K = k.nx, k.nu, k.ny, k.ntheta, self.K
-        lam, lo, hi, iters = self.lam, self.lo, self.hi, self.iterations
-        w_y, du_max = self.objective_terms()
-
-        def build(tr: Tracer, x: list, th: list, up: list, r: list) -> list:
-            ustar, ill = self._start(tr, x, th, up, r)
-            predict_K = k.traced(tr, f"predict_{K}")
-            u, du = corrected_input(tr.ops, predict_K, x, th, ustar, up, r, lam, K, iters, lo, hi, ny, nu, w_y, du_max)
-            u, ok = safe_command(tr.ops, u, up, lo, hi)
-            return [*u, *ustar, *du, ill, ok]
-
-        return compile_traced(build, [nx, nth, nu, K * ny], name=f"{k.model}_{self.name.replace('-', '_')}_step")
+        dims = model_dims(kernels, K=self.K, iterations=s.iterations, expand_about=s.expand_about)
+        self._step = BoundStep(kernels, self.step, dims, p_blocks(s), compiled=compiled)
+        self.compiled = self._step.compiled
+        sl = self._step.slices
+        self._cuts = (sl["u"], sl["ustar"], sl["du"], sl["status"])
 
     def make_step(self, x_hat: Sequence[float], theta: Sequence[float], r_preview: Sequence[float]) -> list[float]:
         """u[n] from x̂[n], θ̂[n] and the reference preview r[n+1..n+K].
@@ -221,7 +133,7 @@ class PredictiveController:
         x_hat : sequence (nx,)
             State estimate [state units].
         theta : sequence (nθ,)
-            Parameter estimate.
+            Parameter estimate [parameter units].
         r_preview : sequence (K·ny,)
             r[n+1], ..., r[n+K], k-major [output units].
 
@@ -231,13 +143,26 @@ class PredictiveController:
             u[n], finite and within the input bounds; also stored in
             :attr:`u_prev` and described by :attr:`last`.
         """
-        nu = self.kernels.nu
         if len(r_preview) != self.K * self.kernels.ny:
-            raise ValueError(f"r_preview: expected K*ny = {self.K * self.kernels.ny} values (r[n+1..n+{self.K}]), got {len(r_preview)}")
-        out = self._step_fn(*x_hat, *theta, *self.u_prev, *r_preview)
+            raise ValueError(f"r_preview: expected K*ny = {self.K * self.kernels.ny} values (r[n+1..n+{self.K}]) [output units], "
+                             f"got {len(r_preview)}")
+        out = self._step.fn(*x_hat, *theta, *self.u_prev, *r_preview)
         self._raw = out
-        self.u_prev = u = out[:nu]
+        self.u_prev = u = out[self._cuts[0]]
         return u
+
+    def raw_outputs(self, *names: str) -> list[list[float]]:
+        """The last step's outputs ``names`` (``u``, ``ustar``, ``du``, ``status``) as lists (before the first step: zeros, finite)."""
+        out = self._raw
+        if out is None:
+            nu = self.kernels.nu
+            return [[0.0, 1.0] if n == "status" else [0.0] * nu for n in names]
+        return [out[self._step.slices[n]] for n in names]
+
+    @property
+    def status(self) -> list[float] | None:
+        """The last step's raw status: ill-conditioned, all finite (0/1; None before the first step)."""
+        return None if self._raw is None else self._raw[self._cuts[3]]
 
     @property
     def last(self) -> ControlStep | None:
@@ -245,10 +170,8 @@ class PredictiveController:
         out = self._raw
         if out is None:
             return None
-        nu = self.kernels.nu
-        u = out[:nu]
-        return ControlStep(
-            tuple(u), tuple(out[nu:2 * nu]), tuple(out[2 * nu:3 * nu]),
-            tuple(v <= lo or v >= hi for v, lo, hi in zip(u, self.lo, self.hi)),
-            bool(out[3 * nu]), not out[3 * nu + 1],
-        )
+        cu, cs, cd, cst = self._cuts
+        u, st = out[cu], out[cst]
+        return ControlStep(tuple(u), tuple(out[cs]), tuple(out[cd]), tuple(bool(v) for v in saturated(u, self.lo, self.hi)),
+                           bool(st[0]), not st[1])
+

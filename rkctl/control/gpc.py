@@ -1,4 +1,4 @@
-"""RK-GPC baseline (Iplikci 2013, as the paper compares with it; SPEC.md item 6).
+"""RK-GPC baseline (Iplikci 2013, as the paper compares with it; docs/assumptions.md).
 
 The same Gauss-Newton correction as NARMA-L2 (eq. 37-42, same K, λ and
 iterations), started from the previous command instead of a NARMA-L2
@@ -9,30 +9,32 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
+from rkctl.algebra.steps import STEPS
 from rkctl.control.base import PredictiveController
 from rkctl.model.kernels import Kernels
-from rkctl.settings import Tuning
-from rkctl.algebra.trace import Tracer
+from rkctl.settings import Settings
+from rkctl.settings.consumers import uses_settings
 
 __all__ = ["GPCController"]
 
 
+@uses_settings("lam", "horizon", "iterations", "y_scale", "du_max", "expand_about")
 class GPCController(PredictiveController):
-    """RK-GPC: Gauss-Newton on eq. (37) from u[n−1].
+    """RK-GPC: Gauss-Newton on eq. (37) from u[n−1]: the step ``gpc`` of :mod:`rkctl.algebra.steps`.
 
     Parameters
     ----------
     kernels : Kernels
         Loaded kernels; needs at least as many controlled outputs as inputs.
-    **settings
-        ``u_init``, ``lam``, ``horizon``, ``iterations``, ``y_scale``, ``du_max``, ``backend``: see
+    **options
+        ``u_init`` [input units], ``settings``, ``compiled`` and setting keywords: see
         :class:`~rkctl.control.base.PredictiveController`.
     """
 
     name = "gpc"
-    compiled_key = "gpc"
+    step = STEPS["gpc"]
 
-    def __init__(self, kernels: Kernels, **settings: Any):
+    def __init__(self, kernels: Kernels, **options: Any):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         if kernels.ny < kernels.nu:
@@ -40,12 +42,23 @@ class GPCController(PredictiveController):
                 f"kernels: GPC needs at least as many controlled outputs as inputs; "
                 f"model '{kernels.model}' has ny={kernels.ny}, nu={kernels.nu}"
             )
-        super().__init__(kernels, **settings)
-
-    def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
-        return list(u_prev), False
+        super().__init__(kernels, **options)
 
 
-def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float], *, backend: str = "auto") -> GPCController:
-    """Registry factory (:mod:`rkctl.control.registry`): RK-GPC from the resolved settings."""
-    return GPCController.from_tuning(kernels, tuning, u_init, backend=backend)
+def build(kernels: Kernels, settings: Settings, x0: Sequence[float], u_init: Sequence[float], *, compiled: bool | None = None) -> GPCController:
+    """Registry factory (:mod:`rkctl.control.registry`): RK-GPC from the resolved settings.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        The model.
+    settings : Settings
+        Resolved settings.
+    x0 : sequence (nx,)
+        The scenario's initial state [state units] (not used).
+    u_init : sequence (nu,)
+        u[−1] [input units].
+    compiled : bool or None
+        As in :class:`~rkctl.control.base.PredictiveController`.
+    """
+    return GPCController(kernels, u_init=u_init, settings=settings, compiled=compiled)

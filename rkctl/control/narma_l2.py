@@ -19,33 +19,32 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
+from rkctl.algebra.steps import STEPS
 from rkctl.control.base import PredictiveController
-from rkctl.algebra.narma import narma_candidate
-from rkctl.model.setting_checks import check_expand_about
-from rkctl.settings import TUNING_DEFAULTS, Tuning
 from rkctl.model.kernels import Kernels
-from rkctl.algebra.trace import Tracer
+from rkctl.settings import Settings
+from rkctl.settings.consumers import uses_settings
 
 __all__ = ["NarmaL2Controller"]
 
+
+@uses_settings("lam", "horizon", "iterations", "y_scale", "du_max", "expand_about")
 class NarmaL2Controller(PredictiveController):
-    """RK-NARMA-L2 with Gauss-Newton correction (eq. 5-10, 37-42).
+    """RK-NARMA-L2 with Gauss-Newton correction (eq. 5-10, 37-42): the step ``narma_l2`` of :mod:`rkctl.algebra.steps`.
 
     Parameters
     ----------
     kernels : Kernels
         Loaded kernels; needs as many controlled outputs as inputs (square G).
-    expand_about : {"zero", "previous"}
-        Taylor point of eq. (4): u[n] = 0 as in eq. (5) (default), or u[n−1].
-    **settings
-        ``u_init``, ``lam``, ``horizon``, ``iterations``, ``y_scale``, ``du_max``, ``backend``: see
+    **options
+        ``u_init`` [input units], ``settings``, ``compiled`` and setting keywords: see
         :class:`~rkctl.control.base.PredictiveController`.
     """
 
     name = "narma-l2"
-    compiled_key = "narma_l2"
+    step = STEPS["narma_l2"]
 
-    def __init__(self, kernels: Kernels, *, expand_about: str = TUNING_DEFAULTS["expand_about"], **settings: Any):
+    def __init__(self, kernels: Kernels, **options: Any):
         if not isinstance(kernels, Kernels):
             raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         if kernels.ny != kernels.nu:
@@ -53,25 +52,23 @@ class NarmaL2Controller(PredictiveController):
                 f"kernels: NARMA-L2 needs a square G (as many controlled outputs as inputs); "
                 f"model '{kernels.model}' has ny={kernels.ny}, nu={kernels.nu}. Use GPCController."
             )
-        self.expand_about = check_expand_about(expand_about)
-        super().__init__(kernels, **settings)
-
-    def _generated_for(self) -> dict[str, Any]:
-        """K, iterations and the Taylor point, fixed in the generated step."""
-        return {**super()._generated_for(), "expand_about": self.expand_about}
-
-    @staticmethod
-    def _extra(tuning: Tuning) -> dict[str, Any]:
-        """NARMA-L2's Taylor point."""
-        return {"expand_about": tuning.expand_about}
-
-    def _start(self, tr: Tracer, x_hat: list, theta: list, u_prev: list, r_preview: list) -> tuple[list, Any]:
-        k = self.kernels
-        u0 = [0.0] * k.nu if self.expand_about == "zero" else u_prev
-        ustar, ok = narma_candidate(tr.ops, k.traced(tr, "predict_1"), x_hat, theta, u0, r_preview[: k.ny], self.lo, self.hi, k.ny, k.nu)
-        return ustar, 1 - ok
+        super().__init__(kernels, **options)
 
 
-def build(kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float], *, backend: str = "auto") -> NarmaL2Controller:
-    """Registry factory (:mod:`rkctl.control.registry`): RK-NARMA-L2 from the resolved settings."""
-    return NarmaL2Controller.from_tuning(kernels, tuning, u_init, backend=backend)
+def build(kernels: Kernels, settings: Settings, x0: Sequence[float], u_init: Sequence[float], *, compiled: bool | None = None) -> NarmaL2Controller:
+    """Registry factory (:mod:`rkctl.control.registry`): RK-NARMA-L2 from the resolved settings.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        The model.
+    settings : Settings
+        Resolved settings.
+    x0 : sequence (nx,)
+        The scenario's initial state [state units] (not used).
+    u_init : sequence (nu,)
+        u[−1] [input units].
+    compiled : bool or None
+        As in :class:`~rkctl.control.base.PredictiveController`.
+    """
+    return NarmaL2Controller(kernels, u_init=u_init, settings=settings, compiled=compiled)

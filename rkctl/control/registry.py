@@ -4,7 +4,7 @@ The names here are the only spelling of a controller anywhere (``--controller``
 on the command line, ``RunConfig.controller``, summaries, tables and plots).
 The paper's two (RK-NARMA-L2, RK-GPC) have a fused C step; the baselines
 (PI, NMPC) and the study's ablations are built by their own factories, from
-the same resolved :class:`~rkctl.settings.Tuning`.
+the same resolved :class:`~rkctl.settings.Settings`.
 
 Every controller built here has ``K`` (the reference preview it needs),
 ``make_step(x_hat, theta, r_preview) -> u`` and ``last`` (a
@@ -19,7 +19,7 @@ from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
 
 from rkctl.model.kernels import Kernels
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 
 __all__ = ["ControllerSpec", "CONTROLLERS", "PAPER_CONTROLLERS", "FUSED", "spec", "label"]
 
@@ -37,7 +37,7 @@ class ControllerSpec:
     label : str
         For tables and plots (``RK-NARMA-L2``).
     factory : str
-        ``"module:function"`` of ``function(kernels, tuning, x0, u_init) ->
+        ``"module:function"`` of ``function(kernels, settings, x0, u_init) ->
         controller``; ``x0`` [state units] is the operating point a baseline
         may linearise at, ``u_init`` is u[−1] [input units]. Named, not
         imported: the baselines (:mod:`rkctl.baselines`) build on
@@ -52,16 +52,16 @@ class ControllerSpec:
     factory: str
     fused_key: str | None = None
 
-    def build(self, kernels: Kernels, tuning: Tuning, x0: Sequence[float], u_init: Sequence[float], **options: Any) -> Any:
+    def build(self, kernels: Kernels, settings: Settings, x0: Sequence[float], u_init: Sequence[float], **options: Any) -> Any:
         """The controller, built by its factory from the resolved settings.
 
-        ``options`` go to the factory: ``backend`` (``"auto"``, ``"compiled"``,
-        ``"traced"``) for the controllers with a compiled object step
-        (:data:`FUSED`; :class:`rkctl.control.PredictiveController`).
+        ``options`` go to the factory: ``compiled`` (None, True, False) for the
+        controllers with a compiled object step (:data:`FUSED`;
+        :class:`rkctl.control.PredictiveController`).
         """
         module, _, func = self.factory.partition(":")
         fn: Factory = getattr(importlib.import_module(module), func)
-        return fn(kernels, tuning, x0, u_init, **options)
+        return fn(kernels, settings, x0, u_init, **options)
 
 
 #: name -> spec; read-only. NMPC's horizon may exceed the generated kernels' kmax.

@@ -5,8 +5,9 @@
 - :class:`SensorMonitor` (:mod:`~rkctl.estimation.fdi`): sensor fault detection, isolation and
   accommodation on the EKF's prior innovations, between its prediction and update.
 
-Both keep their state public (``RKEKF.x``, ``RKEKF.P``, ``RKEstimator.theta``)
-and are built from a :class:`rkctl.settings.Tuning` with ``from_tuning``.
+Each keeps its state public (``RKEKF.x``, ``RKEKF.P``, ``RKEstimator.theta``,
+``SensorMonitor.memory``) and is built from a :class:`rkctl.settings.Settings`
+(``settings=``) or setting keywords.
 """
 
 from rkctl.estimation.ekf import RKEKF, EkfUpdate, Prediction

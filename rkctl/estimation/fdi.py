@@ -12,25 +12,26 @@ particular plant.
 ::
 
     pred = ekf.predict(u, θ̂)
-    z, mask = monitor.step(m, pred.m_pred, pred.H, ekf.covariance)   # prior P⁻
-    x̂ = ekf.update(z, mask)
+    m_used, mask = monitor.step(m, pred.m_pred, pred.H, pred.P_pred)   # prior P⁻
+    x̂ = ekf.update(m_used, mask)
 """
 
 from __future__ import annotations
 
-import math
-import sys
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-from rkctl.algebra.fdi import MEMORY, SETTINGS, STATES, initial_memory, memory_size, monitor_step
-from rkctl.algebra.trace import Tracer, compile_traced
+from rkctl.algebra.decode import sensor_health
+from rkctl.algebra.fdi import GLOBAL, MEMORY, STATES, initial_memory
 from rkctl.model.kernels import Kernels
-from rkctl.settings import Tuning
+from rkctl.model.steps import BoundStep, model_dims
+from rkctl.settings import Settings
+from rkctl.settings.consumers import settings_of, uses_settings
+from rkctl.settings.targets import p_blocks
 
-__all__ = ["SensorMonitor", "ChannelHealth", "channel_health", "health_arrays", "sensor_events", "REASONS"]
+__all__ = ["SensorMonitor", "ChannelHealth", "sensor_events", "REASONS"]
 
 _M = len(MEMORY)
 
@@ -53,7 +54,24 @@ class ChannelHealth:
     used: bool
     bias: float
 
+    @classmethod
+    def of_memory(cls, memory: Sequence[float], bias_samples: float, nm: int) -> tuple["ChannelHealth", ...]:
+        """Per channel, from a monitor memory (:func:`rkctl.algebra.decode.sensor_health`, one sample).
 
+        Parameters
+        ----------
+        memory : sequence
+            The monitor memory (:data:`rkctl.algebra.fdi.MEMORY` per channel, then the shared entries).
+        bias_samples : float
+            ``fdi_bias_samples`` [samples].
+        nm : int
+            Number of measurement channels.
+        """
+        codes, offset, used = sensor_health(np.asarray(memory, dtype=float), bias_samples, nm)
+        return tuple(cls(STATES[int(c)], bool(u), float(b)) for c, u, b in zip(codes, used, offset))
+
+
+@uses_settings("R", "fdi_k", "fdi_h", "fdi_flat", "fdi_dropout", "fdi_bias_samples", "fdi_recover")
 class SensorMonitor:
     """Per-channel FDI between the EKF prediction and update (filterpy-style public state).
 
@@ -61,77 +79,43 @@ class SensorMonitor:
     ----------
     kernels : Kernels
         Loaded kernels of the controller model.
-    tuning : Tuning
-        Settings: ``R`` [measurement unit²] and the ``fdi_*`` thresholds
-        (``fdi_k``, ``fdi_h`` [innovation standard deviations], ``fdi_flat``,
-        ``fdi_dropout``, ``fdi_bias_samples``, ``fdi_recover`` [samples]).
-    backend : {"auto", "compiled", "traced"}
-        The generated C step where there is one (``auto``), only that, or the traced Python (same bits).
+    settings : Settings, optional
+        Resolved settings (default: the plant's declared ones); keyword settings below override them.
+    compiled : bool or None
+        The generated C step where there is one (None), only that (True), or the traced Python (False; same bits).
 
     Attributes
     ----------
     memory : list of float
-        Per channel the entries of :data:`rkctl.algebra.fdi.MEMORY` (read-only copy).
+        Per channel the entries of :data:`rkctl.algebra.fdi.MEMORY`, then :data:`rkctl.algebra.fdi.GLOBAL` (a copy).
     states : tuple of str
         Each channel's state.
+    settings : Settings
+        The settings it runs with.
     compiled : bool
         :meth:`step` runs the generated C step (False: the traced Python).
     """
 
-    def __init__(self, kernels: Kernels, tuning: Tuning, *, backend: str = "auto"):
-        if not isinstance(tuning, Tuning):
-            raise ValueError(f"tuning: expected an rkctl.settings.Tuning, got {type(tuning).__name__}")
+    def __init__(self, kernels: Kernels, *, settings: Settings | None = None, compiled: bool | None = None, **overrides: Any):
+        if not isinstance(kernels, Kernels):
+            raise ValueError(f"kernels: expected the loaded kernels of a model (rkctl.load), got {type(kernels).__name__}")
         self.kernels = kernels
-        self.settings = [*tuning.fdi_settings, sys.float_info.epsilon]  # Python floats are double
-        self._R = list(tuning.R)
+        self.settings = s = settings_of(kernels.manifest, settings, overrides, self.SETTINGS)  # type: ignore[attr-defined]
         self._mem = initial_memory(kernels.nm)
-        k = kernels
-        nx, nm = k.nx, k.nm
-        const = k.constants("ekf_predict")
-        o3 = nx + nx * nx + nx * k.ntheta + nm
-        h_idx = range(o3, o3 + nm * nx)
-        self._H_const = [const[i] for i in h_idx] if all(i in const for i in h_idx) else None
-        n_values = len(self._mem) + 2 * nm + (0 if self._H_const else nm * nx) + nx * nx
-        fn = k.bound_object_step("sensor_monitor", [*self._R, *self.settings], n_values, backend)
-        self.compiled = fn is not None
-        self._fn = fn if fn is not None else self._compile()
+        dims = model_dims(kernels)
+        self._step = BoundStep(kernels, "sensor_monitor", dims, p_blocks(s), compiled=compiled)
+        self.compiled = self._step.compiled
+        self._h_const = dims.h_const
+        sl = self._step.slices
+        self._cuts = (sl["m_used"], sl["mask"], sl["memory_next"])
 
-    def _compile(self) -> Callable[..., list[float]]:
-        """Trace :func:`~rkctl.algebra.fdi.monitor_step` into straight-line Python (:mod:`rkctl.algebra.trace`)."""
-        k = self.kernels
-        nx, nm = k.nx, k.nm
-        R, settings, H_const = self._R, self.settings, self._H_const
-        lo, hi = [c.lo for c in k.measurements], [c.hi for c in k.measurements]
-
-        def build(tr: Tracer, mem: list, z: list, m_pred: list, H: list, P: list) -> list:
-            zu, mask, mem1 = monitor_step(tr.ops, mem, z, m_pred, H_const or H, P, R, lo, hi, settings, nx, nm)
-            return [*zu, *mask, *mem1]
-
-        sizes = [memory_size(nm), nm, nm, 0 if H_const else nm * nx, nx * nx]
-        return compile_traced(build, sizes, name=f"{k.model}_sensor_monitor")
-
-    @classmethod
-    def from_tuning(cls, kernels: Kernels, tuning: Tuning, *, backend: str = "auto") -> "SensorMonitor":
-        """The monitor with the settings of ``tuning``.
+    def step(self, m: Sequence[float], m_pred: Sequence[float], H: Sequence[float], P: Sequence[float]) -> tuple[list[float], list[float]]:
+        """Judge the measurements of one sample; returns (m_used, mask) for :meth:`RKEKF.update`.
 
         Parameters
         ----------
-        kernels : Kernels
-            Loaded kernels of the controller model.
-        tuning : Tuning
-            Resolved settings.
-        backend : {"auto", "compiled", "traced"}
-            As in :class:`SensorMonitor`.
-        """
-        return cls(kernels, tuning, backend=backend)
-
-    def step(self, z: Sequence[float], m_pred: Sequence[float], H: Sequence[float], P: Sequence[float]) -> tuple[list[float], list[float]]:
-        """Judge the measurements of one sample; returns (z_used, mask) for :meth:`RKEKF.update`.
-
-        Parameters
-        ----------
-        z : sequence (nm,)
-            Measurements y[n] [measurement units]; NaN marks a missing value.
+        m : sequence (nm,)
+            Measurements m[n] [measurement units]; NaN marks a missing value.
         m_pred : sequence (nm,)
             Predicted measurements h(x⁻) [measurement units].
         H : sequence (nm·nx,)
@@ -140,77 +124,37 @@ class SensorMonitor:
             Prior covariance P⁻ [state unit²].
         """
         nm = self.kernels.nm
-        if len(z) != nm:
-            raise ValueError(f"z: expected {nm} measurements [measurement units], got {len(z)}")
-        zf = [float(v) for v in z]  # NumPy scalars would make the 0/1 flags NumPy booleans (no 1 - flag)
-        out = self._fn(*self._mem, *zf, *m_pred, *(() if self._H_const else H), *P)
-        self._mem = out[2 * nm:]
-        return out[:nm], out[nm: 2 * nm]
+        if len(m) != nm:
+            raise ValueError(f"m: expected {nm} measurements [measurement units], got {len(m)}")
+        mf = [float(v) for v in m]  # NumPy scalars would make the 0/1 flags NumPy booleans (no 1 - flag)
+        cm, ck, cmem = self._cuts
+        out = self._step.fn(*self._mem, *mf, *m_pred, *(() if self._h_const else H), *P)
+        self._mem = out[cmem]
+        return out[cm], out[ck]
+
+    def reset(self) -> None:
+        """Every channel healthy, no history (the memory at the start)."""
+        self._mem = initial_memory(self.kernels.nm)
 
     @property
     def memory(self) -> list[float]:
-        """The channels' memory (entries of :data:`rkctl.algebra.fdi.MEMORY` per channel), a copy."""
+        """The channels' memory (entries of :data:`rkctl.algebra.fdi.MEMORY` per channel, then the shared ones), a copy."""
         return list(self._mem)
 
     @property
     def states(self) -> tuple[str, ...]:
         """Each channel's state after the last sample (``healthy``, ``bias``, ``stuck``, ``dropout``)."""
-        return tuple(STATES[int(round(self._mem[_M * i]))] for i in range(self.kernels.nm))
+        return tuple(h.state for h in self.health)
 
     @property
     def mismatch(self) -> bool:
         """True while the monitor blames the model, not a sensor, for its alarms (no offsets isolated)."""
-        return self._mem[_M * self.kernels.nm] > 0.5
+        return self._mem[_M * self.kernels.nm + GLOBAL.index("mismatch")] > 0.5
 
     @property
     def health(self) -> tuple[ChannelHealth, ...]:
         """Per channel: state, whether the update used it, and the offset corrected [measurement unit]."""
-        return channel_health(self._mem, int(self.settings[SETTINGS.index("bias_samples")]), self.kernels.nm)
-
-
-def channel_health(memory: Sequence[float], bias_samples: int, nm: int) -> tuple[ChannelHealth, ...]:
-    """:class:`ChannelHealth` per channel from a monitor memory (object mode or the fused step's ``fdi_mem``).
-
-    Parameters
-    ----------
-    memory : sequence
-        The monitor memory (:data:`rkctl.algebra.fdi.MEMORY` per channel).
-    bias_samples : int
-        ``fdi_bias_samples`` [samples]: a bias channel is used (corrected) once its offset has that many samples.
-    nm : int
-        Number of measurement channels.
-    """
-    # the rule of health_arrays, for one sample without NumPy's per-call cost (~20 us): the fused step's
-    # diagnostics read it every sample
-    out = []
-    ib, ic = MEMORY.index("bias"), MEMORY.index("count")
-    for i in range(nm):
-        st = STATES[int(round(memory[_M * i]))]
-        corrected = st == "bias" and memory[_M * i + ic] >= bias_samples
-        b = memory[_M * i + ib]
-        out.append(ChannelHealth(st, st == "healthy" or corrected, float(b) if corrected and math.isfinite(b) else 0.0))
-    return tuple(out)
-
-
-def health_arrays(memory_rows: Any, bias_samples: int, nm: int) -> tuple[Any, Any, Any]:
-    """:func:`channel_health` for many samples at once: state codes, corrected offsets and use, shape (N, nm) each.
-
-    Parameters
-    ----------
-    memory_rows : ndarray, shape (N, memory_size(nm))
-        The monitor memory after each sample.
-    bias_samples : int
-        ``fdi_bias_samples`` [samples].
-    nm : int
-        Number of measurement channels.
-    """
-    rows = np.asarray(memory_rows, dtype=float)
-    ch = rows[:, : _M * nm].reshape(len(rows), nm, _M)
-    codes = np.rint(ch[:, :, 0])
-    corrected = (codes == STATES.index("bias")) & (ch[:, :, MEMORY.index("count")] >= bias_samples)
-    bias = ch[:, :, MEMORY.index("bias")]
-    offset = np.where(corrected & np.isfinite(bias), bias, 0.0)
-    return codes, offset, (codes == 0) | corrected
+        return ChannelHealth.of_memory(self._mem, self.settings.fdi_bias_samples, self.kernels.nm)
 
 
 #: Why a state is entered, for the run's summary.

@@ -70,6 +70,7 @@ __all__ = [
     "PREBUILT_NAME",
     "BUILD_INFO_NAME",
     "LIB_SUFFIX",
+    "compiler_dir",
 ]
 
 CFLAGS: tuple[str, ...] = ("-std=c99", "-O3", "-fno-math-errno", "-fno-semantic-interposition", "-fPIC", "-shared")
@@ -165,7 +166,7 @@ def cache_key(content_hash: str, group: str, cflags: Sequence[str] = CFLAGS) -> 
     return hashlib.sha256("\0".join([content_hash, group, *cflags]).encode()).hexdigest()[:20]
 
 
-def _compiler_dir(identity: str, cmd: Sequence[str] = ()) -> str:
+def compiler_dir(identity: str, cmd: Sequence[str] = ()) -> str:
     """Cache sub-folder of one compiler: its identity and any options in ``$CC`` (``gcc -m32`` is not ``gcc``).
 
     Words of ``$CC`` that are not options (the ``gcc`` of ``ccache gcc``) are
@@ -323,7 +324,7 @@ def _cached_or_built(root: Path, name: str, group: str, digest: str, directory: 
     # A miss: only now is a compiler needed.
     cmd = compiler_command()
     identity = compiler_identity(cmd)
-    out_dir = entry / _compiler_dir(identity, cmd)
+    out_dir = entry / compiler_dir(identity, cmd)
     lib = out_dir / lib_name
     if lib.is_file():  # built meanwhile by another process
         return lib

@@ -9,12 +9,7 @@ import numpy as np
 
 from rkctl.model.manifest import SignalInfo
 
-__all__ = ["as_vector", "describe", "check_positive", "check_finite_scalar", "check_horizon", "check_backend", "BACKENDS"]
-
-#: How an object runs its algebra: its compiled C step where there is one (``auto``), only that
-#: (``compiled``), or the straight-line Python traced at construction (``traced``).
-BACKENDS = ("auto", "compiled", "traced")
-
+__all__ = ["as_vector", "describe", "check_positive", "check_finite_scalar", "check_horizon"]
 
 def describe(signals: Sequence[SignalInfo] | None) -> str:
     """``"h1, h2, h3 [m]"`` for messages."""
@@ -70,18 +65,11 @@ def check_positive(value: object, name: str, unit: str, *, allow_zero: bool = Fa
     return v
 
 
-def check_horizon(K: object, kmax: int, model: str) -> int:
-    """K if it is an integer in 1..kmax [samples], else ``ValueError``."""
+def check_horizon(K: object, kmax: int, model: str, name: str = "K") -> int:
+    """K if it is an integer in 1..kmax [samples], else ``ValueError`` naming ``name`` (the argument or setting)."""
     if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or not 1 <= int(K) <= kmax:
         raise ValueError(
-            f"K: prediction horizon must be an integer in 1..{kmax} [samples] "
+            f"{name}: prediction horizon must be an integer in 1..{kmax} [samples] "
             f"(the generated kernels of '{model}'; for more, declare kmax in the plant file or regenerate with rkctl codegen --kmax), got {K!r}"
         )
     return int(K)
-
-
-def check_backend(backend: object) -> str:
-    """One of :data:`BACKENDS`, else ``ValueError``."""
-    if backend not in BACKENDS:
-        raise ValueError(f"backend: expected one of {', '.join(map(repr, BACKENDS))}, got {backend!r}")
-    return str(backend)

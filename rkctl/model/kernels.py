@@ -15,10 +15,10 @@ array; ``make bench`` gives the cost beside the raw call); anything else is
 checked entry by entry by :func:`~rkctl.model.checks.as_vector`, which names
 the argument and its units.
 
-:meth:`Kernels.object_step` binds the object-mode steps of the ``objects``
-source group (``<model>_objects.c``) that :class:`~rkctl.estimation.RKEKF`,
-:class:`~rkctl.estimation.SensorMonitor`, :class:`~rkctl.estimation.RKEstimator`
-and the RK controllers call instead of their traced Python.
+:meth:`Kernels.object_step` loads the object-mode steps of the ``objects``
+source group (``<model>_objects.c``), which :class:`rkctl.model.steps.BoundStep`
+binds for :class:`~rkctl.estimation.RKEKF`, :class:`~rkctl.estimation.SensorMonitor`,
+:class:`~rkctl.estimation.RKEstimator` and the RK controllers.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ import numpy as np
 
 from rkctl.model.build import CompilerNotFoundError, build_library
 from rkctl.model.manifest import Manifest, SignalInfo
-from rkctl.model.checks import as_vector, check_backend, check_horizon
+from rkctl.model.checks import as_vector, check_horizon
 
 if TYPE_CHECKING:
     from rkctl.algebra.trace import Tracer
@@ -333,48 +333,14 @@ class Kernels:
                 return None
         return KernelCall(ca.external(str(info.functions[key]["symbol"]), str(self._objects_lib)))
 
-    def bound_object_step(self, key: str, settings: Sequence[float], n_values: int, backend: str = "auto") -> Callable[..., list[float]] | None:
-        """The compiled object step ``key`` with ``settings`` written once, or None: run the traced Python.
-
-        Parameters
-        ----------
-        key : str
-            As in :meth:`object_step`.
-        settings : sequence of float
-            The step's trailing (settings) inputs, concatenated.
-        n_values : int
-            Number of per-call input values the caller passes (a step of another size is not used).
-        backend : {"auto", "compiled", "traced"}
-            ``auto``: the compiled step where there is one; ``compiled``: ``ValueError`` where there is none;
-            ``traced``: always None.
-
-        Returns
-        -------
-        callable or None
-            ``fast(*values) -> list`` of all outputs (the traced twin's flat result).
-        """
-        if check_backend(backend) == "traced":
-            return None
-        call = self.object_step(key)
-        if call is not None and call.n_in != n_values + len(settings):
-            call = None
-        if call is None:
-            if backend == "compiled":
-                raise ValueError(
-                    f"backend: model '{self.model}' has no compiled object step {key!r} of this size "
-                    "(regenerate it with 'make codegen', or a C compiler is missing); use backend='auto' or 'traced'"
-                )
-            return None
-        return call.with_settings(settings)
-
     def predict_call(self, K: int) -> KernelCall:
         """The K-step prediction kernel; ``ValueError`` if K is not in 1..kmax."""
         self.check_horizon(K)
         return self._calls[f"predict_{K}"]
 
-    def check_horizon(self, K: object) -> int:
-        """Return K if it is an integer in 1..kmax [samples], else raise ``ValueError``."""
-        return check_horizon(K, self.kmax, self.model)
+    def check_horizon(self, K: object, name: str = "K") -> int:
+        """Return K if it is an integer in 1..kmax [samples], else raise ``ValueError`` naming ``name``."""
+        return check_horizon(K, self.kmax, self.model, name)
 
     # -- validated array API --------------------------------------------------
     def _xut(self, x: object, u: object, theta: object) -> list[float]:
