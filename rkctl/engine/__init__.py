@@ -10,7 +10,7 @@
       record row n
 
 The same samples as :func:`rkctl.runner.run_closed_loop`'s Python loop, to
-the last bit (its ``engine="python"``); only ``t_ctrl_us`` is measured
+the last bit (its mode ``fused-python``); only ``t_ctrl_us`` is measured
 differently (``clock_gettime`` around the C call of the fused step, without
 Python's packing). :func:`rkctl.runner.run_closed_loop` uses it in fused mode
 with the built-in simulator; :func:`rkctl.batch.run` runs many loops per call.
@@ -18,7 +18,7 @@ with the built-in simulator; :func:`rkctl.batch.run` runs many loops per call.
 - :class:`CompiledModel`: the model's three generated functions bound for the C loop
 - :class:`LoopRun`: one loop's inputs precomputed and records preallocated
 - :func:`run_loops`: run loops (one C call, the GIL released)
-- :mod:`rkctl.engine.ports`: the role of each port of the fused step (the table to extend)
+- the role of each port of the fused step: :data:`rkctl.algebra.steps.FUSED_ROLES`, by the port's name
 """
 
 from rkctl.engine.binding import CompiledModel

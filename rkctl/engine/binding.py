@@ -3,7 +3,7 @@
 Everything ``engine.c`` needs to know about the functions is read here, at
 run time, from the functions themselves (CasADi's ``n_in``, ``nnz_in``,
 ``sz_w``, ... and port names) and from the port table
-(:mod:`rkctl.engine.ports`); nothing is fixed in the C.
+(:data:`rkctl.algebra.steps.FUSED_ROLES`); nothing is fixed in the C.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 from rkctl.control.registry import FUSED
 from rkctl.engine.native import EVAL, ROLES, RkFunction, RkModel, engine_library
-from rkctl.engine.ports import COMMAND, input_roles
+from rkctl.algebra.steps import COMMAND, port_roles
 from rkctl.model.build import build_library
 from rkctl.model.kernels import Kernels
 
@@ -59,7 +59,7 @@ class CompiledModel:
     Attributes
     ----------
     roles : list of (str, int or None)
-        Role of each controller input (:func:`rkctl.engine.ports.input_roles`).
+        Role of each controller input (:func:`rkctl.algebra.steps.port_roles`).
     names_in, names_out : list of str
         The controller's port names.
     nnz_in, nnz_out : ndarray of int64
@@ -85,7 +85,7 @@ class CompiledModel:
         ctrl = _Bound(self._libs[1], ctrl_path, info.functions[FUSED[controller]])
         self._ctrl = ctrl
         self.names_in, self.names_out, self.nnz_in, self.nnz_out = ctrl.names_in, ctrl.names_out, ctrl.nnz_in, ctrl.nnz_out
-        self.roles = input_roles(ctrl.names_in, ctrl.names_out, info.functions[FUSED[controller]])
+        self.roles = port_roles(ctrl.names_in, ctrl.names_out, info.functions[FUSED[controller]])
         self.offsets = np.concatenate([[0], np.cumsum(ctrl.nnz_out)]).astype(np.int64)
         nx, nu = kernels.nx, kernels.nu
         ports = (self._step.names_in, self._step.names_out, self._output.names_in, self._output.names_out)

@@ -21,11 +21,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from rkctl.algebra.steps import FUSED_ROLES
 from rkctl.control.fused import FusedController
 from rkctl.engine.binding import CompiledModel
 from rkctl.engine.native import ERRORS, FAULT_KINDS, RkRun
-from rkctl.engine.ports import FEEDBACK, RECORDED, status_flags
-from rkctl.estimation.fdi import health_arrays
+from rkctl.record import SIGNALS, Trajectory, decode
 from rkctl.sim.faults import SensorBias, SensorDropout, SensorStuck
 from rkctl.sim.scenario import Scenario
 from rkctl.sim.sensors import Sensors
@@ -124,9 +124,9 @@ class LoopRun:
         last = len(scenario.reference) - 1
         K = fused.K
         idx = np.minimum(np.arange(N)[:, None] + np.arange(1, K + 1)[None, :], last)
-        self.fdi_bias_samples = fused.tuning.fdi_bias_samples
+        self.fdi_bias_samples = fused.settings.fdi_bias_samples
         values = {"mask": np.array(fused.mask, dtype=float),
-                  "p": np.array(fused.tuning.fused_parameters(man.controller.params), dtype=float),
+                  "p": np.array(fused.constant_input("p"), dtype=float),
                   "r": np.ascontiguousarray(np.asarray(scenario.reference, dtype=float)[idx].reshape(N, -1)),
                   "first": np.zeros((N, 1))}
         values["first"][0] = 1.0
@@ -140,29 +140,21 @@ class LoopRun:
             self._data.append(arr)
         self._out = np.zeros(2 * model.total_out)
         off = model.offsets
+        feedback = fused.feedback_state()
         for name, (role, src) in zip(model.names_in, model.roles):
             if role == "feedback":
-                attr = FEEDBACK[name][1]
-                if not hasattr(fused, attr):
-                    raise ValueError(f"{name}: rkctl.engine.ports.FEEDBACK takes its initial value from FusedController.{attr}, which does not exist")
-                init = np.ravel(np.asarray(getattr(fused, attr), dtype=float))
+                out = FUSED_ROLES[name][1]
+                init = np.ravel(np.asarray(feedback[out], dtype=float))
                 if init.size != off[src + 1] - off[src]:
-                    raise ValueError(f"{name}: FusedController.{attr} has {init.size} values, the fused step's output has {off[src + 1] - off[src]}")
+                    raise ValueError(f"{name}: FusedController's {out} has {init.size} values, the fused step's output has {off[src + 1] - off[src]}")
                 self._out[off[src]: off[src + 1]] = init
         self._x = np.array(x0, dtype=float)
         self._u_held = np.array(list(scenario.u_init), dtype=float)
-        # records
-        nx, ny, nm = k.nx, k.ny, k.nm
-        self.records = {"x": np.empty((N, nx)), "y": np.empty((N, ny)), "y_meas_true": np.empty((N, nm)), "m": np.empty((N, nm)),
-                        "t_ctrl_us": np.full(N, math.nan)}
-        self._rec_out = []
-        for name, nnz in zip(model.names_out, model.nnz_out):
-            if name in RECORDED:
-                key = RECORDED[name] or name
-                self.records[key] = np.empty((N, int(nnz)))
-                self._rec_out.append(self.records[key])
-            else:
-                self._rec_out.append(None)
+        # records: the trajectory's arrays, the fused step's outputs by the signals' ports
+        self.trajectory = tr = Trajectory.allocate(k, N)
+        by_port = {sig.port: sig.name for sig in SIGNALS if sig.port}
+        self._rec_out = [tr.array(by_port[name]) if name in by_port else None for name in model.names_out]
+        self._reference = np.asarray(scenario.reference, dtype=float)
         self.theta_true = theta
         self._data_ptrs = (ctypes.c_void_p * len(self._data))(*[_ptr(a) for a in self._data])
         self._rec_ptrs = (ctypes.c_void_p * len(self._rec_out))(*[_ptr(a) for a in self._rec_out])
@@ -170,8 +162,8 @@ class LoopRun:
         self.struct = RkRun(0, 0, N, _ptr(self._params), _ptr(self._noise), _ptr(self._noisy), _ptr(self._t),
                             len(f["kind"]), _ptr(f["kind"]), _ptr(f["channel"]), _ptr(f["start"]), _ptr(f["end"]), _ptr(f["bias"]),
                             ctypes.addressof(self._data_ptrs), _ptr(self._x), _ptr(self._u_held), _ptr(f["held"]), _ptr(f["has_held"]), _ptr(self._out), 0,
-                            _ptr(self.records["x"]), _ptr(self.records["y"]), _ptr(self.records["y_meas_true"]), _ptr(self.records["m"]),
-                            ctypes.addressof(self._rec_ptrs), _ptr(self.records["t_ctrl_us"]) if timed else None, 0, 0, 0)
+                            _ptr(tr.array("x")), _ptr(tr.array("y")), _ptr(tr.array("m_true")), _ptr(tr.array("m")),
+                            ctypes.addressof(self._rec_ptrs), _ptr(tr.array("t_ctrl_us")) if timed else None, 0, 0, 0)
 
     @property
     def done(self) -> int:
@@ -184,46 +176,28 @@ class LoopRun:
         if err == 0:
             return
         if err == 1:
-            u = self.records["u"][n]
+            u = self.trajectory.array("u")[n]
             inputs = self.model.kernels.inputs
             i = next(j for j, v in enumerate(u) if not math.isfinite(v))
             raise ValueError(f"u: non-finite actuator command {float(u[i])} for {inputs[i].name} [{inputs[i].unit}]")
         raise RuntimeError(f"C loop stopped at sample {n}: {ERRORS.get(err, f'error {err}')}")
 
-    def data(self, reference: np.ndarray) -> dict[str, np.ndarray]:
-        """The recorded samples in :func:`rkctl.runner.run_closed_loop`'s layout (first :attr:`done` rows).
+    def result(self) -> Trajectory:
+        """The recorded samples (the first :attr:`done`), decoded (:func:`rkctl.record.decode`).
 
         Also writes a stuck sensor's held value back to its fault object, as the Python loop leaves it.
-
-        Parameters
-        ----------
-        reference : ndarray, shape (N, ny)
-            The reference as run [output units].
         """
         n = self.done
-        rec, k = self.records, self.model.kernels
+        tr, k = self.trajectory, self.model.kernels
         f = self._faults
         for i, fault in enumerate(self.sensors.faults):
             if type(fault) is SensorStuck and f["has_held"][i]:
                 fault.held = float(f["held"][i])
-        flags = status_flags(rec["status"][:n], self.mask)
-        bias_samples = self.fdi_bias_samples
-        codes, offset, used = health_arrays(rec["fdi_mem"][:n], bias_samples, k.nm)
-        flags["accepted"][1:] &= used[1:]  # a channel the sensor FDI excludes is not used (FusedController.ekf_last)
-        u = rec["u"][:n]
-        theta = self.theta_true[:n]
-        y = rec["y"][:n]
-        return {
-            "t": (np.arange(self.steps) * k.Ts)[:n],
-            "r": reference[:n].copy(), "y": y, "y_meas_true": rec["y_meas_true"][:n],
-            "m": rec["m"][:n], "u": u, "ustar": rec["ustar"][:n], "du": rec["du"][:n],
-            "xhat": rec["xhat"][:n], "x": rec["x"][:n], "theta_hat": rec["theta_hat"][:n], "theta_true": theta,
-            "t_ctrl_us": rec["t_ctrl_us"][:n], "accepted": flags["accepted"],
-            "saturated": (u <= np.asarray(k.u_lo)) | (u >= np.asarray(k.u_hi)),
-            "ill_conditioned": flags["ill_conditioned"], "fallback": flags["fallback"],
-            "truth": ~(np.isnan(y).any(axis=1) | np.isnan(theta).any(axis=1)),
-            "sensor_state": codes, "sensor_bias": offset,
-        }
+        tr.array("t")[:] = self._t
+        tr.array("r")[:] = self._reference[: self.steps]
+        tr.array("theta_true")[:] = self.theta_true
+        tr.done = n
+        return decode(tr, k, bias_samples=self.fdi_bias_samples, mask=self.mask)
 
     @property
     def mask(self) -> np.ndarray:

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from rkctl.atomic import atomic_path, write_text
+from rkctl.record import csv_columns
 from rkctl.runner import RunResult
 
 __all__ = ["trajectory_columns", "write_trajectory_csv", "write_summary_json", "read_trajectory_csv", "error_scale"]
@@ -33,43 +34,11 @@ def error_scale(kernels: Any) -> tuple[float, str]:
 def trajectory_columns(result: RunResult) -> dict[str, tuple[np.ndarray, str, str]]:
     """Columns of the trajectory file, in order: name -> (values, unit, description).
 
-    Named after the plant's signals (``<group>.<signal>``): ``t`` [s];
-    ``r.<output>`` references and ``y.<output>`` the true controlled outputs;
-    ``m.<meas>`` the measurements (NaN: missing) and ``m_true.<meas>`` their
-    noise-free values; ``u.<input>`` applied inputs, ``ustar.<input>`` where
-    the correction started (NARMA-L2's u*, GPC's u[n−1]) and ``du.<input>`` the
-    correction δu; ``x.<state>`` the true state and ``xhat.<state>`` the EKF
-    estimate; ``theta_true.<param>`` and ``theta_hat.<param>``; ``share.<input>``
-    the task share [%]; ``sensor.<meas>`` the sensor FDI state code (0 healthy,
-    1 bias, 2 stuck, 3 dropout) and ``sensor_bias.<meas>`` the offset it
-    corrects; ``t_ctrl_us`` the controller step time [µs].
+    The recorded signals of :data:`rkctl.record.SIGNALS` that go to the CSV,
+    named ``<signal>.<entry>`` (``r.y1``, ``x_hat.h1``, ``meas_reason.m2``, ...)
+    or ``t``, ``t_ctrl_us`` (:func:`rkctl.record.csv_columns`).
     """
-    from rkctl.metrics import task_share
-
-    d, k = result.data, result.kernels
-    cols: dict[str, tuple[np.ndarray, str, str]] = {"t": (d["t"], "s", "time of the sample")}
-
-    def group(prefix: str, key: str | np.ndarray, signals: Any, what: str, unit: str | None = None) -> None:
-        arr = d[key] if isinstance(key, str) else key
-        for j, sig in enumerate(signals):
-            cols[f"{prefix}.{sig.name}"] = (arr[:, j], unit if unit is not None else sig.unit, f"{what} {sig.name}")
-
-    group("r", "r", k.outputs, "reference of")
-    group("y", "y", k.outputs, "true controlled output")
-    group("m", "m", k.measurements, "measurement (NaN: missing)")
-    group("m_true", "y_meas_true", k.measurements, "noise-free measurement")
-    group("u", "u", k.inputs, "applied input")
-    group("ustar", "ustar", k.inputs, "start of the correction (u* or u[n-1]) for")
-    group("du", "du", k.inputs, "Gauss-Newton correction of")
-    group("x", "x", k.states, "true state")
-    group("xhat", "xhat", k.states, "EKF estimate of")
-    group("theta_true", "theta_true", k.theta_info, "true value of")
-    group("theta_hat", "theta_hat", k.theta_info, "estimate of")
-    group("share", task_share(d["ustar"], d["du"]), k.inputs, "task share of u* in", "%")
-    group("sensor", "sensor_state", k.measurements, "sensor FDI state (0 healthy, 1 bias, 2 stuck, 3 dropout) of", "-")
-    group("sensor_bias", "sensor_bias", k.measurements, "offset corrected by the sensor FDI on")
-    cols["t_ctrl_us"] = (d["t_ctrl_us"], "us", "controller step time")
-    return cols
+    return csv_columns(result.data, result.kernels)
 
 
 def write_trajectory_csv(result: RunResult, path: str | Path) -> Path:
