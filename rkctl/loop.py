@@ -2,19 +2,20 @@
 
 ::
 
-    m[n] ──► RKEKF.predict(u[n−1], θ̂) ─► RKEKF.update(m[n]) ─► x̂[n]
-                                                                 │
-             RKEstimator.update(x̂[n], prediction) ─► θ̂[n] ◄──────┘
+    m[n] ──► RKEKF.predict(u[n−1], θ̂) ─► SensorMonitor.step ─► RKEKF.update ─► x̂[n]
+                                                                               │
+             RKEstimator.update(x̂[n], prediction) ─► θ̂[n] ◄────────────────────┘
                                                       │
              controller.make_step(x̂[n], θ̂[n], r[n+1..n+K]) ─► u[n] ──► actuator
 
 :class:`ClosedLoop` is that sample, shared by every loop rkctl runs (the
-simulation runner, soak runs, the fused mode). In the object mode each object
-calls its own generated C step (``<model>_objects.c``) and stays a separate,
-swappable object; ``backend="traced"`` runs their straight-line Python traces
-instead. With ``mode="fused"`` the same sample runs as one generated C call
-(:class:`rkctl.control.FusedController`). All three give the same bits. The plant side (simulator, sensors, or a real rig) is not
-here: a loop only sees measurements and returns commands.
+simulation runner, soak runs, a rig). ``mode`` says how it runs (:data:`MODES`):
+``object``, separate objects each calling its own generated C step where it
+has one (``<model>_objects.c``); ``traced``, the same objects on their
+straight-line Python traces; ``fused``, the whole sample as one generated C
+call (:class:`rkctl.control.FusedController`). All three give the same bits.
+The plant side (simulator, sensors, or a real rig) is not here: a loop only
+sees measurements and returns commands.
 """
 
 from __future__ import annotations
@@ -24,25 +25,26 @@ from typing import Any, Sequence
 
 from rkctl.algebra.linalg import is_identity
 from rkctl.control.base import ControlStep, as_initial_command
+from rkctl.control.fused import FusedController
 from rkctl.control.registry import FUSED, spec
 from rkctl.estimation.ekf import RKEKF, EkfUpdate
 from rkctl.estimation.estimator import RKEstimator
 from rkctl.estimation.fdi import ChannelHealth, SensorMonitor
-from rkctl.model.checks import check_backend
 from rkctl.model.kernels import Kernels
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 
 __all__ = ["ClosedLoop", "initial_estimate", "MODES"]
 
-#: ``object``: the Python classes around the kernels; ``fused``: the whole sample in one C call.
-MODES = ("object", "fused")
+#: How a loop runs its sample: ``object`` (the objects' compiled C steps where there are), ``traced``
+#: (the objects' traced Python), ``fused`` (one generated C call).
+MODES = ("object", "traced", "fused")
 
 
 def initial_estimate(kernels: Kernels, m0: Sequence[float], x0: Sequence[float]) -> list[float]:
-    """x̂[0] = y[0] when the states are measured directly (H = I), else ``x0``.
+    """x̂[0] = m[0] when the states are measured directly (H = I), else ``x0`` [state units].
 
     A reading that is missing or outside the state's declared bounds (a faulty
-    first sample, e.g. 1e300) is replaced by ``x0`` for that state [state units].
+    first sample, e.g. 1e300) is replaced by ``x0`` for that state.
 
     Parameters
     ----------
@@ -62,7 +64,7 @@ def initial_estimate(kernels: Kernels, m0: Sequence[float], x0: Sequence[float])
 
 
 class ClosedLoop:
-    """EKF → estimator → controller for one sample per :meth:`step`.
+    """EKF → sensor FDI → estimator → controller for one sample per :meth:`step`.
 
     Parameters
     ----------
@@ -70,21 +72,18 @@ class ClosedLoop:
         Loaded kernels of the controller model (:func:`rkctl.load`).
     controller : str
         A name of :data:`rkctl.control.registry.CONTROLLERS` (``narma-l2``, ``gpc``, ``pi``, ``nmpc``, ...).
-    tuning : Tuning
-        Resolved settings (:meth:`rkctl.settings.Tuning.resolve`).
+    settings : Settings
+        Resolved settings (:meth:`rkctl.settings.Settings.resolve`).
     x0 : array_like (nx,)
         The scenario's initial state: x̂[0] where the first measurement gives
         none, and the baselines' operating point [state units].
     u_init : array_like (nu,)
         u[−1], the command before the first sample [input units].
-    mode : {"object", "fused"}
-        Python objects (default), or the generated fused C step (RK-NARMA-L2 and RK-GPC only).
+    mode : {"object", "traced", "fused"}
+        How the sample runs (:data:`MODES`); ``fused`` for RK-NARMA-L2 and RK-GPC
+        only, ``traced`` only for the controllers with a generated step.
     cache_dir : path, optional
         Library cache root (fused mode).
-    backend : {"auto", "compiled", "traced"}
-        Object mode: each object's generated C step where there is one
-        (``auto``, default), only those (``compiled``), or the traced Python
-        of every object (``traced``). The baselines (PI, NMPC, ablations) take ``auto`` only.
 
     Attributes
     ----------
@@ -94,43 +93,30 @@ class ClosedLoop:
         Samples taken.
     """
 
-    def __init__(
-        self,
-        kernels: Kernels,
-        controller: str,
-        tuning: Tuning,
-        *,
-        x0: Sequence[float],
-        u_init: Sequence[float],
-        mode: str = "object",
-        cache_dir: str | Path | None = None,
-        backend: str = "auto",
-    ):
+    def __init__(self, kernels: Kernels, controller: str, settings: Settings, *, x0: Sequence[float], u_init: Sequence[float],
+                 mode: str = "object", cache_dir: str | Path | None = None):
         if mode not in MODES:
-            raise ValueError(f"mode: expected 'object' or 'fused', got {mode!r}")
+            raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
         sp = spec(controller)
-        if not isinstance(tuning, Tuning):
-            raise ValueError(f"tuning: expected an rkctl.settings.Tuning, got {type(tuning).__name__}")
-        self.kernels, self.controller, self.tuning, self.mode = kernels, controller, tuning, mode
+        if not isinstance(settings, Settings):
+            raise ValueError(f"settings: expected an rkctl.settings.Settings, got {type(settings).__name__}")
+        if mode != "object" and controller not in FUSED:
+            raise ValueError(f"mode: {mode!r} exists for {', '.join(FUSED)}, not for controller {controller!r}")
+        self.kernels, self.controller, self.settings, self.mode = kernels, controller, settings, mode
         self._x0, self._u_init = list(x0), list(u_init)
-        self._fused: Any = None
+        self._fused: FusedController | None = None
         if mode == "fused":
-            if controller not in FUSED:
-                raise ValueError(f"mode: 'fused' exists for {', '.join(FUSED)}, not for controller {controller!r}")
-            from rkctl.control.fused import FusedController
-
-            self._fused = FusedController(kernels, controller, tuning=tuning, x0=x0, u_init=u_init, cache_dir=cache_dir)
+            self._fused = FusedController(kernels, controller, settings=settings, x0=x0, u_init=u_init, cache_dir=cache_dir)
             self.K = self._fused.K
         else:
-            backend = check_backend(backend)
-            if backend != "auto" and controller not in FUSED:
-                raise ValueError(f"backend: {backend!r} applies to {', '.join(FUSED)}; controller {controller!r} takes 'auto'")
-            self._ctrl = sp.build(kernels, tuning, self._x0, self._u_init, **({} if backend == "auto" else {"backend": backend}))
+            compiled = False if mode == "traced" else None
+            self._ctrl = sp.build(kernels, settings, self._x0, self._u_init, **({} if controller not in FUSED else {"compiled": compiled}))
             self.K = self._ctrl.K
-            self._est = RKEstimator.from_tuning(kernels, tuning, backend=backend)
-            self._fdi = SensorMonitor.from_tuning(kernels, tuning, backend=backend)
-            self._ekf: RKEKF | None = None
-            self._backend = backend
+            self._ekf = RKEKF(kernels, x0=self._x0, settings=settings, compiled=compiled)
+            self._est = RKEstimator(kernels, settings=settings, compiled=compiled)
+            self._fdi = SensorMonitor(kernels, settings=settings, compiled=compiled)
+            self._first_flags = [1.0] * (3 * kernels.nm)  # the first sample makes no update: every channel counts as used
+            self._no_held = [0.0] * kernels.ntheta
         self.samples = 0
         self._u_prev = list(u_init)
 
@@ -156,13 +142,12 @@ class ClosedLoop:
             u = self._fused.make_step(m, r_preview)
         else:
             ekf, est = self._ekf, self._est
-            if ekf is None:
-                self._ekf = ekf = RKEKF.from_tuning(self.kernels, self.tuning, initial_estimate(self.kernels, m, self._x0), backend=self._backend)
-                x_hat = ekf.estimate
+            if self.samples == 0:
+                x_hat = ekf.reset(initial_estimate(self.kernels, m, self._x0))
             else:
                 pred = ekf.predict(self._u_prev, est.theta)
-                z, mask = self._fdi.step(m, pred.m_pred, pred.H, ekf.covariance)  # sensor FDI on the prior innovations
-                x_hat = ekf.update(z, mask)
+                m_used, mask = self._fdi.step(m, pred.m_pred, pred.H, pred.P_pred)  # sensor FDI on the prior innovations
+                x_hat = ekf.update(m_used, mask)
                 est.update(x_hat, pred.x_pred, pred.dtheta)
             u = self._ctrl.make_step(x_hat, est.theta, r_preview)
         self._u_prev = u
@@ -198,7 +183,7 @@ class ClosedLoop:
         """State estimate x̂[n] [state units] (before the first step: x0)."""
         if self._fused is not None:
             return self._fused.x_hat
-        return self._ekf.estimate if self._ekf is not None else list(self._x0)
+        return self._ekf.x.tolist()
 
     @property
     def theta(self) -> list[float]:
@@ -210,7 +195,7 @@ class ClosedLoop:
         """EKF covariance P[n], row-major flat nx·nx [state unit²] (before the first step: P0)."""
         if self._fused is not None:
             return self._fused.P.ravel().tolist()
-        return self._ekf.covariance if self._ekf is not None else self.tuning.P0
+        return self._ekf.P.ravel().tolist()
 
     @property
     def last(self) -> ControlStep | None:
@@ -218,9 +203,40 @@ class ClosedLoop:
         return self._fused.last if self._fused is not None else self._ctrl.last
 
     @property
+    def status(self) -> list[float]:
+        """The last sample's raw status flags, laid out as the fused step's (:func:`rkctl.algebra.steps.status_names`)."""
+        return self.raw_outputs()[2]
+
+    def raw_outputs(self) -> tuple[list[float], list[float], list[float], list[float]]:
+        """The last sample's (u*, δu [input units], status flags, sensor-FDI memory) as lists: what a run records raw."""
+        if self._fused is not None:
+            ustar, du, status, mem = self._fused.raw_outputs("ustar", "du", "status", "fdi_mem")
+            return ustar, du, status, mem
+        ustar, du, ctrl = self._controller_outputs()
+        first = self.samples <= 1
+        status = [*ctrl, *(self._first_flags if first else self._ekf.flags), *(self._no_held if first else self._est.held)]
+        return ustar, du, status, self._fdi.memory
+
+    def _controller_outputs(self) -> tuple[list[float], list[float], list[float]]:
+        """(u*, δu, [ill-conditioned, all finite]) of the last step; a baseline reports them in its ``last``."""
+        raw = getattr(self._ctrl, "raw_outputs", None)
+        if raw is not None:
+            ustar, du, status = raw("ustar", "du", "status")
+            return ustar, du, status
+        cs = self._ctrl.last
+        if cs is None:
+            return [0.0] * self.kernels.nu, [0.0] * self.kernels.nu, [0.0, 1.0]
+        return list(cs.ustar), list(cs.du), [float(cs.ill_conditioned), float(not cs.fallback)]
+
+    @property
     def fdi_memory(self) -> list[float]:
         """The sensor FDI's memory after the last sample (:data:`rkctl.algebra.fdi.MEMORY` per channel, then the shared entries)."""
         return self._fused.fdi_memory if self._fused is not None else self._fdi.memory
+
+    @property
+    def mask(self) -> list[float]:
+        """The application's channel mask (1 use, 0 skip; all 1 unless set on a fused loop)."""
+        return self._fused.mask if self._fused is not None else [1.0] * self.kernels.nm
 
     @property
     def sensor_health(self) -> tuple[ChannelHealth, ...]:
@@ -232,6 +248,14 @@ class ClosedLoop:
     @property
     def ekf_last(self) -> EkfUpdate | None:
         """Which channels the last EKF update used (None at the first sample)."""
+        if self.samples <= 1:
+            return None
+        k = self.kernels
+        return EkfUpdate.from_status(self.status, self.fdi_memory, self.mask, self.settings.fdi_bias_samples, k.nm, k.ntheta)
+
+    @property
+    def parts(self) -> dict[str, Any]:
+        """The loop's objects by role (object modes: ``ekf``, ``monitor``, ``estimator``, ``controller``; fused: ``fused``)."""
         if self._fused is not None:
-            return self._fused.ekf_last
-        return self._ekf.last if self._ekf is not None else None
+            return {"fused": self._fused}
+        return {"ekf": self._ekf, "monitor": self._fdi, "estimator": self._est, "controller": self._ctrl}

@@ -12,7 +12,7 @@ import numpy as np
 from rkctl.engine import run_loops
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
-from rkctl.runner import CompiledRun, RunConfig, compile_run, compiled_result, resolve_run
+from rkctl.runner import CompiledRun, ResolvedRun, RunConfig, compile_run, result_of
 
 __all__ = ["BatchRun", "run"]
 
@@ -42,6 +42,65 @@ def _positive(value: Any, name: str, what: str) -> int:
     return int(value)
 
 
+def _kernels(model: str | Kernels, cache_dir: str | Path | None) -> Kernels:
+    if isinstance(model, Kernels):
+        return model
+    if isinstance(model, (str, Path)):
+        return load(str(model), cache_dir=cache_dir)
+    raise ValueError(f"model: expected a model name or folder or loaded Kernels, got {type(model).__name__}")
+
+
+def _check_configs(configs: Sequence[RunConfig], k: Kernels) -> None:
+    if isinstance(configs, (str, bytes, RunConfig)) or not isinstance(configs, Sequence):
+        raise ValueError(f"configs: expected a sequence of RunConfig, got {type(configs).__name__}")
+    for i, c in enumerate(configs):
+        if not isinstance(c, RunConfig):
+            raise ValueError(f"configs[{i}]: expected a RunConfig, got {type(c).__name__}")
+        if c.model not in (k.model, str(k.manifest.directory)):
+            raise ValueError(f"configs[{i}]: model {c.model!r} is not the batch's model {k.model!r}")
+        if c.mode == "fused-python":
+            raise ValueError(f"configs[{i}]: mode 'fused-python' asks for the Python loop; the batch runs the C loop (use 'fused')")
+
+
+def _plant_params(plant_params: Sequence[Mapping[str, Any] | None] | None, n: int) -> Sequence[Mapping[str, Any] | None]:
+    if plant_params is None:
+        return [None] * n
+    if isinstance(plant_params, (str, bytes, Mapping)) or not isinstance(plant_params, Sequence) or len(plant_params) != n:
+        got = len(plant_params) if isinstance(plant_params, Sequence) else type(plant_params).__name__
+        raise ValueError(f"plant_params: expected one mapping (or None) per config ({n}), got {got}")
+    return plant_params
+
+
+def _prepare(i: int, config: RunConfig, k: Kernels, plant_params: Mapping[str, Any] | None, shared: dict[Any, Any],
+             cache_dir: str | Path | None, timed: bool) -> CompiledRun:
+    """Run ``i`` resolved and laid out for the C loop (runs that differ only in their seed share what they resolve to)."""
+    try:
+        cfg = replace(config, mode="fused")
+        key = ("resolved", repr(replace(cfg, seed=0)))
+        if plant_params is None:
+            base = shared[key] = shared.get(key) or ResolvedRun.resolve(cfg, k)
+            resolved = replace(base, config=cfg)
+        else:
+            resolved = ResolvedRun.resolve(cfg, k, plant_params=plant_params)
+        out = compile_run(resolved, cache_dir=cache_dir, shared=shared, timed=timed)
+    except ValueError as exc:
+        raise ValueError(f"configs[{i}]: {exc}") from exc
+    if out is None:
+        raise ValueError(f"configs[{i}]: this run cannot run in the C loop (a controller without a fused step, a sensor fault "
+                         "the C loop does not apply, or no C compiler for the engine)")
+    return out
+
+
+def _result(i: int, config: RunConfig, run: CompiledRun, trajectories: bool) -> BatchRun:
+    """Run ``i`` after the C loop: checked as ``rkctl run`` would have, summarised."""
+    try:
+        run.loop.check()
+    except ValueError as exc:
+        raise ValueError(f"configs[{i}]: {exc}") from exc
+    res = result_of(run.run, run.loop.result(), engine="c")
+    return BatchRun(config, res.summary, res.data if trajectories else None)
+
+
 def run(
     model: str | Kernels,
     configs: Sequence[RunConfig],
@@ -61,8 +120,8 @@ def run(
     generator as :class:`rkctl.sim.sensors.Sensors`, the plant's parameters per
     sample); one C call runs a chunk, with the GIL released, so ``threads``
     chunks run at once on as many cores. Summaries are computed afterwards in
-    NumPy (:func:`rkctl.runner.summarize`). Every run uses the fused step
-    (``mode`` "object" gives the same samples: it runs as "fused").
+    NumPy (:func:`rkctl.metrics.summarize`). Every run uses the fused step
+    (the modes "object" and "traced" give the same samples: they run as "fused").
 
     Parameters
     ----------
@@ -70,7 +129,7 @@ def run(
         Generated model name or folder, or its loaded kernels.
     configs : sequence of RunConfig
         The runs; each ``config.model`` must name ``model``, its controller
-        must have a fused step, ``engine`` must not be ``"python"``.
+        must have a fused step, ``mode`` must not be ``"fused-python"``.
     chunk : int
         Runs per C call.
     threads : int
@@ -95,60 +154,24 @@ def run(
     ------
     ValueError
         A bad argument (named), a configuration that cannot run (``configs[i]: ...``)
-        or a run that stopped as ``rkctl run`` would have (a non-finite command).
+        or a run that stopped as ``rkctl run`` would have.
     """
-    if isinstance(model, Kernels):
-        k = model
-    elif isinstance(model, (str, Path)):
-        k = load(str(model), cache_dir=cache_dir)
-    else:
-        raise ValueError(f"model: expected a model name or folder or loaded Kernels, got {type(model).__name__}")
-    if isinstance(configs, (str, bytes, RunConfig)) or not isinstance(configs, Sequence):
-        raise ValueError(f"configs: expected a sequence of RunConfig, got {type(configs).__name__}")
-    for i, c in enumerate(configs):
-        if not isinstance(c, RunConfig):
-            raise ValueError(f"configs[{i}]: expected a RunConfig, got {type(c).__name__}")
-        if c.model not in (k.model, str(k.manifest.directory)):
-            raise ValueError(f"configs[{i}]: model {c.model!r} is not the batch's model {k.model!r}")
-        if c.engine == "python":
-            raise ValueError(f"configs[{i}]: engine 'python' asks for the Python loop; the batch runs the C loop (use 'auto' or 'c')")
+    k = _kernels(model, cache_dir)
+    _check_configs(configs, k)
     chunk = _positive(chunk, "chunk", "runs per C call")
     threads = _positive(threads, "threads", "chunks run at once")
-    if plant_params is None:
-        plant_params = [None] * len(configs)
-    elif isinstance(plant_params, (str, bytes, Mapping)) or not isinstance(plant_params, Sequence) or len(plant_params) != len(configs):
-        n = len(plant_params) if isinstance(plant_params, Sequence) else type(plant_params).__name__
-        raise ValueError(f"plant_params: expected one mapping (or None) per config ({len(configs)}), got {n}")
+    plant_params = _plant_params(plant_params, len(configs))
     shared: dict[Any, Any] = {}
-
-    def prepare(i: int) -> CompiledRun:
-        cfg = replace(configs[i], mode="fused", engine="c")
-        key = ("resolved", repr(replace(cfg, seed=0)))  # runs that differ only in their seed share scenario, settings, fault
-        try:
-            resolved = shared[key] = shared.get(key) or resolve_run(cfg, k)
-            out = compile_run(cfg, k, resolved=resolved, plant_params=plant_params[i], cache_dir=cache_dir, shared=shared, timed=timed)
-        except ValueError as exc:
-            raise ValueError(f"configs[{i}]: {exc}") from exc
-        assert out is not None  # engine "c" raises instead
-        return out
 
     def one_chunk(start: int) -> list[BatchRun]:
         idx = range(start, min(start + chunk, len(configs)))
-        runs = [prepare(i) for i in idx]
+        runs = [_prepare(i, configs[i], k, plant_params[i], shared, cache_dir, timed) for i in idx]
         for m in {id(r.loop.model): r.loop.model for r in runs}.values():
             run_loops(m, [r.loop for r in runs if r.loop.model is m], check=False)
-        out = []
-        for i, r in zip(idx, runs):
-            try:
-                r.loop.check()
-            except ValueError as exc:
-                raise ValueError(f"configs[{i}]: {exc}") from exc
-            res = compiled_result(r, k)
-            out.append(BatchRun(configs[i], res.summary, res.data if trajectories else None))
-        return out
+        return [_result(i, configs[i], r, trajectories) for i, r in zip(idx, runs)]
 
-    if configs:
-        prepare(0)  # build the engine and bind the functions once, before any thread does
+    if configs:  # build the engine and bind the functions once, before any thread does
+        _prepare(0, configs[0], k, plant_params[0], shared, cache_dir, timed)
     starts = range(0, len(configs), chunk)
     if threads == 1 or len(starts) == 1:
         parts = [one_chunk(s) for s in starts]

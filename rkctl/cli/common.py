@@ -7,7 +7,7 @@ import sys
 from typing import Any
 
 __all__ = ["CliError", "Parser", "Progress", "int_at_least", "positive_int", "nonneg_int", "nonneg_float", "model_arg", "say",
-           "study_parser", "run_study"]
+           "study_parser", "run_study", "settings_arg", "setting_assignment"]
 
 
 class CliError(Exception):
@@ -78,6 +78,36 @@ def nonneg_float(text: str) -> float:
     if not 0 <= v < float("inf"):
         raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
     return v
+
+
+def setting_assignment(text: str) -> tuple[str, Any]:
+    """An argparse type: ``KEY=VALUE``, KEY a setting (:data:`rkctl.settings.SETTINGS`), VALUE a Python literal
+    (a number, a list ``[1e-8,2e-8]``, ``inf``, ``none``); the setting's own check runs when the run is resolved."""
+    import ast
+    import math
+
+    from rkctl.settings import SETTINGS
+
+    key, eq, raw = text.partition("=")
+    key = key.strip()
+    if not eq or key not in SETTINGS:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE with KEY one of {', '.join(SETTINGS)}, got {text!r}")
+    word = raw.strip().lower()
+    if word in ("none", "null", "off"):
+        return key, None
+    try:
+        value = ast.literal_eval(raw.strip().replace("inf", "1e999"))
+    except (ValueError, SyntaxError):
+        value = raw.strip()  # a word such as expand_about=previous
+    if isinstance(value, float) and math.isinf(value) and raw.strip().startswith("-"):
+        value = -math.inf
+    return key, value
+
+
+def settings_arg(p: argparse.ArgumentParser) -> None:
+    """``--set KEY=VALUE`` (repeatable): any setting (``rkctl settings`` lists them; docs/settings.md)."""
+    p.add_argument("--set", dest="settings", action="append", type=setting_assignment, default=[], metavar="KEY=VALUE",
+                   help="a setting for this run, e.g. --set mu=0.2 --set R=[1e-6,1e-6,1e-6] (repeatable; docs/settings.md)")
 
 
 def model_arg(p: argparse.ArgumentParser) -> None:

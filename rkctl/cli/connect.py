@@ -35,7 +35,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("endpoint", metavar="ENDPOINT", help="opc.tcp://HOST:PORT of the server")
     model_arg(p)
     p.add_argument("--controller", required=True, choices=["narma-l2", "gpc"], help="controller")
-    p.add_argument("--case", default="nominal", help="the case whose tuning the controller uses (e.g. noise: its R); default nominal")
+    p.add_argument("--case", default="nominal", help="the case whose settings the controller uses (e.g. noise: its R); default nominal")
     p.add_argument("--scenario", default=None, help="declared scenario name (default: the plant's first)")
     p.add_argument("--reference", default=None, help="CSV file with columns t, r1, r2, ... replacing the scenario's reference")
     p.add_argument("--steps", type=positive_int, default=None, help="number of samples (default: the scenario's)")

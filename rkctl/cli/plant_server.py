@@ -49,23 +49,20 @@ def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
     if importlib.util.find_spec("asyncua") is None:
         raise CliError("plant-server needs asyncua: pip install 'rkctl[rig]'")
-    from rkctl.model.store import load_manifest
+    from rkctl.model.store import load
     from rkctl.rig.server import ServerConfig, read_users, serve
-    from rkctl.runner import RunConfig, requested_fault, simulated_plant
-    from rkctl.sim.scenario import scenario_from_manifest
+    from rkctl.runner import ResolvedRun, RunConfig
 
-    man = load_manifest(args.model)
-    sc = scenario_from_manifest(man, args.scenario)
-    sc.case(args.case)  # a known case, before serving
     cfg = RunConfig(model=args.model, case=args.case, scenario=args.scenario, seed=args.seed, fault=args.fault, fault_time=args.fault_time)
-    fault = requested_fault(cfg, man)
+    run = ResolvedRun.resolve(cfg, load(args.model))  # a known case and fault, before serving
+    man, sc, fault = run.kernels.manifest, run.scenario, run.fault
     users = read_users(args.users) if args.users else None
     config = ServerConfig(endpoint=args.endpoint, lockstep=args.lockstep, speed=args.speed or 1.0, security=args.security,
                           certificate=args.certificate, private_key=args.private_key, users=users, duration=args.duration)
     config.check()
 
     def make_plant():
-        return simulated_plant(cfg, man, sc, fault=fault)
+        return run.simulated_plant()
 
     def ready(line: str) -> None:
         extra = f", case {args.case}, seed {args.seed}" + (f", fault {fault.name} at {fault.time:g} s" if fault else "")

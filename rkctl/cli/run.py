@@ -8,8 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from rkctl.control.registry import CONTROLLERS
+from rkctl.runner.config import RUN_MODES
 from rkctl.atomic import check_writable_dir
-from rkctl.cli.common import CliError, Progress, model_arg, positive_int, nonneg_int, nonneg_float
+from rkctl.cli.common import CliError, Progress, model_arg, positive_int, nonneg_int, nonneg_float, settings_arg
 
 __all__ = ["add_parser", "main"]
 
@@ -30,20 +31,20 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--fault", default=None, help="inject a fault the plant declares (list them: rkctl faults --list)")
     p.add_argument("--fault-time", type=nonneg_float, default=None, help="fault onset [s] (default: the declared one)")
     p.add_argument("--out", default=None, help="output folder (default: results/run-<controller>-<case>)")
-    p.add_argument("--mode", choices=["object", "fused"], default="object",
-                     help="object: RKEKF/RKEstimator/controller objects (default); fused: the generated C step, same results")
+    p.add_argument("--mode", choices=list(RUN_MODES), default="object",
+                   help="object: the RKEKF/RKEstimator/controller objects (default); traced: the same on traced Python; fused: the "
+                        "generated C step (the whole loop in C where it can); fused-python: the C step in the Python loop; same results")
+    settings_arg(p)
     p.add_argument("--plant-fmu", default=None, help="a co-simulation FMU (FMI 2.0) as the true plant instead of the built-in simulator")
-    p.add_argument("--engine", choices=["auto", "c", "python"], default="auto",
-                   help="fused mode: who runs the samples, the closed loop in C (auto: where it can) or Python; same results (docs/batch.md)")
     p.add_argument("--fmu-map", default=None, help="JSON mapping of model names to the FMU's variable names (docs/fmi.md)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     return p
 
 
-def tuning_overrides(args: argparse.Namespace) -> dict[str, Any]:
-    """The settings given on the command line (``--horizon``, ``--iterations``, ``--lam``)."""
-    out: dict[str, Any] = {}
+def setting_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The settings given on the command line: ``--set KEY=VALUE``, and the shortcuts ``--horizon``, ``--iterations``, ``--lam``."""
+    out: dict[str, Any] = dict(getattr(args, "settings", []) or [])
     if getattr(args, "horizon", None) is not None:
         out["horizon"] = args.horizon
     if getattr(args, "iterations", None) is not None:
@@ -63,13 +64,13 @@ def main(args: argparse.Namespace) -> int:
         raise CliError(f"--reference: file {args.reference!r} does not exist")
     cfg = RunConfig(
         model=args.model, controller=args.controller, case=args.case, scenario=args.scenario,
-        reference_file=args.reference, steps=args.steps, seed=args.seed, tuning=tuning_overrides(args),
-        fault=args.fault, fault_time=args.fault_time, mode=args.mode, engine=args.engine,
+        reference_file=args.reference, steps=args.steps, seed=args.seed, settings=setting_overrides(args),
+        fault=args.fault, fault_time=args.fault_time, mode=args.mode,
     )
     out = check_writable_dir(args.out or f"results/run-{args.controller}-{args.case}" + (f"-{args.fault}" if args.fault else ""), "--out")
     if args.fmu_map is not None and args.plant_fmu is None:
         raise CliError("--fmu-map: a mapping file is for --plant-fmu")
-    true_plant = None
+    true_plant = None  # an FMU: a true plant, the case's sensors in front of it
     if args.plant_fmu is not None:
         from rkctl.fmi import FmuPlant
         from rkctl.model.store import load_manifest
@@ -78,7 +79,7 @@ def main(args: argparse.Namespace) -> int:
         true_plant = FmuPlant(args.plant_fmu, man, Ts=man.Ts, mapping=args.fmu_map)
     prog = Progress(args.quiet)
     try:
-        res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N), keep_partial=True, true_plant=true_plant)
+        res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N), keep_partial=True, plant=true_plant)
     finally:
         if true_plant is not None:
             true_plant.close()

@@ -1,4 +1,4 @@
-"""Real rigs over OPC UA (issue 16): the plant protocol served and spoken.
+"""Real rigs over OPC UA: the plant protocol served and spoken.
 
 - :mod:`~rkctl.rig.server`: ``rkctl plant-server``: the true-plant simulator as an OPC UA
   server (one node per input, output and measurement, with units and ranges; lockstep or scaled real time).

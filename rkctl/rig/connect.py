@@ -65,7 +65,7 @@ def run_connected(
     Parameters
     ----------
     config : RunConfig
-        Model, controller, case (its tuning), scenario, reference, steps, mode; the plant's
+        Model, controller, case (its settings), scenario, reference, steps, mode; the plant's
         case, noise and faults are the server's.
     endpoint : str
         ``opc.tcp://HOST:PORT``.

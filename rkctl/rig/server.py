@@ -1,6 +1,6 @@
 """The true-plant simulator served over OPC UA (``rkctl plant-server``).
 
-One asyncua server around :func:`rkctl.runner.simulated_plant` (the
+One asyncua server around :meth:`rkctl.runner.ResolvedRun.simulated_plant` (the
 :class:`~rkctl.sim.PlantSimulator` and :class:`~rkctl.sim.Sensors` that
 ``rkctl run`` uses, with the case's parameters, noise seed and fault). Node
 layout, in the namespace ``urn:rkctl:rig:<model>`` (string node ids)::

@@ -1,4 +1,4 @@
-"""Fault scenarios: generic fault kinds; each plant declares its named faults (issue 8).
+"""Fault scenarios: generic fault kinds; each plant declares its named faults.
 
 Nothing here knows a particular plant. A plant file declares named faults in
 the ``faults=`` field of its :class:`rkctl.plant.Plant` (JSON data, copied

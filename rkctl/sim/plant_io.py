@@ -1,9 +1,11 @@
-"""The plant side of a loop as an interface: read the measurements, write the command, a clock, close.
+"""The plant side of a loop as two interfaces: a plant with sensors (:class:`PlantIO`) and a true plant (:class:`TruePlant`).
 
 Anything that follows :class:`PlantIO` can be the plant of a closed loop
 (:func:`rkctl.runner.run_closed_loop` with ``plant=``): the built-in
-simulator with its sensors (:class:`SimulatedPlant`), a co-simulation FMU
-(:mod:`rkctl.fmi`) or a real rig behind OPC UA (:mod:`rkctl.rig`).
+simulator with its sensors (:class:`SimulatedPlant`) or a real rig behind
+OPC UA (:mod:`rkctl.rig`). A :class:`TruePlant` (a model of the true plant
+without sensors, e.g. a co-simulation FMU, :class:`rkctl.fmi.FmuPlant`) is
+one too once the case's sensors are put in front of it (:class:`SensedPlant`).
 
 Per sample n (t_n = n·Ts): ``read()`` gives the measurements m[n] taken at
 t_n, the controller computes u[n], ``write(u)`` applies it over
@@ -20,7 +22,7 @@ from typing import Any, Protocol, Sequence, runtime_checkable
 from rkctl.sim.sensors import Sensors
 from rkctl.sim.simulator import PlantSimulator
 
-__all__ = ["Reading", "PlantIO", "PlantStopped", "SimulatedPlant", "SensedPlant"]
+__all__ = ["Reading", "PlantIO", "TruePlant", "PlantStopped", "SimulatedPlant", "SensedPlant"]
 
 
 @dataclass(frozen=True)
@@ -94,23 +96,61 @@ class PlantIO(Protocol):
         ...
 
 
+@runtime_checkable
+class TruePlant(Protocol):
+    """What a true-plant model needs for a closed loop: the case's parameters and initial state, outputs, a held input.
+
+    Optionally also ``x`` (the true state [state units], or None) and
+    ``parameter(name, t)`` (a parameter's value at t [s]), which the run records.
+
+    Attributes
+    ----------
+    Ts : float
+        Sample time [s].
+    t : float
+        Time of the current sample [s].
+    """
+
+    Ts: float
+
+    @property
+    def t(self) -> float: ...
+
+    def set_parameter(self, name: str, value: Any) -> None:
+        """Set parameter ``name`` to a constant or a function of t [s], before :meth:`reset`."""
+        ...
+
+    def reset(self, x0: Sequence[float] | None = None) -> None:
+        """Start at x0 [state units] (None: the plant's own initial state), at t = 0."""
+        ...
+
+    def read(self) -> tuple[Sequence[float], Sequence[float]]:
+        """(y, m_true): the controlled outputs [output units] and noise-free measurements [measurement units] now."""
+        ...
+
+    def write(self, u: Sequence[float]) -> Any:
+        """Apply ``u`` [input units] over one sample and advance."""
+        ...
+
+    def close(self) -> None:
+        """Release the plant."""
+        ...
+
+
 class SensedPlant:
     """Any true-plant model with the case's sensors in front of it, as a :class:`PlantIO`.
 
     Parameters
     ----------
-    plant : object
-        A true plant with ``read() -> (y, m_true)`` at its current time ``t``
-        [s], ``write(u)`` (apply over one sample and advance), ``Ts`` [s],
-        ``close()``, optionally ``x`` (true state or None) and
-        ``parameter(name, t)``: e.g. :class:`rkctl.fmi.FmuPlant`.
+    plant : TruePlant
+        A true plant (e.g. :class:`rkctl.fmi.FmuPlant`), at its initial state.
     sensors : Sensors
         Noise and sensor faults on its noise-free measurements.
     theta_names : sequence of str
         Parameters reported as the true θ in each reading (when ``plant`` has ``parameter``).
     """
 
-    def __init__(self, plant: Any, sensors: Sensors, theta_names: Sequence[str] = ()):
+    def __init__(self, plant: TruePlant, sensors: Sensors, theta_names: Sequence[str] = ()):
         self.plant, self.sensors = plant, sensors
         self.Ts = float(plant.Ts)
         self._theta_names = list(theta_names)

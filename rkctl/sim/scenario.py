@@ -1,13 +1,13 @@
-"""Closed-loop scenarios: reference, initial state, cases (paper section 4, SPEC.md).
+"""Closed-loop scenarios: reference, initial state, cases (paper section 4, docs/assumptions.md).
 
 A scenario comes from the generated manifest (the plant file declares it, e.g.
 TTS-A for the three-tank system) or is built from a reference CSV file with
-columns ``t, r1, r2, ...``. Time convention (SPEC.md): sample n is at
+columns ``t, r1, r2, ...``. Time convention (docs/assumptions.md): sample n is at
 t_n = n·Ts; r[n] is the reference value in force at t_n (a CSV row applies
 from its t until the next row), and the controller at n sees r[n+1..n+K].
 
 Cases modify only the true plant and the sensors (and, where the plant
-declares it, the tuning): ``noise_std`` per measurement channel, and
+declares it, the settings): ``noise_std`` per measurement channel, and
 ``true_params`` as time functions::
 
     {"az13": {"sine": {"offset": 0.52, "amplitude": 0.28, "omega": 0.0418}}}
@@ -80,19 +80,19 @@ class Case:
         Measurement noise standard deviation per channel [measurement units].
     true_params : dict
         True-plant parameter values or time functions (see :func:`param_function`) [parameter units].
-    tuning : dict
-        Setting overrides of this case (:data:`rkctl.settings.TUNING_KEYS`).
+    settings : dict
+        Setting overrides of this case (:data:`rkctl.settings.SETTINGS`).
     """
 
     name: str
     description: str = ""
     noise_std: Mapping[str, float] = field(default_factory=dict)
     true_params: Mapping[str, Any] = field(default_factory=dict)
-    tuning: Mapping[str, Any] = field(default_factory=dict)
+    settings: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, name: str, d: Mapping[str, Any]) -> "Case":
-        return cls(name, str(d.get("description", "")), dict(d.get("noise_std", {})), dict(d.get("true_params", {})), dict(d.get("tuning", {})))
+        return cls(name, str(d.get("description", "")), dict(d.get("noise_std", {})), dict(d.get("true_params", {})), dict(d.get("settings", {})))
 
     def param_functions(self) -> dict[str, float | Callable[[float], float]]:
         return {k: param_function(k, v) for k, v in self.true_params.items()}

@@ -95,6 +95,11 @@ class PlantSimulator:
         """True state x(t) as a list [state units] (a copy; cheaper than :attr:`x`)."""
         return list(self._x)
 
+    def reset(self, x0: object) -> list[float]:
+        """Put the true plant at state ``x0`` [state units] (checked against the declared bounds); returns it as a list."""
+        self._x = initial_state(self.manifest, x0)
+        return list(self._x)
+
     def params_at(self, t: float) -> list[float]:
         """All parameter values at time t [s], in manifest order."""
         return parameter_values(self.manifest, self._params, t)

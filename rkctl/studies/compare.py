@@ -44,7 +44,7 @@ def run_comparison(
     cases: Sequence[str] | None = None,
     steps: int | None = None,
     seed: int = 0,
-    tuning: Mapping[str, Any] | None = None,
+    settings: Mapping[str, Any] | None = None,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> dict[tuple[str, str], RunResult]:
     """Closed-loop runs of ``controllers`` on ``cases`` (default: all of the default scenario)."""
@@ -54,7 +54,7 @@ def run_comparison(
     for case in cases:
         for ctrl in controllers:
             cb = (lambda n, N, c=ctrl, cs=case: progress(f"{c} {cs}", n, N)) if progress else None
-            cfg = RunConfig(model=kernels.model, controller=ctrl, case=case, steps=steps, seed=seed, tuning=dict(tuning or {}))
+            cfg = RunConfig(model=kernels.model, controller=ctrl, case=case, steps=steps, seed=seed, settings=dict(settings or {}))
             out[(ctrl, case)] = run_closed_loop(cfg, kernels=kernels, progress=cb)
     return out
 

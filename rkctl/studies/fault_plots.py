@@ -37,7 +37,7 @@ def plot_fault(runs: Sequence[Any], baseline: Sequence[Any], path: str | Path, *
             axes[0][j].plot(d["t"], d["y"][:, j], color="0.7", lw=1.0, label="no fault")
     for fr in runs:
         d, lab, st = fr.result.data, label(fr.controller), dict(styles.get(fr.controller, {}))
-        if not getattr(fr, "fdi", True):  # the same sensor fault with the sensor FDI off (issue 14)
+        if not getattr(fr, "fdi", True):  # the same sensor fault with the sensor FDI off
             lab, st = f"{lab}, FDI off", {**st, "alpha": 0.55, "color": "tab:red" if fr.controller == "narma-l2" else "tab:orange"}
         for j in range(min(2, k.ny)):
             axes[0][j].plot(d["t"], d["y"][:, j], label=lab, **st)

@@ -1,4 +1,4 @@
-"""Fault benchmark: every declared fault, both controllers, a table and one figure per fault (issue 8).
+"""Fault benchmark: every declared fault, both controllers, a table and one figure per fault.
 
 ``rkctl faults --doc docs/faults.md`` (``make faults``) runs, for each fault
 the plant declares (:mod:`rkctl.sim.faults`) and for each controller, the
@@ -43,13 +43,14 @@ from rkctl.model.kernels import Kernels
 from rkctl.metrics import performance_index
 from rkctl.model.store import load
 from rkctl.settings import FDI_OFF
-from rkctl.runner import RunConfig, RunResult, resolve_run, run_index_scales
+from rkctl.record import Trajectory
+from rkctl.runner import ResolvedRun, RunConfig, RunResult, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.studies.results import error_scale
 
 __all__ = ["fault_response", "FaultRun", "run_fault_benchmark", "extended_theta_runs", "fault_table", "write_fault_report", "fault_run_row", "TOL", "SETTLE"]
 
-TOL = 5e-3  #: default recovery band [output units] (issue 8: 5 mm for tank levels)
+TOL = 5e-3  #: default recovery band [output units](5 mm for tank levels)
 SETTLE = 60.0  #: samples this long after a set-point change are not checked [s]
 BEGIN, END = "<!-- fault-table:begin -->", "<!-- fault-table:end -->"
 
@@ -154,10 +155,10 @@ def run_fault_benchmark(
     todo = []
     for name in [None, *names]:
         f = declared[name] if name else None
-        # sensor faults also run with the sensor FDI off: the table shows both (issue 14)
+        # sensor faults also run with the sensor FDI off: the table shows both
         for fdi in ((False, True) if f is not None and f.is_sensor_fault else (True,)):
             for ctrl in controllers:
-                cfg = RunConfig(model=model, controller=ctrl, case=case, steps=steps, fault=name, tuning={} if fdi else dict(FDI_OFF))
+                cfg = RunConfig(model=model, controller=ctrl, case=case, steps=steps, fault=name, settings={} if fdi else dict(FDI_OFF))
                 todo.append((f"{name or 'baseline'} / {ctrl}" + ("" if fdi else " / FDI off"), cfg, (f, ctrl, fdi)))
     runs = []
     for (f, ctrl, fdi), res in zip((w for _, _, w in todo), _sweep_runs(k, todo, workers, cache_dir, progress)):
@@ -167,7 +168,7 @@ def run_fault_benchmark(
 
 
 #: What the report needs of a run's recorded arrays (a sweep worker sends them back).
-_KEYS = ("t", "r", "y", "m", "y_meas_true", "u", "xhat", "theta_hat", "theta_true", "saturated", "fallback", "accepted", "sensor_state")
+_KEYS = ("t", "r", "y", "m", "m_true", "u", "x_hat", "theta_hat", "theta_true", "saturated", "fallback", "accepted", "sensor_state")
 
 
 def fault_run_row(res: RunResult) -> dict[str, Any]:
@@ -192,10 +193,11 @@ def _sweep_runs(k: Kernels, todo: Sequence[tuple[str, RunConfig, Any]], workers:
                      cache_dir=cache_dir, kernels=k if workers == 0 else None).rows
     out = []
     for (_, cfg, _), row in zip(todo, rows):
-        sc, settings, fault = resolve_run(cfg, k)  # as the run resolved them
+        run = ResolvedRun.resolve(cfg, k)  # as the run resolved them
         data = {key: np.asarray(row["data"][key], dtype=bool if key in ("saturated", "fallback", "accepted") else float) for key in _KEYS}
-        summary = {"sensor_faults": row["sensor_faults"], "fault": fault.to_dict() if fault is not None else None}
-        out.append(RunResult(cfg, settings, k, sc, data, summary))
+        summary = {"sensor_faults": row["sensor_faults"], "fault": run.fault.to_dict() if run.fault is not None else None}
+        n = len(data["t"])
+        out.append(RunResult(cfg, run.settings, k, run.scenario, Trajectory(data, n, n), summary))
     return out
 
 
@@ -241,15 +243,15 @@ def extended_theta_runs(
     base_theta = list(k.theta_names)
     nominal = {p.name: p.value for p in k.manifest.parameters}
     plant = load_plant(k.model)
-    theta0 = list(k.manifest.tuning.get("theta0", [nominal[n] for n in base_theta]))
+    theta0 = list(k.manifest.settings.get("theta0", [nominal[n] for n in base_theta]))
     runs = []
     for name in names:
         f = declared[name]
         if f.is_sensor_fault or f.target in base_theta:
             continue
         theta = [*base_theta, f.target]
-        # the extended plant's own tuning starts the new parameter at its nominal value
-        ext_plant = replace(plant, tuning={**plant.tuning, "theta0": [*theta0, nominal[f.target]]})
+        # the extended plant's own settings start the new parameter at its nominal value
+        ext_plant = replace(plant, settings={**plant.settings, "theta0": [*theta0, nominal[f.target]]})
         folder = generate(ext_plant, Path(work_dir) / f"theta-{'-'.join(theta)}", theta=theta)
         kx = load(folder, cache_dir=cache_dir)
         todo = [(f"{name} / {ctrl} / theta = {', '.join(theta)}", RunConfig(model=str(folder), controller=ctrl, case=case, steps=steps, fault=name), ctrl)

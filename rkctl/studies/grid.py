@@ -100,7 +100,7 @@ class GridConfig:
     iterations: tuple[int, ...] = (1, 3)
     steps: int | None = None
     seed: int = 0
-    extra_tuning: Mapping[str, Any] = field(default_factory=dict)
+    extra_settings: Mapping[str, Any] = field(default_factory=dict)
 
 
 def grid_row(res: RunResult) -> dict[str, Any]:
@@ -133,15 +133,15 @@ def run_grid(kernels: Kernels, cfg: GridConfig, progress: Callable[[str], None] 
     """
     from rkctl.studies.sweep import Point, run_sweep
 
-    lam0 = np.asarray(kernels.manifest.tuning["lam"], float)
+    lam0 = np.asarray(kernels.manifest.settings["lam"], float)
     points = []
     for case in cfg.cases:
         for ctrl in cfg.controllers:
             for K in cfg.horizons:
                 for lf in cfg.lam_factors:
                     for it in cfg.iterations:
-                        tuning = {**cfg.extra_tuning, "horizon": K, "iterations": it, "lam": list(lam0 * lf)}
-                        rc = RunConfig(model=kernels.model, controller=ctrl, case=case, steps=cfg.steps, seed=cfg.seed, tuning=tuning)
+                        over = {**cfg.extra_settings, "horizon": K, "iterations": it, "lam": list(lam0 * lf)}
+                        rc = RunConfig(model=kernels.model, controller=ctrl, case=case, steps=cfg.steps, seed=cfg.seed, settings=over)
                         points.append(Point(len(points), rc, axes={"lam_factor": float(lf)}))
 
     def report(rows: list[dict[str, Any]]) -> None:
@@ -200,7 +200,7 @@ def gn_mechanism(res: RunResult, *, iterations: int = 1) -> Mechanism:
     clipped_s, clipped_e = np.zeros(N, bool), np.zeros(N, bool)
     for n in range(N):
         up = list(sc.u_init) if n == 0 else [float(v) for v in d["u"][n - 1]]
-        x, th, rp = [float(v) for v in d["xhat"][n]], [float(v) for v in d["theta_hat"][n]], sc.preview(n, K)
+        x, th, rp = [float(v) for v in d["x_hat"][n]], [float(v) for v in d["theta_hat"][n]], sc.preview(n, K)
         nar.u_prev = gpc.u_prev = opt.u_prev = up
         un, ug, uo = nar.make_step(x, th, rp), gpc.make_step(x, th, rp), opt.make_step(x, th, rp)
         us = list(nar.last.ustar)

@@ -17,7 +17,6 @@ import numpy as np
 
 from rkctl.atomic import atomic_path
 from rkctl.control.registry import label
-from rkctl.metrics import task_share
 from rkctl.runner import RunResult
 
 __all__ = ["plot_tracking", "plot_share", "plot_times", "save_figure"]
@@ -74,8 +73,8 @@ def plot_tracking(result: RunResult, path: str | Path) -> Path:
             ax.plot(t, d["r"][:, j], "k--", lw=1.0, label=f"r{j + 1}")
             ax.plot(t, d["y"][:, j], lw=1.2, label=f"y{j + 1}")
             # measured points only where measurement channel j is output j (not true in general)
-            same = j < k.nm and np.array_equal(d["y_meas_true"][:, j], d["y"][:, j])
-            if same and np.any(d["m"][:, j] != d["y_meas_true"][:, j]):
+            same = j < k.nm and np.array_equal(d["m_true"][:, j], d["y"][:, j])
+            if same and np.any(d["m"][:, j] != d["m_true"][:, j]):
                 ax.plot(t, d["m"][:, j], ".", ms=1.0, alpha=0.25, color="gray", label="measured")
             ax.set_ylabel(f"{s.name} [{s.unit}]")
             ax.set_title(f"({letter}) output {s.name}: {s.description}".rstrip(": "), fontsize=9)
@@ -118,7 +117,7 @@ def plot_tracking(result: RunResult, path: str | Path) -> Path:
 def plot_share(result: RunResult, path: str | Path) -> Path:
     """Fig. 5/7/9: share of u* (a) and of δu (b) in the command, per input [%]."""
     d, k = result.data, result.kernels
-    share = task_share(d["ustar"], d["du"])
+    share = d["share"]
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     start = "u*" if result.config.controller == "narma-l2" else "u[n-1]"
     for j in range(k.nu):

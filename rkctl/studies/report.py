@@ -321,7 +321,7 @@ def _mechanism(c: _Context) -> None:
     for case in cases:
         for K in cfg.mechanism_horizons:
             res = comp[("narma-l2", case)] if K == 1 else run_closed_loop(
-                RunConfig(model=k.model, controller="narma-l2", case=case, steps=cfg.steps, seed=cfg.seed, tuning={"horizon": K}), kernels=k)
+                RunConfig(model=k.model, controller="narma-l2", case=case, steps=cfg.steps, seed=cfg.seed, settings={"horizon": K}), kernels=k)
             m = gn_mechanism(res)
             mech[(case, K)] = summarize_mechanism(m)
             if case == first and K == cfg.mechanism_horizons[0]:
@@ -349,7 +349,7 @@ def _ablations(c: _Context) -> None:
         abl_rows.append({**row_of(comp[("narma-l2", case)]), "variant": "RK-NARMA-L2 (as specified)"})
         for a in cfg.ablations:
             ctrl, tuning = (a, {}) if a != "narma-l2-previous" else ("narma-l2", {"expand_about": "previous"})
-            res = run_closed_loop(RunConfig(model=k.model, controller=ctrl, case=case, steps=cfg.steps, seed=cfg.seed, tuning=tuning), kernels=k)
+            res = run_closed_loop(RunConfig(model=k.model, controller=ctrl, case=case, steps=cfg.steps, seed=cfg.seed, settings=tuning), kernels=k)
             abl_rows.append({**row_of(res), "variant": {"narma-l2-uncorrected": "no correction term: u = clip(u*)",
                                                        "narma-l2-unclipped": "correction from the unclipped u*",
                                                        "narma-l2-previous": "u* expanded about u[n−1]"}.get(a, a)})
@@ -368,7 +368,7 @@ def _nmpc_horizons(c: _Context) -> None:
     for case in [c for c in cfg.nmpc_cases if c in cases]:
         for K in cfg.nmpc_horizons:
             res = comp[("nmpc", case)] if K == 1 else run_closed_loop(
-                RunConfig(model=k.model, controller="nmpc", case=case, steps=cfg.steps, seed=cfg.seed, tuning={"horizon": K}), kernels=k)
+                RunConfig(model=k.model, controller="nmpc", case=case, steps=cfg.steps, seed=cfg.seed, settings={"horizon": K}), kernels=k)
             nm_rows.append({**row_of(res), "variant": f"NMPC K = {K}"})
             v[f"nmpcK.{case}.{K}.J"] = _f(res.summary["J"])
             v[f"nmpcK.{case}.{K}.tmed"] = f"{res.summary['t_ctrl_median_us'] / 1e3:.2f}"
@@ -393,12 +393,12 @@ def _pi_variants(c: _Context) -> None:
         tcs = [(m.delay + 0.5 * k.Ts) if ratio == 0 else ratio * m.tau for m in tun0.models]
         label = "SIMC tight: τc = θ + Ts/2" if ratio == 0 else f"τc = τ/{1 / ratio:g}" + (" (default)" if abs(ratio - 0.1) < 1e-12 else "")
         for case in cases:
-            res = run_closed_loop(RunConfig(model=k.model, controller="pi", case=case, steps=cfg.steps, seed=cfg.seed, tuning={"pi_tau_c": tcs}), kernels=k)
+            res = run_closed_loop(RunConfig(model=k.model, controller="pi", case=case, steps=cfg.steps, seed=cfg.seed, settings={"pi_tau_c": tcs}), kernels=k)
             pi_rows.append({**row_of(res), "variant": f"{label} ({', '.join(f'{t:.1f}' for t in tcs)} s)"})
             v[f"pi.{ratio:g}.{case}.J"] = _f(res.summary["J"])
             v[f"pi.{ratio:g}.{case}.settle"] = f"{es * res.summary['worst_error_after_settle']:.2f}"
     if "noise" in cases:
-        res = run_closed_loop(RunConfig(model=k.model, controller="pi", case="noise", steps=cfg.steps, seed=cfg.seed, tuning={"R": [1e-12] * k.nm}), kernels=k)
+        res = run_closed_loop(RunConfig(model=k.model, controller="pi", case="noise", steps=cfg.steps, seed=cfg.seed, settings={"R": [1e-12] * k.nm}), kernels=k)
         pi_rows.append({**row_of(res), "variant": "default τc, raw measurement (EKF R = 1e-12 m², x̂ ≈ y)"})
         v["pi_raw.noise.J"], v["pi_raw.noise.J_track"], v["pi_raw.noise.J_du"] = _f(res.summary["J"]), _f(res.summary["J_track"]), _f(res.summary["J_du"])
         v["pi_raw.noise.settle"] = f"{es * res.summary['worst_error_after_settle']:.2f}"
@@ -412,7 +412,7 @@ def _pi_variants(c: _Context) -> None:
     est_err = []
     for case in cases:
         d = comp[("pi", case)].data
-        yhat = np.array([np.asarray(g(d["xhat"][n], d["u"][n - 1])).ravel() for n in range(2, len(d["t"]))])
+        yhat = np.array([np.asarray(g(d["x_hat"][n], d["u"][n - 1])).ravel() for n in range(2, len(d["t"]))])
         est_err.append((case, float(np.max(np.abs(yhat - d["y"][2:])))))
     v["ekf_vs_true_mm"] = ", ".join(f"{c} {es * e:.2f} mm" for c, e in est_err)
 
@@ -457,7 +457,7 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
     fig_dir.mkdir(parents=True, exist_ok=True)
     sc = scenario_from_manifest(kernels.manifest)
     cases = [c for c in sc.cases if c in cfg.grid.cases] or list(sc.cases)
-    c = _Context(kernels, cfg, cases, fig_dir, progress or (lambda s: None), sc, kernels.manifest.tuning,
+    c = _Context(kernels, cfg, cases, fig_dir, progress or (lambda s: None), sc, kernels.manifest.settings,
                  kernels.model == "tts" and sc.name == "TTS-A", cases[0], error_scale(kernels)[0])
     v = c.v
     v["model"], v["scenario"], v["steps"] = kernels.model, sc.name, str(cfg.steps or sc.steps)

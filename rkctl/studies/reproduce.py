@@ -72,7 +72,7 @@ def reproduce(
     *,
     steps: int | None = None,
     seed: int = 0,
-    tuning: dict[str, Any] | None = None,
+    settings: dict[str, Any] | None = None,
     kernels: Kernels | None = None,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> dict[tuple[str, str], RunResult]:
@@ -95,7 +95,7 @@ def reproduce(
     results: dict[tuple[str, str], RunResult] = {}
     for ctrl in PAPER_CONTROLLERS:
         for case in cases:
-            cfg = RunConfig(model=model, controller=ctrl, case=case, steps=steps, seed=seed, tuning=tuning or {})
+            cfg = RunConfig(model=model, controller=ctrl, case=case, steps=steps, seed=seed, settings=settings or {})
             cb = (lambda n, N, c=ctrl, cs=case: progress(f"{c} {cs}", n, N)) if progress else None
             res = run_closed_loop(cfg, kernels=k, progress=cb)
             results[(ctrl, case)] = res

@@ -1,4 +1,4 @@
-"""Soak run: a very long closed loop, streamed, with its invariants checked every sample (issue 8).
+"""Soak run: a very long closed loop, streamed, with its invariants checked every sample.
 
 The sample is :class:`rkctl.loop.ClosedLoop`'s, as in :func:`rkctl.runner.run_closed_loop`, on the same objects
 (:class:`~rkctl.sim.simulator.PlantSimulator`, :class:`~rkctl.sim.sensors.Sensors`,
@@ -39,15 +39,17 @@ import sys
 import time
 import tracemalloc
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from rkctl.algebra.decode import sensor_health
+from rkctl.algebra.fdi import memory_size
 from rkctl.control.registry import FUSED
 from rkctl.loop import ClosedLoop
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.sim.sensors import Sensors
 from rkctl.sim.simulator import PlantSimulator
@@ -81,6 +83,87 @@ def min_cholesky_pivot(P: Sequence[float], n: int) -> float:
     return smallest
 
 
+def _check_args(samples: int, warmup: int, trace_window: int | None, eig_every: int, controller: str, mode: str) -> int:
+    """The arguments checked (``ValueError`` naming one); returns the trace window."""
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ValueError(f"samples: expected an integer >= 1 [samples], got {samples!r}")
+    if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
+        raise ValueError(f"warmup: expected an integer >= 0 [samples], got {warmup!r}")
+    if trace_window is None:
+        trace_window = min(5000, samples)
+    if isinstance(trace_window, bool) or not isinstance(trace_window, int) or not 0 <= trace_window <= samples:
+        raise ValueError(f"trace_window: expected an integer in 0..samples [samples], got {trace_window!r}")
+    if isinstance(eig_every, bool) or not isinstance(eig_every, int) or eig_every < 1:
+        raise ValueError(f"eig_every: expected an integer >= 1 [samples], got {eig_every!r}")
+    if controller not in FUSED:
+        raise ValueError(f"controller: expected one of {', '.join(FUSED)}, got {controller!r}")
+    if mode not in ("object", "fused"):
+        raise ValueError(f"mode: expected 'object' (the Python classes) or 'fused' (the fused C step, rkctl.control.fused), got {mode!r}")
+    return trace_window
+
+
+class _Invariants:
+    """The checks of one sample, accumulated into a :class:`SoakReport`; the sensor FDI's memory decoded per block."""
+
+    BLOCK = 10_000
+
+    def __init__(self, rep: SoakReport, k: Kernels, st: Settings, eig_every: int):
+        self.rep, self.k, self.eig_every = rep, k, eig_every
+        self.nx, self.ny, self.nth = k.nx, k.ny, k.ntheta
+        self.u_lo, self.u_hi = list(k.u_lo), list(k.u_hi)
+        self.th_lo, self.th_hi = st.theta_lo, st.theta_hi
+        self.th_min, self.th_max = [math.inf] * self.nth, [-math.inf] * self.nth
+        self.bias_samples = st.fdi_bias_samples
+        self.mem = np.zeros((self.BLOCK, memory_size(k.nm)))
+        self.filled = 0
+        self.was_faulty = False
+
+    def sample(self, n: int, loop: ClosedLoop, u: Sequence[float], x_true: Sequence[float], y: Sequence[float], r: Sequence[float]) -> None:
+        """Check sample ``n``."""
+        rep, nx = self.rep, self.nx
+        x_hat, theta, P = loop.x_hat, loop.theta, loop.P
+        _, _, status, mem = loop.raw_outputs()
+        if not math.isfinite(sum(u) + sum(x_hat) + sum(theta) + sum(P) + sum(x_true)):
+            rep.nonfinite_samples += 1
+            if rep.first_nonfinite is None:
+                rep.first_nonfinite = n
+        piv = min_cholesky_pivot(P, nx)
+        if piv <= 0.0:
+            rep.not_pd_samples += 1
+        elif piv < rep.min_cholesky_pivot:
+            rep.min_cholesky_pivot = piv
+        dmax = max(P[j * nx + j] for j in range(nx))
+        if not dmax <= rep.max_P_diagonal:  # NaN too
+            rep.max_P_diagonal = dmax
+        for j in range(self.nth):
+            v = theta[j]
+            rep.theta_out_of_bounds += not self.th_lo[j] <= v <= self.th_hi[j]
+            self.th_min[j], self.th_max[j] = min(self.th_min[j], v), max(self.th_max[j], v)
+        rep.u_out_of_bounds += any(not lo <= v <= hi for v, lo, hi in zip(u, self.u_lo, self.u_hi))
+        rep.fallback_samples += status[1] == 0  # all_finite (rkctl.algebra.steps.status_names)
+        rep.max_abs_error = max(rep.max_abs_error, max(abs(r[q] - y[q]) for q in range(self.ny)))
+        if n % self.eig_every == 0:
+            eig = np.linalg.eigvalsh(np.array(P).reshape(nx, nx))
+            rep.P_eig_min = min(rep.P_eig_min, float(eig[0]))
+            rep.P_eig_max = max(rep.P_eig_max, float(eig[-1]))
+        self.mem[self.filled] = mem
+        self.filled += 1
+        if self.filled == self.BLOCK:
+            self.flush()
+
+    def flush(self) -> None:
+        """Count the sensor alarms of the memories recorded since the last flush (no sensor is faulty in a soak)."""
+        if not self.filled:
+            return
+        codes, _, _ = sensor_health(self.mem[: self.filled], self.bias_samples, self.k.nm)
+        faulty = (codes != 0).any(axis=1)
+        self.rep.sensor_alarm_samples += int(faulty.sum())
+        starts = faulty & ~np.concatenate([[self.was_faulty], faulty[:-1]])
+        self.rep.sensor_alarms += int(starts.sum())
+        self.was_faulty = bool(faulty[-1])
+        self.filled = 0
+
+
 def soak(
     model: str = "tts",
     *,
@@ -101,7 +184,7 @@ def soak(
     Parameters
     ----------
     model, controller, case, seed
-        As in :class:`rkctl.runner.RunConfig` (tuning: the plant's, with the case's overrides);
+        As in :class:`rkctl.runner.RunConfig` (settings: the plant's, with the case's overrides);
         default case: the scenario's first with measurement noise (else its first).
     samples : int
         Number of samples (>= 1).
@@ -118,54 +201,26 @@ def soak(
         The runner's Python objects, or the fused C controller step
         (:class:`rkctl.control.fused.FusedController`) between the same plant and sensors.
     """
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise ValueError(f"samples: expected an integer >= 1 [samples], got {samples!r}")
-    if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
-        raise ValueError(f"warmup: expected an integer >= 0 [samples], got {warmup!r}")
-    if trace_window is None:
-        trace_window = min(5000, samples) if isinstance(samples, int) else 0
-    if isinstance(trace_window, bool) or not isinstance(trace_window, int) or not 0 <= trace_window <= samples:
-        raise ValueError(f"trace_window: expected an integer in 0..samples [samples], got {trace_window!r}")
-    if isinstance(eig_every, bool) or not isinstance(eig_every, int) or eig_every < 1:
-        raise ValueError(f"eig_every: expected an integer >= 1 [samples], got {eig_every!r}")
-    if controller not in FUSED:
-        raise ValueError(f"controller: expected one of {', '.join(FUSED)}, got {controller!r}")
-    if mode not in ("object", "fused"):
-        raise ValueError(f"mode: expected 'object' (the Python classes) or 'fused' (the fused C step, rkctl.control.fused), got {mode!r}")
+    trace_window = _check_args(samples, warmup, trace_window, eig_every, controller, mode)
     k = kernels if kernels is not None else load(model, cache_dir=cache_dir)
     man = k.manifest
     sc = scenario_from_manifest(man)
-    if case is None:
-        case = next((c.name for c in sc.cases.values() if any(v > 0 for v in c.noise_std.values())), next(iter(sc.cases)))
-    cs = sc.case(case)
-    st = Tuning.resolve(man, cs.tuning, names=("case tuning",))
-    K = st.horizon
+    cs = sc.case(case or _noisy_case(sc))
+    st = Settings.resolve(man, cs.settings, names=("case settings",))
     sim = PlantSimulator(man, sc.x0, params=cs.param_functions(), cache_dir=cache_dir)
     sensors = Sensors(k.measurements, cs.noise_std, seed=seed)
-
     ref = sc.reference.tolist()
     period = len(ref)
-    previews = [[v for kk in range(1, K + 1) for v in ref[(i + kk) % period]] for i in range(period)]
-    nx, ny, nth = k.nx, k.ny, k.ntheta
-    u_lo, u_hi = list(k.u_lo), list(k.u_hi)
-    th_lo, th_hi = st.theta_lo, st.theta_hi
-    rep = SoakReport(k.model, controller, case, samples, seed, mode=mode, warmup=min(warmup, samples), traced_window=trace_window)
+    previews = [[v for kk in range(1, st.horizon + 1) for v in ref[(i + kk) % period]] for i in range(period)]
+    rep = SoakReport(k.model, controller, cs.name, samples, seed, mode=mode, warmup=min(warmup, samples), traced_window=trace_window)
     trace_from = samples - trace_window if trace_window else -1
     trace_base = trace_from + trace_window // 5 if trace_window else -1
-    th_min, th_max = [math.inf] * nth, [-math.inf] * nth
     spans = [s.hi - s.lo for s in k.states if math.isfinite(s.hi - s.lo)]
-    P0 = np.array(st.P0).reshape(nx, nx)
-    rep.P_bound = max(float(P0.diagonal().max()), max(spans, default=1.0) ** 2)
-    Ts = k.Ts
-
+    rep.P_bound = max(float(np.array(st.P0).reshape(k.nx, k.nx).diagonal().max()), max(spans, default=1.0) ** 2)
+    check = _Invariants(rep, k, st, eig_every)
     u_prev = list(sc.u_init)
-    y, m_true = sim.outputs(u_prev)
-    m = sensors.measure(0.0, m_true)
     loop = ClosedLoop(k, controller, st, x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
-    step = loop.step
-    was_faulty = False
-    t_start = time.perf_counter()
-    traced_s = 0.0
+    t_start, t_trace = time.perf_counter(), 0.0
     for n in range(samples):
         if n == rep.warmup:
             rep.blocks_after_warmup, rep.rss_after_warmup_bytes = sys.getallocatedblocks(), _rss_bytes()
@@ -174,69 +229,34 @@ def soak(
             t_trace = time.perf_counter()
         elif n == trace_base:
             rep.traced_start_bytes = tracemalloc.get_traced_memory()[0]
-        if n > 0:
-            y, m_true = sim.outputs(u_prev)
-            m = sensors.measure(n * Ts, m_true)
-        i = n % period
-        u = step(m, previews[i])  # r[n+1..n+K]: the reference repeats with its period
-        x_hat, theta, P, all_finite = loop.x_hat, loop.theta, loop.P, not loop.last.fallback
-        # --- invariants
-        x_true = sim.state
-        if not math.isfinite(sum(u) + sum(x_hat) + sum(theta) + sum(P) + sum(x_true)):
-            rep.nonfinite_samples += 1
-            if rep.first_nonfinite is None:
-                rep.first_nonfinite = n
-        piv = min_cholesky_pivot(P, nx)
-        if piv <= 0.0:
-            rep.not_pd_samples += 1
-        elif piv < rep.min_cholesky_pivot:
-            rep.min_cholesky_pivot = piv
-        dmax = max(P[j * nx + j] for j in range(nx))
-        if not dmax <= rep.max_P_diagonal:
-            rep.max_P_diagonal = dmax
-        for j in range(nth):
-            v = theta[j]
-            if not th_lo[j] <= v <= th_hi[j]:
-                rep.theta_out_of_bounds += 1
-            if v < th_min[j]:
-                th_min[j] = v
-            if v > th_max[j]:
-                th_max[j] = v
-        for j in range(len(u)):
-            if not u_lo[j] <= u[j] <= u_hi[j]:
-                rep.u_out_of_bounds += 1
-                break
-        if not all_finite:
-            rep.fallback_samples += 1
-        faulty = any(h.state != "healthy" for h in loop.sensor_health)  # sensor FDI: no sensor is faulty here
-        if faulty:
-            rep.sensor_alarm_samples += 1
-            rep.sensor_alarms += not was_faulty
-        was_faulty = faulty
-        r = ref[i]
-        for q in range(ny):
-            e = abs(r[q] - y[q])
-            if e > rep.max_abs_error:
-                rep.max_abs_error = e
-        if n % eig_every == 0:
-            eig = np.linalg.eigvalsh(np.array(P).reshape(nx, nx))
-            rep.P_eig_min = min(rep.P_eig_min, float(eig[0]))
-            rep.P_eig_max = max(rep.P_eig_max, float(eig[-1]))
+        y, m_true = sim.outputs(u_prev)
+        u = loop.step(sensors.measure(n * k.Ts, m_true), previews[n % period])  # r[n+1..n+K]: the reference repeats with its period
+        check.sample(n, loop, u, sim.state, y, ref[n % period])
         sim.make_step(u)
         u_prev = u
         if progress is not None and (n + 1) % 100_000 == 0:
             progress(n + 1, samples)
+    check.flush()
     if trace_window:
         rep.traced_at_end_bytes, rep.traced_peak_bytes = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        traced_s = time.perf_counter() - t_trace
-    rep.traced_s = traced_s
+        rep.traced_s = time.perf_counter() - t_trace
     rep.elapsed_s = time.perf_counter() - t_start
+    _finish(rep, check, samples)
+    return rep
+
+
+def _noisy_case(sc: Any) -> str:
+    """The scenario's first case with measurement noise, else its first."""
+    return next((c.name for c in sc.cases.values() if any(v > 0 for v in c.noise_std.values())), next(iter(sc.cases)))
+
+
+def _finish(rep: SoakReport, check: _Invariants, samples: int) -> None:
+    """The memory at the end (and after the warm-up when the run was no longer) and the θ̂ range, into the report."""
     if samples == rep.warmup:
         rep.blocks_after_warmup, rep.rss_after_warmup_bytes = sys.getallocatedblocks(), _rss_bytes()
     rep.blocks_at_end, rep.rss_at_end_bytes = sys.getallocatedblocks(), _rss_bytes()
-    rep.theta_min, rep.theta_max = th_min, th_max
-    return rep
+    rep.theta_min, rep.theta_max = check.th_min, check.th_max
 
 
 def _rss_bytes() -> int | None:

@@ -8,7 +8,6 @@ point's K, iterations and Taylor point).
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import json
 from dataclasses import dataclass, field
@@ -20,7 +19,7 @@ from rkctl.control.registry import FUSED, spec as controller_spec
 from rkctl.model.manifest import Manifest
 from rkctl.model.store import load_manifest
 from rkctl.runner import RunConfig
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 from rkctl.sim.faults import declared_faults
 from rkctl.sim.scenario import scenario_from_manifest
 
@@ -52,8 +51,8 @@ class Point:
 
     def to_dict(self) -> dict[str, Any]:
         """Canonical, JSON-ready form (what the cache key hashes)."""
-        cfg = dataclasses.asdict(self.config)
-        cfg["tuning"] = {k: plain(v) for k, v in sorted(dict(self.config.tuning).items())}
+        cfg = self.config.as_dict()
+        cfg["settings"] = {k: plain(v) for k, v in sorted(dict(self.config.settings).items())}
         return {"index": self.index, "config": cfg, "params": {k: float(v) for k, v in sorted(self.params.items())},
                 "axes": {k: plain(v) for k, v in self.axes.items()}}
 
@@ -84,12 +83,12 @@ class SweepSpec:
         Samples per run (None: the scenario's).
     mode : {"fused", "object"}
         Preferred mode; ``fused`` falls back to ``object`` where no fused step exists.
-    tuning : mapping
-        Fixed overrides of every run (:data:`rkctl.settings.TUNING_KEYS`).
+    settings : mapping
+        Fixed setting overrides of every run (:data:`rkctl.settings.SETTINGS`).
     scenario : str or None
         Declared scenario (None: the plant's first).
-    tuning_axes : mapping
-        More axes: setting name -> candidate values (e.g. ``{"y_scale": ([1, 1], [2, 1])}``), column ``tuning:NAME``.
+    setting_axes : mapping
+        More axes: setting name -> candidate values (e.g. ``{"y_scale": ([1, 1], [2, 1])}``), column ``set:NAME``.
     """
 
     model: str = "tts"
@@ -104,12 +103,12 @@ class SweepSpec:
     theta0_scales: tuple[float, ...] = (1.0,)
     steps: int | None = None
     mode: str = "fused"
-    tuning: Mapping[str, Any] = field(default_factory=dict)
+    settings: Mapping[str, Any] = field(default_factory=dict)
     scenario: str | None = None
-    tuning_axes: Mapping[str, tuple[Any, ...]] = field(default_factory=dict)
+    setting_axes: Mapping[str, tuple[Any, ...]] = field(default_factory=dict)
 
 
-def point_mode(manifest: Manifest, controller: str, tuning: Tuning, preferred: str = "fused") -> str:
+def point_mode(manifest: Manifest, controller: str, settings: Settings, preferred: str = "fused") -> str:
     """``"fused"`` when ``preferred`` is and the model has a fused step generated for these settings, else ``"object"``.
 
     Parameters
@@ -118,7 +117,7 @@ def point_mode(manifest: Manifest, controller: str, tuning: Tuning, preferred: s
         The generated model.
     controller : str
         Controller name.
-    tuning : Tuning
+    settings : Settings
         The run's resolved settings (K, iterations, Taylor point are fixed in the fused C).
     preferred : {"fused", "object"}
         The mode asked for.
@@ -126,9 +125,9 @@ def point_mode(manifest: Manifest, controller: str, tuning: Tuning, preferred: s
     info = manifest.controller
     if preferred != "fused" or info is None or FUSED.get(controller) not in info.functions:
         return "object"
-    same = (tuning.horizon, tuning.iterations) == (info.horizon, info.iterations)
+    same = (settings.horizon, settings.iterations) == (info.horizon, info.iterations)
     if controller == "narma-l2":
-        same = same and tuning.expand_about == info.expand_about
+        same = same and settings.expand_about == info.expand_about
     return "fused" if same else "object"
 
 
@@ -163,29 +162,29 @@ def grid_points(spec: SweepSpec) -> list[Point]:
             raise ValueError(f"param: fractions of {name} must be > 0, got {list(fracs)}")
     if min(spec.lam_scales, default=0) <= 0 or min(spec.theta0_scales, default=0) <= 0:
         raise ValueError("lam-scale, theta0: scales must be > 0")
-    pnames, tnames = list(spec.params), list(spec.tuning_axes)
+    pnames, tnames = list(spec.params), list(spec.setting_axes)
     axes = itertools.product(spec.controllers, spec.cases, spec.faults, spec.horizons, spec.iterations, spec.lam_scales,
                              spec.theta0_scales, itertools.product(*(spec.params[n] for n in pnames)),
-                             itertools.product(*(spec.tuning_axes[n] for n in tnames)), spec.seeds)
+                             itertools.product(*(spec.setting_axes[n] for n in tnames)), spec.seeds)
     points = []
     for i, (ctrl, case, fault, K, it, ls, ts, fracs, tvals, seed) in enumerate(axes):
-        fixed = {**spec.tuning, **dict(zip(tnames, tvals))}
-        base = Tuning.resolve(man, sc.case(case).tuning, fixed, names=("case tuning", "tuning"))
+        fixed = {**spec.settings, **dict(zip(tnames, tvals))}
+        base = Settings.resolve(man, sc.case(case).settings, fixed, names=("case settings", "settings"))
         over = {**fixed, "lam": [float(v) * ls for v in base.lam], "theta0": [float(v) * ts for v in base.theta0]}
         if K is not None:
             over["horizon"] = int(K)
         if it is not None:
             over["iterations"] = int(it)
-        st = Tuning.resolve(man, sc.case(case).tuning, over, names=("case tuning", "sweep"))
+        st = Settings.resolve(man, sc.case(case).settings, over, names=("case settings", "sweep"))
         if st.horizon > man.kmax and ctrl not in _ANY_HORIZON:  # checked here too, so that it fails before any run
             raise ValueError(f"K: prediction horizon must be an integer in 1..{man.kmax} [samples] (the generated kernels of "
                              f"'{man.model}'), got {st.horizon}")
         mode = point_mode(man, ctrl, st, spec.mode)
         cfg = RunConfig(model=spec.model, controller=ctrl, case=case, scenario=spec.scenario, steps=spec.steps, seed=int(seed),
-                        tuning=over, fault=fault, mode=mode)
+                        settings=over, fault=fault, mode=mode)
         ax = {"controller": ctrl, "case": case, "fault": fault or "none", "seed": int(seed), "lam_scale": float(ls), "K": st.horizon,
               "iterations": st.iterations, "theta0_scale": float(ts), **{f"param:{n}": float(f) for n, f in zip(pnames, fracs)},
-              **{f"tuning:{n}": json.dumps(plain(v)) for n, v in zip(tnames, tvals)}}
+              **{f"set:{n}": json.dumps(plain(v)) for n, v in zip(tnames, tvals)}}
         points.append(Point(i, cfg, {n: nominal[n] * float(f) for n, f in zip(pnames, fracs)}, ax))
     return points
 

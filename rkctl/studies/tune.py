@@ -5,9 +5,9 @@ trajectory finite, no fallback sample) and every output settles within its
 band after every set-point step (:func:`rkctl.metrics.output_metrics`, via
 :func:`rkctl.studies.sweep_table.sweep_row`). The good points are the region;
 the suggestion is the good point of least median J, written as a
-``tuning = {...}`` dict (the plant's declared tuning with K, iterations, λ and
+``SETTINGS = {...}`` dict (the plant's declared settings with K, iterations, λ and
 ``y_scale`` replaced) that can be pasted into the plant file and passes
-:meth:`rkctl.settings.Tuning.resolve`.
+:meth:`rkctl.settings.Settings.resolve`.
 """
 
 from __future__ import annotations
@@ -22,12 +22,12 @@ import numpy as np
 
 from rkctl.atomic import write_text
 from rkctl.model.manifest import Manifest
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 from rkctl.studies.sweep_grid import SweepSpec
 
 __all__ = ["tune_spec", "Candidate", "region", "suggestion", "suggested_tuning", "suggested_tuning_text", "region_table", "write_tune_outputs", "KEYS"]
 
-KEYS = ("K", "iterations", "lam_scale", "tuning:y_scale")  #: the columns that make one candidate tuning
+KEYS = ("K", "iterations", "lam_scale", "set:y_scale")  #: the columns that make one candidate tuning
 
 
 def tune_spec(manifest: Manifest, *, model: str, controller: str = "narma-l2", case: str | None = None,
@@ -68,10 +68,10 @@ def tune_spec(manifest: Manifest, *, model: str, controller: str = "narma-l2", c
     axes: dict[str, tuple[Any, ...]] = {}
     ny = len(manifest.signals("outputs"))
     if output_scales and ny > 1:
-        base = [float(v) for v in Tuning.resolve(manifest).y_scale]
+        base = [float(v) for v in Settings.resolve(manifest).y_scale]
         axes["y_scale"] = (base, *([v * (2.0 if q == j else 1.0) for j, v in enumerate(base)] for q in range(ny)))
     return SweepSpec(model=model, controllers=(controller,), cases=(case,), seeds=tuple(seeds), lam_scales=tuple(lam_scales),
-                     horizons=Ks, iterations=tuple(iterations), steps=steps, mode=mode, tuning_axes=axes)
+                     horizons=Ks, iterations=tuple(iterations), steps=steps, mode=mode, setting_axes=axes)
 
 
 @dataclass(frozen=True)
@@ -141,9 +141,9 @@ def suggestion(cands: Sequence[Candidate]) -> Candidate | None:
 
 
 def suggested_tuning(manifest: Manifest, best: Candidate) -> dict[str, Any]:
-    """The plant's declared tuning with ``best``'s K, iterations, λ and output scales."""
-    base = Tuning.resolve(manifest)
-    out = {k: v for k, v in manifest.tuning.items()}
+    """The plant's declared settings with ``best``'s K, iterations, λ and output scales."""
+    base = Settings.resolve(manifest)
+    out = {k: v for k, v in manifest.settings.items()}
     out.update({"horizon": best.K, "iterations": best.iterations, "lam": [float(v) * best.lam_scale for v in base.lam]})
     if best.y_scale is not None:
         out["y_scale"] = [float(v) for v in best.y_scale]
@@ -151,7 +151,7 @@ def suggested_tuning(manifest: Manifest, best: Candidate) -> dict[str, Any]:
 
 
 def suggested_tuning_text(manifest: Manifest, best: Candidate, cands: Sequence[Candidate], command: str) -> str:
-    """A Python snippet ``tuning = {...}`` to paste into the plant file, with how it was found.
+    """A Python snippet ``SETTINGS = {...}`` to paste into the plant file, with how it was found.
 
     Parameters
     ----------
@@ -170,10 +170,10 @@ def suggested_tuning_text(manifest: Manifest, best: Candidate, cands: Sequence[C
     lines = [f"# Suggested tuning for {manifest.model}, found by `{command}`:",
              f"# {good} of {len(cands)} candidates stable and settled within the bands; this one has the least median J "
              f"({best.median_J:.6g}).",
-             "# Paste it as the plant file's tuning (Plant(tuning=...)) and regenerate (make codegen)."]
+             "# Paste it as the plant file's settings (Plant(settings=...)) and regenerate (make codegen)."]
     if info is not None and (best.K, best.iterations) != (info.horizon, info.iterations):
         lines.append(f"# The fused C step is generated for K and iterations: regenerating makes it K = {best.K}, {best.iterations} iteration(s).")
-    lines.append("tuning = {")
+    lines.append("SETTINGS = {")
     lines += [f"    {k!r}: {_literal(v)}," for k, v in tuning.items()]
     lines.append("}")
     return "\n".join(lines) + "\n"
