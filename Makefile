@@ -47,11 +47,11 @@ compare: $(STAMP)
 report: $(STAMP)
 	$(PY) -m rkctl report --out docs/reproduction.md
 
-# Issue 8: every declared fault, both controllers, nominal and noise cases (~30 s).
+# every declared fault, both controllers, nominal and noise cases (~30 s).
 faults: $(STAMP)
 	$(PY) -m rkctl faults --case nominal --case noise --doc docs/faults.md
 
-# Issue 14: known-wrong EKFs (tools/mutation.py), each patched into a temporary copy of the
+# known-wrong EKFs (tools/mutation.py), each patched into a temporary copy of the
 # repository; fails if the EKF tests pass on any of them. Not part of `make test`.
 mutation: $(STAMP)
 	$(PY) tools/mutation.py

@@ -1,4 +1,4 @@
-"""The closed loop in C (issue 17): a 1200-sample fused run's loop in Python and in C, and the batch engine's runs per second.
+"""The closed loop in C: a 1200-sample fused run's loop in Python and in C, and the batch engine's runs per second.
 
 Loop only: the C loop is timed around :func:`rkctl.engine.run_loops` of a
 prepared run; the Python loop between its progress reports at samples 100 and
@@ -16,7 +16,7 @@ from dataclasses import replace
 import rkctl
 from rkctl import batch
 from rkctl.engine import run_loops
-from rkctl.runner import RunConfig, compile_run, run_closed_loop
+from rkctl.runner import ResolvedRun, RunConfig, compile_run, run_closed_loop
 
 ROUNDS = 15
 BATCH = 64
@@ -34,7 +34,7 @@ def _python_loop_ms(cfg: RunConfig, k: rkctl.Kernels) -> tuple[float, float]:
 
 def _c_loop_ms(cfg: RunConfig, k: rkctl.Kernels, shared: dict) -> tuple[float, float]:
     """(loop ms, whole run ms) of the C loop."""
-    run = compile_run(cfg, k, shared=shared)
+    run = compile_run(ResolvedRun.resolve(cfg, k), shared=shared)
     t0 = time.perf_counter_ns()
     run_loops(run.loop.model, [run.loop])
     loop = (time.perf_counter_ns() - t0) * 1e-6
@@ -47,7 +47,7 @@ def run() -> str:
     k = rkctl.load("tts")
     cfg = RunConfig(model="tts", controller="narma-l2", case="nominal", mode="fused")
     shared: dict = {}
-    py_cfg = replace(cfg, engine="python")
+    py_cfg = replace(cfg, mode="fused-python")
     _c_loop_ms(cfg, k, shared)  # warm up
     _python_loop_ms(py_cfg, k)
     py, c = [], []
@@ -71,7 +71,7 @@ def run() -> str:
         cpu[threads] = BATCH / statistics.median(cpus)
     engine_only, engine_cpu = [], []  # the C calls alone: prepared runs, no summaries
     for _ in range(5):
-        prepared = [compile_run(c, k, shared=shared, timed=False) for c in configs]
+        prepared = [compile_run(ResolvedRun.resolve(c, k), shared=shared, timed=False) for c in configs]
         t0, c0 = time.perf_counter(), time.process_time()
         run_loops(prepared[0].loop.model, [p.loop for p in prepared])
         engine_only.append(time.perf_counter() - t0)
@@ -80,15 +80,15 @@ def run() -> str:
     cpu["engine"] = BATCH / statistics.median(engine_cpu)
     cores = min(2, os.cpu_count() or 1)
     return "\n".join([
-        "## Closed loop in C and batch engine (issue 17)",
+        "## Closed loop in C and batch engine",
         "",
         f"TTS-A nominal, RK-NARMA-L2 fused, 1200 samples; medians of {ROUNDS} interleaved rounds. Loop only: the Python loop between",
         "its progress reports (samples 100 to 1200, scaled to 1200), the C loop around `rkctl.engine.run_loops`.",
         "",
         "| | loop [ms] | per sample [µs] | whole `run_closed_loop` [ms] |",
         "| --- | ---: | ---: | ---: |",
-        f"| Python loop (`engine=\"python\"`) | {py_loop:.1f} | {1e3 * py_loop / 1200:.1f} | {py_whole:.1f} |",
-        f"| **C loop** (`engine=\"c\"`, the default) | **{c_loop:.2f}** | {1e3 * c_loop / 1200:.2f} | {c_whole:.1f} |",
+        f"| Python loop (mode `fused-python`) | {py_loop:.1f} | {1e3 * py_loop / 1200:.1f} | {py_whole:.1f} |",
+        f"| **C loop** (mode `fused`, the default) | **{c_loop:.2f}** | {1e3 * c_loop / 1200:.2f} | {c_whole:.1f} |",
         f"| ratio | {py_loop / c_loop:.1f}x | | |",
         "",
         f"Batch engine (`rkctl.batch.run`), {BATCH} TTS-A noise runs (seeds 0..{BATCH - 1}), 1200 samples each, chunks of 16, summaries included:",

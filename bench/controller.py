@@ -46,7 +46,7 @@ def _naive_step_us(kernels: rkctl.Kernels, repeats: int = 300) -> float:
     th = [0.52]
     P = [1e-6, 0, 0, 0, 1e-6, 0, 0, 0, 1e-6]
     Q = [1e-8, 0, 0, 0, 1e-8, 0, 0, 0, 1e-8]
-    lam = list(kernels.manifest.tuning["lam"])
+    lam = list(kernels.manifest.settings["lam"])
     lo, hi = list(kernels.u_lo), list(kernels.u_hi)
     times = []
     for _ in range(repeats):
@@ -62,9 +62,9 @@ def _naive_step_us(kernels: rkctl.Kernels, repeats: int = 300) -> float:
     return statistics.median(times)
 
 
-def _replay_us(kernels: rkctl.Kernels, run, backend: str) -> np.ndarray:
-    """Per-sample step times [µs] of a ClosedLoop with ``backend`` replaying a run's measurements (samples 1..N-1)."""
-    loop = ClosedLoop(kernels, run.config.controller, run.settings, x0=run.scenario.x0, u_init=run.scenario.u_init, backend=backend)
+def _replay_us(kernels: rkctl.Kernels, run, mode: str) -> np.ndarray:
+    """Per-sample step times [µs] of a ClosedLoop in ``mode`` replaying a run's measurements (samples 1..N-1)."""
+    loop = ClosedLoop(kernels, run.config.controller, run.settings, x0=run.scenario.x0, u_init=run.scenario.u_init, mode=mode)
     ms = run.data["m"].tolist()
     pre = [run.scenario.preview(n, loop.K) for n in range(len(ms))]
     t = np.empty(len(ms))
@@ -81,13 +81,13 @@ def run(model: str = "tts") -> str:
     rows = []
     for ctrl in PAPER_CONTROLLERS:
         ref = run_closed_loop(RunConfig(model=model, controller=ctrl, case="nominal"), kernels=kernels)
-        for label, how in (("object", "auto"), ("object, traced Python", "traced"), ("fused", "fused")):
+        for label, how in (("object", "object"), ("object, traced Python", "traced"), ("fused", "fused")):
             # three interleaved rounds of the same closed loop (TTS-A nominal); fused: per-sample times of the runner
-            # (engine="python": the step as ClosedLoop.step takes it from Python; the C loop times the C call alone: bench/batch.py)
+            # (mode "fused-python": the step as ClosedLoop.step takes it from Python; the C loop times the C call alone: bench/batch.py)
             parts = []
             for _ in range(3):
                 if how == "fused":
-                    cfg = RunConfig(model=model, controller=ctrl, case="nominal", mode="fused", engine="python")
+                    cfg = RunConfig(model=model, controller=ctrl, case="nominal", mode="fused-python")
                     parts.append(run_closed_loop(cfg, kernels=kernels).data["t_ctrl_us"][1:])
                 else:
                     parts.append(_replay_us(kernels, ref, how))
@@ -98,13 +98,13 @@ def run(model: str = "tts") -> str:
     t_med = rows[1][1]
     f_med, f_p99 = rows[2][1], rows[2][2]
     out = [
-        "## Controller step (issue 4)",
+        "## Controller step",
         "",
         "Full step per sample = EKF predict + update + estimator + controller (candidate + Gauss-Newton",
         "correction + clipping), measured inside the closed loop of TTS-A nominal (3 x 1199 samples), in µs.",
         "Object mode (`object`, the default, compiled objects): RKEKF (predict, update), SensorMonitor, RKEstimator and the controller",
         "each call their own generated C step (`<model>_objects.c`, `codegen/object_trace.py`), five calls per sample,",
-        "the objects kept separate. Object mode, traced Python (`object, traced Python`; `backend=\"traced\"`): the same algebra traced once into",
+        "the objects kept separate. Object mode, traced Python (`object, traced Python`; mode `traced`): the same algebra traced once into",
         "straight-line Python on floats (`rkctl/algebra/trace.py`) around the kernel calls. Both replay the measurements of",
         "the same closed loop. Fused mode (`RunConfig(mode=\"fused\")`, `rkctl run --mode fused`): one generated C function",
         "per controller, one call per step. All three give the same bits (tests/test_fused.py, tests/test_objects.py).",
@@ -118,8 +118,8 @@ def run(model: str = "tts") -> str:
         f"and **{naive / f_med:.0f} x** the fused mode's {f_med:.1f} µs. Compiled objects against the traced Python: "
         f"**{t_med / n_med:.1f} x** faster.",
         "",
-        f"Targets (issue 17, whole NARMA-L2 sample in object mode, median <= 5 µs and p99 <= 10 µs): "
-        f"**{'met' if n_med <= 5 and n_p99 <= 10 else 'NOT met'}** ({n_med:.1f} / {n_p99:.1f} µs); fused mode (issue 4, "
+        f"Targets (whole NARMA-L2 sample in object mode, median <= 5 µs and p99 <= 10 µs): "
+        f"**{'met' if n_med <= 5 and n_p99 <= 10 else 'NOT met'}** ({n_med:.1f} / {n_p99:.1f} µs); fused mode ("
         f"<= 10 / 20 µs) **{'met' if f_med <= 10 and f_p99 <= 20 else 'NOT met'}** ({f_med:.1f} / {f_p99:.1f} µs), on this machine.",
         "",
     ]

@@ -50,7 +50,7 @@ def _inputs(run: H.CRun) -> tuple[list[list[float]], list[list[float]]]:
 
 def _fused_ns(kernels: rkctl.Kernels, run: H.CRun) -> float:
     res, sc = run.result, run.result.scenario
-    f = FusedController.from_settings(kernels, run.controller, res.settings, x0=sc.x0, u_init=sc.u_init)
+    f = FusedController(kernels, run.controller, settings=res.settings, x0=sc.x0, u_init=sc.u_init)
     M, R = _inputs(run)
     step = f.make_step
     times = []
@@ -111,12 +111,12 @@ def _qemu_float(kernels: rkctl.Kernels, build: Path, cases: Path, runs: list[H.C
     ]
     for r in runs:
         d, f, ref = H.columns(kernels, double[r.name]), H.columns(kernels, single[r.name]), r.result.data
-        same = all(np.array_equal(d[k], ref[k]) for k in ("u", "xhat", "theta_hat"))
+        same = all(np.array_equal(d[k], ref[k]) for k in ("u", "x_hat", "theta_hat"))
         Jd = r.result.summary["J"]
         Jf = performance_index(ref["r"], f["y"], f["u"], kernels.u_hi, ref["theta_true"], f["theta_hat"])["J"]
         lines.append(
             f"| {r.name} | {'bit-equal' if same else 'DIFFERS'} | {np.max(np.abs(f['u'] - d['u']) / umax):.1e} | "
-            f"{np.max(np.abs(f['xhat'] - d['xhat'])):.1e} | {np.max(np.abs(f['theta_hat'] - d['theta_hat'])):.1e} | "
+            f"{np.max(np.abs(f['x_hat'] - d['x_hat'])):.1e} | {np.max(np.abs(f['theta_hat'] - d['theta_hat'])):.1e} | "
             f"{Jd:.4f} | {Jf:.4f} | {(Jf - Jd) / Jd:+.2e} |"
         )
     return lines
@@ -185,7 +185,7 @@ def run(model: str = "tts") -> str:
         qemu = _qemu_float(kernels, build, cases, runs, model)
         m4_insn = _m4_instructions(build, runs, model)
     lines = [
-        "## Embedded controller step (issue 6)",
+        "## Embedded controller step",
         "",
         "One whole sample step (EKF predict + update, estimator, NARMA-L2/GPC, Gauss-Newton correction, clipping,",
         f"fallback), replaying each TTS-A closed loop (1200 samples), median of {ROUNDS} rounds, all in this run.",

@@ -95,7 +95,7 @@ def run(model: str = "tts") -> str:
         c = ns_per_call(lambda: fn(x, u, th), number=2000, repeat=7)
         rows.append((key, a[key], b0, b, c))
     out = [
-        "## Kernel calls (issue 2)",
+        "## Kernel calls",
         "",
         f"Model `{model}`; ns per call, median of 15 rounds (C: 200k calls per round; Python: 20k).",
         "(a) C loop, the floor; (b0) bare trigger of the preallocated `Function.buffer()`;",
@@ -129,7 +129,7 @@ def run(model: str = "tts") -> str:
         "|---|---:|---:|---:|",
         *[f"| `{label}` | {fmt_ns(r)} | {fmt_ns(a)} | {a / r:.2f} |" for label, r, a in api],
         "",
-        f"Target (issue 17) for `step_jacobians`: <= 2 us and <= 2.5 x the raw call: **{sja[2] / 1000:.2f} us, {sja[2] / sja[1]:.2f} x** "
+        f"Target for `step_jacobians`: <= 2 us and <= 2.5 x the raw call: **{sja[2] / 1000:.2f} us, {sja[2] / sja[1]:.2f} x** "
         f"({'met' if sja[2] <= 2000 and sja[2] <= 2.5 * sja[1] else 'NOT met'}).",
         "",
         f"Targets for `step_jac`: (b0) <= 1.5 x (a): **{sj[2] / sj[1]:.2f} x** "

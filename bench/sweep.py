@@ -1,4 +1,4 @@
-"""Sweep scaling (issue 17): runs per second of ``rkctl sweep`` in-process and on a Dask LocalCluster of 1 and 2 workers.
+"""Sweep scaling: runs per second of ``rkctl sweep`` in-process and on a Dask LocalCluster of 1 and 2 workers.
 
 The same 64 TTS-A runs (RK-NARMA-L2, fused mode, 1200 samples, seeds 0..15,
 noise case) on each; a cluster is started and warmed up (every worker loads
@@ -47,10 +47,10 @@ def run() -> str:
     try:
         one, two = _cluster_rate(points, warm, 1), _cluster_rate(points, warm, 2)
     except ImportError:
-        return "## Sweep scaling (issue 17)\n\nDask distributed is not installed (pip install 'rkctl[sweep]'): not measured.\n"
+        return "## Sweep scaling\n\nDask distributed is not installed (pip install 'rkctl[sweep]'): not measured.\n"
     ratio = two / one
     return "\n".join([
-        "## Sweep scaling (issue 17)",
+        "## Sweep scaling",
         "",
         f"`rkctl sweep`'s engine on {RUNS} TTS-A runs (RK-NARMA-L2, noise case, fused mode, {SAMPLES} samples, seeds 0..{RUNS - 1}),",
         f"{CHUNK} runs per task; LocalCluster of single-threaded worker processes on 127.0.0.1, started and warmed up before timing;",

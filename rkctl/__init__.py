@@ -6,8 +6,8 @@ One sample of the loop, from the plant to the actuator (:class:`rkctl.loop.Close
                            │
                            ▼
               RKEKF.predict(u[n−1], θ̂)                              rkctl.estimation  (eq. 19-28)
-              SensorMonitor.step: sensor FDI → z, mask              rkctl.estimation  (issue 14)
-              RKEKF.update(z, mask) ─► x̂[n], P[n]
+              SensorMonitor.step: sensor FDI → m_used, mask         rkctl.estimation
+              RKEKF.update(m_used, mask) ─► x̂[n], P[n]
                            │
               RKEstimator.update(x̂[n], prediction) ─► θ̂[n]          rkctl.estimation  (eq. 29-33)
                            │
@@ -17,7 +17,7 @@ One sample of the loop, from the plant to the actuator (:class:`rkctl.loop.Close
     plant ◄── actuator ◄── u[n]  (finite, within its bounds)
 
 All three share one loaded :class:`Kernels` (the generated RK4 step map and
-its Jacobians, :mod:`rkctl.model`) and one resolved :class:`Tuning`
+its Jacobians, :mod:`rkctl.model`) and one resolved :class:`Settings`
 (:mod:`rkctl.settings`); the algebra they run is written once
 (:mod:`rkctl.algebra`) and also generated as one fused C function
 (:class:`rkctl.control.FusedController`, ``mode="fused"``).
@@ -41,7 +41,7 @@ Where things are:
 """
 
 from rkctl.model import BuildError, CompilerNotFoundError, Kernels, StepJacobians, available_models, load, load_manifest
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 
 __version__ = "0.1.0"
 
@@ -50,7 +50,7 @@ __all__ = [
     "CompilerNotFoundError",
     "Kernels",
     "StepJacobians",
-    "Tuning",
+    "Settings",
     "__version__",
     "available_models",
     "load",

@@ -14,7 +14,7 @@ UMAX = 1e-4
 
 
 def _root(d, eps):
-    """sgn(d)√|d| (eps = 0) or the SPEC smoothing d/(d²+ε²)^(1/4)."""
+    """sgn(d)√|d| (eps = 0) or the smoothing of docs/assumptions.md d/(d²+ε²)^(1/4)."""
     if eps == 0.0:
         return np.sign(d) * np.sqrt(np.abs(d))
     return d / (d * d + eps * eps) ** 0.25

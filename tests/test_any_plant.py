@@ -1,4 +1,4 @@
-"""Any plant: a plant file anywhere -> codegen -> load -> closed loop (issue 7, items 1, 3, 5).
+"""Any plant: a plant file anywhere -> codegen -> load -> closed loop.
 
 The toy plants live outside the repository (tmp_path) and are generated with
 the ``rkctl codegen`` command line, from another working directory, as a user
@@ -78,7 +78,7 @@ def test_any_state_dimension_from_a_file_outside_the_repo(tmp_path, cache_dir, r
         assert np.all(np.isfinite(u)) and u.min() >= 0.0 and u.max() <= 5.0
         assert abs(res.data["theta_hat"][-1, 0] - h_true) / h_true < 1e-3  # the estimator follows the opened window
     if rooms > 1:  # the last room is controlled but not measured: the EKF reconstructs it
-        assert np.max(np.abs(res.data["xhat"][-100:, -1] - res.data["x"][-100:, -1])) < 0.05  # [degC]
+        assert np.max(np.abs(res.data["x_hat"][-100:, -1] - res.data["x"][-100:, -1])) < 0.05  # [degC]
 
 
 def test_more_outputs_than_inputs_gpc_least_squares_and_narma_refuses(tmp_path, cache_dir, capsys):

@@ -1,4 +1,4 @@
-"""The package's shape (issue 11): no import cycles, a layered core, no private reach-ins, documented API.
+"""The package's shape: no import cycles, a layered core, no private reach-ins, documented API.
 
 The import graph is read from the source with :mod:`ast` (every ``import``,
 also those inside functions), for ``rkctl/`` and the generator in
@@ -268,3 +268,46 @@ def test_the_docstring_check_catches_an_undocumented_argument():
 
     assert _documented(inspect.getdoc(f), "gain") is None
     assert "[" not in _documented(inspect.getdoc(f), "x")
+
+
+# --------------------------------------------------------------------------- size and hygiene of the code
+def _code_files() -> list[Path]:
+    return [p for p in [*(ROOT / "rkctl").rglob("*.py"), *(ROOT / "codegen").rglob("*.py")] if "__pycache__" not in p.parts]
+
+
+def test_no_module_of_the_package_is_over_500_lines():
+    long = [f"{p.relative_to(ROOT)}: {n}" for p in (ROOT / "rkctl").rglob("*.py") if (n := len(p.read_text().splitlines())) > 500]
+    assert not long, long
+
+
+def test_no_function_is_over_80_lines():
+    long = []
+    for p in _code_files():
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > 80:
+                long.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1} lines)")
+    assert not long, long
+
+
+def test_tests_read_no_private_attributes_of_other_objects():
+    hits = []
+    for path in sorted((ROOT / "tests").glob("*.py")):
+        for i, line in enumerate(path.read_text().splitlines(), 1):
+            code = re.sub(r"(\"[^\"]*\"|'[^']*')", "", line.split("#")[0])
+            for m in _PRIVATE.finditer(code):
+                if m.group(1) not in ("os", "sys", "ca", "np", "math", "struct", "tr", "casadi", "re"):
+                    hits.append(f"{path.name}:{i}: {m.group(0)}")
+    assert not hits, hits
+
+
+_HISTORY = re.compile(r"\b[Ii]ssues? \d+")
+
+
+def test_code_cites_docs_not_history_or_files_outside_the_repository():
+    """No history narration ("issue" and a number) and no spec file outside the repository (docs/assumptions.md holds the project's decisions) in code, Makefile or tests."""
+    files = [*_code_files(), *(ROOT / "tests").glob("*.py"), ROOT / "Makefile", ROOT / "pyproject.toml", *(ROOT / "bench").glob("*.py"),
+             *(ROOT / "embedded").rglob("*.[ch]"), *(ROOT / "tools").glob("*.py")]
+    spec = "SPEC" + ".md"
+    hits = [f"{p.relative_to(ROOT)}:{i}" for p in files for i, line in enumerate(p.read_text().splitlines(), 1)
+            if _HISTORY.search(line) or spec in line]
+    assert not hits, hits

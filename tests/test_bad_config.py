@@ -1,4 +1,4 @@
-"""Bad configuration (issue 8, item 5): every public constructor checks its arguments.
+"""Bad configuration: every public constructor checks its arguments.
 
 One case per rule: shapes, signs, bounds and finite values, each raising a
 ``ValueError`` whose message starts with the offending argument and carries
@@ -85,11 +85,11 @@ def test_constructors_need_loaded_kernels(cls, kwargs):
     (dict(theta0=0.52, delta=inf), r"^delta: regularisation must be finite and >= 0"),
     (dict(theta0=0.52, hold_tol=-1.0), r"^hold_tol: must be finite and >= 0 \[\(state unit/theta unit\)\^2\]"),
     (dict(theta0=0.52, hold_tol=nan), r"^hold_tol: must be finite and >= 0"),
-    (dict(theta0=0.52, bounds=0.1), r"^bounds: expected \(lo, hi\)"),
-    (dict(theta0=0.52, bounds=(0.6, 0.4)), r"^bounds: for az13 lo=0.6 must be <= hi=0.4 \[-\]"),
-    (dict(theta0=0.52, bounds=(nan, 1.0)), r"^bounds: for az13 lo=nan must be <= hi=1.0 \[-\]"),
-    (dict(theta0=0.52, bounds=([0.1, 0.2], 1.0)), r"^bounds\[0\] \(theta lower bound\): expected shape \(1,\) \(az13 \[-\]\)"),
-    (dict(theta0=0.52, bounds=(0.6, 1.0)), r"^theta0: az13 = 0.52 \[-\] lies outside its bounds \[0.6, 1.0\]"),
+    (dict(theta0=0.52, theta_hi=0.01), r"^theta_lo, theta_hi: for az13 theta_lo = 0.05 must be <= theta_hi = 0.01 \[-\]"),
+    (dict(theta0=0.52, theta_lo=nan), r"^theta_lo, theta_hi: for az13 theta_lo = nan must be <= theta_hi = 1.5 \[-\]"),
+    (dict(theta0=0.52, theta_lo=[0.1, 0.2]), r"^theta_lo: expected shape \(1,\) \(az13 \[-\]\)"),
+    (dict(theta0=0.52, theta_lo=0.6), r"^theta0: az13 = 0.52 \[-\] lies outside its bounds \[0.6, 1.5\]"),
+    (dict(theta0=0.52, bounds=(0.6, 1.0)), r"^settings: unknown setting 'bounds'"),
 ])
 def test_estimator_rules(kernels, kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -108,10 +108,10 @@ def test_estimator_rules(kernels, kwargs, match):
     (dict(lam=inf), r"^lam: move penalty for u1 must be > 0 and finite"),
     (dict(lam=[1.0, 2.0, 3.0]), r"^lam: expected a scalar or 2 move penalties, one per input \[\(output unit/m\^3/s\)\^2\]"),
     (dict(lam="high"), r"^lam: expected a number or 2 numbers, one per input \[\(output unit/m\^3/s\)\^2\]"),
-    (dict(horizon=0), r"^K: prediction horizon must be an integer in 1..5 \[samples\]"),
-    (dict(horizon=6), r"^K: prediction horizon must be an integer in 1..5 \[samples\]"),
-    (dict(horizon=1.0), r"^K: prediction horizon must be an integer in 1..5 \[samples\]"),
-    (dict(horizon=True), r"^K: prediction horizon must be an integer in 1..5 \[samples\]"),
+    (dict(horizon=0), r"^horizon: prediction horizon K must be an integer >= 1 \[samples\]"),
+    (dict(horizon=6), r"^horizon: prediction horizon must be an integer in 1..5 \[samples\]"),
+    (dict(horizon=1.0), r"^horizon: prediction horizon K must be an integer >= 1 \[samples\]"),
+    (dict(horizon=True), r"^horizon: prediction horizon K must be an integer >= 1 \[samples\]"),
     (dict(iterations=0), r"^iterations: Gauss-Newton iterations per sample must be an integer in 1..100 \[-\]"),
     (dict(iterations=10**6), r"^iterations: Gauss-Newton iterations per sample must be an integer in 1..100 \[-\]"),
     (dict(iterations=2.0), r"^iterations: Gauss-Newton iterations per sample must be an integer"),
@@ -186,20 +186,20 @@ def test_sensor_channels_rule():
     (dict(steps=2), r"^steps: number of samples must be an integer >= 3"),
     (dict(steps=10.5), r"^steps: number of samples must be an integer >= 3"),
     (dict(seed=-3, case="noise"), r"^seed: expected an integer >= 0"),
-    (dict(tuning={"gain": 1.0}), r"^tuning: unknown setting 'gain'"),
-    (dict(tuning=[("lam", 1.0)]), r"^tuning: expected a mapping of setting names to values"),
-    (dict(tuning={"lam": -1.0}), r"^lam: move penalty for u1 must be > 0 and finite \[\(output unit/m\^3/s\)\^2\]"),
-    (dict(tuning={"Q": 0.0}), r"^Q: covariance must be positive definite \[m\^2\]"),
-    (dict(tuning={"R": [1e-8] * 2}), r"^R: expected a scalar, \(3,\) variances"),
-    (dict(tuning={"P0": 1e9}), r"^P0: variance 1e\+09 \[m\^2\] outside the numerically safe range"),
-    (dict(tuning={"theta0": [3.0]}), r"^theta0: az13 = 3.0 \[-\] lies outside its bounds"),
-    (dict(tuning={"mu": 2.0}), r"^mu: step size must be in \(0, 1\] \[-\]"),
-    (dict(tuning={"delta": -1.0}), r"^delta: regularisation must be finite and >= 0"),
-    (dict(tuning={"hold_tol": inf}), r"^hold_tol: must be finite and >= 0"),
-    (dict(tuning={"horizon": 9}), r"^K: prediction horizon must be an integer in 1..5 \[samples\]"),
-    (dict(tuning={"iterations": 0}), r"^iterations: Gauss-Newton iterations per sample must be an integer in 1..100"),
-    (dict(tuning={"expand_about": "u_prev"}), r"^expand_about: expected 'zero' or 'previous'"),
-    (dict(tuning={"gate_sigma": -2.0}), r"^gate_sigma: must be a finite number > 0"),
+    (dict(settings={"gain": 1.0}), r"^settings: unknown setting 'gain'"),
+    (dict(settings=[("lam", 1.0)]), r"^settings: expected a mapping of setting names to values"),
+    (dict(settings={"lam": -1.0}), r"^lam: move penalty for u1 must be > 0 and finite \[\(output unit/m\^3/s\)\^2\]"),
+    (dict(settings={"Q": 0.0}), r"^Q: covariance must be positive definite \[m\^2\]"),
+    (dict(settings={"R": [1e-8] * 2}), r"^R: expected a scalar, \(3,\) variances"),
+    (dict(settings={"P0": 1e9}), r"^P0: variance 1e\+09 \[m\^2\] outside the numerically safe range"),
+    (dict(settings={"theta0": [3.0]}), r"^theta0: az13 = 3.0 \[-\] lies outside its bounds"),
+    (dict(settings={"mu": 2.0}), r"^mu: step size must be in \(0, 1\] \[-\]"),
+    (dict(settings={"delta": -1.0}), r"^delta: regularisation must be finite and >= 0"),
+    (dict(settings={"hold_tol": inf}), r"^hold_tol: must be finite and >= 0"),
+    (dict(settings={"horizon": 9}), r"^horizon: prediction horizon must be an integer in 1..5 \[samples\]"),
+    (dict(settings={"iterations": 0}), r"^iterations: Gauss-Newton iterations per sample must be an integer in 1..100"),
+    (dict(settings={"expand_about": "u_prev"}), r"^expand_about: expected 'zero' or 'previous'"),
+    (dict(settings={"gate_sigma": -2.0}), r"^gate_sigma: must be a finite number > 0"),
     (dict(reference_file="/no/such/ref.csv"), r"^reference: cannot read '/no/such/ref.csv'"),
     (dict(fault="meteor"), r"^fault: unknown fault 'meteor' for model 'tts' \(known: "),
     (dict(fault="leak1", fault_time=-5.0), r"^fault time of 'leak1': must be >= 0.0 \[s\]"),
@@ -208,6 +208,7 @@ def test_sensor_channels_rule():
     (dict(model="no-such-model"), r"^model: unknown model 'no-such-model'"),
 ])
 def test_run_config_rules(kernels, cfg, match):
+    """Checked when the config is made, or where it first meets the model, before any sample."""
     kw = {} if cfg.get("model") else {"kernels": kernels}
     with pytest.raises(ValueError, match=match):
         run_closed_loop(RunConfig(**cfg), **kw)
@@ -311,9 +312,9 @@ def test_param_function_rules(spec, match):
 
 
 def test_valid_settings_still_pass(kernels, cache_dir):
-    """The rules reject only what they should: the SPEC.md defaults and edge values are accepted."""
+    """The rules reject only what they should: the docs/assumptions.md defaults and edge values are accepted."""
     RKEKF(kernels, Q=1e-8, R=[1e-8, 0.03**2, 1e-8], P0=(1e-3) ** 2, x0=[0.0, 0.6, 0.75], gate_sigma=3.0, range_margin=0.0 + 0.25)
-    RKEstimator(kernels, theta0=1.5, mu=1.0, delta=0.0, hold_tol=0.0, bounds=(0.52, 1.5))
+    RKEstimator(kernels, theta0=1.5, mu=1.0, delta=0.0, hold_tol=0.0, theta_lo=0.52, theta_hi=1.5)
     NarmaL2Controller(kernels, u_init=[0.0, 1e-4], lam=[1e-3, 1e9], horizon=5, iterations=100, expand_about="previous")
     GPCController(kernels, u_init=U0, lam=LAM, horizon=1, iterations=1)
     PlantSimulator("tts", [0.0, 0.6, 0.3], params={"az13": lambda t: 0.5, "S_leak": 0}, t0=-10.0, cache_dir=cache_dir)

@@ -1,4 +1,4 @@
-"""PI and nonlinear-MPC baselines (issue 5): tracking, optimality, tuning rule, anti-windup."""
+"""PI and nonlinear-MPC baselines: tracking, optimality, tuning rule, anti-windup."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from rkctl.control.gpc import GPCController
 from rkctl.metrics import tracking_after_steps
 from rkctl.control.narma_l2 import NarmaL2Controller
 from rkctl.baselines.nmpc import NMPCController
-from rkctl.baselines.pi import PIController, PITuning, fit_fopdt, simc_tuning
+from rkctl.baselines.pi import PIController, PIGains, fit_fopdt, simc_tuning
 from rkctl.baselines.symbolic import symbolic_model
 from rkctl.runner import RunConfig, run_closed_loop
 
@@ -61,7 +61,7 @@ def test_nmpc_objective_never_above_one_step_gauss_newton(kernels, nominal_runs)
     strictly_better = 0
     for n in range(len(d["t"])):
         up = list(sc.u_init) if n == 0 else [float(v) for v in d["u"][n - 1]]
-        x, th, rp = [float(v) for v in d["xhat"][n]], [float(v) for v in d["theta_hat"][n]], sc.preview(n, K)
+        x, th, rp = [float(v) for v in d["x_hat"][n]], [float(v) for v in d["theta_hat"][n]], sc.preview(n, K)
         nar.u_prev = gpc.u_prev = up
         um = [float(v) for v in d["u"][n]]
         pm = pk(*x, *um, *th)
@@ -78,7 +78,7 @@ def test_nmpc_objective_never_above_one_step_gauss_newton(kernels, nominal_runs)
 def test_nmpc_step_is_box_constrained_minimum(kernels):
     """Independent check of the optimum at a transient: no point of a fine grid around it is lower,
     and the projected gradient (CasADi AD of an independently written F) vanishes."""
-    lam = kernels.manifest.tuning["lam"]
+    lam = kernels.manifest.settings["lam"]
     ctrl = NMPCController(kernels, u_init=U0, lam=lam, horizon=3)
     x = [0.30, 0.15, 0.14]
     r = [0.35, 0.17] * 3
@@ -107,7 +107,7 @@ def test_nmpc_step_is_box_constrained_minimum(kernels):
 
 def test_nmpc_horizon_beyond_kmax_runs_in_the_loop(kernels):
     K = kernels.kmax + 3
-    res = run_closed_loop(RunConfig(controller="nmpc", case="nominal", steps=120, tuning={"horizon": K}), kernels=kernels)
+    res = run_closed_loop(RunConfig(controller="nmpc", case="nominal", steps=120, settings={"horizon": K}), kernels=kernels)
     assert res.settings["horizon"] == K
     assert np.all(np.isfinite(res.data["u"]))
     assert res.summary["ill_conditioned_samples"] == 0  # IPOPT reported success at every sample
@@ -175,8 +175,8 @@ def test_simc_rule_on_the_tts(kernels):
 def _pi(kernels, Kc=1e-3, ti=50.0, tt=50.0) -> PIController:
     from rkctl.baselines.pi import FOPDT
 
-    tun = PITuning((Kc, Kc), (ti, ti), (tt, tt), (10.0, 10.0), (FOPDT(1.0, 1.0, 0.0),) * 2, np.eye(2))
-    return PIController(kernels, u_init=U0, tuning=tun)
+    tun = PIGains((Kc, Kc), (ti, ti), (tt, tt), (10.0, 10.0), (FOPDT(1.0, 1.0, 0.0),) * 2, np.eye(2))
+    return PIController(kernels, u_init=U0, gains=tun)
 
 
 def test_pi_bumpless_start_and_discrete_law(kernels):
@@ -197,15 +197,15 @@ def test_pi_back_calculation_leaves_saturation_at_once(kernels):
     u = pi.make_step([0.6, 0.14, 0.12], [0.52], [0.5, 0.14])  # now 10 cm above the reference
     assert u[0] < kernels.u_hi[0]
     # without anti-windup the integral would have grown by 500·Kc·Ts/τI·0.4 = 1e-2 (100x umax)
-    assert pi._integral[0] < 2 * kernels.u_hi[0]
+    assert pi.integral[0] < 2 * kernels.u_hi[0]
 
 
 def test_pi_and_nmpc_reject_bad_settings(kernels):
-    lam = kernels.manifest.tuning["lam"]
+    lam = kernels.manifest.settings["lam"]
     with pytest.raises(ValueError, match="horizon"):
         NMPCController(kernels, u_init=U0, lam=lam, horizon=0)
-    with pytest.raises(ValueError, match="tol"):
-        NMPCController(kernels, u_init=U0, lam=lam, tol=0.0)
+    with pytest.raises(ValueError, match="nmpc_tol"):
+        NMPCController(kernels, u_init=U0, lam=lam, nmpc_tol=0.0)
     with pytest.raises(ValueError, match="u_init"):
         NMPCController(kernels, u_init=[2e-4, 0.0], lam=lam)
     with pytest.raises(ValueError, match="r_preview"):
@@ -213,4 +213,4 @@ def test_pi_and_nmpc_reject_bad_settings(kernels):
     with pytest.raises(ValueError, match="r_preview"):
         _pi(kernels).make_step(X0, [0.52], [0.3])
     with pytest.raises(ValueError, match="controller"):
-        run_closed_loop(RunConfig(controller="pid", case="nominal", steps=10), kernels=kernels)
+        RunConfig(controller="pid", case="nominal", steps=10)

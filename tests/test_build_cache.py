@@ -1,4 +1,4 @@
-"""Building kernels (issue 12): a compiler only on a cache miss, the cache key, prebuilt libraries, rkctl cache list/clear."""
+"""Building kernels: a compiler only on a cache miss, the cache key, prebuilt libraries, rkctl cache list/clear."""
 
 from __future__ import annotations
 
@@ -69,7 +69,7 @@ def test_cc_may_be_a_command_with_arguments(tmp_path, monkeypatch, cc):
     assert B.compiler_identity(B.compiler_command()) == B.compiler_identity([cc]) == B.compiler_identity([os.path.basename(cc)])
     lib = B.build_library(read_manifest(GENERATED / "tts"), cache_dir=tmp_path / "cache")
     assert lib.is_file() and "-fno-math-errno" in log.read_text()
-    assert lib.parent.name == B._compiler_dir(B.compiler_identity([cc]))  # the wrapper is not part of the key ...
+    assert lib.parent.name == B.compiler_dir(B.compiler_identity([cc]))  # the wrapper is not part of the key ...
     monkeypatch.setenv("CC", f"{cc} -DRKCTL_TEST_OPTION")
     with_option = B.build_library(read_manifest(GENERATED / "tts"), cache_dir=tmp_path / "cache2")
     assert with_option.parent.name != lib.parent.name  # ... options are (on a miss: a warm entry is used as it is)
@@ -91,14 +91,14 @@ def test_cache_key_is_content_flags_and_compiler_identity_not_path(tmp_path, mon
     lib_other = B.build_library(man, cache_dir=cache)
     entry = lib_other.parent.parent
     assert entry.name == f"tts-kernels-{B.cache_key(man.verify(), 'kernels')}" and str(bindir) not in entry.name
-    assert lib_other.parent.name == B._compiler_dir("othercc 9.9 (test)")
+    assert lib_other.parent.name == B.compiler_dir("othercc 9.9 (test)")
     # a warm entry is used whatever the compiler now is (no compiler is looked up) ...
     monkeypatch.setenv("CC", cc)
     assert B.build_library(man, cache_dir=cache) == lib_other
     # ... another compiler builds its own entry when the cache misses
     clear_cache(cache)
     lib_cc = B.build_library(man, cache_dir=cache)
-    assert lib_cc.parent.name == B._compiler_dir(B.compiler_identity([cc])) != lib_other.parent.name
+    assert lib_cc.parent.name == B.compiler_dir(B.compiler_identity([cc])) != lib_other.parent.name
 
 
 def test_libraries_do_not_depend_on_where_the_sources_lie(tmp_path, cc):

@@ -1,4 +1,4 @@
-"""The rkctl command line: files written, read back, and one-line errors (issue 4)."""
+"""The rkctl command line: files written, read back, and one-line errors."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from rkctl.studies.results import read_trajectory_csv
 from tests.conftest import REPO
 
 COLUMNS = ["t", "r.y1", "r.y2", "y.y1", "y.y2", "m.m1", "m.m2", "m.m3", "m_true.m1", "m_true.m2", "m_true.m3", "u.u1", "u.u2",
-           "ustar.u1", "ustar.u2", "du.u1", "du.u2", "x.h1", "x.h2", "x.h3", "xhat.h1", "xhat.h2", "xhat.h3",
-           "theta_true.az13", "theta_hat.az13", "share.u1", "share.u2",
-           "sensor.m1", "sensor.m2", "sensor.m3", "sensor_bias.m1", "sensor_bias.m2", "sensor_bias.m3", "t_ctrl_us"]
+           "ustar.u1", "ustar.u2", "du.u1", "du.u2", "x.h1", "x.h2", "x.h3", "x_hat.h1", "x_hat.h2", "x_hat.h3",
+           "theta_true.az13", "theta_hat.az13", "share.u1", "share.u2", "meas_reason.m1", "meas_reason.m2", "meas_reason.m3",
+           "sensor_state.m1", "sensor_state.m2", "sensor_state.m3", "sensor_bias.m1", "sensor_bias.m2", "sensor_bias.m3", "t_ctrl_us"]
 
 
 @pytest.fixture(autouse=True)
@@ -31,7 +31,7 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path, capsys):
     assert rc == 0
     assert "J = " in capsys.readouterr().out
     cols = read_trajectory_csv(out / "trajectory.csv")
-    assert list(cols) == COLUMNS  # named after the plant's signals, every true state included (issue 13)
+    assert list(cols) == COLUMNS  # named after the plant's signals, every true state included
     units = {c["name"]: c["unit"] for c in json.loads((out / "trajectory.units.json").read_text())["columns"]}
     assert list(units) == COLUMNS and units["u.u1"] == "m^3/s" and units["x.h3"] == "m" and units["t"] == "s"
     assert len(cols["t"]) == 250 and cols["t"][1] - cols["t"][0] == 1.0
@@ -55,7 +55,7 @@ def test_run_fused_mode_equals_object_mode(tmp_path):
         out = tmp_path / mode
         assert main(["run", "--controller", "narma-l2", "--case", "noise", "--steps", "200", "--mode", mode, "--out", str(out), "--no-plots", "--quiet"]) == 0
         outs[mode] = read_trajectory_csv(out / "trajectory.csv")
-    for col in ("u.u1", "u.u2", "xhat.h1", "xhat.h2", "xhat.h3", "theta_hat.az13", "ustar.u1", "du.u2"):
+    for col in ("u.u1", "u.u2", "x_hat.h1", "x_hat.h2", "x_hat.h3", "theta_hat.az13", "ustar.u1", "du.u2"):
         np.testing.assert_array_equal(outs["object"][col], outs["fused"][col])
 
 
@@ -74,7 +74,7 @@ def test_run_with_reference_file(tmp_path):
     [
         (["run", "--controller", "narma-l2", "--case", "windy"], "case: unknown case 'windy'"),
         (["run", "--controller", "pid", "--case", "nominal"], "invalid choice"),
-        (["run", "--controller", "gpc", "--case", "nominal", "--horizon", "9"], "K: prediction horizon must be an integer in 1..5"),
+        (["run", "--controller", "gpc", "--case", "nominal", "--horizon", "9"], "horizon: prediction horizon must be an integer in 1..5"),
         (["run", "--controller", "gpc", "--case", "nominal", "--steps", "-3"], "expected an integer >= 1"),
         (["run", "--controller", "gpc", "--case", "nominal", "--reference", "missing.csv"], "does not exist"),
         (["run", "--controller", "gpc", "--case", "nominal", "--model", "nope"], "model: unknown model 'nope'"),

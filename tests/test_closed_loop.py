@@ -1,4 +1,4 @@
-"""RK-NARMA-L2 and RK-GPC in closed loop on TTS-A (issue 4)."""
+"""RK-NARMA-L2 and RK-GPC in closed loop on TTS-A."""
 
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ def test_noise_tracking(runs, ctrl):
 @pytest.mark.parametrize("ctrl", ["narma-l2", "gpc"])
 def test_finite_and_within_bounds(runs, ctrl, case):
     d = runs[(ctrl, case)].data
-    for key in ("y", "u", "ustar", "du", "xhat", "theta_hat"):
+    for key in ("y", "u", "ustar", "du", "x_hat", "theta_hat"):
         assert np.all(np.isfinite(d[key])), key
     assert np.all(d["u"] >= 0.0) and np.all(d["u"] <= UMAX)
     assert np.all(d["y"] >= 0.0) and np.all(d["y"] <= 0.6)
@@ -67,7 +67,7 @@ def test_summary_keys_and_consistency(runs):
 
 
 def test_j_near_independent_prototype(runs):
-    """SPEC.md: an independent prototype measured J = 2.249/2.254, 2.632/2.636, 3.530/3.528."""
+    """docs/assumptions.md: an independent prototype measured J = 2.249/2.254, 2.632/2.636, 3.530/3.528."""
     ref = {("narma-l2", "nominal"): 2.249, ("gpc", "nominal"): 2.254, ("narma-l2", "noise"): 2.632, ("gpc", "noise"): 2.636,
            ("narma-l2", "param"): 3.530, ("gpc", "param"): 3.528}
     for key, value in ref.items():
@@ -145,7 +145,7 @@ def test_gpc_is_the_correction_from_previous_input(kernels):
 
 def test_more_iterations_and_horizons_work(kernels):
     for K, it in ((1, 3), (5, 1), (5, 3)):
-        res = run_closed_loop(RunConfig(controller="narma-l2", case="nominal", steps=300, tuning={"horizon": K, "iterations": it}), kernels=kernels)
+        res = run_closed_loop(RunConfig(controller="narma-l2", case="nominal", steps=300, settings={"horizon": K, "iterations": it}), kernels=kernels)
         # with a preview of K samples the controller moves K - 1 samples before a step: not an error
         e = tracking_after_steps(res.data["t"], res.data["r"], res.data["y"], res.scenario.changes, lead=K - 1)
         assert e["worst_error_after_settle"] <= 2e-3, (K, it)
@@ -154,9 +154,9 @@ def test_more_iterations_and_horizons_work(kernels):
 
 def test_expand_about_previous_is_close(kernels):
     a = run_closed_loop(RunConfig(case="nominal", steps=400), kernels=kernels)
-    b = run_closed_loop(RunConfig(case="nominal", steps=400, tuning={"expand_about": "previous"}), kernels=kernels)
+    b = run_closed_loop(RunConfig(case="nominal", steps=400, settings={"expand_about": "previous"}), kernels=kernels)
     assert not np.array_equal(a.data["ustar"], b.data["ustar"])
-    assert np.max(np.abs(a.data["u"] - b.data["u"])) < 1e-4 * UMAX  # SPEC.md's prototype observation
+    assert np.max(np.abs(a.data["u"] - b.data["u"])) < 1e-4 * UMAX  # docs/assumptions.md's prototype observation
 
 
 def test_saturation_is_reported(kernels):
@@ -170,8 +170,8 @@ def test_saturation_is_reported(kernels):
 @pytest.mark.parametrize(
     "kwargs,match",
     [
-        (dict(horizon=0), "K: prediction horizon"),
-        (dict(horizon=6), "K: prediction horizon"),
+        (dict(horizon=0), "horizon: prediction horizon"),
+        (dict(horizon=6), "horizon: prediction horizon"),
         (dict(iterations=0), "iterations: Gauss-Newton iterations"),
         (dict(lam=-1.0), r"lam: move penalty for u1 must be > 0"),
         (dict(u_init=[2e-4, 0.0]), r"u_init: u1 = 0.0002 \[m\^3/s\] outside its bounds"),
@@ -190,5 +190,5 @@ def test_unknown_controller_and_case(kernels):
         run_closed_loop(RunConfig(controller="pid"), kernels=kernels)
     with pytest.raises(ValueError, match="case: unknown case 'windy'"):
         run_closed_loop(RunConfig(case="windy"), kernels=kernels)
-    with pytest.raises(ValueError, match="tuning: unknown setting 'lamda'"):
-        run_closed_loop(RunConfig(tuning={"lamda": 1.0}), kernels=kernels)
+    with pytest.raises(ValueError, match="settings: unknown setting 'lamda'"):
+        run_closed_loop(RunConfig(settings={"lamda": 1.0}), kernels=kernels)

@@ -1,4 +1,4 @@
-"""docs/embedding.md and docs/plants.md: every shell block runs as written (issue 12).
+"""docs/embedding.md and docs/plants.md: every shell block runs as written.
 
 docs/plants.md's blocks are run by tests/test_any_plant.py (marked
 ``<!-- tutorial-run -->``); here: that none is left unmarked. docs/embedding.md's

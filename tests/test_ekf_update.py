@@ -1,4 +1,4 @@
-"""The RK-EKF measurement update against the textbook batch Kalman update (issue 14, point 1).
+"""The RK-EKF measurement update against the textbook batch Kalman update.
 
 The reference is written here in NumPy, independently of rkctl's scalar
 algebra (``predict_covariance``, ``update_sequential``): from a known prior
@@ -256,7 +256,7 @@ def _nonlinear_plant() -> Plant:
         eps=1e-3,
         x_nominal=[0.4, 0.2],
         u_nominal=[6e-3],
-        tuning={"lam": [1e4], "Q": 1e-6, "R": 1e-6, "P0": 1e-4, "theta0": [1e-2], "mu": 0.5, "delta": 1e-9, "horizon": 1},
+        settings={"lam": [1e4], "Q": 1e-6, "R": 1e-6, "P0": 1e-4, "theta0": [1e-2], "mu": 0.5, "delta": 1e-9, "horizon": 1},
     )
 
 

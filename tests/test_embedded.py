@@ -26,15 +26,15 @@ import pytest
 import rkctl
 from rkctl.codegen import generate
 from embedded import harness as H
-from rkctl.algebra.fdi import SETTINGS as FDI_SETTINGS, STATES
+from rkctl.algebra.fdi import STATES
 from rkctl.control.fused import FusedController
 from rkctl.metrics import performance_index
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 from rkctl.sim.scenario import scenario_from_manifest
 from tests.test_fused import _toy_plant
 
 RTOL = 0.0  # bit for bit: docs/embedding.md says so
-KEYS = ("u", "xhat", "theta_hat")
+KEYS = ("u", "x_hat", "theta_hat")
 
 pytestmark = pytest.mark.slow
 
@@ -56,7 +56,7 @@ def cases(runs, build):
 
 def _scales(kernels):
     """Per-signal scale for the relative deviation near zero (1e-9 of the range)."""
-    return {"u": 1e-9 * np.asarray(kernels.u_hi), "xhat": 1e-12, "theta_hat": 1e-12, "y": 1e-12}
+    return {"u": 1e-9 * np.asarray(kernels.u_hi), "x_hat": 1e-12, "theta_hat": 1e-12, "y": 1e-12}
 
 
 def _assert_matches(kernels, out, runs, what):
@@ -73,7 +73,9 @@ def _assert_matches(kernels, out, runs, what):
 def test_library_is_strict_c99_with_wconversion_and_uses_only_math(build):
     """Hand-written parts: -Wall -Wextra -Werror -pedantic -Wconversion, double and float."""
     H.make("check-strict", build)
-    allowed = {"tts_ctrl_narma_l2", "tts_ctrl_gpc", "_GLOBAL_OFFSET_TABLE_", "memcpy", "memset"}  # GCC may emit mem*
+    allowed = {"tts_ctrl_narma_l2", "tts_ctrl_gpc", "_GLOBAL_OFFSET_TABLE_", "memcpy", "memset",  # GCC may emit mem*
+               # the settings struct's generated functions (<model>_ctrl.c, from the settings rows)
+               "tts_ctrl_check_params", "tts_ctrl_pack_params", "tts_ctrl_param_error_name"}
     math_fns = {"sqrt", "sqrtf", "fabs", "fabsf", "memcpy", "memset", "_GLOBAL_OFFSET_TABLE_"}
     for obj, ok in (("d.o", allowed), ("f.o", allowed), ("gd.o", math_fns), ("gf.o", math_fns)):
         path = build / "strict" / obj
@@ -95,7 +97,7 @@ def test_host_closed_loop_matches_python(kernels, build, cases, runs):
 def _script(kernels, cache_dir):
     """Bad inputs: dropouts, inf, implausible values, masked channels, NaN and unreachable references."""
     sc = scenario_from_manifest(kernels.manifest)
-    st = Tuning.resolve(kernels.manifest).replace(gate_sigma=3.0)
+    st = Settings.resolve(kernels.manifest).replace(gate_sigma=3.0)
     rng = np.random.default_rng(11)
     N, nm = 150, kernels.nm
     m = np.asarray(sc.x0) + rng.normal(0, 0.01, (N, nm))
@@ -127,8 +129,8 @@ SENSOR_CODE = {name: code for code, name in enumerate(STATES)}  # RKCTL_SENSOR_*
 
 def _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir):
     """The lines of embedded/test/api_check.c, from FusedController: n u x_hat theta flags meas[] held[] sensor[]."""
-    f = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
-    reason = {"ok": 0, "missing": 1, "range": 2, "gate": 3}
+    f = FusedController(kernels, controller, settings=st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    reason = {"ok": 0, "missing": 1, "range": 2, "gate": 3, "fdi": 4}  # RKCTL_MEAS_*
     lines = []
     for n in range(len(m)):
         f.mask = mask[n].tolist()
@@ -136,7 +138,7 @@ def _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir):
         cs, ek, es = f.last, f.ekf_last, f.estimator_last
         flags = (1 * cs.fallback | 2 * cs.ill_conditioned | 4 * any(cs.saturated)
                  | 8 * bool(ek and not all(ek.accepted)) | 16 * bool(es and any(es.held))
-                 | 32 * any(v <= lo or v >= hi for v, lo, hi in zip(f.theta, f.c_settings()["theta_lo"], f.c_settings()["theta_hi"]))
+                 | 32 * any(v <= lo or v >= hi for v, lo, hi in zip(f.theta, f.c_params()["theta_lo"], f.c_params()["theta_hi"]))
                  | 64 * any(h.state != "healthy" for h in f.sensor_health))
         meas = [reason[w] for w in ek.reason] if ek else [0] * kernels.nm
         held = [int(h) for h in es.held] if es else [0] * kernels.ntheta
@@ -149,8 +151,8 @@ EXPECTED_INIT = {
     "Q_nan": -10, "Q_indefinite": -10, "Q_asymmetric": -10, "R_zero": -11, "P0_indefinite": -12, "x0_inf": -13,
     "theta_bounds": -14, "theta0_out": -15, "u_bounds": -16, "u_init_out": -17, "meas_range": -18, "gate_negative": -19,
     "mu_zero": -20, "mu_big": -20, "delta_negative": -21, "hold_tol_nan": -22, "lam_zero": -23, "y_scale_zero": -24,
-    "du_max_nan": -25, "fdi_k_negative": -26, "fdi_k_inf": -26, "fdi_h_zero": -26, "fdi_h_nan": -26, "fdi_h_inf": 0,
-    "fdi_flat_fraction": -26, "fdi_flat_off": 0, "fdi_dropout_zero": -26, "fdi_bias_samples_big": -26, "fdi_recover_nan": -26,
+    "du_max_nan": -25, "fdi_k_negative": -26, "fdi_k_inf": -26, "fdi_h_zero": -27, "fdi_h_nan": -27, "fdi_h_inf": 0,
+    "fdi_flat_fraction": -28, "fdi_flat_off": 0, "fdi_dropout_zero": -29, "fdi_bias_samples_big": -30, "fdi_recover_nan": -31,
     "good": 0,
 }
 
@@ -159,8 +161,8 @@ EXPECTED_INIT = {
 def test_c_api_behaves_as_python_on_bad_inputs(kernels, build, cache_dir, controller):
     """Settings checks, misuse, and a sequence of bad inputs: C lines equal the Python runtime's."""
     sc, st, m, r, mask = _script(kernels, cache_dir)
-    f = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
-    script = H.write_script(build / f"script-{controller}.h", f.c_settings(), m, r, mask, controller == "gpc")
+    f = FusedController(kernels, controller, settings=st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    script = H.write_script(build / f"script-{controller}.h", f.c_params(), m, r, mask, controller == "gpc")
     sub = build / f"api-{controller}"
     H.make("host-api", sub, script=script)
     proc = H.run_host(sub / "host" / "api_check")
@@ -187,13 +189,13 @@ def test_c_api_behaves_as_python_on_bad_inputs(kernels, build, cache_dir, contro
            {"fdi_bias_samples": 2e9}, {"fdi_recover": math.nan}]
     for over in bad:
         with pytest.raises(ValueError):
-            FusedController.from_settings(kernels, controller, {**st, **over}, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+            FusedController(kernels, controller, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir, **{**st, **over})
 
 
 def _fdi_script(kernels):
     """Sensor faults on a quiet steady state: a stuck, a biased and a dropped-out channel, each recovering."""
     sc = scenario_from_manifest(kernels.manifest)
-    st = Tuning.resolve(kernels.manifest).replace(fdi_bias_samples=20, fdi_recover=15)
+    st = Settings.resolve(kernels.manifest).replace(fdi_bias_samples=20, fdi_recover=15)
     rng = np.random.default_rng(5)
     N, nm = 280, kernels.nm
     sd = math.sqrt(st.R[0])
@@ -214,9 +216,9 @@ def _fdi_script(kernels):
 def test_c_sensor_fdi_equals_python_sensor_health(kernels, build, cache_dir, controller):
     """Stuck, bias and dropout faults: the library's last.sensor[] and flags equal FusedController.sensor_health, sample by sample."""
     sc, st, m, r, mask = _fdi_script(kernels)
-    f = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
-    cs = f.c_settings()
-    assert len(cs["fdi"]) == len(FDI_SETTINGS) - 1 and cs["fdi"][FDI_SETTINGS.index("bias_samples")] == 20  # eps: the library's
+    f = FusedController(kernels, controller, settings=st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    cs = f.c_params()
+    assert cs["fdi_bias_samples"] == [20.0]  # eps is not a field: the library sets its own precision's
     script = H.write_script(build / f"fdi-{controller}.h", cs, m, r, mask, controller == "gpc")
     sub = build / f"fdi-{controller}"
     H.make("host-api", sub, script=script)
@@ -232,16 +234,16 @@ def test_c_sensor_fdi_equals_python_sensor_health(kernels, build, cache_dir, con
     assert set(sensor.ravel().tolist()) == {0, 1, 2, 3} and not sensor[-1].any()
     assert not sensor[80:, 0].any() and not sensor[:100, 1].any() and not sensor[240:, 2].any()
     np.testing.assert_array_equal((flags & 64) != 0, sensor.any(axis=1))  # RKCTL_FLAG_SENSOR_FAULT
-    # an excluded channel is reported missing: stuck, dropout and a bias whose offset is still being estimated
-    health = FusedController.from_settings(kernels, controller, st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    # an excluded channel is reported so: stuck, dropout (missing values first) and a bias whose offset is still being estimated
+    health = FusedController(kernels, controller, settings=st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
     for n in range(len(m)):
         health.mask = mask[n].tolist()
         health.make_step(m[n].tolist(), r[n].tolist())
         for i, h in enumerate(health.sensor_health):
             assert sensor[n, i] == STATES.index(h.state)
             if n > 0 and not h.used:
-                assert meas[n, i] == 1, (n, i, h)
-    assert (meas[102:119, 1] == 1).all() and (meas[125:175, 1] == 0).all()  # estimating, then corrected and used
+                assert meas[n, i] in (1, 4), (n, i, h)  # RKCTL_MEAS_MISSING where the value is not finite, else RKCTL_MEAS_FDI
+    assert (meas[102:119, 1] == 4).all() and (meas[125:175, 1] == 0).all()  # estimating (excluded by the FDI), then corrected and used
 
 
 # ------------------------------------------------------------------ safety
@@ -253,8 +255,8 @@ def test_sanitizers_address_and_undefined_are_clean(kernels, build, cases, runs,
     assert proc.returncode == 0 and "runtime error" not in proc.stderr and "Sanitizer" not in proc.stderr, proc.stderr[-3000:]
     _assert_matches(kernels, H.parse_output(proc.stdout), runs, "asan")
     sc, st, m, r, mask = _script(kernels, cache_dir)
-    f = FusedController.from_settings(kernels, "narma-l2", st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
-    script = H.write_script(build / "script-asan.h", f.c_settings(), m, r, mask, False)
+    f = FusedController(kernels, "narma-l2", settings=st, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    script = H.write_script(build / "script-asan.h", f.c_params(), m, r, mask, False)
     H.make("asan-api", build / "api-asan", script=script)
     proc = H.run_host(build / "api-asan" / "asan" / "api_check", env=env)
     assert proc.returncode == 0 and "runtime error" not in proc.stderr and "Sanitizer" not in proc.stderr, proc.stderr[-3000:]
@@ -324,7 +326,7 @@ def test_c_library_is_generic_in_plant_sizes(build, tmp_path):
     """Another plant (nx=2, nu=ny=nm=1, two θ, H != I, K = 2): the same library, same lines as Python."""
     gen = generate(_toy_plant(), tmp_path / "gen", kmax=3)
     k = rkctl.load(gen, cache_dir=tmp_path / "cache")
-    st = Tuning.resolve(k.manifest)
+    st = Settings.resolve(k.manifest)
     x0, u0 = [0.4, 0.2], [1.2e-4]
     rng = np.random.default_rng(2)
     N = 80
@@ -334,8 +336,8 @@ def test_c_library_is_generic_in_plant_sizes(build, tmp_path):
     r[40] = math.nan
     mask = np.ones((N, 1))
     for controller in ("narma-l2", "gpc"):
-        f = FusedController.from_settings(k, controller, st, x0=x0, u_init=u0, cache_dir=tmp_path / "cache")
-        script = H.write_script(build / f"toy-{controller}.h", f.c_settings(), m, r, mask, controller == "gpc")
+        f = FusedController(k, controller, settings=st, x0=x0, u_init=u0, cache_dir=tmp_path / "cache")
+        script = H.write_script(build / f"toy-{controller}.h", f.c_params(), m, r, mask, controller == "gpc")
         sub = build / f"toy-{controller}"
         H.make("host-api", sub, script=script, model="toy", generated=gen)
         H.make("check-strict", sub, model="toy", generated=gen)

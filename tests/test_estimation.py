@@ -1,4 +1,4 @@
-"""RK-EKF, RK estimator and the true-plant simulator, open loop (issue 3)."""
+"""RK-EKF, RK estimator and the true-plant simulator, open loop."""
 
 from __future__ import annotations
 
@@ -110,7 +110,7 @@ def _open_loop(kernels, cache_dir, *, n=600, sigma=0.0, az13=None, theta0=0.52, 
         pred = ekf.predict(u, est.theta)
         xh = ekf.update(m)
         th = est.update(xh, pred.x_pred, pred.dtheta)
-        rows.append((float(i), list(sim._x), list(m), list(xh), th[0], sim.param("az13", float(i))))
+        rows.append((float(i), list(sim.state), list(m), list(xh), th[0], sim.param("az13", float(i))))
         u = _exciting_input(i)
     return rows
 
@@ -174,16 +174,18 @@ def test_traced_update_equals_loop_algebra(kernels):
     ekf = RKEKF(kernels, Q=[1e-8, 2e-8, 3e-8], R=[1e-6, 2e-6, 3e-6], P0=1e-6, x0=X0)
     for _ in range(20):
         u = [float(v) for v in rng.uniform(0, UMAX, 2)]
-        x_prev, P_prev = list(ekf._x), list(ekf._P)
+        x_prev, P_prev = ekf.x.tolist(), ekf.P.ravel().tolist()
         pred = ekf.predict(u, [0.5])
         out = kernels.call("ekf_predict")(*x_prev, *u, 0.5)
         assert pred.x_pred == out[:3]
-        P_loop = predict_covariance(out[3:12], P_prev, ekf._Q, 3)
-        assert ekf._P == P_loop
+        s = ekf.settings
+        P_loop = predict_covariance(out[3:12], P_prev, s.Q, 3)
+        assert ekf.P.ravel().tolist() == P_loop == pred.P_pred
         z = [float(v) for v in np.array(pred.x_pred) + rng.normal(0, 1e-3, 3)]
-        x_loop, Pu_loop, _ = update_sequential(FLOAT, pred.x_pred, P_loop, pred.m_pred, pred.H, z, [1, 1, 1], ekf._R, ekf._lo, ekf._hi, ekf._gate2, 3, 3)
+        lo, hi = s.meas_range
+        x_loop, Pu_loop, _ = update_sequential(FLOAT, pred.x_pred, P_loop, pred.m_pred, pred.H, z, [1, 1, 1], s.R, lo, hi, s.gate2, 3, 3)
         ekf.update(z)
-        assert ekf._x == x_loop and ekf._P == Pu_loop
+        assert ekf.x.tolist() == x_loop and ekf.P.ravel().tolist() == Pu_loop
 
 
 measurement = st.one_of(
@@ -281,7 +283,7 @@ def test_ekf_bad_settings(kernels, kwargs, match):
         (dict(mu=0.0), r"mu: step size must be in \(0, 1\]"),
         (dict(mu=1.5), r"mu: step size must be in \(0, 1\]"),
         (dict(delta=-1.0), r"delta: regularisation must be finite and >= 0"),
-        (dict(bounds=(1.0, 0.5)), r"bounds: for az13 lo=1.0 must be <= hi=0.5 \[-\]"),
+        (dict(theta_lo=1.0, theta_hi=0.5), r"theta_lo, theta_hi: for az13 theta_lo = 1.0 must be <= theta_hi = 0.5 \[-\]"),
         (dict(theta0=2.0), r"theta0: az13 = 2.0 \[-\] lies outside its bounds"),
         (dict(theta0=float("nan")), r"theta0: non-finite value nan in az13"),
     ],

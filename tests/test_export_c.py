@@ -1,4 +1,4 @@
-"""rkctl export-c (issue 12): the exported folder, its Makefile and example, and the RAM it states."""
+"""rkctl export-c: the exported folder, its Makefile and example, and the RAM it states."""
 
 from __future__ import annotations
 

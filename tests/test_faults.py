@@ -1,4 +1,4 @@
-"""Faults (issue 8, items 1-2): generic kinds, the three-tank declarations, the benchmark and its report."""
+"""Faults: generic kinds, the three-tank declarations, the benchmark and its report."""
 
 from __future__ import annotations
 
@@ -163,8 +163,8 @@ def test_faults_act_in_the_loop_from_their_onset(runs):
     n0 = 150
     assert np.all(d["theta_true"][:n0, 0] == 0.52) and np.all(d["theta_true"][n0:, 0] == pytest.approx(0.208, rel=1e-15))
     d = runs[("bias_h2", "gpc")].result.data
-    np.testing.assert_array_equal(d["m"][:n0, 1], d["y_meas_true"][:n0, 1])
-    np.testing.assert_allclose(d["m"][n0:, 1] - d["y_meas_true"][n0:, 1], 0.02, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(d["m"][:n0, 1], d["m_true"][:n0, 1])
+    np.testing.assert_allclose(d["m"][n0:, 1] - d["m_true"][n0:, 1], 0.02, rtol=0, atol=1e-15)
     d = runs[("dropout_h1", "narma-l2", "FDI off")].result.data
     assert np.all(np.isnan(d["m"][150:180, 0])) and np.all(np.isfinite(d["m"][:150, 0])) and np.all(np.isfinite(d["m"][180:, 0]))
     assert not d["accepted"][150:180, 0].any() and d["accepted"][181:, 0].all()
@@ -178,7 +178,7 @@ def test_no_fault_ever_breaks_the_safety_guarantees(runs, kernels):
     for fr in runs.values():
         d = fr.result.data
         assert np.all(np.isfinite(d["u"])) and np.all(d["u"] >= 0) and np.all(d["u"] <= 1e-4)
-        assert np.all(np.isfinite(d["xhat"])) and np.all((d["theta_hat"] >= 0.05) & (d["theta_hat"] <= 1.5))
+        assert np.all(np.isfinite(d["x_hat"])) and np.all((d["theta_hat"] >= 0.05) & (d["theta_hat"] <= 1.5))
         assert not d["fallback"].any()
 
 
@@ -215,7 +215,7 @@ def test_faults_act_the_same_in_the_fused_mode(kernels, name):
 def test_the_benchmark_runs_on_the_sweep_engine_as_single_runs(kernels, runs):
     """run_fault_benchmark goes through rkctl.studies.sweep: the same arrays as rkctl run's run_closed_loop."""
     for key, cfg in ((("bias_h2", "gpc"), RunConfig(controller="gpc", fault="bias_h2")),
-                     (("stuck_h2", "narma-l2", "FDI off"), RunConfig(fault="stuck_h2", tuning={"fdi_h": math.inf, "fdi_flat": 0, "fdi_dropout": 10**9}))):
+                     (("stuck_h2", "narma-l2", "FDI off"), RunConfig(fault="stuck_h2", settings={"fdi_h": math.inf, "fdi_flat": 0, "fdi_dropout": 10**9}))):
         ref = run_closed_loop(cfg, kernels=kernels)
         got = runs[key].result
         for name in ("y", "u", "theta_hat", "m", "sensor_state"):

@@ -1,4 +1,4 @@
-"""Sensor fault detection, isolation and accommodation (issue 14).
+"""Sensor fault detection, isolation and accommodation.
 
 References independent of rkctl.algebra.fdi: Page's two-sided CUSUM and the
 innovation variance hᵀPh + R written out in numpy; the mean of the residuals
@@ -189,7 +189,7 @@ def test_three_tank_sensor_faults_are_detected_and_accommodated(case, fault):
     """Detection, true levels back within 5 mm within 120 s, J within 1.5x of the fault-free run (docs/faults.md)."""
     base = run_closed_loop(RunConfig(case=case, mode="fused"))
     res = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused"))
-    off = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused", tuning=dict(FDI_OFF)))
+    off = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused", settings=dict(FDI_OFF)))
     t_f = res.summary["fault"]["time"]
     ev = res.summary["sensor_faults"]
     assert [e["channel"] for e in ev] == ["m2"] and ev[0]["state"] == fault.split("_")[0]
@@ -218,7 +218,7 @@ def test_object_and_fused_modes_agree_on_the_fdi(tmp_path):
     """The monitor traced into Python and into the fused C: same states, offsets and commands, sample by sample."""
     a = run_closed_loop(RunConfig(case="nominal", fault="bias_h2", steps=400))
     b = run_closed_loop(RunConfig(case="nominal", fault="bias_h2", steps=400, mode="fused"))
-    for key in ("sensor_state", "sensor_bias", "u", "xhat"):
+    for key in ("sensor_state", "sensor_bias", "u", "x_hat"):
         np.testing.assert_array_equal(a.data[key], b.data[key], err_msg=key)
     assert a.summary["sensor_faults"] == b.summary["sensor_faults"] != []
 
@@ -237,8 +237,9 @@ def test_sensor_events_by_hand():
 
 
 def test_one_sample_and_many_samples_read_the_memory_alike():
-    """channel_health (one sample, the fused diagnostics) and health_arrays (a run's records) give the same verdicts."""
-    from rkctl.estimation.fdi import channel_health, health_arrays
+    """ChannelHealth (one sample, the objects' diagnostics) reads a memory as a run's records do (rkctl.algebra.decode)."""
+    from rkctl.algebra.decode import sensor_health
+    from rkctl.estimation.fdi import ChannelHealth
 
     rng = np.random.default_rng(8)
     nm = 3
@@ -247,8 +248,8 @@ def test_one_sample_and_many_samples_read_the_memory_alike():
         rows[:, M * i] = rng.integers(0, 4, 200)  # state codes
         rows[:, M * i + MEMORY.index("count")] = rng.integers(0, 40, 200)
     rows[5, MEMORY.index("bias")] = math.nan
-    codes, offset, used = health_arrays(rows, 30, nm)
+    codes, offset, used = sensor_health(rows, 30, nm)
     for n, row in enumerate(rows):
-        h = channel_health(row.tolist(), 30, nm)
+        h = ChannelHealth.of_memory(row.tolist(), 30, nm)
         assert [STATES_.index(c.state) for c in h] == codes[n].tolist()
         assert [c.used for c in h] == used[n].tolist() and [c.bias for c in h] == offset[n].tolist()

@@ -190,7 +190,7 @@ def fmu_loop(plant: Slave, ctrl: Slave, man, sc, steps: int) -> dict[str, np.nda
     ys, ms, us = names(man, "outputs"), names(man, "measurements"), names(man, "inputs")
     rs = [f"r[{k}].{y}" for k in range(1, K + 1) for y in ys]
     xh, th = [f"x_hat.{s}" for s in names(man, "states")], [f"theta_hat.{p}" for p in man.theta]
-    rec: dict[str, list] = {"y": [], "u": [], "xhat": [], "theta_hat": [], "flags": []}
+    rec: dict[str, list] = {"y": [], "u": [], "x_hat": [], "theta_hat": [], "flags": []}
     for n in range(steps):
         t = n * man.Ts
         y, m = plant.get(ys), plant.get(ms)
@@ -199,7 +199,7 @@ def fmu_loop(plant: Slave, ctrl: Slave, man, sc, steps: int) -> dict[str, np.nda
         plant.set(**dict(zip(us, u)))
         rec["y"].append(y)
         rec["u"].append(u)
-        rec["xhat"].append(ctrl.get(xh))
+        rec["x_hat"].append(ctrl.get(xh))
         rec["theta_hat"].append(ctrl.get(th))
         rec["flags"].append(ctrl.fmu.getInteger([ctrl.vr["flags"]])[0])
         ctrl.fmu.doStep(t, man.Ts)
@@ -208,7 +208,7 @@ def fmu_loop(plant: Slave, ctrl: Slave, man, sc, steps: int) -> dict[str, np.nda
 
 
 def assert_same_run(got: dict[str, np.ndarray], ref: dict[str, np.ndarray]) -> None:
-    for key in ("u", "y", "theta_hat", "xhat"):
+    for key in ("u", "y", "theta_hat", "x_hat"):
         scale = max(1.0, float(np.max(np.abs(ref[key]))))
         assert got[key].shape == ref[key].shape
         assert np.max(np.abs(got[key] - ref[key])) <= TOL * scale, key
@@ -237,7 +237,7 @@ def test_two_controller_instances_in_one_process_are_independent(unzipped, cache
     N = 300
     lam = [4e5, 4e5]
     nominal = run_closed_loop(RunConfig(model="tts", case="nominal", mode="fused", steps=N), kernels=kernels, cache_dir=cache_dir)
-    other = run_closed_loop(RunConfig(model="tts", case="nominal", mode="fused", steps=N, tuning={"lam": lam}),
+    other = run_closed_loop(RunConfig(model="tts", case="nominal", mode="fused", steps=N, settings={"lam": lam}),
                             kernels=kernels, plant_params={"az13": 0.3}, cache_dir=cache_dir)
     loops = []
     for ref, pp, cp in ((nominal, {}, {}), (other, {"az13": 0.3}, {"lam.u1": lam[0], "lam.u2": lam[1]})):
@@ -246,7 +246,7 @@ def test_two_controller_instances_in_one_process_are_independent(unzipped, cache
         ctrl.start(**cp)
         loops.append((plant, ctrl, ref))
     man, sc = nominal.kernels.manifest, nominal.scenario
-    recs = [{k: [] for k in ("y", "u", "xhat", "theta_hat", "flags")} for _ in loops]
+    recs = [{k: [] for k in ("y", "u", "x_hat", "theta_hat", "flags")} for _ in loops]
     for n in range(N):  # one sample of each loop in turn
         for (plant, ctrl, _), rec in zip(loops, recs):
             one = fmu_loop_step(plant, ctrl, man, sc, n)
@@ -268,7 +268,7 @@ def fmu_loop_step(plant: Slave, ctrl: Slave, man, sc, n: int) -> dict[str, objec
     ctrl.set(**dict(zip(ms, m)), **{f"r[1].{k}": v for k, v in zip(ys, sc.preview(n, 1))})
     u = ctrl.get(us)
     plant.set(**dict(zip(us, u)))
-    out = {"y": y, "u": u, "xhat": ctrl.get([f"x_hat.{s}" for s in names(man, "states")]),
+    out = {"y": y, "u": u, "x_hat": ctrl.get([f"x_hat.{s}" for s in names(man, "states")]),
            "theta_hat": ctrl.get([f"theta_hat.{p}" for p in man.theta]), "flags": ctrl.fmu.getInteger([ctrl.vr["flags"]])[0]}
     ctrl.fmu.doStep(n * man.Ts, man.Ts)
     plant.fmu.doStep(n * man.Ts, man.Ts)
@@ -308,16 +308,16 @@ def test_fmu_plant_in_the_runtime_loop_equals_run_closed_loop(fmus, cache_dir, k
     N = 400
     res = run_closed_loop(RunConfig(model="tts", case="param", mode="fused", steps=N), kernels=kernels, cache_dir=cache_dir)
     sc = res.scenario
-    fused = FusedController.from_settings(kernels, "narma-l2", res.settings, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
+    fused = FusedController(kernels, "narma-l2", settings=res.settings, x0=sc.x0, u_init=sc.u_init, cache_dir=cache_dir)
     with FmuPlant(fmus["tts_plant"], kernels.manifest, Ts=kernels.Ts, params=sc.case("param").param_functions()) as plant:
         plant.reset(sc.x0)
-        got: dict[str, list] = {"u": [], "y": [], "theta_hat": [], "xhat": [], "x": []}
+        got: dict[str, list] = {"u": [], "y": [], "theta_hat": [], "x_hat": [], "x": []}
         for n in range(N):
             assert plant.t == n * kernels.Ts
             y, m = plant.read()
             got["x"].append(plant.x)
             u = fused.make_step(m, sc.preview(n, fused.K))
-            got["u"].append(u), got["y"].append(y), got["theta_hat"].append(fused.theta), got["xhat"].append(fused.x_hat)
+            got["u"].append(u), got["y"].append(y), got["theta_hat"].append(fused.theta), got["x_hat"].append(fused.x_hat)
             plant.write(u)
     got_a = {k: np.array(v) for k, v in got.items()}
     assert_same_run(got_a, res.data)

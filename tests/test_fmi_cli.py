@@ -1,4 +1,4 @@
-"""rkctl fmu and rkctl run --plant-fmu (issue 15): the exported plant FMU as the true plant of a run."""
+"""rkctl fmu and rkctl run --plant-fmu: the exported plant FMU as the true plant of a run."""
 
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ def test_theta_follows_a_changed_fmu_parameter(fmus):
     man = load_manifest("tts")
     fmu = FmuPlant(fmus / "tts_plant.fmu", man, Ts=man.Ts, params={"az13": 0.65})
     try:
-        res = run_closed_loop(RunConfig(controller="gpc", case="nominal", steps=600), true_plant=fmu)
+        res = run_closed_loop(RunConfig(controller="gpc", case="nominal", steps=600), plant=fmu)
     finally:
         fmu.close()
     th = res.data["theta_hat"][:, 0]

@@ -26,7 +26,7 @@ from rkctl.control.gpc import GPCController
 from rkctl.control.narma_l2 import NarmaL2Controller
 from rkctl.loop import initial_estimate
 from rkctl.runner import RunConfig, run_closed_loop
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 from rkctl.sim.scenario import scenario_from_manifest
 from tests.conftest import GENERATED
 
@@ -36,7 +36,7 @@ CLASSES = {"narma-l2": NarmaL2Controller, "gpc": GPCController}
 @pytest.fixture(scope="module")
 def tts_setup(kernels):
     sc = scenario_from_manifest(kernels.manifest)
-    return sc, Tuning.resolve(kernels.manifest)
+    return sc, Settings.resolve(kernels.manifest)
 
 
 # ------------------------------------------------------------------ closed loop, all TTS-A cases
@@ -49,7 +49,7 @@ def test_fused_runner_equals_object_runner(kernels, cache_dir, controller, case)
     b = run_closed_loop(RunConfig(controller=controller, case=case, mode="fused"), kernels=kernels, cache_dir=cache_dir)
     assert len(a.data["u"]) == len(b.data["u"]) == 1200
     assert set(a.data) == set(b.data)
-    for key in ("u", "theta_hat", "xhat", "ustar", "du", "x", "y", "m"):  # all of them except the timing
+    for key in ("u", "theta_hat", "x_hat", "ustar", "du", "x", "y", "m"):  # all of them except the timing
         assert a.data[key].dtype.kind == "f" and np.array_equal(b.data[key], a.data[key], equal_nan=True), key
     for key in sorted(set(a.data) - {"t_ctrl_us"}):
         np.testing.assert_array_equal(b.data[key], a.data[key], err_msg=key)
@@ -67,18 +67,28 @@ def _objects(kernels, controller, st, sc, m0, **over):
     est = RKEstimator(kernels, theta0=s["theta0"], mu=s["mu"], delta=s["delta"], hold_tol=s["hold_tol"])
     extra = {"expand_about": s["expand_about"]} if controller == "narma-l2" else {}
     ctl = CLASSES[controller](kernels, u_init=sc.u_init, lam=s["lam"], horizon=s["horizon"], iterations=s["iterations"], **extra)
-    fused = FusedController.from_settings(kernels, controller, s, x0=sc.x0, u_init=sc.u_init)
-    ekf.monitor = SensorMonitor(kernels, st.replace(**over))  # the loop's sensor FDI
+    fused = FusedController(kernels, controller, settings=st.replace(**over), x0=sc.x0, u_init=sc.u_init)
+    ekf.monitor = SensorMonitor(kernels, settings=st.replace(**over))  # the loop's sensor FDI
     return ekf, est, ctl, fused
 
 
 def _update(ekf, m, mask=None):
     """The loop's measurement update: sensor FDI on the prior innovations, then the EKF update (rkctl.loop.ClosedLoop)."""
     pred = ekf.prediction
-    z, use = ekf.monitor.step(m, pred.m_pred, pred.H, ekf.covariance)
+    z, use = ekf.monitor.step(m, pred.m_pred, pred.H, pred.P_pred)
     if mask is not None:
         use = [a * b for a, b in zip(use, mask)]
     return ekf.update(z, use)
+
+
+def _object_verdict(ekf, mask):
+    """The object side's verdict per channel: its EKF's raw flags and its monitor's memory, decoded by the loop's rules."""
+    from rkctl.algebra.decode import measurement_reasons, sensor_health
+    from rkctl.estimation import EkfUpdate
+
+    nm = len(mask)
+    _, _, used = sensor_health(ekf.monitor.memory, ekf.monitor.settings.fdi_bias_samples, nm)
+    return EkfUpdate.from_codes(measurement_reasons(np.reshape(ekf.flags, (nm, 3)), mask, used))
 
 
 def assert_same_step(a, b):
@@ -137,7 +147,7 @@ def test_fused_step_equals_object_step_on_bad_inputs(kernels, tts_setup, control
         assert_same_step(fused.last, ctl.last)
         assert all(math.isfinite(v) and lo <= v <= hi for v, lo, hi in zip(uf, kernels.u_lo, kernels.u_hi))
         if n > 0:
-            assert fused.ekf_last == ekf.last, n
+            assert fused.ekf_last == _object_verdict(ekf, fused.mask), n
             assert fused.estimator_last == est.last, n
             for why in fused.ekf_last.reason:
                 seen[why] = seen.get(why, 0) + 1
@@ -172,7 +182,7 @@ def test_mask_skips_channels_as_in_object_mode(kernels, tts_setup):
 def test_first_sample_initial_estimate_is_the_runners(kernels, tts_setup, y0):
     """x̂[0] follows rkctl.loop.initial_estimate (y[0] where plausible, else the scenario's x0)."""
     sc, st = tts_setup
-    fused = FusedController.from_settings(kernels, "narma-l2", st, x0=sc.x0, u_init=sc.u_init)
+    fused = FusedController(kernels, "narma-l2", settings=st, x0=sc.x0, u_init=sc.u_init)
     fused.make_step(y0, [0.3, 0.15])
     assert fused.x_hat == initial_estimate(kernels, y0, sc.x0)
     assert fused.ekf_last is None and fused.theta == list(st["theta0"])
@@ -182,9 +192,9 @@ def test_first_sample_initial_estimate_is_the_runners(kernels, tts_setup, y0):
 def test_generated_defaults_are_the_runtime_resolved_tuning(kernels, tts_setup):
     """The C defaults (manifest controller.defaults, header macros) equal what the runtime resolves."""
     sc, st = tts_setup
-    fused = FusedController.from_settings(kernels, "narma-l2", st, x0=sc.x0, u_init=sc.u_init)
+    fused = FusedController(kernels, "narma-l2", settings=st, x0=sc.x0, u_init=sc.u_init)
     defaults = kernels.manifest.controller.defaults
-    for key, value in fused.c_settings().items():
+    for key, value in fused.c_params().items():
         expect = value if isinstance(value, list) else [value]
         assert defaults[key] == expect, key
     header = (GENERATED / "tts" / "tts_ctrl.h").read_text()
@@ -195,18 +205,18 @@ def test_settings_are_checked_like_object_mode(kernels, tts_setup):
     sc, st = tts_setup
     ok = dict(st)
     with pytest.raises(ValueError, match="Q"):
-        FusedController.from_settings(kernels, "narma-l2", {**ok, "Q": [[1, 2, 0], [2, 1, 0], [0, 0, 1]]}, x0=sc.x0, u_init=sc.u_init)
+        FusedController(kernels, "narma-l2", x0=sc.x0, u_init=sc.u_init, **{**ok, "Q": [[1, 2, 0], [2, 1, 0], [0, 0, 1]]})
     with pytest.raises(ValueError, match="mu"):
-        FusedController.from_settings(kernels, "gpc", {**ok, "mu": 0.0}, x0=sc.x0, u_init=sc.u_init)
+        FusedController(kernels, "gpc", x0=sc.x0, u_init=sc.u_init, **{**ok, "mu": 0.0})
     with pytest.raises(ValueError, match="horizon: the fused step of 'tts' was generated for horizon = 1"):
-        FusedController.from_settings(kernels, "narma-l2", {**ok, "horizon": 2}, x0=sc.x0, u_init=sc.u_init)
+        FusedController(kernels, "narma-l2", x0=sc.x0, u_init=sc.u_init, **{**ok, "horizon": 2})
     with pytest.raises(ValueError, match="iterations"):
-        FusedController.from_settings(kernels, "gpc", {**ok, "iterations": 3}, x0=sc.x0, u_init=sc.u_init)
+        FusedController(kernels, "gpc", x0=sc.x0, u_init=sc.u_init, **{**ok, "iterations": 3})
     with pytest.raises(ValueError, match="expand_about"):
-        FusedController.from_settings(kernels, "narma-l2", {**ok, "expand_about": "previous"}, x0=sc.x0, u_init=sc.u_init)
+        FusedController(kernels, "narma-l2", x0=sc.x0, u_init=sc.u_init, **{**ok, "expand_about": "previous"})
     with pytest.raises(ValueError, match="controller"):
-        FusedController(kernels, "pid", tuning=ok, x0=sc.x0, u_init=sc.u_init)
-    fused = FusedController.from_settings(kernels, "gpc", ok, x0=sc.x0, u_init=sc.u_init)
+        FusedController(kernels, "pid", x0=sc.x0, u_init=sc.u_init, **ok)
+    fused = FusedController(kernels, "gpc", x0=sc.x0, u_init=sc.u_init, **ok)
     with pytest.raises(ValueError, match="m, r_preview"):
         fused.make_step([0.3, 0.1], [0.3, 0.15])
     with pytest.raises(ValueError, match="m, r_preview"):
@@ -225,7 +235,7 @@ def test_controller_group_is_in_the_manifest_and_hash(kernels):
     info = raw["controller"]
     assert set(info["functions"]) == {"narma_l2", "gpc"}
     assert info["horizon"] == 1 and info["iterations"] == 1 and info["expand_about"] == "zero"
-    assert sum(b["size"] for b in info["params"]) == 41  # 30 + w_y (2) + du_max (2), issue 13; + the sensor FDI block (6 + epsilon), issue 14
+    assert sum(b["size"] for b in info["params"]) == 41  # 30 + w_y (2) + du_max (2); + the sensor FDI block (6 + epsilon)
     assert "tts_ctrl.c" in kernels.manifest.source_bytes()  # covered by the content hash
 
 
@@ -261,7 +271,7 @@ def _toy_plant() -> Plant:
         eps=1e-3,
         x_nominal=[0.4, 0.2],
         u_nominal=[1.2e-4],
-        tuning={"lam": [1e4], "Q": 1e-6, "R": 1e-6, "P0": 1e-4, "theta0": [3e-4, 0.05], "mu": 0.5, "delta": 1e-9, "horizon": 2},
+        settings={"lam": [1e4], "Q": 1e-6, "R": 1e-6, "P0": 1e-4, "theta0": [3e-4, 0.05], "mu": 0.5, "delta": 1e-9, "horizon": 2},
     )
 
 
@@ -271,7 +281,7 @@ def test_fused_step_is_generic_in_plant_sizes(tmp_path):
     k = rkctl.load(out, cache_dir=tmp_path / "cache")
     info = k.manifest.document["controller"]
     assert info["horizon"] == 2 and set(info["functions"]) == {"narma_l2", "gpc"}
-    st = Tuning.resolve(k.manifest)
+    st = Settings.resolve(k.manifest)
     x0, u0 = [0.4, 0.2], [1.2e-4]
     rng = np.random.default_rng(3)
     for controller in ("narma-l2", "gpc"):
@@ -279,8 +289,8 @@ def test_fused_step_is_generic_in_plant_sizes(tmp_path):
         est = RKEstimator(k, theta0=st["theta0"], mu=st["mu"], delta=st["delta"])
         extra = {"expand_about": "zero"} if controller == "narma-l2" else {}
         ctl = CLASSES[controller](k, u_init=u0, lam=st["lam"], horizon=2, **extra)
-        fused = FusedController.from_settings(k, controller, st, x0=x0, u_init=u0, cache_dir=tmp_path / "cache")
-        ekf.monitor = SensorMonitor(k, st)
+        fused = FusedController(k, controller, settings=st, x0=x0, u_init=u0, cache_dir=tmp_path / "cache")
+        ekf.monitor = SensorMonitor(k, settings=st)
         for n in range(60):
             m = [0.6 + 0.05 * np.sin(0.1 * n) + 0.001 * rng.normal()] if n % 13 else [math.nan]
             r = [0.42 + 0.02 * rng.random(), 0.43]
@@ -304,7 +314,7 @@ def test_generation_is_deterministic_with_the_controller_group(tmp_path):
 
 def test_reset_repeats_the_same_trajectory(kernels, tts_setup):
     sc, st = tts_setup
-    fused = FusedController.from_settings(kernels, "gpc", st, x0=sc.x0, u_init=sc.u_init)
+    fused = FusedController(kernels, "gpc", settings=st, x0=sc.x0, u_init=sc.u_init)
     rng = np.random.default_rng(5)
     seq = [(list(np.asarray(sc.x0) + rng.normal(0, 0.002, 3)), [0.3, 0.15]) for _ in range(30)]
     first = [fused.make_step(m, r) for m, r in seq]

@@ -1,4 +1,4 @@
-"""Fuzzing (issue 8, item 4): random measurements, references and settings.
+"""Fuzzing: random measurements, references and settings.
 
 Property: whatever the measurements (NaN, inf, huge, negative), references
 (zero, negative, huge) and settings, either a ``ValueError`` is raised while
@@ -202,7 +202,7 @@ class Injector:
 def _check_run(res, kernels) -> None:
     d = res.data
     assert np.all(np.isfinite(d["u"])) and np.all(d["u"] >= np.array(kernels.u_lo)) and np.all(d["u"] <= np.array(kernels.u_hi))
-    assert np.all(np.isfinite(d["xhat"])) and np.all(np.isfinite(d["y"])) and np.all(np.isfinite(d["x"]))
+    assert np.all(np.isfinite(d["x_hat"])) and np.all(np.isfinite(d["y"])) and np.all(np.isfinite(d["x"]))
     th = d["theta_hat"]
     assert np.all(np.isfinite(th)) and np.all(th >= 0.05) and np.all(th <= 1.5)
 
@@ -217,7 +217,7 @@ def test_closed_loop_with_random_measurements_and_settings(kernels, data, contro
     if mode == "fused" and not kernels.manifest.has_group("controller"):
         mode = "object"  # the model has no fused step (yet)
     inj = Injector(data.draw(corruption(steps)) if data is not _NO_DATA else {}, kernels.Ts)
-    cfg = RunConfig(controller=controller, case=case, steps=steps, seed=seed, tuning=tuning, mode=mode)
+    cfg = RunConfig(controller=controller, case=case, steps=steps, seed=seed, settings=tuning, mode=mode)
     try:
         res = run_closed_loop(cfg, kernels=kernels, sensor_faults=[inj])
     except ValueError as exc:
@@ -257,7 +257,7 @@ def test_first_measurement_out_of_range_falls_back_to_x0(kernels):
     """A huge first reading (it used to become x̂[0] and poison the EKF with NaN) is replaced by the scenario's x0."""
     inj = Injector({0: {0: 1e300, 1: -5.0, 2: math.nan}}, kernels.Ts)
     res = run_closed_loop(RunConfig(controller="narma-l2", case="nominal", steps=50), kernels=kernels, sensor_faults=[inj])
-    np.testing.assert_allclose(res.data["xhat"][0], res.scenario.x0, rtol=0, atol=0)
+    np.testing.assert_allclose(res.data["x_hat"][0], res.scenario.x0, rtol=0, atol=0)
     _check_run(res, kernels)
     assert np.max(np.abs(res.data["r"] - res.data["y"])) < 1e-3
 

@@ -1,4 +1,4 @@
-"""Loaded kernels against independent references (issue 2, item 6)."""
+"""Loaded kernels against independent references."""
 
 from __future__ import annotations
 

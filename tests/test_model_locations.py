@@ -1,4 +1,4 @@
-"""Where models and rkctl's files live: checkout, installed package, user folder (issue 12); packaging metadata."""
+"""Where models and rkctl's files live: checkout, installed package, user folder; packaging metadata."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The tutorial notebook (examples/tutorial.ipynb) runs headless, cell by cell, without an error (issue 12)."""
+"""The tutorial notebook (examples/tutorial.ipynb) runs headless, cell by cell, without an error."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Objective (37) with output weights and input rate limits (issue 13), in every controller that has them."""
+"""Objective (37) with output weights and input rate limits, in every controller that has them."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import rkctl
 from rkctl.algebra.correction import gauss_newton_step, objective
 from rkctl.algebra.ops import FLOAT
 from rkctl.runner import RunConfig, run_closed_loop
-from rkctl.settings import Tuning
+from rkctl.settings import Settings
 
 X = [0.30, 0.15, 0.20]
 U = [6.0e-5, 2.0e-5]
@@ -54,7 +54,7 @@ def test_unit_weights_are_the_paper_objective_to_the_bit(kernels):
 
 
 def test_default_output_scales(kernels):
-    t = Tuning.resolve(kernels.manifest)
+    t = Settings.resolve(kernels.manifest)
     assert t.y_scale == [1.0, 1.0] and t.output_weights == [1.0, 1.0]  # the tanks' outputs share a unit
     assert t.du_max == [math.inf, math.inf]
     with pytest.raises(ValueError, match=r"y_scale: scale of output y2 must be finite and > 0 \[m\]"):
@@ -71,13 +71,13 @@ DU = 2.0e-6  # [m^3/s per sample]: a fifth of the full pump range over 10 sample
 @pytest.mark.parametrize("controller", ["narma-l2", "gpc"])
 def test_rate_limited_run_respects_the_limit_and_fused_equals_object(kernels, controller):
     tun = {"du_max": [DU, DU], "y_scale": [1.0, 2.0]}
-    runs = {mode: run_closed_loop(RunConfig(controller=controller, case="nominal", steps=400, tuning=tun, mode=mode), kernels=kernels)
+    runs = {mode: run_closed_loop(RunConfig(controller=controller, case="nominal", steps=400, settings=tun, mode=mode), kernels=kernels)
             for mode in ("object", "fused")}
     u = runs["object"].data["u"]
     du = np.abs(np.diff(np.vstack([kernels.manifest.scenarios["TTS-A"]["u_init"], u]), axis=0))
     assert du.max() <= DU * (1 + 1e-12)
     assert du.max() >= 0.999 * DU  # the limit is active after the set-point steps: the test can fail
-    for key in ("u", "y", "theta_hat", "xhat"):
+    for key in ("u", "y", "theta_hat", "x_hat"):
         assert np.array_equal(runs["object"].data[key], runs["fused"].data[key]), key
     free = run_closed_loop(RunConfig(controller=controller, case="nominal", steps=400), kernels=kernels)
     assert np.abs(np.diff(free.data["u"], axis=0)).max() > 2 * DU  # without it, the moves are larger
@@ -86,7 +86,7 @@ def test_rate_limited_run_respects_the_limit_and_fused_equals_object(kernels, co
 def test_output_weight_shifts_tracking_towards_the_weighted_output(kernels):
     """A small scale on h2 (large weight) tracks h2 better and h1 worse than the unweighted loop."""
     base = run_closed_loop(RunConfig(controller="gpc", case="nominal", steps=400), kernels=kernels)
-    heavy = run_closed_loop(RunConfig(controller="gpc", case="nominal", steps=400, tuning={"y_scale": [1.0, 0.1]}), kernels=kernels)
+    heavy = run_closed_loop(RunConfig(controller="gpc", case="nominal", steps=400, settings={"y_scale": [1.0, 0.1]}), kernels=kernels)
     e = lambda res, j: float(np.sum((res.data["r"][2:, j] - res.data["y"][2:, j]) ** 2))  # noqa: E731
     assert e(heavy, 1) < e(base, 1)
     assert e(heavy, 0) > e(base, 0)
@@ -94,7 +94,7 @@ def test_output_weight_shifts_tracking_towards_the_weighted_output(kernels):
 
 def test_pi_and_nmpc_honour_the_rate_limit(kernels):
     for controller in ("pi", "nmpc"):
-        res = run_closed_loop(RunConfig(controller=controller, case="nominal", steps=160, tuning={"du_max": [DU, DU]}), kernels=kernels)
+        res = run_closed_loop(RunConfig(controller=controller, case="nominal", steps=160, settings={"du_max": [DU, DU]}), kernels=kernels)
         u = res.data["u"]
         du = np.abs(np.diff(np.vstack([kernels.manifest.scenarios["TTS-A"]["u_init"], u]), axis=0))
         assert du.max() <= DU * (1 + 1e-9), controller

@@ -1,4 +1,4 @@
-"""Where rkctl writes (issue 14): checked before any work, whole files or none, runs cut short marked so."""
+"""Where rkctl writes: checked before any work, whole files or none, runs cut short marked so."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Plant files are validated before any C is emitted; every error names its field (issue 7, item 4)."""
+"""Plant files are validated before any C is emitted; every error names its field."""
 
 from __future__ import annotations
 
@@ -42,12 +42,12 @@ BASE = Plant(
     eps=1e-3,
     x_nominal=[0.4, 0.4],
     u_nominal=[6e-4],
-    tuning={"lam": [1.0], "Q": 1e-8, "R": [1e-8, 1e-8], "P0": 1e-6, "theta0": [1e-3]},
+    settings={"lam": [1.0], "Q": 1e-8, "R": [1e-8, 1e-8], "P0": 1e-6, "theta0": [1e-3]},
     scenarios={
         "S": {
             "steps": 100, "x0": [0.4, 0.4], "u_init": [6e-4],
             "reference": {"initial": [0.4], "changes": [[50, "y", 0.5]]},
-            "cases": {"nominal": {}, "noisy": {"noise_std": {"m1": 0.01}, "tuning": {"R": [1e-4, 1e-4]}}},
+            "cases": {"nominal": {}, "noisy": {"noise_std": {"m1": 0.01}, "settings": {"R": [1e-4, 1e-4]}}},
         }
     },
 )
@@ -133,10 +133,10 @@ def test_file_without_plant_and_file_with_an_error(tmp_path):
         (dict(u_nominal=[1e-4, 1e-4]), r"^u_nominal: has 2 entries, expected 1 \(q\)"),
         (dict(states=Signal("h1", "m")), r"^states: expected a list of rkctl\.plant\.Signal, got Signal"),
         (dict(inputs=[]), r"^inputs: at least 1 entry required"),
-        (dict(tuning={**BASE.tuning, "lam": [1.0, 2.0]}), r"^tuning\.lam: expected a scalar or 1 values"),
-        (dict(tuning={**BASE.tuning, "R": [1e-8] * 3}), r"^tuning\.R: expected a scalar, 2 variances"),
-        (dict(tuning={**BASE.tuning, "Q": [[1e-8, 0, 0]] * 3}), r"^tuning\.Q: expected a scalar, 2 variances or an 2x2 matrix"),
-        (dict(tuning={**BASE.tuning, "theta0": [1e-3, 1e-3]}), r"^tuning\.theta0: expected a scalar or 1 values"),
+        (dict(settings={**BASE.settings, "lam": [1.0, 2.0]}), r"^settings: lam: expected a scalar or 1 move penalties, one per input \[\(output unit/m\^3/s\)\^2\]"),
+        (dict(settings={**BASE.settings, "R": [1e-8] * 3}), r"^settings: R: expected a scalar, \(2,\) variances or a diagonal \(2, 2\) matrix \[m\^2\]"),
+        (dict(settings={**BASE.settings, "Q": [[1e-8, 0, 0]] * 3}), r"^settings: Q: expected a scalar, \(2,\) variances or an \(2, 2\) matrix \[m\^2\]"),
+        (dict(settings={**BASE.settings, "theta0": [1e-3, 1e-3]}), r"^settings: theta0: expected shape \(1,\) \(c \[m\^2\.5/s\]\)"),
         (dict(scenarios=scenario(x0=[0.4, 0.4, 0.1])), r"^scenarios\.S\.x0: has 3 entries, expected 2"),
         (dict(scenarios=scenario(u_init=[])), r"^scenarios\.S\.u_init: has 0 entries, expected 1"),
         (dict(scenarios=scenario(reference={"initial": [0.4, 0.3]})), r"^scenarios\.S\.reference\.initial: expected 1 values \(y\)"),
@@ -146,7 +146,7 @@ def test_file_without_plant_and_file_with_an_error(tmp_path):
          r"^scenarios\.S\.reference\.changes\[0\]: time 500 must be in \[0, 100\) s"),
         (dict(scenarios=scenario(cases={"n": {"noise_std": {"m3": 0.1}}})),
          r"^scenarios\.S\.cases\.n\.noise_std: unknown measurement channel 'm3' \(channels: m1, m2\)"),
-        (dict(scenarios=scenario(cases={"n": {"tuning": {"R": [1e-4]}}})), r"^scenarios\.S\.cases\.n\.tuning\.R: expected a scalar, 2 variances"),
+        (dict(scenarios=scenario(cases={"n": {"settings": {"R": [1e-4]}}})), r"^scenarios\.S\.cases\.n\.settings: R: expected a scalar, \(2,\) variances"),
         (dict(scenarios=scenario(cases={"n": {"true_params": {"cc": 1.0}}})),
          r"^scenarios\.S\.cases\.n\.true_params: 'cc' is not a declared parameter"),
         (dict(scenarios=scenario(cases={"n": {"true_params": {"c": {"sine": {"offset": 1}}}}})),
@@ -234,14 +234,14 @@ def test_exact_model_non_finite_is_reported_separately():
         (dict(parameters=[Parameter("A", 5.0, "m^2", 0.01, 1.0), BASE.parameters[1]]), r"^parameters\.A\.value: 5\.0 \[m\^2\] lies outside its bounds"),
         (dict(states=[Signal("h1", "m", 0.0, float("nan")), BASE.states[1]]), r"^states\.h1\.hi: must be a number \[m\], got nan"),
         (dict(x_nominal=[0.4, 1.5]), r"^x_nominal: h2 = 1\.5 \[m\] lies outside its bounds \[0\.0, 1\.0\]"),
-        (dict(tuning={**BASE.tuning, "theta0": [1.0]}), r"^tuning\.theta0: c = 1\.0 \[m\^2\.5/s\] lies outside its bounds"),
+        (dict(settings={**BASE.settings, "theta0": [1.0]}), r"^settings: theta0: c = 1\.0 \[m\^2\.5/s\] lies outside its bounds"),
         (dict(scenarios=scenario(u_init=[2e-3])), r"^scenarios\.S\.u_init: q = 0\.002 \[m\^3/s\] lies outside its bounds"),
         (dict(scenarios=scenario(reference={"initial": [0.0]}, index="eq45")), r"^scenarios\.S\.reference\.initial: y = 0\.0 \[m\] must be a finite number > 0"),
         (dict(scenarios=scenario(index="relative")), r"^scenarios\.S\.index: expected 'eq45'"),
         (dict(scenarios=scenario(bands={"y": 0.0})), r"^scenarios\.S\.bands\.y: settling band must be a finite number > 0 \[m\]"),
         (dict(scenarios=scenario(settle_s=-1)), r"^scenarios\.S\.settle_s: settling window must be a finite number > 0 \[s\]"),
-        (dict(tuning={**BASE.tuning, "y_scale": [0.0]}), r"^tuning\.y_scale: y = 0\.0 \[m\] must be finite and > 0"),
-        (dict(tuning={**BASE.tuning, "du_max": [-1.0]}), r"^tuning\.du_max: q = -1\.0 \[m\^3/s\] must be > 0"),
+        (dict(settings={**BASE.settings, "y_scale": [0.0]}), r"^settings: y_scale: scale of output y must be finite and > 0 \[m\]"),
+        (dict(settings={**BASE.settings, "du_max": [-1.0]}), r"^settings: du_max: rate limit of input q must be > 0 \(inf: none\) \[m\^3/s per sample\]"),
     ],
 )
 def test_bounds_are_checked(changes, match):
@@ -275,8 +275,8 @@ def test_names_must_be_c_identifiers(changes, match):
 def test_other_scalar_fields():
     _raises(plant(Ts=0.0), r"^Ts: sample time must be a positive finite number \[s\]")
     _raises(plant(eps=-1.0), r"^eps: smoothing width must be finite and >= 0")
-    _raises(plant(tuning={"mu": 2.0}), r"^tuning\.mu: estimator step size must be in \(0, 1\]")
-    _raises(plant(tuning={"horizon": 0}), r"^tuning\.horizon: must be an integer >= 1")
+    _raises(plant(settings={"mu": 2.0}), r"^settings: mu: step size must be in \(0, 1\] \[-\]")
+    _raises(plant(settings={"horizon": 0}), r"^settings: horizon: prediction horizon K must be an integer >= 1 \[samples\]")
     _raises(plant(scenarios=scenario(cases={"a/b": {}})), r"^scenarios\.S\.cases: case name 'a/b' must be letters")
     _raises(plant(faults={"f": {"time": float("inf")}}), r"^faults: must be JSON data")
 

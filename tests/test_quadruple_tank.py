@@ -1,4 +1,4 @@
-"""The second shipped plant: Johansson's quadruple-tank process at P− (issue 7, item 2).
+"""The second shipped plant: Johansson's quadruple-tank process at P−.
 
 References are independent of the plant file: the published numbers are
 typed in here from the paper's Tables I and II, and eq. (1) is re-implemented
@@ -63,8 +63,8 @@ def qt(model, cache_dir):
     return rkctl.load(model, cache_dir=cache_dir)
 
 
-def _run(model, qt, cache_dir, controller="narma-l2", case="nominal", **tuning):
-    return run_closed_loop(RunConfig(model=str(model), controller=controller, case=case, tuning=tuning), kernels=qt, cache_dir=cache_dir)
+def _run(model, qt, cache_dir, controller="narma-l2", case="nominal", **settings):
+    return run_closed_loop(RunConfig(model=str(model), controller=controller, case=case, settings=settings), kernels=qt, cache_dir=cache_dir)
 
 
 def test_parameters_are_the_published_ones():
@@ -101,7 +101,7 @@ def test_kernels_and_simulator_match_numpy(qt, model, cache_dir):
         m, H = qt.measure(h, v)
         np.testing.assert_allclose(m, KC * np.asarray(h[:2]), rtol=1e-15)
         np.testing.assert_array_equal(H, KC * np.eye(2, 4))  # h3, h4 are not measured
-        sim._x = list(h)
+        sim.reset(list(h))
         np.testing.assert_allclose(sim.make_step(v), rk4(h, v, 1.0, n=400), atol=1e-9)  # exact ODE, 40 sub-steps
 
 
@@ -138,7 +138,7 @@ def test_tracks_steps_within_one_percent(model, qt, cache_dir, controller):
     # the EKF reconstructs the two unmeasured upper levels from the model
     t = res.data["t"]
     settled = np.isin(np.floor(t), [c - 1 for c in res.scenario.changes])
-    x_err = np.abs(res.data["xhat"][settled] - res.data["x"][settled])
+    x_err = np.abs(res.data["x_hat"][settled] - res.data["x"][settled])
     assert x_err[:, 2:].max() < 0.05  # [cm]
     assert res.summary["steady_state_error_rel"] <= 0.01 and res.summary["output_units"] == ["V", "V"]
 

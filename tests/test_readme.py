@@ -31,7 +31,7 @@ def test_readme_closed_loop_object_example():
 
 
 def test_readme_speed_claim_is_the_benchmarks():
-    """The README's object/fused figures are the ones make bench wrote into BENCHMARKS.md (issue 14)."""
+    """The README's object/fused figures are the ones make bench wrote into BENCHMARKS.md."""
     readme = (REPO / "README.md").read_text()
     bench = (REPO / "BENCHMARKS.md").read_text()
     m = re.search(r"about (\d+)x faster per step in `BENCHMARKS.md`: ([\d.]+) µs against ([\d.]+) µs median", readme)

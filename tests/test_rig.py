@@ -1,4 +1,4 @@
-"""Real rigs over OPC UA (issue 16): plant-server + connect on 127.0.0.1, every test bounded in time.
+"""Real rigs over OPC UA: plant-server + connect on 127.0.0.1, every test bounded in time.
 
 Servers run as child processes (``rkctl plant-server``, :class:`rkctl.rig.ServerProcess`)
 on free loopback ports, each with ``--duration`` as a safety net and ended in a
@@ -100,7 +100,7 @@ def test_lockstep_equals_rkctl_run(lockstep, ctrl):
     rig, run = read_trajectory_csv(tmp / f"rig-{ctrl}" / "trajectory.csv"), read_trajectory_csv(tmp / f"run-{ctrl}" / "trajectory.csv")
     assert len(rig["t"]) == len(run["t"]) == STEPS
     assert set(rig) == set(run)
-    keys = [k for k in run if k[0] in "uym" or k.startswith(("theta", "xhat", "share", "du", "ustar"))]
+    keys = [k for k in run if k[0] in "uym" or k.startswith(("theta", "x_hat", "share", "du", "ustar"))]
     assert {"u.u1", "u.u2", "y.y1", "y.y2", "theta_hat.az13"} <= set(keys)
     diff = {k: float(np.max(np.abs(rig[k] - run[k]))) for k in keys}
     assert max(diff.values()) <= 1e-12, diff
@@ -457,23 +457,23 @@ class _FlakyPlant:
 
 @pytest.mark.parametrize("mode", ["object", "fused"])
 def test_runner_records_the_applied_command_and_a_stopped_plant(kernels, cache_dir, mode):
-    from rkctl.runner import RunConfig, run_closed_loop, simulated_plant
-    from rkctl.sim.scenario import scenario_from_manifest
+    from rkctl.runner import ResolvedRun, RunConfig, run_closed_loop
 
     cfg = RunConfig(model="tts", controller="narma-l2", steps=20, mode=mode)
     man = kernels.manifest
-    sc = scenario_from_manifest(man)
-    plant = _FlakyPlant(simulated_plant(cfg, man, sc, cache_dir=cache_dir), [0.0, 0.0])
+    run = ResolvedRun.resolve(cfg, kernels)
+    sc = run.scenario
+    plant = _FlakyPlant(run.simulated_plant(cache_dir), [0.0, 0.0])
     res = run_closed_loop(cfg, kernels=kernels, plant=plant, keep_partial=True, cache_dir=cache_dir)
     assert res.summary["complete"] is False and res.summary["samples"] == 7
     u = res.data["u"]
     assert np.all(u[2] == 0.0) and np.all(u[5] == 0.0) and np.all(u[1] > 0)
     # the loop predicted with the applied command: the same run with the override replayed by hand agrees
     from rkctl.loop import ClosedLoop
-    from rkctl.settings import Tuning
+    from rkctl.settings import Settings
 
-    loop = ClosedLoop(kernels, "narma-l2", Tuning.resolve(man, {}), x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
-    inner = simulated_plant(cfg, man, sc, cache_dir=cache_dir)
+    loop = ClosedLoop(kernels, "narma-l2", Settings.resolve(man, {}), x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
+    inner = run.simulated_plant(cache_dir)
     for n in range(7):
         rd = inner.read()
         un = loop.step(rd.m, sc.preview(n, loop.K))

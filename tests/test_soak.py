@@ -1,4 +1,4 @@
-"""Soak runs: 10^6 samples of the noise case, streamed (issue 8, item 3).
+"""Soak runs: 10^6 samples of the noise case, streamed.
 
 In ``make test`` (CI): RK-NARMA-L2 over 10^6 samples, once on the runner's
 Python objects (~36 s on the 2-core machine) and once through the fused C
@@ -32,7 +32,7 @@ def _assert_clean(rep: SoakReport, samples: int) -> None:
     assert 0 < rep.P_eig_min <= rep.P_eig_max <= 1e-6 + 1e-18  # P0 = (1 mm)^2 I is the largest P ever seen
     assert all(0.05 <= lo <= hi <= 1.5 for lo, hi in zip(rep.theta_min, rep.theta_max))
     assert rep.u_out_of_bounds == 0 and rep.fallback_samples == 0
-    assert rep.sensor_alarms == 0 and rep.sensor_alarm_samples == 0  # sensor FDI: no false alarm (issue 14)
+    assert rep.sensor_alarms == 0 and rep.sensor_alarm_samples == 0  # sensor FDI: no false alarm
     assert rep.max_abs_error < 0.1  # true levels stay near the set points: a working loop, not just a finite one
     assert rep.traced_growth_bytes is not None and rep.traced_growth_bytes <= 16 * 1024
     assert rep.block_growth <= 200

@@ -1,4 +1,4 @@
-"""The study helpers and the report generator (issue 5), on small configurations."""
+"""The study helpers and the report generator, on small configurations."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def test_gn_mechanism_on_a_short_run(kernels):
     # recompute one sample's objectives independently from the recorded state
     n = 101
     up = [float(v) for v in res.data["u"][n - 1]]
-    x, th, rp = list(res.data["xhat"][n]), list(res.data["theta_hat"][n]), sc.preview(n, 1)
+    x, th, rp = list(res.data["x_hat"][n]), list(res.data["theta_hat"][n]), sc.preview(n, 1)
     pk = k.predict_call(1)
     un = [float(v) for v in res.data["u"][n]]  # the run's own command is the NARMA-L2 end point
     assert m.F_narma[n] == pytest.approx(objective(pk(*x, *un, *th), un, up, rp, st["lam"], 1, k.ny), rel=1e-12)
@@ -84,12 +84,12 @@ def test_report_numbers_come_from_the_run(kernels, tiny_report):
         ref = run_closed_loop(RunConfig(controller=ctrl, case="nominal", steps=STEPS), kernels=kernels).summary["J"]
         assert float(cells[col]) == pytest.approx(ref, abs=5e-5)
     # a study-grid row (noise, K = 2, λ x 10, 3 iterations) against its own independent run
-    lam = [10 * v for v in kernels.manifest.tuning["lam"]]
+    lam = [10 * v for v in kernels.manifest.settings["lam"]]
     body = text[text.index("#### noise"):]
     line = next(l for l in body.splitlines() if re.match(r"\| 2 \| 10 \| 3 \|", l))
     cells = [c.strip() for c in line.strip("|").split("|")]
     for ctrl, col in (("narma-l2", 3), ("gpc", 4)):
-        r = run_closed_loop(RunConfig(controller=ctrl, case="noise", steps=STEPS, tuning={"horizon": 2, "iterations": 3, "lam": lam}), kernels=kernels)
+        r = run_closed_loop(RunConfig(controller=ctrl, case="noise", steps=STEPS, settings={"horizon": 2, "iterations": 3, "lam": lam}), kernels=kernels)
         assert float(cells[col]) == pytest.approx(r.summary["J"], abs=5e-5)
         assert float(cells[10].split("/")[col - 3]) == pytest.approx(row_of(r)["chatter"], abs=5e-4)
     # narrative values are the rendered ones

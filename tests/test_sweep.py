@@ -1,4 +1,4 @@
-"""rkctl sweep and rkctl tune (issue 17): bit-for-bit runs, equal tables on 0, 1 and 2 Dask workers, resumable chunks, the CLI.
+"""rkctl sweep and rkctl tune: bit-for-bit runs, equal tables on 0, 1 and 2 Dask workers, resumable chunks, the CLI.
 
 The clusters are real ``distributed.LocalCluster`` s on 127.0.0.1 (at most 2
 worker processes); runs are short (300 samples).
@@ -16,7 +16,7 @@ distributed = pytest.importorskip("distributed", reason="rkctl[sweep] (dask[dist
 from rkctl.cli import main  # noqa: E402
 from rkctl.model.store import load_manifest  # noqa: E402
 from rkctl.runner import RunConfig, run_closed_loop  # noqa: E402
-from rkctl.settings import Tuning  # noqa: E402
+from rkctl.settings import Settings  # noqa: E402
 from rkctl.studies.sweep import SweepSpec, chunk_key, grid_points, run_chunk, run_sweep  # noqa: E402
 from rkctl.studies.sweep_table import read_csv, sweep_row  # noqa: E402
 
@@ -44,7 +44,7 @@ def small_grid():
 def test_a_sweep_point_reproduces_rkctl_run_bit_for_bit(kernels, cache_dir, mode, K):
     (p,) = grid_points(SweepSpec(cases=("noise",), seeds=(7,), horizons=(K,), steps=STEPS))
     assert p.config.mode == mode  # the fused step exists for the plant's K = 1 only: K = 2 falls back to objects
-    ref = run_closed_loop(RunConfig(controller="narma-l2", case="noise", steps=STEPS, seed=7, tuning={"horizon": K}, mode=mode), kernels=kernels)
+    ref = run_closed_loop(RunConfig(controller="narma-l2", case="noise", steps=STEPS, seed=7, settings={"horizon": K}, mode=mode), kernels=kernels)
     got = run_closed_loop(p.config, kernels=kernels, plant_params=dict(p.params) or None)
     assert got.summary["J"] == ref.summary["J"]
     for key, arr in ref.data.items():
@@ -147,7 +147,7 @@ def test_tune_writes_a_suggested_tuning_that_resolves(tmp_path, capsys):
     ns: dict = {}
     exec((out / "suggested_tuning.py").read_text(), ns)
     man = load_manifest("tts")
-    st = Tuning.resolve(man, ns["tuning"])
-    assert st.horizon in (1, 2) and st.iterations == 1 and set(ns["tuning"]) >= set(man.tuning)
+    st = Settings.resolve(man, ns["SETTINGS"])
+    assert st.horizon in (1, 2) and st.iterations == 1 and set(ns["SETTINGS"]) >= set(man.settings)
     assert "| **suggested** |" in (out / "region.md").read_text().replace("| **suggested** |", "| **suggested** |")
     assert len(read_csv(out / "results.csv")) == 2 * 2 * 3  # K x lambda x (plant's y_scale and each doubled)

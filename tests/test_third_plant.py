@@ -1,4 +1,4 @@
-"""A plant of another kind end to end (issue 13): examples/plants/cstr.py.
+"""A plant of another kind end to end: examples/plants/cstr.py.
 
 Outputs in two units (mol/L and degC), inputs of very different size, one
 bounded above by 0 (a cooling duty in [-8500, 0] W), a state that is not
@@ -56,7 +56,7 @@ def test_fused_equals_object_on_the_third_plant(cstr, cache_dir):
     cfg = dict(model=str(cstr.manifest.directory), controller="narma-l2", case="noise", steps=200)
     a = run_closed_loop(RunConfig(**cfg), kernels=cstr, cache_dir=cache_dir)
     b = run_closed_loop(RunConfig(**cfg, mode="fused"), kernels=cstr, cache_dir=cache_dir)
-    for key in ("u", "xhat", "theta_hat"):
+    for key in ("u", "x_hat", "theta_hat"):
         assert np.array_equal(a.data[key], b.data[key]), key
 
 

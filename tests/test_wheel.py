@@ -1,4 +1,4 @@
-"""The sdist and wheel, installed into a fresh venv, work with no checkout and no C compiler (issue 12).
+"""The sdist and wheel, installed into a fresh venv, work with no checkout and no C compiler.
 
 One module-scoped fixture builds the sdist and, from it, the wheel
 (``python -m build``, as a user would) and installs the wheel into a fresh
@@ -157,7 +157,7 @@ def test_installed_wheel_needs_no_checkout_and_no_compiler(wheel_env):
                cwd=work, env=env)
     assert "J = " in run.stdout and (work / "run" / "summary.json").is_file() and (work / "run" / "tracking.png").is_file()
     _run([str(py), "-c", "from rkctl.runner import RunConfig, run_closed_loop; "
-          "run_closed_loop(RunConfig(mode='fused', engine='c', steps=20))"], cwd=work, env=env)  # the prebuilt C loop, no compiler
+          "run_closed_loop(RunConfig(mode='fused', steps=20))"], cwd=work, env=env)  # the prebuilt C loop, no compiler
     rep = _run([str(py), "-m", "rkctl", "reproduce", "--steps", "60", "--out", "rep", "--quiet"], cwd=work, env=env)
     assert (work / "rep" / "tables.md").is_file(), rep.stdout
     _run([str(py), "-c", "import rkctl; rkctl.load('quadruple_tank')"], cwd=work, env=env)

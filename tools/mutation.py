@@ -1,4 +1,4 @@
-"""Mutation check of the EKF tests (issue 14): known-wrong EKFs that the suite must reject.
+"""Mutation check of the EKF tests: known-wrong EKFs that the suite must reject.
 
 Each mutant is a textual patch (old -> new) of the package sources. For each,
 this script copies the repository (tracked and untracked-but-not-ignored
