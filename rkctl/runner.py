@@ -22,6 +22,7 @@ from rkctl.control.registry import FUSED, spec
 from rkctl.engine import CompiledModel, LoopRun, fault_table, run_loops
 from rkctl.estimation.fdi import health_arrays, sensor_events
 from rkctl.loop import ClosedLoop
+from rkctl.analysis.step_response import step_metrics
 from rkctl.metrics import IndexScales, index_scales, output_metrics, performance_index, task_share, timing_stats, tracking_after_steps
 from rkctl.model.build import CompilerNotFoundError
 from rkctl.model.kernels import Kernels
@@ -510,6 +511,7 @@ def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Tunin
     err = tracking_after_steps(rec["t"], rec["r"], rec["y"], sc.changes, settle=sc.settle_s, lead=lead)
     names = [s.name for s in k.outputs]
     per_output = output_metrics(rec["t"], rec["r"], rec["y"], names, [sc.bands[n] for n in names], settle=sc.settle_s, lead=lead)
+    steps = step_metrics(rec["t"], rec["r"], rec["y"], names, [sc.bands[n] for n in names], lead=lead)  # rise, peak, overshoot [%]
     one_unit = len({s.unit for s in k.outputs}) == 1
     th_err = rec["theta_hat"] - rec["theta_true"]
     return {
@@ -520,7 +522,7 @@ def summarize(rec: Mapping[str, np.ndarray], k: Kernels, sc: Scenario, st: Tunin
         **timing_stats(rec["t_ctrl_us"]),
         "theta_rmse": [float(v) for v in np.sqrt(np.mean(th_err**2, axis=0))],
         # per output, in its own unit and relative to its step (any plant)
-        "outputs": {n: {**m, "unit": s.unit, "band": sc.bands[n]} for (n, m), s in zip(per_output.items(), k.outputs)},
+        "outputs": {n: {**m, **steps[n], "unit": s.unit, "band": sc.bands[n]} for (n, m), s in zip(per_output.items(), k.outputs)},
         "settle_window_s": sc.settle_s,
         "preview_lead_s": lead,
         # one figure over all outputs: only where they share a unit (else None; see "outputs")
