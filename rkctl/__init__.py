@@ -29,6 +29,7 @@ Where things are:
 - ``rkctl.model``: manifest, build cache, :class:`Kernels`, :func:`load`.
 - ``rkctl.algebra``, ``rkctl.estimation``, ``rkctl.control``, ``rkctl.loop``: the real-time core.
 - ``rkctl.sim``: the simulated plant, sensors, faults, scenarios; ``rkctl.runner``: a recorded run.
+- ``rkctl.analysis``: step metrics, ``trim`` and ``linearize`` (python-control ``StateSpace``).
 - ``rkctl.baselines``: PI and NMPC; ``rkctl.studies``: reproduction, reports, plots; ``rkctl.cli``.
 
 ::
@@ -38,8 +39,10 @@ Where things are:
     x_next, y_next = kernels.step(x, u, theta)
     x_next, A, B, dtheta = kernels.step_jacobians(x, u, theta)
     Y, dY_du = kernels.predict(x, u, theta, K)
+    lin = rkctl.linearize("tts", y=[0.29, 0.14])        # python-control StateSpace, continuous and dt = Ts
 """
 
+from rkctl.analysis import Linearization, OperatingPoint, linearize, trim
 from rkctl.model import BuildError, CompilerNotFoundError, Kernels, StepJacobians, available_models, load, load_manifest
 from rkctl.settings import Tuning
 
@@ -49,10 +52,14 @@ __all__ = [
     "BuildError",
     "CompilerNotFoundError",
     "Kernels",
+    "Linearization",
+    "OperatingPoint",
     "StepJacobians",
     "Tuning",
     "__version__",
     "available_models",
+    "linearize",
     "load",
     "load_manifest",
+    "trim",
 ]

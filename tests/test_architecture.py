@@ -207,7 +207,7 @@ def test_manifest_json_is_read_only_inside_the_manifest_module():
 
 # --------------------------------------------------------------------------- docstrings (python-control style)
 _FACES = ("rkctl", "rkctl.model", "rkctl.algebra", "rkctl.estimation", "rkctl.control", "rkctl.sim", "rkctl.settings", "rkctl.loop",
-          "rkctl.runner", "rkctl.plant", "rkctl.baselines", "rkctl.rig", "rkctl.engine", "rkctl.batch")
+          "rkctl.runner", "rkctl.plant", "rkctl.baselines", "rkctl.rig", "rkctl.engine", "rkctl.batch", "rkctl.analysis")
 #: Physical arguments: their docstring entry must give a unit in brackets.
 _PHYSICAL = {"x", "x0", "x_hat", "u", "u_init", "u_prev", "m", "z", "y", "r_preview", "theta", "theta0", "Q", "R", "P0", "lam", "Ts", "t"}
 
