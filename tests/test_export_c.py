@@ -61,6 +61,38 @@ def test_exported_makefile_builds_and_the_example_tracks(exported, model, cc):
             assert (out / "build" / f"cortex-m4-{real}" / f"lib{model}_ctrl.a").is_file()
 
 
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed")
+def test_exported_cmake_builds_the_same_library_and_example(exported, tmp_path):
+    """CMakeLists.txt builds what the Makefile builds: the example prints the same run; a project links the target."""
+    out = exported["tts"]
+    make = subprocess.run(["make", "-C", str(out)], capture_output=True, text=True)
+    assert make.returncode == 0, make.stderr
+    build = tmp_path / "cmake"
+    for cmd in (["cmake", "-S", str(out), "-B", str(build)], ["cmake", "--build", str(build)]):
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        assert "warning" not in (proc.stdout + proc.stderr).lower(), proc.stdout + proc.stderr
+    assert (build / "libtts_ctrl.a").is_file()
+    by_make = subprocess.run([str(out / "build" / "host-double" / "example")], capture_output=True, text=True, check=True).stdout
+    by_cmake = subprocess.run([str(build / "tts_example")], capture_output=True, text=True, check=True).stdout
+    assert by_cmake == by_make and "settled relative error" in by_cmake
+    # a firmware-style project: add_subdirectory + target_link_libraries, nothing else (the target carries its flags)
+    app = tmp_path / "app"
+    app.mkdir()
+    (app / "main.c").write_text('#include "rkctl_ctrl.h"\n#include <stdio.h>\nstatic tts_ctrl c;\n'
+                                'int main(void) { tts_ctrl_params p; tts_ctrl_default_params(&p);\n'
+                                '  int rc = tts_ctrl_init(&c, &p); printf("init %d %s\\n", rc, tts_ctrl_error_name(rc)); return rc != 0; }\n')
+    (app / "CMakeLists.txt").write_text("cmake_minimum_required(VERSION 3.13)\nproject(app C)\n"
+                                        f'add_subdirectory("{out}" tts)\nadd_executable(app main.c)\n'
+                                        "target_link_libraries(app PRIVATE tts_ctrl)\n")
+    for cmd in (["cmake", "-S", str(app), "-B", str(app / "build")], ["cmake", "--build", str(app / "build")]):
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert not (app / "build" / "tts" / "tts_example").exists()  # the example is the folder's own, not the project's
+    run = subprocess.run([str(app / "build" / "app")], capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.startswith("init 0"), run.stdout + run.stderr
+
+
 @pytest.mark.parametrize("model", ["tts", "quadruple_tank"])
 def test_ram_footprint_is_the_compilers_sizeof(exported, model, cc, tmp_path):
     from rkctl.deploy.export_c import ram_bytes

@@ -9,6 +9,8 @@
 - ``manifest.json``: names, units, bounds, tuning;
 - ``Makefile``: ``lib<model>_ctrl.a`` for the host, or with
   ``CROSS=arm-none-eabi-`` for a Cortex-M4, and a closed-loop example program;
+- ``CMakeLists.txt``: the same library (a target ``<model>_ctrl`` that carries
+  its include folder and definitions) and example, for CMake projects;
 - ``example.c``: the controller against the simulated plant over the model's
   first scenario;
 - ``README.md``: the API, the units and the memory footprint.
@@ -41,7 +43,7 @@ __all__ = ["export_c", "ram_bytes", "ABIS", "EXPORTED_FILES"]
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 EMBEDDED_FILES = ("rkctl_ctrl.h", "rkctl_ctrl.c")
 #: Files written besides the model's generated sources (see :func:`export_c`).
-EXPORTED_FILES = ("Makefile", "README.md", "example.c", "manifest.json", *EMBEDDED_FILES)
+EXPORTED_FILES = ("Makefile", "CMakeLists.txt", "README.md", "example.c", "manifest.json", *EMBEDDED_FILES)
 
 
 @dataclass(frozen=True)
@@ -304,7 +306,7 @@ def _example(man: Manifest, step: str) -> str:
 
 # -- export ----------------------------------------------------------------------------------
 def export_c(model: str | os.PathLike, out_dir: str | os.PathLike) -> Path:
-    """Write the C of one model's controller, a Makefile, an example and a README into ``out_dir``.
+    """Write the C of one model's controller, a Makefile and a CMakeLists.txt, an example and a README into ``out_dir``.
 
     Parameters
     ----------
@@ -345,7 +347,8 @@ def export_c(model: str | os.PathLike, out_dir: str | os.PathLike) -> Path:
     embedded = resource_dir("embedded")
     for fname in EMBEDDED_FILES:
         _copy(embedded / fname, out / fname)
-    write_text(out / "Makefile", _fill((TEMPLATES / "Makefile.in").read_text(), {"MODEL": man.model}))
+    for name in ("Makefile", "CMakeLists.txt"):
+        write_text(out / name, _fill((TEMPLATES / f"{name}.in").read_text(), {"MODEL": man.model}))
     write_text(out / "example.c", _example(man, steps[0]))
     write_text(out / "README.md", _readme(man, steps, sizes))
     return out
