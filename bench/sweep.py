@@ -33,7 +33,7 @@ def _rate(points: list, **where: object) -> float:
 def _cluster_rate(points: list, warm: list, workers: int) -> float:
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0") as cluster:
         run_sweep(warm, scheduler=cluster.scheduler_address, chunk_size=1, progress=False)  # every worker loads the kernels
         return _rate(points, scheduler=cluster.scheduler_address)
 

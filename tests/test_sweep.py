@@ -7,6 +7,8 @@ worker processes); runs are short (300 samples).
 from __future__ import annotations
 
 import json
+import socket
+import warnings
 
 import numpy as np
 import pytest
@@ -56,8 +58,16 @@ def test_a_sweep_point_reproduces_rkctl_run_bit_for_bit(kernels, cache_dir, mode
 
 def test_equal_tables_on_0_1_and_2_workers(small_grid, cache_dir):
     serial = run_sweep(small_grid, workers=0, chunk_size=2, progress=False, cache_dir=cache_dir)
-    one = run_sweep(small_grid, workers=1, chunk_size=2, progress=False, cache_dir=cache_dir)
-    two = run_sweep(small_grid, workers=2, chunk_size=2, progress=False, cache_dir=cache_dir)
+    with socket.socket() as taken, warnings.catch_warnings(record=True) as caught:
+        try:  # Dask's default dashboard port in use (as by another cluster): no sweep may warn about it
+            taken.bind(("127.0.0.1", 8787))
+            taken.listen()
+        except OSError:
+            pass  # in use already
+        warnings.simplefilter("always")
+        one = run_sweep(small_grid, workers=1, chunk_size=2, progress=False, cache_dir=cache_dir)
+        two = run_sweep(small_grid, workers=2, chunk_size=2, progress=False, cache_dir=cache_dir)
+    assert not [str(w.message) for w in caught if "8787" in str(w.message) or "already in use" in str(w.message)]
     assert [r["index"] for r in serial.rows] == list(range(len(small_grid)))
     assert _untimed(one.rows) == _untimed(serial.rows) == _untimed(two.rows)
     assert {r["mode"] for r in serial.rows} == {"fused"} and serial.executed == two.executed == 4

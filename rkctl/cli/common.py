@@ -22,27 +22,28 @@ class Parser(argparse.ArgumentParser):
 
 
 class Progress:
-    """Progress on stderr: a rewritten line on a terminal; otherwise a line when a run starts and one when it ends."""
+    """Progress of runs on stderr: a tqdm bar per run (count, rate, time left) on a terminal; else a line at its start and end.
+
+    Parameters
+    ----------
+    quiet : bool
+        Print nothing.
+    """
 
     def __init__(self, quiet: bool = False):
         self.quiet = quiet
-        self.tty = sys.stderr.isatty()
-        self.started: set[str] = set()
+        self.bars: dict[str, Any] = {}
 
     def __call__(self, label: str, n: int, N: int) -> None:
         """Report ``n`` of ``N`` samples of the run ``label``."""
         if self.quiet:
             return
-        if self.tty:
-            end = "\n" if n >= N else ""
-            sys.stderr.write(f"\r  {label}: {n}/{N} samples{end}")
-            sys.stderr.flush()
-        elif n >= N:
-            sys.stderr.write(f"  {label}: {N} samples done\n")
-        elif label not in self.started:
-            self.started.add(label)
-            sys.stderr.write(f"  {label}: running ({N} samples)\n")
-            sys.stderr.flush()
+        from rkctl.studies.progress import ProgressBar
+
+        bar = self.bars.get(label)
+        if bar is None or bar.closed:
+            bar = self.bars[label] = ProgressBar(N, label, "sample")
+        bar.update_to(n)
 
 
 def say(quiet: bool):

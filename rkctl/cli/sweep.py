@@ -81,11 +81,13 @@ def optional_ints(values: tuple[int, ...] | None) -> tuple[int | None, ...]:
 
 
 def add_cluster_args(p: argparse.ArgumentParser) -> None:
-    """``--workers``, ``--scheduler``, ``--chunk-size``, ``--quiet``."""
+    """``--workers``, ``--scheduler``, ``--chunk-size``, ``--dashboard``, ``--quiet``."""
     p.add_argument("--workers", type=nonneg_int, default=None,
                    help="Dask LocalCluster of N single-threaded worker processes on 127.0.0.1 (default: one per core); 0: in this process, no Dask")
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, tcp://HOST:PORT (instead of --workers)")
     p.add_argument("--chunk-size", type=positive_int, default=4, help="runs per task and per cached chunk (default 4)")
+    p.add_argument("--dashboard", default=None, metavar="ADDRESS",
+                   help="serve the local cluster's Dask dashboard there, e.g. :8787 (default: none)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -167,7 +169,8 @@ def execute(points: list, out: Any, args: argparse.Namespace, workers: int) -> A
     if getattr(args, "fresh", False) and cache.is_dir():
         for f in cache.glob("*.json"):
             f.unlink()
-    res = run_sweep(points, cache=cache, workers=workers, scheduler=args.scheduler, chunk_size=args.chunk_size, progress=not args.quiet)
+    res = run_sweep(points, cache=cache, workers=workers, scheduler=args.scheduler, chunk_size=args.chunk_size, progress=not args.quiet,
+                    dashboard=getattr(args, "dashboard", None))
     written = write_table(res.rows, out)
     if not getattr(args, "no_plots", False):
         from rkctl.studies.sweep_plots import write_plots

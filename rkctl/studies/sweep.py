@@ -36,6 +36,7 @@ from rkctl.atomic import write_text
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load, load_manifest
 from rkctl.runner import run_closed_loop
+from rkctl.studies.progress import ProgressBar
 from rkctl.studies.sweep_grid import Point, SweepSpec, grid_points, plain, point_mode
 from rkctl.studies.sweep_table import sweep_row
 
@@ -126,6 +127,7 @@ def run_sweep(
     on_rows: Callable[[list[dict[str, Any]]], None] | None = None,
     cache_dir: str | Path | None = None,
     kernels: Kernels | None = None,
+    dashboard: str | None = None,
 ) -> SweepResult:
     """Run ``points`` in chunks, skipping chunks cached in ``cache``; rows sorted by index.
 
@@ -144,13 +146,16 @@ def run_sweep(
     measure : callable
         Row function, importable by the workers (a module-level function).
     progress : bool
-        A progress bar on stderr (tqdm if installed).
+        A progress bar on stderr (chunks, rate and time left; :mod:`rkctl.studies.progress`).
     on_rows : callable, optional
         Called with each chunk's rows as it finishes (in completion order).
     cache_dir : path, optional
         Library cache root of the kernels.
     kernels : Kernels, optional
         Loaded kernels of the model, for the in-process runs (workers load their own).
+    dashboard : str, optional
+        Address of the LocalCluster's Dask dashboard, e.g. ``":8787"`` (its link is printed);
+        default: none asked for, the scheduler's HTTP server on a free port of 127.0.0.1, without a word.
     """
     t0 = time.perf_counter()
     if not points:
@@ -188,7 +193,7 @@ def run_sweep(
             for key, text, c in todo:
                 finished(key, text, run_chunk(model, c, measure, lib, kernels))
         elif todo:
-            _run_distributed(todo, model, measure, lib, workers, scheduler, finished)
+            _run_distributed(todo, model, measure, lib, workers, scheduler, finished, dashboard)
     finally:
         bar.close()
     rows.sort(key=lambda r: r["index"])
@@ -196,7 +201,8 @@ def run_sweep(
 
 
 def _run_distributed(todo: list[tuple[str, str, list[Point]]], model: str, measure: Callable[..., dict[str, Any]], lib: str | None,
-                     workers: int, scheduler: str | None, finished: Callable[[str, str, list[dict[str, Any]]], None]) -> None:
+                     workers: int, scheduler: str | None, finished: Callable[[str, str, list[dict[str, Any]]], None],
+                     dashboard: str | None = None) -> None:
     """The chunks ``todo`` on a LocalCluster of ``workers`` processes or on ``scheduler``; ``finished`` as each completes."""
     try:
         from distributed import Client, LocalCluster, as_completed
@@ -204,8 +210,13 @@ def _run_distributed(todo: list[tuple[str, str, list[Point]]], model: str, measu
         raise RuntimeError(INSTALL_HINT) from None
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None)
+        # Dask's scheduler always serves HTTP, on 8787 when given no address (and warns when that port is taken):
+        # a free port unless a dashboard was asked for
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=dashboard if dashboard is not None else "127.0.0.1:0")
     client = Client(cluster if cluster is not None else scheduler)
+    if dashboard is not None:
+        print(f"  sweep: Dask dashboard at {client.dashboard_link}", file=sys.stderr)
     try:
         futures = {client.submit(run_chunk, model, c, measure, lib, key=f"rkctl-chunk-{key}", pure=False): (key, text)
                    for key, text, c in todo}
@@ -233,26 +244,13 @@ def _read_cached(cache: str | Path | None, key: str, text: str) -> list[dict[str
 
 
 class _Bar:
-    """Chunks done, on stderr: tqdm when installed, else one line per 10 %."""
+    """Chunks done, on stderr (:class:`rkctl.studies.progress.ProgressBar`: rate and time left)."""
 
     def __init__(self, total: int, done: int, enabled: bool):
-        self.total, self.done, self.enabled, self.tqdm = total, done, enabled, None
-        if not enabled:
-            return
-        try:
-            from tqdm import tqdm
-        except ImportError:
-            print(f"  sweep: {done}/{total} chunks cached", file=sys.stderr)
-            return
-        self.tqdm = tqdm(total=total, initial=done, unit="chunk", desc="sweep", file=sys.stderr)
+        self.bar = ProgressBar(total, "sweep", "chunk", initial=done, enabled=enabled and total > done)
 
     def update(self) -> None:
-        self.done += 1
-        if self.tqdm is not None:
-            self.tqdm.update(1)
-        elif self.enabled and (self.done == self.total or self.done % max(1, self.total // 10) == 0):
-            print(f"  sweep: {self.done}/{self.total} chunks", file=sys.stderr)
+        self.bar.update()
 
     def close(self) -> None:
-        if self.tqdm is not None:
-            self.tqdm.close()
+        self.bar.close()
