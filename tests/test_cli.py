@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -120,6 +121,11 @@ def test_reproduce_writes_tables_and_figures(tmp_path):
     for n in range(4, 15):
         assert list(out.glob(f"fig{n:02d}_*.png")), n
     assert "216.9048" in tables  # the paper's Table 2 beside ours
+    assert "[index.md](index.md)" in tables  # every figure, with its caption
+    index = (out / "index.md").read_text()
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert len(pngs) == 14 and re.findall(r"^## (\S+\.png)$", index, re.M) == pngs
+    assert all(f"]({name})" in index for name in pngs)
 
 
 def test_module_entry_point_and_console_script():

@@ -11,14 +11,14 @@ import sys
 import threading
 from typing import Sequence
 
-from rkctl.cli import cache, codegen, compare, connect, export_c, faults, fmu, linearize, models, plant_server, report, reproduce, run, sweep, tune
+from rkctl.cli import cache, codegen, compare, connect, export_c, faults, fmu, linearize, models, plant_server, plot, report, reproduce, run, sweep, tune
 from rkctl.cli.common import CliError, Parser
 
 __all__ = ["main", "COMMANDS"]
 
 #: command name -> module with ``add_parser(sub)`` and ``main(args)``, in help order.
 COMMANDS = {"run": run, "reproduce": reproduce, "compare": compare, "report": report, "codegen": codegen, "faults": faults,
-            "sweep": sweep, "tune": tune, "linearize": linearize,
+            "sweep": sweep, "tune": tune, "plot": plot, "linearize": linearize,
             "models": models, "export-c": export_c, "fmu": fmu, "plant-server": plant_server, "connect": connect, "cache": cache}
 
 

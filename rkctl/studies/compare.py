@@ -16,6 +16,8 @@ import matplotlib.pyplot as plt
 
 from rkctl.atomic import write_text
 from rkctl.control.registry import label
+from rkctl.studies.axes import display_scale
+from rkctl.studies.figure_index import write_index
 from rkctl.studies.plots import save_figure
 from rkctl.studies.results import error_scale
 import numpy as np  # noqa: E402
@@ -129,24 +131,26 @@ def comparison_table3(results: Mapping[tuple[str, str], RunResult], cases: Seque
     return "\n".join(lines) + "\n"
 
 
-def plot_comparison(results: Sequence[RunResult], path: str | Path) -> Path:
+def plot_comparison(results: Sequence[Any], path: str | Path) -> Path:
     """Outputs with references (top row) and inputs (bottom row) of several controllers on one case."""
     k = results[0].kernels
     fig, axes = plt.subplots(2, max(k.ny, k.nu), figsize=(12, 6), sharex=True, squeeze=False)
     t = results[0].data["t"]
     for j in range(k.ny):
         ax = axes[0][j]
-        ax.plot(t, results[0].data["r"][:, j], "k--", lw=1.0, label="reference")
+        f, unit = display_scale(k.outputs[j].unit, np.concatenate([res.data["y"][:, j] for res in results]))
+        ax.plot(t, f * results[0].data["r"][:, j], "k--", lw=1.0, label="reference")
         for res in results:
-            ax.plot(t, res.data["y"][:, j], label=label(res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.9}))
-        ax.set_title(f"output {k.outputs[j].name} [{k.outputs[j].unit}]", fontsize=9)
+            ax.plot(t, f * res.data["y"][:, j], label=label(res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.9}))
+        ax.set_title(f"output {k.outputs[j].name} [{unit}]", fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
     for j in range(k.nu):
         ax = axes[1][j]
+        f, unit = display_scale(k.inputs[j].unit, np.concatenate([res.data["u"][:, j] for res in results]))
         for res in results:
-            ax.plot(t, res.data["u"][:, j], label=label(res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.7}))
-        ax.set_title(f"input {k.inputs[j].name} [{k.inputs[j].unit}]", fontsize=9)
+            ax.plot(t, f * res.data["u"][:, j], label=label(res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.7}))
+        ax.set_title(f"input {k.inputs[j].name} [{unit}]", fontsize=9)
         ax.grid(alpha=0.3)
         ax.set_xlabel("time [s]")
     fig.suptitle(f"{results[0].scenario.name}, {results[0].config.case} case: all controllers, same loop (the model-based three nearly coincide)", fontsize=10)
@@ -195,7 +199,12 @@ def compare(
         "## Table 3 with baselines: step time [ms] (EKF + estimator + controller)",
         "",
         comparison_table3(results, cases, paper),
+        "## Figures",
+        "",
+        f"Every figure of this folder with its caption: [index.md](index.md) (`rkctl plot {out}` redraws them from the files here).",
+        "",
     ]
     write_text(out / "tables.md", "\n".join(text))
+    write_index(out, f"Figures: comparison on model `{k.model}`, scenario {sc.name}", "Written by `rkctl compare`.")
     write_summary_json({f"{c}_{cs}": r.summary for (c, cs), r in results.items()}, out / "summary.json")
     return results

@@ -19,6 +19,10 @@ from rkctl.atomic import atomic_path
 from rkctl.control.registry import label
 from rkctl.metrics import task_share
 from rkctl.runner import RunResult
+from rkctl.studies.axes import display_scale
+from rkctl.studies.run_files import RunFiles
+
+Run = RunResult | RunFiles  #: a run just made, or one read back from its files
 
 __all__ = ["plot_tracking", "plot_share", "plot_times", "save_figure"]
 
@@ -50,12 +54,12 @@ def save_figure(fig: plt.Figure, path: str | Path, dpi: int = 110, **kwargs: Any
 
 
 
-def _label(result: RunResult) -> str:
+def _label(result: Run) -> str:
     return f"{label(result.config.controller)}, {result.config.case} case"
 
 
-def plot_tracking(result: RunResult, path: str | Path) -> Path:
-    """Outputs, inputs and corrections (and θ̂ when θ varies) of one run."""
+def plot_tracking(result: Run, path: str | Path) -> Path:
+    """Outputs, inputs and corrections (and θ̂ when θ varies) of one run, in display units (:mod:`rkctl.studies.axes`)."""
     d, k = result.data, result.kernels
     t = d["t"]
     varies = bool(np.ptp(d["theta_true"]) > 0)
@@ -71,26 +75,29 @@ def plot_tracking(result: RunResult, path: str | Path) -> Path:
         ax = axes[i][j]
         if i == 0 and j < k.ny:
             s = k.outputs[j]
-            ax.plot(t, d["r"][:, j], "k--", lw=1.0, label=f"r{j + 1}")
-            ax.plot(t, d["y"][:, j], lw=1.2, label=f"y{j + 1}")
+            f, unit = display_scale(s.unit, np.concatenate([d["r"][:, j], d["y"][:, j]]))
+            ax.plot(t, f * d["r"][:, j], "k--", lw=1.0, label=f"r{j + 1}")
+            ax.plot(t, f * d["y"][:, j], lw=1.2, label=f"y{j + 1}")
             # measured points only where measurement channel j is output j (not true in general)
             same = j < k.nm and np.array_equal(d["y_meas_true"][:, j], d["y"][:, j])
             if same and np.any(d["m"][:, j] != d["y_meas_true"][:, j]):
-                ax.plot(t, d["m"][:, j], ".", ms=1.0, alpha=0.25, color="gray", label="measured")
-            ax.set_ylabel(f"{s.name} [{s.unit}]")
+                ax.plot(t, f * d["m"][:, j], ".", ms=1.0, alpha=0.25, color="gray", label="measured")
+            ax.set_ylabel(f"{s.name} [{unit}]")
             ax.set_title(f"({letter}) output {s.name}: {s.description}".rstrip(": "), fontsize=9)
             ax.legend(fontsize=7, loc="best")
         elif i == 1 and j < k.nu:
             s = k.inputs[j]
-            ax.plot(t, d["u"][:, j], lw=1.0)
-            ax.axhline(s.hi, color="r", lw=0.6, ls=":")
-            ax.axhline(s.lo, color="r", lw=0.6, ls=":")
-            ax.set_ylabel(f"{s.name} [{s.unit}]")
+            f, unit = display_scale(s.unit, [*d["u"][:, j], s.lo, s.hi])
+            ax.plot(t, f * d["u"][:, j], lw=1.0)
+            ax.axhline(f * s.hi, color="r", lw=0.6, ls=":")
+            ax.axhline(f * s.lo, color="r", lw=0.6, ls=":")
+            ax.set_ylabel(f"{s.name} [{unit}]")
             ax.set_title(f"({letter}) control input {s.name}", fontsize=9)
         elif i == 2 and j < k.nu:
             s = k.inputs[j]
-            ax.plot(t, d["du"][:, j], lw=0.8)
-            ax.set_ylabel(f"δ{s.name} [{s.unit}]")
+            f, unit = display_scale(s.unit, d["du"][:, j])
+            ax.plot(t, f * d["du"][:, j], lw=0.8)
+            ax.set_ylabel(f"δ{s.name} [{unit}]")
             ax.set_title(f"({letter}) correction term δ{s.name}", fontsize=9)
         else:
             ax.set_visible(False)
@@ -100,9 +107,10 @@ def plot_tracking(result: RunResult, path: str | Path) -> Path:
             ax = axes[3][j]
             if j < k.ntheta:
                 p = k.theta_info[j]
-                ax.plot(t, d["theta_true"][:, j], "k--", lw=1.0, label=f"{p.name}(t)")
-                ax.plot(t, d["theta_hat"][:, j], lw=1.2, label="estimate")
-                ax.set_ylabel(f"{p.name} [{p.unit}]")
+                f, unit = display_scale(p.unit, np.concatenate([d["theta_true"][:, j], d["theta_hat"][:, j]]))
+                ax.plot(t, f * d["theta_true"][:, j], "k--", lw=1.0, label=f"{p.name}(t)")
+                ax.plot(t, f * d["theta_hat"][:, j], lw=1.2, label="estimate")
+                ax.set_ylabel(f"{p.name} [{unit}]")
                 ax.set_title(f"({next(letters)}) uncertain parameter {p.name} and its estimate", fontsize=9)
                 ax.legend(fontsize=7)
                 ax.grid(alpha=0.3)
@@ -115,7 +123,7 @@ def plot_tracking(result: RunResult, path: str | Path) -> Path:
     return save_figure(fig, path)
 
 
-def plot_share(result: RunResult, path: str | Path) -> Path:
+def plot_share(result: Run, path: str | Path) -> Path:
     """Fig. 5/7/9: share of u* (a) and of δu (b) in the command, per input [%]."""
     d, k = result.data, result.kernels
     share = task_share(d["ustar"], d["du"])
@@ -137,7 +145,7 @@ def plot_share(result: RunResult, path: str | Path) -> Path:
     return save_figure(fig, path)
 
 
-def plot_times(results: Sequence[RunResult], path: str | Path) -> Path:
+def plot_times(results: Sequence[Run], path: str | Path) -> Path:
     """Fig. 10/14: per-sample controller step time, one panel per run [µs]."""
     fig, axes = plt.subplots(len(results), 1, figsize=(8, 2.2 * len(results)), sharex=True, squeeze=False)
     for ax, res, letter in zip(axes[:, 0], results, "abcdefgh"):

@@ -9,12 +9,13 @@ from rkctl.atomic import write_text
 from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
+from rkctl.studies.figure_index import write_index
 from rkctl.studies.plots import plot_share, plot_times, plot_tracking
 from rkctl.studies.results import write_summary_json, write_trajectory_csv
 from rkctl.runner import RunConfig, RunResult, run_closed_loop
 from rkctl.sim.scenario import scenario_from_manifest
 
-__all__ = ["reproduce", "table2", "table3", "PAPER_TABLE2", "PAPER_TABLE3"]
+__all__ = ["reproduce", "table2", "table3", "figure_names", "times_name", "PAPER_TABLE2", "PAPER_TABLE3"]
 
 #: The paper's Table 2 (index J, eq. 45) on its own, unpublished scenario.
 PAPER_TABLE2 = {"nominal": (216.9048, 220.1724), "noise": (216.8309, 244.0223), "param": (609.0902, 627.7495)}
@@ -66,6 +67,39 @@ def table3(results: dict[tuple[str, str], RunResult], cases: Sequence[str], pape
     return "\n".join(lines) + "\n"
 
 
+def figure_names(controller: str, case: str, paper: bool) -> tuple[str, str]:
+    """File names of a run's tracking and share figures: the paper's numbering on its benchmark, else by controller and case.
+
+    Parameters
+    ----------
+    controller, case : str
+        The run's.
+    paper : bool
+        Whether the run's scenario is the paper's benchmark (``"paper": True``).
+    """
+    if paper and case in _FIGS:
+        ft, fs, fg = _FIGS[case]
+        if controller == "narma-l2":
+            return f"fig{ft:02d}_narma-l2_{case}.png", f"fig{fs:02d}_narma-l2_{case}_share.png"
+        if controller == "gpc":
+            return f"fig{fg:02d}_gpc_{case}.png", f"gpc_{case}_share.png"
+    return f"{controller}_{case}_tracking.png", f"{controller}_{case}_share.png"
+
+
+def times_name(controller: str, paper: bool) -> str:
+    """File name of a controller's step-time figure (Fig. 10/14 on the paper's benchmark).
+
+    Parameters
+    ----------
+    controller : str
+        The controller.
+    paper : bool
+        Whether the scenario is the paper's benchmark.
+    """
+    return {"narma-l2": "fig10_narma-l2_times.png", "gpc": "fig14_gpc_times.png"}.get(controller, f"{controller}_times.png") if paper \
+        else f"{controller}_times.png"
+
+
 def reproduce(
     model: str = "tts",
     out: str | Path = "results",
@@ -79,7 +113,8 @@ def reproduce(
     """Run every case of the plant's default scenario for both controllers and write everything.
 
     Writes into ``out``: ``<controller>_<case>.csv`` and ``.json`` per run,
-    ``summary.json`` (all runs), ``tables.md`` (Tables 2 and 3), and PNG
+    ``summary.json`` (all runs), ``tables.md`` (Tables 2 and 3), ``index.md``
+    (every figure with its caption, linked from ``tables.md``), and PNG
     figures: ``fig04``-``fig14`` in the paper's numbering, with the paper's
     numbers beside ours, when the plant declares its scenario as the paper's
     benchmark (``"paper": True`` in the scenario, as the three-tank TTS-A
@@ -106,19 +141,10 @@ def reproduce(
     for ctrl in PAPER_CONTROLLERS:
         for case in cases:
             res = results[(ctrl, case)]
-            if paper and case in _FIGS:
-                ft, fs, fg = _FIGS[case]
-                if ctrl == "narma-l2":
-                    plot_tracking(res, out / f"fig{ft:02d}_narma-l2_{case}.png")
-                    plot_share(res, out / f"fig{fs:02d}_narma-l2_{case}_share.png")
-                else:
-                    plot_tracking(res, out / f"fig{fg:02d}_gpc_{case}.png")
-                    plot_share(res, out / f"gpc_{case}_share.png")
-            else:
-                plot_tracking(res, out / f"{ctrl}_{case}_tracking.png")
-                plot_share(res, out / f"{ctrl}_{case}_share.png")
-        name = {"narma-l2": "fig10_narma-l2_times.png", "gpc": "fig14_gpc_times.png"}[ctrl] if paper else f"{ctrl}_times.png"
-        plot_times([results[(ctrl, c)] for c in cases], out / name)
+            tracking, share = figure_names(ctrl, case, paper)
+            plot_tracking(res, out / tracking)
+            plot_share(res, out / share)
+        plot_times([results[(ctrl, c)] for c in cases], out / times_name(ctrl, paper))
     # tables
     text = [
         f"# Reproduction: model `{k.model}`, scenario {sc.name}",
@@ -137,7 +163,12 @@ def reproduce(
         + (" The paper reports milliseconds." if paper else ""),
         "",
         table3(results, cases, paper),
+        "## Figures",
+        "",
+        f"Every figure of this folder with its caption: [index.md](index.md) (`rkctl plot {out}` redraws them from the files here).",
+        "",
     ]
     write_text(out / "tables.md", "\n".join(text))
+    write_index(out, f"Figures: model `{k.model}`, scenario {sc.name}", "Written by `rkctl reproduce`.")
     write_summary_json({f"{c}_{cs}": r.summary for (c, cs), r in results.items()}, out / "summary.json")
     return results

@@ -154,8 +154,7 @@ def run_sweep(
     kernels : Kernels, optional
         Loaded kernels of the model, for the in-process runs (workers load their own).
     dashboard : str, optional
-        Address of the LocalCluster's Dask dashboard, e.g. ``":8787"`` (its link is printed);
-        default: none asked for, the scheduler's HTTP server on a free port of 127.0.0.1, without a word.
+        The LocalCluster's Dask dashboard there, e.g. ``":8787"`` (default: none, HTTP on a free port).
     """
     t0 = time.perf_counter()
     if not points:
@@ -169,15 +168,10 @@ def run_sweep(
     chunks = [list(points[i:i + chunk_size]) for i in range(0, len(points), chunk_size)]
     chash = (kernels.manifest if kernels is not None else load_manifest(model)).content_hash
     keyed = [(*chunk_key(c, measure, chash), c) for c in chunks]
-    rows: list[dict[str, Any]] = []
-    todo = []
-    for key, text, c in keyed:
-        hit = _read_cached(cache, key, text)
-        if hit is None:
-            todo.append((key, text, c))
-        else:
-            rows += hit
-    bar = _Bar(len(chunks), len(chunks) - len(todo), progress)
+    cached = {key: _read_cached(cache, key, text) for key, text, _ in keyed}
+    todo = [(key, text, c) for key, text, c in keyed if cached[key] is None]
+    rows: list[dict[str, Any]] = [r for hit in cached.values() if hit is not None for r in hit]
+    bar = ProgressBar(len(chunks), "sweep", "chunk", initial=len(chunks) - len(todo), enabled=progress and bool(todo))
 
     def finished(key: str, text: str, got: list[dict[str, Any]]) -> None:
         if cache is not None:
@@ -241,16 +235,3 @@ def _read_cached(cache: str | Path | None, key: str, text: str) -> list[dict[str
     if doc.get("config") != json.loads(text) or not isinstance(doc.get("rows"), list):
         return None
     return doc["rows"]
-
-
-class _Bar:
-    """Chunks done, on stderr (:class:`rkctl.studies.progress.ProgressBar`: rate and time left)."""
-
-    def __init__(self, total: int, done: int, enabled: bool):
-        self.bar = ProgressBar(total, "sweep", "chunk", initial=done, enabled=enabled and total > done)
-
-    def update(self) -> None:
-        self.bar.update()
-
-    def close(self) -> None:
-        self.bar.close()
