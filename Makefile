@@ -7,7 +7,8 @@ STAMP  := $(VENV)/.rkctl-installed
 CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
-.PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps faults soak mutation
+.PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps faults soak mutation \
+        wheel matrix docs docs-deps
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
@@ -22,6 +23,10 @@ help:
 	@echo "make soak     10^6-sample soak runs of both controllers, object mode and fused C (~2 min)"
 	@echo "make embedded flash/RAM of the C controller library on a Cortex-M4 (docs/embedding.md)"
 	@echo "make embedded-deps  install the Cortex-M4 toolchain, QEMU and valgrind (Debian, as root)"
+	@echo "make wheel    sdist and a manylinux wheel in dist/ (python -m build, auditwheel repair)"
+	@echo "make matrix   the wheel on Python 3.10-3.13 with a smoke set (nox; docs/matrix.md, ~5 min)"
+	@echo "make docs     the API reference and docs/ pages as HTML in build/docs/ (Sphinx, warnings are errors)"
+	@echo "make docs-deps  install Chromium for the rendering test of the docs (Debian, as root)"
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -91,5 +96,39 @@ embedded: embedded-deps
 	  $(MAKE) -s -C embedded size BUILD=$(CURDIR)/build/embedded; \
 	else echo "make embedded: arm-none-eabi-gcc not found (make embedded-deps)"; exit 1; fi
 
+# A wheel the package index accepts: the sdist, the wheel built from it (python -m build), then
+# auditwheel repair: it checks that the shipped kernel libraries need nothing beyond the manylinux
+# policy (libc and libm only) and retags linux_x86_64 as manylinux_2_17_x86_64.
+wheel: $(STAMP)
+	rm -rf build/wheel dist
+	$(PY) -m build --outdir build/wheel .
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(PY) -m auditwheel repair --wheel-dir dist build/wheel/rkctl-*-linux_*.whl
+	cp build/wheel/rkctl-*.tar.gz dist/
+	$(PY) -m auditwheel show dist/rkctl-*-manylinux*.whl
+
+# Not part of `make test`: the wheel on every supported Python (noxfile.py, tools/smoke.py); writes docs/matrix.md.
+matrix: wheel
+	@rm -rf build/matrix; start=$$(date +%s); \
+	$(PY) -m nox -f noxfile.py; status=$$?; \
+	$(PY) tools/matrix_table.py build/matrix docs/matrix.md "$$(basename dist/rkctl-*-manylinux*.whl)" $$(( $$(date +%s) - start )); \
+	exit $$status
+
+# The API reference from the NumPy docstrings with the docs/*.md pages (docs/conf.py), warnings as errors.
+docs: $(STAMP)
+	$(PY) -m sphinx -W --keep-going -q -b html -d build/docs/.doctrees docs build/docs
+
+# Chromium for tests/test_api_docs.py's rendering check. Never fails: without it that test skips and says why.
+DOCS_PKGS := chromium
+docs-deps:
+	@if command -v chromium >/dev/null || command -v chromium-browser >/dev/null; then \
+	  echo "docs-deps: chromium present"; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  echo "docs-deps: apt-get install $(DOCS_PKGS)"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(DOCS_PKGS) >/dev/null) \
+	    || echo "docs-deps: WARNING: could not install $(DOCS_PKGS); the browser test of the docs will be skipped"; \
+	else \
+	  echo "docs-deps: WARNING: not root or no apt-get; install $(DOCS_PKGS) to run the browser test of the docs"; \
+	fi
+
 clean:
-	rm -rf build results .pytest_cache
+	rm -rf build results dist .pytest_cache .nox

@@ -1,8 +1,8 @@
 """The sdist and wheel, installed into a fresh venv, work with no checkout and no C compiler (issue 12).
 
 One module-scoped fixture builds the sdist and, from it, the wheel
-(``python -m build``, as a user would) and installs the wheel into a fresh
-venv. Dependencies come from a local wheelhouse (``$RKCTL_WHEELHOUSE``, default
+(``python -m build``, as a user would), repairs it to a manylinux wheel with
+``auditwheel`` (as ``make wheel`` does) and installs that into a fresh venv. Dependencies come from a local wheelhouse (``$RKCTL_WHEELHOUSE``, default
 ``~/.cache/rkctl-test/wheelhouse``), filled once from the package index with
 ``pip download`` and then used with ``--no-index``, so a rerun needs no
 network and takes about a minute (measured here: build ~15 s, install ~15 s).
@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import platform
 import re
 import shutil
 import subprocess
@@ -82,10 +83,16 @@ def wheel_env(tmp_path_factory):
     times["venv"] = time.perf_counter() - t0
     dist = root / "dist"
     t0 = time.perf_counter()
-    _run([str(py), "-m", "build", "--outdir", str(dist), str(REPO)], env=env)  # sdist, then the wheel from the sdist
+    built = _run([str(py), "-m", "build", "--outdir", str(dist), str(REPO)], env=env)  # sdist, then the wheel from the sdist
+    (root / "build.log").write_text(built.stdout + built.stderr)
     times["build"] = time.perf_counter() - t0
-    (whl,) = dist.glob("rkctl-*.whl")
+    (plain,) = dist.glob("rkctl-*.whl")
     (sdist,) = dist.glob("rkctl-*.tar.gz")
+    t0 = time.perf_counter()  # as make wheel: auditwheel checks the libraries against the manylinux policy and retags
+    _run([sys.executable, "-m", "auditwheel", "repair", "--wheel-dir", str(root / "repaired"), str(plain)],
+         env={**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"})
+    (whl,) = (root / "repaired").glob("rkctl-*.whl")
+    times["auditwheel"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     _run([str(py), "-m", "pip", "install", "--quiet", str(whl)], env=env)
     times["install"] = time.perf_counter() - t0
@@ -110,10 +117,31 @@ def _no_compiler_env(py: Path, root: Path) -> dict[str, str]:
     return env
 
 
+def test_build_prints_no_setuptools_warning(wheel_env):
+    log = (wheel_env[4] / "build.log").read_text()
+    for warning in ("is absent from the `packages` configuration", "BuildBackendWarning", "SetuptoolsDeprecationWarning",
+                    "no previously-included files"):
+        assert warning not in log, warning
+
+
+def test_the_wheel_is_manylinux_and_auditwheel_finds_nothing_to_graft(wheel_env):
+    _, whl, _, _, _ = wheel_env
+    if sys.platform != "linux":
+        pytest.skip("manylinux is a Linux policy")
+    # a platform wheel for any Python 3, tagged for the manylinux policy its libraries satisfy
+    assert re.fullmatch(r"rkctl-[\w.]+-py3-none-(manylinux\w+\.)*manylinux_2_\d+_" + platform.machine() + r"\.whl", whl.name), whl.name
+    show = _run([sys.executable, "-m", "auditwheel", "show", str(whl)]).stdout
+    text = " ".join(show.split())
+    assert re.search(r'is consistent with the following platform tag: "manylinux_2_\d+_' + platform.machine(), text), show
+    assert "external shared libraries" not in text  # nothing grafted in: the kernels need libc and libm only
+    libs = set(re.findall(r"(\w+\.so\.\d+) with versions", text))
+    assert libs <= {"libc.so.6", "libm.so.6"}, show
+    print(f"{whl.name}\n{show}", file=sys.stderr)
+
+
 def test_wheel_and_sdist_contents(wheel_env):
     py, whl, sdist, _, _ = wheel_env
-    assert whl.name.endswith(f"-py3-none-{_platform_tag()}.whl"), whl.name  # a platform wheel, any Python 3
-    names = set(zipfile.ZipFile(whl).namelist())
+    names = {n for n in zipfile.ZipFile(whl).namelist() if not n.endswith("/")}  # auditwheel writes folder entries too
     suffix = ".dylib" if sys.platform == "darwin" else ".so"
     shipped = {p.stem for p in (REPO / "codegen" / "plants").glob("*.py") if not p.name.startswith("_")}
     assert {n.split("/")[3] for n in names if n.startswith("rkctl/_data/generated/")} == shipped == {"tts", "quadruple_tank"}
@@ -133,12 +161,6 @@ def test_wheel_and_sdist_contents(wheel_env):
         assert f"{top}/{f}" in members, f
     assert not any(m.endswith((".so", ".o", "prebuilt.json")) for m in members)
     print(f"wheel {whl.name}: {whl.stat().st_size / 1e3:.0f} kB; sdist {sdist.stat().st_size / 1e3:.0f} kB", file=sys.stderr)
-
-
-def _platform_tag() -> str:
-    import sysconfig
-
-    return sysconfig.get_platform().replace("-", "_").replace(".", "_")
 
 
 def test_installed_wheel_needs_no_checkout_and_no_compiler(wheel_env):

@@ -268,7 +268,7 @@ def _grid(c: _Context) -> None:
     v["grid_K"] = ", ".join(str(x) for x in cfg.grid.horizons)
     v["grid_lam"] = ", ".join(f"{x:g}" for x in cfg.grid.lam_factors)
     v["grid_it"] = ", ".join(str(x) for x in cfg.grid.iterations)
-    v["grid_tables"] = "\n".join(f"#### {case}\n\n{_grid_table(grid, case)}" for case in cases)
+    v["grid_tables"] = "\n".join(f"### {case}\n\n{_grid_table(grid, case)}" for case in cases)
     _plot_chatter(grid, fig_dir / "study_chatter.png")
     v["chatter_fig"] = "figures/study_chatter.png"
     by = {(r["controller"], r["case"], r["K"], r["lam_factor"], r["iterations"]): r for r in grid}
