@@ -115,7 +115,8 @@ def _postprocess_h(h: str, banner: str, basename: str, macros: dict[str, str], d
 def _signal(s: Signal) -> dict:
     from rkctl.model.manifest import SignalInfo
 
-    return SignalInfo(s.name, s.unit, float(s.lo), float(s.hi), s.description).to_dict()
+    display = (s.display[0], float(s.display[1])) if s.display is not None else None
+    return SignalInfo(s.name, s.unit, float(s.lo), float(s.hi), s.description, display=display).to_dict()
 
 
 def _param(q: Parameter) -> dict:

@@ -86,6 +86,12 @@ def _check_signals(group: str, signals: object) -> None:
                 raise PlantError(f"{group}.{s.name}.{bound}: must be a number [{s.unit}], got {v!r}")
         if s.lo > s.hi:
             raise PlantError(f"{group}.{s.name}: bounds lo={s.lo} > hi={s.hi} [{s.unit}]")
+        if s.display is not None:
+            d = s.display
+            if not (isinstance(d, tuple) and len(d) == 2 and isinstance(d[0], str) and d[0] and _is_number(d[1])
+                    and math.isfinite(d[1]) and d[1] > 0):
+                raise PlantError(f"{group}.{s.name}.display: expected (unit, factor from {s.unit}), a name and a finite number > 0, "
+                                 f"e.g. ('ml/s', 1e6), got {d!r}")
 
 
 def _check_inputs(inputs: Sequence[Signal]) -> None:

@@ -45,6 +45,11 @@ class Signal:
         plausibility range of measurements. ``-inf``/``inf`` when unbounded.
     description : str
         One line for documentation.
+    display : (str, float), optional
+        The unit figures draw it in and the factor to it from ``unit``: drawn
+        value = factor × value, e.g. ``("ml/s", 1e6)`` for a flow in m^3/s.
+        Default: chosen from the values (:mod:`rkctl.studies.axes`). Data and
+        files stay in ``unit``.
     """
 
     name: str
@@ -52,6 +57,7 @@ class Signal:
     lo: float = -math.inf
     hi: float = math.inf
     description: str = ""
+    display: tuple[str, float] | None = None
 
 
 @dataclass(frozen=True)

@@ -242,6 +242,8 @@ def test_exact_model_non_finite_is_reported_separately():
         (dict(scenarios=scenario(settle_s=-1)), r"^scenarios\.S\.settle_s: settling window must be a finite number > 0 \[s\]"),
         (dict(tuning={**BASE.tuning, "y_scale": [0.0]}), r"^tuning\.y_scale: y = 0\.0 \[m\] must be finite and > 0"),
         (dict(tuning={**BASE.tuning, "du_max": [-1.0]}), r"^tuning\.du_max: q = -1\.0 \[m\^3/s\] must be > 0"),
+        (dict(inputs=[Signal("q", "m^3/s", 0.0, 1e-3, display=("ml/s", 0.0))]), r"^inputs\.q\.display: expected \(unit, factor from m\^3/s\)"),
+        (dict(outputs=[Signal("y", "m", 0.0, 1.0, display="mm")]), r"^outputs\.y\.display: .* got 'mm'"),
     ],
 )
 def test_bounds_are_checked(changes, match):

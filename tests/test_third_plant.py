@@ -86,3 +86,19 @@ def test_cli_run_and_pi_nmpc_without_the_plant_file(cstr, tmp_path, monkeypatch)
     for controller in ("pi", "nmpc"):
         res = run_closed_loop(RunConfig(model=str(cstr.manifest.directory), controller=controller, case="nominal", steps=60), kernels=cstr)
         assert math.isfinite(res.summary["J"]), controller
+
+
+def test_a_declared_display_unit_reaches_the_figures(cstr, cache_dir, monkeypatch, tmp_path):
+    """Signal("F", "L/s", ..., display=("L/min", 60.0)): the manifest carries it and the tracking figure draws F in L/min."""
+    from rkctl.studies import plots
+
+    (feed, duty) = cstr.inputs
+    assert feed.display == ("L/min", 60.0) and duty.display is None
+    shown = {}
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path, **kw: shown.setdefault("fig", fig))
+    res = run_closed_loop(RunConfig(model=str(cstr.manifest.directory), controller="gpc", case="nominal", steps=30, mode="fused"),
+                          kernels=cstr, cache_dir=cache_dir)
+    plots.plot_tracking(res, tmp_path / "t.png")
+    axes = {ax.get_ylabel(): ax for ax in shown["fig"].axes if ax.get_visible()}
+    assert {"F [L/min]", "Qc [kW]", "CA_out [mol/L]", "T_out [degC]"} <= set(axes)  # declared; chosen by the unit table
+    np.testing.assert_allclose(axes["F [L/min]"].get_lines()[0].get_ydata(), 60.0 * res.data["u"][:, 0])

@@ -85,7 +85,7 @@ PLANT = Plant(
         Signal("Tj", "degC", -20.0, 100.0, "jacket temperature"),
     ],
     inputs=[
-        Signal("F", "L/s", 0.05, 0.5, "feed flow"),
+        Signal("F", "L/s", 0.05, 0.5, "feed flow", display=("L/min", 60.0)),  # figures in L/min (display unit)
         Signal("Qc", "W", -8500.0, 0.0, "cooling duty on the jacket (heat taken out: <= 0)"),
     ],
     parameters=[

@@ -60,6 +60,8 @@ class SignalInfo:
         Bounds [unit] (``-inf``/``inf`` when unbounded).
     description : str
         One line.
+    display : (str, float) or None
+        The declared display unit of figures and the factor to it (``"display"`` in the manifest only when declared).
     """
 
     name: str
@@ -67,13 +69,19 @@ class SignalInfo:
     lo: float
     hi: float
     description: str
+    display: tuple[str, float] | None = field(default=None, kw_only=True)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "SignalInfo":
-        return cls(d["name"], d["unit"], _none_to_inf(d.get("lo"), -1.0), _none_to_inf(d.get("hi"), 1.0), d.get("description", ""))
+        disp = d.get("display")
+        return cls(d["name"], d["unit"], _none_to_inf(d.get("lo"), -1.0), _none_to_inf(d.get("hi"), 1.0), d.get("description", ""),
+                   display=(str(disp["unit"]), float(disp["scale"])) if disp else None)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "unit": self.unit, "lo": _finite_or_none(self.lo), "hi": _finite_or_none(self.hi), "description": self.description}
+        out = {"name": self.name, "unit": self.unit, "lo": _finite_or_none(self.lo), "hi": _finite_or_none(self.hi), "description": self.description}
+        if self.display is not None:
+            out["display"] = {"unit": self.display[0], "scale": float(self.display[1])}
+        return out
 
 
 @dataclass(frozen=True)

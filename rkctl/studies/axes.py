@@ -1,6 +1,7 @@
 """Display units of plot axes: values a reader can take in (25 ml/s, not 0.000025 m^3/s).
 
-A signal is drawn in its own unit when its values lie between 0.1 and 1000.
+A signal whose plant declares a display unit (``Signal(..., display=("ml/s", 1e6))``)
+is drawn in it. Else in its own unit when its values lie between 0.1 and 1000.
 Otherwise in the first display unit of :data:`DISPLAY_UNITS` that brings them
 between 1 and 1000 (m^3/s -> l/s or ml/s, m -> mm, W -> kW, ...), and failing
 that in engineering notation: the unit multiplied by 10^(3k) (``u [1e-06 m^3/s]``).
@@ -39,7 +40,7 @@ def _largest(values: Iterable[float]) -> float:
     return float(arr.max()) if arr.size else 0.0
 
 
-def display_scale(unit: str, values: Iterable[float]) -> tuple[float, str]:
+def display_scale(unit: str, values: Iterable[float], declared: tuple[str, float] | None = None) -> tuple[float, str]:
     """(factor, unit label) to draw ``values`` [``unit``] with: drawn value = factor × value.
 
     Parameters
@@ -48,7 +49,11 @@ def display_scale(unit: str, values: Iterable[float]) -> tuple[float, str]:
         The signal's unit, e.g. ``"m^3/s"``.
     values : iterable of float
         What will be drawn (the data and any bound lines) [``unit``]; non-finite values are ignored.
+    declared : (str, float), optional
+        The display unit the plant declares for the signal and its factor (``Signal.display``): used as it is.
     """
+    if declared is not None:
+        return float(declared[1]), declared[0]
     big = _largest(values)
     if big == 0.0 or 0.1 <= big < 1000.0:
         return 1.0, unit

@@ -138,7 +138,7 @@ def plot_comparison(results: Sequence[Any], path: str | Path) -> Path:
     t = results[0].data["t"]
     for j in range(k.ny):
         ax = axes[0][j]
-        f, unit = display_scale(k.outputs[j].unit, np.concatenate([res.data["y"][:, j] for res in results]))
+        f, unit = display_scale(k.outputs[j].unit, np.concatenate([res.data["y"][:, j] for res in results]), k.outputs[j].display)
         ax.plot(t, f * results[0].data["r"][:, j], "k--", lw=1.0, label="reference")
         for res in results:
             ax.plot(t, f * res.data["y"][:, j], label=label(res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.9}))
@@ -147,7 +147,7 @@ def plot_comparison(results: Sequence[Any], path: str | Path) -> Path:
         ax.legend(fontsize=6)
     for j in range(k.nu):
         ax = axes[1][j]
-        f, unit = display_scale(k.inputs[j].unit, np.concatenate([res.data["u"][:, j] for res in results]))
+        f, unit = display_scale(k.inputs[j].unit, np.concatenate([res.data["u"][:, j] for res in results]), k.inputs[j].display)
         for res in results:
             ax.plot(t, f * res.data["u"][:, j], label=label(res.config.controller), **_STYLE.get(res.config.controller, {"lw": 0.7}))
         ax.set_title(f"input {k.inputs[j].name} [{unit}]", fontsize=9)

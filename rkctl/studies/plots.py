@@ -75,7 +75,7 @@ def plot_tracking(result: Run, path: str | Path) -> Path:
         ax = axes[i][j]
         if i == 0 and j < k.ny:
             s = k.outputs[j]
-            f, unit = display_scale(s.unit, np.concatenate([d["r"][:, j], d["y"][:, j]]))
+            f, unit = display_scale(s.unit, np.concatenate([d["r"][:, j], d["y"][:, j]]), s.display)
             ax.plot(t, f * d["r"][:, j], "k--", lw=1.0, label=f"r{j + 1}")
             ax.plot(t, f * d["y"][:, j], lw=1.2, label=f"y{j + 1}")
             # measured points only where measurement channel j is output j (not true in general)
@@ -87,7 +87,7 @@ def plot_tracking(result: Run, path: str | Path) -> Path:
             ax.legend(fontsize=7, loc="best")
         elif i == 1 and j < k.nu:
             s = k.inputs[j]
-            f, unit = display_scale(s.unit, [*d["u"][:, j], s.lo, s.hi])
+            f, unit = display_scale(s.unit, [*d["u"][:, j], s.lo, s.hi], s.display)
             ax.plot(t, f * d["u"][:, j], lw=1.0)
             ax.axhline(f * s.hi, color="r", lw=0.6, ls=":")
             ax.axhline(f * s.lo, color="r", lw=0.6, ls=":")
@@ -95,7 +95,7 @@ def plot_tracking(result: Run, path: str | Path) -> Path:
             ax.set_title(f"({letter}) control input {s.name}", fontsize=9)
         elif i == 2 and j < k.nu:
             s = k.inputs[j]
-            f, unit = display_scale(s.unit, d["du"][:, j])
+            f, unit = display_scale(s.unit, d["du"][:, j], s.display)
             ax.plot(t, f * d["du"][:, j], lw=0.8)
             ax.set_ylabel(f"δ{s.name} [{unit}]")
             ax.set_title(f"({letter}) correction term δ{s.name}", fontsize=9)

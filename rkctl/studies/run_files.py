@@ -43,6 +43,7 @@ class FileSignal:
     hi: float = math.inf
     description: str = ""
     value: float = math.nan
+    display: tuple[str, float] | None = None
 
 
 @dataclass(frozen=True)
