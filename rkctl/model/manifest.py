@@ -94,6 +94,8 @@ class ParameterInfo(SignalInfo):
         As :class:`SignalInfo` (``lo``, ``hi``: the admissible range [unit]).
     value : float
         Nominal value [unit].
+    display : (str, float) or None
+        As :class:`SignalInfo` (parameters declare none).
     """
 
     value: float = 0.0
