@@ -85,7 +85,7 @@ def test_report_numbers_come_from_the_run(kernels, tiny_report):
         assert float(cells[col]) == pytest.approx(ref, abs=5e-5)
     # a study-grid row (noise, K = 2, λ x 10, 3 iterations) against its own independent run
     lam = [10 * v for v in kernels.manifest.tuning["lam"]]
-    body = text[text.index("#### noise"):]
+    body = text[text.index("### noise"):]
     line = next(l for l in body.splitlines() if re.match(r"\| 2 \| 10 \| 3 \|", l))
     cells = [c.strip() for c in line.strip("|").split("|")]
     for ctrl, col in (("narma-l2", 3), ("gpc", 4)):
