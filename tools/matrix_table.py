@@ -31,7 +31,7 @@ def main(folder: str, out: str, wheel: str, seconds: str) -> int:
         "# Test matrix: the wheel on every supported Python",
         "",
         f"Written by `make matrix` on {datetime.date.today().isoformat()}: `{wheel}` installed with its dependencies from the",
-        "package index into a fresh virtualenv per Python (nox, `noxfile.py`), then `tools/smoke.py` in an empty folder:",
+        "package index into a virtualenv per Python (nox, `noxfile.py`), then `tools/smoke.py` in an empty folder:",
         "load a shipped model, `rkctl run` fused and object (the same J to the last bit), `rkctl export-c` built with its",
         "Makefile (the example tracks), `rkctl fmu` validated by FMPy, a 2-worker `rkctl sweep` on Dask.",
         f"The four nox sessions took {float(seconds):.0f} s (each: its virtualenv, reused when it exists, the installs and the",
