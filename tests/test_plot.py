@@ -133,9 +133,15 @@ def test_bad_folders_one_line_exit_2(tmp_path, capsys):
     assert err.count("\n") == 1 and "holds no run" in err
 
 
-def test_show_without_a_display_says_so(study, tmp_path, capsys, monkeypatch):
+def test_show_without_a_display_says_so(tmp_path, capsys, monkeypatch):
     import matplotlib
 
+    from rkctl.cli import plot as plot_cmd
+    from rkctl.studies import replot
+
     monkeypatch.setattr(matplotlib, "get_backend", lambda: "agg")
-    assert main(["plot", str(study), "--out", str(tmp_path), "--show"]) == 0
-    assert "--show: no display" in capsys.readouterr().err
+    assert plot_cmd.show([tmp_path / "f.png"]) is False  # no window without an interactive back end, and no error
+    monkeypatch.setattr(replot, "replot", lambda folder, out=None: [])
+    assert main(["plot", str(tmp_path), "--show"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--show: no display" in err
