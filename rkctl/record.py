@@ -119,6 +119,15 @@ class Trajectory(Mapping[str, np.ndarray]):
     (``traj.array("u")[n] = u``) and count them in :attr:`done`; :func:`decode`
     turns the raw rows into the decoded signals.
 
+    Parameters
+    ----------
+    arrays : dict of ndarray
+        Signal name -> its rows (first axis: sample), each in its signal's unit (:data:`SIGNALS`).
+    steps : int
+        Samples allocated.
+    done : int
+        Samples recorded so far.
+
     Attributes
     ----------
     steps : int

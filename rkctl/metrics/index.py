@@ -28,13 +28,15 @@ class IndexScales:
         Output scale [output units]; None for eq45 (relative to r).
     theta : tuple of float or None, (nθ,)
         Parameter scale [parameter units]; None for eq45 (relative to θ).
+    theta_range : tuple of float or None, (nθ,)
+        eq45: the scale of a parameter whose true value is 0, its declared range [parameter units]; None otherwise.
     """
 
     kind: str
     u: tuple[float, ...]
     y: tuple[float, ...] | None = None
     theta: tuple[float, ...] | None = None
-    theta_range: tuple[float, ...] | None = None  #: eq45: the scale of a parameter whose true value is 0 [parameter units]
+    theta_range: tuple[float, ...] | None = None
 
 
 def index_scales(kind: str, outputs: Sequence[Any], inputs: Sequence[Any], theta_info: Sequence[Any],

@@ -8,6 +8,7 @@ import numpy as np
 
 from rkctl.algebra.decode import MEAS_REASONS
 from rkctl.metrics.index import IndexScales, index_scales, performance_index
+from rkctl.analysis.step_response import step_metrics
 from rkctl.metrics.tracking import output_metrics, timing_stats, tracking_after_steps
 
 __all__ = ["run_index_scales", "summarize"]
@@ -60,6 +61,7 @@ def summarize(rec: Mapping[str, np.ndarray], kernels: Any, scenario: Any, settin
     err = tracking_after_steps(rec["t"], rec["r"], rec["y"], sc.changes, settle=sc.settle_s, lead=lead)
     names = [s.name for s in k.outputs]
     per_output = output_metrics(rec["t"], rec["r"], rec["y"], names, [sc.bands[n] for n in names], settle=sc.settle_s, lead=lead)
+    steps = step_metrics(rec["t"], rec["r"], rec["y"], names, [sc.bands[n] for n in names], lead=lead)  # rise, peak, overshoot [%]
     one_unit = len({s.unit for s in k.outputs}) == 1
     th_err = rec["theta_hat"] - rec["theta_true"]
     reasons = np.asarray(rec["meas_reason"])
@@ -71,7 +73,7 @@ def summarize(rec: Mapping[str, np.ndarray], kernels: Any, scenario: Any, settin
         **timing_stats(rec["t_ctrl_us"]),
         "theta_rmse": [float(v) for v in np.sqrt(np.mean(th_err**2, axis=0))],
         # per output, in its own unit and relative to its step (any plant)
-        "outputs": {n: {**m, "unit": s.unit, "band": sc.bands[n]} for (n, m), s in zip(per_output.items(), k.outputs)},
+        "outputs": {n: {**m, **steps[n], "unit": s.unit, "band": sc.bands[n]} for (n, m), s in zip(per_output.items(), k.outputs)},
         "settle_window_s": sc.settle_s,
         "preview_lead_s": lead,
         # one figure over all outputs: only where they share a unit (else None; see "outputs")

@@ -10,7 +10,13 @@ __all__ = ["timing_stats", "tracking_after_steps", "output_metrics"]
 
 
 def timing_stats(t_us: np.ndarray) -> dict[str, float]:
-    """Median, p99, max, and max after the first sample of per-step times [µs]."""
+    """Median, p99, max, and max after the first sample of per-step times [µs].
+
+    Parameters
+    ----------
+    t_us : ndarray, (N,)
+        The controller's step time of each sample [µs].
+    """
     t = np.asarray(t_us, float)
     return {
         "t_ctrl_median_us": float(np.median(t)),
@@ -31,6 +37,21 @@ def tracking_after_steps(
     steady-state error is the largest |mean(r − y)| over the last ``tail`` s
     of each window. Units: output units; ``steady_state_error_rel`` is the same
     relative to |mean(r)| over that tail [-].
+
+    Parameters
+    ----------
+    t : ndarray, (N,)
+        Sample times [s].
+    r, y : ndarray, (N, ny)
+        Reference and controlled output [output units].
+    changes : sequence of float
+        Times of the reference changes [s].
+    settle : float
+        Settling allowance after each change [s].
+    tail : float
+        Length of the steady-state window at the end of each window [s].
+    lead : float
+        Preview lead excluded before each change [s].
     """
     t = np.asarray(t, float)
     bounds = [0.0, *sorted(changes), float(t[-1]) + (t[1] - t[0] if len(t) > 1 else 1.0)]
