@@ -1,4 +1,4 @@
-"""OPC UA rig (issue 16): round trip of one sample over loopback, and the largest real-time speed-up without a missed deadline.
+"""OPC UA rig: round trip of one sample over loopback, and the largest real-time speed-up without a missed deadline.
 
 The server is ``rkctl plant-server`` in a child process (its own interpreter and
 core), the client :class:`rkctl.rig.OpcUaPlant` in this one, on 127.0.0.1.
@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from rkctl.model.store import load_manifest
-from rkctl.rig.client import OpcUaPlant, RigOptions
+from rkctl.rig import OpcUaPlant, RigOptions
 from rkctl.rig.connect import run_connected
-from rkctl.rig.server import ServerProcess, free_port
+from tests.rig_helpers import ServerProcess, free_port
 from rkctl.runner import RunConfig
 
 #: Speed-ups tried, in order; the search stops at the first one with a missed deadline.
@@ -74,7 +74,7 @@ def run() -> str:
                 break
             best = speed
     out = [
-        "## OPC UA rig (issue 16)",
+        "## OPC UA rig",
         "",
         "`rkctl plant-server` (child process) and `rkctl connect`'s `OpcUaPlant` over 127.0.0.1, no security, TTS.",
         "",

@@ -1,6 +1,6 @@
-"""Real rigs over OPC UA (issue 16): plant-server + connect on 127.0.0.1, every test bounded in time.
+"""Real rigs over OPC UA: plant-server + connect on 127.0.0.1, every test bounded in time.
 
-Servers run as child processes (``rkctl plant-server``, :class:`rkctl.rig.ServerProcess`)
+Servers run as child processes (``rkctl plant-server``, :class:`rig_helpers.ServerProcess`)
 on free loopback ports, each with ``--duration`` as a safety net and ended in a
 ``finally``; clients run in-process (``rkctl.cli.main``) unless the test needs
 to signal them. Certificates are made at test time in a temporary folder.
@@ -25,9 +25,9 @@ pytest.importorskip("asyncua")
 from rkctl.cli import main  # noqa: E402
 from rkctl.model.store import load_manifest  # noqa: E402
 from rkctl.plant import PlantError  # noqa: E402
-from rkctl.rig.client import classify  # noqa: E402
+from rkctl.rig.quality import classify  # noqa: E402
 from rkctl.rig.mapping import default_mapping, parse_mapping  # noqa: E402
-from rkctl.rig.server import ServerProcess, free_port  # noqa: E402
+from rig_helpers import ServerProcess, free_port  # noqa: E402
 from rkctl.studies.results import read_trajectory_csv  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
@@ -269,7 +269,7 @@ def test_ctrl_c_writes_the_safe_input_and_complete_files(tmp_path, cache_dir):
         time.sleep(1.0)
         client.send_signal(signal.SIGINT)
         stdout, stderr = client.communicate(timeout=30)
-        from rkctl.rig.client import OpcUaPlant, RigOptions
+        from rkctl.rig import OpcUaPlant, RigOptions
 
         probe = OpcUaPlant(endpoint, load_manifest("tts"), [0.0, 0.0], options=RigOptions(connect_timeout=5))
         try:

@@ -11,7 +11,8 @@ from typing import Any
 
 from rkctl.atomic import check_writable_dir
 from rkctl.cli.common import CliError, Progress, model_arg, positive_int
-from rkctl.cli.plant_server import _positive_float
+from rkctl.cli.plant_server import positive_float
+from rkctl.cli.rig_flags import CONNECT_FLAGS, flag_message
 
 __all__ = ["add_parser", "main"]
 
@@ -44,7 +45,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--mapping", default=None, help="JSON file mapping signal names to the server's node ids (docs/rig.md)")
     pace = p.add_mutually_exclusive_group()
     pace.add_argument("--lockstep", action="store_true", default=None, help="step the server (rig.Step) instead of a clock (default: as the server says)")
-    pace.add_argument("--speed", type=_positive_float, default=None, help="real time scaled by X: a sample every Ts/X s (default: the server's, else 1)")
+    pace.add_argument("--speed", type=positive_float, default=None, help="real time scaled by X: a sample every Ts/X s (default: the server's, else 1)")
     p.add_argument("--budget", type=_fraction, default=0.5, help="fraction of the sample period for read + compute + write (default 0.5)")
     p.add_argument("--user", default=None, help="user name (password from --password-file or $" + PASSWORD_ENV + ")")
     p.add_argument("--password-file", default=None, help="file whose first line is the password")
@@ -52,9 +53,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--certificate", default=None, help="client certificate (DER or PEM) for --security encrypt")
     p.add_argument("--private-key", default=None, help="client private key (PEM) for --security encrypt")
     p.add_argument("--server-certificate", default=None, help="expected server certificate (default: trusted on first use, then pinned)")
-    p.add_argument("--io-timeout", type=_positive_float, default=2.0, help="a request unanswered this long means the connection is lost [s] (default 2)")
-    p.add_argument("--connect-timeout", type=_positive_float, default=10.0, help="how long the first connection may take [s] (default 10)")
-    p.add_argument("--give-up", type=_positive_float, default=30.0, help="end the run when the connection stays lost this long [s] (default 30)")
+    p.add_argument("--io-timeout", type=positive_float, default=2.0, help="a request unanswered this long means the connection is lost [s] (default 2)")
+    p.add_argument("--connect-timeout", type=positive_float, default=10.0, help="how long the first connection may take [s] (default 10)")
+    p.add_argument("--give-up", type=positive_float, default=30.0, help="end the run when the connection stays lost this long [s] (default 30)")
     p.add_argument("--reset", action="store_true", help="plant-server only: restart its simulation at sample 0 before the run")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -77,9 +78,17 @@ def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
     if importlib.util.find_spec("asyncua") is None:
         raise CliError("connect needs asyncua: pip install 'rkctl[rig]'")
-    from rkctl.rig.client import RigOptions, Security
-    from rkctl.rig.connect import run_connected, write_timing_csv
-    from rkctl.rig.server import parse_endpoint
+    from rkctl.rig import RigError
+
+    try:
+        return _connect(args)
+    except (ValueError, RigError) as exc:
+        raise CliError(flag_message(" ".join(str(exc).split()), CONNECT_FLAGS)) from None
+
+
+def _connect(args: argparse.Namespace) -> int:
+    from rkctl.rig import RigOptions, Security, run_connected, write_timing_csv
+    from rkctl.rig.protocol import parse_endpoint
     from rkctl.runner import RunConfig
     from rkctl.studies.results import write_summary_json, write_trajectory_csv
 

@@ -8,11 +8,12 @@ import sys
 from typing import Any
 
 from rkctl.cli.common import CliError, model_arg, nonneg_float, nonneg_int
+from rkctl.cli.rig_flags import SERVER_FLAGS, flag_message
 
-__all__ = ["add_parser", "main"]
+__all__ = ["add_parser", "main", "positive_float"]
 
 
-def _positive_float(text: str) -> float:
+def positive_float(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
@@ -29,7 +30,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--endpoint", default="opc.tcp://127.0.0.1:4840", help="opc.tcp://HOST:PORT to listen on (default opc.tcp://127.0.0.1:4840)")
     pace = p.add_mutually_exclusive_group()
     pace.add_argument("--lockstep", action="store_true", help="advance one sample per rig.Step call of the client (deterministic)")
-    pace.add_argument("--speed", type=_positive_float, default=None, help="real time scaled by X: one sample every Ts/X seconds (default 1)")
+    pace.add_argument("--speed", type=positive_float, default=None, help="real time scaled by X: one sample every Ts/X seconds (default 1)")
     p.add_argument("--case", default="nominal", help="a case of the plant's scenario: its true parameters and sensor noise (default nominal)")
     p.add_argument("--scenario", default=None, help="declared scenario name (default: the plant's first): x0 and u_init")
     p.add_argument("--seed", type=nonneg_int, default=0, help="measurement noise seed (default 0)")
@@ -40,7 +41,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--certificate", default=None, help="server certificate (DER or PEM), for --security encrypt|both")
     p.add_argument("--private-key", default=None, help="server private key (PEM)")
     p.add_argument("--users", default=None, help="file of name:password lines; anonymous sessions are then refused")
-    p.add_argument("--duration", type=_positive_float, default=None, help="stop after this many seconds (default: until Ctrl-C / SIGTERM)")
+    p.add_argument("--duration", type=positive_float, default=None, help="stop after this many seconds (default: until Ctrl-C / SIGTERM)")
     p.add_argument("--quiet", action="store_true", help="no start/stop lines")
     return p
 
@@ -49,8 +50,16 @@ def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
     if importlib.util.find_spec("asyncua") is None:
         raise CliError("plant-server needs asyncua: pip install 'rkctl[rig]'")
+    try:
+        return _serve(args)
+    except ValueError as exc:
+        raise CliError(flag_message(" ".join(str(exc).split()), SERVER_FLAGS)) from None
+
+
+def _serve(args: argparse.Namespace) -> int:
     from rkctl.model.store import load_manifest
-    from rkctl.rig.server import ServerConfig, read_users, serve
+    from rkctl.rig import ServerConfig, serve
+    from rkctl.rig.server_config import read_users
     from rkctl.runner import RunConfig, requested_fault, simulated_plant
     from rkctl.sim.scenario import scenario_from_manifest
 

@@ -1,20 +1,31 @@
-"""Real rigs over OPC UA (issue 16): the plant protocol served and spoken.
+"""Real rigs over OPC UA: the plant protocol served and spoken (docs/rig.md).
 
-- :mod:`~rkctl.rig.server`: ``rkctl plant-server``: the true-plant simulator as an OPC UA
-  server (one node per input, output and measurement, with units and ranges; lockstep or scaled real time).
-- :mod:`~rkctl.rig.client`: :class:`OpcUaPlant`, a :class:`rkctl.sim.PlantIO` over OPC UA: paced
-  samples, deadlines, status and timestamp checks, the plant's safe fallback, reconnect with back-off.
-- :mod:`~rkctl.rig.connect`: ``rkctl connect``: a recorded run against it (the runner's recording plus timing).
-- :mod:`~rkctl.rig.mapping`: which node carries which signal (a mapping file for a real server).
-- :mod:`~rkctl.rig.certs`: self-signed certificates for Basic256Sha256 (tests, first set-ups).
+::
 
-Needs the optional dependency asyncua (``pip install 'rkctl[rig]'``); docs/rig.md.
+    rkctl connect (client)                                    rkctl plant-server, or a PLC (server)
+      OpcUaPlant.read()   ── one Read ─────────────────────►   values + status + source timestamps
+      ClosedLoop.step(m, r)
+      OpcUaPlant.write(u) ── one Write [+ rig.Step] ───────►   inputs; lockstep: the plant advances
+
+Client: :mod:`~rkctl.rig.plant` (:class:`OpcUaPlant`, a :class:`rkctl.sim.PlantIO`), built on
+:mod:`~rkctl.rig.options` (:class:`RigOptions`, :class:`Security`), :mod:`~rkctl.rig.session` (one
+connection), :mod:`~rkctl.rig.link` (reconnect state), :mod:`~rkctl.rig.io_thread` (the asyncio loop
+thread), :mod:`~rkctl.rig.pacing`, :mod:`~rkctl.rig.quality` and :mod:`~rkctl.rig.timing`;
+:mod:`~rkctl.rig.connect` is ``rkctl connect``'s recorded run. Server: :mod:`~rkctl.rig.server`
+(:class:`PlantServer`), :mod:`~rkctl.rig.server_config`, :mod:`~rkctl.rig.server_nodes`. Both:
+:mod:`~rkctl.rig.protocol` (endpoints, node naming, units) and :mod:`~rkctl.rig.mapping` (which node
+carries which signal). :mod:`~rkctl.rig.certs`: self-signed certificates for Basic256Sha256.
+
+Needs the optional dependency asyncua (``pip install 'rkctl[rig]'``).
 """
 
-from rkctl.rig.client import OpcUaPlant, RigError, RigOptions, Security
-from rkctl.rig.connect import ConnectedRun, run_connected, write_timing_csv
+from rkctl.rig.connect import ConnectedRun, run_connected
 from rkctl.rig.mapping import NodeMap, NodeRef, default_mapping, load_mapping
-from rkctl.rig.server import PlantServer, ServerConfig, ServerProcess, free_port, serve
+from rkctl.rig.options import RigError, RigOptions, Security
+from rkctl.rig.plant import OpcUaPlant
+from rkctl.rig.server import PlantServer, serve
+from rkctl.rig.server_config import ServerConfig
+from rkctl.rig.timing import write_timing_csv
 
 __all__ = ["OpcUaPlant", "RigError", "RigOptions", "Security", "ConnectedRun", "run_connected", "write_timing_csv",
-           "NodeMap", "NodeRef", "default_mapping", "load_mapping", "PlantServer", "ServerConfig", "ServerProcess", "free_port", "serve"]
+           "NodeMap", "NodeRef", "default_mapping", "load_mapping", "PlantServer", "ServerConfig", "serve"]

@@ -2,7 +2,7 @@
 
 The sample loop, its recording and its summary are :func:`rkctl.runner.run_closed_loop`'s
 (the same :class:`rkctl.loop.ClosedLoop`, the same trajectory and J); the
-plant is an :class:`~rkctl.rig.client.OpcUaPlant`, which paces the samples,
+plant is an :class:`~rkctl.rig.plant.OpcUaPlant`, which paces the samples,
 watches their deadlines and returns the fallback command it applied (the
 runner records it and the loop predicts with it). Added here: the per-sample
 timing (``timing.csv``) and the ``rig`` section of the summary (mode,
@@ -11,23 +11,21 @@ deadline misses, connection gaps, reconnects, latencies).
 
 from __future__ import annotations
 
-import csv
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from rkctl.atomic import atomic_path
 from rkctl.model.store import load
-from rkctl.rig.client import TIMING_COLUMNS, OpcUaPlant, RigOptions, Security
+from rkctl.rig.options import RigOptions, Security
+from rkctl.rig.plant import OpcUaPlant
 from rkctl.rig.mapping import load_mapping
 from rkctl.metrics import performance_index
 from rkctl.runner import RunConfig, RunResult, run_closed_loop, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
 
-__all__ = ["ConnectedRun", "run_connected", "write_timing_csv", "known_J"]
+__all__ = ["ConnectedRun", "run_connected", "known_J"]
 
 
 @dataclass
@@ -39,7 +37,7 @@ class ConnectedRun:
     result : RunResult
         As :func:`rkctl.runner.run_closed_loop` returns it; ``summary["rig"]`` holds the rig's section.
     timing : dict of ndarray
-        One row per sample, columns :data:`rkctl.rig.client.TIMING_COLUMNS` (times in ms, ``release_s`` in s).
+        One row per sample, columns :data:`rkctl.rig.timing.TIMING_COLUMNS` (times in ms, ``release_s`` in s).
     stopped : str or None
         Why the rig ended the run early (connection lost for good, refused command), else None.
     """
@@ -117,32 +115,3 @@ def known_J(result: RunResult, start: int = 2) -> dict[str, float | int] | None:
     J = performance_index(d["r"], d["y"], d["u"], run_index_scales(result.kernels, result.scenario), d["theta_true"], d["theta_hat"],
                           start, known=ok)
     return {**J, "samples": int(ok[start:].sum())}
-
-
-def write_timing_csv(timing: dict[str, np.ndarray], path: str | Path) -> Path:
-    """Write the per-sample timing (one row per sample; NaN where a phase did not happen).
-
-    Parameters
-    ----------
-    timing : dict of ndarray
-        :attr:`ConnectedRun.timing`.
-    path : path
-        The CSV file (written atomically).
-    """
-    path = Path(path)
-    names = [c for c in TIMING_COLUMNS if c in timing]
-    ints = {"n", "link", "fallback", "dropouts", "server_sample"}
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(names)
-        for row in zip(*(timing[c] for c in names)):
-            out: list[Any] = []
-            for c, v in zip(names, row):
-                if c == "miss":
-                    out.append(v)
-                elif c in ints:
-                    out.append(int(v) if math.isfinite(float(v)) else "")
-                else:
-                    out.append(f"{float(v):.4f}" if math.isfinite(float(v)) else "nan")
-            w.writerow(out)
-    return path

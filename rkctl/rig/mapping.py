@@ -55,8 +55,9 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 from rkctl.model.manifest import Manifest
+from rkctl.rig.protocol import RIG_NODES, namespace_uri, node_name
 
-__all__ = ["NodeRef", "MethodRef", "NodeMap", "GROUPS", "RIG_NODES", "namespace_uri", "default_mapping", "load_mapping", "parse_mapping"]
+__all__ = ["NodeRef", "MethodRef", "NodeMap", "GROUPS", "default_mapping", "load_mapping", "parse_mapping"]
 
 #: Signal groups a mapping may name, and the manifest group whose names they use.
 GROUPS: Mapping[str, str] = {
@@ -68,16 +69,8 @@ GROUPS: Mapping[str, str] = {
     "theta": "theta",
 }
 
-#: The plant-server's own nodes (``rig.<name>``): what a client reads of it at connect time.
-RIG_NODES = ("model", "mode", "speed", "Ts", "sample", "time")
-
 _ID = re.compile(r"^(?:(?:ns=\d+|nsu=[^;]+);)?(?:s=.+|i=\d+|g=[0-9a-fA-F-]{36}|b=.+)$")
 _KEYS = {"namespace", "max_age", "sample", "step", *GROUPS}
-
-
-def namespace_uri(model: str) -> str:
-    """The namespace of ``rkctl plant-server --plant model``'s nodes."""
-    return f"urn:rkctl:rig:{model}"
 
 
 @dataclass(frozen=True)
@@ -161,14 +154,6 @@ def _names(manifest: Manifest, group: str) -> list[str]:
     return [s.name for s in manifest.signals(GROUPS[group])]
 
 
-def _server_id(group: str, name: str) -> str:
-    if group == "measurements_true":
-        return f"s=truth.measurements.{name}"
-    if group in ("states", "theta"):
-        return f"s=truth.{group}.{name}"
-    return f"s={group}.{name}"
-
-
 def default_mapping(manifest: Manifest) -> NodeMap:
     """The layout ``rkctl plant-server`` serves for this model (node ids from the signal names).
 
@@ -177,7 +162,7 @@ def default_mapping(manifest: Manifest) -> NodeMap:
     manifest : Manifest
         The generated model.
     """
-    groups = {g: tuple(NodeRef(_server_id(g, n)) for n in _names(manifest, g)) for g in GROUPS}
+    groups = {g: tuple(NodeRef("s=" + node_name(g, n)) for n in _names(manifest, g)) for g in GROUPS}
     return NodeMap(
         namespace=namespace_uri(manifest.model), groups=groups, sample=NodeRef("s=rig.sample"),
         step=MethodRef("s=rig", "s=rig.Step"), reset=MethodRef("s=rig", "s=rig.Reset"),
@@ -289,7 +274,7 @@ def load_mapping(path: str | os.PathLike, manifest: Manifest) -> NodeMap:
         with open(path, encoding="utf-8") as fh:
             data = json.load(fh)
     except OSError as exc:
-        raise ValueError(f"--mapping: cannot read {name} ({exc.strerror or exc})") from None
+        raise ValueError(f"run_connected.mapping_file: cannot read {name} ({exc.strerror or exc})") from None
     except json.JSONDecodeError as exc:
         raise ValueError(f"{name}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
     return parse_mapping(data, manifest, name)

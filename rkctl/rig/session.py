@@ -1,0 +1,246 @@
+"""One client session with the server and the nodes it resolved (used only inside the helper thread's loop).
+
+:class:`Session` opens a connection (security, user, the server's certificate
+pinned for reconnects), resolves the mapping's node ids against the server's
+namespace array and checks that every node exists, then serves a sample's
+requests: one Read of every value, one Write of the command (and, lockstep, the
+Step call). A failure that retrying will not fix (credentials, security, layout)
+is :class:`Fatal`; :func:`connect_error` sorts the rest.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from typing import Any, Sequence
+
+from rkctl.model.manifest import Manifest
+from rkctl.rig.mapping import GROUPS, NodeMap, NodeRef
+from rkctl.rig.options import Security
+from rkctl.rig.protocol import status_name, utc_seconds
+
+__all__ = ["Session", "Fatal", "connect_error", "certificate_uri"]
+
+
+class Fatal(Exception):
+    """A connection attempt that retrying will not fix (credentials, security, layout)."""
+
+
+class Session:
+    """One asyncua client session and the resolved nodes (used only inside the helper thread's loop)."""
+
+    def __init__(self, url: str, manifest: Manifest, mapping: NodeMap, security: Security, io_timeout: float):
+        self.url, self.manifest, self.mapping, self.security, self.io_timeout = url, manifest, mapping, security, io_timeout
+        self.client: Any = None
+        self.pinned: bytes | None = None
+        self.info: dict[str, Any] = {}
+        self.read_ids: list[Any] = []
+        self.read_refs: list[NodeRef | None] = []
+        self.slices: dict[str, slice] = {}
+        self.input_ids: list[Any] = []
+        self.step_ids: tuple[Any, Any] | None = None
+        self.reset_ids: tuple[Any, Any] | None = None
+        self.sample_index: int | None = None
+
+    async def open(self) -> None:
+        from asyncua import Client, ua
+        from asyncua.crypto import security_policies
+
+        sec = self.security
+        client = Client(self.url, timeout=self.io_timeout, watchdog_intervall=5.0)
+        client.name = client.description = "rkctl connect"
+        client.application_uri = "urn:rkctl:connect"
+        if sec.user:
+            client.set_user(sec.user)
+            client.set_password(sec.password or "")
+        try:
+            if sec.mode == "encrypt":
+                client.application_uri = certificate_uri(sec.certificate) or client.application_uri
+                server_cert: Any = self.pinned if self.pinned is not None else sec.server_certificate
+                await client.set_security(security_policies.SecurityPolicyBasic256Sha256, sec.certificate, sec.private_key,
+                                          server_certificate=server_cert, mode=ua.MessageSecurityMode.SignAndEncrypt)
+            await client.connect()
+        except BaseException as exc:
+            with contextlib.suppress(Exception):
+                client.disconnect_socket()
+            raise connect_error(exc, self.url, sec) from None
+        self.client = client
+        try:
+            if sec.mode == "encrypt" and self.pinned is None:
+                peer = client.security_policy.peer_certificate
+                self.pinned = bytes(peer) if peer else None
+            await self._resolve()
+        except BaseException:
+            await self.close()
+            raise
+
+    async def _resolve(self) -> None:
+        from asyncua import ua
+
+        c, m, man = self.client, self.mapping, self.manifest
+        uris = list(await c.get_namespace_array())
+
+        def nid(text: str, what: str) -> Any:
+            head, sep, rest = text.partition(";")
+            if head.startswith("nsu="):
+                uri, ident = head[4:], rest
+            elif head.startswith("ns="):
+                return ua.NodeId.from_string(text)
+            else:
+                uri, ident = m.namespace, text
+            if uri is None:
+                return ua.NodeId.from_string(f"ns=0;{ident}")
+            if uri not in uris:
+                if m.source == "plant-server layout":
+                    raise Fatal(f"{self.url} has no namespace {uri}: it is not an rkctl plant-server serving '{man.model}' "
+                                 "(for a real server's own node ids give OpcUaPlant.mapping)")
+                raise Fatal(f"{m.source}: {what}: namespace {uri} is not on the server at {self.url}")
+            return ua.NodeId.from_string(f"ns={uris.index(uri)};{ident}")
+
+        rig = {k: nid(r.node, f"rig.{k}") for k, r in m.rig.items()}
+        if rig:
+            dvs = await c.uaclient.read_attributes(list(rig.values()), ua.AttributeIds.Value)
+            self.info = {k: (dv.Value.Value if dv.StatusCode.is_good() and dv.Value is not None else None) for k, dv in zip(rig, dvs)}
+            if self.info.get("model") not in (None, man.model):
+                raise Fatal(f"{self.url} serves plant '{self.info['model']}', not '{man.model}' (OpcUaPlant.manifest)")
+            ts = self.info.get("Ts")
+            if isinstance(ts, float) and abs(ts - man.Ts) > 1e-12 * max(1.0, man.Ts):
+                raise Fatal(f"{self.url}: the server's sample time is {ts:g} s, the model's {man.Ts:g} s")
+        ids, refs, slices = [], [], {}
+        names: list[str] = []
+        for group in ("measurements", "outputs", "states", "measurements_true", "theta"):
+            nodes = m.nodes(group)
+            start = len(ids)
+            for i, ref in enumerate(nodes):
+                if ref is not None:
+                    ids.append(nid(ref.node, f"{group}[{i}]"))
+                    refs.append(ref)
+                    names.append(f"{group}[{i}]")
+            slices[group] = slice(start, len(ids))
+        self.sample_index = None
+        if m.sample is not None:
+            self.sample_index = len(ids)
+            ids.append(nid(m.sample.node, "sample"))
+            refs.append(m.sample)
+            names.append("sample")
+        self.read_ids, self.read_refs, self.slices = ids, refs, slices
+        self.input_ids = [nid(r.node, f"inputs[{i}]") for i, r in enumerate(m.nodes("inputs")) if r is not None]
+        check = ids + self.input_ids
+        dvs = await c.uaclient.read_attributes(check, ua.AttributeIds.Value)
+        inputs = [s.name for s in man.signals("inputs")]
+        labels = names + [f"inputs.{n}" for n in inputs]
+        for label, node, dv in zip(labels, check, dvs):
+            code = dv.StatusCode
+            if code is not None and code.value in (ua.StatusCodes.BadNodeIdUnknown, ua.StatusCodes.BadNodeIdInvalid):
+                raise Fatal(f"{self.url}: node {node.to_string()} for {self._label(label)} does not exist ({m.source})")
+        lockstep_step = m.step
+        if lockstep_step is not None:
+            self.step_ids = (nid(lockstep_step.object, "step.object"), nid(lockstep_step.method, "step.method"))
+        if m.reset is not None:
+            self.reset_ids = (nid(m.reset.object, "reset.object"), nid(m.reset.method, "reset.method"))
+
+    def _label(self, label: str) -> str:
+        group, _, rest = label.partition("[")
+        if not rest:
+            return label
+        i = int(rest.rstrip("]"))
+        names = list(self.manifest.theta) if group == "theta" else [s.name for s in self.manifest.signals(GROUPS[group])]
+        present = [n for n, r in zip(names, self.mapping.nodes(group)) if r is not None]
+        return f"{group}.{present[i] if i < len(present) else i}"
+
+    async def read(self) -> list[Any]:
+        from asyncua import ua
+
+        return await self.client.uaclient.read_attributes(self.read_ids, ua.AttributeIds.Value)
+
+    async def read_inputs(self) -> list[Any]:
+        from asyncua import ua
+
+        return await self.client.uaclient.read_attributes(self.input_ids, ua.AttributeIds.Value)
+
+    async def write(self, raw: Sequence[float], step: bool) -> int | None:
+        from asyncua import ua
+
+        dvs = [ua.DataValue(ua.Variant(float(v), ua.VariantType.Double)) for v in raw]
+        results = await self.client.uaclient.write_attributes(self.input_ids, dvs, ua.AttributeIds.Value)
+        for i, r in enumerate(results):
+            if not r.is_good():
+                raise Fatal(f"{self.url}: the server refused the command for input "
+                             f"{self.manifest.signals('inputs')[i].name} ({self.input_ids[i].to_string()}): {r.name}")
+        if step:
+            return int(await self._call(self.step_ids))
+        return None
+
+    async def _call(self, ids: tuple[Any, Any] | None) -> Any:
+        from asyncua import ua
+
+        assert ids is not None
+        req = ua.CallMethodRequest()
+        req.ObjectId, req.MethodId = ids
+        res = (await self.client.uaclient.call([req]))[0]
+        if not res.StatusCode.is_good():
+            raise Fatal(f"{self.url}: method {ids[1].to_string()} failed: {res.StatusCode.name}")
+        return res.OutputArguments[0].Value if res.OutputArguments else None
+
+    async def reset(self) -> None:
+        if self.reset_ids is None:
+            raise Fatal(f"{self.url}: RigOptions.reset needs an rkctl plant-server (rig.Reset)")
+        await self._call(self.reset_ids)
+
+    async def sample_stamp(self) -> float | None:
+        """UTC time [s] of the server's last step (the sample counter's source timestamp), if it has one."""
+        from asyncua import ua
+
+        if self.sample_index is None:
+            return None
+        dv = (await self.client.uaclient.read_attributes([self.read_ids[self.sample_index]], ua.AttributeIds.Value))[0]
+        return utc_seconds(dv.SourceTimestamp)
+
+    async def close(self) -> None:
+        c, self.client = self.client, None
+        if c is not None:
+            with contextlib.suppress(BaseException):
+                await asyncio.wait_for(c.disconnect(), 2.0)
+            with contextlib.suppress(BaseException):
+                c.disconnect_socket()
+
+
+def certificate_uri(path: str | None) -> str | None:
+    """The URI in a certificate's subject alternative names (the application URI it was issued for)."""
+    if not path:
+        return None
+    from cryptography import x509
+
+    data = open(path, "rb").read()
+    try:
+        cert = x509.load_pem_x509_certificate(data) if b"-----BEGIN" in data else x509.load_der_x509_certificate(data)
+        san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+        uris = san.get_values_for_type(x509.UniformResourceIdentifier)
+    except Exception:
+        return None
+    return uris[0] if uris else None
+
+
+def connect_error(exc: BaseException, url: str, sec: Security) -> BaseException:
+    """A connection failure as :class:`Fatal` (retrying will not help) or a plain error (retry)."""
+    if isinstance(exc, (Fatal, KeyboardInterrupt, SystemExit, asyncio.CancelledError)):
+        return exc
+    name = status_name(exc)
+    text = " ".join(str(exc).split())
+    if name in ("BadUserAccessDenied", "BadIdentityTokenRejected", "BadIdentityTokenInvalid"):
+        who = f"user {sec.user!r}" if sec.user else "an anonymous session"
+        hint = ": wrong user name or password" if sec.user else ": give Security.user and Security.password"
+        return Fatal(f"{url} refused {who} ({name}){hint}")
+    if name in ("BadSecurityPolicyRejected", "BadSecurityModeRejected", "BadCertificateInvalid", "BadCertificateUntrusted",
+                "BadSecurityChecksFailed", "BadCertificateUriInvalid"):
+        return Fatal(f"{url} rejected the secure channel ({name}); check Security.mode, Security.certificate and the server's trust list")
+    if "No matching endpoints" in text or "no matching endpoints" in text.lower():
+        mode = "Basic256Sha256 Sign & Encrypt" if sec.mode == "encrypt" else "unencrypted"
+        return Fatal(f"{url} offers no {mode} endpoint (Security.mode {'none' if sec.mode == 'encrypt' else 'encrypt'}?)")
+    if "Server certificate mismatch" in text:
+        return Fatal(f"{url} presented another certificate than the pinned one (Security.server_certificate)")
+    if isinstance(exc, (ConnectionError, OSError, asyncio.TimeoutError, TimeoutError)):
+        return ConnectionError(f"{url}: {text or type(exc).__name__}")
+    if name.startswith("Bad"):
+        return ConnectionError(f"{url}: {name}")
+    return ConnectionError(f"{url}: {type(exc).__name__}: {text}")
