@@ -169,6 +169,19 @@ class ClosedLoop:
         self.samples += 1
         return u
 
+    def restart(self) -> None:
+        """Start the estimate again at the next step, from its measurement (after a gap, a restarted or reset plant).
+
+        The next :meth:`step` is a first sample again: x̂ is the initial
+        estimate from its measurement (:func:`initial_estimate`), P is P0
+        again, the sensor FDI's memories are cleared; θ̂ and u[n−1] are kept.
+        """
+        if self._fused is not None:
+            self._fused.restart()
+        else:
+            self._ekf = None
+            self._fdi = SensorMonitor.from_tuning(self.kernels, self.tuning, backend=self._backend)
+
     def override_command(self, u: Sequence[float]) -> None:
         """The plant applied ``u`` instead of the last command (a rig's watchdog fallback).
 

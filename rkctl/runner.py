@@ -455,6 +455,8 @@ def _loop(N: int, plant: PlantIO, loop: ClosedLoop, sc: Scenario, rec: dict[str,
     rec["_done"] = 0
     for n in range(N):
         rd = plant.read()
+        if rd.restart:  # after a gap, a restarted or reset plant: the estimate starts again from this reading
+            loop.restart()
         r_preview = sc.preview(n, K)
         t0 = time.perf_counter_ns()
         u = loop.step(rd.m, r_preview)

@@ -252,6 +252,11 @@ def test_server_killed_and_restarted(tmp_path, cache_dir):
     # control resumed: the restarted plant (back at x0) is read and driven again
     assert rows[last + 1]["link"] == "1" and int(rows[last + 1]["server_sample"]) < int(rows[first - 1]["server_sample"]) + gap["samples"]
     assert np.any(col["u.u1"][last + 1:] > 0)
+    # the restarted server is another plant (back at x0): said so, and the estimate started again from its measurements
+    assert s["plant_changed"] is True and [r["reason"] for r in rig["restarts"]] == ["server_restart"]
+    n_r = rig["restarts"][0]["sample"]
+    assert n_r > last and rows[n_r]["restart"] == "server_restart"
+    assert abs(col["xhat.h1"][-1] - col["y.y1"][-1]) < 5e-3 and all(e["cleared_s"] is not None for e in s["sensor_faults"])
 
 
 # --------------------------------------------------------------------------- Ctrl-C
@@ -485,3 +490,32 @@ def test_runner_records_the_applied_command_and_a_stopped_plant(kernels, cache_d
         assert np.array_equal(u[n], un)
     with pytest.raises(ValueError, match=r"^u: u1 = -1.0"):
         loop.override_command([-1.0, 0.0])
+
+
+def test_a_restart_starts_the_estimate_again_alike_in_object_and_fused_mode(kernels, cache_dir):
+    """ClosedLoop.restart: the next step is a first sample again (x̂ from its measurement, P0, FDI cleared), θ̂ kept; same bits in both modes."""
+    from rkctl.loop import ClosedLoop
+    from rkctl.settings import Tuning
+    from rkctl.sim.scenario import scenario_from_manifest
+
+    man = kernels.manifest
+    sc = scenario_from_manifest(man)
+    loops = {mode: ClosedLoop(kernels, "narma-l2", Tuning.resolve(man, {}), x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
+             for mode in ("object", "fused")}
+    out = {}
+    for mode, loop in loops.items():
+        us, states = [], []
+        for n in range(30):
+            m = [0.29, 0.14, 0.143] if n < 15 else [0.15, 0.25, 0.20]  # the plant jumps at sample 15 (restarted elsewhere)
+            if n in (8, 9, 10, 11):
+                m = [float("nan")] * 3  # a gap: the FDI puts the channels in dropout
+            if n == 15:
+                theta = loop.theta
+                loop.restart()
+            us.append(loop.step(m, sc.preview(n, loop.K)))
+            if n == 15:
+                assert loop.x_hat == m and loop.theta == theta and loop.P == [1e-6 * (i == j) for i in range(3) for j in range(3)]
+            states.append([h.state for h in loop.sensor_health])
+        assert states[14] == ["dropout"] * 3 and states[15] == ["healthy"] * 3  # cleared by the restart, not by 30 good samples
+        out[mode] = us
+    assert out["object"] == out["fused"]

@@ -143,9 +143,12 @@ def _connect(args: argparse.Namespace) -> int:
         J = f"J = {rig['J_known']['J']:.4f} over the {rig['J_known']['samples']} samples with known outputs"
     else:
         J = "J = n/a (no true outputs were read)"
+    for change in rig["plant_changes"]:
+        print(f"rkctl: warning: the plant changed under the run at sample {change['sample']}: {change['why']}", file=sys.stderr)
     print(
         f"{args.controller} {args.case} @ {args.endpoint} ({rig['mode']}): {J}; {s['samples']} samples, "
-        f"{rig['deadline_misses']} deadline misses, {rig['lost_samples']} lost, {rig['reconnects']} reconnects; "
+        f"{rig['deadline_misses']} deadline misses, {rig['lost_samples']} lost, {rig['reconnects']} reconnects, "
+        f"{len(rig['restarts'])} estimate restarts; "
         f"cycle median {cyc['median'] or 0:.2f} ms, p99 {cyc['p99'] or 0:.2f} ms -> {out}"
     )
     return 0

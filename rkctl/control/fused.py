@@ -144,6 +144,12 @@ class FusedController:
         self._was_first = True
         self._hot = [*u0, *x0, *theta0]
 
+    def restart(self) -> None:
+        """A first sample again at the next step: x̂ from its measurement (else x0), P = P0, sensor FDI cleared; θ̂, u[n−1] kept."""
+        x0, P0, _, _ = self._initial
+        self._bind.set_state(x0, P0, self.theta, self.u_prev)
+        self._first = True
+
     # -- state ------------------------------------------------------------------
     @property
     def u_prev(self) -> list[float]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["SYMBOLS", "base_unit"]
+__all__ = ["SYMBOLS", "base_unit", "conversion"]
 
 _BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
@@ -25,6 +25,7 @@ SYMBOLS: dict[str, tuple[float, dict[str, int]]] = {
     "V": (1.0, {"kg": 1, "m": 2, "s": -3, "A": -1}), "W": (1.0, {"kg": 1, "m": 2, "s": -3}),
     "N": (1.0, {"kg": 1, "m": 1, "s": -2}), "Pa": (1.0, {"kg": 1, "m": -1, "s": -2}), "bar": (1e5, {"kg": 1, "m": -1, "s": -2}),
     "J": (1.0, {"kg": 1, "m": 2, "s": -2}), "Hz": (1.0, {"s": -1}), "L": (1e-3, {"m": 3}), "l": (1e-3, {"m": 3}),
+    "ml": (1e-6, {"m": 3}), "mL": (1e-6, {"m": 3}),
     "-": (1.0, {}), "1": (1.0, {}),
 }
 
@@ -81,6 +82,36 @@ class _Parser:
             return v
         f, e = SYMBOLS[tok]
         return f, dict(e)
+
+
+def _parse(unit: str) -> tuple[float, dict[str, int]] | None:
+    toks = _tokens(unit)
+    if not toks:
+        return None
+    p = _Parser(toks)
+    try:
+        factor, exps = p.expr()
+        if p.peek() is not None:
+            return None
+    except (KeyError, ValueError, IndexError):
+        return None
+    return factor, {k: v for k, v in exps.items() if v}
+
+
+def conversion(from_unit: str, to_unit: str) -> float | None:
+    """The factor a such that a value in ``from_unit`` times a is the value in ``to_unit`` (``cm`` -> ``m``: 0.01).
+
+    None when either unit is not parsed or the two measure different things (``cm`` and ``s``).
+
+    Parameters
+    ----------
+    from_unit, to_unit : str
+        Unit texts as the manifest writes them (``m``, ``m^3/s``, ``ml/s``).
+    """
+    a, b = _parse(from_unit), _parse(to_unit)
+    if a is None or b is None or a[1] != b[1]:
+        return None
+    return a[0] / b[0]
 
 
 def base_unit(unit: str) -> dict[str, str] | None:

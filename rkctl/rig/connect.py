@@ -92,6 +92,7 @@ def run_connected(
     n = int(res.summary["samples"])
     res.summary["rig"] = plant.summary(n)
     res.summary["rig"]["J_known"] = known_J(res) if n > 2 else None
+    res.summary["plant_changed"] = res.summary["rig"]["plant_changed"]  # said at the top: the run's plant is not one plant
     return ConnectedRun(res, plant.timing_columns(n), plant.stopped_reason)
 
 

@@ -90,7 +90,7 @@ class Link:
     async def _reconnect_loop(self) -> None:
         o = self.options
         delay = o.backoff[0]
-        await self.session.close()
+        await self.session.close(polite=False)  # the connection is broken: no goodbye to wait for
         while not self.closed:
             try:
                 await asyncio.wait_for(self.session.open(), o.io_timeout + 5.0)

@@ -41,8 +41,16 @@ Keys:
     dropout); ``null`` disables the check. Default: 1.5 sample periods.
 
 Each node is a node id text (``ns=2;s=Tank1.Level``, ``nsu=urn:x;i=17``,
-``i=2258``) or ``{"node": ID, "scale": a, "offset": b}``: the rkctl value is
-a·raw + b (raw: the server's number), and a command u is written as (u − b)/a.
+``i=2258``) or an object ``{"node": ID, ...}`` with
+
+- ``"scale": a, "offset": b``: the rkctl value is a·raw + b (raw: the
+  server's number), and a command u is written as (u − b)/a; or
+- ``"unit": "cm"``: the server's unit, converted to the signal's (a from the
+  two units, b = 0); the node's own EngineeringUnits, where it declares them,
+  must name it;
+- ``"quantum": q``: the server's resolution [server units] (an integer tag
+  has q = 1 without saying so): recorded, and handed to the sensor FDI so that
+  a reading that repeats because it is quantised is not taken for a stuck sensor.
 """
 
 from __future__ import annotations
@@ -54,6 +62,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from rkctl.fmi.units import conversion
 from rkctl.model.manifest import Manifest
 from rkctl.rig.protocol import RIG_NODES, namespace_uri, node_name
 
@@ -83,11 +92,17 @@ class NodeRef:
         Node id text: ``ns=2;s=Tank1.Level``, ``nsu=URI;i=17``, or ``s=...`` in the mapping's namespace.
     scale, offset : float
         rkctl value = scale·raw + offset (raw: the server's number) [signal unit per server unit, signal unit].
+    unit : str or None
+        The server's unit, where the mapping names it (``scale`` then converts from it).
+    quantum : float or None
+        The server's resolution [server units], where the mapping declares it.
     """
 
     node: str
     scale: float = 1.0
     offset: float = 0.0
+    unit: str | None = None
+    quantum: float | None = None
 
     def to_plant(self, raw: float) -> float:
         """The server's number as a value in the signal's unit."""
@@ -149,9 +164,14 @@ class NodeMap:
 
 
 def _names(manifest: Manifest, group: str) -> list[str]:
+    return [n for n, _ in _signals(manifest, group)]
+
+
+def _signals(manifest: Manifest, group: str) -> list[tuple[str, str]]:
+    """(name, unit) of each signal of a mapping group."""
     if group == "theta":
-        return list(manifest.theta)
-    return [s.name for s in manifest.signals(GROUPS[group])]
+        return [(p.name, p.unit) for p in manifest.theta_info]
+    return [(s.name, s.unit) for s in manifest.signals(GROUPS[group])]
 
 
 def default_mapping(manifest: Manifest) -> NodeMap:
@@ -170,26 +190,44 @@ def default_mapping(manifest: Manifest) -> NodeMap:
     )
 
 
-def _node(value: Any, where: str) -> NodeRef:
+_NODE_KEYS = ("node", "scale", "offset", "unit", "quantum")
+
+
+def _number(value: Any, where: str, default: float) -> float:
+    v = value if value is not None else default
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ValueError(f"{where}: expected a finite number, got {v!r}")
+    return float(v)
+
+
+def _node(value: Any, where: str, signal_unit: str | None = None) -> NodeRef:
     if isinstance(value, str):
         value = {"node": value}
     if not isinstance(value, Mapping):
         raise ValueError(f"{where}: expected a node id text (e.g. 'ns=2;s=Tank1.Level') or {{\"node\": ..., \"scale\": ..., \"offset\": ...}}, got {value!r}")
-    unknown = sorted(set(value) - {"node", "scale", "offset"})
+    unknown = sorted(set(value) - set(_NODE_KEYS))
     if unknown:
-        raise ValueError(f"{where}: unknown key(s) {', '.join(map(str, unknown))} (allowed: node, scale, offset)")
+        raise ValueError(f"{where}: unknown key(s) {', '.join(map(str, unknown))} (allowed: {', '.join(_NODE_KEYS)})")
     node = value.get("node")
     if not isinstance(node, str) or not _ID.match(node.strip()):
         raise ValueError(f"{where}.node: expected a node id text such as 'ns=2;s=Tank1.Level', 'nsu=urn:x;i=17' or 's=Name', got {node!r}")
-    nums = {}
-    for key, default in (("scale", 1.0), ("offset", 0.0)):
-        v = value.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ValueError(f"{where}.{key}: expected a finite number, got {v!r}")
-        nums[key] = float(v)
-    if nums["scale"] == 0.0:
+    scale, offset = _number(value.get("scale"), f"{where}.scale", 1.0), _number(value.get("offset"), f"{where}.offset", 0.0)
+    if scale == 0.0:
         raise ValueError(f"{where}.scale: must not be 0")
-    return NodeRef(node.strip(), nums["scale"], nums["offset"])
+    unit = value.get("unit")
+    if unit is not None:
+        if not isinstance(unit, str) or not unit.strip():
+            raise ValueError(f"{where}.unit: expected a unit text such as 'cm' or 'ml/s', got {unit!r}")
+        if "scale" in value or "offset" in value:
+            raise ValueError(f"{where}: give unit (converted) or scale/offset, not both")
+        factor = conversion(unit, signal_unit) if signal_unit else None
+        if factor is None:
+            raise ValueError(f"{where}.unit: {unit!r} cannot be converted to the signal's unit {signal_unit!r}")
+        scale = factor
+    quantum = value.get("quantum")
+    if quantum is not None and (isinstance(quantum, bool) or not isinstance(quantum, (int, float)) or not 0 < quantum < math.inf):
+        raise ValueError(f"{where}.quantum: expected the server's resolution, a number > 0 [server units], got {quantum!r}")
+    return NodeRef(node.strip(), scale, offset, unit.strip() if unit else None, float(quantum) if quantum is not None else None)
 
 
 def parse_mapping(data: Any, manifest: Manifest, source: str = "mapping") -> NodeMap:
@@ -214,7 +252,8 @@ def parse_mapping(data: Any, manifest: Manifest, source: str = "mapping") -> Nod
         raise ValueError(f"{source}: namespace: expected a namespace URI text, got {ns!r}")
     groups: dict[str, tuple[NodeRef | None, ...]] = {}
     for group in GROUPS:
-        names = _names(manifest, group)
+        sigs = _signals(manifest, group)
+        names = [n for n, _ in sigs]
         if group not in data:
             if group in ("inputs", "measurements"):
                 raise ValueError(f"{source}: {group}: required ({', '.join(names)} of model '{manifest.model}')")
@@ -231,14 +270,14 @@ def parse_mapping(data: Any, manifest: Manifest, source: str = "mapping") -> Nod
                 hint = "" if group == "inputs" else " (null for a channel the server does not have)"
                 raise ValueError(f"{source}: {group}.{missing[0]}: missing; every one of {', '.join(names)} needs a node{hint}")
         refs: list[NodeRef | None] = []
-        for n in names:
+        for n, unit in sigs:
             v = entries.get(n)
             if v is None:
                 if group == "inputs":
                     raise ValueError(f"{source}: inputs.{n}: an input needs a writable node, got null")
                 refs.append(None)
             else:
-                refs.append(_node(v, f"{source}: {group}.{n}"))
+                refs.append(_node(v, f"{source}: {group}.{n}", unit))
         groups[group] = tuple(refs)
     sample = _node(data["sample"], f"{source}: sample") if data.get("sample") is not None else None
     step = None

@@ -75,6 +75,10 @@ class RigOptions:
         First and largest delay between reconnect attempts [s] (doubling).
     reset : bool
         Restart a plant-server's simulation at sample 0 (``rig.Reset``) before the run.
+    restart_after : int
+        Samples in a row with every measurement missing that count as a gap: the estimate restarts after it [samples].
+    restart_wait : int
+        After a gap, samples to wait for a consistent reading before restarting from whatever is read [samples].
     """
 
     lockstep: bool | None = None
@@ -86,6 +90,8 @@ class RigOptions:
     give_up: float = 30.0
     backoff: tuple[float, float] = (0.05, 1.0)
     reset: bool = False
+    restart_after: int = 3
+    restart_wait: int = 10
 
     def check(self) -> None:
         """One-line ``ValueError`` for a value out of range."""
@@ -99,6 +105,10 @@ class RigOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"RigOptions.{name}: expected a number of seconds > 0, got {v!r}")
+        for name in ("restart_after", "restart_wait"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"RigOptions.{name}: expected a whole number of samples >= 1, got {v!r}")
         lo, hi = self.backoff
         if not (0 < lo <= hi and math.isfinite(hi)):
             raise ValueError(f"RigOptions.backoff: expected 0 < first <= largest delay [s], got {self.backoff!r}")

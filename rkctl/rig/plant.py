@@ -44,6 +44,7 @@ from rkctl.rig.options import RigError, RigOptions, Security
 from rkctl.rig.pacing import Pacer
 from rkctl.rig.protocol import parse_endpoint, quiet_asyncua
 from rkctl.rig.quality import classify
+from rkctl.rig.restarts import RestartWatch
 from rkctl.rig.session import Fatal, Session
 from rkctl.rig.timing import RigStats, TimingLog
 from rkctl.sim.plant_io import PlantStopped, Reading
@@ -114,10 +115,15 @@ class OpcUaPlant:
         self._aligned_generation = -1
         self._last_log = 0.0
         self._cur: dict[str, Any] = {}
+        meas = manifest.signals("measurements")
+        self.watch = RestartWatch(options.restart_after, options.restart_wait, [s.lo for s in meas], [s.hi for s in meas],
+                                  [r is not None for r in self.mapping.nodes("measurements")] or [False] * self.nm)
         self._session = Session(endpoint, manifest, self.mapping, security, options.io_timeout)
         self.link = Link(endpoint, self._session, options)
         try:
             self.link.first_connect()
+            self.watch.connected(0, self._session.server_start)
+            self._seen_generation = self.link.generation
             self._configure()
         except BaseException:
             self.link.close()
@@ -150,6 +156,7 @@ class OpcUaPlant:
     # -- connection events -------------------------------------------------------------
     def _lose(self, why: str) -> None:
         """The connection broke: log it once, reconnect in the helper thread."""
+        self.watch.gap(self._n)
         if self.link.lose():
             self._event(f"sample {self._n}: connection lost ({why}); reconnecting")
 
@@ -211,9 +218,12 @@ class OpcUaPlant:
             raise PlantStopped("the connection was closed")
         self._check_alive()
         release, start, deadline = self._release()
+        if self.link.connected and self.link.generation != self._seen_generation:  # a new connection: the same server?
+            self._seen_generation = self.link.generation
+            self.watch.connected(self._n, self._session.server_start)
         cur = self._cur = {"n": self._n, "release_s": release - (self.pacer.t0 or 0.0), "start_late_ms": 1e3 * (start - release), "read_ms": math.nan,
                            "compute_ms": math.nan, "write_ms": math.nan, "cycle_ms": math.nan, "miss": "", "link": int(self.link.connected),
-                           "fallback": 0, "dropouts": self.nm, "age_ms": math.nan, "server_sample": -1, "_start": start, "_deadline": deadline}
+                           "fallback": 0, "dropouts": self.nm, "age_ms": math.nan, "server_sample": -1, "restart": "", "_start": start, "_deadline": deadline}
         self.timing.start(cur)
         if not self.link.connected:
             return self._miss("link")
@@ -269,8 +279,13 @@ class OpcUaPlant:
                 if prev is not None and prev == k and not self.lockstep:
                     self.stats.repeated_samples += 1
                 cur["server_sample"] = k
+                self.watch.counter(self._n, k)
+        why = self.watch.reading(self._n, m)
+        if why is not None:
+            cur["restart"] = why
+            self._event(f"sample {self._n}: estimate restarted from the measurements (after: {why})")
         self.timing.sync(cur)
-        return Reading(self.t, m, groups["outputs"], groups["measurements_true"], groups["states"], groups["theta"])
+        return Reading(self.t, m, groups["outputs"], groups["measurements_true"], groups["states"], groups["theta"], restart=why is not None)
 
     def _miss(self, kind: str) -> Reading:
         """Sample n could not be read (``kind`` of :data:`rkctl.rig.timing.MISS_KINDS`): its measurements are missing."""
@@ -281,8 +296,10 @@ class OpcUaPlant:
             self.stats.mark_gap(self._n, time.monotonic())
         else:
             self._event(f"sample {self._n}: deadline missed ({kind})")
+        m = [math.nan] * self.nm
+        self.watch.reading(self._n, m)
         self.timing.sync(cur)
-        return Reading(self.t, [math.nan] * self.nm)
+        return Reading(self.t, m)
 
     def fallback_command(self, lost: bool = False) -> list[float]:
         """The command of a sample that cannot be controlled: the safe input, or the last good command [input units].
@@ -435,6 +452,7 @@ class OpcUaPlant:
             "lost_connection": self.safety.lost_connection,
             "u_safe": list(self.safety.u_safe),
             **self.timing.figures(samples, self.stats),
+            **self.watch.summary(samples),
             "safe_input_written": self.safe_written,
             "stopped": self.stopped_reason,
             "events": self.stats.events[:200],

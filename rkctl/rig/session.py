@@ -41,6 +41,7 @@ class Session:
         self.step_ids: tuple[Any, Any] | None = None
         self.reset_ids: tuple[Any, Any] | None = None
         self.sample_index: int | None = None
+        self.server_start: float | None = None
 
     async def open(self) -> None:
         from asyncua import Client, ua
@@ -70,6 +71,7 @@ class Session:
                 peer = client.security_policy.peer_certificate
                 self.pinned = bytes(peer) if peer else None
             await self._resolve()
+            self.server_start = await self._start_time()
         except BaseException:
             await self.close()
             raise
@@ -139,6 +141,15 @@ class Session:
         if m.reset is not None:
             self.reset_ids = (nid(m.reset.object, "reset.object"), nid(m.reset.method, "reset.method"))
 
+    async def _start_time(self) -> float | None:
+        """The server's ``ServerStatus.StartTime`` [UTC s since the epoch], None if it does not say."""
+        from asyncua import ua
+
+        dv = (await self.client.uaclient.read_attributes([ua.NodeId(ua.ObjectIds.Server_ServerStatus_StartTime)], ua.AttributeIds.Value))[0]
+        if dv.StatusCode is not None and not dv.StatusCode.is_good():
+            return None
+        return utc_seconds(dv.Value.Value) if dv.Value is not None and dv.Value.Value is not None else None
+
     def _label(self, label: str) -> str:
         group, _, rest = label.partition("[")
         if not rest:
@@ -196,11 +207,13 @@ class Session:
         dv = (await self.client.uaclient.read_attributes([self.read_ids[self.sample_index]], ua.AttributeIds.Value))[0]
         return utc_seconds(dv.SourceTimestamp)
 
-    async def close(self) -> None:
+    async def close(self, polite: bool = True) -> None:
+        """Close the session (``polite``: ask the server first, at most 2 s), then the socket."""
         c, self.client = self.client, None
-        if c is not None:
+        if c is not None and polite:
             with contextlib.suppress(BaseException):
                 await asyncio.wait_for(c.disconnect(), 2.0)
+        if c is not None:
             with contextlib.suppress(BaseException):
                 c.disconnect_socket()
 

@@ -28,10 +28,10 @@ MISS_KINDS = ("late", "read", "compute", "write", "link")
 
 #: Columns of ``timing.csv`` (one row per sample), in order.
 TIMING_COLUMNS = ("n", "release_s", "start_late_ms", "read_ms", "compute_ms", "write_ms", "cycle_ms", "miss", "link",
-                  "fallback", "dropouts", "age_ms", "server_sample")
+                  "fallback", "dropouts", "age_ms", "server_sample", "restart")
 
 _INTS = {"n", "link", "fallback", "dropouts", "server_sample"}
-_TEXT = {"miss"}
+_TEXT = {"miss", "restart"}
 
 
 @dataclass

@@ -41,6 +41,9 @@ class Reading:
         True state [state units], when known.
     theta : list of float or None
         True values of the uncertain parameters [parameter units], when known.
+    restart : bool
+        The first consistent reading after a gap (a lost connection, a restarted or reset plant,
+        a long dropout): the loop starts its estimate again from it (:meth:`rkctl.loop.ClosedLoop.restart`).
     """
 
     t: float
@@ -49,6 +52,7 @@ class Reading:
     m_true: list[float] | None = None
     x: list[float] | None = None
     theta: list[float] | None = None
+    restart: bool = False
 
 
 class PlantStopped(Exception):
