@@ -71,7 +71,8 @@ class PlcServer:
         self.k = 0
         self.step_times: dict[int, float] = {}  # counter -> time.monotonic() of the step that published it
         self.writes: list[tuple[float, int, list[float]]] = []  # (time.monotonic(), counter at arrival, pump values [m^3/s])
-        self.slow_reads: dict[int, float] = {}  # counter -> delay [s] of the first level read at that counter
+        self.slow_reads: dict[int, float] = {}  # commands received -> delay [s] of the next level read (a slow reply)
+        self.stalls: dict[int, float] = {}  # commands received -> delay [s] of the next plant step (a slow PLC cycle)
         self.restart_after: tuple[int, Sequence[float]] | None = None  # (commands, new x0): restart after that many commands
         self.dropout: tuple[int, int] | None = None  # counters [a, b): the level tags read Bad
         self.restarts = 0
@@ -227,14 +228,16 @@ class PlcServer:
         t_next = self.loop.time() + self.period
         while True:
             await asyncio.sleep(max(0.0, t_next - self.loop.time()))
+            stall = self.stalls.pop(len(self.writes), 0.0)
+            if stall:  # this cycle runs late, and every later one with it
+                await asyncio.sleep(stall)
+                t_next += stall
             await self._advance()
             t_next += self.period
 
     async def _pre_read(self, event: Any, dispatcher: Any) -> None:
-        delay = self.slow_reads.get(self.k)
-        if delay and any(r.NodeId == self._nodes["Tank1.Level"] for r in event.request_params.NodesToRead):
-            del self.slow_reads[self.k]
-            await asyncio.sleep(delay)
+        if len(self.writes) in self.slow_reads and any(r.NodeId == self._nodes["Tank1.Level"] for r in event.request_params.NodesToRead):
+            await asyncio.sleep(self.slow_reads.pop(len(self.writes)))
 
     async def _post_write(self, event: Any, dispatcher: Any) -> None:
         ids = [self._nodes["Pump1.Flow"], self._nodes["Pump2.Flow"]]

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import csv
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -81,3 +83,90 @@ def test_a_plc_restarted_in_another_state_is_tracked_again(tmp_path):
     assert all(e["cleared_s"] is not None for e in s["sensor_faults"])  # no channel excluded for good
     rows = _timing(tmp_path / "restart")
     assert rows[n_r]["restart"] == "server_restart" and all(row["restart"] == "" for i, row in enumerate(rows) if i != n_r)
+
+
+# --------------------------------------------------------------------------- 2. pacing per sample
+PACE_STEPS = 120
+
+
+@pytest.fixture(scope="module")
+def lockstep_J(tmp_path_factory, cache_dir):
+    """J of the PLC run in lockstep (its Sim.Step): what a real-time run with no missed sample gives."""
+    tmp = tmp_path_factory.mktemp("plc-lockstep")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("RKCTL_CACHE_DIR", str(cache_dir))
+        with PlcServer(free_port(), X0, U0) as plc:
+            assert _connect(tmp, plc.endpoint, "lock", PACE_STEPS, "--lockstep", mapping_data=mapping(lockstep=True)) == 0
+    return json.loads((tmp / "lock" / "summary.json").read_text())["rig"]["J_known"]["J"]
+
+
+def _server_latencies(plc: PlcServer, out: Path) -> tuple[list[dict[str, str]], dict[int, float]]:
+    """Per sample the client says it commanded in time: from the PLC's step to the command's arrival, by the PLC's clock [s]."""
+    rows = _timing(out)
+    col = read_trajectory_csv(out / "trajectory.csv")
+    lat, i = {}, 0
+    for n, row in enumerate(rows):
+        if row["miss"]:
+            continue
+        u = [col["u.u1"][n], col["u.u2"][n]]
+        while i < len(plc.writes) and not np.allclose(plc.writes[i][2], u, rtol=1e-12, atol=0.0):
+            i += 1  # a fallback or an abandoned late command
+        assert i < len(plc.writes), f"sample {n}: the client wrote {u} in time, the PLC never got it"
+        lat[n] = plc.writes[i][0] - plc.step_times[int(row["server_sample"])]
+        i += 1
+    return rows, lat
+
+
+def test_a_slow_reply_and_a_slow_plc_cycle_cost_a_sample_not_the_run(tmp_path, lockstep_J):
+    """P = 50 ms: one reply 32 ms late, and one PLC cycle 14 ms late (every later step 14 ms later with it).
+
+    Released a quarter period (12.5 ms) after the PLC's step, a client aligned once would from the slow cycle
+    on read each sample 1.5 ms before the PLC steps, so its commands would land one step late for the rest
+    of the run, with nothing reported; re-aligned at every sample it loses at most the samples the delays
+    touch, says so, and J stays within 2 % of lockstep.
+    """
+    P, phase, budget = 0.05, 0.25, 0.5
+    plc = PlcServer(free_port(), X0, U0, period=P)
+    plc.slow_reads, plc.stalls = {30: 0.032}, {70: 0.014}
+    with plc:
+        assert _connect(tmp_path, plc.endpoint, "slow", PACE_STEPS, "--speed", str(1 / P)) == 0
+        rows, lat = _server_latencies(plc, tmp_path / "slow")
+    rig = json.loads((tmp_path / "slow" / "summary.json").read_text())["rig"]
+    J = rig["J_known"]["J"]
+    late = [n for n, v in lat.items() if v > (phase + budget) * P + 1e-3]
+    ks = [int(r["server_sample"]) for r in rows]
+    tail = [b - a for a, b in zip(ks[80:], ks[81:]) if a >= 0 and b >= 0]
+    print(f"slow reply + slow cycle at P = 50 ms: J = {J:.4f} vs lockstep {lockstep_J:.4f} ({100 * (J / lockstep_J - 1):+.2f} %), "
+          f"misses {rig['misses']}, repeated samples {rig['repeated_samples']}, latency median {rig['latency_ms']['median']:.1f} ms "
+          f"p99 {rig['latency_ms']['p99']:.1f} ms max {rig['latency_ms']['max']:.1f} ms; by the PLC's clock max {1e3 * max(lat.values()):.1f} ms")
+    assert not late, f"commands the client counted in time that reached the PLC after their deadline: {late}"
+    assert rig["deadline_misses"] >= 1  # the slow reply's sample, at least, is reported
+    assert set(tail) == {1}  # long after the slow cycle: one PLC step per sample, none read twice, none skipped
+    assert abs(J / lockstep_J - 1) <= 0.02
+
+
+def test_on_a_loaded_machine_every_late_command_is_counted(tmp_path, lockstep_J):
+    """Two busy loops on the two cores: whatever the client manages, every command it counts in time reached the PLC in time.
+
+    The PLC's own clock is the judge: for each sample the client did not report as a miss, the command it
+    wrote arrived within (phase + budget)·P of the PLC's step of the values it was computed from.
+    """
+    P, phase, budget = 0.05, 0.25, 0.5
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]  # both cores
+    try:
+        with PlcServer(free_port(), X0, U0, period=P) as plc:
+            assert _connect(tmp_path, plc.endpoint, "loaded", PACE_STEPS, "--speed", str(1 / P)) == 0
+            rows, lat = _server_latencies(plc, tmp_path / "loaded")
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait(10)
+    rig = json.loads((tmp_path / "loaded" / "summary.json").read_text())["rig"]
+    J = rig["J_known"]["J"]
+    late = [n for n, v in lat.items() if v > (phase + budget) * P + 1e-3]
+    print(f"loaded machine at P = 50 ms: J = {J:.4f} vs lockstep {lockstep_J:.4f} ({100 * (J / lockstep_J - 1):+.2f} %), "
+          f"{rig['deadline_misses']} misses {rig['misses']}, latency median {rig['latency_ms']['median']:.1f} ms "
+          f"p99 {rig['latency_ms']['p99']:.1f} ms; by the PLC's clock max {1e3 * max(lat.values()):.1f} ms over {len(lat)} samples in time")
+    assert not late, f"commands the client counted in time that reached the PLC after their deadline: {late}"
+    assert sum(rig["misses"].values()) == sum(1 for r in rows if r["miss"])  # the summary counts what timing.csv shows
+    assert len(lat) + sum(1 for r in rows if r["miss"]) == PACE_STEPS

@@ -1,21 +1,31 @@
-"""When each real-time sample is released: t0 + n·P on the monotonic clock, aligned to the server's steps.
+"""When each real-time sample is released: on the server's clock, re-aligned at every sample.
 
-P = Ts/speed. When the server publishes a sample counter, t0 is placed so that
-each release falls ``RigOptions.phase``·P after the server's step (the
-counter's source timestamp): the client reads a fresh sample and its command
-is on the inputs before the server's next step.
+P = Ts/speed. When the server publishes a sample counter, every read tells
+which step the server is at (the counter k) and when it took it (the counter's
+source timestamp, UTC, carried to the monotonic clock with both clocks read at
+one instant). The latest read anchors the grid: sample n expects step
+k_a + (n − n_a) at s_a + (n − n_a)·P and is released ``phase``·P after it,
+with its deadline ``budget``·P later. A read that returns an earlier step than
+expected (the server stepped late) anchors the grid at that step as the one
+its sample should have read, so the next samples follow the server's new
+timing; a frozen server leaves the grid where it was (samples every P, their
+values stale). A slow reply or a slow server cycle therefore shifts at most the
+samples it touches. Without a counter the grid is free-running from the first
+release (t0 + n·P).
+
+The client's and the server's UTC clocks are assumed to agree (the same
+machine, or NTP): an offset between them shifts the releases by as much.
 """
 
 from __future__ import annotations
 
-import math
 import time
 
 __all__ = ["Pacer"]
 
 
 class Pacer:
-    """Release times of a real-time run.
+    """Release times and deadlines of a real-time run.
 
     Parameters
     ----------
@@ -23,40 +33,51 @@ class Pacer:
         P = Ts/speed [s].
     phase : float
         Release this fraction of P after the server's step [-].
+    budget : float
+        Deadline this fraction of P after the release [-].
+
+    Attributes
+    ----------
+    t0 : float or None
+        The first release [s, monotonic].
+    anchor : tuple or None
+        (n_a, step time [s, monotonic]) of the latest fresh read.
     """
 
-    def __init__(self, period: float, phase: float):
-        self.period, self.phase = period, phase
+    def __init__(self, period: float, phase: float, budget: float):
+        self.period, self.phase, self.budget = period, phase, budget
         self.t0: float | None = None
+        self.anchor: tuple[int, int, float] | None = None
 
-    def start(self, now: float) -> None:
-        """Count from ``now`` [s, monotonic] if no release time is set yet."""
-        if self.t0 is None:
-            self.t0 = now
-
-    def align(self, n: int, now: float, stamp: float | None) -> None:
-        """Place the releases after the server's steps.
-
-        Parameters
-        ----------
-        n : int
-            The sample about to be released.
-        now : float
-            Monotonic clock [s].
-        stamp : float or None
-            UTC time of the server's last step [s since the epoch]; None: free-running from ``now``.
-        """
-        if stamp is None:
-            self.start(now)
-            return
+    def release(self, n: int, now: float) -> tuple[float, float]:
+        """(release, deadline) of sample n [s, monotonic]; ``now`` [s, monotonic] starts a free-running grid."""
         P = self.period
-        wall = time.time()
-        target = stamp + self.phase * P
-        j = math.ceil((wall - target) / P)
-        release = now + (target + j * P - wall)
-        self.t0 = release - n * P
+        if self.anchor is not None:
+            n_a, _, step = self.anchor
+            r = step + (n - n_a) * P + self.phase * P
+        else:
+            if self.t0 is None:
+                self.t0 = now
+            r = self.t0 + n * P
+        if self.t0 is None:
+            self.t0 = r
+        return r, r + self.budget * P
 
-    def release(self, n: int) -> float:
-        """Release time of sample n [s, monotonic]."""
-        assert self.t0 is not None
-        return self.t0 + n * self.period
+    def observe(self, n: int, k: int | None, stamp: float | None) -> float | None:
+        """Sample n read step ``k`` of the server, stamped ``stamp`` [UTC s]: re-anchor; the step's time [s, monotonic].
+
+        None (and no change) without a counter or a stamp.
+        """
+        if stamp is None or k is None:
+            return None
+        step = stamp - (time.time() - time.monotonic())  # UTC -> monotonic, both clocks read now
+        if self.anchor is None:
+            self.anchor = (n, k, step)
+            return step
+        n_a, k_a, _ = self.anchor
+        behind = (k_a + n - n_a) - k  # > 0: the server has not reached the step this sample expected
+        if k < k_a:  # the counter went back (a restarted or reset server): its clock from here
+            self.anchor = (n, k, step)
+        elif k > k_a:  # it moved since the anchor (a frozen server does not move the grid)
+            self.anchor = (n - max(behind, 0), k, step)
+        return step

@@ -42,7 +42,7 @@ from rkctl.rig.link import Link
 from rkctl.rig.mapping import NodeMap, default_mapping
 from rkctl.rig.options import RigError, RigOptions, Security
 from rkctl.rig.pacing import Pacer
-from rkctl.rig.protocol import parse_endpoint, quiet_asyncua
+from rkctl.rig.protocol import parse_endpoint, quiet_asyncua, utc_seconds
 from rkctl.rig.quality import classify
 from rkctl.rig.restarts import RestartWatch
 from rkctl.rig.session import Fatal, Session
@@ -112,7 +112,6 @@ class OpcUaPlant:
         self.stopped_reason: str | None = None
         self.safe_written = False
         self._closed = False
-        self._aligned_generation = -1
         self._last_log = 0.0
         self._cur: dict[str, Any] = {}
         meas = manifest.signals("measurements")
@@ -142,7 +141,7 @@ class OpcUaPlant:
             raise RigError(f"RigOptions.speed {options.speed:g}: the server runs at speed {served:g}")
         self.speed = float(options.speed if options.speed is not None else (served if served is not None else 1.0))
         self.period = 0.0 if self.lockstep else self.Ts / self.speed
-        self.pacer = Pacer(self.period, options.phase)
+        self.pacer = Pacer(self.period, options.phase, options.budget)
         m = self.mapping.max_age
         self.max_age = None if self.lockstep or m is None else (1.5 * self.period if math.isnan(m) else m)
         if options.reset:
@@ -179,15 +178,6 @@ class OpcUaPlant:
                                    f"no reconnect within {self.options.give_up:g} s")
             raise PlantStopped(self.stopped_reason)
 
-    def _align(self, now: float) -> None:
-        """Place the releases after the server's steps when it publishes a sample counter."""
-        stamp = None
-        try:
-            stamp = self.link.call(self._session.sample_stamp(), self.options.io_timeout)
-        except Exception:
-            pass
-        self.pacer.align(self._n, now, stamp)
-
     # -- PlantIO ---------------------------------------------------------------------------
     @property
     def t(self) -> float:
@@ -199,18 +189,14 @@ class OpcUaPlant:
         if self.lockstep:
             self.link.wait_up(self._check_alive)  # the server paces the run: wait for it to come back
             start = time.monotonic()
-            self.pacer.start(start)
+            if self.pacer.t0 is None:
+                self.pacer.t0 = start
             return start, start, math.inf
-        now = time.monotonic()
-        if self.link.connected and self._aligned_generation != self.link.generation:
-            self._align(now)
-            self._aligned_generation = self.link.generation
-        self.pacer.start(now)
-        release = self.pacer.release(self._n)
+        release, deadline = self.pacer.release(self._n, time.monotonic())
         delay = release - time.monotonic()
         if delay > 0:
             time.sleep(delay)
-        return release, time.monotonic(), release + self.options.budget * self.period
+        return release, time.monotonic(), deadline
 
     def read(self) -> Reading:
         """The measurements of sample n: paced, checked (status, timestamp), NaN where missing."""
@@ -222,8 +208,8 @@ class OpcUaPlant:
             self._seen_generation = self.link.generation
             self.watch.connected(self._n, self._session.server_start)
         cur = self._cur = {"n": self._n, "release_s": release - (self.pacer.t0 or 0.0), "start_late_ms": 1e3 * (start - release), "read_ms": math.nan,
-                           "compute_ms": math.nan, "write_ms": math.nan, "cycle_ms": math.nan, "miss": "", "link": int(self.link.connected),
-                           "fallback": 0, "dropouts": self.nm, "age_ms": math.nan, "server_sample": -1, "restart": "", "_start": start, "_deadline": deadline}
+                           "compute_ms": math.nan, "write_ms": math.nan, "cycle_ms": math.nan, "latency_ms": math.nan, "miss": "", "link": int(self.link.connected),
+                           "fallback": 0, "dropouts": self.nm, "age_ms": math.nan, "server_sample": -1, "restart": "", "_start": start, "_deadline": deadline, "_step": None}
         self.timing.start(cur)
         if not self.link.connected:
             return self._miss("link")
@@ -274,6 +260,8 @@ class OpcUaPlant:
         if s.sample_index is not None:
             dv = dvs[s.sample_index]
             k = dv.Value.Value if dv.StatusCode.is_good() and dv.Value is not None else None
+            if isinstance(k, int) and not isinstance(k, bool) and not self.lockstep:  # the server's step re-anchors the grid
+                cur["_step"] = self.pacer.observe(self._n, k, utc_seconds(dv.SourceTimestamp))
             if isinstance(k, int) and not isinstance(k, bool):
                 prev = self.timing.previous("server_sample")
                 if prev is not None and prev == k and not self.lockstep:
@@ -344,6 +332,11 @@ class OpcUaPlant:
             self._send(u, timeout, step=self.lockstep)
             self.link.last_ok = time.monotonic()
             cur["write_ms"] = 1e3 * (self.link.last_ok - t_w)
+            if cur["_step"] is not None:  # from the server's step to the command acknowledged
+                cur["latency_ms"] = 1e3 * (self.link.last_ok - cur["_step"])
+                if cur["latency_ms"] > 1e3 * (self.options.phase + self.options.budget) * self.period:
+                    cur["miss"] = "stale"  # in time by the client's clock, but for a step the server took long ago
+                    self._event(f"sample {self._n}: deadline missed (stale: {cur['latency_ms']:.1f} ms after the server's step)")
             self._last_good = list(u)
             return None
         except Deadline:

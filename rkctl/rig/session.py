@@ -198,15 +198,6 @@ class Session:
             raise Fatal(f"{self.url}: RigOptions.reset needs an rkctl plant-server (rig.Reset)")
         await self._call(self.reset_ids)
 
-    async def sample_stamp(self) -> float | None:
-        """UTC time [s] of the server's last step (the sample counter's source timestamp), if it has one."""
-        from asyncua import ua
-
-        if self.sample_index is None:
-            return None
-        dv = (await self.client.uaclient.read_attributes([self.read_ids[self.sample_index]], ua.AttributeIds.Value))[0]
-        return utc_seconds(dv.SourceTimestamp)
-
     async def close(self, polite: bool = True) -> None:
         """Close the session (``polite``: ask the server first, at most 2 s), then the socket."""
         c, self.client = self.client, None

@@ -23,11 +23,13 @@ from rkctl.rig.quality import DROPOUT_REASONS
 __all__ = ["MISS_KINDS", "TIMING_COLUMNS", "Gap", "RigStats", "TimingLog", "write_timing_csv"]
 
 #: Why a sample missed its deadline: released too late (the previous one overran), read, computation,
-#: write (or Step) late; ``link``: the connection was down or broke during the sample.
-MISS_KINDS = ("late", "read", "compute", "write", "link")
+#: write (or Step) late; ``stale``: its command was sent in time but reached the plant after the deadline
+#: counted from the server's step of the values it was computed from (a step the server took late);
+#: ``link``: the connection was down or broke during the sample.
+MISS_KINDS = ("late", "read", "compute", "write", "stale", "link")
 
 #: Columns of ``timing.csv`` (one row per sample), in order.
-TIMING_COLUMNS = ("n", "release_s", "start_late_ms", "read_ms", "compute_ms", "write_ms", "cycle_ms", "miss", "link",
+TIMING_COLUMNS = ("n", "release_s", "start_late_ms", "read_ms", "compute_ms", "write_ms", "cycle_ms", "latency_ms", "miss", "link",
                   "fallback", "dropouts", "age_ms", "server_sample", "restart")
 
 _INTS = {"n", "link", "fallback", "dropouts", "server_sample"}
@@ -111,7 +113,7 @@ class TimingLog:
             "reconnects": stats.reconnects,
             "dropouts": dict(stats.dropouts),
             "repeated_samples": stats.repeated_samples,
-            **{k: stats_ms(k) for k in ("read_ms", "compute_ms", "write_ms", "cycle_ms", "start_late_ms")},
+            **{k: stats_ms(k) for k in ("read_ms", "compute_ms", "write_ms", "cycle_ms", "latency_ms", "start_late_ms")},
         }
 
 
