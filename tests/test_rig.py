@@ -8,6 +8,7 @@ to signal them. Certificates are made at test time in a temporary folder.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import math
 import os
@@ -92,6 +93,49 @@ def _lockstep_runs(tmp: Path, endpoint: str) -> None:
     (tmp / "map.json").write_text(json.dumps(mapping))
     assert main(["connect", endpoint, "--plant", "tts", "--controller", "gpc", "--steps", "50", "--mapping", str(tmp / "map.json"),
                  "--lockstep", "--out", str(tmp / "mapped"), "--no-plots", "--quiet"]) == 0
+    (tmp / "probes.json").write_text(json.dumps(asyncio.run(_probe_access(endpoint))))
+
+
+async def _probe_access(endpoint: str) -> dict:
+    """What a plain asyncua client may do on the default plant-server: anonymous, then as the run's owner (its token file)."""
+    from asyncua import Client, ua
+
+    from rkctl.rig.protocol import OWNER, token_path
+
+    ns = "urn:rkctl:rig:tts"
+    out: dict = {}
+
+    async def attempt(key, coro):
+        try:
+            res = await coro
+            out[key] = ["ok", res]
+        except ua.UaStatusCodeError as exc:
+            out[key] = ["refused", type(exc).__name__]
+
+    async with Client(endpoint, timeout=5) as c:  # anonymous
+        idx = await c.get_namespace_index(ns)
+        u1, rig = c.get_node(f"ns={idx};s=inputs.u1"), c.get_node(f"ns={idx};s=rig")
+        out["anon_u1"] = await u1.read_value()
+        await attempt("anon_write", u1.write_value(ua.DataValue(ua.Variant(5e-5, ua.VariantType.Double))))
+        await attempt("anon_step", rig.call_method(f"{idx}:Step"))
+        await attempt("anon_reset", rig.call_method(f"{idx}:Reset"))
+        out["anon_u1_after"] = await u1.read_value()
+    c = Client(endpoint, timeout=5)
+    c.set_user(OWNER)
+    c.set_password(token_path(endpoint).read_text().strip())
+    async with c:
+        idx = await c.get_namespace_index(ns)
+        u1, rig = c.get_node(f"ns={idx};s=inputs.u1"), c.get_node(f"ns={idx};s=rig")
+        await attempt("owner_write", u1.write_value(ua.DataValue(ua.Variant(5e-5, ua.VariantType.Double))))
+        for key, v in (("owner_nan", float("nan")), ("owner_high", 1.0), ("owner_negative", -1.0)):
+            await attempt(key, u1.write_value(ua.DataValue(ua.Variant(v, ua.VariantType.Double))))
+        out["owner_u1_after"] = await u1.read_value()
+        n0 = await c.get_node(f"ns={idx};s=rig.sample").read_value()
+        await attempt("step3", rig.call_method(f"{idx}:Step", ua.Variant(3, ua.VariantType.Int64)))
+        await attempt("step0", rig.call_method(f"{idx}:Step", ua.Variant(0, ua.VariantType.Int64)))
+        await attempt("step_text", rig.call_method(f"{idx}:Step", ua.Variant("three", ua.VariantType.String)))
+        out["n0"] = n0
+    return out
 
 
 @pytest.mark.parametrize("ctrl", ["narma-l2", "gpc"])
@@ -123,6 +167,19 @@ def test_a_mapping_file_names_the_nodes(lockstep):
     assert np.isnan(col["m.m3"]).all() and np.isfinite(col["m.m1"]).all() and np.isfinite(col["y.y1"]).all()
 
 
+def test_anonymous_sessions_only_read_and_written_inputs_are_checked(lockstep):
+    """The default plant-server: an anonymous asyncua client reads but cannot write an input, Step or Reset; the run's
+    owner (its token file) can, and a NaN or out-of-range value is refused with BadOutOfRange and not stored; Step(n) works."""
+    p = json.loads((lockstep[0] / "probes.json").read_text())
+    assert p["anon_write"] == ["refused", "BadUserAccessDenied"] and p["anon_u1_after"] == p["anon_u1"]
+    assert p["anon_step"] == ["refused", "BadUserAccessDenied"] and p["anon_reset"] == ["refused", "BadUserAccessDenied"]
+    assert p["owner_write"][0] == "ok"
+    assert p["owner_nan"] == p["owner_high"] == p["owner_negative"] == ["refused", "BadOutOfRange"]
+    assert p["owner_u1_after"] == 5e-5  # the refused values were not stored
+    assert p["step3"] == ["ok", p["n0"] + 3]
+    assert p["step0"] == ["refused", "BadOutOfRange"] and p["step_text"] == ["refused", "BadInvalidArgument"]
+
+
 def test_unreachable_server_and_bad_endpoint_are_one_line_errors(capsys, tmp_path):
     port = free_port()
     t0 = time.monotonic()
@@ -139,9 +196,50 @@ def test_unreachable_server_and_bad_endpoint_are_one_line_errors(capsys, tmp_pat
 @pytest.fixture(scope="module")
 def realtime(tmp_path_factory, cache_dir):
     tmp = tmp_path_factory.mktemp("realtime")
-    srv, endpoint = _server(tmp, cache_dir, "--plant", "tts", "--speed", "50")
+    srv, endpoint = _server(tmp, cache_dir, "--plant", "tts", "--speed", "50", "--watchdog", "0.5")
     yield tmp, endpoint
     srv.stop()
+
+
+def test_a_client_that_stops_talking_gets_the_safe_input_from_the_server(realtime):
+    """The server's watchdog (--watchdog 0.5): a command, then silence: the TTS's safe input (pumps off) within 0.5 s + one check."""
+    from asyncua import Client, ua
+
+    from rkctl.rig.protocol import OWNER, token_path
+
+    _, endpoint = realtime
+
+    async def silent_client() -> tuple[float, list]:
+        c = Client(endpoint, timeout=5)
+        c.set_user(OWNER)
+        c.set_password(token_path(endpoint).read_text().strip())
+        async with c:
+            idx = await c.get_namespace_index("urn:rkctl:rig:tts")
+            nodes = [c.get_node(f"ns={idx};s=inputs.u{i}") for i in (1, 2)]
+            for nd in nodes:
+                await nd.write_value(ua.DataValue(ua.Variant(5e-5, ua.VariantType.Double)))
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 5:
+                values = [await nd.read_value() for nd in nodes]
+                if values == [0.0, 0.0]:
+                    return time.monotonic() - t0, values
+                await asyncio.sleep(0.01)
+            return math.inf, values
+
+    elapsed, values = asyncio.run(silent_client())
+    print(f"watchdog 0.5 s: safe input on the server {elapsed:.3f} s after the last command")
+    assert values == [0.0, 0.0] and 0.5 <= elapsed <= 0.5 + 0.3
+
+
+def test_a_busy_port_and_an_open_address_are_one_line_errors(realtime, capsys):
+    _, endpoint = realtime
+    assert main(["plant-server", "--plant", "tts", "--endpoint", endpoint, "--duration", "5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rkctl: error: --endpoint: cannot listen on 127.0.0.1:") and "\n" not in err and "Traceback" not in err
+    assert main(["plant-server", "--plant", "tts", "--endpoint", "opc.tcp://192.0.2.1:4840", "--duration", "5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("rkctl: error: --endpoint: 192.0.2.1 is not a loopback address: serving the plant beyond this machine needs "
+                   "--security encrypt and --users (or --insecure to serve it unprotected)")
 
 
 def test_real_time_at_speed_50_tracks_like_lockstep(realtime, lockstep):

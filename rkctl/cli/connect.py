@@ -52,6 +52,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--security", choices=["none", "encrypt"], default="none", help="encrypt: Basic256Sha256 Sign & Encrypt (default none)")
     p.add_argument("--certificate", default=None, help="client certificate (DER or PEM) for --security encrypt")
     p.add_argument("--private-key", default=None, help="client private key (PEM) for --security encrypt")
+    p.add_argument("--token-file", default=None, help="the plant-server's owner token (default: its file for a loopback ENDPOINT)")
     p.add_argument("--server-certificate", default=None, help="expected server certificate (default: trusted on first use, then pinned)")
     p.add_argument("--io-timeout", type=positive_float, default=2.0, help="a request unanswered this long means the connection is lost [s] (default 2)")
     p.add_argument("--connect-timeout", type=positive_float, default=10.0, help="how long the first connection may take [s] (default 10)")
@@ -99,7 +100,7 @@ def _connect(args: argparse.Namespace) -> int:
         raise CliError(f"--mapping: file {args.mapping!r} does not exist")
     if args.password_file is not None and args.user is None:
         raise CliError("--password-file: give --user too")
-    security = Security(args.security, args.certificate, args.private_key, args.server_certificate, args.user, _password(args))
+    security = Security(args.security, args.certificate, args.private_key, args.server_certificate, args.user, _password(args), args.token_file)
     security.check()
     for what, path in (("--certificate", args.certificate), ("--private-key", args.private_key), ("--server-certificate", args.server_certificate)):
         if path is not None and not Path(path).is_file():

@@ -41,6 +41,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--certificate", default=None, help="server certificate (DER or PEM), for --security encrypt|both")
     p.add_argument("--private-key", default=None, help="server private key (PEM)")
     p.add_argument("--users", default=None, help="file of name:password lines; anonymous sessions are then refused")
+    p.add_argument("--watchdog", type=positive_float, default=None,
+                   help="apply the plant's safe input when no command came for this long [s] (default: the larger of 2 s and 3 periods)")
+    p.add_argument("--token-file", default=None, help="where to write the run owner's token (default: a file only you can read, docs/rig.md)")
+    p.add_argument("--insecure", action="store_true", help="allow a non-loopback --endpoint without --security encrypt and --users")
     p.add_argument("--duration", type=positive_float, default=None, help="stop after this many seconds (default: until Ctrl-C / SIGTERM)")
     p.add_argument("--quiet", action="store_true", help="no start/stop lines")
     return p
@@ -70,7 +74,8 @@ def _serve(args: argparse.Namespace) -> int:
     fault = requested_fault(cfg, man)
     users = read_users(args.users) if args.users else None
     config = ServerConfig(endpoint=args.endpoint, lockstep=args.lockstep, speed=args.speed or 1.0, security=args.security,
-                          certificate=args.certificate, private_key=args.private_key, users=users, duration=args.duration)
+                          certificate=args.certificate, private_key=args.private_key, users=users, duration=args.duration,
+                          watchdog=args.watchdog, insecure=args.insecure, token_file=args.token_file)
     config.check()
 
     def make_plant():
@@ -83,5 +88,5 @@ def _serve(args: argparse.Namespace) -> int:
     counters = serve(man, make_plant, config, sc.u_init, ready=ready)
     if not args.quiet:
         print(f"plant-server: stopped after {counters.samples} samples ({counters.late_steps} steps late, "
-              f"{counters.rejected_commands} non-finite commands ignored, {counters.resets} resets)", file=sys.stderr)
+              f"{counters.rejected_commands} commands refused, {counters.watchdog_trips} watchdog trips, {counters.resets} resets)", file=sys.stderr)
     return 0

@@ -18,7 +18,7 @@ CONNECT_FLAGS: Mapping[str, str] = {
     "RigOptions.io_timeout": "--io-timeout", "RigOptions.connect_timeout": "--connect-timeout", "RigOptions.give_up": "--give-up",
     "RigOptions.reset": "--reset", "Security.mode": "--security", "Security.certificate": "--certificate",
     "Security.private_key": "--private-key", "Security.server_certificate": "--server-certificate", "Security.user": "--user",
-    "Security.password": "a password (--password-file or $RKCTL_OPCUA_PASSWORD)", "OpcUaPlant.mapping": "--mapping FILE",
+    "Security.password": "a password (--password-file or $RKCTL_OPCUA_PASSWORD)", "Security.token_file": "--token-file", "OpcUaPlant.mapping": "--mapping FILE",
     "run_connected.mapping_file": "--mapping", "OpcUaPlant.manifest": "--plant", "OpcUaPlant.endpoint": "ENDPOINT",
 }
 
@@ -26,7 +26,8 @@ CONNECT_FLAGS: Mapping[str, str] = {
 SERVER_FLAGS: Mapping[str, str] = {
     "ServerConfig.endpoint": "--endpoint", "ServerConfig.lockstep": "--lockstep", "ServerConfig.speed": "--speed",
     "ServerConfig.security": "--security", "ServerConfig.certificate": "--certificate", "ServerConfig.private_key": "--private-key",
-    "ServerConfig.users": "--users", "ServerConfig.duration": "--duration",
+    "ServerConfig.users": "--users", "ServerConfig.duration": "--duration", "ServerConfig.watchdog": "--watchdog",
+    "ServerConfig.insecure": "--insecure", "ServerConfig.token_file": "--token-file",
 }
 
 

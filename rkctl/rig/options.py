@@ -31,7 +31,10 @@ class Security:
         Expected server certificate (pinned); default: the one the server offers at the first connection,
         then pinned for reconnects.
     user, password : str, optional
-        User name and password (UserNameIdentityToken); default: anonymous.
+        User name and password (UserNameIdentityToken); default: the plant-server's owner token
+        where it can be read (``token_file``), else anonymous.
+    token_file : str, optional
+        The plant-server's owner token; default on a loopback endpoint: :func:`rkctl.rig.protocol.token_path`.
     """
 
     mode: str = "none"
@@ -40,6 +43,7 @@ class Security:
     server_certificate: str | None = None
     user: str | None = None
     password: str | None = None
+    token_file: str | None = None
 
     def check(self) -> None:
         """One-line ``ValueError`` for an inconsistent configuration."""

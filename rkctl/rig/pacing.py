@@ -5,11 +5,13 @@ which step the server is at (the counter k) and when it took it (the counter's
 source timestamp, UTC, carried to the monotonic clock with both clocks read at
 one instant). The latest read anchors the grid: sample n expects step
 k_a + (n − n_a) at s_a + (n − n_a)·P and is released ``phase``·P after it,
-with its deadline ``budget``·P later. A read that returns an earlier step than
-expected (the server stepped late) anchors the grid at that step as the one
-its sample should have read, so the next samples follow the server's new
-timing; a frozen server leaves the grid where it was (samples every P, their
-values stale). A slow reply or a slow server cycle therefore shifts at most the
+with its deadline ``budget``·P later. The expected step re-anchors the grid at
+once when it came earlier than expected, halfway when later (one late step is
+a jitter of the server's loop, not a new phase); a read that returns an earlier
+step than expected (the server stepped late enough for the sample to read
+before it) anchors the grid at the step it did take, so the next samples follow
+the server's new timing; a frozen server leaves the grid where it was (samples
+every P, their values stale). A slow reply or a slow server cycle therefore shifts at most the
 samples it touches. Without a counter the grid is free-running from the first
 release (t0 + n·P).
 
@@ -74,10 +76,13 @@ class Pacer:
         if self.anchor is None:
             self.anchor = (n, k, step)
             return step
-        n_a, k_a, _ = self.anchor
+        n_a, k_a, step_a = self.anchor
         behind = (k_a + n - n_a) - k  # > 0: the server has not reached the step this sample expected
-        if k < k_a:  # the counter went back (a restarted or reset server): its clock from here
+        if k < k_a or behind < 0:  # the counter went back (a restarted or reset server), or ran ahead: its clock from here
             self.anchor = (n, k, step)
-        elif k > k_a:  # it moved since the anchor (a frozen server does not move the grid)
-            self.anchor = (n - max(behind, 0), k, step)
+        elif behind > 0 and k > k_a:  # a stale read: the server stepped late; the step it did take anchors the grid
+            self.anchor = (n - behind, k, step)
+        elif behind == 0:  # the expected step: follow it at once when earlier, halfway when later (a jitter is not a new phase)
+            expected = step_a + (n - n_a) * self.period
+            self.anchor = (n, k, step if step <= expected else expected + 0.5 * (step - expected))
         return step

@@ -440,7 +440,7 @@ class OpcUaPlant:
             "max_age_s": self.max_age,
             "mapping": self.mapping.source,
             "security": self.security.mode,
-            "user": self.security.user,
+            "user": self._session.user,
             "fallback": self.safety.fallback,
             "lost_connection": self.safety.lost_connection,
             "u_safe": list(self.safety.u_safe),

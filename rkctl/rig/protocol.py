@@ -14,11 +14,13 @@ from __future__ import annotations
 import contextlib
 import datetime
 import logging
+import os
+from pathlib import Path
 from typing import Any, Mapping
 from urllib.parse import urlparse
 
 __all__ = ["parse_endpoint", "is_loopback", "quiet_asyncua", "namespace_uri", "node_name", "RIG_NODES", "UNECE", "UNECE_NAMESPACE",
-           "eu_information", "eu_unit", "utc_seconds", "status_name"]
+           "eu_information", "eu_unit", "utc_seconds", "status_name", "OWNER", "token_path"]
 
 #: The plant-server's own nodes (``rig.<name>``): what a client reads of it at connect time.
 RIG_NODES = ("model", "mode", "speed", "Ts", "sample", "time")
@@ -139,3 +141,27 @@ def status_name(exc: BaseException) -> str:
         with contextlib.suppress(Exception):
             return str(ua.StatusCode(code).name)
     return type(exc).__name__
+
+
+#: The user name under which the client that owns a plant-server's run logs in (its password: the token file).
+OWNER = "rkctl-owner"
+
+
+def token_path(endpoint: str) -> Path:
+    """Where ``rkctl plant-server`` on ``endpoint`` keeps the owner's token (a file only this OS user can read).
+
+    ``$XDG_RUNTIME_DIR/rkctl/plant-server-<port>.token``, else the same under
+    the temporary folder in ``rkctl-<uid>``; ``rkctl connect`` to a loopback
+    endpoint reads it to log in as :data:`OWNER`.
+
+    Parameters
+    ----------
+    endpoint : str
+        ``opc.tcp://HOST:PORT``.
+    """
+    import tempfile
+
+    _, port = parse_endpoint(endpoint)
+    runtime = os.environ.get("XDG_RUNTIME_DIR")
+    base = Path(runtime) / "rkctl" if runtime else Path(tempfile.gettempdir()) / f"rkctl-{os.getuid()}"
+    return base / f"plant-server-{port}.token"

@@ -13,9 +13,14 @@ is published with status ``BadSensorFailure``.
 
 Pacing: ``lockstep`` advances one sample per ``rig.Step`` call, applying the
 inputs the client wrote; ``realtime`` advances every Ts/speed seconds of the
-monotonic clock with whatever the inputs hold (zero-order hold). A written
-input that is not a finite number is ignored (the previous command is held)
-and counted; values beyond the bounds are clipped by the actuator.
+monotonic clock with whatever the inputs hold (zero-order hold).
+
+Secure by default (:mod:`rkctl.rig.access`, :mod:`rkctl.rig.guard`): only the
+run's owner (the token file) and known users may write the inputs or call
+``rig.Step`` / ``rig.Reset``, anonymous sessions only read; a non-loopback
+endpoint needs encryption and users; written inputs outside their bounds or
+not finite are refused (``BadOutOfRange``); a watchdog applies the safe input
+when commands stop.
 """
 
 from __future__ import annotations
@@ -23,13 +28,17 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import datetime
-import hmac
+import logging
 import math
 import signal
+import socket
+import sys
 from typing import Any, Callable, Sequence
 
 from rkctl.model.manifest import Manifest
-from rkctl.rig.protocol import node_name, parse_endpoint, quiet_asyncua
+from rkctl.rig.access import PlantUsers, ReadOnlyAnonymous, remove_token, write_token
+from rkctl.rig.guard import InputGuard
+from rkctl.rig.protocol import node_name, parse_endpoint, quiet_asyncua, token_path
 from rkctl.rig.server_config import ServerConfig, ServerCounters
 from rkctl.rig.server_nodes import AddressSpace
 from rkctl.sim.plant_io import Reading, SimulatedPlant
@@ -65,6 +74,9 @@ class PlantServer:
         self._server: Any = None
         self._ids: dict[str, Any] = {}
         self._stop = asyncio.Event()
+        self.token_file = config.token_file or str(token_path(config.endpoint))
+        self._token = ""
+        self.guard: InputGuard | None = None
 
     @property
     def command(self) -> list[float]:
@@ -121,10 +133,21 @@ class PlantServer:
         await self._publish(self.plant.read())
         return self._n
 
-    async def _step_method(self, parent: Any) -> list[Any]:
+    async def _step_method(self, parent: Any, *args: Any) -> Any:
+        """``rig.Step()``: one sample; ``rig.Step(count)``: ``count`` samples (1 to 100000); else a Bad status."""
         from asyncua import ua
 
-        return [ua.Variant(await self._advance(), ua.VariantType.Int64)]
+        if len(args) > 1:
+            return ua.StatusCode(ua.StatusCodes.BadTooManyArguments)
+        count = args[0].Value if args else 1
+        if isinstance(count, bool) or not isinstance(count, int):
+            return ua.StatusCode(ua.StatusCodes.BadInvalidArgument)
+        if not 1 <= count <= 100_000:
+            return ua.StatusCode(ua.StatusCodes.BadOutOfRange)
+        n = self._n
+        for _ in range(count):
+            n = await self._advance()
+        return [ua.Variant(n, ua.VariantType.Int64)]
 
     async def _reset_method(self, parent: Any) -> list[Any]:
         from asyncua import ua
@@ -158,22 +181,9 @@ class PlantServer:
     # -- serving -------------------------------------------------------------------------
     async def _make_server(self) -> Any:
         from asyncua import Server, ua
-        from asyncua.crypto.permission_rules import User, UserRole
 
         cfg = self.config
-        manager = None
-        if cfg.users:
-            users = dict(cfg.users)
-
-            class _Users:
-                def get_user(self, iserver: Any, username: str | None = None, password: str | None = None, certificate: Any = None) -> Any:
-                    known = users.get(username or "")
-                    if known is not None and hmac.compare_digest(known.encode(), (password or "").encode()):
-                        return User(role=UserRole.User, name=username)
-                    return None
-
-            manager = _Users()
-        srv = Server(user_manager=manager)
+        srv = Server(user_manager=PlantUsers(cfg.users or {}, self._token))
         await srv.init()
         srv.set_endpoint(cfg.endpoint)
         srv.set_server_name(f"rkctl plant-server ({self.manifest.model})")
@@ -183,12 +193,57 @@ class PlantServer:
             "encrypt": [ua.SecurityPolicyType.Basic256Sha256_SignAndEncrypt],
             "both": [ua.SecurityPolicyType.NoSecurity, ua.SecurityPolicyType.Basic256Sha256_SignAndEncrypt],
         }[cfg.security]
-        srv.set_security_policy(policies)
+        srv.set_security_policy(policies, permission_ruleset=ReadOnlyAnonymous())
         if cfg.certificate and cfg.private_key:
             await srv.load_certificate(cfg.certificate)
             await srv.load_private_key(cfg.private_key)
-        srv.set_identity_tokens([ua.UserNameIdentityToken] if cfg.users else [ua.AnonymousIdentityToken])
+        srv.set_identity_tokens([ua.UserNameIdentityToken] if cfg.users else [ua.AnonymousIdentityToken, ua.UserNameIdentityToken])
         return srv
+
+    def _check_port(self) -> None:
+        """One line, before anything is built, when the port is taken."""
+        host, port = parse_endpoint(self.config.endpoint)
+        try:
+            with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM) as s:
+                s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                s.bind((host, port))
+        except OSError as exc:
+            raise ValueError(f"ServerConfig.endpoint: cannot listen on {host}:{port} ({exc.strerror or exc})") from None
+
+    async def _serve(self, ready: Callable[[str], None] | None) -> None:
+        """Listen until stopped: the real-time steps and the watchdog as tasks."""
+        try:
+            await self._server.start()
+        except OSError as exc:
+            host, port = parse_endpoint(self.config.endpoint)
+            raise ValueError(f"ServerConfig.endpoint: cannot listen on {host}:{port} ({exc.strerror or exc})") from None
+        if ready is not None:
+            pace = "lockstep" if self.config.lockstep else f"real time x{self.config.speed:g} (Ts/speed = {self.Ts / self.config.speed:g} s)"
+            ready(f"plant-server: {self.manifest.model} on {self.config.endpoint}, {pace}, security {self.config.security}"
+                  + (", user/password" if self.config.users else "") + f", watchdog {self.guard.watchdog:g} s, owner token {self.token_file}")
+        tasks = [asyncio.ensure_future(self._stop.wait()), asyncio.ensure_future(self.guard.run(self._server))]
+        if not self.config.lockstep:
+            tasks.append(asyncio.ensure_future(self._realtime()))
+        await asyncio.wait(tasks, timeout=self.config.duration, return_when=asyncio.FIRST_COMPLETED)
+        self._stop.set()
+        for t in tasks:
+            t.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+
+    async def _run_until_stopped(self, ready: Callable[[str], None] | None) -> None:
+        loop = asyncio.get_running_loop()
+        handled = []
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                loop.add_signal_handler(sig, self._stop.set)
+                handled.append(sig)
+        try:
+            await self._serve(ready)
+        finally:
+            for sig in handled:
+                loop.remove_signal_handler(sig)
+            with contextlib.suppress(Exception):
+                await self._server.stop()
 
     async def run(self, ready: Callable[[str], None] | None = None) -> ServerCounters:
         """Serve until :meth:`stop`, SIGINT/SIGTERM, or the configured duration; returns the counters.
@@ -198,42 +253,28 @@ class PlantServer:
         ready : callable, optional
             Called with a one-line description once the endpoint listens.
         """
-        self._server = await self._make_server()
-        space = AddressSpace(self._server, self.manifest)
-        await space.build(mode=self.mode, speed=self.config.speed, u=self._u, step=self._step_method if self.config.lockstep else None,
-                          reset=self._reset_method)
-        self._ids = space.ids
-        await self._publish(self.plant.read())
-        loop = asyncio.get_running_loop()
-        handled = []
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
-                loop.add_signal_handler(sig, self._stop.set)
-                handled.append(sig)
+        from asyncua.common.callback import CallbackType
+
+        self._check_port()
+        self._token = write_token(self.token_file)
         try:
-            await self._server.start()
-        except OSError as exc:
-            host, port = parse_endpoint(self.config.endpoint)
-            raise ValueError(f"ServerConfig.endpoint: cannot listen on {host}:{port} ({exc.strerror or exc})") from None
-        try:
-            if ready is not None:
-                pace = "lockstep" if self.config.lockstep else f"real time x{self.config.speed:g} (Ts/speed = {self.Ts / self.config.speed:g} s)"
-                ready(f"plant-server: {self.manifest.model} on {self.config.endpoint}, {pace}, security {self.config.security}"
-                      + (", user/password" if self.config.users else ""))
-            tasks = [asyncio.ensure_future(self._stop.wait())]
-            if not self.config.lockstep:
-                tasks.append(asyncio.ensure_future(self._realtime()))
-            timeout = self.config.duration
-            await asyncio.wait(tasks, timeout=timeout, return_when=asyncio.FIRST_COMPLETED)
-            self._stop.set()
-            for t in tasks:
-                t.cancel()
-            await asyncio.gather(*tasks, return_exceptions=True)
+            self._server = await self._make_server()
+            space = AddressSpace(self._server, self.manifest)
+            await space.build(mode=self.mode, speed=self.config.speed, u=self._u, step=self._step_method if self.config.lockstep else None,
+                              reset=self._reset_method)
+            self._ids = space.ids
+            safety = self.manifest.safety
+            self.guard = InputGuard(self.inputs, [self._ids[node_name("inputs", s.name)] for s in self.inputs],
+                                    safety.u_safe if safety is not None else self.u_init, self.config.watchdog_s(self.Ts),
+                                    lambda line: print(line, file=sys.stderr, flush=True))
+            self._server.subscribe_server_callback(CallbackType.PreWrite, self.guard.pre_write)
+            self._server.subscribe_server_callback(CallbackType.PostWrite, self.guard.post_write)
+            await self._publish(self.plant.read())
+            await self._run_until_stopped(ready)
         finally:
-            for sig in handled:
-                loop.remove_signal_handler(sig)
-            with contextlib.suppress(Exception):
-                await self._server.stop()
+            remove_token(self.token_file, self._token)
+        self.counters.watchdog_trips = self.guard.trips if self.guard is not None else 0
+        self.counters.rejected_commands += self.guard.refused if self.guard is not None else 0
         return self.counters
 
     def stop(self) -> None:
@@ -259,4 +300,5 @@ def serve(manifest: Manifest, make_plant: Callable[[], SimulatedPlant], config: 
         Called with a one-line description once the endpoint listens.
     """
     quiet_asyncua()
+    logging.getLogger("asyncua.server.uaprocessor").setLevel(logging.CRITICAL)  # refused requests are the client's to report
     return asyncio.run(PlantServer(manifest, make_plant, config, u_init).run(ready))

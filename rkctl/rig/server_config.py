@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
-from rkctl.rig.protocol import parse_endpoint
+from rkctl.rig.protocol import is_loopback, parse_endpoint
 
 __all__ = ["ServerConfig", "ServerCounters", "read_users", "SECURITY_MODES"]
 
@@ -67,6 +67,13 @@ class ServerConfig:
         User name -> password; when given, anonymous sessions are refused.
     duration : float, optional
         Stop serving after this long [s] (a safety net for scripts; default: until stopped).
+    watchdog : float, optional
+        Apply the plant's safe input when no command has arrived for this long [s]; default
+        :meth:`watchdog_s` (the larger of 2 s and 3 periods Ts/speed).
+    insecure : bool
+        Allow a non-loopback endpoint without ``security="encrypt"`` and users (refused otherwise).
+    token_file : path, optional
+        Where to write the owner's token (default :func:`rkctl.rig.protocol.token_path`).
     """
 
     endpoint: str = "opc.tcp://127.0.0.1:4840"
@@ -77,10 +84,24 @@ class ServerConfig:
     private_key: str | None = None
     users: Mapping[str, str] | None = None
     duration: float | None = None
+    watchdog: float | None = None
+    insecure: bool = False
+    token_file: str | None = None
+
+    def watchdog_s(self, Ts: float) -> float:
+        """The watchdog time [s] for a plant of sample time ``Ts`` [s]."""
+        if self.watchdog is not None:
+            return float(self.watchdog)
+        return max(2.0, 3.0 * Ts / self.speed) if not self.lockstep else 2.0
 
     def check(self) -> None:
         """One-line ``ValueError`` for an inconsistent configuration."""
-        parse_endpoint(self.endpoint, "ServerConfig.endpoint")
+        host, _ = parse_endpoint(self.endpoint, "ServerConfig.endpoint")
+        if not is_loopback(host) and not (self.security == "encrypt" and self.users) and not self.insecure:
+            raise ValueError(f"ServerConfig.endpoint: {host} is not a loopback address: serving the plant beyond this machine needs "
+                             "ServerConfig.security encrypt and ServerConfig.users (or ServerConfig.insecure to serve it unprotected)")
+        if self.watchdog is not None and not (isinstance(self.watchdog, (int, float)) and 0 < self.watchdog < math.inf):
+            raise ValueError(f"ServerConfig.watchdog: expected a number of seconds > 0, got {self.watchdog!r}")
         if not (isinstance(self.speed, (int, float)) and math.isfinite(self.speed) and self.speed > 0):
             raise ValueError(f"ServerConfig.speed: expected a finite number > 0, got {self.speed!r}")
         if self.security not in SECURITY_MODES:
@@ -101,4 +122,5 @@ class ServerCounters:
     late_steps: int = 0
     rejected_commands: int = 0
     resets: int = 0
+    watchdog_trips: int = 0
     started: float = field(default_factory=time.monotonic)

@@ -9,7 +9,7 @@ Node ids are :func:`rkctl.rig.protocol.node_name`'s, in the namespace
         outputs/        outputs.<y>           Double             true controlled outputs
         truth/          truth.states.<x>, truth.measurements.<m>, truth.theta.<p>
         rig/            rig.model, rig.mode, rig.speed, rig.Ts [s], rig.sample (n), rig.time [s];
-                        methods rig.Step() -> n (lockstep), rig.Reset() -> 0
+                        methods rig.Step() / rig.Step(count) -> n (lockstep), rig.Reset() -> 0
 """
 
 from __future__ import annotations

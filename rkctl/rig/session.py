@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from pathlib import Path
 from typing import Any, Sequence
 
 from rkctl.model.manifest import Manifest
 from rkctl.rig.mapping import GROUPS, NodeMap, NodeRef
 from rkctl.rig.options import Security
-from rkctl.rig.protocol import status_name, utc_seconds
+from rkctl.rig.protocol import OWNER, is_loopback, parse_endpoint, status_name, token_path, utc_seconds
 
 __all__ = ["Session", "Fatal", "connect_error", "certificate_uri"]
 
@@ -42,6 +43,7 @@ class Session:
         self.reset_ids: tuple[Any, Any] | None = None
         self.sample_index: int | None = None
         self.server_start: float | None = None
+        self.user: str | None = None
 
     async def open(self) -> None:
         from asyncua import Client, ua
@@ -51,9 +53,14 @@ class Session:
         client = Client(self.url, timeout=self.io_timeout, watchdog_intervall=5.0)
         client.name = client.description = "rkctl connect"
         client.application_uri = "urn:rkctl:connect"
-        if sec.user:
-            client.set_user(sec.user)
-            client.set_password(sec.password or "")
+        user, password = (sec.user, sec.password) if sec.user else (None, None)
+        token = self.owner_token() if not sec.user else None
+        if token is not None:
+            user, password = OWNER, token
+        self.user = user
+        if user:
+            client.set_user(user)
+            client.set_password(password or "")
         try:
             if sec.mode == "encrypt":
                 client.application_uri = certificate_uri(sec.certificate) or client.application_uri
@@ -169,11 +176,27 @@ class Session:
 
         return await self.client.uaclient.read_attributes(self.input_ids, ua.AttributeIds.Value)
 
+    def owner_token(self) -> str | None:
+        """The plant-server's owner token, where this client can read it (``Security.token_file``, else the loopback default)."""
+        path = self.security.token_file
+        if path is None:
+            host, _ = parse_endpoint(self.url)
+            path = str(token_path(self.url)) if is_loopback(host) else None
+        if path is None:
+            return None
+        try:
+            return Path(path).read_text().strip() or None
+        except OSError:
+            return None
+
     async def write(self, raw: Sequence[float], step: bool) -> int | None:
         from asyncua import ua
 
         dvs = [ua.DataValue(ua.Variant(float(v), ua.VariantType.Double)) for v in raw]
-        results = await self.client.uaclient.write_attributes(self.input_ids, dvs, ua.AttributeIds.Value)
+        try:
+            results = await self.client.uaclient.write_attributes(self.input_ids, dvs, ua.AttributeIds.Value)
+        except ua.UaStatusCodeError as exc:  # the whole Write refused: not a connection problem
+            raise Fatal(self._refused("the command", exc)) from None
         for i, r in enumerate(results):
             if not r.is_good():
                 raise Fatal(f"{self.url}: the server refused the command for input "
@@ -182,13 +205,26 @@ class Session:
             return int(await self._call(self.step_ids))
         return None
 
+    def _refused(self, what: str, exc: BaseException) -> str:
+        name = status_name(exc)
+        hint = ""
+        if name == "BadUserAccessDenied":
+            hint = (f": session {self.user or 'anonymous'!r} may only read (a plant-server lets the run's owner write, through its token "
+                    "file, or a user: Security.user)")
+        elif name == "BadOutOfRange":
+            hint = ": a value outside the input's range (check the mapping's scale and unit)"
+        return f"{self.url} refused {what} ({name}){hint}"
+
     async def _call(self, ids: tuple[Any, Any] | None) -> Any:
         from asyncua import ua
 
         assert ids is not None
         req = ua.CallMethodRequest()
         req.ObjectId, req.MethodId = ids
-        res = (await self.client.uaclient.call([req]))[0]
+        try:
+            res = (await self.client.uaclient.call([req]))[0]
+        except ua.UaStatusCodeError as exc:
+            raise Fatal(self._refused(f"the call of {ids[1].to_string()}", exc)) from None
         if not res.StatusCode.is_good():
             raise Fatal(f"{self.url}: method {ids[1].to_string()} failed: {res.StatusCode.name}")
         return res.OutputArguments[0].Value if res.OutputArguments else None
