@@ -170,3 +170,46 @@ def test_on_a_loaded_machine_every_late_command_is_counted(tmp_path, lockstep_J)
     assert not late, f"commands the client counted in time that reached the PLC after their deadline: {late}"
     assert sum(rig["misses"].values()) == sum(1 for r in rows if r["miss"])  # the summary counts what timing.csv shows
     assert len(lat) + sum(1 for r in rows if r["miss"]) == PACE_STEPS
+
+
+# --------------------------------------------------------------------------- 4. connect-time checks, integer and scaled tags
+def test_every_mapped_node_is_checked_before_the_first_sample(tmp_path, capsys):
+    """A misconfigured PLC: read-only pump tags, a text tag mapped as a level, a level in cm mapped as m, a Double as the counter."""
+    bad = mapping()
+    bad["measurements"] = {"m1": "s=Tank1.Level", "m2": "s=Plant.Name", "m3": {"node": "s=Tank3.Level", "unit": "cm"}}
+    bad["outputs"] = {"y1": {"node": "s=Tank1.Level", "unit": "cm"}}
+    bad["sample"] = "s=Tank3.Level"
+    with PlcServer(free_port(), X0, U0, period=0.05, pumps_writable=False, extra_tags=True) as plc:
+        assert _connect(tmp_path, plc.endpoint, "bad", 20, "--speed", "20", mapping_data=bad) == 2
+        assert not plc.writes
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert all(line.startswith(f"rkctl: error: {plc.endpoint}: ") for line in lines), lines
+    text = "\n".join(lines)
+    expected = [
+        "measurements.m1 (ns=2;s=Tank1.Level): the server's EngineeringUnits say 'cm', the mapping expects 'm'",
+        "measurements.m2 (ns=2;s=Plant.Name): holds String, not a number",
+        "sample (ns=2;s=Tank3.Level): holds Double; a sample counter must be an integer",
+        "inputs.u1 (ns=2;s=Pump1.Flow): the node may not write it",
+        "inputs.u2 (ns=2;s=Pump2.Flow): the node may not write it",
+    ]
+    for e in expected:
+        assert e in text, (e, text)
+    assert len(lines) == 7  # the five above and both inputs' "this session may not write it"
+
+
+def test_int32_tags_in_mm_and_ml_per_s_are_converted_and_quantised_levels_are_not_stuck(tmp_path):
+    """Int32 levels in mm (quantised to 1 mm = 1e-3 m, ten times the declared noise) and Int32 pumps in ml/s, in lockstep."""
+    with PlcServer(free_port(), X0, U0, level_type="Int32", pump_type="Int32") as plc:
+        assert _connect(tmp_path, plc.endpoint, "int", 150, "--lockstep", mapping_data=mapping("Int32", lockstep=True)) == 0
+        raw = [w[2] for w in plc.writes]
+    s = json.loads((tmp_path / "int" / "summary.json").read_text())
+    rig = s["rig"]
+    assert rig["quantisation"] == [pytest.approx(1e-3)] * 3
+    assert rig["fdi_stuck_rule"].startswith("off (fdi_flat = 0): m1 is quantised to 0.001")
+    assert not [e for e in s["sensor_faults"] if e["state"] == "stuck"]
+    assert raw and all(abs(1e6 * v - round(1e6 * v)) < 1e-6 for u in raw for v in u)  # whole ml/s on the PLC
+    col = read_trajectory_csv(tmp_path / "int" / "trajectory.csv")
+    assert np.all(np.abs(col["m.m1"] * 1000 - np.round(col["m.m1"] * 1000)) < 1e-9)  # levels read as whole mm
+    err = np.abs(col["y.y1"][120:] - col["r.y1"][120:])
+    print(f"Int32 PLC: J over known samples {rig['J_known']['J']:.4f}; |y1 - r1| after 120 s <= {err.max():.4f} m")
+    assert err.max() < 0.01

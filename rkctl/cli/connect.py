@@ -83,8 +83,11 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         return _connect(args)
-    except (ValueError, RigError) as exc:
-        raise CliError(flag_message(" ".join(str(exc).split()), CONNECT_FLAGS)) from None
+    except (ValueError, RigError) as exc:  # one line per problem (the connect-time checks may find several)
+        lines = [flag_message(" ".join(line.split()), CONNECT_FLAGS) for line in str(exc).splitlines() if line.strip()] or [str(exc)]
+        for line in lines[:-1]:
+            print(f"rkctl: error: {line}", file=sys.stderr)
+        raise CliError(lines[-1]) from None
 
 
 def _connect(args: argparse.Namespace) -> int:

@@ -11,9 +11,10 @@ deadline misses, connection gaps, reconnects, latencies).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from rkctl.rig.options import RigOptions, Security
 from rkctl.rig.plant import OpcUaPlant
 from rkctl.rig.mapping import load_mapping
 from rkctl.metrics import performance_index
-from rkctl.runner import RunConfig, RunResult, run_closed_loop, run_index_scales
+from rkctl.runner import RunConfig, RunResult, resolve_run, run_closed_loop, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
 
 __all__ = ["ConnectedRun", "run_connected", "known_J"]
@@ -86,14 +87,42 @@ def run_connected(
     mapping = load_mapping(mapping_file, man) if mapping_file else None
     plant = OpcUaPlant(endpoint, man, sc.u_init, mapping=mapping, security=security, options=options, log=log)
     try:
+        config, stuck_rule = quantised_stuck_rule(config, k, plant.quantisation)
         res = run_closed_loop(config, kernels=k, plant=plant, keep_partial=True, progress=progress, cache_dir=cache_dir)
     finally:
         plant.close()
     n = int(res.summary["samples"])
     res.summary["rig"] = plant.summary(n)
     res.summary["rig"]["J_known"] = known_J(res) if n > 2 else None
+    res.summary["rig"]["fdi_stuck_rule"] = stuck_rule
     res.summary["plant_changed"] = res.summary["rig"]["plant_changed"]  # said at the top: the run's plant is not one plant
     return ConnectedRun(res, plant.timing_columns(n), plant.stopped_reason)
+
+
+def quantised_stuck_rule(config: RunConfig, kernels: Any, quantisation: Sequence[float | None]) -> tuple[RunConfig, str]:
+    """The run's settings with the sensor FDI's stuck rule off where a channel is quantised coarser than its noise.
+
+    A reading quantised to q repeats itself for as long as the plant moves less
+    than q, which the stuck rule (``fdi_flat`` unchanged samples) cannot tell
+    from a stuck sensor when q exceeds the declared noise √R (each channel's
+    quantisation is recorded in the summary; a per-channel rule belongs to the FDI).
+
+    Parameters
+    ----------
+    config : RunConfig
+        The run.
+    kernels : Kernels
+        Its model.
+    quantisation : sequence of float or None
+        Each measurement's resolution [measurement unit] (:attr:`rkctl.rig.OpcUaPlant.quantisation`).
+    """
+    R = resolve_run(config, kernels)[1].R
+    names = [s.name for s in kernels.measurements]
+    coarse = [f"{n} is quantised to {q:g}, above its noise sqrt(R) = {math.sqrt(r):g}"
+              for n, q, r in zip(names, quantisation, R) if q is not None and q > math.sqrt(r)]
+    if not coarse:
+        return config, "on"
+    return replace(config, tuning={**dict(config.tuning), "fdi_flat": 0}), "off (fdi_flat = 0): " + "; ".join(coarse)
 
 
 def known_J(result: RunResult, start: int = 2) -> dict[str, float | int] | None:

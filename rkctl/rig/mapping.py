@@ -66,7 +66,7 @@ from rkctl.fmi.units import conversion
 from rkctl.model.manifest import Manifest
 from rkctl.rig.protocol import RIG_NODES, namespace_uri, node_name
 
-__all__ = ["NodeRef", "MethodRef", "NodeMap", "GROUPS", "default_mapping", "load_mapping", "parse_mapping"]
+__all__ = ["NodeRef", "MethodRef", "NodeMap", "GROUPS", "default_mapping", "load_mapping", "parse_mapping", "signal_units"]
 
 #: Signal groups a mapping may name, and the manifest group whose names they use.
 GROUPS: Mapping[str, str] = {
@@ -164,11 +164,11 @@ class NodeMap:
 
 
 def _names(manifest: Manifest, group: str) -> list[str]:
-    return [n for n, _ in _signals(manifest, group)]
+    return [n for n, _ in signal_units(manifest, group)]
 
 
-def _signals(manifest: Manifest, group: str) -> list[tuple[str, str]]:
-    """(name, unit) of each signal of a mapping group."""
+def signal_units(manifest: Manifest, group: str) -> list[tuple[str, str]]:
+    """(name, unit) of each signal of a mapping group (:data:`GROUPS`), in manifest order."""
     if group == "theta":
         return [(p.name, p.unit) for p in manifest.theta_info]
     return [(s.name, s.unit) for s in manifest.signals(GROUPS[group])]
@@ -252,7 +252,7 @@ def parse_mapping(data: Any, manifest: Manifest, source: str = "mapping") -> Nod
         raise ValueError(f"{source}: namespace: expected a namespace URI text, got {ns!r}")
     groups: dict[str, tuple[NodeRef | None, ...]] = {}
     for group in GROUPS:
-        sigs = _signals(manifest, group)
+        sigs = signal_units(manifest, group)
         names = [n for n, _ in sigs]
         if group not in data:
             if group in ("inputs", "measurements"):

@@ -423,6 +423,17 @@ class OpcUaPlant:
                 self.safe_written = False
         self.link.close()
 
+    @property
+    def quantisation(self) -> list[float | None]:
+        """Each measurement's resolution [measurement unit]: the mapping's ``quantum`` or 1 server unit of an integer tag, else None."""
+        s, out = self._session, []
+        types = iter(s.read_types[s.slices["measurements"]]) if "measurements" in s.slices else iter(())
+        for ref in self.mapping.nodes("measurements") or [None] * self.nm:
+            t = next(types) if ref is not None else None
+            q = ref.quantum if ref is not None and ref.quantum is not None else (1.0 if t is not None and t.integer else None)
+            out.append(abs(ref.scale) * q if q is not None and ref is not None else None)
+        return out
+
     # -- what happened ------------------------------------------------------------------
     def timing_columns(self, samples: int) -> dict[str, np.ndarray]:
         """Per-sample timing of the first ``samples`` samples, as columns (:data:`rkctl.rig.timing.TIMING_COLUMNS`)."""
@@ -438,6 +449,7 @@ class OpcUaPlant:
             "period_s": self.period if not self.lockstep else None,
             "budget_s": None if self.lockstep else self.options.budget * self.period,
             "max_age_s": self.max_age,
+            "quantisation": self.quantisation,
             "mapping": self.mapping.source,
             "security": self.security.mode,
             "user": self._session.user,

@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from rkctl.model.manifest import Manifest
-from rkctl.rig.mapping import GROUPS, NodeMap, NodeRef
+from rkctl.rig.mapping import NodeMap, NodeRef, signal_units
+from rkctl.rig.node_checks import NodeCheck, NodeType, check_nodes
 from rkctl.rig.options import Security
 from rkctl.rig.protocol import OWNER, is_loopback, parse_endpoint, status_name, token_path, utc_seconds
 
@@ -39,6 +40,8 @@ class Session:
         self.read_refs: list[NodeRef | None] = []
         self.slices: dict[str, slice] = {}
         self.input_ids: list[Any] = []
+        self.input_types: list[NodeType | None] = []
+        self.read_types: list[NodeType | None] = []
         self.step_ids: tuple[Any, Any] | None = None
         self.reset_ids: tuple[Any, Any] | None = None
         self.sample_index: int | None = None
@@ -115,33 +118,29 @@ class Session:
             ts = self.info.get("Ts")
             if isinstance(ts, float) and abs(ts - man.Ts) > 1e-12 * max(1.0, man.Ts):
                 raise Fatal(f"{self.url}: the server's sample time is {ts:g} s, the model's {man.Ts:g} s")
-        ids, refs, slices = [], [], {}
-        names: list[str] = []
+        ids, refs, slices, checks = [], [], {}, []
         for group in ("measurements", "outputs", "states", "measurements_true", "theta"):
-            nodes = m.nodes(group)
             start = len(ids)
-            for i, ref in enumerate(nodes):
+            for (name, unit), ref in zip(signal_units(man, group), m.nodes(group)):
                 if ref is not None:
-                    ids.append(nid(ref.node, f"{group}[{i}]"))
+                    ids.append(nid(ref.node, f"{group}.{name}"))
                     refs.append(ref)
-                    names.append(f"{group}[{i}]")
+                    checks.append(NodeCheck(f"{group}.{name}", ids[-1], ref, unit))
             slices[group] = slice(start, len(ids))
         self.sample_index = None
         if m.sample is not None:
             self.sample_index = len(ids)
             ids.append(nid(m.sample.node, "sample"))
             refs.append(m.sample)
-            names.append("sample")
+            checks.append(NodeCheck("sample", ids[-1], m.sample, None, integer=True))
         self.read_ids, self.read_refs, self.slices = ids, refs, slices
-        self.input_ids = [nid(r.node, f"inputs[{i}]") for i, r in enumerate(m.nodes("inputs")) if r is not None]
-        check = ids + self.input_ids
-        dvs = await c.uaclient.read_attributes(check, ua.AttributeIds.Value)
-        inputs = [s.name for s in man.signals("inputs")]
-        labels = names + [f"inputs.{n}" for n in inputs]
-        for label, node, dv in zip(labels, check, dvs):
-            code = dv.StatusCode
-            if code is not None and code.value in (ua.StatusCodes.BadNodeIdUnknown, ua.StatusCodes.BadNodeIdInvalid):
-                raise Fatal(f"{self.url}: node {node.to_string()} for {self._label(label)} does not exist ({m.source})")
+        inputs = [(s, r) for s, r in zip(man.signals("inputs"), m.nodes("inputs")) if r is not None]
+        self.input_ids = [nid(r.node, f"inputs.{s.name}") for s, r in inputs]
+        checks += [NodeCheck(f"inputs.{s.name}", i, r, s.unit, write=True) for (s, r), i in zip(inputs, self.input_ids)]
+        problems, types = await check_nodes(c, checks, m.source)
+        if problems:
+            raise Fatal("\n".join(f"{self.url}: {p}" for p in problems))
+        self.read_types, self.input_types = types[: len(ids)], types[len(ids):]
         lockstep_step = m.step
         if lockstep_step is not None:
             self.step_ids = (nid(lockstep_step.object, "step.object"), nid(lockstep_step.method, "step.method"))
@@ -156,15 +155,6 @@ class Session:
         if dv.StatusCode is not None and not dv.StatusCode.is_good():
             return None
         return utc_seconds(dv.Value.Value) if dv.Value is not None and dv.Value.Value is not None else None
-
-    def _label(self, label: str) -> str:
-        group, _, rest = label.partition("[")
-        if not rest:
-            return label
-        i = int(rest.rstrip("]"))
-        names = list(self.manifest.theta) if group == "theta" else [s.name for s in self.manifest.signals(GROUPS[group])]
-        present = [n for n, r in zip(names, self.mapping.nodes(group)) if r is not None]
-        return f"{group}.{present[i] if i < len(present) else i}"
 
     async def read(self) -> list[Any]:
         from asyncua import ua
@@ -192,7 +182,7 @@ class Session:
     async def write(self, raw: Sequence[float], step: bool) -> int | None:
         from asyncua import ua
 
-        dvs = [ua.DataValue(ua.Variant(float(v), ua.VariantType.Double)) for v in raw]
+        dvs = [ua.DataValue(t.variant(v) if t is not None else ua.Variant(float(v), ua.VariantType.Double)) for v, t in zip(raw, self.input_types)]
         try:
             results = await self.client.uaclient.write_attributes(self.input_ids, dvs, ua.AttributeIds.Value)
         except ua.UaStatusCodeError as exc:  # the whole Write refused: not a connection problem
