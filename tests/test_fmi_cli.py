@@ -80,3 +80,20 @@ def test_bad_fmus_are_one_line_exit_2(fmus, tmp_path, capsys):
         assert words in err[0], err[0]
     assert main(["run", "--controller", "gpc", "--case", "nominal", "--fmu-map", "m.json"]) == 2
     assert main(["fmu", "--plant", "tts", "--out", str(tmp_path / "f3"), "--fmi", "3"]) == 2
+
+
+def test_declared_capabilities_match_what_the_fmus_take(fmus, tmp_path):
+    """Neither FMU takes any step size (the plant refuses 0.5 s: test_fmi.py), and both say so; FMPy's own defaults (its output
+    interval from the DefaultExperiment, doubled past 1000 intervals) run both."""
+    import subprocess
+    import sys
+    import xml.etree.ElementTree as ET
+
+    for name in ("tts_plant", "tts_narma_l2"):
+        with zipfile.ZipFile(fmus / f"{name}.fmu") as zf:
+            root = ET.fromstring(zf.read("modelDescription.xml"))
+        assert root.find("CoSimulation").get("canHandleVariableCommunicationStepSize") == "false"
+        exp = root.find("DefaultExperiment")
+        assert float(exp.get("stepSize")) == 1.0 and float(exp.get("stopTime")) / float(exp.get("stepSize")) <= 1000
+        run = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmus / f"{name}.fmu")], capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, (name, run.stderr[-500:])

@@ -83,6 +83,10 @@ def main(args: argparse.Namespace) -> int:
         if true_plant is not None:
             true_plant.close()
     s = res.summary
+    if true_plant is not None:
+        s["plant_notes"] = list(true_plant.notes)  # e.g. an FMU that runs from its own initial state
+        for note in true_plant.notes:
+            print(f"rkctl: note: {note}; the estimate starts from the first readings", file=sys.stderr)
     if res.data["t"].size:
         write_trajectory_csv(res, out / "trajectory.csv")
     write_summary_json(s, out / "summary.json")

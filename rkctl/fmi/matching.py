@@ -13,16 +13,22 @@ in the manifest) to the FMU variable's name; every entry is optional::
       "ignore_units": false
     }
 
+An entry is the FMU variable's name, or ``{"name": ..., "scale": a, "offset":
+b}`` (rkctl's value = a·FMU value + b, an input written as (u − b)/a) or
+``{"name": ..., "unit": "cm"}`` (the FMU's unit, converted to the signal's).
 A signal without an entry is looked for under its own name, then under the
 group-prefixed name the rkctl plant FMU uses on a clash (:data:`CANDIDATES`).
 Inputs, outputs and measurements must all be found; parameters, ``x0`` and
-states only when they are used. The units must agree where both sides declare
-one (``"ignore_units": true`` turns that off).
+states only when they are used. Where both sides declare a unit and they
+differ, the FMU's is converted to the model's (cm -> m: a = 0.01); units that
+measure different things are an error (``"ignore_units": true`` takes every
+value as it is).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import xml.etree.ElementTree as ET
 import zipfile
@@ -31,10 +37,12 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from rkctl.model.manifest import Manifest
+from rkctl.fmi.archive import check_archive
+from rkctl.fmi.units import conversion
 from rkctl.fmi.variables import GROUP_PREFIX
 from rkctl.fmi.variables import fmi_unit
 
-__all__ = ["GROUPS", "CANDIDATES", "load_mapping", "read_fmu", "match_variables"]
+__all__ = ["GROUPS", "CANDIDATES", "Conversion", "load_mapping", "read_fmu", "match_variables"]
 
 #: Mapping group -> (manifest group, required, allowed FMU causalities).
 GROUPS = {
@@ -77,11 +85,37 @@ def load_mapping(mapping: str | os.PathLike | Mapping[str, Any] | None) -> dict[
             out[key] = value
         elif key not in GROUPS:
             raise ValueError(f"{where}: unknown group {key!r} (groups: {', '.join(GROUPS)}, ignore_units)")
-        elif not isinstance(value, Mapping) or not all(isinstance(k, str) and isinstance(v, str) for k, v in value.items()):
-            raise ValueError(f"{where}: {key} must map model names to FMU variable names (strings)")
+        elif not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+            raise ValueError(f"{where}: {key} must map model names to FMU variable names")
         else:
-            out[key] = dict(value)
+            out[key] = {k: _entry(v, f"{where}: {key}.{k}") for k, v in value.items()}
     return out
+
+
+#: (scale, offset, unit) of a mapping entry: rkctl value = scale·FMU value + offset; unit: the FMU's, to convert from.
+Conversion = tuple[float, float, "str | None"]
+
+
+def _entry(value: Any, where: str) -> tuple[str, float | None, float | None, str | None]:
+    """(FMU name, scale, offset, unit) of one mapping entry (None: not given)."""
+    if isinstance(value, str):
+        return value, None, None, None
+    if not isinstance(value, Mapping) or not isinstance(value.get("name"), str):
+        raise ValueError(f"{where}: expected an FMU variable name, or {{\"name\": ..., \"scale\": ..., \"offset\": ...}} or "
+                         f"{{\"name\": ..., \"unit\": ...}}, got {value!r}")
+    unknown = sorted(set(value) - {"name", "scale", "offset", "unit"})
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)} (allowed: name, scale, offset, unit)")
+    nums = []
+    for key in ("scale", "offset"):
+        v = value.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (key == "scale" and v == 0)):
+            raise ValueError(f"{where}.{key}: expected a finite number{' other than 0' if key == 'scale' else ''}, got {v!r}")
+        nums.append(float(v) if v is not None else None)
+    unit = value.get("unit")
+    if unit is not None and (not isinstance(unit, str) or (nums[0] is not None or nums[1] is not None)):
+        raise ValueError(f"{where}: give unit (a text, converted) or scale/offset, not both")
+    return value["name"], nums[0], nums[1], unit
 
 
 def read_fmu(path: str | os.PathLike) -> Any:
@@ -98,6 +132,7 @@ def read_fmu(path: str | os.PathLike) -> Any:
         raise ValueError(f"{where}: no such file")
     if not zipfile.is_zipfile(path):
         raise ValueError(f"{where}: not a valid FMU (not a ZIP archive, or a corrupt one)")
+    check_archive(path)  # limits and member paths, before anything is read from it
     try:
         with zipfile.ZipFile(path) as zf:
             names = set(zf.namelist())
@@ -129,7 +164,7 @@ def _unit(v: Any) -> str | None:
 
 
 def match_variables(md: Any, manifest: Manifest, mapping: Mapping[str, Any], used: Iterable[str] = ()) -> tuple[dict[str, list[Any]], list[str]]:
-    """FMU variables per group (None where not found) and the list of problems.
+    """FMU variables per group (None where not found) and the list of problems; conversions in ``found["conversions"]``.
 
     Parameters
     ----------
@@ -144,6 +179,7 @@ def match_variables(md: Any, manifest: Manifest, mapping: Mapping[str, Any], use
     ignore_units = mapping.get("ignore_units", False)
     used = set(used)
     found: dict[str, list[Any]] = {}
+    conversions: dict[str, list[tuple[float, float]]] = {}
     problems: list[str] = []
     for group, (mgroup, required, causalities) in GROUPS.items():
         sigs = manifest.parameters if mgroup == "parameters" else manifest.signals(mgroup)
@@ -152,21 +188,40 @@ def match_variables(md: Any, manifest: Manifest, mapping: Mapping[str, Any], use
         for key in explicit:
             if key not in names:
                 problems.append(f"mapping {group}.{key}: model '{manifest.model}' has no such {mgroup[:-1]} ({', '.join(names)})")
-        found[group] = []
+        found[group], conversions[group] = [], []
         for s in sigs:
             label = f"{group[:-1] if group.endswith('s') else group} {s.name}" + (f" [{s.unit}]" if fmi_unit(s.unit) else "")
-            tried = [explicit[s.name]] if s.name in explicit else CANDIDATES[group](s.name)
+            entry = explicit.get(s.name)
+            tried = [entry[0]] if entry is not None else CANDIDATES[group](s.name)
             var = next((variables[n] for n in tried if n in variables), None)
-            problem = None
+            problem, conv = None, (1.0, 0.0)
             if var is None:
                 problem = f"{label}: no FMU variable {' or '.join(repr(n) for n in tried)}"
             elif var.type != "Real" or var.causality not in causalities:
                 problem = f"{label}: FMU variable {var.name!r} is {var.causality} {var.type}, expected Real {' or '.join(causalities)}"
-            elif not ignore_units and fmi_unit(s.unit) and _unit(var) and _unit(var) != fmi_unit(s.unit):
-                problem = f"{label}: FMU variable {var.name!r} has unit {_unit(var)!r} (set \"ignore_units\": true if that is intended)"
+            else:
+                conv, problem = _conversion(entry, _unit(var), s.unit, ignore_units, label, var.name)
             if problem is not None:
                 var = None
                 if required or s.name in explicit or (group == "parameters" and s.name in used):
                     problems.append(problem)  # optional groups fail only where they are used
             found[group].append(var)
+            conversions[group].append(conv)
+    found["conversions"] = conversions  # type: ignore[assignment]
     return found, problems
+
+
+def _conversion(entry: Any, fmu_unit: str | None, unit: str, ignore_units: bool, label: str, name: str) -> tuple[tuple[float, float], str | None]:
+    """((scale, offset), problem) of one matched variable: the mapping's, else from the declared units."""
+    scale, offset, given = (entry[1], entry[2], entry[3]) if entry is not None else (None, None, None)
+    if scale is not None or offset is not None:
+        return (scale if scale is not None else 1.0, offset or 0.0), None
+    declared = given or fmu_unit
+    model = fmi_unit(unit)
+    if ignore_units or not declared or not model or declared == model:
+        return (1.0, 0.0), None
+    factor = conversion(declared, model)
+    if factor is None:
+        return (1.0, 0.0), (f"{label}: FMU variable {name!r} has unit {declared!r}, which does not convert to {model!r} "
+                            "(give a scale and offset, or set \"ignore_units\": true if that is intended)")
+    return (factor, 0.0), None

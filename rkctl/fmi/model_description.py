@@ -18,7 +18,7 @@ from rkctl.fmi.variables import c_double
 from rkctl.fmi.variables import fmi_unit
 from rkctl.fmi.variables import xml_double
 
-__all__ = ["model_description", "config_header", "fmu_guid", "LOG_CATEGORIES"]
+__all__ = ["model_description", "config_header", "fmu_guid", "default_stop_time", "LOG_CATEGORIES", "FMPY_MAX_INTERVALS"]
 
 #: Log categories (the logger's ``category`` argument): errors and warnings are always reported.
 LOG_CATEGORIES = {
@@ -51,7 +51,8 @@ def model_description(spec: FmuSpec, guid: str, generation_tool: str) -> str:
     })
     cs = ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": spec.identifier, "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": _bool(spec.max_samples != 1), "canInterpolateInputs": "false",
+        # neither FMU takes any step size: the plant whole multiples of Ts, the controller Ts itself
+        "canHandleVariableCommunicationStepSize": "false", "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
         "canNotUseMemoryManagementFunctions": "false", "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false",
         "providesDirectionalDerivative": "false",
@@ -70,7 +71,7 @@ def model_description(spec: FmuSpec, guid: str, generation_tool: str) -> str:
     cats = ET.SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         ET.SubElement(cats, "Category", {"name": name, "description": text})
-    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": xml_double(spec.stop_time), "stepSize": xml_double(spec.Ts)})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": xml_double(default_stop_time(spec)), "stepSize": xml_double(spec.Ts)})
     mv = ET.SubElement(root, "ModelVariables")
     vrs = spec.value_references()
     index = {v.name: i + 1 for i, v in enumerate(spec.variables)}
@@ -104,6 +105,20 @@ def model_description(spec: FmuSpec, guid: str, generation_tool: str) -> str:
             ET.SubElement(iu, "Unknown", {"index": str(index[v.name])})
     ET.indent(root, "  ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+#: FMPy's ``simulate`` takes the DefaultExperiment's stepSize as its output interval, doubled while the experiment holds more than this many.
+FMPY_MAX_INTERVALS = 1000
+
+
+def default_stop_time(spec: FmuSpec) -> float:
+    """DefaultExperiment stopTime [s]: the scenario's length, at most 1000 samples, so that ``fmpy simulate`` steps by Ts.
+
+    Parameters
+    ----------
+    spec : FmuSpec
+    """
+    return min(spec.stop_time, FMPY_MAX_INTERVALS * spec.Ts)
 
 
 def config_header(spec: FmuSpec, guid: str) -> str:

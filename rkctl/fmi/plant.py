@@ -21,6 +21,7 @@ from typing import Any, Callable, Mapping, Sequence, Union
 
 from rkctl.model.manifest import Manifest
 from rkctl.model.store import load_manifest
+from rkctl.fmi.archive import extract
 from rkctl.fmi.matching import load_mapping
 from rkctl.fmi.matching import match_variables
 from rkctl.fmi.matching import read_fmu
@@ -96,6 +97,7 @@ class FmuPlant:
         if problems:
             raise ValueError(f"FMU {os.fspath(path)!r} as the plant of model '{self.manifest.model}': " + "; ".join(problems)
                              + " (map FMU variables with a mapping file, docs/fmi.md)")
+        self._conv = found.pop("conversions")  # per group: (scale, offset), rkctl value = scale·FMU value + offset
         self._var = found
         slow = [v.name for name, v in zip(known, found["parameters"]) if callable(self._params.get(name)) and v.variability != "tunable"]
         if slow:
@@ -107,7 +109,8 @@ class FmuPlant:
         self._bufs: dict[str, tuple[Any, Any]] = {}
         self._active = False
         self._n = 0
-        self._unzip = fmpy.extract(os.fspath(self.path))
+        self.notes: list[str] = []
+        self._unzip = os.fspath(extract(self.path))
         self._cleanup = weakref.finalize(self, shutil.rmtree, self._unzip, True)  # also if close() is never called
         try:
             self._callbacks = self._make_callbacks(fmpy)
@@ -167,13 +170,13 @@ class FmuPlant:
 
     def _set(self, group: str, values: Sequence[float]) -> None:
         vr, buf = self._buffers(group)
-        buf[:] = list(values)
+        buf[:] = [(v - b) / a for v, (a, b) in zip(values, self._conv[group])]
         self._call("fmi2SetReal", self._fmu.fmi2SetReal, self._fmu.component, vr, len(vr), buf)
 
     def _get(self, group: str) -> list[float]:
         vr, buf = self._buffers(group)
         self._call("fmi2GetReal", self._fmu.fmi2GetReal, self._fmu.component, vr, len(vr), buf)
-        return buf[:]
+        return [a * v + b for v, (a, b) in zip(buf[:], self._conv[group])]
 
     def _apply_params(self, t: float, *, callables_only: bool) -> None:
         vrs, vals = [], []
@@ -181,8 +184,9 @@ class FmuPlant:
             if callables_only and not callable(value):
                 continue
             v = _number(value(t), f"params: {name}(t={t} s)") if callable(value) else value
+            a, b = self._conv["parameters"][self._pindex[name]]
             vrs.append(self._vr["parameters"][self._pindex[name]])
-            vals.append(v)
+            vals.append((v - b) / a)
         if vrs:
             self._call("fmi2SetReal", self._fmu.setReal, vrs, vals)
 
@@ -200,7 +204,11 @@ class FmuPlant:
         return {g: {s.name: (v.name if v is not None else None) for s, v in zip(sig[g], vs)} for g, vs in self._var.items()}
 
     def reset(self, x0: Sequence[float] | None = None) -> None:
-        """Back to t = 0 with the initial state x0 [state units] (None: the FMU's start values)."""
+        """Back to t = 0 with the initial state x0 [state units] (None: the FMU's start values).
+
+        An FMU without start-state parameters (``x0.<state>``, or mapped under
+        ``"x0"``) starts from its own initial state; :attr:`notes` says so.
+        """
         if self._active:
             self._call("fmi2Reset", self._fmu.reset)
         self._active = False
@@ -210,14 +218,18 @@ class FmuPlant:
             states = self.manifest.signals("states")
             if len(x0) != len(states):
                 raise ValueError(f"x0: expected {len(states)} values ({', '.join(s.name for s in states)}), got {len(x0)}")
-            missing = [f"x0.{s.name}" for s, vr in zip(states, self._vr["x0"]) if vr is None]
-            if missing:
-                raise ValueError(f"x0: FMU {self.path.name} has no start-state parameter for {', '.join(missing)} (map them under \"x0\")")
             vals = [_number(v, f"x0: {s.name} [{s.unit}]") for v, s in zip(x0, states)]
             for v, s in zip(vals, states):
                 if not s.lo <= v <= s.hi:
                     raise ValueError(f"x0: {s.name} = {v} [{s.unit}] lies outside its bounds [{s.lo}, {s.hi}]")
-            self._set("x0", vals)
+            missing = [f"x0.{s.name}" for s, vr in zip(states, self._vr["x0"]) if vr is None]
+            if missing:  # its own initial state: the loop's estimate starts from the first readings, as at any first sample
+                note = (f"FMU {self.path.name} has no start-state parameter for {', '.join(missing)}: it runs from its own initial "
+                        "state, not the scenario's x0 (map them under \"x0\" to set it)")
+                if note not in self.notes:
+                    self.notes.append(note)
+            else:
+                self._set("x0", vals)
         self._apply_params(0.0, callables_only=False)
         self._apply_params(0.5 * self.Ts, callables_only=True)
         self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
@@ -261,7 +273,8 @@ class FmuPlant:
         var = self._var["parameters"][self._pindex[name]]
         start = getattr(var, "start", None) if var is not None else None
         try:
-            return float(start)
+            a, b = self._conv["parameters"][self._pindex[name]]
+            return a * float(start) + b
         except (TypeError, ValueError):
             return float(self.manifest.parameters[self._pindex[name]].value)
 
@@ -277,7 +290,8 @@ class FmuPlant:
                              "given as a constant in params= (applied at reset())")
         self._params[name] = value if callable(value) else _number(value, f"set_parameter: {name}")
         if self._active and not callable(value):
-            self._call("fmi2SetReal", self._fmu.setReal, [var.valueReference], [self._params[name]])
+            a, b = self._conv["parameters"][self._pindex[name]]
+            self._call("fmi2SetReal", self._fmu.setReal, [var.valueReference], [(self._params[name] - b) / a])
 
     def close(self) -> None:
         """Free the FMU instance and its unzipped files (idempotent)."""

@@ -67,8 +67,10 @@ class _Parser:
 
     def power(self) -> tuple[float, dict[str, int]]:
         f, e = self.atom()
-        if self.peek() == "^":
-            self.take()
+        nxt = self.peek()
+        if nxt == "^" or (nxt is not None and nxt.lstrip("-").isdigit()):  # m^3, or Modelica's m3
+            if nxt == "^":
+                self.take()
             n = int(self.take())
             f, e = f**n, {k: v * n for k, v in e.items()}
         return f, e
