@@ -43,7 +43,7 @@ from rkctl.rig.mapping import NodeMap, default_mapping
 from rkctl.rig.options import RigError, RigOptions, Security
 from rkctl.rig.pacing import Pacer
 from rkctl.rig.protocol import parse_endpoint, quiet_asyncua, utc_seconds
-from rkctl.rig.quality import classify
+from rkctl.rig.quality import decode
 from rkctl.rig.restarts import RestartWatch
 from rkctl.rig.session import Fatal, Session
 from rkctl.rig.timing import RigStats, TimingLog
@@ -234,26 +234,8 @@ class OpcUaPlant:
         return self._reading(dvs, cur)
 
     def _reading(self, dvs: list[Any], cur: dict[str, Any]) -> Reading:
-        s, now_utc = self._session, time.time()
-        groups: dict[str, list[float] | None] = {}
-        ages = []
-        for group in ("measurements", "outputs", "states", "measurements_true", "theta"):
-            refs = self.mapping.nodes(group)
-            if not refs:
-                groups[group] = None
-                continue
-            got = iter(zip(dvs[s.slices[group]], s.read_refs[s.slices[group]]))
-            values = []
-            for ref in refs:
-                dv, r = next(got) if ref is not None else (None, None)
-                v, why, age = classify(dv, r, now_utc, self.max_age if group == "measurements" else None)
-                values.append(v)
-                if group == "measurements":
-                    if why != "ok":
-                        self.stats.dropouts[why] += 1
-                    if math.isfinite(age):
-                        ages.append(age)
-            groups[group] = values
+        s = self._session
+        groups, ages = decode(dvs, s.slices, s.read_refs, self.mapping, time.time(), self.max_age, self.stats.dropouts)
         m = groups["measurements"] or [math.nan] * self.nm
         cur["dropouts"] = sum(1 for v in m if not math.isfinite(v))
         cur["age_ms"] = 1e3 * max(ages) if ages else math.nan
@@ -426,13 +408,7 @@ class OpcUaPlant:
     @property
     def quantisation(self) -> list[float | None]:
         """Each measurement's resolution [measurement unit]: the mapping's ``quantum`` or 1 server unit of an integer tag, else None."""
-        s, out = self._session, []
-        types = iter(s.read_types[s.slices["measurements"]]) if "measurements" in s.slices else iter(())
-        for ref in self.mapping.nodes("measurements") or [None] * self.nm:
-            t = next(types) if ref is not None else None
-            q = ref.quantum if ref is not None and ref.quantum is not None else (1.0 if t is not None and t.integer else None)
-            out.append(abs(ref.scale) * q if q is not None and ref is not None else None)
-        return out
+        return self._session.quantisation(self.nm)
 
     # -- what happened ------------------------------------------------------------------
     def timing_columns(self, samples: int) -> dict[str, np.ndarray]:

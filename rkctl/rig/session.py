@@ -166,6 +166,16 @@ class Session:
 
         return await self.client.uaclient.read_attributes(self.input_ids, ua.AttributeIds.Value)
 
+    def quantisation(self, nm: int) -> list[float | None]:
+        """Each of the ``nm`` measurements' resolution [signal unit]: the mapping's quantum or 1 server unit of an integer tag."""
+        types = iter(self.read_types[self.slices["measurements"]]) if "measurements" in self.slices else iter(())
+        out: list[float | None] = []
+        for ref in self.mapping.nodes("measurements") or [None] * nm:
+            t = next(types) if ref is not None else None
+            q = ref.quantum if ref is not None and ref.quantum is not None else (1.0 if t is not None and t.integer else None)
+            out.append(abs(ref.scale) * q if q is not None and ref is not None else None)
+        return out
+
     def owner_token(self) -> str | None:
         """The plant-server's owner token, where this client can read it (``Security.token_file``, else the loopback default)."""
         path = self.security.token_file
