@@ -617,3 +617,24 @@ def test_a_restart_starts_the_estimate_again_alike_in_object_and_fused_mode(kern
         assert states[14] == ["dropout"] * 3 and states[15] == ["healthy"] * 3  # cleared by the restart, not by 30 good samples
         out[mode] = us
     assert out["object"] == out["fused"]
+
+
+def test_library_messages_name_settings_and_the_cli_names_flags():
+    """rkctl/rig names its settings (RigOptions.budget); the command line puts its flags in their place."""
+    import re
+
+    from rkctl.cli.rig_flags import CONNECT_FLAGS, SERVER_FLAGS, flag_message
+    from rkctl.rig import RigOptions, ServerConfig
+
+    with pytest.raises(ValueError, match=r"^RigOptions.budget: expected a fraction"):
+        RigOptions(budget=2.0).check()
+    with pytest.raises(ValueError, match=r"^ServerConfig.watchdog: expected a number of seconds"):
+        ServerConfig(watchdog=-1.0).check()
+    assert flag_message("RigOptions.budget: expected a fraction of the sample period in (0, 1], got 2.0", CONNECT_FLAGS) \
+        == "--budget: expected a fraction of the sample period in (0, 1], got 2.0"
+    assert flag_message("ServerConfig.endpoint: x needs ServerConfig.security encrypt", SERVER_FLAGS) == "--endpoint: x needs --security encrypt"
+    flags = re.compile(r"[\"'](?:[^\"']*[\s(])?--[a-z][a-z-]+")  # a CLI flag inside a string literal of the library
+    assert flags.search('raise ValueError(f"--speed: expected")') and flags.search('f"(drop --lockstep)"')
+    hits = [f"{p.name}:{i}" for p in (REPO / "rkctl" / "rig").glob("*.py") for i, line in enumerate(p.read_text().splitlines(), 1)
+            if flags.search(line) and "rkctl plant-server --plant" not in line]
+    assert not hits, hits

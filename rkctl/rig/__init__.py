@@ -9,10 +9,13 @@
 
 Client: :mod:`~rkctl.rig.plant` (:class:`OpcUaPlant`, a :class:`rkctl.sim.PlantIO`), built on
 :mod:`~rkctl.rig.options` (:class:`RigOptions`, :class:`Security`), :mod:`~rkctl.rig.session` (one
-connection), :mod:`~rkctl.rig.link` (reconnect state), :mod:`~rkctl.rig.io_thread` (the asyncio loop
-thread), :mod:`~rkctl.rig.pacing`, :mod:`~rkctl.rig.quality` and :mod:`~rkctl.rig.timing`;
-:mod:`~rkctl.rig.connect` is ``rkctl connect``'s recorded run. Server: :mod:`~rkctl.rig.server`
-(:class:`PlantServer`), :mod:`~rkctl.rig.server_config`, :mod:`~rkctl.rig.server_nodes`. Both:
+connection) and :mod:`~rkctl.rig.node_checks` (its connect-time checks), :mod:`~rkctl.rig.link`
+(reconnect state), :mod:`~rkctl.rig.io_thread` (the asyncio loop thread), :mod:`~rkctl.rig.pacing`
+(per-sample alignment to the server's clock), :mod:`~rkctl.rig.quality`, :mod:`~rkctl.rig.restarts`
+(gaps and restarts of the estimate) and :mod:`~rkctl.rig.timing`; :mod:`~rkctl.rig.connect` is
+``rkctl connect``'s recorded run. Server: :mod:`~rkctl.rig.server` (:class:`PlantServer`),
+:mod:`~rkctl.rig.server_config`, :mod:`~rkctl.rig.server_nodes`, :mod:`~rkctl.rig.access` (who may
+write) and :mod:`~rkctl.rig.guard` (input checks, watchdog). Both:
 :mod:`~rkctl.rig.protocol` (endpoints, node naming, units) and :mod:`~rkctl.rig.mapping` (which node
 carries which signal). :mod:`~rkctl.rig.certs`: self-signed certificates for Basic256Sha256.
 
