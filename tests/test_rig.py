@@ -201,47 +201,6 @@ def realtime(tmp_path_factory, cache_dir):
     srv.stop()
 
 
-def test_a_client_that_stops_talking_gets_the_safe_input_from_the_server(realtime):
-    """The server's watchdog (--watchdog 0.5): a command, then silence: the TTS's safe input (pumps off) within 0.5 s + one check."""
-    from asyncua import Client, ua
-
-    from rkctl.rig.protocol import OWNER, token_path
-
-    _, endpoint = realtime
-
-    async def silent_client() -> tuple[float, list]:
-        c = Client(endpoint, timeout=5)
-        c.set_user(OWNER)
-        c.set_password(token_path(endpoint).read_text().strip())
-        async with c:
-            idx = await c.get_namespace_index("urn:rkctl:rig:tts")
-            nodes = [c.get_node(f"ns={idx};s=inputs.u{i}") for i in (1, 2)]
-            for nd in nodes:
-                await nd.write_value(ua.DataValue(ua.Variant(5e-5, ua.VariantType.Double)))
-            t0 = time.monotonic()
-            while time.monotonic() - t0 < 5:
-                values = [await nd.read_value() for nd in nodes]
-                if values == [0.0, 0.0]:
-                    return time.monotonic() - t0, values
-                await asyncio.sleep(0.01)
-            return math.inf, values
-
-    elapsed, values = asyncio.run(silent_client())
-    print(f"watchdog 0.5 s: safe input on the server {elapsed:.3f} s after the last command")
-    assert values == [0.0, 0.0] and 0.5 <= elapsed <= 0.5 + 0.3
-
-
-def test_a_busy_port_and_an_open_address_are_one_line_errors(realtime, capsys):
-    _, endpoint = realtime
-    assert main(["plant-server", "--plant", "tts", "--endpoint", endpoint, "--duration", "5"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("rkctl: error: --endpoint: cannot listen on 127.0.0.1:") and "\n" not in err and "Traceback" not in err
-    assert main(["plant-server", "--plant", "tts", "--endpoint", "opc.tcp://192.0.2.1:4840", "--duration", "5"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err == ("rkctl: error: --endpoint: 192.0.2.1 is not a loopback address: serving the plant beyond this machine needs "
-                   "--security encrypt and --users (or --insecure to serve it unprotected)")
-
-
 def test_real_time_at_speed_50_tracks_like_lockstep(realtime, lockstep):
     tmp, endpoint = realtime
     out = tmp / "rt"
@@ -287,6 +246,50 @@ def test_a_missed_deadline_holds_the_last_good_command(realtime):
     u_init = json.loads((REPO / "generated" / "tts" / "manifest.json").read_text())["scenarios"]["TTS-A"]["u_init"]
     col = read_trajectory_csv(out / "trajectory.csv")
     assert np.all(col["u.u1"] == u_init[0]) and np.all(col["u.u2"] == u_init[1])
+
+
+def test_a_client_that_stops_talking_gets_the_safe_input_from_the_server(realtime):
+    """The server's watchdog (--watchdog 0.5): a command, then silence: the TTS's safe input (pumps off) within 0.5 s + one check.
+
+    After the real-time runs on this server: it leaves the plant draining (the x50 run must start at x0, as lockstep does).
+    """
+    from asyncua import Client, ua
+
+    from rkctl.rig.protocol import OWNER, token_path
+
+    _, endpoint = realtime
+
+    async def silent_client() -> tuple[float, list]:
+        c = Client(endpoint, timeout=5)
+        c.set_user(OWNER)
+        c.set_password(token_path(endpoint).read_text().strip())
+        async with c:
+            idx = await c.get_namespace_index("urn:rkctl:rig:tts")
+            nodes = [c.get_node(f"ns={idx};s=inputs.u{i}") for i in (1, 2)]
+            for nd in nodes:
+                await nd.write_value(ua.DataValue(ua.Variant(5e-5, ua.VariantType.Double)))
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 5:
+                values = [await nd.read_value() for nd in nodes]
+                if values == [0.0, 0.0]:
+                    return time.monotonic() - t0, values
+                await asyncio.sleep(0.01)
+            return math.inf, values
+
+    elapsed, values = asyncio.run(silent_client())
+    print(f"watchdog 0.5 s: safe input on the server {elapsed:.3f} s after the last command")
+    assert values == [0.0, 0.0] and 0.5 <= elapsed <= 0.5 + 0.3
+
+
+def test_a_busy_port_and_an_open_address_are_one_line_errors(realtime, capsys):
+    _, endpoint = realtime
+    assert main(["plant-server", "--plant", "tts", "--endpoint", endpoint, "--duration", "5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rkctl: error: --endpoint: cannot listen on 127.0.0.1:") and "\n" not in err and "Traceback" not in err
+    assert main(["plant-server", "--plant", "tts", "--endpoint", "opc.tcp://192.0.2.1:4840", "--duration", "5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("rkctl: error: --endpoint: 192.0.2.1 is not a loopback address: serving the plant beyond this machine needs "
+                   "--security encrypt and --users (or --insecure to serve it unprotected)")
 
 
 def test_a_missed_deadline_sends_the_safe_input_where_declared(tmp_path, cache_dir):
