@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from rkctl.model.store import load_manifest
-from rkctl.rig.client import OpcUaPlant, RigOptions
+from rkctl.rig import OpcUaPlant, RigOptions
 from rkctl.rig.connect import run_connected
-from rkctl.rig.server import ServerProcess, free_port
+from tests.rig_helpers import ServerProcess, free_port
 from rkctl.runner import RunConfig
 
 #: Speed-ups tried, in order; the search stops at the first one with a missed deadline.

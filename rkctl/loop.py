@@ -118,6 +118,8 @@ class ClosedLoop:
             self._first_flags = [1.0] * (3 * kernels.nm)  # the first sample makes no update: every channel counts as used
             self._no_held = [0.0] * kernels.ntheta
         self.samples = 0
+        self._first_next = True  # the next step is a first sample (the start, or after restart())
+        self._last_first = False  # the last step was one
         self._u_prev = list(u_init)
 
     def step(self, m: Sequence[float], r_preview: Sequence[float]) -> list[float]:
@@ -142,7 +144,7 @@ class ClosedLoop:
             u = self._fused.make_step(m, r_preview)
         else:
             ekf, est = self._ekf, self._est
-            if self.samples == 0:
+            if self._first_next:
                 x_hat = ekf.reset(initial_estimate(self.kernels, m, self._x0))
             else:
                 pred = ekf.predict(self._u_prev, est.theta)
@@ -152,7 +154,21 @@ class ClosedLoop:
             u = self._ctrl.make_step(x_hat, est.theta, r_preview)
         self._u_prev = u
         self.samples += 1
+        self._last_first, self._first_next = self._first_next, False
         return u
+
+    def restart(self) -> None:
+        """Start the estimate again at the next step, from its measurement (after a gap, a restarted or reset plant).
+
+        The next :meth:`step` is a first sample again: x̂ is the initial
+        estimate from its measurement (:func:`initial_estimate`), P is P0
+        again, the sensor FDI's memories are cleared; θ̂ and u[n−1] are kept.
+        """
+        self._first_next = True
+        if self._fused is not None:
+            self._fused.restart()
+        else:
+            self._fdi.reset()
 
     def override_command(self, u: Sequence[float]) -> None:
         """The plant applied ``u`` instead of the last command (a rig's watchdog fallback).
@@ -213,7 +229,7 @@ class ClosedLoop:
             ustar, du, status, mem = self._fused.raw_outputs("ustar", "du", "status", "fdi_mem")
             return ustar, du, status, mem
         ustar, du, ctrl = self._controller_outputs()
-        first = self.samples <= 1
+        first = self._last_first
         status = [*ctrl, *(self._first_flags if first else self._ekf.flags), *(self._no_held if first else self._est.held)]
         return ustar, du, status, self._fdi.memory
 
@@ -248,7 +264,7 @@ class ClosedLoop:
     @property
     def ekf_last(self) -> EkfUpdate | None:
         """Which channels the last EKF update used (None at the first sample)."""
-        if self.samples <= 1:
+        if self._last_first:
             return None
         k = self.kernels
         return EkfUpdate.from_status(self.status, self.fdi_memory, self.mask, self.settings.fdi_bias_samples, k.nm, k.ntheta)

@@ -1,6 +1,6 @@
 """Real rigs over OPC UA: plant-server + connect on 127.0.0.1, every test bounded in time.
 
-Servers run as child processes (``rkctl plant-server``, :class:`rkctl.rig.ServerProcess`)
+Servers run as child processes (``rkctl plant-server``, :class:`rig_helpers.ServerProcess`)
 on free loopback ports, each with ``--duration`` as a safety net and ended in a
 ``finally``; clients run in-process (``rkctl.cli.main``) unless the test needs
 to signal them. Certificates are made at test time in a temporary folder.
@@ -8,6 +8,7 @@ to signal them. Certificates are made at test time in a temporary folder.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import math
 import os
@@ -25,9 +26,9 @@ pytest.importorskip("asyncua")
 from rkctl.cli import main  # noqa: E402
 from rkctl.model.store import load_manifest  # noqa: E402
 from rkctl.plant import PlantError  # noqa: E402
-from rkctl.rig.client import classify  # noqa: E402
+from rkctl.rig.quality import classify  # noqa: E402
 from rkctl.rig.mapping import default_mapping, parse_mapping  # noqa: E402
-from rkctl.rig.server import ServerProcess, free_port  # noqa: E402
+from rig_helpers import ServerProcess, free_port  # noqa: E402
 from rkctl.studies.results import read_trajectory_csv  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
@@ -92,6 +93,49 @@ def _lockstep_runs(tmp: Path, endpoint: str) -> None:
     (tmp / "map.json").write_text(json.dumps(mapping))
     assert main(["connect", endpoint, "--plant", "tts", "--controller", "gpc", "--steps", "50", "--mapping", str(tmp / "map.json"),
                  "--lockstep", "--out", str(tmp / "mapped"), "--no-plots", "--quiet"]) == 0
+    (tmp / "probes.json").write_text(json.dumps(asyncio.run(_probe_access(endpoint))))
+
+
+async def _probe_access(endpoint: str) -> dict:
+    """What a plain asyncua client may do on the default plant-server: anonymous, then as the run's owner (its token file)."""
+    from asyncua import Client, ua
+
+    from rkctl.rig.protocol import OWNER, token_path
+
+    ns = "urn:rkctl:rig:tts"
+    out: dict = {}
+
+    async def attempt(key, coro):
+        try:
+            res = await coro
+            out[key] = ["ok", res]
+        except ua.UaStatusCodeError as exc:
+            out[key] = ["refused", type(exc).__name__]
+
+    async with Client(endpoint, timeout=5) as c:  # anonymous
+        idx = await c.get_namespace_index(ns)
+        u1, rig = c.get_node(f"ns={idx};s=inputs.u1"), c.get_node(f"ns={idx};s=rig")
+        out["anon_u1"] = await u1.read_value()
+        await attempt("anon_write", u1.write_value(ua.DataValue(ua.Variant(5e-5, ua.VariantType.Double))))
+        await attempt("anon_step", rig.call_method(f"{idx}:Step"))
+        await attempt("anon_reset", rig.call_method(f"{idx}:Reset"))
+        out["anon_u1_after"] = await u1.read_value()
+    c = Client(endpoint, timeout=5)
+    c.set_user(OWNER)
+    c.set_password(token_path(endpoint).read_text().strip())
+    async with c:
+        idx = await c.get_namespace_index(ns)
+        u1, rig = c.get_node(f"ns={idx};s=inputs.u1"), c.get_node(f"ns={idx};s=rig")
+        await attempt("owner_write", u1.write_value(ua.DataValue(ua.Variant(5e-5, ua.VariantType.Double))))
+        for key, v in (("owner_nan", float("nan")), ("owner_high", 1.0), ("owner_negative", -1.0)):
+            await attempt(key, u1.write_value(ua.DataValue(ua.Variant(v, ua.VariantType.Double))))
+        out["owner_u1_after"] = await u1.read_value()
+        n0 = await c.get_node(f"ns={idx};s=rig.sample").read_value()
+        await attempt("step3", rig.call_method(f"{idx}:Step", ua.Variant(3, ua.VariantType.Int64)))
+        await attempt("step0", rig.call_method(f"{idx}:Step", ua.Variant(0, ua.VariantType.Int64)))
+        await attempt("step_text", rig.call_method(f"{idx}:Step", ua.Variant("three", ua.VariantType.String)))
+        out["n0"] = n0
+    return out
 
 
 @pytest.mark.parametrize("ctrl", ["narma-l2", "gpc"])
@@ -123,6 +167,19 @@ def test_a_mapping_file_names_the_nodes(lockstep):
     assert np.isnan(col["m.m3"]).all() and np.isfinite(col["m.m1"]).all() and np.isfinite(col["y.y1"]).all()
 
 
+def test_anonymous_sessions_only_read_and_written_inputs_are_checked(lockstep):
+    """The default plant-server: an anonymous asyncua client reads but cannot write an input, Step or Reset; the run's
+    owner (its token file) can, and a NaN or out-of-range value is refused with BadOutOfRange and not stored; Step(n) works."""
+    p = json.loads((lockstep[0] / "probes.json").read_text())
+    assert p["anon_write"] == ["refused", "BadUserAccessDenied"] and p["anon_u1_after"] == p["anon_u1"]
+    assert p["anon_step"] == ["refused", "BadUserAccessDenied"] and p["anon_reset"] == ["refused", "BadUserAccessDenied"]
+    assert p["owner_write"][0] == "ok"
+    assert p["owner_nan"] == p["owner_high"] == p["owner_negative"] == ["refused", "BadOutOfRange"]
+    assert p["owner_u1_after"] == 5e-5  # the refused values were not stored
+    assert p["step3"] == ["ok", p["n0"] + 3]
+    assert p["step0"] == ["refused", "BadOutOfRange"] and p["step_text"] == ["refused", "BadInvalidArgument"]
+
+
 def test_unreachable_server_and_bad_endpoint_are_one_line_errors(capsys, tmp_path):
     port = free_port()
     t0 = time.monotonic()
@@ -139,7 +196,7 @@ def test_unreachable_server_and_bad_endpoint_are_one_line_errors(capsys, tmp_pat
 @pytest.fixture(scope="module")
 def realtime(tmp_path_factory, cache_dir):
     tmp = tmp_path_factory.mktemp("realtime")
-    srv, endpoint = _server(tmp, cache_dir, "--plant", "tts", "--speed", "50")
+    srv, endpoint = _server(tmp, cache_dir, "--plant", "tts", "--speed", "50", "--watchdog", "0.5")
     yield tmp, endpoint
     srv.stop()
 
@@ -189,6 +246,50 @@ def test_a_missed_deadline_holds_the_last_good_command(realtime):
     u_init = json.loads((REPO / "generated" / "tts" / "manifest.json").read_text())["scenarios"]["TTS-A"]["u_init"]
     col = read_trajectory_csv(out / "trajectory.csv")
     assert np.all(col["u.u1"] == u_init[0]) and np.all(col["u.u2"] == u_init[1])
+
+
+def test_a_client_that_stops_talking_gets_the_safe_input_from_the_server(realtime):
+    """The server's watchdog (--watchdog 0.5): a command, then silence: the TTS's safe input (pumps off) within 0.5 s + one check.
+
+    After the real-time runs on this server: it leaves the plant draining (the x50 run must start at x0, as lockstep does).
+    """
+    from asyncua import Client, ua
+
+    from rkctl.rig.protocol import OWNER, token_path
+
+    _, endpoint = realtime
+
+    async def silent_client() -> tuple[float, list]:
+        c = Client(endpoint, timeout=5)
+        c.set_user(OWNER)
+        c.set_password(token_path(endpoint).read_text().strip())
+        async with c:
+            idx = await c.get_namespace_index("urn:rkctl:rig:tts")
+            nodes = [c.get_node(f"ns={idx};s=inputs.u{i}") for i in (1, 2)]
+            for nd in nodes:
+                await nd.write_value(ua.DataValue(ua.Variant(5e-5, ua.VariantType.Double)))
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 5:
+                values = [await nd.read_value() for nd in nodes]
+                if values == [0.0, 0.0]:
+                    return time.monotonic() - t0, values
+                await asyncio.sleep(0.01)
+            return math.inf, values
+
+    elapsed, values = asyncio.run(silent_client())
+    print(f"watchdog 0.5 s: safe input on the server {elapsed:.3f} s after the last command")
+    assert values == [0.0, 0.0] and 0.5 <= elapsed <= 0.5 + 0.3
+
+
+def test_a_busy_port_and_an_open_address_are_one_line_errors(realtime, capsys):
+    _, endpoint = realtime
+    assert main(["plant-server", "--plant", "tts", "--endpoint", endpoint, "--duration", "5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rkctl: error: --endpoint: cannot listen on 127.0.0.1:") and "\n" not in err and "Traceback" not in err
+    assert main(["plant-server", "--plant", "tts", "--endpoint", "opc.tcp://192.0.2.1:4840", "--duration", "5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("rkctl: error: --endpoint: 192.0.2.1 is not a loopback address: serving the plant beyond this machine needs "
+                   "--security encrypt and --users (or --insecure to serve it unprotected)")
 
 
 def test_a_missed_deadline_sends_the_safe_input_where_declared(tmp_path, cache_dir):
@@ -252,6 +353,11 @@ def test_server_killed_and_restarted(tmp_path, cache_dir):
     # control resumed: the restarted plant (back at x0) is read and driven again
     assert rows[last + 1]["link"] == "1" and int(rows[last + 1]["server_sample"]) < int(rows[first - 1]["server_sample"]) + gap["samples"]
     assert np.any(col["u.u1"][last + 1:] > 0)
+    # the restarted server is another plant (back at x0): said so, and the estimate started again from its measurements
+    assert s["plant_changed"] is True and [r["reason"] for r in rig["restarts"]] == ["server_restart"]
+    n_r = rig["restarts"][0]["sample"]
+    assert n_r > last and rows[n_r]["restart"] == "server_restart"
+    assert abs(col["x_hat.h1"][-1] - col["y.y1"][-1]) < 5e-3 and all(e["cleared_s"] is not None for e in s["sensor_faults"])
 
 
 # --------------------------------------------------------------------------- Ctrl-C
@@ -269,7 +375,7 @@ def test_ctrl_c_writes_the_safe_input_and_complete_files(tmp_path, cache_dir):
         time.sleep(1.0)
         client.send_signal(signal.SIGINT)
         stdout, stderr = client.communicate(timeout=30)
-        from rkctl.rig.client import OpcUaPlant, RigOptions
+        from rkctl.rig import OpcUaPlant, RigOptions
 
         probe = OpcUaPlant(endpoint, load_manifest("tts"), [0.0, 0.0], options=RigOptions(connect_timeout=5))
         try:
@@ -485,3 +591,53 @@ def test_runner_records_the_applied_command_and_a_stopped_plant(kernels, cache_d
         assert np.array_equal(u[n], un)
     with pytest.raises(ValueError, match=r"^u: u1 = -1.0"):
         loop.override_command([-1.0, 0.0])
+
+
+def test_a_restart_starts_the_estimate_again_alike_in_object_and_fused_mode(kernels, cache_dir):
+    """ClosedLoop.restart: the next step is a first sample again (x̂ from its measurement, P0, FDI cleared), θ̂ kept; same bits in both modes."""
+    from rkctl.loop import ClosedLoop
+    from rkctl.settings import Settings
+    from rkctl.sim.scenario import scenario_from_manifest
+
+    man = kernels.manifest
+    sc = scenario_from_manifest(man)
+    loops = {mode: ClosedLoop(kernels, "narma-l2", Settings.resolve(man, {}), x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
+             for mode in ("object", "fused")}
+    out = {}
+    for mode, loop in loops.items():
+        us, states = [], []
+        for n in range(30):
+            m = [0.29, 0.14, 0.143] if n < 15 else [0.15, 0.25, 0.20]  # the plant jumps at sample 15 (restarted elsewhere)
+            if n in (8, 9, 10, 11):
+                m = [float("nan")] * 3  # a gap: the FDI puts the channels in dropout
+            if n == 15:
+                theta = loop.theta
+                loop.restart()
+            us.append(loop.step(m, sc.preview(n, loop.K)))
+            if n == 15:
+                assert loop.x_hat == m and loop.theta == theta and loop.P == [1e-6 * (i == j) for i in range(3) for j in range(3)]
+            states.append([h.state for h in loop.sensor_health])
+        assert states[14] == ["dropout"] * 3 and states[15] == ["healthy"] * 3  # cleared by the restart, not by 30 good samples
+        out[mode] = us
+    assert out["object"] == out["fused"]
+
+
+def test_library_messages_name_settings_and_the_cli_names_flags():
+    """rkctl/rig names its settings (RigOptions.budget); the command line puts its flags in their place."""
+    import re
+
+    from rkctl.cli.rig_flags import CONNECT_FLAGS, SERVER_FLAGS, flag_message
+    from rkctl.rig import RigOptions, ServerConfig
+
+    with pytest.raises(ValueError, match=r"^RigOptions.budget: expected a fraction"):
+        RigOptions(budget=2.0).check()
+    with pytest.raises(ValueError, match=r"^ServerConfig.watchdog: expected a number of seconds"):
+        ServerConfig(watchdog=-1.0).check()
+    assert flag_message("RigOptions.budget: expected a fraction of the sample period in (0, 1], got 2.0", CONNECT_FLAGS) \
+        == "--budget: expected a fraction of the sample period in (0, 1], got 2.0"
+    assert flag_message("ServerConfig.endpoint: x needs ServerConfig.security encrypt", SERVER_FLAGS) == "--endpoint: x needs --security encrypt"
+    flags = re.compile(r"[\"'](?:[^\"']*[\s(])?--[a-z][a-z-]+")  # a CLI flag inside a string literal of the library
+    assert flags.search('raise ValueError(f"--speed: expected")') and flags.search('f"(drop --lockstep)"')
+    hits = [f"{p.name}:{i}" for p in (REPO / "rkctl" / "rig").glob("*.py") for i, line in enumerate(p.read_text().splitlines(), 1)
+            if flags.search(line) and "rkctl plant-server --plant" not in line]
+    assert not hits, hits

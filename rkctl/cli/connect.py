@@ -11,7 +11,8 @@ from typing import Any
 
 from rkctl.atomic import check_writable_dir
 from rkctl.cli.common import CliError, Progress, model_arg, positive_int
-from rkctl.cli.plant_server import _positive_float
+from rkctl.cli.plant_server import positive_float
+from rkctl.cli.rig_flags import CONNECT_FLAGS, flag_message
 
 __all__ = ["add_parser", "main"]
 
@@ -44,17 +45,18 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--mapping", default=None, help="JSON file mapping signal names to the server's node ids (docs/rig.md)")
     pace = p.add_mutually_exclusive_group()
     pace.add_argument("--lockstep", action="store_true", default=None, help="step the server (rig.Step) instead of a clock (default: as the server says)")
-    pace.add_argument("--speed", type=_positive_float, default=None, help="real time scaled by X: a sample every Ts/X s (default: the server's, else 1)")
+    pace.add_argument("--speed", type=positive_float, default=None, help="real time scaled by X: a sample every Ts/X s (default: the server's, else 1)")
     p.add_argument("--budget", type=_fraction, default=0.5, help="fraction of the sample period for read + compute + write (default 0.5)")
     p.add_argument("--user", default=None, help="user name (password from --password-file or $" + PASSWORD_ENV + ")")
     p.add_argument("--password-file", default=None, help="file whose first line is the password")
     p.add_argument("--security", choices=["none", "encrypt"], default="none", help="encrypt: Basic256Sha256 Sign & Encrypt (default none)")
     p.add_argument("--certificate", default=None, help="client certificate (DER or PEM) for --security encrypt")
     p.add_argument("--private-key", default=None, help="client private key (PEM) for --security encrypt")
+    p.add_argument("--token-file", default=None, help="the plant-server's owner token (default: its file for a loopback ENDPOINT)")
     p.add_argument("--server-certificate", default=None, help="expected server certificate (default: trusted on first use, then pinned)")
-    p.add_argument("--io-timeout", type=_positive_float, default=2.0, help="a request unanswered this long means the connection is lost [s] (default 2)")
-    p.add_argument("--connect-timeout", type=_positive_float, default=10.0, help="how long the first connection may take [s] (default 10)")
-    p.add_argument("--give-up", type=_positive_float, default=30.0, help="end the run when the connection stays lost this long [s] (default 30)")
+    p.add_argument("--io-timeout", type=positive_float, default=2.0, help="a request unanswered this long means the connection is lost [s] (default 2)")
+    p.add_argument("--connect-timeout", type=positive_float, default=10.0, help="how long the first connection may take [s] (default 10)")
+    p.add_argument("--give-up", type=positive_float, default=30.0, help="end the run when the connection stays lost this long [s] (default 30)")
     p.add_argument("--reset", action="store_true", help="plant-server only: restart its simulation at sample 0 before the run")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -77,9 +79,20 @@ def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
     if importlib.util.find_spec("asyncua") is None:
         raise CliError("connect needs asyncua: pip install 'rkctl[rig]'")
-    from rkctl.rig.client import RigOptions, Security
-    from rkctl.rig.connect import run_connected, write_timing_csv
-    from rkctl.rig.server import parse_endpoint
+    from rkctl.rig import RigError
+
+    try:
+        return _connect(args)
+    except (ValueError, RigError) as exc:  # one line per problem (the connect-time checks may find several)
+        lines = [flag_message(" ".join(line.split()), CONNECT_FLAGS) for line in str(exc).splitlines() if line.strip()] or [str(exc)]
+        for line in lines[:-1]:
+            print(f"rkctl: error: {line}", file=sys.stderr)
+        raise CliError(lines[-1]) from None
+
+
+def _connect(args: argparse.Namespace) -> int:
+    from rkctl.rig import RigOptions, Security, run_connected, write_timing_csv
+    from rkctl.rig.protocol import parse_endpoint
     from rkctl.runner import RunConfig
     from rkctl.studies.results import write_summary_json, write_trajectory_csv
 
@@ -90,7 +103,7 @@ def main(args: argparse.Namespace) -> int:
         raise CliError(f"--mapping: file {args.mapping!r} does not exist")
     if args.password_file is not None and args.user is None:
         raise CliError("--password-file: give --user too")
-    security = Security(args.security, args.certificate, args.private_key, args.server_certificate, args.user, _password(args))
+    security = Security(args.security, args.certificate, args.private_key, args.server_certificate, args.user, _password(args), args.token_file)
     security.check()
     for what, path in (("--certificate", args.certificate), ("--private-key", args.private_key), ("--server-certificate", args.server_certificate)):
         if path is not None and not Path(path).is_file():
@@ -134,9 +147,12 @@ def main(args: argparse.Namespace) -> int:
         J = f"J = {rig['J_known']['J']:.4f} over the {rig['J_known']['samples']} samples with known outputs"
     else:
         J = "J = n/a (no true outputs were read)"
+    for change in rig["plant_changes"]:
+        print(f"rkctl: warning: the plant changed under the run at sample {change['sample']}: {change['why']}", file=sys.stderr)
     print(
         f"{args.controller} {args.case} @ {args.endpoint} ({rig['mode']}): {J}; {s['samples']} samples, "
-        f"{rig['deadline_misses']} deadline misses, {rig['lost_samples']} lost, {rig['reconnects']} reconnects; "
+        f"{rig['deadline_misses']} deadline misses, {rig['lost_samples']} lost, {rig['reconnects']} reconnects, "
+        f"{len(rig['restarts'])} estimate restarts; "
         f"cycle median {cyc['median'] or 0:.2f} ms, p99 {cyc['p99'] or 0:.2f} ms -> {out}"
     )
     return 0

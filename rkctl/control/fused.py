@@ -116,12 +116,20 @@ class FusedController:
 
     def reset(self) -> None:
         """Back to the initial state: x̂ = x0, P = P0, θ̂ = θ0, u[n−1] = u_init, FDI memory clear, first sample next."""
-        x0, P0, theta0, u0 = self._initial
-        self._bind.set_state({"x_hat": x0, "P": P0, "theta": theta0, "u": u0, "fdi_mem": [0.0] * self._bind.size_out("fdi_mem")})
+        x0, _, theta0, u0 = self._initial
+        self._start(theta0, u0)
         self.samples = 0
-        self._first = True
         self._was_first = True
         self._hot = [*u0, *x0, *theta0]
+
+    def restart(self) -> None:
+        """A first sample again at the next step: x̂ from its measurement (else x0), P = P0, sensor FDI cleared; θ̂, u[n−1] kept."""
+        self._start(self.theta, self.u_prev)
+
+    def _start(self, theta: Sequence[float], u: Sequence[float]) -> None:
+        x0, P0, _, _ = self._initial
+        self._bind.set_state({"x_hat": x0, "P": P0, "theta": theta, "u": u, "fdi_mem": [0.0] * self._bind.size_out("fdi_mem")})
+        self._first = True
 
     # -- state ------------------------------------------------------------------
     @property

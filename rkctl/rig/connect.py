@@ -2,7 +2,7 @@
 
 The sample loop, its recording and its summary are :func:`rkctl.runner.run_closed_loop`'s
 (the same :class:`rkctl.loop.ClosedLoop`, the same trajectory and J); the
-plant is an :class:`~rkctl.rig.client.OpcUaPlant`, which paces the samples,
+plant is an :class:`~rkctl.rig.plant.OpcUaPlant`, which paces the samples,
 watches their deadlines and returns the fallback command it applied (the
 runner records it and the loop predicts with it). Added here: the per-sample
 timing (``timing.csv``) and the ``rig`` section of the summary (mode,
@@ -11,23 +11,22 @@ deadline misses, connection gaps, reconnects, latencies).
 
 from __future__ import annotations
 
-import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from rkctl.atomic import atomic_path
 from rkctl.model.store import load
-from rkctl.rig.client import TIMING_COLUMNS, OpcUaPlant, RigOptions, Security
+from rkctl.rig.options import RigOptions, Security
+from rkctl.rig.plant import OpcUaPlant
 from rkctl.rig.mapping import load_mapping
 from rkctl.metrics import performance_index
-from rkctl.runner import RunConfig, RunResult, run_closed_loop, run_index_scales
+from rkctl.runner import ResolvedRun, RunConfig, RunResult, run_closed_loop, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
 
-__all__ = ["ConnectedRun", "run_connected", "write_timing_csv", "known_J"]
+__all__ = ["ConnectedRun", "run_connected", "known_J"]
 
 
 @dataclass
@@ -39,7 +38,7 @@ class ConnectedRun:
     result : RunResult
         As :func:`rkctl.runner.run_closed_loop` returns it; ``summary["rig"]`` holds the rig's section.
     timing : dict of ndarray
-        One row per sample, columns :data:`rkctl.rig.client.TIMING_COLUMNS` (times in ms, ``release_s`` in s).
+        One row per sample, columns :data:`rkctl.rig.timing.TIMING_COLUMNS` (times in ms, ``release_s`` in s).
     stopped : str or None
         Why the rig ended the run early (connection lost for good, refused command), else None.
     """
@@ -88,13 +87,42 @@ def run_connected(
     mapping = load_mapping(mapping_file, man) if mapping_file else None
     plant = OpcUaPlant(endpoint, man, sc.u_init, mapping=mapping, security=security, options=options, log=log)
     try:
+        config, stuck_rule = quantised_stuck_rule(config, k, plant.quantisation)
         res = run_closed_loop(config, kernels=k, plant=plant, keep_partial=True, progress=progress, cache_dir=cache_dir)
     finally:
         plant.close()
     n = int(res.summary["samples"])
     res.summary["rig"] = plant.summary(n)
     res.summary["rig"]["J_known"] = known_J(res) if n > 2 else None
+    res.summary["rig"]["fdi_stuck_rule"] = stuck_rule
+    res.summary["plant_changed"] = res.summary["rig"]["plant_changed"]  # said at the top: the run's plant is not one plant
     return ConnectedRun(res, plant.timing_columns(n), plant.stopped_reason)
+
+
+def quantised_stuck_rule(config: RunConfig, kernels: Any, quantisation: Sequence[float | None]) -> tuple[RunConfig, str]:
+    """The run's settings with the sensor FDI's stuck rule off where a channel is quantised coarser than its noise.
+
+    A reading quantised to q repeats itself for as long as the plant moves less
+    than q, which the stuck rule (``fdi_flat`` unchanged samples) cannot tell
+    from a stuck sensor when q exceeds the declared noise √R (each channel's
+    quantisation is recorded in the summary; a per-channel rule belongs to the FDI).
+
+    Parameters
+    ----------
+    config : RunConfig
+        The run.
+    kernels : Kernels
+        Its model.
+    quantisation : sequence of float or None
+        Each measurement's resolution [measurement unit] (:attr:`rkctl.rig.OpcUaPlant.quantisation`).
+    """
+    R = ResolvedRun.resolve(config, kernels).settings.R
+    names = [s.name for s in kernels.measurements]
+    coarse = [f"{n} is quantised to {q:g}, above its noise sqrt(R) = {math.sqrt(r):g}"
+              for n, q, r in zip(names, quantisation, R) if q is not None and q > math.sqrt(r)]
+    if not coarse:
+        return config, "on"
+    return replace(config, settings={**dict(config.settings), "fdi_flat": 0}), "off (fdi_flat = 0): " + "; ".join(coarse)
 
 
 def known_J(result: RunResult, start: int = 2) -> dict[str, float | int] | None:
@@ -117,32 +145,3 @@ def known_J(result: RunResult, start: int = 2) -> dict[str, float | int] | None:
     J = performance_index(d["r"], d["y"], d["u"], run_index_scales(result.kernels, result.scenario), d["theta_true"], d["theta_hat"],
                           start, known=ok)
     return {**J, "samples": int(ok[start:].sum())}
-
-
-def write_timing_csv(timing: dict[str, np.ndarray], path: str | Path) -> Path:
-    """Write the per-sample timing (one row per sample; NaN where a phase did not happen).
-
-    Parameters
-    ----------
-    timing : dict of ndarray
-        :attr:`ConnectedRun.timing`.
-    path : path
-        The CSV file (written atomically).
-    """
-    path = Path(path)
-    names = [c for c in TIMING_COLUMNS if c in timing]
-    ints = {"n", "link", "fallback", "dropouts", "server_sample"}
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(names)
-        for row in zip(*(timing[c] for c in names)):
-            out: list[Any] = []
-            for c, v in zip(names, row):
-                if c == "miss":
-                    out.append(v)
-                elif c in ints:
-                    out.append(int(v) if math.isfinite(float(v)) else "")
-                else:
-                    out.append(f"{float(v):.4f}" if math.isfinite(float(v)) else "nan")
-            w.writerow(out)
-    return path

@@ -67,6 +67,8 @@ def _samples(tr: Trajectory, plant: PlantIO, loop: ClosedLoop, run: ResolvedRun,
     N = tr.steps
     for n in range(N):
         rd = plant.read()
+        if rd.restart:  # after a gap, a restarted or reset plant: the estimate starts again from this reading
+            loop.restart()
         r_preview = sc.preview(n, K)
         t0 = time.perf_counter_ns()
         u = loop.step(rd.m, r_preview)
