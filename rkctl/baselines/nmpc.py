@@ -70,7 +70,7 @@ class SolveStats:
     objective: float  #: F(u[n]) of eq. (37), unscaled [output unit²]
 
 
-@uses_settings("lam", "horizon", "y_scale", "du_max", "nmpc_tol")
+@uses_settings("nmpc")
 class NMPCController:
     """IPOPT on eq. (37) with the RK4 model, input held over the horizon.
 

@@ -214,7 +214,7 @@ def simc_tuning(
     return PIGains(tuple(Kc), tuple(ti), tuple(tt), tuple(float(v) for v in tc), models, rga)
 
 
-@uses_settings("du_max", "pi_tau_c", "theta0")
+@uses_settings("pi")
 class PIController:
     """Decentralised discrete PI with back-calculation anti-windup (see module doc).
 

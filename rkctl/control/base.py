@@ -77,7 +77,7 @@ class ControlStep:
         return tuple(float(v) for v in task_share(self.ustar, self.du))
 
 
-@uses_settings("lam", "horizon", "iterations", "y_scale", "du_max", "expand_about")
+@uses_settings("controller")
 class PredictiveController:
     """What the two RK controllers share: settings, the step, the safe command, diagnostics.
 

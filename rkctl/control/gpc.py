@@ -18,7 +18,7 @@ from rkctl.settings.consumers import uses_settings
 __all__ = ["GPCController"]
 
 
-@uses_settings("lam", "horizon", "iterations", "y_scale", "du_max", "expand_about")
+@uses_settings("controller")
 class GPCController(PredictiveController):
     """RK-GPC: Gauss-Newton on eq. (37) from u[n−1]: the step ``gpc`` of :mod:`rkctl.algebra.steps`.
 

@@ -28,7 +28,7 @@ from rkctl.settings.consumers import uses_settings
 __all__ = ["NarmaL2Controller"]
 
 
-@uses_settings("lam", "horizon", "iterations", "y_scale", "du_max", "expand_about")
+@uses_settings("controller")
 class NarmaL2Controller(PredictiveController):
     """RK-NARMA-L2 with Gauss-Newton correction (eq. 5-10, 37-42): the step ``narma_l2`` of :mod:`rkctl.algebra.steps`.
 

@@ -111,7 +111,7 @@ class EkfUpdate:
         return cls.from_codes(measurement_reasons(status_fields(np.asarray(status, dtype=float), nm, nth)["meas_flags"], mask, used))
 
 
-@uses_settings("Q", "R", "P0", "gate_sigma", "range_margin")
+@uses_settings("ekf")
 class RKEKF:
     """Extended Kalman filter on the RK model (eq. 19-28), filterpy style.
 

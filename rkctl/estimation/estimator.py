@@ -45,7 +45,7 @@ class EstimatorUpdate:
     at_bound: tuple[bool, ...]  #: θ̂ clipped to a bound
 
 
-@uses_settings("theta0", "mu", "delta", "hold_tol", "theta_lo", "theta_hi")
+@uses_settings("estimator")
 class RKEstimator:
     """Online estimate of the uncertain parameters θ (eq. 29-33).
 

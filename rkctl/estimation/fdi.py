@@ -71,7 +71,7 @@ class ChannelHealth:
         return tuple(cls(STATES[int(c)], bool(u), float(b)) for c, u, b in zip(codes, used, offset))
 
 
-@uses_settings("R", "fdi_k", "fdi_h", "fdi_flat", "fdi_dropout", "fdi_bias_samples", "fdi_recover")
+@uses_settings("monitor")
 class SensorMonitor:
     """Per-channel FDI between the EKF prediction and update (filterpy-style public state).
 

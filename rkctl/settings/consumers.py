@@ -6,8 +6,8 @@ estimator, the controllers, the baselines) is built the same way::
     RKEKF(kernels, x0=..., settings=settings)        # a resolved Settings
     RKEKF(kernels, x0=..., Q=1e-8, R=1e-8, P0=1e-6)  # the plant's declared settings, these overridden
 
-:func:`settings_of` resolves either; :func:`uses_settings` records which rows
-a class reads and appends their names, units, defaults and docs to its
+:func:`settings_of` resolves either; :func:`uses_settings` names the consumer a class is (the rows'
+``uses`` say which settings it reads) and appends their names, units, defaults and docs to its
 docstring (an "Other Parameters" section), so no class writes a setting's
 default, check or doc itself.
 """
@@ -17,7 +17,7 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping, Sequence, TypeVar
 
 from rkctl.settings.resolved import Settings
-from rkctl.settings.table import SETTINGS
+from rkctl.settings.table import CONSUMERS, SETTINGS
 
 __all__ = ["settings_of", "uses_settings", "settings_section"]
 
@@ -59,11 +59,17 @@ def settings_section(names: Sequence[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def uses_settings(*names: str) -> Callable[[type[T]], type[T]]:
-    """Class decorator: the class reads settings ``names`` (``cls.SETTINGS``); its docstring lists them."""
-    for n in names:
-        if n not in SETTINGS:
-            raise ValueError(f"uses_settings: unknown setting {n!r}")
+def uses_settings(consumer: str) -> Callable[[type[T]], type[T]]:
+    """Class decorator: the class is ``consumer`` and reads the settings whose rows name it (``cls.SETTINGS``); its docstring lists them.
+
+    Parameters
+    ----------
+    consumer : str
+        One of :data:`rkctl.settings.table.CONSUMERS` (the rows' ``uses``).
+    """
+    if consumer not in CONSUMERS:
+        raise ValueError(f"uses_settings: unknown consumer {consumer!r} (one of {', '.join(CONSUMERS)})")
+    names = tuple(n for n, r in SETTINGS.items() if consumer in r.uses)
 
     def deco(cls: type[T]) -> type[T]:
         cls.SETTINGS = tuple(names)  # type: ignore[attr-defined]

@@ -257,7 +257,7 @@ ROWS: tuple[Row, ...] = (
         uses=("controller", "nmpc"), c=CCheck("pos", -24, "every y_scale must be finite and > 0"), fmu="tunable"),
     Row("du_max", "setting", "inputs", "{u} per sample", "input rate limits |u[n] - u[n-1]|, > 0 (inf: none)",
         default=lambda s: [math.inf] * len(s.inputs), check=lambda v, cx: ck.check_rate_limits(v, cx.signals.inputs),
-        uses=("controller",), c=CCheck("rate", -25, "every du_max must be > 0 (inf: no limit)")),
+        uses=("controller", "pi", "nmpc"), c=CCheck("rate", -25, "every du_max must be > 0 (inf: no limit)")),
     Row("u_lo", "plant", "inputs", "{u}", "actuator lower limits: every command is clipped (the declared input bounds)",
         c=CCheck("finite", -16, "u_lo and u_hi must be finite with u_lo <= u_hi", "U_BOUNDS"), fmu="tunable"),
     Row("u_hi", "plant", "inputs", "{u}", "actuator upper limits",
