@@ -39,6 +39,7 @@ venv: $(STAMP)
 
 codegen: $(STAMP)
 	$(PY) -m rkctl.codegen --out generated
+	$(PY) -m rkctl.settings docs/settings.md
 
 test: $(STAMP)
 	$(PY) -m pytest -q

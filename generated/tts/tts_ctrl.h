@@ -60,7 +60,7 @@
 #define TTS_CTRL_P_U_HI 28 /* 2: input upper bounds [m^3/s] */
 #define TTS_CTRL_P_W_Y 30 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(m)^2] */
 #define TTS_CTRL_P_DU_MAX 32 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [m^3/s per sample] */
-#define TTS_CTRL_P_FDI 34 /* 7: sensor FDI: CUSUM k, h [innovation standard deviations] (h = inf: no CUSUM), stuck run (0: off), dropout run, offset samples, recovery samples [samples], machine epsilon of casadi_real (set by the library) [mixed] */
+#define TTS_CTRL_P_FDI 34 /* 7: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], then the machine epsilon of casadi_real (set by the library) [mixed] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define TTS_CTRL_S_ILL_CONDITIONED 0

@@ -377,6 +377,5 @@ P_BLOCKS: tuple[PBlock, ...] = (
     PBlock("w_y", ("y_scale",), "inv_square", "1/({y})^2", "output weights 1/y_scale^2 of objective (37) (1: the paper's)"),
     _copy("du_max", "{u} per sample", "input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds"),
     PBlock("fdi", FDI_ROWS, "fdi", "mixed",
-           "sensor FDI: CUSUM k, h [innovation standard deviations] (h = inf: no CUSUM), stuck run (0: off), "
-           "dropout run, offset samples, recovery samples [samples], machine epsilon of casadi_real (set by the library)"),
+           f"sensor FDI: {', '.join(f'{n} [{_BY_NAME[n].unit}]' for n in FDI_ROWS)}, then the machine epsilon of casadi_real (set by the library)"),
 )
