@@ -153,6 +153,7 @@ EXPECTED_INIT = {
     "mu_zero": -20, "mu_big": -20, "delta_negative": -21, "hold_tol_nan": -22, "lam_zero": -23, "y_scale_zero": -24,
     "du_max_nan": -25, "fdi_k_negative": -26, "fdi_k_inf": -26, "fdi_h_zero": -27, "fdi_h_nan": -27, "fdi_h_inf": 0,
     "fdi_flat_fraction": -28, "fdi_flat_off": 0, "fdi_dropout_zero": -29, "fdi_bias_samples_big": -30, "fdi_recover_nan": -31,
+    "fdi_quiet_zero": -32,
     "good": 0,
 }
 

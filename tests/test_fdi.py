@@ -14,7 +14,8 @@ import sys
 import numpy as np
 import pytest
 
-from rkctl.algebra.fdi import BIAS, DROPOUT, HEALTHY, MEMORY, STATES as STATES_, STUCK, initial_memory, memory_size, monitor_step
+from rkctl.algebra.fdi import (BIAS, DROPOUT, HEALTHY, MEMORY, SETTINGS as FDI_SETTINGS, STATES as STATES_, STUCK, initial_memory,
+                               memory_size, monitor_step)
 from rkctl.algebra.ops import FLOAT
 from rkctl.runner import RunConfig, run_closed_loop
 from rkctl.settings import FDI_OFF
@@ -22,8 +23,15 @@ from rkctl.studies.fault_report import fault_response
 
 M = len(MEMORY)
 EPS = sys.float_info.epsilon
-#        k    h     flat dropout bias_samples recover  machine epsilon
-SET = [1.0, 40.0, 10.0, 3.0, 30.0, 30.0, EPS]
+_BASE = {"k": 1.0, "h": 40.0, "flat": 10.0, "dropout": 3.0, "bias_samples": 30.0, "recover": 30.0, "quiet": 300.0, "eps": EPS}
+
+
+def _set(**kw: float) -> list[float]:
+    """The monitor's settings vector, by name (the order is :data:`rkctl.algebra.fdi.SETTINGS`'s)."""
+    return [float({**_BASE, **kw}[n]) for n in FDI_SETTINGS]
+
+
+SET = _set()
 
 
 def page_cusum(e, k, h):
@@ -60,7 +68,7 @@ def test_innovation_variance_is_h_P_h_plus_R_with_a_full_P_and_H():
     nu = np.array([0.7, -0.3]) * np.sqrt(s)
     z, m_pred = list(nu + 0.5), [0.5, 0.5]
     _, _, mem = monitor_step(FLOAT, initial_memory(nm), z, m_pred, H.T.ravel().tolist(), P.ravel().tolist(), R.tolist(),
-                             [-math.inf] * nm, [math.inf] * nm, [0.1, 40.0, 10.0, 3.0, 30.0, 30.0, EPS], nx, nm)
+                             [-math.inf] * nm, [math.inf] * nm, _set(k=0.1), nx, nm)
     # one sample: g+ = max(0, e - k), g- = max(0, -e - k)
     np.testing.assert_allclose([mem[1], mem[2]], [0.7 - 0.1, 0.0], rtol=1e-12)
     np.testing.assert_allclose([mem[M + 1], mem[M + 2]], [0.0, 0.3 - 0.1], rtol=1e-12)
@@ -75,7 +83,7 @@ def test_detection_is_pages_cusum(shift):
     z = 0.3 + e * math.sqrt(R)
     e_used = (z - 0.3) / math.sqrt(R)  # what the monitor sees, rounded as it rounds
     ref, hist = page_cusum(e_used, k, h)
-    out = _run([[v] for v in z], [[0.3]] * len(z), R=(R,), settings=[k, h, 0.0, 3.0, 30.0, 30.0, EPS])
+    out = _run([[v] for v in z], [[0.3]] * len(z), R=(R,), settings=_set(k=k, h=h, flat=0.0))
     states = [o[2][0] for o in out]
     got = next((n for n, s in enumerate(states) if s == BIAS), None)
     assert got == ref
@@ -94,7 +102,7 @@ def test_bias_is_estimated_as_the_mean_residual_then_corrected():
     N, onset, nb = 200, 50, 30
     noise = 0.01 * rng.normal(size=N)
     z = 0.2 + noise + np.where(np.arange(N) >= onset, 0.05, 0.0)
-    out = _run([[v] for v in z], [[0.2]] * N, R=(1e-4,), settings=[1.0, 20.0, 0.0, 3.0, float(nb), 30.0, EPS])
+    out = _run([[v] for v in z], [[0.2]] * N, R=(1e-4,), settings=_set(h=20.0, flat=0.0, bias_samples=float(nb)))
     st = [o[2][0] for o in out]
     n0 = st.index(BIAS)
     assert n0 == onset + 4  # a 5 sigma shift, k = 1, h = 20: (5 - 1) per sample passes h on the fifth
@@ -117,7 +125,7 @@ def test_stuck_dropout_and_recovery():
         z[n] = z[49]  # frozen at its last value
     for n in range(200, 210):
         z[n] = math.nan
-    out = _run([[v] for v in z], [[0.1]] * N, R=(1e-6,), settings=[1.0, 40.0, 10.0, 3.0, 30.0, 30.0, EPS])
+    out = _run([[v] for v in z], [[0.1]] * N, R=(1e-6,), settings=_set())
     st = [o[2][0] for o in out]
     assert st[49] == HEALTHY and st.index(STUCK) == 59  # 10 unchanged readings: 50..59
     assert all(o[1] == [0.0] for o in out[59:120])  # excluded while stuck
@@ -138,7 +146,7 @@ def test_a_reading_at_its_declared_bound_is_not_stuck():
 def test_a_repeat_below_the_precision_of_the_noise_is_no_evidence():
     """Single precision (ε = 2^-23): a noise-free reading of 0.3 declared with σ = 1e-4 repeats by rounding, not by a fault."""
     z = [[0.3]] * 40
-    f32 = _run(z, [[0.3]] * 40, R=(1e-8,), settings=[1.0, 40.0, 10.0, 3.0, 30.0, 30.0, 2.0**-23])
+    f32 = _run(z, [[0.3]] * 40, R=(1e-8,), settings=_set(eps=2.0**-23))
     f64 = _run(z, [[0.3]] * 40, R=(1e-8,), settings=SET)
     assert all(o[2][0] == HEALTHY for o in f32)  # sqrt(R) = 1e-4 < 1e4 ulp of 0.3 in float (3.6e-4)
     assert [o[2][0] for o in f64].index(STUCK) == 10  # in double 1e-4 is 1.8e12 ulp: a repeat is evidence
@@ -149,14 +157,14 @@ def test_a_growing_residual_is_the_model_not_an_offset():
     rng = np.random.default_rng(6)
     N = 200
     z = 0.2 + 0.01 * rng.normal(size=N) + np.clip((np.arange(N) - 50) * 0.02, 0, None)  # 2 sigma per sample
-    out = _run([[v] for v in z], [[0.2]] * N, R=(1e-4,), settings=[1.0, 20.0, 10.0, 3.0, 30.0, 30.0, EPS])
+    out = _run([[v] for v in z], [[0.2]] * N, R=(1e-4,), settings=_set(h=20.0))
     st = [o[2][0] for o in out]
     n0 = st.index(BIAS)
     n1 = next(n for n in range(n0, N) if st[n] == HEALTHY)
     assert n0 + 5 <= n1 < n0 + 29 and out[n1][2][M] == 1.0  # dismissed within the window, mismatch set
     assert BIAS not in st[n1:]
     step = 0.2 + 0.01 * rng.normal(size=N) + np.where(np.arange(N) >= 50, 0.05, 0.0)
-    out = _run([[v] for v in step], [[0.2]] * N, R=(1e-4,), settings=[1.0, 20.0, 10.0, 3.0, 30.0, 30.0, EPS])
+    out = _run([[v] for v in step], [[0.2]] * N, R=(1e-4,), settings=_set(h=20.0))
     assert [o[2][0] for o in out][-1] == BIAS and out[-1][2][M] == 0.0  # a constant offset is kept
 
 

@@ -17,6 +17,7 @@ import pytest
 
 import rkctl
 from rkctl.codegen import generate, load_plant
+from rkctl.algebra.fdi import SETTINGS as FDI_SETTINGS
 from rkctl.plant import Parameter, Plant, Signal
 from rkctl.estimation.ekf import RKEKF
 from rkctl.estimation.estimator import RKEstimator
@@ -235,7 +236,8 @@ def test_controller_group_is_in_the_manifest_and_hash(kernels):
     info = raw["controller"]
     assert set(info["functions"]) == {"narma_l2", "gpc"}
     assert info["horizon"] == 1 and info["iterations"] == 1 and info["expand_about"] == "zero"
-    assert sum(b["size"] for b in info["params"]) == 41  # 30 + w_y (2) + du_max (2); + the sensor FDI block (6 + epsilon)
+    # 30 + w_y (2) + du_max (2), then the sensor FDI block: one entry per setting of rkctl.algebra.fdi.SETTINGS (the last is ε)
+    assert sum(b["size"] for b in info["params"]) == 34 + len(FDI_SETTINGS)
     assert "tts_ctrl.c" in kernels.manifest.source_bytes()  # covered by the content hash
 
 

@@ -64,6 +64,7 @@ static void invalid_settings(const params_t *good) {
   p = *good; p.fdi_dropout = 0; try_init("fdi_dropout_zero", &p);
   p = *good; p.fdi_bias_samples = (casadi_real)2e9; try_init("fdi_bias_samples_big", &p);
   p = *good; p.fdi_recover = (casadi_real)NAN; try_init("fdi_recover_nan", &p);
+  p = *good; p.fdi_quiet = 0; try_init("fdi_quiet_zero", &p);
   try_init("good", good);
 }
 

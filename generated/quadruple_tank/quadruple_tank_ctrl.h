@@ -25,7 +25,7 @@
 #define QUADRUPLE_TANK_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define QUADRUPLE_TANK_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define QUADRUPLE_TANK_CTRL_TS 1.0 /* sample time [s] */
-#define QUADRUPLE_TANK_CTRL_NP 45 /* length of the settings vector p */
+#define QUADRUPLE_TANK_CTRL_NP 46 /* length of the settings vector p */
 #define QUADRUPLE_TANK_CTRL_NSTATUS 9 /* length of the status output */
 #define QUADRUPLE_TANK_CTRL_FDI_MEM 26 /* length of the sensor FDI memory fdi_prev / fdi_mem */
 
@@ -60,7 +60,7 @@
 #define QUADRUPLE_TANK_CTRL_P_U_HI 32 /* 2: input upper bounds [V] */
 #define QUADRUPLE_TANK_CTRL_P_W_Y 34 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(V)^2] */
 #define QUADRUPLE_TANK_CTRL_P_DU_MAX 36 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [V per sample] */
-#define QUADRUPLE_TANK_CTRL_P_FDI 38 /* 7: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], then the machine epsilon of casadi_real (set by the library) [mixed] */
+#define QUADRUPLE_TANK_CTRL_P_FDI 38 /* 8: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], fdi_quiet [samples], then the machine epsilon of casadi_real (set by the library) [mixed] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED 0
@@ -126,6 +126,7 @@
 #define RKCTL_ERR_FDI_FLAT QUADRUPLE_TANK_CTRL_ERR_FDI_FLAT
 #define RKCTL_ERR_FDI_H QUADRUPLE_TANK_CTRL_ERR_FDI_H
 #define RKCTL_ERR_FDI_K QUADRUPLE_TANK_CTRL_ERR_FDI_K
+#define RKCTL_ERR_FDI_QUIET QUADRUPLE_TANK_CTRL_ERR_FDI_QUIET
 #define RKCTL_ERR_FDI_RECOVER QUADRUPLE_TANK_CTRL_ERR_FDI_RECOVER
 #define RKCTL_ERR_GATE QUADRUPLE_TANK_CTRL_ERR_GATE
 #define RKCTL_ERR_HOLD_TOL QUADRUPLE_TANK_CTRL_ERR_HOLD_TOL
@@ -169,7 +170,7 @@
  *   arg[4] m        2x1    [V]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        45x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        46x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   arg[9] fdi_prev 26x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
@@ -189,7 +190,7 @@
  *   arg[4] m        2x1    [V]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        45x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        46x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   arg[9] fdi_prev 26x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
@@ -288,6 +289,7 @@ int quadruple_tank_ctrl_casadi_real_size(void);
 #define QUADRUPLE_TANK_CTRL_ERR_FDI_DROPOUT (-29) /* fdi_dropout must be a whole number of samples >= 1 */
 #define QUADRUPLE_TANK_CTRL_ERR_FDI_BIAS_SAMPLES (-30) /* fdi_bias_samples must be a whole number of samples >= 1 */
 #define QUADRUPLE_TANK_CTRL_ERR_FDI_RECOVER (-31) /* fdi_recover must be a whole number of samples >= 1 */
+#define QUADRUPLE_TANK_CTRL_ERR_FDI_QUIET (-32) /* fdi_quiet must be a whole number of samples >= 1 */
 
 /* Settings of the controller library, in the plant's units; matrices dense, column-major. */
 typedef struct {
@@ -316,9 +318,10 @@ typedef struct {
   casadi_real fdi_dropout;                       /* sensor FDI: missing values in a row that mark a dropout, >= 1 [samples] */
   casadi_real fdi_bias_samples;                  /* sensor FDI: samples over which an offset is estimated before it is corrected, >= 1 [samples] */
   casadi_real fdi_recover;                       /* sensor FDI: good samples in a row that clear a stuck or dropped-out channel, >= 1 [samples] */
+  casadi_real fdi_quiet;                         /* sensor FDI: quiet samples (no alarm anywhere) that clear the model-mismatch flag, >= 1 [samples] */
 } quadruple_tank_ctrl_params;
 
-#define QUADRUPLE_TANK_CTRL_PARAMS_N 67 /* entries of quadruple_tank_ctrl_params in flat order */
+#define QUADRUPLE_TANK_CTRL_PARAMS_N 68 /* entries of quadruple_tank_ctrl_params in flat order */
 
 /* Defaults: the plant's declared settings as the Python runtime resolves them (NAN: not declared, must be set). */
 #define QUADRUPLE_TANK_CTRL_DEFAULT_Q {1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06}
@@ -346,6 +349,7 @@ typedef struct {
 #define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_DROPOUT {3.0}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_BIAS_SAMPLES {30.0}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_RECOVER {30.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_QUIET {300.0}
 
 /* Fill *params with the defaults above. */
 void quadruple_tank_ctrl_default_params(quadruple_tank_ctrl_params *params);

@@ -36,7 +36,7 @@
  *   arg[2] m_pred   2x1    [V]  h(x_pred)
  *   arg[3] P        4x4    [(cm)^2]  prior covariance P_pred
  *   arg[4] R        2x1    [(V)^2]  setting: measurement noise variances
- *   arg[5] fdi      7x1    [mixed]  setting: k, h, flat, dropout, bias_samples, recover, eps
+ *   arg[5] fdi      8x1    [mixed]  setting: k, h, flat, dropout, bias_samples, recover, quiet, eps
  *   res[0] m_used   2x1    [V]  measurements for the update (offsets corrected)
  *   res[1] mask     2x1    [-]  1: use the channel
  *   res[2] memory_next 26x1    [mixed]  new monitor memory

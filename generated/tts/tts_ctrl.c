@@ -98,11 +98,11 @@ static const casadi_int casadi_s0[3] = {3, 1, 1};
 static const casadi_int casadi_s1[3] = {9, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {2, 1, 1};
-static const casadi_int casadi_s4[3] = {41, 1, 1};
+static const casadi_int casadi_s4[3] = {42, 1, 1};
 static const casadi_int casadi_s5[3] = {38, 1, 1};
 static const casadi_int casadi_s6[3] = {12, 1, 1};
 
-/* tts_ctrl_narma_l2:(x_prev[3],P_prev[9],theta_prev,u_prev[2],m[3],mask[3],r[2],p[41],first,fdi_prev[38])->(x_hat[3],P[9],theta,u[2],ustar[2],du[2],status[12],fdi_mem[38]) */
+/* tts_ctrl_narma_l2:(x_prev[3],P_prev[9],theta_prev,u_prev[2],m[3],mask[3],r[2],p[42],first,fdi_prev[38])->(x_hat[3],P[9],theta,u[2],ustar[2],du[2],status[12],fdi_mem[38]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -338,7 +338,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a110=(a107<=a112);
   a110=(a108*a110);
   a113=100000000.;
-  a114=arg[7]? arg[7][40] : 0;
+  a114=arg[7]? arg[7][41] : 0;
   a115=(a097?a002:0);
   a116=(a100?a109:0);
   a116=(a115+a116);
@@ -1056,21 +1056,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a135=(a106<a135);
   a041=(a135?a102:0);
   a135=(!a135);
-  a036=10.;
-  a048=arg[7]? arg[7][39] : 0;
-  a036=(a036*a048);
+  a036=arg[7]? arg[7][40] : 0;
   a150=(a106<a150);
-  a052=(a150?a001:0);
+  a048=(a150?a001:0);
   a150=(!a150);
-  a063=arg[9]? arg[9][37] : 0;
-  a031=(a063+a102);
-  a150=(a150?a031:0);
-  a052=(a052+a150);
-  a036=(a036<=a052);
+  a052=arg[9]? arg[9][37] : 0;
+  a063=(a052+a102);
+  a150=(a150?a063:0);
+  a048=(a048+a150);
+  a036=(a036<=a048);
   a150=(a036?a001:0);
   a036=(!a036);
-  a031=arg[9]? arg[9][36] : 0;
-  a036=(a036?a031:0);
+  a063=arg[9]? arg[9][36] : 0;
+  a036=(a036?a063:0);
   a150=(a150+a036);
   a135=(a135?a150:0);
   a041=(a041+a135);
@@ -1078,27 +1076,28 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a100=(a100*a135);
   a150=(a100?a102:0);
   a036=(!a100);
-  a030=(a125<=a120);
-  a006=2.5000000000000000e+00;
-  a145=(a120<=a006);
-  a030=(a030*a145);
-  a145=(a006<=a120);
-  a044=3.5000000000000000e+00;
-  a085=(a120<=a044);
-  a145=(a145*a085);
-  a030=(a030+a145);
-  a145=(a112<a106);
-  a145=(a097*a145);
+  a031=(a125<=a120);
+  a030=2.5000000000000000e+00;
+  a006=(a120<=a030);
+  a031=(a031*a006);
+  a006=(a030<=a120);
+  a145=3.5000000000000000e+00;
+  a044=(a120<=a145);
+  a006=(a006*a044);
+  a031=(a031+a006);
+  a006=arg[7]? arg[7][39] : 0;
+  a044=(a112<a106);
+  a044=(a097*a044);
   a085=(a065<a106);
-  a145=(a145*a085);
+  a044=(a044*a085);
   a085=arg[9]? arg[9][9] : 0;
   a068=(a085+a102);
-  a068=(a145?a068:0);
-  a147=(!a145);
+  a068=(a044?a068:0);
+  a147=(!a044);
   a147=(a147?a001:0);
   a068=(a068+a147);
-  a147=(a048<=a068);
-  a147=(a030*a147);
+  a147=(a006<=a068);
+  a147=(a031*a147);
   a093=(a102-a128);
   a093=(a124*a093);
   a024=(a093*a097);
@@ -1302,10 +1301,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a186=(a185?a102:0);
   a187=(!a185);
   a188=(a125<=a047);
-  a189=(a047<=a006);
+  a189=(a047<=a030);
   a188=(a188*a189);
-  a189=(a006<=a047);
-  a190=(a047<=a044);
+  a189=(a030<=a047);
+  a190=(a047<=a145);
   a189=(a189*a190);
   a188=(a188+a189);
   a189=(a183<a106);
@@ -1318,7 +1317,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a192=(!a189);
   a192=(a192?a001:0);
   a191=(a191+a192);
-  a192=(a048<=a191);
+  a192=(a006<=a191);
   a192=(a188*a192);
   a193=(a102-a153);
   a193=(a046*a193);
@@ -1538,24 +1537,24 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a135=(a059?a102:0);
   a107=(!a059);
   a209=(a125<=a133);
-  a212=(a133<=a006);
+  a212=(a133<=a030);
   a209=(a209*a212);
-  a006=(a006<=a133);
-  a044=(a133<=a044);
-  a006=(a006*a044);
-  a209=(a209+a006);
-  a006=(a211<a106);
-  a006=(a142*a006);
-  a044=(a122<a106);
-  a006=(a006*a044);
-  a044=arg[9]? arg[9][33] : 0;
-  a212=(a044+a102);
-  a212=(a006?a212:0);
-  a213=(!a006);
+  a030=(a030<=a133);
+  a145=(a133<=a145);
+  a030=(a030*a145);
+  a209=(a209+a030);
+  a030=(a211<a106);
+  a030=(a142*a030);
+  a145=(a122<a106);
+  a030=(a030*a145);
+  a145=arg[9]? arg[9][33] : 0;
+  a212=(a145+a102);
+  a212=(a030?a212:0);
+  a213=(!a030);
   a213=(a213?a001:0);
   a212=(a212+a213);
-  a048=(a048<=a212);
-  a048=(a209*a048);
+  a006=(a006<=a212);
+  a006=(a209*a006);
   a213=(a102-a159);
   a213=(a134*a213);
   a214=(a213*a142);
@@ -1587,7 +1586,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a171=(a171*a084);
   a216=(a216<=a171);
   a218=(a218*a216);
-  a048=(a048+a218);
+  a006=(a006+a218);
   a134=(a134*a166);
   a218=(a215<=a104);
   a214=(a214*a218);
@@ -1641,11 +1640,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a174=(a174<a171);
   a213=(a213*a174);
   a134=(a134+a213);
-  a048=(a048+a134);
-  a134=(a048?a001:0);
-  a048=(!a048);
-  a048=(a048?a133:0);
-  a134=(a134+a048);
+  a006=(a006+a134);
+  a134=(a006?a001:0);
+  a006=(!a006);
+  a006=(a006?a133:0);
+  a134=(a134+a006);
   a107=(a107?a134:0);
   a135=(a135+a107);
   a108=(a108?a135:0);
@@ -3004,9 +3003,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=(a102-a121);
   a121=(a065*a121);
   a121=(a017+a121);
-  a145=(a102-a145);
-  a145=(a145*a030);
-  a121=(a121+a145);
+  a044=(a102-a044);
+  a044=(a044*a031);
+  a121=(a121+a044);
   a065=(a065*a166);
   a121=(a121+a065);
   a065=(a121?a001:0);
@@ -3172,9 +3171,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a114=(a102-a114);
   a114=(a122*a114);
   a114=(a092+a114);
-  a006=(a102-a006);
-  a006=(a006*a209);
-  a114=(a114+a006);
+  a030=(a102-a030);
+  a030=(a030*a209);
+  a114=(a114+a030);
   a122=(a122*a166);
   a114=(a114+a122);
   a122=(a114?a001:0);
@@ -3219,14 +3218,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a220=(a003?a220:0);
   a219=(a219+a220);
   if (res[7]!=0) res[7][32]=a219;
-  a044=(a000?a044:0);
+  a145=(a000?a145:0);
   a001=(a092?a001:0);
   a092=(!a092);
   a092=(a092?a212:0);
   a001=(a001+a092);
   a001=(a003?a001:0);
-  a044=(a044+a001);
-  if (res[7]!=0) res[7][33]=a044;
+  a145=(a145+a001);
+  if (res[7]!=0) res[7][33]=a145;
   a218=(a000?a218:0);
   a216=(a096?a216:0);
   a216=(a216+a113);
@@ -3243,7 +3242,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a059=(a003?a059:0);
   a176=(a176+a059);
   if (res[7]!=0) res[7][35]=a176;
-  a031=(a000?a031:0);
+  a063=(a000?a063:0);
   a093=(a093+a193);
   a093=(a093+a213);
   a102=(a093?a102:0);
@@ -3251,10 +3250,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a093=(a093?a041:0);
   a102=(a102+a093);
   a102=(a003?a102:0);
-  a031=(a031+a102);
-  if (res[7]!=0) res[7][36]=a031;
-  a000=(a000?a063:0);
-  a003=(a003?a052:0);
+  a063=(a063+a102);
+  if (res[7]!=0) res[7][36]=a063;
+  a000=(a000?a052:0);
+  a003=(a003?a048:0);
   a000=(a000+a003);
   if (res[7]!=0) res[7][37]=a000;
   return 0;
@@ -3364,7 +3363,7 @@ CASADI_SYMBOL_EXPORT int tts_ctrl_narma_l2_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* tts_ctrl_gpc:(x_prev[3],P_prev[9],theta_prev,u_prev[2],m[3],mask[3],r[2],p[41],first,fdi_prev[38])->(x_hat[3],P[9],theta,u[2],ustar[2],du[2],status[12],fdi_mem[38]) */
+/* tts_ctrl_gpc:(x_prev[3],P_prev[9],theta_prev,u_prev[2],m[3],mask[3],r[2],p[42],first,fdi_prev[38])->(x_hat[3],P[9],theta,u[2],ustar[2],du[2],status[12],fdi_mem[38]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -3600,7 +3599,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a110=(a107<=a112);
   a110=(a108*a110);
   a113=100000000.;
-  a114=arg[7]? arg[7][40] : 0;
+  a114=arg[7]? arg[7][41] : 0;
   a115=(a097?a002:0);
   a116=(a100?a109:0);
   a116=(a115+a116);
@@ -4318,21 +4317,19 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a135=(a106<a135);
   a041=(a135?a102:0);
   a135=(!a135);
-  a036=10.;
-  a048=arg[7]? arg[7][39] : 0;
-  a036=(a036*a048);
+  a036=arg[7]? arg[7][40] : 0;
   a150=(a106<a150);
-  a052=(a150?a001:0);
+  a048=(a150?a001:0);
   a150=(!a150);
-  a063=arg[9]? arg[9][37] : 0;
-  a031=(a063+a102);
-  a150=(a150?a031:0);
-  a052=(a052+a150);
-  a036=(a036<=a052);
+  a052=arg[9]? arg[9][37] : 0;
+  a063=(a052+a102);
+  a150=(a150?a063:0);
+  a048=(a048+a150);
+  a036=(a036<=a048);
   a150=(a036?a001:0);
   a036=(!a036);
-  a031=arg[9]? arg[9][36] : 0;
-  a036=(a036?a031:0);
+  a063=arg[9]? arg[9][36] : 0;
+  a036=(a036?a063:0);
   a150=(a150+a036);
   a135=(a135?a150:0);
   a041=(a041+a135);
@@ -4340,27 +4337,28 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a100=(a100*a135);
   a150=(a100?a102:0);
   a036=(!a100);
-  a030=(a125<=a120);
-  a006=2.5000000000000000e+00;
-  a145=(a120<=a006);
-  a030=(a030*a145);
-  a145=(a006<=a120);
-  a044=3.5000000000000000e+00;
-  a085=(a120<=a044);
-  a145=(a145*a085);
-  a030=(a030+a145);
-  a145=(a112<a106);
-  a145=(a097*a145);
+  a031=(a125<=a120);
+  a030=2.5000000000000000e+00;
+  a006=(a120<=a030);
+  a031=(a031*a006);
+  a006=(a030<=a120);
+  a145=3.5000000000000000e+00;
+  a044=(a120<=a145);
+  a006=(a006*a044);
+  a031=(a031+a006);
+  a006=arg[7]? arg[7][39] : 0;
+  a044=(a112<a106);
+  a044=(a097*a044);
   a085=(a065<a106);
-  a145=(a145*a085);
+  a044=(a044*a085);
   a085=arg[9]? arg[9][9] : 0;
   a068=(a085+a102);
-  a068=(a145?a068:0);
-  a147=(!a145);
+  a068=(a044?a068:0);
+  a147=(!a044);
   a147=(a147?a001:0);
   a068=(a068+a147);
-  a147=(a048<=a068);
-  a147=(a030*a147);
+  a147=(a006<=a068);
+  a147=(a031*a147);
   a093=(a102-a128);
   a093=(a124*a093);
   a024=(a093*a097);
@@ -4564,10 +4562,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a186=(a185?a102:0);
   a187=(!a185);
   a188=(a125<=a047);
-  a189=(a047<=a006);
+  a189=(a047<=a030);
   a188=(a188*a189);
-  a189=(a006<=a047);
-  a190=(a047<=a044);
+  a189=(a030<=a047);
+  a190=(a047<=a145);
   a189=(a189*a190);
   a188=(a188+a189);
   a189=(a183<a106);
@@ -4580,7 +4578,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a192=(!a189);
   a192=(a192?a001:0);
   a191=(a191+a192);
-  a192=(a048<=a191);
+  a192=(a006<=a191);
   a192=(a188*a192);
   a193=(a102-a153);
   a193=(a046*a193);
@@ -4800,24 +4798,24 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a135=(a059?a102:0);
   a107=(!a059);
   a209=(a125<=a133);
-  a212=(a133<=a006);
+  a212=(a133<=a030);
   a209=(a209*a212);
-  a006=(a006<=a133);
-  a044=(a133<=a044);
-  a006=(a006*a044);
-  a209=(a209+a006);
-  a006=(a211<a106);
-  a006=(a142*a006);
-  a044=(a122<a106);
-  a006=(a006*a044);
-  a044=arg[9]? arg[9][33] : 0;
-  a212=(a044+a102);
-  a212=(a006?a212:0);
-  a213=(!a006);
+  a030=(a030<=a133);
+  a145=(a133<=a145);
+  a030=(a030*a145);
+  a209=(a209+a030);
+  a030=(a211<a106);
+  a030=(a142*a030);
+  a145=(a122<a106);
+  a030=(a030*a145);
+  a145=arg[9]? arg[9][33] : 0;
+  a212=(a145+a102);
+  a212=(a030?a212:0);
+  a213=(!a030);
   a213=(a213?a001:0);
   a212=(a212+a213);
-  a048=(a048<=a212);
-  a048=(a209*a048);
+  a006=(a006<=a212);
+  a006=(a209*a006);
   a213=(a102-a159);
   a213=(a134*a213);
   a214=(a213*a142);
@@ -4849,7 +4847,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a171=(a171*a084);
   a216=(a216<=a171);
   a218=(a218*a216);
-  a048=(a048+a218);
+  a006=(a006+a218);
   a134=(a134*a166);
   a218=(a215<=a104);
   a214=(a214*a218);
@@ -4903,11 +4901,11 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a174=(a174<a171);
   a213=(a213*a174);
   a134=(a134+a213);
-  a048=(a048+a134);
-  a134=(a048?a001:0);
-  a048=(!a048);
-  a048=(a048?a133:0);
-  a134=(a134+a048);
+  a006=(a006+a134);
+  a134=(a006?a001:0);
+  a006=(!a006);
+  a006=(a006?a133:0);
+  a134=(a134+a006);
   a107=(a107?a134:0);
   a135=(a135+a107);
   a108=(a108?a135:0);
@@ -5861,9 +5859,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=(a102-a121);
   a121=(a065*a121);
   a121=(a019+a121);
-  a145=(a102-a145);
-  a145=(a145*a030);
-  a121=(a121+a145);
+  a044=(a102-a044);
+  a044=(a044*a031);
+  a121=(a121+a044);
   a065=(a065*a166);
   a121=(a121+a065);
   a065=(a121?a001:0);
@@ -6029,9 +6027,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a114=(a102-a114);
   a114=(a122*a114);
   a114=(a092+a114);
-  a006=(a102-a006);
-  a006=(a006*a209);
-  a114=(a114+a006);
+  a030=(a102-a030);
+  a030=(a030*a209);
+  a114=(a114+a030);
   a122=(a122*a166);
   a114=(a114+a122);
   a122=(a114?a001:0);
@@ -6076,14 +6074,14 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a220=(a003?a220:0);
   a219=(a219+a220);
   if (res[7]!=0) res[7][32]=a219;
-  a044=(a000?a044:0);
+  a145=(a000?a145:0);
   a001=(a092?a001:0);
   a092=(!a092);
   a092=(a092?a212:0);
   a001=(a001+a092);
   a001=(a003?a001:0);
-  a044=(a044+a001);
-  if (res[7]!=0) res[7][33]=a044;
+  a145=(a145+a001);
+  if (res[7]!=0) res[7][33]=a145;
   a218=(a000?a218:0);
   a216=(a096?a216:0);
   a216=(a216+a113);
@@ -6100,7 +6098,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a059=(a003?a059:0);
   a176=(a176+a059);
   if (res[7]!=0) res[7][35]=a176;
-  a031=(a000?a031:0);
+  a063=(a000?a063:0);
   a093=(a093+a193);
   a093=(a093+a213);
   a102=(a093?a102:0);
@@ -6108,10 +6106,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a093=(a093?a041:0);
   a102=(a102+a093);
   a102=(a003?a102:0);
-  a031=(a031+a102);
-  if (res[7]!=0) res[7][36]=a031;
-  a000=(a000?a063:0);
-  a003=(a003?a052:0);
+  a063=(a063+a102);
+  if (res[7]!=0) res[7][36]=a063;
+  a000=(a000?a052:0);
+  a003=(a003?a048:0);
   a000=(a000+a003);
   if (res[7]!=0) res[7][37]=a000;
   return 0;
@@ -6317,6 +6315,8 @@ void tts_ctrl_default_params(tts_ctrl_params *params) {
     params->fdi_bias_samples = (casadi_real)d[0]; }
   { static const double d[] = TTS_CTRL_DEFAULT_FDI_RECOVER;
     params->fdi_recover = (casadi_real)d[0]; }
+  { static const double d[] = TTS_CTRL_DEFAULT_FDI_QUIET;
+    params->fdi_quiet = (casadi_real)d[0]; }
 }
 
 int tts_ctrl_check_params(const tts_ctrl_params *params) {
@@ -6367,6 +6367,7 @@ int tts_ctrl_check_params(const tts_ctrl_params *params) {
   if (!(is_count(params->fdi_dropout, 1))) return TTS_CTRL_ERR_FDI_DROPOUT;
   if (!(is_count(params->fdi_bias_samples, 1))) return TTS_CTRL_ERR_FDI_BIAS_SAMPLES;
   if (!(is_count(params->fdi_recover, 1))) return TTS_CTRL_ERR_FDI_RECOVER;
+  if (!(is_count(params->fdi_quiet, 1))) return TTS_CTRL_ERR_FDI_QUIET;
   return 0;
 }
 
@@ -6399,7 +6400,8 @@ void tts_ctrl_pack_params(const tts_ctrl_params *params, casadi_real *p) {
   p[TTS_CTRL_P_FDI + 3] = params->fdi_dropout;
   p[TTS_CTRL_P_FDI + 4] = params->fdi_bias_samples;
   p[TTS_CTRL_P_FDI + 5] = params->fdi_recover;
-  p[TTS_CTRL_P_FDI + 6] = sizeof(casadi_real) == sizeof(float) ? (casadi_real)FLT_EPSILON : (casadi_real)DBL_EPSILON;
+  p[TTS_CTRL_P_FDI + 6] = params->fdi_quiet;
+  p[TTS_CTRL_P_FDI + 7] = sizeof(casadi_real) == sizeof(float) ? (casadi_real)FLT_EPSILON : (casadi_real)DBL_EPSILON;
 }
 
 casadi_real *tts_ctrl_params_entry(tts_ctrl_params *params, int i) {
@@ -6454,6 +6456,8 @@ casadi_real *tts_ctrl_params_entry(tts_ctrl_params *params, int i) {
     e = &params->fdi_bias_samples;
   } else if (i >= 54 && i < 55) {
     e = &params->fdi_recover;
+  } else if (i >= 55 && i < 56) {
+    e = &params->fdi_quiet;
   }
   return e;
 }
@@ -6483,6 +6487,7 @@ const char *tts_ctrl_param_error_name(int code) {
     case TTS_CTRL_ERR_FDI_DROPOUT: s = "RKCTL_ERR_FDI_DROPOUT"; break;
     case TTS_CTRL_ERR_FDI_BIAS_SAMPLES: s = "RKCTL_ERR_FDI_BIAS_SAMPLES"; break;
     case TTS_CTRL_ERR_FDI_RECOVER: s = "RKCTL_ERR_FDI_RECOVER"; break;
+    case TTS_CTRL_ERR_FDI_QUIET: s = "RKCTL_ERR_FDI_QUIET"; break;
     default: break;
   }
   return s;
@@ -6513,6 +6518,7 @@ const char *tts_ctrl_param_error_text(int code) {
     case TTS_CTRL_ERR_FDI_DROPOUT: s = "fdi_dropout must be a whole number of samples >= 1"; break;
     case TTS_CTRL_ERR_FDI_BIAS_SAMPLES: s = "fdi_bias_samples must be a whole number of samples >= 1"; break;
     case TTS_CTRL_ERR_FDI_RECOVER: s = "fdi_recover must be a whole number of samples >= 1"; break;
+    case TTS_CTRL_ERR_FDI_QUIET: s = "fdi_quiet must be a whole number of samples >= 1"; break;
     default: break;
   }
   return s;

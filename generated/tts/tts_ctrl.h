@@ -25,7 +25,7 @@
 #define TTS_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define TTS_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define TTS_CTRL_TS 1.0 /* sample time [s] */
-#define TTS_CTRL_NP 41 /* length of the settings vector p */
+#define TTS_CTRL_NP 42 /* length of the settings vector p */
 #define TTS_CTRL_NSTATUS 12 /* length of the status output */
 #define TTS_CTRL_FDI_MEM 38 /* length of the sensor FDI memory fdi_prev / fdi_mem */
 
@@ -60,7 +60,7 @@
 #define TTS_CTRL_P_U_HI 28 /* 2: input upper bounds [m^3/s] */
 #define TTS_CTRL_P_W_Y 30 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(m)^2] */
 #define TTS_CTRL_P_DU_MAX 32 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [m^3/s per sample] */
-#define TTS_CTRL_P_FDI 34 /* 7: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], then the machine epsilon of casadi_real (set by the library) [mixed] */
+#define TTS_CTRL_P_FDI 34 /* 8: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], fdi_quiet [samples], then the machine epsilon of casadi_real (set by the library) [mixed] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define TTS_CTRL_S_ILL_CONDITIONED 0
@@ -129,6 +129,7 @@
 #define RKCTL_ERR_FDI_FLAT TTS_CTRL_ERR_FDI_FLAT
 #define RKCTL_ERR_FDI_H TTS_CTRL_ERR_FDI_H
 #define RKCTL_ERR_FDI_K TTS_CTRL_ERR_FDI_K
+#define RKCTL_ERR_FDI_QUIET TTS_CTRL_ERR_FDI_QUIET
 #define RKCTL_ERR_FDI_RECOVER TTS_CTRL_ERR_FDI_RECOVER
 #define RKCTL_ERR_GATE TTS_CTRL_ERR_GATE
 #define RKCTL_ERR_HOLD_TOL TTS_CTRL_ERR_HOLD_TOL
@@ -172,7 +173,7 @@
  *   arg[4] m        3x1    [m]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        41x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        42x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   arg[9] fdi_prev 38x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
@@ -192,7 +193,7 @@
  *   arg[4] m        3x1    [m]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        41x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        42x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   arg[9] fdi_prev 38x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
@@ -291,6 +292,7 @@ int tts_ctrl_casadi_real_size(void);
 #define TTS_CTRL_ERR_FDI_DROPOUT (-29) /* fdi_dropout must be a whole number of samples >= 1 */
 #define TTS_CTRL_ERR_FDI_BIAS_SAMPLES (-30) /* fdi_bias_samples must be a whole number of samples >= 1 */
 #define TTS_CTRL_ERR_FDI_RECOVER (-31) /* fdi_recover must be a whole number of samples >= 1 */
+#define TTS_CTRL_ERR_FDI_QUIET (-32) /* fdi_quiet must be a whole number of samples >= 1 */
 
 /* Settings of the controller library, in the plant's units; matrices dense, column-major. */
 typedef struct {
@@ -319,9 +321,10 @@ typedef struct {
   casadi_real fdi_dropout;                       /* sensor FDI: missing values in a row that mark a dropout, >= 1 [samples] */
   casadi_real fdi_bias_samples;                  /* sensor FDI: samples over which an offset is estimated before it is corrected, >= 1 [samples] */
   casadi_real fdi_recover;                       /* sensor FDI: good samples in a row that clear a stuck or dropped-out channel, >= 1 [samples] */
+  casadi_real fdi_quiet;                         /* sensor FDI: quiet samples (no alarm anywhere) that clear the model-mismatch flag, >= 1 [samples] */
 } tts_ctrl_params;
 
-#define TTS_CTRL_PARAMS_N 55 /* entries of tts_ctrl_params in flat order */
+#define TTS_CTRL_PARAMS_N 56 /* entries of tts_ctrl_params in flat order */
 
 /* Defaults: the plant's declared settings as the Python runtime resolves them (NAN: not declared, must be set). */
 #define TTS_CTRL_DEFAULT_Q {1e-08, 0.0, 0.0, 0.0, 1e-08, 0.0, 0.0, 0.0, 1e-08}
@@ -349,6 +352,7 @@ typedef struct {
 #define TTS_CTRL_DEFAULT_FDI_DROPOUT {3.0}
 #define TTS_CTRL_DEFAULT_FDI_BIAS_SAMPLES {30.0}
 #define TTS_CTRL_DEFAULT_FDI_RECOVER {30.0}
+#define TTS_CTRL_DEFAULT_FDI_QUIET {300.0}
 
 /* Fill *params with the defaults above. */
 void tts_ctrl_default_params(tts_ctrl_params *params);

@@ -101,7 +101,7 @@ static const casadi_int casadi_s1[3] = {2, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {9, 1, 1};
 static const casadi_int casadi_s4[3] = {38, 1, 1};
-static const casadi_int casadi_s5[3] = {7, 1, 1};
+static const casadi_int casadi_s5[3] = {8, 1, 1};
 
 /* tts_obj_ekf_predict:(x[3],u[2],theta,P[9],Q[9])->(x_pred[3],dtheta[3],m_pred[3],P_pred[9]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -995,7 +995,7 @@ CASADI_SYMBOL_EXPORT int tts_obj_ekf_predict_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* tts_obj_sensor_monitor:(memory[38],m[3],m_pred[3],P[9],R[3],fdi[7])->(m_used[3],mask[3],memory_next[38]) */
+/* tts_obj_sensor_monitor:(memory[38],m[3],m_pred[3],P[9],R[3],fdi[8])->(m_used[3],mask[3],memory_next[38]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -1046,7 +1046,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=(a012<=a017);
   a015=(a013*a015);
   a018=100000000.;
-  a019=arg[5]? arg[5][6] : 0;
+  a019=arg[5]? arg[5][7] : 0;
   a020=(a003?a000:0);
   a014=(a007?a014:0);
   a014=(a020+a014);
@@ -1248,21 +1248,19 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a001<a043);
   a040=(a043?a009:0);
   a043=(!a043);
-  a070=10.;
-  a004=arg[5]? arg[5][5] : 0;
-  a070=(a070*a004);
+  a070=arg[5]? arg[5][6] : 0;
   a046=(a001<a046);
-  a071=(a046?a005:0);
+  a004=(a046?a005:0);
   a046=(!a046);
-  a072=arg[0]? arg[0][37] : 0;
-  a072=(a072+a009);
-  a046=(a046?a072:0);
-  a071=(a071+a046);
-  a070=(a070<=a071);
+  a071=arg[0]? arg[0][37] : 0;
+  a071=(a071+a009);
+  a046=(a046?a071:0);
+  a004=(a004+a046);
+  a070=(a070<=a004);
   a046=(a070?a005:0);
   a070=(!a070);
-  a072=arg[0]? arg[0][36] : 0;
-  a070=(a070?a072:0);
+  a071=arg[0]? arg[0][36] : 0;
+  a070=(a070?a071:0);
   a046=(a046+a070);
   a043=(a043?a046:0);
   a040=(a040+a043);
@@ -1270,27 +1268,28 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=(a007*a043);
   a046=(a007?a009:0);
   a070=(!a007);
-  a072=(a030<=a025);
-  a073=2.5000000000000000e+00;
-  a074=(a025<=a073);
-  a072=(a072*a074);
-  a074=(a073<=a025);
-  a075=3.5000000000000000e+00;
-  a076=(a025<=a075);
-  a074=(a074*a076);
-  a072=(a072+a074);
-  a074=(a017<a001);
-  a074=(a003*a074);
+  a071=(a030<=a025);
+  a072=2.5000000000000000e+00;
+  a073=(a025<=a072);
+  a071=(a071*a073);
+  a073=(a072<=a025);
+  a074=3.5000000000000000e+00;
+  a075=(a025<=a074);
+  a073=(a073*a075);
+  a071=(a071+a073);
+  a073=arg[5]? arg[5][5] : 0;
+  a075=(a017<a001);
+  a075=(a003*a075);
   a076=(a028<a001);
-  a074=(a074*a076);
+  a075=(a075*a076);
   a076=arg[0]? arg[0][9] : 0;
   a076=(a076+a009);
-  a076=(a074?a076:0);
-  a077=(!a074);
+  a076=(a075?a076:0);
+  a077=(!a075);
   a077=(a077?a005:0);
   a076=(a076+a077);
-  a077=(a004<=a076);
-  a077=(a072*a077);
+  a077=(a073<=a076);
+  a077=(a071*a077);
   a078=(a009-a033);
   a078=(a029*a078);
   a079=(a078*a003);
@@ -1462,10 +1461,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a048?a009:0);
   a093=(!a048);
   a082=(a030<=a038);
-  a033=(a038<=a073);
+  a033=(a038<=a072);
   a082=(a082*a033);
-  a033=(a073<=a038);
-  a021=(a038<=a075);
+  a033=(a072<=a038);
+  a021=(a038<=a074);
   a033=(a033*a021);
   a082=(a082+a033);
   a033=(a086<a001);
@@ -1478,7 +1477,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a090=(!a033);
   a090=(a090?a005:0);
   a021=(a021+a090);
-  a090=(a004<=a021);
+  a090=(a073<=a021);
   a090=(a082*a090);
   a092=(a009-a051);
   a092=(a039*a092);
@@ -1640,24 +1639,24 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a067?a009:0);
   a019=(!a067);
   a061=(a030<=a041);
-  a039=(a041<=a073);
+  a039=(a041<=a072);
   a061=(a061*a039);
-  a073=(a073<=a041);
-  a075=(a041<=a075);
-  a073=(a073*a075);
-  a061=(a061+a073);
-  a073=(a016<a001);
-  a073=(a059*a073);
-  a075=(a027<a001);
-  a073=(a073*a075);
-  a075=arg[0]? arg[0][33] : 0;
-  a075=(a075+a009);
-  a075=(a073?a075:0);
-  a039=(!a073);
+  a072=(a072<=a041);
+  a074=(a041<=a074);
+  a072=(a072*a074);
+  a061=(a061+a072);
+  a072=(a016<a001);
+  a072=(a059*a072);
+  a074=(a027<a001);
+  a072=(a072*a074);
+  a074=arg[0]? arg[0][33] : 0;
+  a074=(a074+a009);
+  a074=(a072?a074:0);
+  a039=(!a072);
   a039=(a039?a005:0);
-  a075=(a075+a039);
-  a004=(a004<=a075);
-  a004=(a061*a004);
+  a074=(a074+a039);
+  a073=(a073<=a074);
+  a073=(a061*a073);
   a039=(a009-a064);
   a039=(a042*a039);
   a012=(a039*a059);
@@ -1689,7 +1688,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034*a068);
   a099=(a099<=a034);
   a062=(a062*a099);
-  a004=(a004+a062);
+  a073=(a073+a062);
   a042=(a042*a032);
   a062=(a090<=a010);
   a012=(a012*a062);
@@ -1743,11 +1742,11 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a087<a034);
   a039=(a039*a087);
   a042=(a042+a039);
-  a004=(a004+a042);
-  a042=(a004?a005:0);
-  a004=(!a004);
-  a004=(a004?a041:0);
-  a042=(a042+a004);
+  a073=(a073+a042);
+  a042=(a073?a005:0);
+  a073=(!a073);
+  a073=(a073?a041:0);
+  a042=(a042+a073);
   a019=(a019?a042:0);
   a043=(a043+a019);
   a013=(a013?a043:0);
@@ -1812,9 +1811,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a009-a026);
   a026=(a028*a026);
   a026=(a031+a026);
-  a074=(a009-a074);
-  a074=(a074*a072);
-  a026=(a026+a074);
+  a075=(a009-a075);
+  a075=(a075*a071);
+  a026=(a026+a075);
   a028=(a028*a032);
   a026=(a026+a028);
   a028=(a026?a005:0);
@@ -1908,9 +1907,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a018=(a009-a018);
   a018=(a027*a018);
   a018=(a048+a018);
-  a073=(a009-a073);
-  a073=(a073*a061);
-  a018=(a018+a073);
+  a072=(a009-a072);
+  a072=(a072*a061);
+  a018=(a018+a072);
   a027=(a027*a032);
   a018=(a018+a027);
   a027=(a018?a005:0);
@@ -1934,7 +1933,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[2]!=0) res[2][32]=a103;
   a005=(a048?a005:0);
   a048=(!a048);
-  a048=(a048?a075:0);
+  a048=(a048?a074:0);
   a005=(a005+a048);
   if (res[2]!=0) res[2][33]=a005;
   a099=(a002?a099:0);
@@ -1954,7 +1953,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a078=(a078?a040:0);
   a009=(a009+a078);
   if (res[2]!=0) res[2][36]=a009;
-  if (res[2]!=0) res[2][37]=a071;
+  if (res[2]!=0) res[2][37]=a004;
   return 0;
 }
 

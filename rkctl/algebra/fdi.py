@@ -38,7 +38,7 @@ It runs between the EKF prediction and the update of each sample, on the
   while another channel alarms or is being treated for an offset sets the
   monitor's ``mismatch`` flag: offsets are dismissed (the channels are used
   as measured) and no new offset is isolated until no channel has alarmed for
-  10·``recover`` samples. Stuck and dropout isolation stay on: they do not
+  ``quiet`` samples. Stuck and dropout isolation stay on: they do not
   rest on the model.
 
 Per channel the memory holds :data:`MEMORY`, then once :data:`GLOBAL` (floats,
@@ -67,7 +67,7 @@ MEMORY = ("state", "g_pos", "g_neg", "flat", "z_last", "missing", "bias", "count
 #: [samples], samples to estimate an offset, good samples to clear a fault; then the
 #: working precision's relative resolution ε (machine epsilon, set by the runtime or
 #: the C library, not a tuning).
-SETTINGS = ("k", "h", "flat", "dropout", "bias_samples", "recover", "eps")
+SETTINGS = ("k", "h", "flat", "dropout", "bias_samples", "recover", "quiet", "eps")
 
 _M = len(MEMORY)
 
@@ -126,7 +126,7 @@ def monitor_step(
     lo, hi : sequence of float (nm,)
         Declared bounds of the measurements [measurement units]: a reading at
         a bound (an empty tank) is never taken for a stuck sensor.
-    settings : sequence (7,)
+    settings : sequence (len(SETTINGS),)
         The values of :data:`SETTINGS` (the last, ε, is the working precision's machine epsilon).
     n, nm : int
         Numbers of states and measurements.
@@ -140,7 +140,7 @@ def monitor_step(
     memory : list
         The new memory (its ``state`` entries: :data:`STATES` codes).
     """
-    k, h, n_flat, n_drop, n_bias, n_rec, eps = settings
+    k, h, n_flat, n_drop, n_bias, n_rec, n_quiet, eps = settings
     mismatch, quiet = memory[_M * nm], memory[_M * nm + 1]
     ch = [_evidence(ops, memory[_M * i: _M * (i + 1)], m[i], m_pred[i], [H_cm[j * nm + i] for j in range(n)], P, R[i], k, h, n_bias, n)
           for i in range(nm)]  # pass 1: each channel's statistics and evidence
@@ -150,7 +150,7 @@ def monitor_step(
     n_treated = sum((c[11] for c in ch), 0.0)
     conflict = sum((c[15] * ((n_treated - c[11]) + (n_alarm - c[15])) for c in ch), 0.0) > 0.5
     quiet1 = ops.if_else(n_alarm > 0.5, 0.0, quiet + 1.0)
-    mismatch1 = ops.if_else(conflict, 1.0, ops.if_else(quiet1 >= 10.0 * n_rec, 0.0, mismatch))
+    mismatch1 = ops.if_else(conflict, 1.0, ops.if_else(quiet1 >= n_quiet, 0.0, mismatch))
     sensor_ok = mismatch1 < 0.5  # offsets are isolated only while the model agrees with the other channels
 
     m_used, mask, out = [], [], []

@@ -286,6 +286,9 @@ ROWS: tuple[Row, ...] = (
     Row("fdi_recover", "setting", "scalar", "samples", "sensor FDI: good samples in a row that clear a stuck or dropped-out channel, >= 1",
         default=30, check=_fdi_samples("fdi_recover", 1), uses=("monitor",), c=CCheck("count1", -31, f"fdi_recover must be {_SAMPLES} >= 1"),
         fmu="tunable"),
+    Row("fdi_quiet", "setting", "scalar", "samples", "sensor FDI: quiet samples (no alarm anywhere) that clear the model-mismatch flag, >= 1",
+        default=300, check=_fdi_samples("fdi_quiet", 1), uses=("monitor",), c=CCheck("count1", -32, f"fdi_quiet must be {_SAMPLES} >= 1"),
+        fmu="tunable"),
     # -- baselines (rkctl.baselines)
     Row("pi_tau_c", "setting", "scalar", "s", "PI closed-loop time constant tau_c, scalar or one per loop (None: tau/10 of the fitted model)",
         default=None, check=_plain(ck.check_pi_tau_c), uses=("pi",)),
