@@ -31,7 +31,7 @@ from rkctl.algebra.fdi import memory_size
 __all__ = ["Signal", "SIGNALS", "Trajectory", "decode", "csv_columns"]
 
 #: What a signal has one value per: a group of the model's signals, or a fixed size.
-GROUPS = ("scalar", "states", "inputs", "outputs", "meas", "theta", "status", "fdi_mem")
+GROUPS = ("scalar", "states", "inputs", "outputs", "meas", "theta", "status", "fdi_mem", "P")
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,8 @@ class Signal:
     def width(self, kernels: Any) -> int | None:
         """Values per sample (None: one scalar per sample)."""
         n = {"scalar": None, "states": kernels.nx, "inputs": kernels.nu, "outputs": kernels.ny, "meas": kernels.nm,
-             "theta": kernels.ntheta, "status": 2 + 3 * kernels.nm + kernels.ntheta, "fdi_mem": memory_size(kernels.nm)}
+             "theta": kernels.ntheta, "status": 2 + 3 * kernels.nm + kernels.ntheta, "fdi_mem": memory_size(kernels.nm),
+             "P": kernels.nx * kernels.nx}
         return n[self.group]
 
     def entries(self, kernels: Any) -> Sequence[Any]:
@@ -92,6 +93,7 @@ SIGNALS: tuple[Signal, ...] = (
     Signal("du", "inputs", "", "Gauss-Newton correction of", port="du"),
     Signal("x", "states", "", "true state"),
     Signal("x_hat", "states", "", "EKF estimate of", port="x_hat"),
+    Signal("x_std", "states", "", "EKF standard deviation √P_ii of", "decoded"),
     Signal("theta_true", "theta", "", "true value of"),
     Signal("theta_hat", "theta", "", "estimate of", port="theta"),
     Signal("share", "inputs", "%", "task share of u* in", "decoded"),
@@ -107,6 +109,7 @@ SIGNALS: tuple[Signal, ...] = (
     Signal("truth", "scalar", "-", "the plant reported its true outputs and parameters", "decoded", "b", csv=False),
     Signal("status", "status", "-", "the fused step's status flags", "raw", port="status", csv=False),
     Signal("fdi_mem", "fdi_mem", "mixed", "the sensor FDI's memory", "raw", port="fdi_mem", csv=False),
+    Signal("P", "P", "mixed", "the EKF covariance P[n], row-major", "raw", port="P", csv=False),
 )
 _BY_NAME = {s.name: s for s in SIGNALS}
 _DTYPES = {"f": float, "b": bool, "i": np.int64}
@@ -213,6 +216,7 @@ def decode(traj: Trajectory, kernels: Any, *, bias_samples: float, mask: Sequenc
         "saturated": saturated(traj["u"], kernels.u_lo, kernels.u_hi), "share": task_share(traj["ustar"], traj["du"]), "held": st["held"] & ~first[:, None],
         "ill_conditioned": st["ill_conditioned"], "fallback": ~st["all_finite"],
         "truth": ~(np.isnan(y).any(axis=1) | np.isnan(th).any(axis=1)),
+        "x_std": np.sqrt(np.diagonal(traj["P"].reshape(-1, kernels.nx, kernels.nx), axis1=1, axis2=2)),
     }
     out = traj.with_arrays(decoded)
     return Trajectory({k: v for k, v in out.items() if _BY_NAME[k].kind != "raw"}, n, n)

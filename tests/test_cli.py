@@ -16,7 +16,7 @@ from rkctl.studies.results import read_trajectory_csv
 from tests.conftest import REPO
 
 COLUMNS = ["t", "r.y1", "r.y2", "y.y1", "y.y2", "m.m1", "m.m2", "m.m3", "m_true.m1", "m_true.m2", "m_true.m3", "u.u1", "u.u2",
-           "ustar.u1", "ustar.u2", "du.u1", "du.u2", "x.h1", "x.h2", "x.h3", "x_hat.h1", "x_hat.h2", "x_hat.h3",
+           "ustar.u1", "ustar.u2", "du.u1", "du.u2", "x.h1", "x.h2", "x.h3", "x_hat.h1", "x_hat.h2", "x_hat.h3", "x_std.h1", "x_std.h2", "x_std.h3",
            "theta_true.az13", "theta_hat.az13", "share.u1", "share.u2", "meas_reason.m1", "meas_reason.m2", "meas_reason.m3",
            "sensor_state.m1", "sensor_state.m2", "sensor_state.m3", "sensor_bias.m1", "sensor_bias.m2", "sensor_bias.m3", "t_ctrl_us"]
 
@@ -34,7 +34,7 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path, capsys):
     cols = read_trajectory_csv(out / "trajectory.csv")
     assert list(cols) == COLUMNS  # named after the plant's signals, every true state included
     units = {c["name"]: c["unit"] for c in json.loads((out / "trajectory.units.json").read_text())["columns"]}
-    assert list(units) == COLUMNS and units["u.u1"] == "m^3/s" and units["x.h3"] == "m" and units["t"] == "s"
+    assert list(units) == COLUMNS and units["u.u1"] == "m^3/s" and units["x.h3"] == "m" and units["x_std.h3"] == "m" and units["t"] == "s"
     assert len(cols["t"]) == 250 and cols["t"][1] - cols["t"][0] == 1.0
     s = json.loads((out / "summary.json").read_text())
     for key in ("J", "J_track", "J_du", "J_theta", "share", "t_ctrl_median_us", "t_ctrl_p99_us", "t_ctrl_max_us", "settings", "sensor_faults"):

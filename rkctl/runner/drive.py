@@ -63,7 +63,7 @@ def _samples(tr: Trajectory, plant: PlantIO, loop: ClosedLoop, run: ResolvedRun,
     """Read, step, record, write: every sample, counting the recorded ones in ``tr.done``."""
     sc, K = run.scenario, loop.K
     a = {name: tr.array(name) for name in ("y", "m_true", "m", "u", "ustar", "du", "x_hat", "x", "theta_hat", "theta_true",
-                                           "t_ctrl_us", "status", "fdi_mem")}
+                                           "t_ctrl_us", "status", "fdi_mem", "P")}
     N = tr.steps
     for n in range(N):
         rd = plant.read()
@@ -79,6 +79,7 @@ def _samples(tr: Trajectory, plant: PlantIO, loop: ClosedLoop, run: ResolvedRun,
                 a[name][n] = v
         a["m"][n], a["u"][n], a["ustar"][n], a["du"][n] = rd.m, u, ustar, du
         a["x_hat"][n], a["theta_hat"][n], a["status"][n], a["fdi_mem"][n] = loop.x_hat, loop.theta, status, mem
+        a["P"][n] = loop.P
         tr.done = n + 1
         applied = plant.write(u)
         if applied is not None:  # the plant applied another command (a rig's watchdog fallback): record it, predict with it
