@@ -26,7 +26,7 @@ from __future__ import annotations
 import re
 import tempfile
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import casadi as ca
 
@@ -37,6 +37,7 @@ from .fused_trace import fused_kernels, fused_settings
 from .fused_header import header_block, manifest_section
 from .object_trace import manifest_section as objects_section, object_kernels
 from .kernel_specs import Kernel, controller_kernels, model_symbols, plant_kernels
+from .parameters import apply_parameters
 from rkctl.plant import Parameter, Plant, Signal
 from .validate import check_identifier, validate
 from .validate_data import check_safety
@@ -150,6 +151,8 @@ def generate(
     kmax: int | None = None,
     n_sub: int = DEFAULT_NSUB,
     source: str = "",
+    parameters: Mapping[str, float] | None = None,
+    parameters_source: Mapping[str, object] | None = None,
 ) -> Path:
     """Generate C kernels, the plant simulator and the manifest for ``plant``.
 
@@ -172,12 +175,18 @@ def generate(
         RK4 sub-steps per sample of the true-plant simulator.
     source : str
         Where the declaration came from, recorded in headers and manifest.
+    parameters : mapping, optional
+        Parameter values in place of the plant file's nominal ones [parameter units]
+        (``rkctl codegen --parameters``, :mod:`rkctl.codegen.parameters`).
+    parameters_source : mapping, optional
+        Where ``parameters`` come from (file name, SHA-256), recorded in the manifest.
 
     Returns
     -------
     Path
         The model folder.
     """
+    plant, parameter_sources = apply_parameters(plant, parameters, parameters_source)
     theta = list(plant.theta if theta is None else theta)
     eps = float(plant.eps if eps is None else eps)
     validate(plant, theta)
@@ -282,6 +291,8 @@ def generate(
         "kernels": {k.key: k.as_dict() for k in kernels},
         "plant_kernels": {k.key: k.as_dict() for k in sim},
     }
+    if parameter_sources is not None:  # only then: the manifests of plain plant files stay as they were
+        manifest["parameter_sources"] = parameter_sources
     if fused:
         manifest["controller"] = manifest_section(plant, theta, ctrl_settings, fused)
     manifest["objects"] = objects_section(ctrl_settings, objects)

@@ -20,7 +20,7 @@ here: a loop only sees measurements and returns commands.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 from rkctl.algebra.linalg import is_identity
 from rkctl.control.base import ControlStep, as_initial_command
@@ -85,6 +85,8 @@ class ClosedLoop:
         Object mode: each object's generated C step where there is one
         (``auto``, default), only those (``compiled``), or the traced Python
         of every object (``traced``). The baselines (PI, NMPC, ablations) take ``auto`` only.
+    controller_options : mapping, optional
+        Keyword arguments for the controller's factory (e.g. ``schedule`` for ``open-loop``).
 
     Attributes
     ----------
@@ -105,6 +107,7 @@ class ClosedLoop:
         mode: str = "object",
         cache_dir: str | Path | None = None,
         backend: str = "auto",
+        controller_options: Mapping[str, Any] | None = None,
     ):
         if mode not in MODES:
             raise ValueError(f"mode: expected 'object' or 'fused', got {mode!r}")
@@ -125,7 +128,8 @@ class ClosedLoop:
             backend = check_backend(backend)
             if backend != "auto" and controller not in FUSED:
                 raise ValueError(f"backend: {backend!r} applies to {', '.join(FUSED)}; controller {controller!r} takes 'auto'")
-            self._ctrl = sp.build(kernels, tuning, self._x0, self._u_init, **({} if backend == "auto" else {"backend": backend}))
+            options = {**(controller_options or {}), **({} if backend == "auto" else {"backend": backend})}
+            self._ctrl = sp.build(kernels, tuning, self._x0, self._u_init, **options)
             self.K = self._ctrl.K
             self._est = RKEstimator.from_tuning(kernels, tuning, backend=backend)
             self._fdi = SensorMonitor.from_tuning(kernels, tuning, backend=backend)

@@ -77,6 +77,9 @@ class RunConfig:
         Python. Same samples and summary to the last bit; ``t_ctrl_us`` is
         timed around the C call of the fused step in C, around
         ``ClosedLoop.step`` in Python.
+    input_file : path, optional
+        The input schedule the ``open-loop`` controller plays (``t``, ``u.<input>`` columns
+        with units, e.g. from ``rkctl excite``); for no other controller.
     """
 
     model: str = "tts"
@@ -91,6 +94,7 @@ class RunConfig:
     fault_time: float | None = None
     mode: str = "object"
     engine: str = "auto"
+    input_file: str | None = None
 
 
 #: Values of :attr:`RunConfig.engine`.
@@ -172,6 +176,8 @@ def run_closed_loop(
     RunResult
     """
     spec(config.controller)  # a known controller, before any work
+    if (config.input_file is not None) != (config.controller == "open-loop"):
+        raise ValueError("input_file: the open-loop controller plays an input schedule (--input FILE), and only it does")
     if config.engine not in ENGINES:
         raise ValueError(f"engine: expected one of {', '.join(ENGINES)}, got {config.engine!r}")
     k = kernels if kernels is not None else load(config.model, cache_dir=cache_dir)
@@ -198,7 +204,8 @@ def run_closed_loop(
         plant = simulated_plant(config, man, sc, fault=fault, sensor_faults=sensor_faults, plant_params=plant_params, cache_dir=cache_dir)
     elif not isinstance(plant, PlantIO):
         raise ValueError(f"plant: expected an object with read(), write(u), t, Ts and close() (rkctl.sim.PlantIO), got {type(plant).__name__}")
-    loop = ClosedLoop(k, config.controller, st, x0=sc.x0, u_init=sc.u_init, mode=config.mode, cache_dir=cache_dir)
+    options = {"schedule": config.input_file} if config.input_file is not None else None
+    loop = ClosedLoop(k, config.controller, st, x0=sc.x0, u_init=sc.u_init, mode=config.mode, cache_dir=cache_dir, controller_options=options)
 
     N, nx, nu, ny, nm, nth = sc.steps, k.nx, k.nu, k.ny, k.nm, k.ntheta
     rec = {
@@ -209,20 +216,24 @@ def run_closed_loop(
         "ill_conditioned": np.empty(N, bool), "fallback": np.empty(N, bool), "truth": np.empty(N, bool),
         "fdi_mem": np.empty((N, len(loop.fdi_memory))),  # the sensor FDI's memory, turned into states below
     }
-    done = 0
+    done, stopped = 0, None
     try:
         done = _loop(N, plant, loop, sc, rec, progress)
-    except (KeyboardInterrupt, PlantStopped):  # Ctrl-C / SIGTERM, or a plant that cannot go on (a lost rig)
+    except (KeyboardInterrupt, PlantStopped) as exc:  # Ctrl-C / SIGTERM, or a plant that cannot go on (a lost rig)
         if not keep_partial:
             raise
         done = int(rec.pop("_done", 0))
+        stopped = str(exc) if isinstance(exc, PlantStopped) else None
     rec.pop("_done", None)
     complete = done == N
     if not complete:  # cut short (Ctrl-C / SIGTERM): what was recorded, marked incomplete
         rec = {key: arr[:done] for key, arr in rec.items()}
     # states and corrected offsets per sample, by the rule the C loop's records go through too
     rec["sensor_state"], rec["sensor_bias"], _ = health_arrays(rec.pop("fdi_mem"), st.fdi_bias_samples, nm)
-    return _result(config, k, sc, st, fault, rec, done)
+    res = _result(config, k, sc, st, fault, rec, done)
+    if stopped is not None:  # why the run ended early (a lost rig, an open loop at a state bound)
+        res.summary["stopped"] = stopped
+    return res
 
 
 def _result(config: RunConfig, k: Kernels, sc: Scenario, st: Tuning, fault: Fault | None, rec: dict[str, np.ndarray], done: int) -> RunResult:

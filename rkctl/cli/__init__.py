@@ -11,14 +11,14 @@ import sys
 import threading
 from typing import Sequence
 
-from rkctl.cli import cache, codegen, compare, connect, export_c, faults, fmu, models, plant_server, report, reproduce, run, sweep, tune
+from rkctl.cli import cache, codegen, compare, connect, excite, export_c, faults, fmu, identify, models, plant_server, report, reproduce, run, sweep, tune
 from rkctl.cli.common import CliError, Parser
 
 __all__ = ["main", "COMMANDS"]
 
 #: command name -> module with ``add_parser(sub)`` and ``main(args)``, in help order.
 COMMANDS = {"run": run, "reproduce": reproduce, "compare": compare, "report": report, "codegen": codegen, "faults": faults,
-            "sweep": sweep, "tune": tune,
+            "sweep": sweep, "tune": tune, "excite": excite, "identify": identify,
             "models": models, "export-c": export_c, "fmu": fmu, "plant-server": plant_server, "connect": connect, "cache": cache}
 
 

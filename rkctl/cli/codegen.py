@@ -21,6 +21,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--kmax", type=positive_int, default=None, help="largest prediction horizon [samples] (default: the plant file's kmax, else 5)")
     p.add_argument("--theta", nargs="+", default=None, help="uncertain parameter names (default: the plant's)")
     p.add_argument("--eps", type=float, default=None, help="smoothing width of the controller model [state units]")
+    p.add_argument("--parameters", default=None, metavar="FILE.json",
+                   help="parameter values in place of the plant file's (rkctl identify's identified.json, or {name: value})")
     return p
 
 
@@ -31,7 +33,15 @@ def main(args: argparse.Namespace) -> int:
     from rkctl.model.store import default_codegen_root
 
     root = check_writable_dir(Path(args.out) if args.out else default_codegen_root(), "--out")
+    values, where = None, None
+    if args.parameters is not None:
+        import hashlib
+
+        from rkctl.identify.results import read_parameters
+
+        values = read_parameters(args.parameters)
+        where = {"file": Path(args.parameters).name, "sha256": hashlib.sha256(Path(args.parameters).read_bytes()).hexdigest()}
     plant = load_plant(args.plant)
-    out = generate(plant, root, theta=args.theta, eps=args.eps, kmax=args.kmax)
+    out = generate(plant, root, theta=args.theta, eps=args.eps, kmax=args.kmax, parameters=values, parameters_source=where)
     print(f"codegen: wrote {out}")
     return 0

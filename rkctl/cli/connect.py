@@ -34,7 +34,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser("connect", help="run a controller against a plant behind OPC UA (docs/rig.md)")
     p.add_argument("endpoint", metavar="ENDPOINT", help="opc.tcp://HOST:PORT of the server")
     model_arg(p)
-    p.add_argument("--controller", required=True, choices=["narma-l2", "gpc"], help="controller")
+    p.add_argument("--controller", required=True, choices=["narma-l2", "gpc", "open-loop"], help="controller")
+    p.add_argument("--input", default=None, help="open-loop: the input schedule to play (t, u.<input> with units, e.g. from rkctl excite)")
     p.add_argument("--case", default="nominal", help="the case whose tuning the controller uses (e.g. noise: its R); default nominal")
     p.add_argument("--scenario", default=None, help="declared scenario name (default: the plant's first)")
     p.add_argument("--reference", default=None, help="CSV file with columns t, r1, r2, ... replacing the scenario's reference")
@@ -98,8 +99,10 @@ def main(args: argparse.Namespace) -> int:
     options = RigOptions(lockstep=args.lockstep, speed=args.speed, budget=args.budget, io_timeout=args.io_timeout,
                          connect_timeout=args.connect_timeout, give_up=args.give_up, reset=args.reset)
     options.check()
+    from rkctl.cli.run import input_steps
+
     cfg = RunConfig(model=args.model, controller=args.controller, case=args.case, scenario=args.scenario,
-                    reference_file=args.reference, steps=args.steps, mode=args.mode)
+                    reference_file=args.reference, steps=input_steps(args, args.steps), mode=args.mode, input_file=args.input)
     out = check_writable_dir(args.out or f"results/connect-{args.controller}-{args.case}", "--out")
     prog = Progress(args.quiet)
 
@@ -116,8 +119,10 @@ def main(args: argparse.Namespace) -> int:
     write_summary_json(s, out / "summary.json")
     rig = s["rig"]
     if not s["complete"]:
-        if run.stopped is not None:
-            print(f"rkctl: error: {run.stopped}; stopped after {s['samples']} samples, {out}/summary.json says \"complete\": false", file=sys.stderr)
+        reason = run.stopped or s.get("stopped")  # the rig's, or the open loop's at a state bound
+        if reason is not None:
+            print(f"rkctl: error: {reason}; stopped after {s['samples']} samples (safe input "
+                  f"{'written' if rig['safe_input_written'] else 'NOT written'}), {out}/summary.json says \"complete\": false", file=sys.stderr)
             return 3
         print(f"rkctl: interrupted after {s['samples']} samples; safe input {'written' if rig['safe_input_written'] else 'NOT written'}; "
               f"{out}/summary.json says \"complete\": false", file=sys.stderr)

@@ -29,6 +29,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--lam", type=float, default=None, help="move penalty lambda for every input")
     p.add_argument("--fault", default=None, help="inject a fault the plant declares (list them: rkctl faults --list)")
     p.add_argument("--fault-time", type=nonneg_float, default=None, help="fault onset [s] (default: the declared one)")
+    p.add_argument("--input", default=None, help="open-loop: the input schedule to play (CSV with t, u.<input> and units, e.g. from rkctl excite)")
+    p.add_argument("--true-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="built-in simulator: a true-plant parameter [its unit], over the case's (repeatable)")
     p.add_argument("--out", default=None, help="output folder (default: results/run-<controller>-<case>)")
     p.add_argument("--mode", choices=["object", "fused"], default="object",
                      help="object: RKEKF/RKEstimator/controller objects (default); fused: the generated C step, same results")
@@ -53,6 +56,39 @@ def tuning_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+def input_steps(args: argparse.Namespace, steps: int | None) -> int | None:
+    """Check ``--input`` against ``--controller``; the run's length: ``steps``, else the schedule's."""
+    if args.input is None:
+        if args.controller == "open-loop":
+            raise CliError("--controller open-loop: give the input schedule to play (--input FILE, e.g. from rkctl excite)")
+        return steps
+    if args.controller != "open-loop":
+        raise CliError(f"--input: only --controller open-loop plays an input schedule (got {args.controller})")
+    if not Path(args.input).is_file():
+        raise CliError(f"--input: file {args.input!r} does not exist")
+    if steps is not None:
+        return steps
+    from rkctl.identify.schedule import read_schedule
+    from rkctl.model.store import load_manifest
+
+    man = load_manifest(args.model)
+    return len(read_schedule(args.input, man.signals("inputs"), man.Ts))
+
+
+def parse_true_params(items: list[str]) -> dict[str, float]:
+    """``NAME=VALUE`` items of ``--true-param`` as a mapping [parameter units]."""
+    out: dict[str, float] = {}
+    for item in items:
+        name, eq, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise CliError(f"--true-param: expected NAME=VALUE with a number, got {item!r}") from None
+        if not eq or not name.strip():
+            raise CliError(f"--true-param: expected NAME=VALUE, got {item!r}")
+    return out
+
+
 def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
     from rkctl.studies.plots import plot_share, plot_tracking
@@ -61,11 +97,15 @@ def main(args: argparse.Namespace) -> int:
 
     if args.reference is not None and not Path(args.reference).is_file():
         raise CliError(f"--reference: file {args.reference!r} does not exist")
+    steps = input_steps(args, args.steps)
     cfg = RunConfig(
         model=args.model, controller=args.controller, case=args.case, scenario=args.scenario,
-        reference_file=args.reference, steps=args.steps, seed=args.seed, tuning=tuning_overrides(args),
-        fault=args.fault, fault_time=args.fault_time, mode=args.mode, engine=args.engine,
+        reference_file=args.reference, steps=steps, seed=args.seed, tuning=tuning_overrides(args),
+        fault=args.fault, fault_time=args.fault_time, mode=args.mode, engine=args.engine, input_file=args.input,
     )
+    true_params = parse_true_params(args.true_param)
+    if true_params and args.plant_fmu is not None:
+        raise CliError("--true-param: sets the built-in simulator's parameters, not an FMU's")
     out = check_writable_dir(args.out or f"results/run-{args.controller}-{args.case}" + (f"-{args.fault}" if args.fault else ""), "--out")
     if args.fmu_map is not None and args.plant_fmu is None:
         raise CliError("--fmu-map: a mapping file is for --plant-fmu")
@@ -78,7 +118,8 @@ def main(args: argparse.Namespace) -> int:
         true_plant = FmuPlant(args.plant_fmu, man, Ts=man.Ts, mapping=args.fmu_map)
     prog = Progress(args.quiet)
     try:
-        res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N), keep_partial=True, true_plant=true_plant)
+        res = run_closed_loop(cfg, progress=lambda n, N: prog(f"{args.controller} {args.case}", n, N), keep_partial=True, true_plant=true_plant,
+                              plant_params=true_params or None)
     finally:
         if true_plant is not None:
             true_plant.close()
@@ -87,6 +128,9 @@ def main(args: argparse.Namespace) -> int:
         write_trajectory_csv(res, out / "trajectory.csv")
     write_summary_json(s, out / "summary.json")
     if not s["complete"]:
+        if s.get("stopped"):
+            print(f"rkctl: {s['stopped']}; {s['samples']} samples in {out}/, summary.json says \"complete\": false", file=sys.stderr)
+            return 3
         print(f"rkctl: interrupted after {s['samples']} samples; {out}/summary.json says \"complete\": false", file=sys.stderr)
         return 130
     if not args.no_plots:

@@ -72,6 +72,7 @@ CONTROLLERS: Mapping[str, ControllerSpec] = MappingProxyType({s.name: s for s in
     ControllerSpec("nmpc", "NMPC (IPOPT, exact min of eq. 37)", "rkctl.baselines.nmpc:build"),
     ControllerSpec("narma-l2-uncorrected", "RK-NARMA-L2 without the correction", "rkctl.baselines.ablations:build_uncorrected"),
     ControllerSpec("narma-l2-unclipped", "RK-NARMA-L2 without the clip of u*", "rkctl.baselines.ablations:build_unclipped"),
+    ControllerSpec("open-loop", "Open loop (an input schedule)", "rkctl.identify.open_loop:build"),
 )})
 
 #: The paper's two controllers, in its order.

@@ -259,6 +259,13 @@ class Manifest:
         return str(src) if src else None
 
     @property
+    def parameter_sources(self) -> Mapping[str, Mapping[str, Any]]:
+        """Per parameter, where its value came from: ``{"file": "plant file"}`` or the ``--parameters`` file
+        (``file``, ``sha256``, ``plant_file_value``), as ``rkctl codegen --parameters`` recorded it."""
+        recorded = self.document.get("parameter_sources") or {}
+        return {p.name: dict(recorded.get(p.name, {"file": "plant file", "value": p.value})) for p in self.parameters}
+
+    @property
     def kernels(self) -> Mapping[str, Mapping[str, Any]]:
         """Controller-model kernels: key -> ``{"symbol", "inputs", "outputs", ...}``."""
         return self.document["kernels"]
