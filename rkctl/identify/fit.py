@@ -48,14 +48,15 @@ class FitOptions:
     max_iterations : int
         Iterations before giving up.
     tol : float
-        Converged when the step in z (relative) and the largest defect (relative to the
-        state scales) are below this, or the cost stalls to this relative change.
+        Converged when a full Gauss-Newton step changes the estimates by less than √tol
+        standard errors (its decrement δᵀJᵀJδ below tol·s², s² the reduced χ²) and the mean
+        defect is below 1e-7 of the state ranges.
     mu0 : float
         Initial Marquardt damping (relative to the diagonal of JᵀJ).
     """
 
     max_iterations: int = 80
-    tol: float = 1e-8
+    tol: float = 1e-3
     mu0: float = 1e-4
 
 
@@ -128,10 +129,13 @@ def _state_scale(model: FitModel) -> np.ndarray:
     return np.array(out)
 
 
-def _initial_nodes(work: Chunks, z: np.ndarray, x0: np.ndarray) -> None:
+def _initial_nodes(work: Chunks, z: np.ndarray, x0: np.ndarray, onto_data: bool = True) -> None:
     """Nodes from a free simulation at z, moved onto the measurements (least-norm, through ∂h/∂x)."""
     X, _ = work.simulate(z, x0)
     work.S[: work.N] = X
+    if not onto_data:
+        work.S[work.N:] = work.S[work.N - 1]
+        return
     h, H = work.measure(work.S)
     w = work.W[: work.N]
     resid = w * (work.Md[: work.N] - h)
@@ -181,16 +185,6 @@ def _bounded_step(JtJ: np.ndarray, Jtg: np.ndarray, mu: float, z: np.ndarray, lo
     return step
 
 
-def _merit(works: Sequence[Chunks], z: np.ndarray, nodes: Sequence[np.ndarray], xscale: np.ndarray) -> tuple[float, float]:
-    """(½‖r‖², Σ|d|/scale) at trial nodes and z."""
-    f = h = 0.0
-    for w, S in zip(works, nodes):
-        D, R = w.evaluate(z, S)
-        f += 0.5 * float(np.sum(R * R))
-        h += float(np.sum(np.abs(D) / xscale))
-    return f, h
-
-
 def _current(works: Sequence[Chunks], xscale: np.ndarray) -> tuple[float, float]:
     """(½‖r‖², Σ|d|/scale) at the last linearisation."""
     f = sum(0.5 * float(np.sum(w.R[: w.N] ** 2)) for w in works)
@@ -198,17 +192,13 @@ def _current(works: Sequence[Chunks], xscale: np.ndarray) -> tuple[float, float]
     return f, h
 
 
-def _trial_nodes(works: Sequence[Chunks], step: np.ndarray, nx: int, alpha: float) -> list[np.ndarray]:
-    """Nodes after the step α·δ: s[n] + α·M[n]·[ds0; dz; 1]."""
+def _node_steps(works: Sequence[Chunks], step: np.ndarray, nx: int) -> list[np.ndarray]:
+    """The node changes of the full step, M[n]·[ds0; dz; 1] per experiment (N, nx)."""
     E = len(works)
     out = []
     for e, w in enumerate(works):
         v = np.concatenate([step[e * nx:(e + 1) * nx], step[E * nx:], [1.0]])
-        ds = np.einsum("nkj,k->nj", w.Ms[: w.N], v)
-        S = w.S.copy()
-        S[: w.N] += alpha * ds
-        S[w.N:] = S[w.N - 1]
-        out.append(S)
+        out.append(np.einsum("nkj,k->nj", w.Ms[: w.N], v))
     return out
 
 
@@ -221,6 +211,7 @@ def fit(
     x0: Sequence[Sequence[float]] | None = None,
     fixed: Mapping[str, float] | None = None,
     nodes: Sequence[np.ndarray] | None = None,
+    init: str = "data",
     options: FitOptions = FitOptions(),
 ) -> FitResult:
     """Fit ``model.estimate`` and the initial states to the experiments.
@@ -242,6 +233,9 @@ def fit(
         Estimated parameters held at a value instead [parameter units] (profile likelihood).
     nodes : sequence of ndarray (N_e, nx), optional
         Start nodes per experiment [state units] (a warm start, e.g. :attr:`FitResult.states`); replaces ``x0``.
+    init : {"data", "simulation"}
+        Without ``nodes``: start the nodes at the measurements (default), or on the free
+        simulation from ``x0`` with ``theta0`` (a warm start from a close estimate).
     options : FitOptions
         Stopping rules.
     """
@@ -268,7 +262,7 @@ def fit(
     else:
         starts = np.tile(np.asarray(model.plant.x_nominal, float), (E, 1)) if x0 is None else np.asarray(x0, float)
         for w, xs in zip(works, starts):
-            _initial_nodes(w, z, xs)
+            _initial_nodes(w, z, xs, onto_data=init == "data")
     z, iters, converged, message = _iterate(works, z, lo, hi, model, options)
     return _result(model, exps, sig, works, z, lo, hi, iters, converged, message, time.perf_counter() - t_start)
 
@@ -278,54 +272,93 @@ def _scaled_bounds(model: FitModel) -> tuple[np.ndarray, np.ndarray]:
     return np.array([q.lo for q in qs]) / model.scale, np.array([q.hi for q in qs]) / model.scale
 
 
-def _acceptable(ft: float, ht: float, f: float, h: float, filt: list[tuple[float, float]], gamma: float = 1e-5) -> bool:
-    """Filter test: the trial (cost, defect) pair improves on the current one and on every pair in the filter."""
+def _acceptable(ft: float, ht: float, f: float, h: float, filt: list[tuple[float, float]], pred: float, feasible: float,
+                gamma: float = 1e-5) -> bool:
+    """Filter test with a switch to Armijo's rule near feasibility.
+
+    Far from feasibility (mean defect above ``feasible``), the trial (cost,
+    defect) pair must improve on the current one and on every pair in the
+    filter; near it, where the step is an optimality step, the cost must fall
+    by at least 1e-4 of the decrease ``pred`` the linear model predicts and
+    the defects stay small.
+    """
     if not (np.isfinite(ft) and np.isfinite(ht)):
         return False
+    if h <= feasible and pred > 0:
+        return ft <= f - 1e-4 * pred and ht <= 10 * max(h, feasible)
     for fi, hi in [(f, h), *filt]:
         if not (ht <= (1 - gamma) * hi or ft <= fi - gamma * hi):
             return False
     return True
 
 
+def _set_trial(works: list[Chunks], base: list[np.ndarray], ds: list[np.ndarray], zt: np.ndarray, alpha: float, single: bool, nx: int) -> None:
+    """Nodes of the trial step and its linearisation: the lifted step, or (single shooting) a free simulation."""
+    for w, S0, d in zip(works, base, ds):
+        if single:
+            X, _ = w.simulate(zt, S0[0] + alpha * d[0])
+            w.S[: w.N] = X
+        else:
+            w.S[: w.N] = S0[: w.N] + alpha * d
+        w.S[w.N:] = w.S[w.N - 1]
+        w.linearize(zt)
+
+
 def _iterate(works: list[Chunks], z: np.ndarray, lo: np.ndarray, hi: np.ndarray, model: FitModel,
              options: FitOptions) -> tuple[np.ndarray, int, bool, str]:
     """The Gauss-Newton iterations with a filter line search; nodes are updated in place.
 
+    Every trial point is linearised at once (its cost and defects come with
+    it), so an accepted step costs one pass over the data. Once the defects
+    are closed and a step moves the estimates by less than one standard error,
+    the nodes are put on the free simulation and the last steps are single
+    shooting (Armijo's rule on the cost): near a kink of the smoothed square
+    root the lifted steps can cycle at a small fraction of a standard error.
+    Converged when a full step's Gauss-Newton decrement δᵀJᵀJδ is below
+    ``tol``·s² (a step far below one standard error) with the defects closed.
     Returns (z, iterations, converged, message).
     """
     nx, E = model.nx, len(works)
     xscale = _state_scale(model)
     n_nodes = sum(w.N for w in works)
-    mu = options.mu0
+    n_obs = max(sum(int((w.W[: w.N] > 0).sum()) for w in works), 1)
+    feasible = 1e-7 * n_nodes
+    mu, single = options.mu0, False
     filt: list[tuple[float, float]] = []
+    for w in works:
+        w.linearize(z)
     for it in range(1, options.max_iterations + 1):
-        for w in works:
-            w.linearize(z)
         J, g = _assemble(works, nx, model.p)
         f, h = _current(works, xscale)
-        step = _bounded_step(J.T @ J, J.T @ g, mu, z, lo, hi, E * nx)
+        JtJ = J.T @ J
+        step = _bounded_step(JtJ, J.T @ g, mu, z, lo, hi, E * nx)
+        lin = g - J @ step
+        pred = f - 0.5 * float(lin @ lin)  # the linear model's decrease of ½‖r‖² (its defects closed)
+        ds = _node_steps(works, step, nx)
+        base = [w.S.copy() for w in works]
         alpha = 1.0
-        for _ in range(20):
-            nodes = _trial_nodes(works, step, nx, alpha)
+        for _ in range(30):
             zt = z + alpha * step[E * nx:]
-            ft, ht = _merit(works, zt, nodes, xscale)
-            if _acceptable(ft, ht, f, h, filt):
+            _set_trial(works, base, ds, zt, alpha, single, nx)
+            ft, ht = _current(works, xscale)
+            if _acceptable(ft, ht, f, h, filt, alpha * pred, feasible):
                 break
             alpha *= 0.5
         else:
+            for w, S0 in zip(works, base):
+                w.S[:] = S0
             return z, it, False, "the line search found no acceptable step"
         if ft > f:  # a step that bought feasibility with cost: never come back to this pair
             filt.append((f, h))
-        dz = float(np.max(np.abs(zt - z) / np.maximum(np.abs(z), 1e-3)))
-        for w, S in zip(works, nodes):
-            w.S[:] = S
         z = zt
         mu = max(mu * 0.3, 1e-12) if alpha == 1.0 else min(mu * 10.0, 1e6)
-        if dz < options.tol and ht / n_nodes < options.tol:
-            return z, it, True, "converged: step and defects below tol"
-        if abs(f - ft) <= options.tol * max(f, 1e-300) and ht / n_nodes < options.tol and alpha == 1.0:
-            return z, it, True, "converged: cost stalled"
+        decrement = float(step @ JtJ @ step)
+        s2 = max(2.0 * ft / n_obs, 1e-300)
+        if alpha == 1.0 and decrement < options.tol * s2 and ht < feasible:
+            return z, it, True, "converged"
+        if not single and ht < feasible and decrement < s2:
+            single = True
+            _set_trial(works, [w.S.copy() for w in works], [np.zeros((w.N, nx)) for w in works], z, 0.0, True, nx)
     return z, options.max_iterations, False, f"not converged in {options.max_iterations} iterations"
 
 

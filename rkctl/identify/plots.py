@@ -48,7 +48,8 @@ def plot_fit(r: Identification, path: str | Path) -> Path:
             ax.legend(fontsize=7, loc="best")
         axes[0, k].set_title(f"{'estimation' if kind == 'est' else 'validation'}: {v.experiment.name}", fontsize=9)
         axes[-1, k].set_xlabel("t [s]")
-    fig.tight_layout()
+    width = 4.2 * len(sets)
+    fig.subplots_adjust(left=0.85 / width, right=1 - 0.1 / width, bottom=0.1, top=0.92, hspace=0.15, wspace=0.9 / 4.2)
     return _save(fig, Path(path))
 
 
@@ -63,13 +64,13 @@ def plot_residuals(r: Identification, path: str | Path) -> Path:
             axes[j, 0].plot(v.experiment.t, res[:, j], lw=0.6)
             w = v.whiteness[j]
             lags = np.arange(1, w.lags + 1)
-            axes[j, 1].stem(lags, w.acf, basefmt=" ")
+            axes[j, 1].vlines(lags, 0, w.acf, lw=1.5)
             axes[j, 1].axhspan(-w.band, w.band, color="0.85")
             axes[j, 1].set_title(f"{s.name}: Ljung-Box p = {w.p_value:.3g}", fontsize=8)
             axes[j, 0].set_ylabel(f"{s.name} [{s.unit}]")
     axes[-1, 0].set_xlabel("t [s]")
     axes[-1, 1].set_xlabel("lag [samples]")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.12, top=0.93, hspace=0.45, wspace=0.25)
     return _save(fig, Path(path))
 
 
@@ -90,7 +91,7 @@ def plot_intervals(r: Identification, path: str | Path) -> Path:
     ax.set_yticks(y, [n + ("" if r.identifiable(n) else " (not identifiable)") for n in names])
     ax.set_xlabel("estimate / start [-]")
     ax.legend(fontsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.3, right=0.97, bottom=0.2, top=0.95)
     return _save(fig, Path(path))
 
 

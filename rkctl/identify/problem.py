@@ -2,9 +2,10 @@
 
 The step is the one the generator emits for the controller
 (:meth:`rkctl.codegen.kernel_specs.ModelSymbols.step`: one classical RK4 step
-of length Ts of the plant's ODE, smoothed with width ε), built here with the
-*estimated* parameters as symbols and every other parameter fixed. CasADi's
-algorithmic differentiation gives ∂x⁺/∂x and ∂x⁺/∂θ exactly.
+of length Ts of the plant's ODE), built here with the *estimated* parameters
+as symbols and every other parameter fixed, and with the square roots of the
+flow laws smoothed ten times less than in the controller (:data:`EPS_DIVISOR`).
+CasADi's algorithmic differentiation gives ∂x⁺/∂x and ∂x⁺/∂θ exactly.
 
 The functions work on chunks of :data:`CHUNK` samples (CasADi ``mapaccum`` /
 ``map``: loops in C, not unrolled), so one compiled library serves an
@@ -38,10 +39,14 @@ import numpy as np
 from rkctl.model.build import build_source
 from rkctl.plant import Parameter, Plant
 
-__all__ = ["CHUNK", "FitModel", "fit_model", "with_values", "parameter_scale", "compile_functions"]
+__all__ = ["CHUNK", "EPS_DIVISOR", "FitModel", "fit_model", "with_values", "parameter_scale", "compile_functions"]
 
 #: Samples per call of a compiled chunk function.
 CHUNK = 100
+#: The fit smooths its square roots this many times less than the controller's model: the controller's
+#: ε biases a flow through a small level difference d by about −(ε/d)²/4 (−1 % for the quadruple tank's
+#: upper tanks at 0.5 cm with ε = 0.1 cm, more than its 95 % intervals), a tenth of it by 1e-4.
+EPS_DIVISOR = 10.0
 
 
 def with_values(plant: Plant, values: Mapping[str, float]) -> Plant:
@@ -173,7 +178,7 @@ def fit_model(
     estimate : sequence of str
         Names of the estimated parameters (declared, distinct, at least one).
     eps : float, optional
-        Smoothing width of the square roots [state units] (default: the plant's ε).
+        Smoothing width of the square roots [state units] (default: the plant's ε / :data:`EPS_DIVISOR`).
     cache_dir : path, optional
         Library cache root (default: rkctl's cache).
     chunk : int
@@ -186,7 +191,7 @@ def fit_model(
         raise ValueError(f"estimate: a parameter is named twice ({', '.join(names)})")
     for n in names:
         plant.parameter(n)
-    eps = float(plant.eps if eps is None else eps)
+    eps = float(plant.eps / EPS_DIVISOR if eps is None else eps)
     if not eps >= 0:
         raise ValueError(f"eps: smoothing width must be >= 0 [state units], got {eps}")
     scale = np.array([parameter_scale(plant.parameter(n)) for n in names])

@@ -53,10 +53,23 @@ class ProfileIntervals:
 
 
 def _profile_fit(result: FitResult, i: int, t: float, warm: FitResult, options: FitOptions) -> FitResult:
-    theta0 = warm.theta.copy()
+    """The fit with θ_i = t, started where the Gauss-Newton covariance predicts the others go (from ``warm``)."""
+    m = result.model
+    n = result.jacobian.shape[1]
+    k = n - m.p + i
+    JtJ = result.jacobian.T @ result.jacobian
+    try:
+        col = np.linalg.solve(JtJ, np.eye(n)[:, k])
+        shift = col / col[k] * (t - float(warm.theta[i]))
+    except np.linalg.LinAlgError:
+        shift = np.zeros(n)
+        shift[k] = t - float(warm.theta[i])
+    lo = np.array([m.plant.parameter(nm).lo for nm in m.estimate])
+    hi = np.array([m.plant.parameter(nm).hi for nm in m.estimate])
+    theta0 = np.clip(warm.theta + shift[n - m.p:], lo, hi)
     theta0[i] = t
-    return fit(result.model, result.experiments, result.sigma, theta0, fixed={result.model.estimate[i]: t},
-               nodes=warm.states, options=options)
+    x0 = warm.x0 + shift[: n - m.p].reshape(warm.x0.shape)
+    return fit(m, result.experiments, result.sigma, theta0, fixed={m.estimate[i]: t}, x0=x0, init="simulation", options=options)
 
 
 def _end(result: FitResult, gn: GaussNewton, i: int, side: int, options: FitOptions, tol: float) -> tuple[float, bool, int, bool]:
@@ -91,7 +104,7 @@ def _end(result: FitResult, gn: GaussNewton, i: int, side: int, options: FitOpti
     return t, False, fits, better
 
 
-def profile_intervals(result: FitResult, gn: GaussNewton, *, options: FitOptions = FitOptions(tol=1e-7), tol: float = 0.02) -> ProfileIntervals:
+def profile_intervals(result: FitResult, gn: GaussNewton, *, options: FitOptions = FitOptions(), tol: float = 0.05) -> ProfileIntervals:
     """Both ends of the 95 % profile-likelihood interval of every identifiable parameter.
 
     Parameters
@@ -103,7 +116,7 @@ def profile_intervals(result: FitResult, gn: GaussNewton, *, options: FitOptions
     options : FitOptions
         Stopping rules of the profile fits.
     tol : float
-        Accepted error of ρ at an end [-] (0.02: the end within ~1 % of the interval's half width).
+        Accepted error of ρ at an end [-] (0.05: the end within ~2.5 % of the interval's half width).
     """
     p = result.model.p
     out = np.full((p, 2), np.nan)
