@@ -4,8 +4,9 @@ Identification needs the symbolic plant (the ODE with every parameter free),
 not only the compiled kernels. ``--plant`` may name a plant file (``.py``), a
 shipped plant (``tts``), or a generated model (a name or folder): then the
 plant file its manifest records (``plant_source``) is loaded, looked up as
-written, relative to the repository and relative to the model's folder and
-the one above it, and the parameter values are the manifest's (a model
+written, relative to the repository, the current folder, the model's folder
+and the two above it (``rkctl codegen plant.py --out gen`` next to the plant
+file), and the parameter values are the manifest's (a model
 regenerated with ``rkctl codegen --parameters`` carries the identified ones).
 """
 
@@ -48,7 +49,7 @@ def _plant_file(manifest: Manifest) -> Path | None:
     from rkctl.resources import checkout_root
 
     path = Path(src)
-    roots = [Path.cwd(), manifest.directory, manifest.directory.parent]
+    roots = [Path.cwd(), manifest.directory, manifest.directory.parent, manifest.directory.parent.parent]
     root = checkout_root()
     if root is not None:
         roots.insert(0, root)
