@@ -146,3 +146,23 @@ def test_two_parameters_that_enter_as_a_product_are_reported_as_such(plant, cach
     assert w["eta"] == pytest.approx(-w["gain"], rel=1e-3)  # equal and opposite relative changes: only the product counts
     assert r.theta[0] * r.theta[1] == pytest.approx(0.7, rel=5e-3)
     assert np.all(np.isnan(gauss_newton(r).cov))
+
+
+def test_profile_ends_are_where_the_likelihood_ratio_is_3_84(model):
+    """Each end, re-fitted with the parameter held there, lies at Δχ²/s² = 1.96² (within the search's 0.01 in ρ)."""
+    U, M = ref.data(11, 300, TRUE, 8 * SIGMA)  # noisy: curved profiles, asymmetric intervals
+    e = Experiment("noisy", np.arange(300.0), U, M)
+    r = fit(model, [e], 8 * SIGMA, np.array([1e-4, 0.8, 2.0]))
+    gn = gauss_newton(r)
+    pi = profile_intervals(r, gn, tol=0.01)  # tight: the secant steps run on both sides
+    assert np.all(pi.interval[:, 0] < r.theta) and np.all(r.theta < pi.interval[:, 1])
+    for i, name in enumerate(NAMES):
+        for k in range(2):
+            if pi.at_bound[i, k]:
+                continue
+            t = pi.interval[i, k]
+            th0 = r.theta.copy()
+            th0[i] = t
+            rt = fit(model, [e], 8 * SIGMA, th0, fixed={name: t})
+            d = 2 * (rt.cost - r.cost) / gn.s2
+            assert 1.95**2 < d < 1.97**2, (name, k, t, d)

@@ -97,11 +97,11 @@ def _end(result: FitResult, gn: GaussNewton, i: int, side: int, options: FitOpti
             return t, True, fits, better
         (t1, r1), (t2, r2) = pts[-2], pts[-1]
         slope = (r2 - r1) / (t2 - t1) if t2 != t1 else 0.0
-        if slope * side <= 0 or not np.isfinite(slope):  # the profile is flat or turned: step out further
+        if slope <= 0 or not np.isfinite(slope):  # ρ rises with t on both sides; flat or turned: step out further
             t = t2 + side * Z95 * se
             continue
         t = t2 + (target - r2) / slope
-    return t, False, fits, better
+    return (min(t, bound) if side > 0 else max(t, bound)), False, fits, better
 
 
 def profile_intervals(result: FitResult, gn: GaussNewton, *, options: FitOptions = FitOptions(), tol: float = 0.05) -> ProfileIntervals:
