@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.rkctl-installed
 CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
-.PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps faults soak mutation
+.PHONY: all venv codegen test demo bench bench-deps example clean help report compare embedded embedded-deps faults soak mutation identify-study
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
@@ -15,6 +15,7 @@ help:
 	@echo "make mutation check that the EKF tests reject known-wrong EKFs (docs/testing.md, ~3-4 min)"
 	@echo "make codegen  regenerate the C kernels in generated/"
 	@echo "make bench    measure kernels and controller steps into BENCHMARKS.md"
+	@echo "make identify-study  the identification targets over 60 seeds into docs/identify.md (~30 min)"
 	@echo "make compare  RK-NARMA-L2, RK-GPC, PI and NMPC on every case into results/compare/"
 	@echo "make report   the full study (minutes): regenerate docs/reproduction.md and docs/figures/"
 	@echo "make example  build and run the plain-C kernel example"
@@ -60,8 +61,16 @@ mutation: $(STAMP)
 soak: $(STAMP)
 	RKCTL_SOAK=1 $(PY) -m pytest -q tests/test_soak.py
 
-bench: $(STAMP)
+# rkctl[bench]: the identification benchmark's peers (scipy's least_squares, mopeds)
+bench-deps: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[bench]'
+
+bench: bench-deps
 	$(PY) -m bench --out BENCHMARKS.md
+
+# Issue 26: coverage, convergence, time, optimal design, closed-loop J over 60 seeds (bench/identify_study.py).
+identify-study: bench-deps
+	$(PY) -m bench.identify_study --seeds 60 --doc docs/identify.md
 
 build/tts_example: examples/c/tts_example.c generated/tts/tts.c generated/tts/tts.h
 	@mkdir -p build

@@ -69,6 +69,10 @@ def _scipy_fit(fr, fj, scale, e, sigma, start, lo, hi):
 
 
 def run() -> str:
+    try:
+        import scipy  # noqa: F401  (rkctl[bench])
+    except ModuleNotFoundError:
+        return "## Identification\n\nNot measured: scipy is not installed (`pip install 'rkctl[bench]'`, `make bench-deps`).\n"
     case = CASES["tts-3mm"]
     plant = case.load()
     model = fit_model(plant, case.estimate)
