@@ -310,10 +310,12 @@ def _iterate(works: list[Chunks], z: np.ndarray, lo: np.ndarray, hi: np.ndarray,
 
     Every trial point is linearised at once (its cost and defects come with
     it), so an accepted step costs one pass over the data. Once the defects
-    are closed and a step moves the estimates by less than one standard error,
-    the nodes are put on the free simulation and the last steps are single
-    shooting (Armijo's rule on the cost): near a kink of the smoothed square
-    root the lifted steps can cycle at a small fraction of a standard error.
+    are nearly closed (mean below 1e-4 of the state ranges) and a step moves
+    the estimates by less than one standard error, or after a third of the
+    iterations, the nodes are put on the free simulation and the last steps
+    are single shooting (Armijo's rule on the cost): near a kink of the
+    smoothed square root the lifted steps can cycle at a fraction of a
+    standard error.
     Converged when a full step's Gauss-Newton decrement δᵀJᵀJδ is below
     ``tol``·s² (a step far below one standard error) with the defects closed.
     Returns (z, iterations, converged, message).
@@ -356,7 +358,7 @@ def _iterate(works: list[Chunks], z: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         s2 = max(2.0 * ft / n_obs, 1e-300)
         if alpha == 1.0 and decrement < options.tol * s2 and ht < feasible:
             return z, it, True, "converged"
-        if not single and ht < feasible and decrement < s2:
+        if not single and ((ht < 1e3 * feasible and decrement < s2) or it >= options.max_iterations // 3):
             single = True
             _set_trial(works, [w.S.copy() for w in works], [np.zeros((w.N, nx)) for w in works], z, 0.0, True, nx)
     return z, options.max_iterations, False, f"not converged in {options.max_iterations} iterations"
