@@ -11,7 +11,7 @@ reduced to θ by its Schur complement F_θ = F_θθ − F_θx F_xx⁻¹ F_xθ. T
 maximises log det F_θ over piecewise-constant inputs (one level per clock
 period Tc = 0.44/f_hi, the PRBS clock of the same band) within u0 ± a, the
 input bounds and the rate limits, keeping the predicted states inside their
-bounds (a margin of 5 % of the range). Parameters enter as relative changes
+bounds (a margin of 2 % of the range, twice the open-loop player's stop margin). Parameters enter as relative changes
 (θ = θ_nom·(1 + δ)), so log det F_θ does not depend on their units. The
 optimiser is IPOPT with exact gradients (CasADi's reverse mode through the
 whole experiment) and a limited-memory Hessian, started from the PRBS of
@@ -148,7 +148,7 @@ def _rate_constraints(d: Design, K: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def optimal(plant: Plant, estimate: Sequence[str], d: Design, x0: Sequence[float], sigma: Sequence[float], *,
-            eps: float | None = None, max_iter: int = 200, margin: float = 0.05, rho: float = 1e4,
+            eps: float | None = None, max_iter: int = 300, margin: float = 0.02, rho: float = 1e4,
             cache_dir: str | Path | None = None) -> Schedule:
     """The D-optimal schedule (see the module docstring).
 
