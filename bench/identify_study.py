@@ -89,7 +89,8 @@ def optimal_study(case: Case, seeds: int) -> list[str]:
     design = optimal(plant, case.estimate, case.design(0), case.x0, sig)
     t_design = time.perf_counter() - t0
     pred = np.array([design.info["predicted_width"][n] for n in case.estimate])
-    ratio, corr_o, corr_p, pred_err = [], [], [], []
+    nom = np.array([plant.parameter(n).value for n in case.estimate])
+    ratio, corr_o, corr_p, pred_err, rel_err = [], [], [], [], []
     for seed in range(seeds):
         tp = trial(case, seed)
         to = trial(case, seed, inputs=[design.u])
@@ -101,8 +102,10 @@ def optimal_study(case: Case, seeds: int) -> list[str]:
             c.append(float(np.max(np.abs(gn.corr - np.eye(model.p)))))
         ratio.append(np.array(wo) / np.array(wp))
         pred_err.append(pred / np.array(wo) - 1)
+        rel_err.append((pred / nom) / (np.array(wo) / to.true) - 1)  # widths relative to θ: design point against truth
     med_ratio = np.median(ratio, axis=0)
     err = np.abs(np.array(pred_err))
+    rerr = np.abs(np.array(rel_err))
     return [f"D-optimal design for {case.name} ({design.info['solver']}, {t_design:.0f} s, clock {design.info['clock_period_s']:g} s), "
             f"{seeds} seeds with the same true parameters as the PRBS seeds:", "",
             "| | " + " | ".join(case.estimate) + " |", "|---|" + "---:|" * len(case.estimate),
@@ -111,7 +114,8 @@ def optimal_study(case: Case, seeds: int) -> list[str]:
                 f"{m:+.0%} ({w:.0%})" for m, w in zip(np.median(pred_err, axis=0), err.max(axis=0))) + " |", "",
             f"Median of the per-parameter width ratios {np.median(med_ratio):.2f}; largest correlation median "
             f"{np.median(corr_o):.3f} (PRBS {np.median(corr_p):.3f}); predicted widths within 30 % of the obtained "
-            f"in {100 * np.mean(err < 0.3):.0f} % of (seed, parameter) pairs.", ""]
+            f"in {100 * np.mean(err < 0.3):.0f} % of (seed, parameter) pairs, relative widths (width/θ, design point "
+            f"against the true θ) in {100 * np.mean(rerr < 0.3):.0f} %.", ""]
 
 
 def closed_loop_log(seeds: int) -> list[str]:
