@@ -166,3 +166,49 @@ def test_profile_ends_are_where_the_likelihood_ratio_is_3_84(model):
             rt = fit(model, [e], 8 * SIGMA, th0, fixed={name: t})
             d = 2 * (rt.cost - r.cost) / gn.s2
             assert 1.95**2 < d < 1.97**2, (name, k, t, d)
+
+
+def test_fisher_information_matches_finite_differences(plant):
+    """The design's Fisher matrix (exact RK4 sensitivities, x0 as nuisance) against central differences of the numpy model."""
+    from rkctl.identify.optimal import fisher_information
+
+    U = ref.binary_input(200, np.random.default_rng(3))
+    F = fisher_information(plant, NAMES, U, ref.X0, SIGMA, eps=1e-4)
+    nom = np.array([ref.NOMINAL[n] for n in NAMES])
+    v0 = np.concatenate([ref.X0, np.zeros(3)])
+
+    def meas(v):
+        p = {**ref.NOMINAL, **dict(zip(NAMES, nom * (1 + v[2:])))}
+        return (ref.simulate(v[:2], U, p, 1e-4) / SIGMA).ravel()
+
+    J = np.empty((400, 5))
+    for i in range(5):
+        d = np.zeros(5)
+        d[i] = 1e-6 * max(1.0, abs(v0[i]))
+        J[:, i] = (meas(v0 + d) - meas(v0 - d)) / (2 * d[i])
+    Fa = J.T @ J
+    schur = Fa[2:, 2:] - Fa[2:, :2] @ np.linalg.solve(Fa[:2, :2], Fa[:2, 2:])
+    np.testing.assert_allclose(F, schur, rtol=1e-5)
+
+
+def test_optimal_design_beats_its_prbs_and_predicts_the_widths(plant, model, cache_dir):
+    from rkctl.identify.optimal import fisher_information, optimal
+    from rkctl.identify.schedule import make_design
+
+    d = make_design(plant, duration=300, band=(2e-3, 0.02), seed=1)
+    s = optimal(plant, NAMES, d, ref.X0, SIGMA, cache_dir=cache_dir)
+    assert np.all(s.u >= d.u0 - d.amplitude - 1e-12) and np.all(s.u <= d.u0 + d.amplitude + 1e-12)
+    F_opt = fisher_information(plant, NAMES, s.u, ref.X0, SIGMA)
+    from rkctl.identify.excite import prbs
+
+    F_prbs = fisher_information(plant, NAMES, prbs(d).u, ref.X0, SIGMA)
+    assert np.linalg.slogdet(F_opt)[1] > np.linalg.slogdet(F_prbs)[1] + 0.1
+    widths = []
+    for seed in range(5):  # data at the design point: the obtained widths are the predicted ones, up to s²
+        rng = np.random.default_rng(seed)
+        X = ref.simulate(ref.X0, s.u, ref.NOMINAL, 0.0, n_sub=5)
+        M = X + SIGMA * rng.standard_normal(X.shape)
+        r = fit(model, [Experiment("opt", np.arange(300.0), s.u, M)], SIGMA, np.array([1e-4, 0.8, 2.0]), x0=[ref.X0])
+        widths.append(2 * 1.959963984540054 * gauss_newton(r).se)
+    pred = np.array([s.info["predicted_width"][n] for n in NAMES])
+    np.testing.assert_allclose(np.median(widths, axis=0), pred, rtol=0.15)
