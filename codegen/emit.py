@@ -26,7 +26,7 @@ from __future__ import annotations
 import re
 import tempfile
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import casadi as ca
 
@@ -39,6 +39,7 @@ from .object_trace import manifest_section as objects_section, object_kernels
 from .params_c import params_header, params_source
 from .steps_sx import fused_settings
 from .kernel_specs import Kernel, controller_kernels, model_symbols, plant_kernels
+from .parameters import apply_parameters
 from rkctl.plant import Parameter, Plant, Signal
 from .validate import check_identifier, validate
 from .validate_data import check_safety
@@ -242,6 +243,22 @@ def _manifest(plant: Plant, theta: Sequence[str], eps: float, kmax: int, n_sub: 
     }
 
 
+def _check_widths(eps: float, n_sub: int) -> None:
+    """``eps`` >= 0 [state units] and ``n_sub`` an integer >= 1, or ``ValueError`` naming them."""
+    if eps < 0 or eps != eps:
+        raise ValueError(f"eps: smoothing width must be >= 0 [state units], got {eps}")
+    if not isinstance(n_sub, int) or n_sub < 1:
+        raise ValueError(f"n_sub: simulator sub-steps per sample must be an integer >= 1, got {n_sub!r}")
+
+
+def _model_function(name: str, ms: Any, plant: Plant) -> str:
+    """The controller model as a serialised CasADi Function, for the baselines (PI, NMPC) that need it
+    symbolically: a generated folder is then self-contained, no plant file needed."""
+    x, u, th = ms.x, ms.u, ms.theta
+    return ca.Function(f"{name}_rk_model", [x, u, th], [ms.step(x, u, th), plant.g(x, u)],
+                       ["x", "u", "theta"], ["x_next", "y"]).serialize() + "\n"
+
+
 def generate(
     plant: Plant,
     out_root: Path | str,
@@ -251,6 +268,8 @@ def generate(
     kmax: int | None = None,
     n_sub: int = DEFAULT_NSUB,
     source: str = "",
+    parameters: Mapping[str, float] | None = None,
+    parameters_source: Mapping[str, object] | None = None,
 ) -> Path:
     """Generate C kernels, the plant simulator and the manifest for ``plant``.
 
@@ -273,19 +292,22 @@ def generate(
         RK4 sub-steps per sample of the true-plant simulator.
     source : str
         Where the declaration came from, recorded in headers and manifest.
+    parameters : mapping, optional
+        Parameter values in place of the plant file's nominal ones [parameter units]
+        (``rkctl codegen --parameters``, :mod:`rkctl.codegen.parameters`).
+    parameters_source : mapping, optional
+        Where ``parameters`` come from (file name, SHA-256), recorded in the manifest.
 
     Returns
     -------
     Path
         The model folder.
     """
+    plant, parameter_sources = apply_parameters(plant, parameters, parameters_source)
     theta = list(plant.theta if theta is None else theta)
     eps = float(plant.eps if eps is None else eps)
     validate(plant, theta)
-    if eps < 0 or eps != eps:
-        raise ValueError(f"eps: smoothing width must be >= 0 [state units], got {eps}")
-    if not isinstance(n_sub, int) or n_sub < 1:
-        raise ValueError(f"n_sub: simulator sub-steps per sample must be an integer >= 1, got {n_sub!r}")
+    _check_widths(eps, n_sub)
     name = check_identifier(plant.name, "name")
     src = source or plant.source or f"<{name}>"
 
@@ -302,14 +324,11 @@ def generate(
     out.mkdir(parents=True, exist_ok=True)
     groups = _groups(name, eps, theta, n_sub, kernels, sim, fused, objects, ctrl_settings)
     files = _group_sources(groups, plant, theta, eps, kmax, ctrl_settings, signals, src)
-    # the controller model as a serialised CasADi Function, for the baselines (PI, NMPC) that
-    # need it symbolically: a generated folder is then self-contained, no plant file needed
     model_file = f"{name}_model.casadi"
-    x, u, th = ms.x, ms.u, ms.theta
-    files[model_file] = ca.Function(f"{name}_rk_model", [x, u, th], [ms.step(x, u, th), plant.g(x, u)],
-                                    ["x", "u", "theta"], ["x_next", "y"]).serialize() + "\n"
+    files[model_file] = _model_function(name, ms, plant)
 
     manifest = _manifest(plant, theta, eps, kmax, n_sub, src, groups, model_file, kernels, sim)
+    manifest.update({} if parameter_sources is None else {"parameter_sources": parameter_sources})  # plain plant files: as they were
     if fused:
         manifest["controller"] = manifest_section(plant, theta, ctrl_settings, fused)
     manifest["objects"] = objects_section(ctrl_settings, objects)

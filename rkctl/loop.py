@@ -21,7 +21,7 @@ sees measurements and returns commands.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 from rkctl.algebra.linalg import is_identity
 from rkctl.control.base import ControlStep, as_initial_command
@@ -84,6 +84,8 @@ class ClosedLoop:
         only, ``traced`` only for the controllers with a generated step.
     cache_dir : path, optional
         Library cache root (fused mode).
+    controller_options : mapping, optional
+        Keyword arguments for the controller's factory (e.g. ``schedule`` for ``open-loop``).
 
     Attributes
     ----------
@@ -94,7 +96,7 @@ class ClosedLoop:
     """
 
     def __init__(self, kernels: Kernels, controller: str, settings: Settings, *, x0: Sequence[float], u_init: Sequence[float],
-                 mode: str = "object", cache_dir: str | Path | None = None):
+                 mode: str = "object", cache_dir: str | Path | None = None, controller_options: Mapping[str, Any] | None = None):
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
         sp = spec(controller)
@@ -110,7 +112,8 @@ class ClosedLoop:
             self.K = self._fused.K
         else:
             compiled = False if mode == "traced" else None
-            self._ctrl = sp.build(kernels, settings, self._x0, self._u_init, **({} if controller not in FUSED else {"compiled": compiled}))
+            options = {**(controller_options or {}), **({} if controller not in FUSED else {"compiled": compiled})}
+            self._ctrl = sp.build(kernels, settings, self._x0, self._u_init, **options)
             self.K = self._ctrl.K
             self._ekf = RKEKF(kernels, x0=self._x0, settings=settings, compiled=compiled)
             self._est = RKEstimator(kernels, settings=settings, compiled=compiled)

@@ -137,12 +137,15 @@ class Trajectory(Mapping[str, np.ndarray]):
         Samples allocated.
     done : int
         Samples recorded.
+    stopped : str
+        Why the plant stopped the run early (its :class:`rkctl.sim.PlantStopped` message; empty otherwise).
     """
 
-    def __init__(self, arrays: dict[str, np.ndarray], steps: int, done: int = 0):
+    def __init__(self, arrays: dict[str, np.ndarray], steps: int, done: int = 0, stopped: str = ""):
         self._arrays = arrays
         self.steps = steps
         self.done = done
+        self.stopped = stopped
 
     @classmethod
     def allocate(cls, kernels: Any, steps: int, kinds: Sequence[str] = ("recorded", "raw")) -> "Trajectory":
@@ -182,7 +185,7 @@ class Trajectory(Mapping[str, np.ndarray]):
         """A trajectory of the first :attr:`done` rows, with ``arrays`` (each :attr:`done` rows) added or replaced."""
         out = {k: v[: self.done] for k, v in self._arrays.items()}
         out.update(arrays)
-        return Trajectory(out, self.done, self.done)
+        return Trajectory(out, self.done, self.done, self.stopped)
 
 
 def decode(traj: Trajectory, kernels: Any, *, bias_samples: float, mask: Sequence[float] | None = None) -> Trajectory:
@@ -219,7 +222,7 @@ def decode(traj: Trajectory, kernels: Any, *, bias_samples: float, mask: Sequenc
         "x_std": np.sqrt(np.diagonal(traj["P"].reshape(-1, kernels.nx, kernels.nx), axis1=1, axis2=2)),
     }
     out = traj.with_arrays(decoded)
-    return Trajectory({k: v for k, v in out.items() if _BY_NAME[k].kind != "raw"}, n, n)
+    return Trajectory({k: v for k, v in out.items() if _BY_NAME[k].kind != "raw"}, n, n, out.stopped)
 
 
 def csv_columns(traj: Mapping[str, np.ndarray], kernels: Any) -> dict[str, tuple[np.ndarray, str, str]]:

@@ -141,5 +141,7 @@ def result_of(run: ResolvedRun, traj: Trajectory, *, engine: str) -> RunResult:
         summary = {"model": run.kernels.model, "controller": cfg.controller, "case": cfg.case}
     summary.update(complete=complete, samples=done, fault=run.fault.to_dict() if run.fault is not None else None, mode=cfg.mode,
                    engine=engine)
+    if traj.stopped:  # why the plant ended the run early
+        summary["stopped"] = traj.stopped
     return RunResult(cfg, run.settings, run.kernels, sc, traj, summary)
 

@@ -48,6 +48,9 @@ class RunConfig:
         Onset of ``fault`` [s] (default: the declared one).
     mode : str
         One of :data:`RUN_MODES` (default ``object``).
+    input_file : path, optional
+        The input schedule the ``open-loop`` controller plays (``t``, ``u.<input>`` columns
+        with units, e.g. from ``rkctl excite``); for no other controller.
     """
 
     model: str = "tts"
@@ -61,6 +64,7 @@ class RunConfig:
     fault: str | None = None
     fault_time: float | None = None
     mode: str = "object"
+    input_file: str | None = None
 
     def __post_init__(self) -> None:
         spec(self.controller)  # a known controller
@@ -77,6 +81,8 @@ class RunConfig:
             raise ValueError(f"seed: expected an integer >= 0 (the measurement noise seed), got {self.seed!r}")
         if not isinstance(self.settings, Mapping):
             raise ValueError(f"settings: expected a mapping of setting names to values, got {type(self.settings).__name__}")
+        if (self.input_file is not None) != (self.controller == "open-loop"):
+            raise ValueError("input_file: the open-loop controller plays an input schedule (--input FILE), and only it does")
         if self.fault_time is not None and self.fault is None:
             raise ValueError("fault_time: an onset [s] was given without a fault")
         object.__setattr__(self, "settings", MappingProxyType(dict(self.settings)))

@@ -46,16 +46,19 @@ def drive_python(run: ResolvedRun, plant: PlantIO, *, progress: Progress | None 
     """
     k, sc, cfg = run.kernels, run.scenario, run.config
     mode = "fused" if cfg.mode in ("fused", "fused-python") else cfg.mode
-    loop = ClosedLoop(k, cfg.controller, run.settings, x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
+    options = {"schedule": cfg.input_file} if cfg.input_file is not None else None
+    loop = ClosedLoop(k, cfg.controller, run.settings, x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir, controller_options=options)
     N = sc.steps
     tr = Trajectory.allocate(k, N)
     tr.array("t")[:] = np.arange(N) * k.Ts
     tr.array("r")[:] = sc.reference[:N]
     try:
         _samples(tr, plant, loop, run, progress)
-    except (KeyboardInterrupt, PlantStopped):  # Ctrl-C / SIGTERM, or a plant that cannot go on (a lost rig)
+    except (KeyboardInterrupt, PlantStopped) as exc:  # Ctrl-C / SIGTERM, or a plant that cannot go on (a lost rig)
         if not keep_partial:
             raise
+        if isinstance(exc, PlantStopped):  # why it ended early (a lost rig, an open loop at a state bound)
+            tr.stopped = str(exc)
     return decode(tr, k, bias_samples=run.settings.fdi_bias_samples, mask=loop.mask)
 
 
