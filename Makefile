@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.rkctl-installed
 CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
-.PHONY: all venv codegen test demo bench bench-deps example clean help report compare embedded embedded-deps faults soak mutation \
+.PHONY: all venv codegen test demo bench bench-deps example clean help report compare embedded embedded-deps faults soak mutation rig-realtime \
         identify-study wheel matrix docs docs-deps
 
 help:
@@ -22,6 +22,7 @@ help:
 	@echo "make example  build and run the plain-C kernel example"
 	@echo "make faults   the fault benchmark: regenerate docs/faults.md's tables and docs/faults/"
 	@echo "make soak     10^6-sample soak runs of both controllers, object mode and fused C (~2 min)"
+	@echo "make rig-realtime  the rig tests paced against the wall clock (real time, restarts, slow PLC): on a quiet machine"
 	@echo "make embedded flash/RAM of the C controller library on a Cortex-M4 (docs/embedding.md)"
 	@echo "make embedded-deps  install the Cortex-M4 toolchain, QEMU and valgrind (Debian, as root)"
 	@echo "make wheel    sdist and a manylinux wheel in dist/ (python -m build, auditwheel repair)"
@@ -43,7 +44,11 @@ codegen: $(STAMP)
 	$(PY) -m rkctl.settings docs/settings.md
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -m "not realtime"
+
+# The rig's wall-clock tests (real-time pacing, a server killed and restarted, a slow PLC): timing, so on a quiet machine
+rig-realtime: $(STAMP)
+	$(PY) -m pytest -q -m realtime tests/test_rig.py tests/test_rig_plc.py
 
 demo: $(STAMP)
 	$(PY) -m rkctl reproduce --out results

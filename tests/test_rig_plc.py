@@ -48,6 +48,7 @@ def _timing(out: Path) -> list[dict[str, str]]:
 TRACK_TOL, TRACK_WITHIN = 0.01, 80
 
 
+@pytest.mark.realtime
 def test_a_plc_restarted_in_another_state_is_tracked_again(tmp_path):
     """The PLC restarts after 60 commands with its tanks elsewhere (h1 0.15 m instead of ~0.29 m) and its counter at 0.
 
@@ -119,6 +120,7 @@ def _server_latencies(plc: PlcServer, out: Path) -> tuple[list[dict[str, str]], 
     return rows, lat
 
 
+@pytest.mark.realtime
 def test_a_slow_reply_and_a_slow_plc_cycle_cost_a_sample_not_the_run(tmp_path, lockstep_J):
     """P = 50 ms: one reply 32 ms late, and one PLC cycle 14 ms late (every later step 14 ms later with it).
 
@@ -150,6 +152,7 @@ def test_a_slow_reply_and_a_slow_plc_cycle_cost_a_sample_not_the_run(tmp_path, l
 LOADED_STEPS = 60
 
 
+@pytest.mark.realtime
 def test_on_a_loaded_machine_every_late_command_is_counted(tmp_path):
     """A busy loop on one of the two cores: whatever the client manages, every command it counts in time reached the PLC in time.
 
