@@ -42,9 +42,15 @@ Where things are:
     lin = rkctl.linearize("tts", y=[0.29, 0.14])        # python-control StateSpace, continuous and dt = Ts
 """
 
-from rkctl.analysis import Linearization, OperatingPoint, linearize, trim
-from rkctl.model import BuildError, CompilerNotFoundError, Kernels, StepJacobians, available_models, load, load_manifest
-from rkctl.settings import Settings
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from rkctl.analysis import Linearization, OperatingPoint, linearize, trim
+    from rkctl.model import BuildError, CompilerNotFoundError, Kernels, StepJacobians, available_models, load, load_manifest
+    from rkctl.settings import Settings
 
 __version__ = "0.1.0"
 
@@ -63,3 +69,18 @@ __all__ = [
     "load_manifest",
     "trim",
 ]
+
+#: name -> the subpackage that provides it; imported on first use, so ``import rkctl`` (and ``rkctl --version``) loads neither
+#: numpy nor CasADi nor python-control.
+_FACE = {**dict.fromkeys(["Linearization", "OperatingPoint", "linearize", "trim"], "rkctl.analysis"),
+         **dict.fromkeys(["BuildError", "CompilerNotFoundError", "Kernels", "StepJacobians", "available_models", "load", "load_manifest"],
+                         "rkctl.model"),
+         "Settings": "rkctl.settings"}
+
+
+def __getattr__(name: str) -> Any:
+    """A name of the face, imported from its subpackage on first use (PEP 562)."""
+    if name not in _FACE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = globals()[name] = getattr(importlib.import_module(_FACE[name]), name)
+    return value

@@ -166,6 +166,29 @@ def test_core_does_not_import_matplotlib():
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 
 
+def test_cli_start_up_imports_only_what_the_command_needs():
+    """``rkctl --version`` and the parser of every command load none of the heavy libraries."""
+    heavy = ("numpy", "casadi", "scipy", "control", "matplotlib", "dask", "distributed", "asyncua", "fmpy")
+    code = ("import sys, rkctl.cli; rkctl.cli.parser(); import rkctl.control.registry, rkctl.runner.config; "
+            f"bad = sorted(m for m in sys.modules if m.split('.')[0] in {heavy!r}); assert not bad, bad")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+def test_lazy_package_faces_give_every_public_name():
+    """The lazy faces (``rkctl``, ``rkctl.control``, ``rkctl.runner``) still give each name of ``__all__`` from its module."""
+    import rkctl.control
+    import rkctl.runner
+    from rkctl.control.fused import FusedController
+    from rkctl.runner.run import run_closed_loop
+
+    for mod in (rkctl, rkctl.control, rkctl.runner):
+        for name in mod.__all__:
+            assert getattr(mod, name) is not None, f"{mod.__name__}.{name}"
+    assert rkctl.control.FusedController is FusedController and rkctl.runner.run_closed_loop is run_closed_loop
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        rkctl.runner.nope  # noqa: B018
+
+
 def test_top_level_has_at_most_12_modules():
     mods = [p.name for p in (ROOT / "rkctl").glob("*.py")]
     assert len(mods) <= 12, mods

@@ -37,16 +37,13 @@ def parser() -> Parser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rkctl`` console script; returns the exit status."""
-    from rkctl.model.build import BuildError, CompilerNotFoundError
-    from rkctl.plant import PlantError
-
     previous = signal.signal(signal.SIGTERM, _terminate) if threading.current_thread() is threading.main_thread() else None
     try:
         args = parser().parse_args(argv)
         if args.command is None:
             raise CliError(f"a command is required: {', '.join(COMMANDS)} (see rkctl --help)")
         return COMMANDS[args.command].main(args)
-    except (CliError, ValueError, PlantError, CompilerNotFoundError, BuildError, RuntimeError) as exc:
+    except (CliError, ValueError, RuntimeError) as exc:  # rkctl.plant.PlantError, rkctl.model's BuildError and CompilerNotFoundError among them
         msg = " ".join(str(exc).split())
         print(f"rkctl: error: {msg}", file=sys.stderr)
         return 2

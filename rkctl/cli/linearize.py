@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from rkctl.cli.common import CliError, model_arg
 
@@ -20,7 +19,7 @@ def number_list(text: str) -> tuple[float, ...]:
         vals = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected numbers 'A,B,...', got {text!r}") from None
-    if not all(np.isfinite(vals)):
+    if not all(math.isfinite(v) for v in vals):
         raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
     return vals
 
@@ -54,7 +53,9 @@ def as_dict(lin: Any) -> dict[str, Any]:
             "continuous": system(c), "discrete": system(lin.discrete)}
 
 
-def _matrix(name: str, m: np.ndarray, rows: list[str], cols: list[str]) -> list[str]:
+def _matrix(name: str, m: Any, rows: list[str], cols: list[str]) -> list[str]:
+    import numpy as np
+
     out = [f"{name} =" + "".join(f"{c:>13s}" for c in cols)]
     out += [f"  {r:>4s}" + "".join(f"{v:13.5g}" for v in row) for r, row in zip(rows, np.atleast_2d(m))]
     return out

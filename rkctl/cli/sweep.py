@@ -11,8 +11,6 @@ import json
 import os
 from typing import Any, Callable
 
-import numpy as np
-
 from rkctl.atomic import check_writable_dir, write_text
 from rkctl.cli.common import CliError, model_arg, nonneg_int, positive_int
 
@@ -52,6 +50,8 @@ def float_list(text: str) -> tuple[float, ...]:
             a, b, n = text.split(":")
             if int(n) < 1:
                 raise ValueError
+            import numpy as np
+
             vals = tuple(float(v) for v in np.linspace(float(a), float(b), int(n)))
         else:
             vals = tuple(float(v) for v in _items(text))
@@ -135,6 +135,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
+    import numpy as np
+
     from rkctl.studies.sweep import SweepSpec, grid_points
 
     out = check_writable_dir(args.out, "--out")

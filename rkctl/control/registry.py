@@ -16,10 +16,11 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
-from rkctl.model.kernels import Kernels
-from rkctl.settings import Settings
+if TYPE_CHECKING:  # annotations only: the CLI reads this table at start-up without loading numpy or CasADi
+    from rkctl.model.kernels import Kernels
+    from rkctl.settings import Settings
 
 __all__ = ["ControllerSpec", "CONTROLLERS", "PAPER_CONTROLLERS", "FUSED", "spec", "label"]
 
