@@ -92,7 +92,6 @@ def parse_true_params(items: list[str]) -> dict[str, float]:
 
 def main(args: argparse.Namespace) -> int:
     """Run the command with the parsed ``args``; returns the exit status."""
-    from rkctl.studies.plots import plot_share, plot_tracking
     from rkctl.studies.results import write_summary_json, write_trajectory_csv
     from rkctl.runner import RunConfig, run_closed_loop
 
@@ -139,6 +138,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"rkctl: interrupted after {s['samples']} samples; {out}/summary.json says \"complete\": false", file=sys.stderr)
         return 130
     if not args.no_plots:
+        from rkctl.studies.plots import plot_share, plot_tracking  # matplotlib: only for the figures
+
         plot_tracking(res, out / "tracking.png")
         plot_share(res, out / "share.png")
     index = (f"J = {s['J']:.4f} (track {s['J_track']:.4f}, du {s['J_du']:.4f}, theta {s['J_theta']:.4f})" if s["J"] is not None

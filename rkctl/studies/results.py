@@ -52,10 +52,9 @@ def write_trajectory_csv(result: RunResult, path: str | Path) -> Path:
     path = Path(path)
     names = list(cols)
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(names)
-        for row in zip(*(cols[c][0] for c in names)):
-            w.writerow([repr(float(v)) for v in row])
+        csv.writer(fh).writerow(names)
+        columns = [np.asarray(cols[c][0], dtype=float).tolist() for c in names]  # Python floats: repr is the round-trip text
+        fh.writelines(",".join(map(repr, row)) + "\r\n" for row in zip(*columns))  # what csv.writer writes for numbers
     meta = {"model": result.kernels.model, "columns": [{"name": n, "unit": u, "description": desc} for n, (_, u, desc) in cols.items()]}
     write_text(path.with_suffix(".units.json"), json.dumps(meta, indent=1) + "\n")
     return path
