@@ -90,6 +90,23 @@ def test_prediction_and_input_jacobian(kernels, x, u, th, K):
     _assert_jac_close(dY.reshape(K * 2, 2), _fd(ref_Y, u, [1e-6 * UMAX] * 2))
 
 
+def test_prediction_returns_fresh_arrays_and_checks_K_every_call(kernels):
+    """The per-K fast path: each call's arrays are its own (a later call does not change them); a bad K is refused every time."""
+    x, u, th = (np.array(v, dtype=float) for v in POINTS[1])
+    Y, dY = kernels.predict(x, u, th, 3)
+    Y0, dY0 = Y.copy(), dY.copy()
+    Y2, dY2 = kernels.predict(x * 0.5, u, th, 3)
+    np.testing.assert_array_equal(Y, Y0)
+    np.testing.assert_array_equal(dY, dY0)
+    assert not np.array_equal(Y2, Y0) and Y.flags.c_contiguous and dY.flags.c_contiguous
+    np.testing.assert_array_equal(kernels.predict(x, u, th, np.int64(3))[1], dY0)
+    for bad in (3.0, True, 0, kernels.kmax + 1):
+        with pytest.raises(ValueError, match="K: prediction horizon"):
+            kernels.predict(x, u, th, bad)
+    with pytest.raises(ValueError, match="x"):
+        kernels.predict([np.nan, 0.1, 0.1], u, th, 3)
+
+
 def test_ekf_predict_is_step_jac_plus_measurement(kernels):
     x, u, th = POINTS[3]
     e = kernels.ekf_predict(x, u, th)

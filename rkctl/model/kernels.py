@@ -187,11 +187,6 @@ _new_tuple = tuple.__new__
 _F64 = np.dtype(np.float64)  # a NamedTuple from a tuple, without the Python-level __new__
 
 
-def _mat(flat: Sequence[float], rows: int, cols: int) -> np.ndarray:
-    """Column-major flat list -> (rows, cols) array."""
-    return np.array(flat, dtype=float).reshape(cols, rows).T.copy()
-
-
 class Kernels:
     """The compiled kernels of one generated model.
 
@@ -244,17 +239,19 @@ class Kernels:
         self._step_jac_fast = self._array_call("step_jac", StepJacobians)
         self._step_fast = self._array_call("step", tuple)
         self._ekf_predict_fast = self._array_call("ekf_predict", EkfPrediction)
+        self._predict_fast: dict[int, Callable[[object, object, object], tuple[np.ndarray, np.ndarray]]] = {}  #: K -> array call, made on first use
 
-    def _array_call(self, key: str, result: type) -> Callable[[object, object, object], Any]:
+    def _array_call(self, key: str, result: type, views: Sequence[np.ndarray] | None = None) -> Callable[[object, object, object], Any]:
         """``f(x, u, theta)`` -> ``result`` of fresh arrays, for kernel ``key`` of inputs (x, u, θ): the array API's hot path.
 
-        One closure over the bound buffers and their views: float64 arrays of
-        the right shapes are packed after one finiteness test of their sum;
+        One closure over the bound buffers and their views (``views``, default
+        the kernel's :meth:`KernelCall.output_views`): float64 arrays of the
+        right shapes are packed after one finiteness test of their sum;
         anything else goes through :meth:`_xut` (the full checks).
         """
         c = self._calls[key]
         pack, inbytes, run = c.binding()
-        views = tuple(self._views[key])
+        views = tuple(self._views[key] if views is None else views)
         nd, f64, sx, su, st, xut = np.ndarray, _F64, self._shape_x, self._shape_u, self._shape_t, self._xut
         isfinite, new, copy = math.isfinite, _new_tuple, np.ndarray.copy
 
@@ -424,6 +421,15 @@ class Kernels:
         dY_du : ndarray, shape (K, ny, nu)
             ``dY_du[k-1, q, r]`` = ∂ŷ_q[n+k]/∂u_r[n].
         """
-        c = self.predict_call(K)
-        Y, dY = c.split(c(*self._xut(x, u, theta)))
-        return np.array(Y).reshape(K, self.ny), _mat(dY, K * self.ny, self.nu).reshape(K, self.ny, self.nu)
+        fast = self._predict_fast.get(K) if type(K) is int else None  # a checked int K of an earlier call
+        if fast is None:
+            n = self.check_horizon(K)
+            fast = self._predict_fast.get(n) or self._predict_fast.setdefault(n, self._predict_array_call(n))
+        return fast(x, u, theta)
+
+    def _predict_array_call(self, K: int) -> Callable[[object, object, object], tuple[np.ndarray, np.ndarray]]:
+        """The array call of ``predict_K``: views (K, ny) of ŷ and (K, ny, nu) of ∂ŷ/∂u on the bound output buffer."""
+        c = self._calls[f"predict_{K}"]
+        y_flat, dy_flat = c.output_views((False, False))
+        # dY is (K·ny, nu) column-major: element [k, q, r] sits at r·K·ny + k·ny + q
+        return self._array_call(f"predict_{K}", tuple, (y_flat.reshape(K, self.ny), dy_flat.reshape(self.nu, K, self.ny).transpose(1, 2, 0)))
