@@ -74,6 +74,22 @@ def test_equal_tables_on_0_1_and_2_workers(small_grid, cache_dir):
     assert len({r["J"] for r in serial.rows}) == len(small_grid)  # the axes do change the runs
 
 
+def test_default_engine_stays_in_process_when_a_cluster_would_not_pay(small_grid, cache_dir, monkeypatch):
+    """workers=None: the first chunk here, timed; the rest on one worker per core only when rest·(1 − 1/cores) > CLUSTER_START_S."""
+    import rkctl.studies.sweep as sweep
+
+    serial = run_sweep(small_grid, workers=0, chunk_size=2, progress=False, cache_dir=cache_dir)
+    small = run_sweep(small_grid, workers=None, chunk_size=2, progress=False, cache_dir=cache_dir)
+    assert small.engine.startswith("in-process (the rest estimated at") and small.executed == 4
+    monkeypatch.setattr(sweep.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(sweep, "CLUSTER_START_S", 0.0)  # any work pays for a free cluster
+    big = run_sweep(small_grid, workers=None, chunk_size=2, progress=False, cache_dir=cache_dir)
+    assert big.engine.startswith("2 workers (the rest estimated at") and big.executed == 4
+    monkeypatch.setattr(sweep.os, "cpu_count", lambda: 1)  # one core: never a cluster
+    assert run_sweep(small_grid, workers=None, chunk_size=2, progress=False, cache_dir=cache_dir).engine.startswith("in-process")
+    assert _untimed(small.rows) == _untimed(serial.rows) == _untimed(big.rows)
+
+
 def test_resumable_a_rerun_executes_no_chunk_and_a_changed_config_is_not_reused(small_grid, tmp_path, cache_dir):
     cache = tmp_path / "chunks"
     first = run_sweep(small_grid, cache=cache, workers=0, chunk_size=3, progress=False, cache_dir=cache_dir)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from typing import Any, Callable
 
 from rkctl.atomic import check_writable_dir, write_text
@@ -83,7 +82,8 @@ def optional_ints(values: tuple[int, ...] | None) -> tuple[int | None, ...]:
 def add_cluster_args(p: argparse.ArgumentParser) -> None:
     """``--workers``, ``--scheduler``, ``--chunk-size``, ``--dashboard``, ``--quiet``."""
     p.add_argument("--workers", type=nonneg_int, default=None,
-                   help="Dask LocalCluster of N single-threaded worker processes on 127.0.0.1 (default: one per core); 0: in this process, no Dask")
+                   help="Dask LocalCluster of N single-threaded worker processes on 127.0.0.1; 0: in this process, no Dask (default: "
+                        "the first chunk here, then one worker per core only if the rest is estimated to finish sooner, docs/sweep.md)")
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, tcp://HOST:PORT (instead of --workers)")
     p.add_argument("--chunk-size", type=positive_int, default=4, help="runs per task and per cached chunk (default 4)")
     p.add_argument("--dashboard", default=None, metavar="ADDRESS",
@@ -91,13 +91,13 @@ def add_cluster_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def check_cluster(args: argparse.Namespace) -> int:
-    """The number of local workers to start (0: in-process); one line if Dask distributed is needed and missing."""
+def check_cluster(args: argparse.Namespace) -> int | None:
+    """The number of local workers to start (0: in-process, None: chosen after the first chunk); one line if Dask is needed and missing."""
     from rkctl.studies.sweep import INSTALL_HINT
 
     if args.scheduler is not None and args.workers:
         raise CliError("--scheduler: connects to an existing cluster; leave out --workers")
-    workers = (os.cpu_count() or 1) if args.workers is None and args.scheduler is None else (args.workers or 0)
+    workers = None if args.workers is None and args.scheduler is None else (args.workers or 0)
     if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
         raise CliError(f"--scheduler: expected an address like tcp://HOST:PORT, got {args.scheduler!r}")
     if workers or args.scheduler is not None:
@@ -153,7 +153,7 @@ def main(args: argparse.Namespace) -> int:
     points = grid_points(spec)
     res = execute(points, out, args, workers)
     print(f"sweep: {len(points)} runs in {res.chunks} chunks ({res.executed} run, {res.chunks - res.executed} cached), "
-          f"{res.wall_s:.1f} s -> {out}/results.csv")
+          f"{res.wall_s:.1f} s, {res.engine} -> {out}/results.csv")
     for ctrl in spec.controllers:
         js = [r["J"] for r in res.rows if r["controller"] == ctrl and r["J"] is not None]
         if js:
@@ -162,7 +162,7 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def execute(points: list, out: Any, args: argparse.Namespace, workers: int) -> Any:
+def execute(points: list, out: Any, args: argparse.Namespace, workers: int | None) -> Any:
     """Run ``points`` with the cluster options of ``args``, cached in ``out/chunks``; write the table, figures, ``sweep.json``."""
     from rkctl.studies.sweep import run_sweep
     from rkctl.studies.sweep_table import write_table
@@ -179,7 +179,7 @@ def execute(points: list, out: Any, args: argparse.Namespace, workers: int) -> A
 
         written += write_plots(res.rows, out)
     info = {"runs": len(points), "chunks": res.chunks,
-            "executed_chunks": res.executed, "wall_s": res.wall_s, "workers": workers, "scheduler": args.scheduler,
+            "executed_chunks": res.executed, "wall_s": res.wall_s, "workers": workers, "engine": res.engine, "scheduler": args.scheduler,
             "files": [p.name for p in written]}
     write_text(out / "sweep.json", json.dumps(info, indent=1) + "\n")
     return res

@@ -51,7 +51,7 @@ def main(args: argparse.Namespace) -> int:
     write_tune_outputs(out, man, cands, command)
     best = suggestion(cands)
     good = [c for c in cands if c.good]
-    print(f"tune: {len(cands)} candidates ({len(points)} runs, {res.wall_s:.1f} s); {len(good)} stable and settled within the bands")
+    print(f"tune: {len(cands)} candidates ({len(points)} runs, {res.wall_s:.1f} s, {res.engine}); {len(good)} stable and settled within the bands")
     if good:
         print(f"  region: K in {sorted({c.K for c in good})}, iterations in {sorted({c.iterations for c in good})}, "
               f"lambda scale {min(c.lam_scale for c in good):g} .. {max(c.lam_scale for c in good):g}")

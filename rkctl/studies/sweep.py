@@ -25,7 +25,9 @@ step times).
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -46,6 +48,12 @@ __all__ = ["Point", "SweepSpec", "SweepResult", "grid_points", "point_mode", "ch
 INSTALL_HINT = "Dask distributed is needed for --workers/--scheduler: pip install 'rkctl[sweep]' (or: pip install 'dask[distributed]')"
 _FORMAT = 1  #: version of the cached chunk format; part of every key
 
+#: What starting a LocalCluster of one worker per core costs [s] (processes started, rkctl imported, kernels loaded, first task
+#: back): 2.7-6.3 s on the 2-core benchmark machine under load (BENCHMARKS.md, sweep section). ``workers=None`` (the CLI's
+#: default) runs the first chunk here, times it, and starts the cluster only when the rest would finish sooner on it:
+#: rest·(1 − 1/cores) > CLUSTER_START_S, rest = chunks left × the first chunk's time (docs/assumptions.md).
+CLUSTER_START_S = 3.0
+
 
 @dataclass
 class SweepResult:
@@ -61,12 +69,16 @@ class SweepResult:
         Chunks run now (the others came from the cache).
     wall_s : float
         Wall time of :func:`run_sweep` [s].
+    engine : str
+        Where the chunks ran (``in-process``, ``N workers``, ``scheduler ...``) and, when chosen by
+        ``workers=None``, the estimate it was chosen on.
     """
 
     rows: list[dict[str, Any]]
     chunks: int
     executed: int
     wall_s: float
+    engine: str = ""  #: where the chunks ran and why (``workers=None``: the rule's estimate)
 
 
 def chunk_key(points: Sequence[Point], measure: Callable[..., dict[str, Any]], content_hash: str) -> tuple[str, str]:
@@ -119,7 +131,7 @@ def run_sweep(
     points: Sequence[Point],
     *,
     cache: str | Path | None = None,
-    workers: int = 0,
+    workers: int | None = 0,
     scheduler: str | None = None,
     chunk_size: int = 4,
     measure: Callable[..., dict[str, Any]] = sweep_row,
@@ -137,8 +149,10 @@ def run_sweep(
         The sweep (one model).
     cache : path, optional
         Folder of cached chunks (None: no cache).
-    workers : int
-        0: in this process, no Dask; N >= 1: a LocalCluster of N processes on 127.0.0.1.
+    workers : int or None
+        0: in this process, no Dask; N >= 1: a LocalCluster of N processes on 127.0.0.1; None: the first chunk
+        here, then a LocalCluster of one worker per core for the rest only if that is estimated to finish sooner
+        (:data:`CLUSTER_START_S`; never without Dask distributed or on one core).
     scheduler : str, optional
         Address of an existing Dask scheduler (``tcp://HOST:PORT``), instead of ``workers``.
     chunk_size : int
@@ -159,7 +173,7 @@ def run_sweep(
     t0 = time.perf_counter()
     if not points:
         return SweepResult([], 0, 0, 0.0)
-    if chunk_size < 1 or workers < 0:
+    if chunk_size < 1 or (workers is not None and workers < 0):
         raise ValueError(f"chunk_size must be >= 1 and workers >= 0, got {chunk_size}, {workers}")
     models = {p.config.model for p in points}
     if len(models) != 1:
@@ -182,16 +196,35 @@ def run_sweep(
         bar.update()
 
     lib = str(cache_dir) if cache_dir is not None else None
+    engine = "in-process" if scheduler is None and not workers else f"scheduler {scheduler}" if scheduler is not None else f"{workers} workers"
+    executed = len(todo)
     try:
+        if todo and workers is None and scheduler is None:  # the first chunk here, timed; the rest where it finishes sooner
+            kernels = kernels if kernels is not None else load(model, cache_dir=cache_dir)
+            (key, text, c), todo = todo[0], todo[1:]
+            t1 = time.perf_counter()
+            finished(key, text, run_chunk(model, c, measure, lib, kernels))
+            workers, engine = _auto_workers(len(todo), time.perf_counter() - t1)
         if todo and workers == 0 and scheduler is None:
             for key, text, c in todo:
                 finished(key, text, run_chunk(model, c, measure, lib, kernels))
         elif todo:
-            _run_distributed(todo, model, measure, lib, workers, scheduler, finished, dashboard)
+            _run_distributed(todo, model, measure, lib, workers or 0, scheduler, finished, dashboard)
     finally:
         bar.close()
     rows.sort(key=lambda r: r["index"])
-    return SweepResult(rows, len(chunks), len(todo), time.perf_counter() - t0)
+    return SweepResult(rows, len(chunks), executed, time.perf_counter() - t0, engine)
+
+
+def _auto_workers(chunks_left: int, chunk_s: float) -> tuple[int, str]:
+    """``workers=None``: (workers, engine) for the ``chunks_left`` chunks after a first one that took ``chunk_s`` [s] here."""
+    cores = os.cpu_count() or 1
+    rest = chunks_left * chunk_s
+    if cores < 2 or rest * (1 - 1 / cores) <= CLUSTER_START_S:
+        return 0, f"in-process (the rest estimated at {rest:.1f} s here; a {cores}-worker cluster takes ~{CLUSTER_START_S:.0f} s to start)"
+    if importlib.util.find_spec("distributed") is None:
+        return 0, f"in-process (the rest estimated at {rest:.1f} s here would go faster on {cores} workers: pip install 'rkctl[sweep]')"
+    return cores, f"{cores} workers (the rest estimated at {rest:.1f} s here, ~{CLUSTER_START_S + rest / cores:.1f} s with the cluster's start-up)"
 
 
 def _run_distributed(todo: list[tuple[str, str, list[Point]]], model: str, measure: Callable[..., dict[str, Any]], lib: str | None,
