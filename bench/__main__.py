@@ -12,7 +12,7 @@ import casadi
 
 
 #: Benchmark sections, in order: each is a module bench/<name>.py with run() -> Markdown.
-SECTIONS = ["kernels", "controller", "embedded", "rig", "batch", "sweep", "identify"]
+SECTIONS = ["kernels", "controller", "embedded", "rig", "batch", "sweep", "identify", "overhead"]
 
 
 def _cpu() -> str:

@@ -42,8 +42,8 @@ def test_warm_cache_needs_no_compiler(tmp_path, monkeypatch, cc):
 
     cache = tmp_path / "cache"
     cfg = RunConfig(model="tts", controller="narma-l2", case="nominal", steps=20, mode="fused")
-    ref = run_closed_loop(cfg, cache_dir=cache)  # builds kernels, plant, controller and the C loop
-    assert {e.group for e in cache_entries(cache)} == {"kernels", "plant", "controller", "engine"}  # engine: the C loop (rkctl.engine)
+    ref = run_closed_loop(cfg, cache_dir=cache)  # a first use builds every source group (in parallel) and the C loop
+    assert {e.group for e in cache_entries(cache)} == {"kernels", "plant", "controller", "objects", "engine"}  # engine: the C loop
     empty = tmp_path / "empty-bin"
     empty.mkdir()
     monkeypatch.setenv("CC", "/nonexistent")
@@ -55,6 +55,42 @@ def test_warm_cache_needs_no_compiler(tmp_path, monkeypatch, cc):
     np.testing.assert_array_equal(again.data["u"], ref.data["u"])
     with pytest.raises(B.CompilerNotFoundError, match=r"\$CC='/nonexistent'"):
         rkctl.load("tts", cache_dir=tmp_path / "cold")
+
+
+def test_a_first_use_compiles_every_missing_group_at_once_with_the_serial_commands(tmp_path, monkeypatch):
+    """build_libraries: each missing group once, with the command and flags build_library uses (so the same bits), in parallel."""
+    import threading
+    import time
+
+    man = read_manifest(GENERATED / "tts")
+    calls, active, peak = [], [0], [0]
+    lock = threading.Lock()
+
+    def fake_compile(cmd, directory, c_file, out, cflags=B.CFLAGS):
+        with lock:
+            active[0] += 1
+            peak[0] = max(peak[0], active[0])
+        time.sleep(0.2)
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        Path(out).write_bytes(b"lib")
+        with lock:
+            active[0] -= 1
+            calls.append((tuple(cmd), Path(directory), c_file, tuple(cflags)))
+        return Path(out)
+
+    monkeypatch.setattr(B, "compile_library", fake_compile)
+    monkeypatch.setattr(B.os, "cpu_count", lambda: 2)
+    cache = tmp_path / "cache"
+    todo = B.missing_groups(man, cache)
+    assert sorted(todo) == sorted(man.sources)
+    lines: list[str] = []
+    libs = B.build_libraries(man, todo, cache, progress=lines.append)
+    assert sorted(libs) == sorted(todo) and B.missing_groups(man, cache) == []
+    assert sorted(c for _, _, c, _ in calls) == sorted(man.sources[g]["c"] for g in todo)
+    assert {(d, f) for _, d, _, f in calls} == {(man.directory, tuple(B.CFLAGS))} and peak[0] == 2
+    assert lines[0].startswith("compiling tts: 4 source groups") and lines[-1].startswith("compiled tts ") and "(4/4, " in lines[-1]
+    assert B.build_library(man, "plant", cache) == libs["plant"]  # what build_library finds afterwards, without compiling
+    assert len(calls) == 4
 
 
 def test_cc_may_be_a_command_with_arguments(tmp_path, monkeypatch, cc):

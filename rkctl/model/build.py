@@ -46,7 +46,7 @@ import sysconfig
 import tempfile
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
 if TYPE_CHECKING:
     from rkctl.model.manifest import Manifest
@@ -62,6 +62,8 @@ __all__ = [
     "cache_root",
     "cache_key",
     "build_library",
+    "build_libraries",
+    "missing_groups",
     "build_source",
     "compile_library",
     "prebuilt_library",
@@ -278,6 +280,48 @@ def build_library(manifest: "Manifest", group: str = "kernels", cache_dir: Path 
         return pre
     root = Path(cache_dir) if cache_dir is not None else cache_root()
     return _cached_or_built(root, manifest.model, group, digest, manifest.directory, sources[group]["c"], _library_name(manifest, group), CFLAGS)
+
+
+def missing_groups(manifest: "Manifest", cache_dir: Path | None = None) -> list[str]:
+    """The source groups of ``manifest`` that are neither prebuilt nor cached: what a first use must compile."""
+    digest = manifest.verify()
+    root = Path(cache_dir) if cache_dir is not None else cache_root()
+    return [g for g in manifest.sources if prebuilt_library(manifest, g, digest) is None
+            and _cached_library(root / f"{manifest.model}-{g}-{cache_key(digest, g)}", _library_name(manifest, g)) is None]
+
+
+def build_libraries(manifest: "Manifest", groups: Sequence[str], cache_dir: Path | None = None, *,
+                    progress: Callable[[str], None] | None = None) -> dict[str, Path]:
+    """:func:`build_library` of each of ``groups``, the compilers running in parallel (one per core, largest source first).
+
+    The same compiler, flags and sources as one at a time, so the same libraries bit for bit; the
+    wall time of a first use is that of the largest group or of the total over the cores, not the sum.
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The generated model.
+    groups : sequence of str
+        Its source groups to build (e.g. :func:`missing_groups`).
+    cache_dir : Path, optional
+        Cache root (default :func:`cache_root`).
+    progress : callable, optional
+        ``progress(line)`` when the builds start and as each finishes.
+    """
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    order = sorted(groups, key=lambda g: -(manifest.directory / manifest.sources[g]["c"]).stat().st_size)
+    workers = max(1, min(len(order), os.cpu_count() or 1))
+    say = progress or (lambda line: None)
+    t0 = time.perf_counter()
+    say(f"compiling {manifest.model}: {len(order)} source groups ({', '.join(order)}) on {workers} cores, once (then cached) ...")
+    out: dict[str, Path] = {}
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(build_library, manifest, g, cache_dir): g for g in order}
+        for fut in as_completed(futures):
+            out[futures[fut]] = fut.result()
+            say(f"compiled {manifest.model} {futures[fut]} ({len(out)}/{len(order)}, {time.perf_counter() - t0:.1f} s)")
+    return out
 
 
 def build_source(source: Path, group: str, cache_dir: Path | None = None, cflags: Sequence[str] = CFLAGS) -> Path:

@@ -24,7 +24,7 @@ from rkctl.model.build import BUILD_INFO_NAME, LIB_SUFFIX, cache_root
 __all__ = ["CacheEntry", "cache_entries", "clear_cache"]
 
 # <model>-<group>-<20 hex>: this layout; <model>-<20 hex>: libraries of rkctl before it (no compiler level).
-_ENTRY = re.compile(r"^(?P<model>.+?)-(?:(?P<group>kernels|plant|controller|engine)-)?(?P<key>[0-9a-f]{20})$")
+_ENTRY = re.compile(r"^(?P<model>.+?)-(?:(?P<group>kernels|plant|controller|objects|engine)-)?(?P<key>[0-9a-f]{20})$")
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ class CacheEntry:
     path : Path
         The shared library.
     model, group : str
-        Model name and source group (``kernels``, ``plant``, ``controller``, ``engine`` (rkctl's C closed loop);
+        Model name and source group (``kernels``, ``plant``, ``controller``, ``objects``, ``engine`` (rkctl's C closed loop);
         ``"?"`` for an entry of an older rkctl).
     compiler : str
         The compiler's identity (first line of ``--version``), or ``"?"``.

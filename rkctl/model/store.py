@@ -16,9 +16,10 @@ it never writes into site-packages.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
-from rkctl.model.build import build_library
+from rkctl.model.build import build_libraries, build_library, missing_groups
 from rkctl.model.kernels import Kernels
 from rkctl.model.manifest import MANIFEST_NAME, Manifest, read_manifest
 from rkctl.resources import checkout_root, package_data_dir, user_data_dir
@@ -159,4 +160,7 @@ def load(model: str | os.PathLike, *, cache_dir: str | os.PathLike | None = None
     """
     manifest = load_manifest(model)
     root = Path(cache_dir) if cache_dir is not None else None
+    todo = missing_groups(manifest, root)
+    if "kernels" in todo:  # a first use: every group at once, in parallel (runs need three of them), with a progress line
+        build_libraries(manifest, todo, root, progress=lambda line: print(f"rkctl: {line}", file=sys.stderr, flush=True))
     return Kernels(manifest, build_library(manifest, "kernels", root), cache_dir=root)

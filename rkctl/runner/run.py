@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -94,7 +95,7 @@ def run_closed_loop(
     k = kernels if kernels is not None else load(config.model, cache_dir=cache_dir)
     run = ResolvedRun.resolve(config, k, sensor_faults=sensor_faults, plant_params=plant_params)
     if plant is None:
-        compiled = compile_run(run, cache_dir=cache_dir)
+        compiled = compile_run(run, cache_dir=cache_dir, shared=_shared(k, cache_dir))
         if compiled is not None:
             return result_of(run, drive_c(compiled, progress=progress, keep_partial=keep_partial), engine="c")
         plant = run.simulated_plant(cache_dir)
@@ -104,6 +105,21 @@ def run_closed_loop(
         raise ValueError(f"plant: expected a plant with sensors (rkctl.sim.PlantIO: read(), write(u), t, Ts, close()) or a true plant "
                          f"(rkctl.sim.TruePlant: also reset(x0), set_parameter(name, value)), got {type(plant).__name__}")
     return result_of(run, drive_python(run, plant, progress=progress, keep_partial=keep_partial, cache_dir=cache_dir), engine="python")
+
+
+#: The C engine's bound functions and fused controllers of recent runs, per loaded Kernels (dropped with them): a run of the
+#: same model, controller and settings as one before binds nothing again (as :func:`rkctl.batch.run` shares them in a batch).
+_SHARED: "weakref.WeakKeyDictionary[Kernels, dict[Any, dict[Any, Any]]]" = weakref.WeakKeyDictionary()
+_SHARED_MAX = 8  #: configurations kept per Kernels and library cache (a tuning sweep runs thousands)
+
+
+def _shared(kernels: Kernels, cache_dir: str | Path | None) -> dict[Any, Any]:
+    """The ``shared`` dict of :func:`compile_run` for ``kernels`` and ``cache_dir``, emptied when it holds too many configurations."""
+    per = _SHARED.setdefault(kernels, {})
+    shared = per.setdefault(str(cache_dir), {})
+    if len(shared) > _SHARED_MAX:
+        shared.clear()
+    return shared
 
 
 def result_of(run: ResolvedRun, traj: Trajectory, *, engine: str) -> RunResult:
