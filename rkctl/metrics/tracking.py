@@ -54,21 +54,39 @@ def tracking_after_steps(
         Preview lead excluded before each change [s].
     """
     t = np.asarray(t, float)
+    r, y = np.ascontiguousarray(r), np.ascontiguousarray(y)  # rows of a window: contiguous blocks, as a masked copy would be
+    window = _window_of(t)
     bounds = [0.0, *sorted(changes), float(t[-1]) + (t[1] - t[0] if len(t) > 1 else 1.0)]
     worst, steady, steady_rel = 0.0, 0.0, 0.0
     for a, b in zip(bounds[:-1], bounds[1:]):
         b = b - lead
-        win = (t >= a + settle) & (t < b)
-        if np.any(win):
-            e = np.asarray(r)[win] - np.asarray(y)[win]
+        win = window(a + settle, b)
+        if win is not None:
+            e = r[win] - y[win]
             worst = max(worst, float(np.max(np.abs(e))))
-            tw = win & (t >= b - tail)
-            if np.any(tw):
-                mean_e = np.abs(np.mean(np.asarray(r)[tw] - np.asarray(y)[tw], axis=0))
+            tw = window(max(a + settle, b - tail), b)
+            if tw is not None:
+                mean_e = np.abs(np.mean(r[tw] - y[tw], axis=0))
                 steady = max(steady, float(np.max(mean_e)))
                 with np.errstate(divide="ignore", invalid="ignore"):  # r = 0 gives inf, not a warning
-                    steady_rel = max(steady_rel, float(np.max(mean_e / np.abs(np.mean(np.asarray(r)[tw], axis=0)))))
+                    steady_rel = max(steady_rel, float(np.max(mean_e / np.abs(np.mean(r[tw], axis=0)))))
     return {"worst_error_after_settle": worst, "steady_state_error": steady, "steady_state_error_rel": steady_rel}
+
+
+def _window_of(t: np.ndarray):
+    """``window(lo, hi)``: the samples with lo <= t < hi [s] as a slice (increasing t, the runs' case) or a mask; None if none."""
+    if len(t) < 2 or bool(np.all(t[1:] > t[:-1])):
+        search = t.searchsorted
+
+        def window(lo: float, hi: float) -> slice | None:
+            a, b = int(search(lo, "left")), int(search(hi, "left"))
+            return slice(a, b) if b > a else None
+    else:
+        def window(lo: float, hi: float) -> slice | None:
+            mask = (t >= lo) & (t < hi)
+            return mask if np.any(mask) else None  # type: ignore[return-value]
+
+    return window
 
 
 def output_metrics(
@@ -120,6 +138,7 @@ def output_metrics(
     t, r, y = np.asarray(t, float), np.asarray(r, float), np.asarray(y, float)
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     change_idx = sorted({int(i) + 1 for q in range(r.shape[1]) for i in np.flatnonzero(np.diff(r[:, q]) != 0)})
+    window = _window_of(t)
     out: dict[str, dict[str, float | None]] = {}
     for q, name in enumerate(names):
         worst: dict[str, Any] = {"steps": 0, "settling_time_s": 0.0, "overshoot": 0.0, "steady_state_error": 0.0,
@@ -130,14 +149,14 @@ def output_metrics(
                 continue
             nxt = next((j for j in change_idx if j > i), len(t))
             end_t = (t[nxt] if nxt < len(t) else t[-1] + dt) - lead
-            win = (t >= t[i]) & (t < end_t)
-            if np.any(win):
+            win = window(t[i], end_t)
+            if win is not None:
                 _worse(worst, _step_measures(t, r[:, q], y[:, q], i, win, end_t, bands[q], settle, tail))
         out[name] = worst
     return out
 
 
-def _step_measures(t: np.ndarray, r: np.ndarray, y: np.ndarray, i: int, win: np.ndarray, end_t: float, band: float, settle: float,
+def _step_measures(t: np.ndarray, r: np.ndarray, y: np.ndarray, i: int, win: slice | np.ndarray, end_t: float, band: float, settle: float,
                    tail: float) -> dict[str, Any]:
     """The measures of one step of one output (at sample ``i``, over the samples ``win`` of its window)."""
     step = r[i] - r[i - 1]
