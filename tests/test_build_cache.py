@@ -42,8 +42,8 @@ def test_warm_cache_needs_no_compiler(tmp_path, monkeypatch, cc):
 
     cache = tmp_path / "cache"
     cfg = RunConfig(model="tts", controller="narma-l2", case="nominal", steps=20, mode="fused")
-    ref = run_closed_loop(cfg, cache_dir=cache)  # a first use builds every source group (in parallel) and the C loop
-    assert {e.group for e in cache_entries(cache)} == {"kernels", "plant", "controller", "objects", "engine"}  # engine: the C loop
+    ref = run_closed_loop(cfg, cache_dir=cache)  # builds kernels, plant, controller (in parallel) and the C loop
+    assert {e.group for e in cache_entries(cache)} == {"kernels", "plant", "controller", "engine"}  # engine: the C loop (rkctl.engine)
     empty = tmp_path / "empty-bin"
     empty.mkdir()
     monkeypatch.setenv("CC", "/nonexistent")

@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Sequence
 
 from rkctl.model.build import build_libraries, build_library, missing_groups
 from rkctl.model.kernels import Kernels
@@ -135,7 +136,7 @@ def load_manifest(model: str | os.PathLike) -> Manifest:
     return read_manifest(find_model(model))
 
 
-def load(model: str | os.PathLike, *, cache_dir: str | os.PathLike | None = None) -> Kernels:
+def load(model: str | os.PathLike, *, cache_dir: str | os.PathLike | None = None, with_groups: Sequence[str] = ()) -> Kernels:
     """Build (if needed) and load the compiled kernels of a generated model.
 
     Parameters
@@ -145,6 +146,10 @@ def load(model: str | os.PathLike, *, cache_dir: str | os.PathLike | None = None
     cache_dir : path, optional
         Library cache root (default: ``$RKCTL_CACHE_DIR`` or ``~/.cache/rkctl``); not used
         for the shipped models of an installed wheel, whose libraries are prebuilt.
+    with_groups : sequence of str
+        Other source groups the caller is about to use (``plant``, ``controller``, ``objects``): those
+        not built yet are compiled now, in parallel with each other and the kernels, with a progress
+        line on stderr (a first use; :func:`rkctl.model.build.build_libraries`).
 
     Returns
     -------
@@ -160,7 +165,8 @@ def load(model: str | os.PathLike, *, cache_dir: str | os.PathLike | None = None
     """
     manifest = load_manifest(model)
     root = Path(cache_dir) if cache_dir is not None else None
-    todo = missing_groups(manifest, root)
-    if "kernels" in todo:  # a first use: every group at once, in parallel (runs need three of them), with a progress line
+    wanted = {"kernels", *with_groups}
+    todo = [g for g in missing_groups(manifest, root) if g in wanted]
+    if len(todo) > 1:  # a first use: the groups at once, in parallel, with a progress line
         build_libraries(manifest, todo, root, progress=lambda line: print(f"rkctl: {line}", file=sys.stderr, flush=True))
     return Kernels(manifest, build_library(manifest, "kernels", root), cache_dir=root)

@@ -92,7 +92,7 @@ def run_closed_loop(
     -------
     RunResult
     """
-    k = kernels if kernels is not None else load(config.model, cache_dir=cache_dir)
+    k = kernels if kernels is not None else load(config.model, cache_dir=cache_dir, with_groups=_groups_of(config, simulated=plant is None))
     run = ResolvedRun.resolve(config, k, sensor_faults=sensor_faults, plant_params=plant_params)
     if plant is None:
         compiled = compile_run(run, cache_dir=cache_dir, shared=_shared(k, cache_dir))
@@ -105,6 +105,12 @@ def run_closed_loop(
         raise ValueError(f"plant: expected a plant with sensors (rkctl.sim.PlantIO: read(), write(u), t, Ts, close()) or a true plant "
                          f"(rkctl.sim.TruePlant: also reset(x0), set_parameter(name, value)), got {type(plant).__name__}")
     return result_of(run, drive_python(run, plant, progress=progress, keep_partial=keep_partial, cache_dir=cache_dir), engine="python")
+
+
+def _groups_of(config: RunConfig, *, simulated: bool) -> tuple[str, ...]:
+    """The source groups a run of ``config`` uses besides the kernels (built together on a first use); ``simulated``: the built-in plant."""
+    step = {"fused": ("controller",), "fused-python": ("controller",), "object": ("objects",)}.get(config.mode, ())
+    return ("plant", *step) if simulated else step
 
 
 #: The C engine's bound functions and fused controllers of recent runs, per loaded Kernels (dropped with them): a run of the
