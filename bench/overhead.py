@@ -142,41 +142,78 @@ def _baseline(path: str) -> dict[str, float]:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def _row(label: str, before: float | None, now: float, floor: float | None, fmt: str, target: str, met: bool | None) -> str:
-    b = "" if before is None else format(before, fmt)
+def _row(label: str, before: tuple[float | None, float | None], now: float, floor: float | None, fmt: str, target: str,
+         met: bool | None) -> str:
+    b = "" if before[0] is None else format(before[0], fmt)
+    b_ratio = "" if before[0] is None or not before[1] else f"{before[0] / before[1]:.2f}"
     f = "" if floor is None else format(floor, fmt)
     ratio = "" if floor in (None, 0) else f"{now / floor:.2f}"
     verdict = "" if met is None else ("met" if met else "**NOT met**")
-    return f"| {label} | {b} | **{format(now, fmt)}** | {f} | {ratio} | {target} | {verdict} |"
+    return f"| {label} | {b} | {b_ratio} | **{format(now, fmt)}** | {f} | {ratio} | {target} | {verdict} |"
+
+
+def measure_first_use() -> dict[str, float]:
+    """The example reactor (examples/plants/cstr.py) generated afresh: rkctl.load into an empty cache (every group, in
+    parallel) against the same compiler commands one after the other; the libraries compared byte for byte."""
+    import hashlib
+
+    from rkctl.model import build as B
+    from rkctl.model.store import load
+
+    root = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([sys.executable, "-m", "rkctl", "codegen", str(root / "examples" / "plants" / "cstr.py"), "--out", tmp], check=True,
+                       stdout=subprocess.DEVNULL, env=_child_env(None))
+        man_dir = Path(tmp) / "cstr"
+        from rkctl.model.store import load_manifest
+
+        man = load_manifest(man_dir)
+        t0 = time.perf_counter()
+        load(man_dir, cache_dir=Path(tmp) / "cache")
+        parallel = time.perf_counter() - t0
+        cmd = B.compiler_command()
+        t0 = time.perf_counter()
+        serial_libs = {g: B.compile_library(cmd, man.directory, man.sources[g]["c"], Path(tmp) / "serial" / f"{g}.so") for g in man.sources}
+        serial = time.perf_counter() - t0
+        same = all(hashlib.sha256(B.build_library(man, g, Path(tmp) / "cache").read_bytes()).digest()
+                   == hashlib.sha256(lib.read_bytes()).digest() for g, lib in serial_libs.items())
+    return {"first_use_s": parallel, "first_use_serial_s": serial, "first_use_same_bits": float(same)}
 
 
 def run() -> str:
     base_dir = os.environ.get("RKCTL_BENCH_BASELINE")
     before = _baseline(base_dir) if base_dir else {}
     now = measure()
-    b = before.get
+    first = measure_first_use()
+
+    def b(key: str, floor: str | None = None) -> tuple[float | None, float | None]:
+        return before.get(key), before.get(floor) if floor else None
+
     rows = [
-        _row("`rkctl --version` wall [s] (floor: `python -c pass`)", b("version_s"), now["version_s"], now["python_s"], ".3f", "<= 0.3 s",
+        _row("`rkctl --version` wall [s] (floor: `python -c pass`)", b("version_s", "python_s"), now["version_s"], now["python_s"], ".3f", "<= 0.3 s",
              now["version_s"] <= 0.3),
-        _row("`rkctl --version` CPU [s]", b("version_cpu_s"), now["version_cpu_s"], now["python_cpu_s"], ".3f", "", None),
-        _row("`rkctl run --mode fused`, 1200 samples, wall [s] (floor: `python -c 'import numpy'`)", b("run_s"), now["run_s"], now["numpy_s"],
+        _row("`rkctl --version` CPU [s]", b("version_cpu_s", "python_cpu_s"), now["version_cpu_s"], now["python_cpu_s"], ".3f", "", None),
+        _row("`rkctl run --mode fused`, 1200 samples, wall [s] (floor: `python -c 'import numpy'`)", b("run_s", "numpy_s"), now["run_s"], now["numpy_s"],
              ".3f", "<= 0.5 s", now["run_s"] <= 0.5),
-        _row("`rkctl run --mode fused` CPU [s]", b("run_cpu_s"), now["run_cpu_s"], now["numpy_cpu_s"], ".3f", "", None),
-        _row("`rkctl sweep --seeds 0:32`, default engine, wall [s] (floor: `--workers 0`)", b("sweep_s"), now["sweep_s"], now["sweep0_s"], ".2f",
+        _row("`rkctl run --mode fused` CPU [s]", b("run_cpu_s", "numpy_cpu_s"), now["run_cpu_s"], now["numpy_cpu_s"], ".3f", "", None),
+        _row("`rkctl sweep --seeds 0:32`, default engine, wall [s] (floor: `--workers 0`)", b("sweep_s", "sweep0_s"), now["sweep_s"], now["sweep0_s"], ".2f",
              "<= 1.5 s", now["sweep_s"] <= 1.5),
-        _row("`kernels.predict(x, u, θ, K=1)` [ns] (floor: raw `call.fast`)", b("predict_ns"), now["predict_ns"], now["predict_raw_ns"], ",.0f",
+        _row("`kernels.predict(x, u, θ, K=1)` [ns] (floor: raw `call.fast`)", b("predict_ns", "predict_raw_ns"), now["predict_ns"], now["predict_raw_ns"], ",.0f",
              "<= 2.5x raw", now["predict_ns"] <= 2.5 * now["predict_raw_ns"]),
-        _row("`kernels.step_jacobians` [ns] (floor: raw `call.fast`)", b("step_jac_ns"), now["step_jac_ns"], now["step_jac_raw_ns"], ",.0f",
+        _row("`kernels.step_jacobians` [ns] (floor: raw `call.fast`)", b("step_jac_ns", "step_jac_raw_ns"), now["step_jac_ns"], now["step_jac_raw_ns"], ",.0f",
              "<= 2,000 ns", now["step_jac_ns"] <= 2000),
-        _row("`run_closed_loop`, 1200 samples, C engine [ms] (floor: the C loop alone)", b("run_ms"), now["run_ms"], now["c_loop_ms"], ".2f",
+        _row("`run_closed_loop`, 1200 samples, C engine [ms] (floor: the C loop alone)", b("run_ms", "c_loop_ms"), now["run_ms"], now["c_loop_ms"], ".2f",
              "<= 1.5x the C loop", now["run_ms"] <= 1.5 * now["c_loop_ms"]),
-        _row("`rkctl.batch.run`, 1 thread, runs per CPU second (ceiling: `run_loops` alone)", b("batch_runs_cpu_s"), now["batch_runs_cpu_s"],
+        _row("`rkctl.batch.run`, 1 thread, runs per CPU second (ceiling: `run_loops` alone)", b("batch_runs_cpu_s", "engine_runs_cpu_s"), now["batch_runs_cpu_s"],
              now["engine_runs_cpu_s"], ".1f", ">= 150", now["batch_runs_cpu_s"] >= 150),
         _row("`rkctl.batch.run`, 1 thread, runs/s wall clock", b("batch_runs_s"), now["batch_runs_s"], None, ".1f", "", None),
-        _row("object-mode RK-NARMA-L2 sample, median of the run [µs] (beside: the fused C step from Python)", b("sample_object_us"),
+        _row("object-mode RK-NARMA-L2 sample, median of the run [µs] (beside: the fused C step from Python)", b("sample_object_us", "sample_fused-python_us"),
              now["sample_object_us"], now["sample_fused-python_us"], ".2f", "<= 3 µs", now["sample_object_us"] <= 3),
+        _row("first use of the example reactor (cstr): `rkctl.load` into an empty cache [s] (floor: the same compiles one after the other)",
+             (first["first_use_serial_s"], None), first["first_use_s"], first["first_use_serial_s"], ".1f", "<= 10 s, same bits",
+             first["first_use_s"] <= 10 and first["first_use_same_bits"] == 1.0),
     ]
-    head = "| path | before | now | floor | now/floor | target | |" + "\n| --- | ---: | ---: | ---: | ---: | --- | --- |"
+    head = "| path | before | before/its floor | now | floor | now/floor | target | |" + "\n| --- | ---: | ---: | ---: | ---: | ---: | --- | --- |"
     where = f" before: the checkout in `{Path(base_dir).name}`, measured first in this run;" if base_dir else ""
     return "\n".join([
         "## Python overhead against the C it calls",
@@ -186,6 +223,9 @@ def run() -> str:
         "",
         head,
         *rows,
+        "",
+        f"First use: the libraries of the parallel build and of the serial compiles are {'byte-identical' if first['first_use_same_bits'] else 'DIFFERENT'};"
+        " its before column is the serial compile time (what rkctl did before: one group at a time).",
         "",
         f"Load average while measuring: {os.getloadavg()[0]:.1f} on {os.cpu_count()} logical cores.",
         "",
