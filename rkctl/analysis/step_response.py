@@ -16,12 +16,26 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["step_info", "step_metrics", "step_windows"]
+__all__ = ["step_info", "step_metrics", "step_windows", "change_samples", "mean0"]
+
+
+def mean0(a: np.ndarray) -> np.ndarray:
+    """``np.mean(a, axis=0)`` of a non-empty float array, bit for bit (the same pairwise sum, divided by the count), without its dispatch."""
+    return _add(a, 0) / a.shape[0]
+
+
+_add = np.add.reduce
+
+
+def change_samples(r: np.ndarray) -> list[int]:
+    """The samples i where any column of ``r`` (N, ny) differs from sample i − 1, in order."""
+    r = np.asarray(r, float)
+    return [int(i) + 1 for i in ((r[1:] - r[:-1]) != 0).any(axis=1).nonzero()[0]]  # np.diff(r, axis=0) != 0
 
 
 def _first(mask: np.ndarray) -> int | None:
-    hits = np.flatnonzero(mask)
-    return int(hits[0]) if hits.size else None
+    k = int(mask.argmax())  # the first True, if there is one
+    return k if mask[k] else None
 
 
 def step_info(t: np.ndarray, y: np.ndarray, target: float, band: float, *, tail: float = 20.0,
@@ -69,9 +83,10 @@ def step_info(t: np.ndarray, y: np.ndarray, target: float, band: float, *, tail:
     if not (band > 0 and math.isfinite(band)) or not tail > 0:
         raise ValueError(f"band [output unit] and tail [s] must be > 0, got {band}, {tail}")
     rel = t - t[0]
-    y_ss = float(np.mean(y[rel >= rel[-1] - tail]))
+    last = y[rel >= rel[-1] - tail]
+    y_ss = float(mean0(last)) if last.size else float("nan")  # np.mean's bits; none only where t is NaN
     z, z_ss = y - y[0], y_ss - y[0]
-    outside = np.flatnonzero(np.abs(y - target) >= band)
+    outside = (abs(y - target) >= band).nonzero()[0]
     settled = 0 if outside.size == 0 else int(outside[-1]) + 1
     out: dict[str, float | None] = {
         "rise_time_s": None, "peak_time_s": None, "peak": None, "overshoot_pct": None, "undershoot_pct": None,
@@ -84,10 +99,11 @@ def step_info(t: np.ndarray, y: np.ndarray, target: float, band: float, *, tail:
     lo, hi = _first(s * (z - rise_limits[0] * z_ss) >= 0), _first(s * (z - rise_limits[1] * z_ss) >= 0)
     if lo is not None and hi is not None:
         out["rise_time_s"] = float(rel[hi] - rel[lo])
-    k = int(np.argmax(np.abs(z)))
+    k = int(abs(z).argmax())
     out["peak_time_s"], out["peak"] = float(rel[k]), float(y[k])
-    out["overshoot_pct"] = max(0.0, 100.0 * (float(np.max(s * z)) - abs(z_ss)) / abs(z_ss))
-    out["undershoot_pct"] = max(0.0, -100.0 * float(np.min(s * z)) / abs(z_ss))
+    sz = s * z
+    out["overshoot_pct"] = max(0.0, 100.0 * (float(sz.max()) - abs(z_ss)) / abs(z_ss))
+    out["undershoot_pct"] = max(0.0, -100.0 * float(sz.min()) / abs(z_ss))
     return out
 
 
@@ -110,7 +126,7 @@ def step_windows(t: np.ndarray, r: np.ndarray, *, lead: float) -> list[tuple[int
     """
     t, r = np.asarray(t, float), np.asarray(r, float)
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    changes = sorted({int(i) + 1 for q in range(r.shape[1]) for i in np.flatnonzero(np.diff(r[:, q]) != 0)})
+    changes = change_samples(r)
     out = []
     for q in range(r.shape[1]):
         for i in changes:
@@ -118,7 +134,7 @@ def step_windows(t: np.ndarray, r: np.ndarray, *, lead: float) -> list[tuple[int
                 continue
             nxt = next((j for j in changes if j > i), len(t))
             end_t = (t[nxt] if nxt < len(t) else t[-1] + dt) - lead
-            end = int(np.searchsorted(t, end_t, side="left"))
+            end = int(t.searchsorted(end_t, "left"))
             if end > i:
                 out.append((q, i, end))
     return out

@@ -6,6 +6,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from rkctl.analysis.step_response import change_samples, mean0
+
 __all__ = ["timing_stats", "tracking_after_steps", "output_metrics"]
 
 
@@ -54,7 +56,7 @@ def tracking_after_steps(
         Preview lead excluded before each change [s].
     """
     t = np.asarray(t, float)
-    r, y = np.ascontiguousarray(r), np.ascontiguousarray(y)  # rows of a window: contiguous blocks, as a masked copy would be
+    r, y = np.ascontiguousarray(r, float), np.ascontiguousarray(y, float)  # rows of a window: contiguous blocks, as a masked copy would be
     window = _window_of(t)
     bounds = [0.0, *sorted(changes), float(t[-1]) + (t[1] - t[0] if len(t) > 1 else 1.0)]
     worst, steady, steady_rel = 0.0, 0.0, 0.0
@@ -62,14 +64,14 @@ def tracking_after_steps(
         b = b - lead
         win = window(a + settle, b)
         if win is not None:
-            e = r[win] - y[win]
-            worst = max(worst, float(np.max(np.abs(e))))
+            worst = max(worst, float(abs(r[win] - y[win]).max()))
             tw = window(max(a + settle, b - tail), b)
             if tw is not None:
-                mean_e = np.abs(np.mean(r[tw] - y[tw], axis=0))
-                steady = max(steady, float(np.max(mean_e)))
+                r_tw = r[tw]
+                mean_e = abs(mean0(r_tw - y[tw]))
+                steady = max(steady, float(mean_e.max()))
                 with np.errstate(divide="ignore", invalid="ignore"):  # r = 0 gives inf, not a warning
-                    steady_rel = max(steady_rel, float(np.max(mean_e / np.abs(np.mean(r[tw], axis=0)))))
+                    steady_rel = max(steady_rel, float((mean_e / abs(mean0(r_tw))).max()))
     return {"worst_error_after_settle": worst, "steady_state_error": steady, "steady_state_error_rel": steady_rel}
 
 
@@ -137,7 +139,7 @@ def output_metrics(
     """
     t, r, y = np.asarray(t, float), np.asarray(r, float), np.asarray(y, float)
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    change_idx = sorted({int(i) + 1 for q in range(r.shape[1]) for i in np.flatnonzero(np.diff(r[:, q]) != 0)})
+    change_idx = change_samples(r)
     window = _window_of(t)
     out: dict[str, dict[str, float | None]] = {}
     for q, name in enumerate(names):
@@ -162,23 +164,31 @@ def _step_measures(t: np.ndarray, r: np.ndarray, y: np.ndarray, i: int, win: sli
     step = r[i] - r[i - 1]
     e = r[win] - y[win]
     tw = t[win]
-    outside = np.flatnonzero(np.abs(e) > band)
+    outside = (abs(e) > band).nonzero()[0]
     if outside.size == 0:
         ts: float | None = 0.0
     elif outside[-1] + 1 < len(tw):
         ts = float(tw[outside[-1] + 1] - t[i])
     else:
         ts = None
-    out: dict[str, Any] = {"settling_time_s": ts, "overshoot": float(np.max((y[win] - r[i]) * np.sign(step))) / abs(step)}
-    tailw = tw >= end_t - tail
-    if np.any(tailw):
-        ss = abs(float(np.mean(e[tailw])))
+    out: dict[str, Any] = {"settling_time_s": ts, "overshoot": float(((y[win] - r[i]) * np.sign(step)).max()) / abs(step)}
+    increasing = isinstance(win, slice)  # a slice of the increasing time axis (_window_of)
+    tail_e = _from(tw, e, end_t - tail, increasing)
+    if tail_e.size:
+        ss = abs(float(mean0(tail_e)))
         out["steady_state_error"], out["steady_state_error_rel"] = ss, ss / abs(step)
-    after = tw >= t[i] + settle
-    if np.any(after):
-        we = float(np.max(np.abs(e[after])))
+    after_e = _from(tw, e, t[i] + settle, increasing)
+    if after_e.size:
+        we = float(abs(after_e).max())
         out["worst_error_after_settle"], out["worst_error_after_settle_rel"] = we, we / abs(step)
     return out
+
+
+def _from(tw: np.ndarray, e: np.ndarray, t0: float, increasing: bool) -> np.ndarray:
+    """The values of ``e`` at the times ``tw >= t0`` (a slice where ``tw`` increases, else a masked copy)."""
+    if increasing:
+        return e[int(tw.searchsorted(t0, "left")):]
+    return e[tw >= t0]
 
 
 def _worse(worst: dict[str, Any], one: dict[str, Any]) -> None:
