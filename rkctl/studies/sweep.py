@@ -173,13 +173,7 @@ def run_sweep(
     t0 = time.perf_counter()
     if not points:
         return SweepResult([], 0, 0, 0.0)
-    if chunk_size < 1 or (workers is not None and workers < 0):
-        raise ValueError(f"chunk_size must be >= 1 and workers >= 0, got {chunk_size}, {workers}")
-    models = {p.config.model for p in points}
-    if len(models) != 1:
-        raise ValueError(f"points: one model per sweep, got {sorted(models)}")
-    model = models.pop()
-    chunks = [list(points[i:i + chunk_size]) for i in range(0, len(points), chunk_size)]
+    model, chunks = _chunked(points, chunk_size, workers)
     chash = (kernels.manifest if kernels is not None else load_manifest(model)).content_hash
     keyed = [(*chunk_key(c, measure, chash), c) for c in chunks]
     cached = {key: _read_cached(cache, key, text) for key, text, _ in keyed}
@@ -195,9 +189,8 @@ def run_sweep(
             on_rows(got)
         bar.update()
 
-    lib = str(cache_dir) if cache_dir is not None else None
+    lib, executed = str(cache_dir) if cache_dir is not None else None, len(todo)
     engine = "in-process" if scheduler is None and not workers else f"scheduler {scheduler}" if scheduler is not None else f"{workers} workers"
-    executed = len(todo)
     try:
         if todo and workers is None and scheduler is None:  # the first chunk here, timed; the rest where it finishes sooner
             kernels = kernels if kernels is not None else load(model, cache_dir=cache_dir)
@@ -214,6 +207,16 @@ def run_sweep(
         bar.close()
     rows.sort(key=lambda r: r["index"])
     return SweepResult(rows, len(chunks), executed, time.perf_counter() - t0, engine)
+
+
+def _chunked(points: Sequence[Point], chunk_size: int, workers: int | None) -> tuple[str, list[list[Point]]]:
+    """(the one model, the chunks of ``points``), the arguments checked."""
+    if chunk_size < 1 or (workers is not None and workers < 0):
+        raise ValueError(f"chunk_size must be >= 1 and workers >= 0, got {chunk_size}, {workers}")
+    models = {p.config.model for p in points}
+    if len(models) != 1:
+        raise ValueError(f"points: one model per sweep, got {sorted(models)}")
+    return models.pop(), [list(points[i:i + chunk_size]) for i in range(0, len(points), chunk_size)]
 
 
 def _auto_workers(chunks_left: int, chunk_s: float) -> tuple[int, str]:
