@@ -209,3 +209,19 @@ def test_the_docs_table_is_the_rows():
     assert table == markdown_table(), "docs/settings.md is stale: regenerate its table from rkctl.settings.targets.markdown_table()"
     for r in ROWS:
         assert f"| `{r.name}` |" in table
+
+
+def test_a_configuration_resolved_again_is_equal_and_independent(kernels):
+    """A second resolve of the same overrides (checked once, then remembered) equals a fresh check of them and shares nothing
+    mutable: a field set on one copy is not in the next, and a bad value is still refused every time."""
+    man = kernels.manifest
+    first = Settings.resolve(man, {"lam": 0.02}, {"gate_sigma": 4.0})
+    first.lam = 0.5
+    second = Settings.resolve(man, {"lam": 0.02}, {"gate_sigma": 4.0})
+    assert second.lam == [0.02] * kernels.nu and second.gate_sigma == 4.0  # lam: one per input
+    assert second == Settings(first.signals, **{**first.as_dict(), "lam": 0.02})  # every row as a fresh check gives it
+    second.P0[0] = -1.0  # reads are copies
+    assert Settings.resolve(man, {"lam": 0.02}, {"gate_sigma": 4.0}).P0 == first.P0
+    for _ in range(2):
+        with pytest.raises(ValueError):
+            Settings.resolve(man, {"lam": -1.0})

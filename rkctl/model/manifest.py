@@ -213,6 +213,8 @@ class Manifest:
     document: Mapping[str, Any]  #: the parsed JSON; read it through the properties below
     #: the last verification: (size, mtime) of every source -> the digest it gave (a re-check of unchanged files is free)
     _verified: dict = field(default_factory=dict, compare=False, repr=False)
+    #: the signal groups and parameters as parsed once (tuples of frozen records: what every run's set-up reads again)
+    _parsed: dict = field(default_factory=dict, init=False, compare=False, repr=False)
 
     @property
     def model(self) -> str:
@@ -236,11 +238,17 @@ class Manifest:
 
     def signals(self, group: str) -> tuple[SignalInfo, ...]:
         """``states``, ``inputs``, ``outputs`` or ``measurements``."""
-        return tuple(SignalInfo.from_dict(d) for d in self.document[group])
+        got = self._parsed.get(group)
+        if got is None:
+            got = self._parsed[group] = tuple(SignalInfo.from_dict(d) for d in self.document[group])
+        return got
 
     @property
     def parameters(self) -> tuple[ParameterInfo, ...]:
-        return tuple(ParameterInfo.from_dict(d) for d in self.document["parameters"])
+        got = self._parsed.get("parameters")
+        if got is None:
+            got = self._parsed["parameters"] = tuple(ParameterInfo.from_dict(d) for d in self.document["parameters"])
+        return got
 
     @property
     def theta_info(self) -> tuple[ParameterInfo, ...]:

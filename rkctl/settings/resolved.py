@@ -30,6 +30,30 @@ __all__ = ["Settings", "FDI_OFF"]
 FDI_OFF: Mapping[str, Any] = MappingProxyType({"fdi_h": math.inf, "fdi_flat": 0, "fdi_dropout": 10**9})
 
 
+#: Checked values by (model signals, the merged overrides' repr): a run of a configuration resolved before checks nothing again.
+_RESOLVED: dict[tuple[ModelSignals, str], dict[str, Any]] = {}
+_RESOLVED_MAX = 64  #: configurations kept (a tuning sweep resolves thousands)
+_PLAIN = (int, float, str, bool, type(None))
+
+
+def _plain(value: Any) -> bool:
+    """Numbers, strings, None and lists or tuples of them: values whose repr says all a check reads."""
+    if type(value) in (list, tuple):
+        return all(_plain(v) for v in value)
+    return type(value) in _PLAIN
+
+
+def _memo_key(signals: ModelSignals, merged: Mapping[str, Any]) -> tuple[ModelSignals, str] | None:
+    """The key of :data:`_RESOLVED` for these overrides, or None (a value of another type, signals that do not hash)."""
+    if not all(_plain(v) for v in merged.values()):
+        return None
+    try:
+        hash(signals)
+    except TypeError:
+        return None
+    return signals, repr(merged)
+
+
 class Settings:
     """Every setting of one closed loop, each checked when it is set (rows of :data:`rkctl.settings.SETTINGS`).
 
@@ -100,7 +124,19 @@ class Settings:
                     raise ValueError(f"{what}: unknown setting {key!r} (known: {', '.join(SETTINGS)})")
                 if value is not None or SETTINGS[key].none_is_value:
                     merged[key] = value
-        return cls(signals, **merged)
+        key = _memo_key(signals, merged)
+        values = _RESOLVED.get(key) if key is not None else None
+        if values is None:
+            out = cls(signals, **merged)
+            if key is not None:
+                if len(_RESOLVED) >= _RESOLVED_MAX:
+                    _RESOLVED.clear()
+                _RESOLVED[key] = dict(out._values)
+            return out
+        out = cls.__new__(cls)  # the same values as checked before (as replace() shares them)
+        object.__setattr__(out, "signals", signals)
+        object.__setattr__(out, "_values", dict(values))
+        return out
 
     # -- checked fields -----------------------------------------------------------
     def __setattr__(self, key: str, value: Any) -> None:
