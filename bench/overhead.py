@@ -95,16 +95,17 @@ def measure_api() -> dict[str, float]:
     cfg = RunConfig(model="tts", controller="narma-l2", case="nominal", mode="fused")
     shared: dict = {}
     loops, wholes = [], []
-    for i in range(2 * ROUNDS + 2):  # interleaved: the C loop of a prepared run, then a whole run_closed_loop
+    cpu = time.thread_time  # this thread's CPU time: a loaded machine's preemptions fall on the longer whole run, not on the work
+    for i in range(3 * ROUNDS + 2):  # interleaved: the C loop of a prepared run, then a whole run_closed_loop
         prepared = compile_run(ResolvedRun.resolve(cfg, k), shared=shared)
-        t0 = time.perf_counter()
+        t0 = cpu()
         run_loops(prepared.loop.model, [prepared.loop])
-        loop = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        loop = cpu() - t0
+        t0 = cpu()
         run_closed_loop(cfg, kernels=k)
         if i >= 2:
             loops.append(loop)
-            wholes.append(time.perf_counter() - t0)
+            wholes.append(cpu() - t0)
     out["c_loop_ms"], out["run_ms"] = 1e3 * statistics.median(loops), 1e3 * statistics.median(wholes)
 
     configs = [RunConfig(model="tts", controller="narma-l2", case="noise", mode="fused", seed=s) for s in range(32)]
@@ -202,13 +203,15 @@ def run() -> str:
              "<= 2.5x raw", now["predict_ns"] <= 2.5 * now["predict_raw_ns"]),
         _row("`kernels.step_jacobians` [ns] (floor: raw `call.fast`)", b("step_jac_ns", "step_jac_raw_ns"), now["step_jac_ns"], now["step_jac_raw_ns"], ",.0f",
              "<= 2,000 ns", now["step_jac_ns"] <= 2000),
-        _row("`run_closed_loop`, 1200 samples, C engine [ms] (floor: the C loop alone)", b("run_ms", "c_loop_ms"), now["run_ms"], now["c_loop_ms"], ".2f",
+        _row("`run_closed_loop`, 1200 samples, C engine, CPU [ms] (floor: the C loop alone)", b("run_ms", "c_loop_ms"), now["run_ms"], now["c_loop_ms"], ".2f",
              "<= 1.5x the C loop", now["run_ms"] <= 1.5 * now["c_loop_ms"]),
         _row("`rkctl.batch.run`, 1 thread, runs per CPU second (ceiling: `run_loops` alone)", b("batch_runs_cpu_s", "engine_runs_cpu_s"), now["batch_runs_cpu_s"],
              now["engine_runs_cpu_s"], ".1f", ">= 150", now["batch_runs_cpu_s"] >= 150),
         _row("`rkctl.batch.run`, 1 thread, runs/s wall clock", b("batch_runs_s"), now["batch_runs_s"], None, ".1f", "", None),
         _row("object-mode RK-NARMA-L2 sample, median of the run [µs] (beside: the fused C step from Python)", b("sample_object_us", "sample_fused-python_us"),
              now["sample_object_us"], now["sample_fused-python_us"], ".2f", "<= 3 µs", now["sample_object_us"] <= 3),
+        _row("fused RK-NARMA-L2 step from Python (`make_step`), median of the run [µs]", b("sample_fused-python_us"), now["sample_fused-python_us"], None,
+             ".2f", "<= 1.3 µs", now["sample_fused-python_us"] <= 1.3),
         _row("first use of the example reactor (cstr): `rkctl.load` into an empty cache [s] (floor: the same compiles one after the other)",
              (first["first_use_serial_s"], None), first["first_use_s"], first["first_use_serial_s"], ".1f", "<= 10 s, same bits",
              first["first_use_s"] <= 10 and first["first_use_same_bits"] == 1.0),
