@@ -131,7 +131,7 @@ class Settings:
             if key is not None:
                 if len(_RESOLVED) >= _RESOLVED_MAX:
                     _RESOLVED.clear()
-                _RESOLVED[key] = dict(out._values)
+                _RESOLVED[key] = out.as_dict()
             return out
         out = cls.__new__(cls)  # the same values as checked before (as replace() shares them)
         object.__setattr__(out, "signals", signals)
