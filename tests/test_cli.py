@@ -112,7 +112,7 @@ def test_malformed_reference_file(tmp_path, content, message, capsys):
 
 def test_reproduce_writes_tables_and_figures(tmp_path):
     out = tmp_path / "rep"
-    assert main(["reproduce", "--out", str(out), "--steps", "120", "--quiet"]) == 0
+    assert main(["reproduce", "--out", str(out), "--steps", "120", "--family-seeds", "3", "--quiet"]) == 0
     tables = (out / "tables.md").read_text()
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary) == {f"{c}_{k}" for c in ("narma-l2", "gpc") for k in ("nominal", "noise", "param")}
@@ -121,6 +121,8 @@ def test_reproduce_writes_tables_and_figures(tmp_path):
     for n in range(4, 15):
         assert list(out.glob(f"fig{n:02d}_*.png")), n
     assert "216.9048" in tables  # the paper's Table 2 beside ours
+    assert "## Table 2 over 3 noise seeds" in tables and "(deterministic)" in tables  # Table 2 as a distribution
+    assert set(json.loads((out / "family.json").read_text())) == set(summary)
     assert "[index.md](index.md)" in tables  # every figure, with its caption
     index = (out / "index.md").read_text()
     pngs = sorted(p.name for p in out.glob("*.png"))

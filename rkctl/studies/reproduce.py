@@ -100,12 +100,30 @@ def times_name(controller: str, paper: bool) -> str:
         else f"{controller}_times.png"
 
 
+def _family_section(k: Kernels, results: dict[tuple[str, str], RunResult], cases: list[str], paper: bool, steps: int | None,
+                    seeds: int, settings: dict[str, Any] | None, out: Path) -> list[str]:
+    """Table 2 over ``seeds`` noise seeds (lines of tables.md; ``family.json``); nothing when ``seeds`` is 0."""
+    if seeds <= 0 or any(r.summary["worst_error_after_settle"] is None for r in results.values()):
+        return []  # none asked for, or outputs in different units (no one worst error)
+    from rkctl.studies.families import family_note, family_stats, family_table, run_family
+    from rkctl.studies.results import error_scale
+
+    fam = run_family(k, range(seeds), cases, PAPER_CONTROLLERS, steps=steps, settings=settings, threads=2)
+    scale, unit = error_scale(k)
+    seed0 = {key: r.summary for key, r in results.items()}
+    write_summary_json({f"{c}_{cs}": family_stats(v) for (c, cs), v in fam.items()}, out / "family.json")
+    return [f"## Table 2 over {seeds} noise seeds", "", family_note(fam, cases, PAPER_CONTROLLERS),
+            family_table(fam, seed0, cases, PAPER_CONTROLLERS, paper=PAPER_TABLE2 if paper else None, scale=scale, unit=unit),
+            "Table 3 (step times) is a property of the machine, not of the seed: it is not repeated over seeds.", ""]
+
+
 def reproduce(
     model: str = "tts",
     out: str | Path = "results",
     *,
     steps: int | None = None,
     seed: int = 0,
+    family_seeds: int = 50,
     settings: dict[str, Any] | None = None,
     kernels: Kernels | None = None,
     progress: Callable[[str, int, int], None] | None = None,
@@ -120,6 +138,12 @@ def reproduce(
     benchmark (``"paper": True`` in the scenario, as the three-tank TTS-A
     does); for any other scenario ``<controller>_<case>_{tracking,share}.png``
     and ``<controller>_times.png``. Nothing here depends on the plant's name.
+
+    With ``family_seeds`` > 0, every case and controller also runs over the
+    noise seeds 0 .. family_seeds − 1 in the C loop
+    (:mod:`rkctl.studies.families`): ``tables.md`` gains Table 2 as a
+    distribution (median [IQR], 90th percentile, share of runs with a worst
+    error after settling above 5 mm) and ``family.json`` its numbers.
     """
     k = kernels if kernels is not None else load(model)
     out = Path(out)
@@ -163,6 +187,7 @@ def reproduce(
         + (" The paper reports milliseconds." if paper else ""),
         "",
         table3(results, cases, paper),
+        *_family_section(k, results, cases, paper, steps, family_seeds, settings, out),
         "## Figures",
         "",
         f"Every figure of this folder with its caption: [index.md](index.md) (`rkctl plot {out}` redraws them from the files here).",
