@@ -142,8 +142,13 @@ def pcrb(A: np.ndarray, H: np.ndarray, Q: np.ndarray, R: Sequence[float], P0: np
     N = len(A)
     out = np.empty_like(np.asarray(A, float))
     out[0] = P0
+    J = np.linalg.inv(P0)
+    no_q = not np.any(Q)
     for k in range(1, N):
-        prior = A[k] @ out[k - 1] @ A[k].T + Q
-        J = np.linalg.inv(prior) + H[k].T @ Rinv @ H[k]
+        if no_q:  # the prior's information A⁻ᵀ J A⁻¹: the covariance may fall below what inv() resolves, the information does not
+            Ai = np.linalg.inv(A[k])
+            J = Ai.T @ J @ Ai + H[k].T @ Rinv @ H[k]
+        else:
+            J = np.linalg.inv(A[k] @ out[k - 1] @ A[k].T + Q) + H[k].T @ Rinv @ H[k]
         out[k] = np.linalg.inv(J)
     return out
