@@ -61,7 +61,7 @@ def test_render_refuses_unmeasured_placeholders():
 @pytest.fixture(scope="module")
 def tiny_report(kernels, tmp_path_factory):
     out = tmp_path_factory.mktemp("report") / "reproduction.md"
-    values = generate_report(kernels, out, cfg=ReportConfig(steps=STEPS))
+    values = generate_report(kernels, out, cfg=ReportConfig(steps=STEPS, family_seeds=3, bound_seeds=2))
     return out, values
 
 

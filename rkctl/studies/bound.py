@@ -34,7 +34,7 @@ from rkctl.model.kernels import Kernels
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.studies.families import run_family, spread
 
-__all__ = ["windows", "seed_bound", "estimation_bound", "bound_table", "nis_table", "FLOOR_STD"]
+__all__ = ["windows", "seed_bound", "estimation_bound", "bound_table", "nis_table", "main", "FLOOR_STD"]
 
 #: Standard deviation given to an exact measurement channel in the references [measurement units] (0.1 mm on TTS).
 FLOOR_STD = 1e-4
@@ -69,6 +69,8 @@ def seed_bound(k: Kernels, data: Mapping[str, np.ndarray], settings: Mapping[str
     P0 = np.diag(noise_var) if _direct(k, d) else np.reshape(settings["P0"], (nx, nx))
     good = kalman_pass(k.ekf_predict, d["m"], d["u"], d["theta_true"], d["x_hat"][0], P0, Q, noise_var)
     out["consistent"] = _err(x, good.x, w)
+    out["series"] = {"ekf": np.max(np.abs(x - d["x_hat"]), axis=1), "consistent": np.max(np.abs(x - good.x), axis=1),
+                     "theta_hat": d["theta_hat"][:, 0], "t": d["t"]}
     out["consistent_rts"] = _err(x, rts_smooth(good)[0], w)
     A = np.empty((len(x), nx, nx))
     H = np.empty((len(x), k.nm, nx))
@@ -86,6 +88,7 @@ def seed_bound(k: Kernels, data: Mapping[str, np.ndarray], settings: Mapping[str
     out["nis_consistent"] = [float(v) for v in np.nanmean(good.nis[w], axis=0)]
     out["replay_gap"] = float(np.max(np.abs(ekf.x - d["x_hat"])))
     out["R"] = [float(v) for v in settings["R"]]
+    out["P0"] = [float(v) for v in np.diag(np.reshape(settings["P0"], (nx, nx)))]
     return out
 
 
@@ -160,3 +163,31 @@ def nis_table(b: Mapping[str, Any], names: Sequence[str]) -> str:
         lines.append(f"| {name} | {sig_txt} | {R[i] if R else '-'} | {np.median([r['nis_mean'][i] for r in rows]):.3g} | "
                      f"{100 * np.median([r['nis_above'][i] for r in rows]):.1f} % | {np.median([r['nis_consistent'][i] for r in rows]):.3g} |")
     return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``make bound``: the estimation bound over ``--seeds`` noise seeds into a Markdown page (``--out``)."""
+    import argparse
+    import time
+
+    from rkctl.atomic import write_text
+    from rkctl.model.store import load
+
+    p = argparse.ArgumentParser(prog="python -m rkctl.studies.bound", description="the RK-EKF against the best estimate the data allow")
+    p.add_argument("--model", default="tts")
+    p.add_argument("--seeds", type=int, default=50)
+    p.add_argument("--out", default="docs/estimation_bound.md")
+    args = p.parse_args(argv)
+    k = load(args.model)
+    t0 = time.perf_counter()
+    b = estimation_bound(k, range(args.seeds), threads=2)
+    text = (f"# Estimation bound: {b['controller']}, {b['case']} case, {args.seeds} seeds\n\nWritten by `make bound` "
+            f"(`python -m rkctl.studies.bound`, {time.perf_counter() - t0:.0f} s); see docs/reproduction.md section 1.2 for what each row is.\n\n"
+            + bound_table(b) + "\n" + nis_table(b, [s.name for s in k.measurements]))
+    write_text(args.out, text)
+    print(f"{args.out}: {len(b['rows'])} seeds")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -27,7 +27,9 @@ from rkctl.studies.compare import COMPARED, comparison_parts, comparison_table2,
 from rkctl.model.kernels import Kernels
 from rkctl.studies.results import error_scale
 from rkctl.atomic import write_text
-from rkctl.studies.plots import plot_share, plot_tracking, save_figure
+from rkctl.studies.plots import plot_share, plot_tracking
+from rkctl.studies.report_families import bound_section, families_section
+from rkctl.studies.report_plots import plot_chatter as _plot_chatter, plot_mechanism as _plot_mechanism
 from rkctl.studies.reproduce import PAPER_TABLE2, PAPER_TABLE3
 from rkctl.runner import RunConfig, RunResult, run_closed_loop
 from rkctl.sim.scenario import scenario_from_manifest
@@ -70,6 +72,8 @@ class ReportConfig:
     nmpc_cases: tuple[str, ...] = ("nominal", "noise")
     pi_tau_c_ratios: tuple[float, ...] = (0.0, 0.05, 0.1, 0.2)
     ablations: tuple[str, ...] = ("narma-l2-uncorrected", "narma-l2-unclipped", "narma-l2-previous")
+    family_seeds: int = 50  #: noise seeds of Table 2 as a distribution (rkctl.studies.families)
+    bound_seeds: int = 50  #: noise seeds of the estimation bound (rkctl.studies.bound)
 
 
 def _f(v: float, nd: int = 4) -> str:
@@ -142,49 +146,6 @@ def _theta_lag(res: RunResult, max_lag: int = 100) -> tuple[int, float]:
         if e < best[1]:
             best = (L, e)
     return best
-
-
-def _plot_chatter(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    cases = sorted({r["case"] for r in rows}, key=lambda c: ["nominal", "noise", "param"].index(c) if c in ("nominal", "noise", "param") else 9)
-    fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.4), squeeze=False)
-    for ax, case in zip(axes[0], cases):
-        for ctrl, ls in (("narma-l2", "-o"), ("gpc", "--s")):
-            for lf in sorted({r["lam_factor"] for r in rows}):
-                pts = sorted((r["K"], r["chatter"]) for r in rows if r["case"] == case and r["controller"] == ctrl and r["lam_factor"] == lf and r["iterations"] == 1)
-                if pts:
-                    ax.plot([p[0] for p in pts], [p[1] for p in pts], ls, ms=4, lw=1, label=f"{label(ctrl)} λ×{lf:g}")
-        ax.set_title(f"{case}: chattering vs horizon", fontsize=9)
-        ax.set_xlabel("K [samples]")
-        ax.set_ylabel("Σ|Δu|/umax")
-        ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=6)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=100)
-
-
-def _plot_mechanism(m: Any, res: RunResult, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    t = res.data["t"]
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True)
-    axes[0].semilogy(t, np.maximum(m.start_gap, 1e-16), lw=0.8, label="starting points |u* − u[n−1]|/umax")
-    axes[0].semilogy(t, np.maximum(m.end_gap, 1e-16), lw=0.8, label="end points |u_NARMA − u_GPC|/umax")
-    axes[0].set_title("(a) same x̂, θ̂, u[n−1] and reference: the two Gauss-Newton steps", fontsize=9)
-    axes[0].legend(fontsize=7)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sn = np.where(m.F_opt > 0, (m.F_narma - m.F_opt) / np.where(m.F_opt > 0, m.F_opt, 1), 0)
-        sg = np.where(m.F_opt > 0, (m.F_gpc - m.F_opt) / np.where(m.F_opt > 0, m.F_opt, 1), 0)
-    axes[1].semilogy(t, np.maximum(sn, 1e-16), lw=0.8, label="NARMA-L2: (F − F*)/F*")
-    axes[1].semilogy(t, np.maximum(sg, 1e-16), lw=0.8, label="GPC: (F − F*)/F*")
-    axes[1].set_title("(b) objective (37) above its exact minimum F* (IPOPT); floor 1e-16", fontsize=9)
-    axes[1].legend(fontsize=7)
-    axes[1].set_xlabel("time [s]")
-    for ax in axes:
-        ax.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    save_figure(fig, path, dpi=100)
 
 
 def _comparison(c: _Context) -> None:
@@ -464,7 +425,7 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
     v["cases"] = ", ".join(cases)
     v["lam_default"] = _e(float(np.mean(c.tun.get("lam", [float("nan")]))))
     v["casadi_version"] = kernels.manifest.casadi_version
-    for section in (_comparison, _grid, _mechanism, _ablations, _nmpc_horizons, _pi_variants):
+    for section in (_comparison, families_section, bound_section, _grid, _mechanism, _ablations, _nmpc_horizons, _pi_variants):
         section(c)
     v["elapsed_s"] = f"{time.perf_counter() - t_start:.0f}"
     return v
