@@ -8,7 +8,7 @@ CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
 .PHONY: all venv codegen test demo bench bench-deps example clean help report compare embedded embedded-deps faults soak mutation \
-        identify-study wheel matrix docs docs-deps bound
+        identify-study wheel matrix docs docs-deps bound remedy
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
@@ -21,6 +21,7 @@ help:
 	@echo "make report   the full study (minutes): regenerate docs/reproduction.md and docs/figures/"
 	@echo "make example  build and run the plain-C kernel example"
 	@echo "make bound    the RK-EKF beside a smoother, a consistent filter and the PCRB, 50 noise seeds, into docs/estimation_bound.md (~1 min)"
+	@echo "make remedy   estimator settings from the sensor noise over 50 seeds, beside the paper's, into docs/estimation_remedy.md (~1 min)"
 	@echo "make faults   the fault benchmark: regenerate docs/faults.md's tables and docs/faults/"
 	@echo "make soak     10^6-sample soak runs of both controllers, object mode and fused C (~2 min)"
 	@echo "make embedded flash/RAM of the C controller library on a Cortex-M4 (docs/embedding.md)"
@@ -59,6 +60,10 @@ report: $(STAMP)
 # The RK-EKF against an RTS smoother, a consistent filter and the PCRB over 50 noise seeds (~1 min; also in make report).
 bound: $(STAMP)
 	$(PY) -m rkctl.studies.bound --seeds 50 --out docs/estimation_bound.md
+
+# Estimator settings derived from each case's sensor noise, over 50 seeds beside the paper's (~40 s; also in make report).
+remedy: $(STAMP)
+	$(PY) -m rkctl.studies.remedy --seeds 50 --out docs/estimation_remedy.md
 
 # every declared fault, both controllers, nominal and noise cases (~30 s).
 faults: $(STAMP)

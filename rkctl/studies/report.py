@@ -28,7 +28,7 @@ from rkctl.model.kernels import Kernels
 from rkctl.studies.results import error_scale
 from rkctl.atomic import write_text
 from rkctl.studies.plots import plot_share, plot_tracking
-from rkctl.studies.report_families import bound_section, families_section
+from rkctl.studies.report_families import bound_section, families_section, remedy_section
 from rkctl.studies.report_plots import plot_chatter as _plot_chatter, plot_mechanism as _plot_mechanism
 from rkctl.studies.reproduce import PAPER_TABLE2, PAPER_TABLE3
 from rkctl.runner import RunConfig, RunResult, run_closed_loop
@@ -425,7 +425,7 @@ def measure(kernels: Kernels, cfg: ReportConfig, fig_dir: str | Path, progress: 
     v["cases"] = ", ".join(cases)
     v["lam_default"] = _e(float(np.mean(c.tun.get("lam", [float("nan")]))))
     v["casadi_version"] = kernels.manifest.casadi_version
-    for section in (_comparison, families_section, bound_section, _grid, _mechanism, _ablations, _nmpc_horizons, _pi_variants):
+    for section in (_comparison, families_section, bound_section, remedy_section, _grid, _mechanism, _ablations, _nmpc_horizons, _pi_variants):
         section(c)
     v["elapsed_s"] = f"{time.perf_counter() - t_start:.0f}"
     return v

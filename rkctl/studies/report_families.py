@@ -16,9 +16,10 @@ from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.studies.bound import bound_table, estimation_bound, nis_table
 from rkctl.studies.families import family_note, family_stats, family_table, run_family, spread
 from rkctl.studies.plots import save_figure
+from rkctl.studies.remedy import CANDIDATES, SIGMA_THETA, remedy_study, remedy_table
 from rkctl.studies.reproduce import PAPER_TABLE2
 
-__all__ = ["families_section", "bound_section", "plot_bound_bands"]
+__all__ = ["families_section", "bound_section", "remedy_section", "plot_bound_bands"]
 
 
 def families_section(c: Any) -> None:
@@ -56,6 +57,22 @@ def bound_section(c: Any) -> None:
     v["bound.noise_var"] = f"{max(b['noise_var']):.2g}"
     plot_bound_bands(b, c.fig_dir / "bound_bands.png", f)
     v["bound_fig"] = "figures/bound_bands.png"
+
+
+def remedy_section(c: Any) -> None:
+    """Estimator settings derived from each case's noise (rkctl.studies.remedy) over the bound's seeds, beside the paper's."""
+    cases = [x for x in ("noise", "param") if x in c.cases]
+    c.say("remedy")
+    res = remedy_study(c.k, range(c.cfg.bound_seeds), cases=cases, threads=2)
+    c.v["remedy_table"] = remedy_table(res, scale=c.scale)
+    c.v["remedy_sigma_theta"] = f"{SIGMA_THETA:g}"
+    best = CANDIDATES[-1]
+    for case in cases:
+        for q in ("median", "p90"):
+            p, r = res[("paper", case)]["worst"][q], res[(best, case)]["worst"][q]
+            c.v[f"remedy.{case}.{q}"] = f"{100 * (p - r) / p:.0f} %"
+        c.v[f"remedy.{case}.Jratio"] = f"{res[(best, case)]['J']['p90'] / res[(best, case)]['J']['median']:.2f}"
+        c.v[f"remedy.{case}.delta"] = f"{res[(best, case)]['settings']['delta']:.2g}"
 
 
 def _band(ax: Any, t: np.ndarray, series: np.ndarray, color: str, name: str) -> None:

@@ -1,0 +1,110 @@
+"""Estimator settings derived from a case's sensor noise, measured over a family of seeds beside the paper's.
+
+The estimation bound (:mod:`rkctl.studies.bound`) shows the RK-EKF's noise
+model as the source of the noise case's tail: its R treats the exact channel
+as noisy, and its P0 believes the first (noisy) measurement it starts from.
+The candidates here change only settings, per case, from what the case
+declares (``noise_std``) and a stated floor for a channel without noise:
+
+- ``consistent``: R_i = max(σ_i, floor)², P0 = diag(R) (every state measured
+  directly: the first measurement's covariance), θ̂ adapting as in the paper;
+- ``consistent, θ held``: the same with the parameter step off (``hold_tol``
+  above any J0ᵀJ0): the closed-loop limit when θ is known;
+- ``consistent, δ = R_max / σ_θ²``: the same with the estimator's
+  regularisation from the largest R and a stated per-sample θ step σ_θ (the
+  MAP step of a random-walk θ under correction noise of variance R_max).
+
+None is the reproduction's default (the paper's algorithm stays bit for bit);
+:func:`remedy_study` measures each over the same seeds as the paper's
+algorithm, on the same statistics as the issue's targets.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from rkctl.model.kernels import Kernels
+from rkctl.sim.scenario import scenario_from_manifest
+from rkctl.studies.bound import FLOOR_STD
+from rkctl.studies.families import run_family, spread
+
+__all__ = ["derived_settings", "remedy_study", "remedy_table", "CANDIDATES", "SIGMA_THETA"]
+
+#: Per-sample standard deviation of the θ step assumed by the regularised candidate [parameter units].
+SIGMA_THETA = 0.3
+CANDIDATES = ("paper", "consistent", "consistent, θ held", "consistent, δ = R_max/σ_θ²")
+
+
+def derived_settings(k: Kernels, case: str, candidate: str, floor_std: float = FLOOR_STD) -> dict[str, Any]:
+    """The settings of ``candidate`` for ``case`` (empty for ``"paper"``)."""
+    if candidate == "paper":
+        return {}
+    std = scenario_from_manifest(k.manifest).case(case).noise_std
+    R = [max(float(std.get(s.name, 0.0)), floor_std) ** 2 for s in k.measurements]
+    out: dict[str, Any] = {"R": R}
+    if k.nm == k.nx:
+        out["P0"] = [R[i] if i == j else 0.0 for i in range(k.nx) for j in range(k.nx)]
+    if candidate == "consistent, θ held":
+        out["hold_tol"] = 1e30
+    elif candidate.startswith("consistent, δ"):
+        out["delta"] = max(R) / SIGMA_THETA**2
+    elif candidate != "consistent":
+        raise ValueError(f"candidate: expected one of {', '.join(CANDIDATES)}, got {candidate!r}")
+    return out
+
+
+def remedy_study(k: Kernels, seeds: Sequence[int], cases: Sequence[str] = ("noise", "param"), controller: str = "narma-l2",
+                 candidates: Sequence[str] = CANDIDATES, threads: int = 1) -> dict[tuple[str, str], dict[str, Any]]:
+    """(candidate, case) → spreads of the worst error after settling and of J over ``seeds``."""
+    out = {}
+    for cand in candidates:
+        for case in cases:
+            runs = run_family(k, seeds, [case], [controller], settings=derived_settings(k, case, cand), threads=threads)[(controller, case)]
+            out[(cand, case)] = {"worst": spread([r.summary["worst_error_after_settle"] for r in runs]),
+                                 "J": spread([r.summary["J"] for r in runs]), "settings": derived_settings(k, case, cand)}
+    return out
+
+
+def remedy_table(res: Mapping[tuple[str, str], Mapping[str, Any]], scale: float = 1e3, unit: str = "mm") -> str:
+    """Markdown: per candidate and case the worst error's median and p90 (and against the paper's), J's median, p90 and p90/median."""
+    lines = [f"| candidate | case | worst median [{unit}] | vs paper | worst p90 [{unit}] | vs paper | J median | J p90 | J p90 / median |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for (cand, case), r in res.items():
+        p = res.get(("paper", case), r)
+        w, J = r["worst"], r["J"]
+        rel = [100 * (w[q] - p["worst"][q]) / p["worst"][q] for q in ("median", "p90")]
+        lines.append(f"| {cand} | {case} | {scale * w['median']:.2f} | {rel[0]:+.0f} % | {scale * w['p90']:.2f} | {rel[1]:+.0f} % | "
+                     f"{J['median']:.4f} | {J['p90']:.4f} | {J['p90'] / J['median']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``make remedy``: the candidates over ``--seeds`` seeds into a Markdown page (``--out``)."""
+    import argparse
+    import time
+
+    from rkctl.atomic import write_text
+    from rkctl.model.store import load
+
+    p = argparse.ArgumentParser(prog="python -m rkctl.studies.remedy", description="estimator settings from the sensor noise, over seeds")
+    p.add_argument("--model", default="tts")
+    p.add_argument("--seeds", type=int, default=50)
+    p.add_argument("--out", default="docs/estimation_remedy.md")
+    args = p.parse_args(argv)
+    k = load(args.model)
+    t0 = time.perf_counter()
+    res = remedy_study(k, range(args.seeds), threads=2)
+    settings = "\n".join(f"- {c}, {cs}: `{r['settings']}`" for (c, cs), r in res.items() if c != "paper")
+    text = (f"# Estimator settings from the sensor noise: RK-NARMA-L2 over seeds 0-{args.seeds - 1}\n\n"
+            f"Written by `make remedy` (`python -m rkctl.studies.remedy`, {time.perf_counter() - t0:.0f} s). "
+            f"Floor for an exact channel: {FLOOR_STD:g}; σ_θ = {SIGMA_THETA:g}. See docs/reproduction.md section 1.2.\n\n"
+            + remedy_table(res) + "\nSettings per candidate and case:\n\n" + settings + "\n")
+    write_text(args.out, text)
+    print(f"{args.out}: {len(res)} rows")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
