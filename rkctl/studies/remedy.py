@@ -99,7 +99,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     settings = "\n".join(f"- {c}, {cs}: `{r['settings']}`" for (c, cs), r in res.items() if c != "paper")
     text = (f"# Estimator settings from the sensor noise: RK-NARMA-L2 over seeds 0-{args.seeds - 1}\n\n"
             f"Written by `make remedy` (`python -m rkctl.studies.remedy`, {time.perf_counter() - t0:.0f} s). "
-            f"Floor for an exact channel: {FLOOR_STD:g}; σ_θ = {SIGMA_THETA:g}. See docs/reproduction.md section 1.2.\n\n"
+            f"Floor for an exact channel: {FLOOR_STD:g}; σ_θ = {SIGMA_THETA:g}. See docs/reproduction.md section 1.3.\n\n"
             + remedy_table(res) + "\nSettings per candidate and case:\n\n" + settings + "\n")
     write_text(args.out, text)
     print(f"{args.out}: {len(res)} rows")
