@@ -9,11 +9,12 @@ from rkctl.studies.families import spread
 
 
 def test_settings_from_the_noise_case_by_hand(kernels):
-    s = derived_settings(kernels, "noise", "consistent, δ = R_max/σ_θ²")
+    s = derived_settings(kernels, "noise", "consistent, δ = δ₀ + σ²/σ_θ²")
     # m1, m2: σ = 0.03 m → 9e-4 m²; m3 exact → the floor (1e-4 m)² = 1e-8 m²
     assert s["R"] == pytest.approx([9e-4, 9e-4, 1e-8], rel=1e-12)
     assert s["P0"] == pytest.approx([9e-4, 0, 0, 0, 9e-4, 0, 0, 0, 1e-8], rel=1e-12)
-    assert s["delta"] == pytest.approx(9e-4 / SIGMA_THETA**2)
+    assert s["delta"] == pytest.approx(1e-7 + 9e-4 / SIGMA_THETA**2, rel=1e-12)  # the paper's δ plus the noise's
+    assert derived_settings(kernels, "param", "consistent, δ = δ₀ + σ²/σ_θ²")["delta"] == 1e-7  # no noise: the paper's δ
     assert derived_settings(kernels, "param", "consistent")["R"] == pytest.approx([1e-8] * 3)
     assert derived_settings(kernels, "noise", "consistent, θ held")["hold_tol"] > 1e20
     assert derived_settings(kernels, "noise", "paper") == {}

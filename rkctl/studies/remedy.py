@@ -10,9 +10,11 @@ declares (``noise_std``) and a stated floor for a channel without noise:
   directly: the first measurement's covariance), θ̂ adapting as in the paper;
 - ``consistent, θ held``: the same with the parameter step off (``hold_tol``
   above any J0ᵀJ0): the closed-loop limit when θ is known;
-- ``consistent, δ = R_max / σ_θ²``: the same with the estimator's
-  regularisation from the largest R and a stated per-sample θ step σ_θ (the
-  MAP step of a random-walk θ under correction noise of variance R_max).
+- ``consistent, δ = δ₀ + σ²/σ_θ²``: the same with the estimator's
+  regularisation raised, above the paper's δ₀, by the largest noise variance
+  σ² the case declares over a stated per-sample θ step σ_θ² (the MAP step of
+  a random-walk θ under correction noise of variance σ²); without noise it is
+  the paper's δ₀.
 
 None is the reproduction's default (the paper's algorithm stays bit for bit);
 :func:`remedy_study` measures each over the same seeds as the paper's
@@ -26,6 +28,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from rkctl.model.kernels import Kernels
+from rkctl.settings.table import row
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.studies.bound import FLOOR_STD
 from rkctl.studies.families import run_family, spread
@@ -34,22 +37,26 @@ __all__ = ["derived_settings", "remedy_study", "remedy_table", "CANDIDATES", "SI
 
 #: Per-sample standard deviation of the θ step assumed by the regularised candidate [parameter units].
 SIGMA_THETA = 0.3
-CANDIDATES = ("paper", "consistent", "consistent, θ held", "consistent, δ = R_max/σ_θ²")
+CANDIDATES = ("paper", "consistent", "consistent, θ held", "consistent, δ = δ₀ + σ²/σ_θ²")
 
 
 def derived_settings(k: Kernels, case: str, candidate: str, floor_std: float = FLOOR_STD) -> dict[str, Any]:
     """The settings of ``candidate`` for ``case`` (empty for ``"paper"``)."""
     if candidate == "paper":
         return {}
-    std = scenario_from_manifest(k.manifest).case(case).noise_std
+    c = scenario_from_manifest(k.manifest).case(case)
+    std = c.noise_std
     R = [max(float(std.get(s.name, 0.0)), floor_std) ** 2 for s in k.measurements]
+    noise_var = max([float(v) ** 2 for v in std.values()] or [0.0])  # the noise the case declares (0 without)
     out: dict[str, Any] = {"R": R}
     if k.nm == k.nx:
         out["P0"] = [R[i] if i == j else 0.0 for i in range(k.nx) for j in range(k.nx)]
     if candidate == "consistent, θ held":
         out["hold_tol"] = 1e30
     elif candidate.startswith("consistent, δ"):
-        out["delta"] = max(R) / SIGMA_THETA**2
+        base = {**k.manifest.settings, **c.settings}
+        delta0 = float(base["delta"]) if "delta" in base else float(row("delta").default)
+        out["delta"] = delta0 + noise_var / SIGMA_THETA**2
     elif candidate != "consistent":
         raise ValueError(f"candidate: expected one of {', '.join(CANDIDATES)}, got {candidate!r}")
     return out

@@ -73,6 +73,7 @@ def remedy_section(c: Any) -> None:
             c.v[f"remedy.{case}.{q}"] = f"{100 * (p - r) / p:.0f} %"
         c.v[f"remedy.{case}.Jratio"] = f"{res[(best, case)]['J']['p90'] / res[(best, case)]['J']['median']:.2f}"
         c.v[f"remedy.{case}.delta"] = f"{res[(best, case)]['settings']['delta']:.2g}"
+        c.v[f"remedy.{case}.worst_diff"] = f"{res[(best, case)]['worst']['median'] - res[('paper', case)]['worst']['median']:+.1e}"
         c.v[f"remedy.{case}.J_paper"] = f"{res[('paper', case)]['J']['median']:.4f}"
         c.v[f"remedy.{case}.J"] = f"{res[(best, case)]['J']['median']:.4f}"
 
