@@ -37,6 +37,8 @@ def test_family_table_on_a_hand_made_set():
     assert noise == ("| noise | RK-NARMA-L2 | 9.5 | 2.0000 | 3.5000 [2.7500, 4.2500] | 4.7000 | 4.00 | 5.00 [3.50, 7.00] | 8.80 | 50 % |")
     assert nominal.startswith("| nominal (deterministic) | RK-NARMA-L2 | - | 1.5000 | 1.5000 [1.5000, 1.5000] |")
     assert family_stats(fam[("narma-l2", "noise")])["share_above"] == 0.5
+    plain = family_table(fam, seed0, ["noise"], ["narma-l2"])  # another plant: no paper column
+    assert "paper" not in plain and plain.splitlines()[2].startswith("| noise | RK-NARMA-L2 | 2.0000 | 3.5000 [2.7500, 4.2500] |")
     note = family_note(fam, ["nominal", "noise"], ["narma-l2"])
     assert "over 4 measurement-noise seeds (0-3)" in note and "The nominal case has no random input" in note
 

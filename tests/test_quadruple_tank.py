@@ -170,7 +170,7 @@ def test_cli_run_and_reproduce_on_the_new_plant(model, tmp_path, cache_dir, monk
     s = json.loads((out / "summary.json").read_text())
     assert s["model"] == "quadruple_tank" and s["scenario"] == "QT-A" and s["steps"] == 300 and s["settings"]["R"] == [0.05**2, 0.05**2]
     rep = tmp_path / "rep"
-    assert main(["reproduce", "--plant", str(model), "--out", str(rep), "--steps", "250", "--quiet"]) == 0
+    assert main(["reproduce", "--plant", str(model), "--out", str(rep), "--steps", "250", "--family-seeds", "2", "--quiet"]) == 0
     tables = (rep / "tables.md").read_text()
     assert "model `quadruple_tank`, scenario QT-A" in tables and "paper" not in tables.lower()
     for case in ("nominal", "noise", "param"):

@@ -114,24 +114,24 @@ def family_table(family: Mapping[tuple[str, str], Sequence[Any]], seed0: Mapping
     cases, controllers : sequence of str
         Rows, in this order.
     paper : mapping, optional
-        case → the paper's J per controller (in ``controllers`` order).
+        case → the paper's J per controller (in ``controllers`` order); without it there is no paper column.
     threshold : float
         On the worst error [output units].
     scale, unit : float, str
         Display of the errors.
     """
     thr = f"{scale * threshold:g} {unit}"
-    lines = [f"| case | controller | paper J | J seed 0 | J median [IQR] | J p90 | worst \\|r − y\\| seed 0 [{unit}] | "
+    lines = [f"| case | controller |{' paper J |' if paper else ''} J seed 0 | J median [IQR] | J p90 | worst \\|r − y\\| seed 0 [{unit}] | "
              f"worst median [IQR] [{unit}] | worst p90 [{unit}] | runs > {thr} |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---|---|" + ("---:|" if paper else "") + "---:|---:|---:|---:|---:|---:|---:|---:|"]
     for case in cases:
         for i, ctrl in enumerate(controllers):
             st = family_stats(family[(ctrl, case)], threshold)
             s0 = seed0[(ctrl, case)]
-            p = f"{paper[case][i]}" if paper and case in paper else "-"
+            p = (f" {paper[case][i]} |" if case in paper else " - |") if paper else ""
             det = " (deterministic)" if st["J"]["same"] and st["worst"]["same"] else ""
             lines.append(
-                f"| {case}{det} | {label(ctrl)} | {p} | {s0['J']:.4f} | {_iqr(st['J'], 1.0, 4)} | {st['J']['p90']:.4f} | "
+                f"| {case}{det} | {label(ctrl)} |{p} {s0['J']:.4f} | {_iqr(st['J'], 1.0, 4)} | {st['J']['p90']:.4f} | "
                 f"{scale * s0['worst_error_after_settle']:.2f} | {_iqr(st['worst'], scale, 2)} | {scale * st['worst']['p90']:.2f} | "
                 f"{100 * st['share_above']:.0f} % |")
     return "\n".join(lines) + "\n"

@@ -108,7 +108,10 @@ def _family_section(k: Kernels, results: dict[tuple[str, str], RunResult], cases
     from rkctl.studies.families import family_note, family_stats, family_table, run_family
     from rkctl.studies.results import error_scale
 
-    fam = run_family(k, range(seeds), cases, PAPER_CONTROLLERS, steps=steps, settings=settings, threads=2)
+    try:
+        fam = run_family(k, range(seeds), cases, PAPER_CONTROLLERS, steps=steps, settings=settings, threads=2)
+    except ValueError as exc:  # a run the C loop cannot make (rkctl.batch says which): the seed-0 tables stand alone
+        return [f"## Table 2 over {seeds} noise seeds", "", f"Not run: {exc}", ""]
     scale, unit = error_scale(k)
     seed0 = {key: r.summary for key, r in results.items()}
     write_summary_json({f"{c}_{cs}": family_stats(v) for (c, cs), v in fam.items()}, out / "family.json")
