@@ -89,3 +89,18 @@ def test_kalman_pass_with_the_runtime_settings_gives_the_runtime_estimate(kernel
                     np.reshape(st["P0"], (nx, nx)), np.reshape(st["Q"], (nx, nx)), st["R"], mask=d["accepted"])
     assert np.max(np.abs(f.x - d["x_hat"])) < 1e-12
     assert np.max(np.abs(np.sqrt(np.diagonal(f.P, axis1=1, axis2=2)) - d["x_std"])) < 1e-12
+
+
+def test_bound_windows_are_the_tracking_measures():
+    """60 s after 0 and after the change at 100 s until the next change (or the end), minus the preview lead."""
+    from rkctl.metrics.tracking import tracking_after_steps
+    from rkctl.studies.bound import windows
+
+    t = np.arange(200.0)
+    w = windows(t, [100.0], 60.0)
+    assert np.flatnonzero(w).tolist() == list(range(60, 100)) + list(range(160, 200))
+    assert np.flatnonzero(windows(t, [100.0], 60.0, lead=5.0)).tolist() == list(range(60, 95)) + list(range(160, 195))
+    rng = np.random.default_rng(1)
+    r, y = rng.normal(size=(200, 2)), rng.normal(size=(200, 2))
+    worst = tracking_after_steps(t, r, y, [100.0], settle=60.0)["worst_error_after_settle"]
+    assert worst == np.max(np.abs(r - y)[w])  # the same samples as the tracking error
