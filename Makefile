@@ -8,7 +8,7 @@ CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
 .PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps faults soak mutation \
-        wheel matrix docs docs-deps
+        wheel matrix docs docs-deps misra
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
@@ -22,7 +22,8 @@ help:
 	@echo "make faults   the fault benchmark: regenerate docs/faults.md's tables and docs/faults/"
 	@echo "make soak     10^6-sample soak runs of both controllers, object mode and fused C (~2 min)"
 	@echo "make embedded flash/RAM of the C controller library on a Cortex-M4 (docs/embedding.md)"
-	@echo "make embedded-deps  install the Cortex-M4 toolchain, QEMU and valgrind (Debian, as root)"
+	@echo "make embedded-deps  install the Cortex-M4 toolchain, QEMU, valgrind and cppcheck (Debian, as root)"
+	@echo "make misra    MISRA C:2012 check of the controller C, summary per rule (docs/misra.md, ~2 min)"
 	@echo "make wheel    sdist and a manylinux wheel in dist/ (python -m build, auditwheel repair)"
 	@echo "make matrix   the wheel on Python 3.10-3.13 with a smoke set (nox; docs/matrix.md, ~5 min)"
 	@echo "make docs     the API reference and docs/ pages as HTML in build/docs/ (Sphinx, warnings are errors)"
@@ -78,11 +79,12 @@ example: build/tts_example
 	./build/tts_example
 
 # The Cortex-M4 cross toolchain (with newlib), QEMU for the emulated target, valgrind
-# (tests/test_embedded.py). Installed with apt-get when missing and possible; never
-# fails: without them the Cortex-M tests skip and say why.
-EMBEDDED_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind
+# (tests/test_embedded.py), cppcheck with its MISRA addon (make misra). Installed with apt-get
+# when missing and possible; never fails: without them the Cortex-M and MISRA tests skip and say why.
+EMBEDDED_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind cppcheck
 embedded-deps:
 	@if command -v arm-none-eabi-gcc >/dev/null && command -v qemu-system-arm >/dev/null && command -v valgrind >/dev/null \
+	    && command -v cppcheck >/dev/null \
 	    && arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -print-file-name=librdimon.a | grep -q /; then \
 	  echo "embedded-deps: toolchain present"; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
@@ -92,6 +94,13 @@ embedded-deps:
 	else \
 	  echo "embedded-deps: WARNING: not root or no apt-get; install $(EMBEDDED_PKGS) to run the Cortex-M4 tests"; \
 	fi
+
+# cppcheck's MISRA addon over embedded/rkctl_ctrl.c and every shipped model's <model>_ctrl.c
+# (tools/misra.py); fails on a Required/Mandatory finding without a deviation in docs/misra.md.
+# MISRA_RULE_TEXTS=<file>: your copy of the rule texts (cppcheck's --rule-texts format).
+# Not part of `make test` (~1 min of cppcheck per generated file); tests/test_misra.py runs the library's part.
+misra: $(STAMP)
+	$(PY) tools/misra.py --out build/misra/summary.md $(if $(MISRA_RULE_TEXTS),--rule-texts $(MISRA_RULE_TEXTS))
 
 embedded: embedded-deps
 	@if command -v arm-none-eabi-gcc >/dev/null; then \

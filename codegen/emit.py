@@ -34,6 +34,7 @@ from rkctl.atomic import write_text
 from rkctl.model.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
 
 from .fused_trace import fused_kernels
+from .misra_c import misra_casadi
 from .fused_header import declared_settings, default_parameters, header_block, manifest_section, plant_signals
 from .object_trace import manifest_section as objects_section, object_kernels
 from .params_c import params_header, params_source
@@ -180,7 +181,7 @@ def _group_sources(groups: dict, plant: Plant, theta: Sequence[str], eps: float,
             # type-generic sqrt/fabs (C99 <tgmath.h>): sqrtf when casadi_real is float, so a
             # single-precision build never falls back to (software) double on an FPU-less-double MCU
             c = c.replace("#include <math.h>\n", "#include <math.h>\n#include <tgmath.h>\n", 1)
-            files[f"{base}.c"] = _postprocess_c(c, banner, base) + params_source(name, signals)
+            files[f"{base}.c"] = misra_casadi(_postprocess_c(c, banner, base), base) + params_source(name, signals)
             files[f"{base}.h"] = _postprocess_h(h, banner, base, {}, header_block(plant, theta, ctrl_settings, ks) + "\n" + _doc_block(ks),
                                                 params_header(name, signals, default_parameters(plant, theta, kmax)))
             continue

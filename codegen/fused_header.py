@@ -63,7 +63,7 @@ def _c_max(names: Sequence[str]) -> str:
     """A constant expression for the largest of some integer macros."""
     out = names[0]
     for n in names[1:]:
-        out = f"({out} > {n} ? {out} : {n})"
+        out = f"(({out} > {n}) ? {out} : {n})"
     return out
 
 

@@ -30,7 +30,7 @@
  *     apply(u);                           // always finite and within [u_lo, u_hi]
  *   }
  *
- * Nothing from libc is used but <math.h> (isfinite, INFINITY).
+ * Nothing from libc is used but <math.h> (isfinite, INFINITY); <stddef.h> for NULL.
  */
 #ifndef RKCTL_MODEL_HEADER
 #error "define RKCTL_MODEL_HEADER, e.g. -DRKCTL_MODEL_HEADER='\"tts_ctrl.h\"' (the generated <model>_ctrl.h)"
@@ -83,9 +83,6 @@
 #define RKCTL_ERR_NOT_INIT (-2)     /* step before a successful init */
 #define RKCTL_ERR_STEP (-3)         /* the generated step failed (never expected) */
 
-#define RKCTL_CAT_(a, b) a##b
-#define RKCTL_CAT(a, b) RKCTL_CAT_(a, b)
-
 /* ---- the model's types ------------------------------------------------------------ */
 
 /* Settings: RKCTL_PREFIX(ctrl_params), one field per row of rkctl.settings.table, is generated into
@@ -119,8 +116,12 @@ typedef struct {
   unsigned long ready;
   casadi_real p[RKCTL_NP];              /* settings vector of the generated step */
   casadi_real first;
-  casadi_real out_x[RKCTL_NX], out_P[RKCTL_NX * RKCTL_NX], out_theta[RKCTL_NTHETA];
-  casadi_real out_u[RKCTL_NU], out_status[RKCTL_NSTATUS], out_fdi[RKCTL_FDI_MEM];
+  casadi_real out_x[RKCTL_NX];
+  casadi_real out_P[RKCTL_NX * RKCTL_NX];
+  casadi_real out_theta[RKCTL_NTHETA];
+  casadi_real out_u[RKCTL_NU];
+  casadi_real out_status[RKCTL_NSTATUS];
+  casadi_real out_fdi[RKCTL_FDI_MEM];
   const casadi_real *arg[RKCTL_SZ_ARG];
   casadi_real *res[RKCTL_SZ_RES];
   casadi_int iw[RKCTL_SZ_IW + 1];

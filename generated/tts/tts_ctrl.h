@@ -148,10 +148,10 @@
 #define RKCTL_S_ALL_FINITE TTS_CTRL_S_ALL_FINITE
 #define RKCTL_S_MEAS 2 /* then (finite, in_range, in_gate) per channel */
 #define RKCTL_S_HELD 11
-#define RKCTL_SZ_ARG (tts_ctrl_narma_l2_SZ_ARG > tts_ctrl_gpc_SZ_ARG ? tts_ctrl_narma_l2_SZ_ARG : tts_ctrl_gpc_SZ_ARG) /* largest over the fused steps */
-#define RKCTL_SZ_RES (tts_ctrl_narma_l2_SZ_RES > tts_ctrl_gpc_SZ_RES ? tts_ctrl_narma_l2_SZ_RES : tts_ctrl_gpc_SZ_RES) /* largest over the fused steps */
-#define RKCTL_SZ_IW (tts_ctrl_narma_l2_SZ_IW > tts_ctrl_gpc_SZ_IW ? tts_ctrl_narma_l2_SZ_IW : tts_ctrl_gpc_SZ_IW) /* largest over the fused steps */
-#define RKCTL_SZ_W (tts_ctrl_narma_l2_SZ_W > tts_ctrl_gpc_SZ_W ? tts_ctrl_narma_l2_SZ_W : tts_ctrl_gpc_SZ_W) /* largest over the fused steps */
+#define RKCTL_SZ_ARG ((tts_ctrl_narma_l2_SZ_ARG > tts_ctrl_gpc_SZ_ARG) ? tts_ctrl_narma_l2_SZ_ARG : tts_ctrl_gpc_SZ_ARG) /* largest over the fused steps */
+#define RKCTL_SZ_RES ((tts_ctrl_narma_l2_SZ_RES > tts_ctrl_gpc_SZ_RES) ? tts_ctrl_narma_l2_SZ_RES : tts_ctrl_gpc_SZ_RES) /* largest over the fused steps */
+#define RKCTL_SZ_IW ((tts_ctrl_narma_l2_SZ_IW > tts_ctrl_gpc_SZ_IW) ? tts_ctrl_narma_l2_SZ_IW : tts_ctrl_gpc_SZ_IW) /* largest over the fused steps */
+#define RKCTL_SZ_W ((tts_ctrl_narma_l2_SZ_W > tts_ctrl_gpc_SZ_W) ? tts_ctrl_narma_l2_SZ_W : tts_ctrl_gpc_SZ_W) /* largest over the fused steps */
 #define RKCTL_HAS_NARMA_L2 1
 #define RKCTL_HAS_GPC 1
 #define RKCTL_NARMA_L2_FN tts_ctrl_narma_l2
