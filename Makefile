@@ -8,7 +8,7 @@ CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
 .PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps faults soak mutation \
-        wheel matrix docs docs-deps misra
+        wheel matrix docs docs-deps misra wcet
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
@@ -24,6 +24,7 @@ help:
 	@echo "make embedded flash/RAM of the C controller library on a Cortex-M4 (docs/embedding.md)"
 	@echo "make embedded-deps  install the Cortex-M4 toolchain, QEMU, valgrind and cppcheck (Debian, as root)"
 	@echo "make misra    MISRA C:2012 check of the controller C, summary per rule (docs/misra.md, ~2 min)"
+	@echo "make wcet     instructions of every controller step on the emulated Cortex-M4, with faults (docs/embedding.md, ~10 min)"
 	@echo "make wheel    sdist and a manylinux wheel in dist/ (python -m build, auditwheel repair)"
 	@echo "make matrix   the wheel on Python 3.10-3.13 with a smoke set (nox; docs/matrix.md, ~5 min)"
 	@echo "make docs     the API reference and docs/ pages as HTML in build/docs/ (Sphinx, warnings are errors)"
@@ -101,6 +102,16 @@ embedded-deps:
 # Not part of `make test` (~1 min of cppcheck per generated file); tests/test_misra.py runs the library's part.
 misra: $(STAMP)
 	$(PY) tools/misra.py --out build/misra/summary.md $(if $(MISRA_RULE_TEXTS),--rule-texts $(MISRA_RULE_TEXTS))
+
+# The measured part of the WCET argument (docs/embedding.md, "Worst-case execution time"): every
+# sample of every shipped case, both controllers, both precisions, replayed and again with faults
+# injected, on QEMU's Cortex-M4 with -icount (bench/wcet.py), and the minimal firmware's flash, RAM
+# and painted stack (make -C embedded m4-min). Tables in build/wcet/. Not part of `make test`.
+WCET_MODELS ?= tts quadruple_tank
+wcet: $(STAMP) embedded-deps
+	@mkdir -p build/wcet
+	@for m in $(WCET_MODELS); do $(PY) -m bench.wcet --model $$m --out build/wcet/$$m.md || exit 1; done
+	$(MAKE) -s -C embedded m4-min BUILD=$(CURDIR)/build/embedded | tee build/wcet/min_firmware.txt
 
 embedded: embedded-deps
 	@if command -v arm-none-eabi-gcc >/dev/null; then \

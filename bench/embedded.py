@@ -132,10 +132,11 @@ def _m4_instructions(build: Path, runs: list[H.CRun], model: str) -> list[str]:
     H.make("m4-bench", build / "m4bench", cases, model=model)
     lines = ["| casadi_real | " + " | ".join(f"{r.controller} [instructions/step]" for r in only) + " |",
              "|---|" + "---:|" * len(only)]
+    names = {r.name for r in only}  # bench_step.elf also prints its per-sample ("wcet") lines: bench/wcet.py
     for v in ("double", "float"):
         out = H.run_qemu(build / "m4bench" / f"m4-{v}" / "bench_step.elf", icount=True, timeout=1800).stdout.splitlines()
         per_tick = 100_000 / float(out[0].split()[1])
-        ticks = {ln.split()[0]: float(ln.split()[1]) for ln in out[1:] if ln.strip()}
+        ticks = {ln.split()[0]: float(ln.split()[1]) for ln in out[1:] if ln.split() and ln.split()[0] in names}
         lines.append(f"| {v} | " + " | ".join(f"{ticks[r.name] * per_tick:,.0f}" for r in only) + " |")
     return lines
 

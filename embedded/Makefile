@@ -7,7 +7,8 @@
 #   make -C embedded host-api asan-api SCRIPT=...   API checks (settings, misuse, bad inputs)
 #   make -C embedded m4-double m4-float CASES=...   ELF files for QEMU mps2-an386
 #   make -C embedded bench CASES=...      host timing of the step
-#   make -C embedded m4-bench CASES=...   instruction count of the step on QEMU (-icount)
+#   make -C embedded m4-bench CASES=...   instruction count of the step on QEMU (-icount), every sample
+#   make -C embedded m4-min               flash/RAM of a minimal firmware with only the double NARMA-L2 step
 #
 # CASES (the closed-loop runs) and SCRIPT (a sequence of bad inputs) are headers
 # written by embedded/harness.py (the pytest tests and `make bench` do that). Nothing is built into the source tree:
@@ -36,7 +37,7 @@ TEST_DEFS  := $(CTRL_DEFS) -Itest -I$(dir $(CASES)) -DRKCTL_CASES_HEADER='"$(not
 LIB_SRC  := rkctl_ctrl.c $(GEN)/$(MODEL)_ctrl.c
 DEPS     := rkctl_ctrl.h $(LIB_SRC) $(GEN)/$(MODEL)_ctrl.h
 
-.PHONY: all host asan host-api asan-api m4-double m4-float m4-bench size bench check-strict clean
+.PHONY: all host asan host-api asan-api m4-double m4-float m4-bench m4-min size bench check-strict clean
 
 all: size
 
@@ -121,6 +122,28 @@ $(eval $(call m4_prog,float,-Dcasadi_real=float))
 m4-double: $(BUILD)/m4-double/closed_loop.elf
 m4-float: $(BUILD)/m4-float/closed_loop.elf
 m4-bench: $(BUILD)/m4-double/bench_step.elf $(BUILD)/m4-float/bench_step.elf
+
+# A minimal firmware (target/min_firmware.c: start-up, default settings, init, the double RK-NARMA-L2
+# step in a loop; newlib-nano's libm, libgcc's soft double) linked with --gc-sections: its flash
+# (text + data) and static RAM (data + bss); the stack its init and steps reach, measured on QEMU by
+# painting it (the probe build, MIN_FW_PROBE; needs qemu-system-arm).
+MIN_LINK := $(M4) --specs=nano.specs -nostartfiles -Wl,--gc-sections -Ttarget/mps2_an386.ld
+$(BUILD)/m4-min/min_fw.elf: $(BUILD)/m4-double/lib.stamp target/min_firmware.c target/mps2_an386.ld
+	@mkdir -p $(@D)
+	$(ARM_CC) -std=c99 -Wall -Wextra -Werror $(ARM_FLAGS) $(CTRL_DEFS) -c target/min_firmware.c -o $(@D)/min_firmware.o
+	$(ARM_CC) -std=c99 -Wall -Wextra -Werror $(ARM_FLAGS) $(CTRL_DEFS) -DMIN_FW_PROBE -c target/min_firmware.c -o $(@D)/min_probe.o
+	$(ARM_CC) $(MIN_LINK) $(@D)/min_firmware.o $(BUILD)/m4-double/rkctl_ctrl.o $(BUILD)/m4-double/ctrl.o -lm -lc -lgcc -o $@
+	$(ARM_CC) $(MIN_LINK) --specs=rdimon.specs $(@D)/min_probe.o $(BUILD)/m4-double/rkctl_ctrl.o $(BUILD)/m4-double/ctrl.o \
+	  -lm -lc -lrdimon -lgcc -o $(@D)/min_probe.elf
+
+m4-min: $(BUILD)/m4-min/min_fw.elf
+	@echo "== minimal firmware, casadi_real = double, RK-NARMA-L2 step only, --gc-sections ($(M4) $(OPT))"
+	@$(ARM_SIZE) -A $< | awk '$$1 ~ /^\.((isr_vector|text|ARM\\.ex|data|bss|init_array|fini_array|preinit_array))/ { print "  " $$1, $$2 }'
+	@$(ARM_SIZE) -A $< | awk '$$1 ~ /^\.((isr_vector|text|ARM\\.ex|data|init_array|fini_array|preinit_array))/ { f += $$2 } $$1 ~ /^\.(data|bss)/ { r += $$2 } END { printf "flash %d bytes (text + data), static RAM %d bytes (data + bss)\n", f, r }'
+	@if command -v qemu-system-arm >/dev/null; then \
+	  qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none -semihosting-config enable=on,target=native \
+	    -kernel $(BUILD)/m4-min/min_probe.elf; \
+	else echo "stack: not measured (qemu-system-arm not found)"; fi
 
 # Flash and RAM of the controller library on a Cortex-M4 (no test program, no libc):
 # text+data go to flash, data+bss to RAM; the controller struct itself is the

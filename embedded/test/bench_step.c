@@ -14,11 +14,20 @@
  * "calibration <ticks for 100000 nop>"; under `qemu -icount shift=0` the
  * virtual clock advances one step per instruction, so ticks * 100000 / calibration
  * is the number of instructions executed (not cycles: QEMU models no timing).
+ * It also counts every sample: for each run, the closed loop's replay ("nominal") and the
+ * same replay with faults injected ("faults": missing, infinite and implausible readings,
+ * all channels missing, an unreachable and a non-finite reference, a stuck channel, an offset,
+ * a dropout run: the fallback, saturation, rejection and sensor-FDI paths), printing
+ *   wcet <run> <variant> <median> <max> <sample of the max> <min> <OR of the step flags> <m...> <r...>
+ * in ticks per step, with the measurements and the next reference of the slowest sample; each
+ * includes one SysTick read and the loop, which "overhead <median> <max>" (the same loop around
+ * a step that does nothing) measures.
  */
 #ifndef BENCH_SYSTICK
 #define _POSIX_C_SOURCE 199309L
 #include <time.h>
 #endif
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -46,6 +55,10 @@ typedef int (*step_fn)(ctrl_t *, const casadi_real *, const casadi_real *, casad
 
 static ctrl_t ctrl;
 static casadi_real M[MAX_STEPS][RKCTL_NM], R[MAX_STEPS][RKCTL_K * RKCTL_NY];
+#ifdef BENCH_SYSTICK
+static casadi_real MF[MAX_STEPS][RKCTL_NM], RF[MAX_STEPS][RKCTL_K * RKCTL_NY];
+static double per_step[MAX_STEPS], sorted[MAX_STEPS];
+#endif
 
 #ifdef BENCH_SYSTICK
 #define SYST_CSR (*(volatile unsigned long *)0xE000E010ul)
@@ -98,6 +111,79 @@ static step_fn pick(int gpc) {
 }
 
 #ifdef BENCH_SYSTICK
+/* The recorded inputs with faults injected, deterministically (the paths a nominal run never takes). */
+static void inject_faults(int N) {
+  int n, i;
+  for (n = 0; n < N; ++n) {
+    for (i = 0; i < RKCTL_NM; ++i) MF[n][i] = M[n][i];
+    for (i = 0; i < RKCTL_K * RKCTL_NY; ++i) RF[n][i] = R[n][i];
+    switch (n % 20) {
+      case 3: MF[n][0] = (casadi_real)NAN; break;                      /* one reading missing */
+      case 7: for (i = 0; i < RKCTL_NM; ++i) MF[n][i] = (casadi_real)NAN; break; /* all missing */
+      case 11: MF[n][RKCTL_NM - 1] = (casadi_real)INFINITY; break;     /* infinite */
+      case 13: MF[n][0] += (casadi_real)0.2; break;                    /* a jump beyond the gate */
+      case 15: MF[n][RKCTL_NM - 1] = (casadi_real)-5; break;           /* implausible: out of range */
+      case 17: for (i = 0; i < RKCTL_K * RKCTL_NY; ++i) RF[n][i] = (casadi_real)5; break; /* unreachable: saturation */
+      case 19: RF[n][0] = (casadi_real)NAN; break;                     /* non-finite reference: fallback */
+      default: break;
+    }
+    if (n >= 200 && n < 260) MF[n][0] = M[199][0];                     /* stuck: FDI */
+    if (n >= 400 && n < 480) MF[n][RKCTL_NM > 1 ? 1 : 0] += (casadi_real)0.05; /* an offset: FDI bias */
+    if (n >= 600 && n < 612) MF[n][RKCTL_NM - 1] = (casadi_real)NAN;   /* a dropout run: FDI dropout */
+  }
+}
+
+/* Every sample of one replay, ticks per step: median, max (and its sample), min, OR of the flags. */
+static void replay_per_sample(const case_run *cr, const params_t *p, step_fn step, int N,
+                              casadi_real (*m)[RKCTL_NM], casadi_real (*r)[RKCTL_K * RKCTL_NY], const char *variant) {
+  int n, arg = 0;
+  unsigned flags = 0;
+  double prev, cur;
+  casadi_real u[RKCTL_NU];
+  RKCTL_PREFIX(ctrl_init)(&ctrl, p);
+  prev = now_ns();
+  for (n = 0; n < N; ++n) {
+    int f = step(&ctrl, m[n], r[n], u);
+    if (f > 0) flags |= (unsigned)f;
+    cur = now_ns();
+    per_step[n] = cur - prev;
+    prev = cur;
+  }
+  for (n = 0; n < N; ++n) {
+    sorted[n] = per_step[n];
+    if (per_step[n] > per_step[arg]) arg = n;
+  }
+  qsort(sorted, (size_t)N, sizeof sorted[0], cmp);
+  printf("wcet %s %s %.0f %.0f %d %.0f %u", cr->name, variant, sorted[N / 2], sorted[N - 1], arg, sorted[0], flags);
+  for (n = 0; n < RKCTL_NM; ++n) printf(" %.9g", (double)m[arg][n]); /* the inputs of the slowest sample */
+  for (n = 0; n < RKCTL_NY; ++n) printf(" %.9g", (double)r[arg][n]);
+  printf("\n");
+}
+
+/* The same loop around a step that does nothing: the ticks the measurement itself adds per sample. */
+static int __attribute__((noinline)) nop_step(ctrl_t *c, const casadi_real *m, const casadi_real *r, casadi_real *u) {
+  (void)c;
+  (void)m;
+  (void)r;
+  u[0] = (casadi_real)0;
+  return 0;
+}
+static void overhead(void) {
+  int n, N = 200;
+  double prev, cur;
+  casadi_real u[RKCTL_NU];
+  prev = now_ns();
+  for (n = 0; n < N; ++n) {
+    (void)nop_step(&ctrl, M[n], R[n], u);
+    cur = now_ns();
+    per_step[n] = cur - prev;
+    prev = cur;
+  }
+  for (n = 0; n < N; ++n) sorted[n] = per_step[n];
+  qsort(sorted, (size_t)N, sizeof sorted[0], cmp);
+  printf("overhead %.0f %.0f\n", sorted[N / 2], sorted[N - 1]);
+}
+
 int main(void) {
   int rounds = 1, c;
   static double t[1000];
@@ -107,6 +193,7 @@ int main(void) {
   c0 = now_ns();
   for (k = 0; k < 100; ++k) __asm volatile(".rept 1000\n\tnop\n\t.endr" ::: "memory");
   printf("calibration %.0f\n", now_ns() - c0); /* 100,000 nop (+ ~0.5 % loop) */
+  overhead();
 #else
 int main(int argc, char **argv) {
   int rounds = argc > 1 ? atoi(argv[1]) : 15, c;
@@ -153,6 +240,11 @@ int main(int argc, char **argv) {
     }
     qsort(t, (size_t)rounds, sizeof t[0], cmp);
     printf("%s %.1f %.1f %d\n", cr->name, t[rounds / 2], t[0], N);
+#ifdef BENCH_SYSTICK
+    replay_per_sample(cr, &p, step, N, M, R, "nominal");
+    inject_faults(N);
+    replay_per_sample(cr, &p, step, N, MF, RF, "faults");
+#endif
   }
   return 0;
 }
