@@ -13,7 +13,9 @@ loop around a step that does nothing). Needs the Cortex-M4 toolchain and QEMU (`
 from __future__ import annotations
 
 import argparse
+import re
 import sys
+from collections import Counter
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -59,13 +61,73 @@ def parse(stdout: str, precision: str, nm: int) -> list[dict]:
     return rows
 
 
-def measure(model: str = "tts") -> tuple[list[dict], rkctl.Kernels]:
+_NODE = re.compile(r'node: \{ title: "([^"]+)" label: "[^"]*?\\n[^"]*?\\n(\d+) bytes \((\w+)\)"')
+_EDGE = re.compile(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"')
+
+
+def call_graph(ci_texts: list[str]) -> tuple[dict[str, tuple[int, str]], dict[str, list[str]]]:
+    """GCC's -fcallgraph-info=su files: each function's stack (bytes, qualifier) and its calls (with repeats)."""
+    nodes: dict[str, tuple[int, str]] = {}
+    edges: dict[str, list[str]] = {}
+    for text in ci_texts:
+        for name, size, qual in _NODE.findall(text):
+            nodes[name] = (int(size), qual)
+        for src, dst in _EDGE.findall(text):
+            edges.setdefault(src, []).append(dst)
+    return nodes, edges
+
+
+def deepest(entry: str, nodes: dict, edges: dict, indirect: str) -> tuple[int, list[str], set[str]]:
+    """The deepest stack from ``entry`` (``__indirect_call`` resolved to ``indirect``), its path, and the
+    callees outside the graph (libgcc, libm: their frames are not in it). Raises on recursion."""
+    externals: set[str] = set()
+
+    def walk(name: str, on_path: tuple[str, ...]) -> tuple[int, list[str]]:
+        if name in on_path:
+            raise RuntimeError(f"recursion: {' -> '.join(on_path + (name,))}")
+        size, qual = nodes[name]
+        if qual != "static":
+            raise RuntimeError(f"{name}: stack {qual} (not bounded at compile time)")
+        best: tuple[int, list[str]] = (0, [])
+        for callee in set(edges.get(name, [])):
+            callee = indirect if callee == "__indirect_call" else callee
+            if callee not in nodes:
+                externals.add(callee)
+                continue
+            best = max(best, walk(callee, on_path + (name,)), key=lambda b: b[0])
+        return size + best[0], [name, *best[1]]
+
+    total, path = walk(entry, ())
+    return total, path, externals
+
+
+def static_part(build: Path, model: str) -> list[str]:
+    """Per precision and step: the deepest stack path (-fstack-usage via -fcallgraph-info) and what the step calls."""
+    out = ["| casadi_real | step | deepest stack path (bytes each) | stack, own code | calls in the generated step (count) |",
+           "|---|---|---|---:|---|"]
+    for v in ("double", "float"):
+        nodes, edges = call_graph([f.read_text() for f in sorted((build / f"m4-{v}").glob("*.ci"))])
+        for ctrl in ("narma_l2", "gpc"):
+            entry = f"{model}_{ctrl}_step"
+            if entry not in nodes:
+                continue
+            total, path, _ = deepest(entry, nodes, edges, f"{model}_ctrl_{ctrl}")
+            fused = path[-1]  # the generated step function (CasADi's f0/f1, or its wrapper where GCC inlined it)
+            calls = Counter(c for c in edges.get(fused, []) if c not in nodes)
+            out.append(f"| {v} | {entry} | " + " -> ".join(f"{n.split(':')[-1]} ({nodes[n][0]})" for n in path) +
+                       f" | {total} | " + (", ".join(f"{k} {c}" for k, c in sorted(calls.items())) or "none (FPU instructions)") + " |")
+    return out
+
+
+def measure(model: str = "tts") -> tuple[list[dict], list[str], rkctl.Kernels]:
+    """The rows of every run and variant, the static part's table lines, the model's kernels."""
     kernels = rkctl.load(model)
     runs = H.python_runs(kernels)
     with tempfile.TemporaryDirectory() as tmp:
         build = Path(tmp)
         cases = H.write_cases(build / "cases.h", runs)
         H.make("m4-bench", build, cases, model=model)
+        static = static_part(build, model)
         with ThreadPoolExecutor(2) as pool:
             outs = dict(zip(("double", "float"), pool.map(
                 lambda v: H.run_qemu(build / f"m4-{v}" / "bench_step.elf", icount=True, timeout=7200), ("double", "float"))))
@@ -74,7 +136,7 @@ def measure(model: str = "tts") -> tuple[list[dict], rkctl.Kernels]:
         if proc.returncode != 0:
             raise RuntimeError(f"{v}: {proc.stderr[-2000:]}")
         rows.extend(parse(proc.stdout, v, kernels.nm))
-    return rows, kernels
+    return rows, static, kernels
 
 
 def _vec(xs: list[float]) -> str:
@@ -115,8 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     if not ok:
         print(f"wcet: {why}", file=sys.stderr)
         return 2
-    rows, kernels = measure(a.model)
-    text = table(rows, kernels)
+    rows, static, kernels = measure(a.model)
+    text = "\n".join(static) + "\n\n" + table(rows, kernels)
     if a.out:
         write_text(a.out, text)
     print(text, end="")

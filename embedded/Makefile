@@ -90,7 +90,10 @@ check-strict:
 
 # ---- Cortex-M4 -------------------------------------------------------------------
 # $(1) = variant (double|float), $(2) = extra flags for the controller side
-ARM_FLAGS := $(M4) $(OPT) -ffunction-sections -fdata-sections -fstack-usage
+# -fcallgraph-info=su (GCC >= 10): <object>.ci, the call graph with each function's stack, for the
+# static part of the WCET argument (bench/wcet.py: no recursion, the deepest path); no effect on the code.
+CALLGRAPH := $(shell $(ARM_CC) --help=common 2>/dev/null | grep -q -- -fcallgraph-info && echo -fcallgraph-info=su)
+ARM_FLAGS := $(M4) $(OPT) -ffunction-sections -fdata-sections -fstack-usage $(CALLGRAPH)
 
 define m4_prog
 $(BUILD)/m4-$(1)/lib.stamp: $(DEPS)

@@ -52,3 +52,61 @@ def test_flag_names_cover_the_library_flags(bits, names):
     values = [int(v) for v in re.findall(r"#define RKCTL_FLAG_\w+ (\d+)u", header)]
     assert values == [1 << i for i in range(len(wcet.FLAGS))]
     assert wcet.flag_names(bits) == names
+
+
+_CI = """graph: { title: "a.c"
+node: { title: "entry" label: "entry\\na.c:1:5\\n16 bytes (static)" }
+node: { title: "a.c:step" label: "step\\na.c:3:12\\n56 bytes (static)" }
+node: { title: "__indirect_call" label: "Indirect Call Placeholder" shape : ellipse }
+node: { title: "fn" label: "fn\\na.c:9:5\\n8 bytes (static)" }
+node: { title: "a.c:big" label: "big\\na.c:12:12\\n1000 bytes (static)" }
+node: { title: "small" label: "small\\na.c:20:5\\n40 bytes (static)" }
+node: { title: "__aeabi_dadd" label: "__aeabi_dadd\\n<built-in>" shape : ellipse }
+edge: { sourcename: "entry" targetname: "a.c:step" label: "a.c:2:3" }
+edge: { sourcename: "a.c:step" targetname: "__indirect_call" label: "a.c:4:3" }
+edge: { sourcename: "a.c:step" targetname: "small" label: "a.c:5:3" }
+edge: { sourcename: "fn" targetname: "a.c:big" label: "a.c:10:3" }
+edge: { sourcename: "a.c:big" targetname: "__aeabi_dadd" }
+edge: { sourcename: "a.c:big" targetname: "__aeabi_dadd" }
+}
+"""
+
+
+def test_deepest_stack_path_from_the_call_graph_and_recursion_refused():
+    nodes, edges = wcet.call_graph([_CI])
+    assert nodes["a.c:big"] == (1000, "static") and "__aeabi_dadd" not in nodes and edges["a.c:big"] == ["__aeabi_dadd"] * 2
+    total, path, ext = wcet.deepest("entry", nodes, edges, indirect="fn")
+    assert total == 16 + 56 + 8 + 1000 and path == ["entry", "a.c:step", "fn", "a.c:big"] and ext == {"__aeabi_dadd"}
+    # without the indirect call's target the deeper branch is the direct call
+    total, path, _ = wcet.deepest("entry", nodes, edges, indirect="small")
+    assert total == 16 + 56 + 40
+    edges["a.c:big"].append("entry")
+    with pytest.raises(RuntimeError, match="recursion"):
+        wcet.deepest("entry", nodes, edges, indirect="fn")
+
+
+def _body(text: str, start: str) -> str:
+    """The text of the function whose definition starts with ``start``, to its closing brace at column 0."""
+    return text.split(start, 1)[1].split("\n}\n", 1)[0]
+
+
+@pytest.mark.parametrize("model", ["tts", "quadruple_tank"])
+def test_the_step_is_straight_line_code_and_the_library_loops_have_constant_bounds(model):
+    """The static part of the WCET argument (docs/embedding.md): no loop, jump or call but sqrt/fabs in the
+    generated step; every loop of the library over a compile-time size; copy() only with such sizes."""
+    gen = (ROOT / "generated" / model / f"{model}_ctrl.c").read_text()
+    steps = re.findall(r"^static int (casadi_f\d+)\(", gen, re.M)
+    assert len(steps) == 2
+    for name in steps:
+        body = _body(gen, f"static int {name}(")
+        assert not re.search(r"\b(for|while|do|goto|switch)\b", body), name
+        called = set(re.findall(r"\b([A-Za-z_]\w*)\(", body)) - {"if"}
+        assert called <= {"sqrt", "casadi_sq", "casadi_fabs", "fabs"}, (name, called)
+    lib = (ROOT / "embedded" / "rkctl_ctrl.c").read_text()
+    assert not re.search(r"\b(while|do|goto)\b", re.sub(r"/\*.*?\*/", "", lib, flags=re.S))
+    bounds = re.findall(r"for \((\w) = 0; \1 < ([^;]+); \+\+\1\)", lib)
+    assert len(bounds) == lib.count("for (") and bounds
+    for _, bound in bounds:
+        assert re.fullmatch(r"RKCTL_\w+|n", bound), bound
+    sizes = re.findall(r"\bcopy\([^;]*, ([^,;]+)\);", lib)
+    assert sizes and all(re.fullmatch(r"RKCTL_\w+( \* RKCTL_\w+)?", s) for s in sizes), sizes
