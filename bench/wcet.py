@@ -47,6 +47,8 @@ def parse(stdout: str, precision: str, nm: int) -> list[dict]:
     lines = stdout.splitlines()
     per_tick = 100_000 / float(lines[0].split()[1])
     loop = next(float(ln.split()[1]) for ln in lines if ln.startswith("overhead "))
+    # "<run> <ticks per step over the whole replay> <min over rounds> <samples>": the mean, a cross-check
+    mean = {p[0]: (float(p[1]) - loop) * per_tick for p in (ln.split() for ln in lines[1:]) if len(p) == 4 and "/" in p[0]}
     rows = []
     for ln in lines:
         p = ln.split()
@@ -57,7 +59,8 @@ def parse(stdout: str, precision: str, nm: int) -> list[dict]:
         rows.append({"precision": precision, "run": p[1], "variant": p[2], "n": n, "flags": int(p[7]),
                      "median": (float(p[3]) - loop) * per_tick, "max": (float(p[4]) - loop) * per_tick,
                      "min": (float(p[6]) - loop) * per_tick, "m": vals[:nm], "r": vals[nm:],
-                     "fault": fault_at(n) if p[2] == "faults" else "none"})
+                     "fault": fault_at(n) if p[2] == "faults" else "none", "mean": mean.get(p[1], float("nan")),
+                     "resolution": per_tick})
     return rows
 
 
@@ -144,11 +147,14 @@ def _vec(xs: list[float]) -> str:
 
 
 def table(rows: list[dict], kernels: rkctl.Kernels, clock_hz: float = 168e6, cpi: float = 3.0) -> str:
-    out = [f"Model `{kernels.model}`, Ts = {kernels.Ts:g} s; instructions per step (QEMU -icount), the loop's own subtracted.", "",
-           "| casadi_real | run | inputs | median | max | max / median | min | sample of the max | m, r[0] there | fault there | flags seen |",
-           "|---|---|---|---:|---:|---:|---:|---:|---|---|---|"]
+    res = ", ".join(f"{v} {next(r['resolution'] for r in rows if r['precision'] == v):.1f}" for v in ("double", "float"))
+    out = [f"Model `{kernels.model}`, Ts = {kernels.Ts:g} s; instructions per step (QEMU -icount), the loop's own subtracted; "
+           f"resolution one SysTick tick = {res} instructions. \"mean\" is the replay's total over its samples (a cross-check).", "",
+           "| casadi_real | run | inputs | mean | median | max | max / median | min | sample of the max | m, r there | fault there | flags seen |",
+           "|---|---|---|---:|---:|---:|---:|---:|---:|---|---|---|"]
     for r in rows:
-        out.append(f"| {r['precision']} | {r['run']} | {r['variant']} | {r['median']:,.0f} | {r['max']:,.0f} | "
+        mean = f"{r['mean']:,.0f}" if r["variant"] == "nominal" else ""
+        out.append(f"| {r['precision']} | {r['run']} | {r['variant']} | {mean} | {r['median']:,.0f} | {r['max']:,.0f} | "
                    f"{r['max'] / r['median']:.3f} | {r['min']:,.0f} | {r['n']} | {_vec(r['m'])}, {_vec(r['r'])} | "
                    f"{r['fault']} | {flag_names(r['flags'])} |")
     out.append("")

@@ -21,13 +21,13 @@ def test_lines_become_instructions_less_the_loop():
     out = "\n".join([
         "calibration 200000",
         "overhead 40 46",
-        "narma-l2/nominal 2000.0 1990.0 1200",
+        "narma-l2/nominal 2040.0 1990.0 1200",
         "wcet narma-l2/nominal faults 2040 4040 213 1040 73 0.1 0.25 -5 0.5 0.4",
         "wcet gpc/noise nominal 640 840 0 440 4 0.1 0.2 0.3 0.5 0.4",
     ])
     rows = wcet.parse(out, "double", nm=3)
     a, b = rows
-    assert (a["median"], a["max"], a["min"], a["n"]) == (1000.0, 2000.0, 500.0, 213)
+    assert (a["median"], a["max"], a["min"], a["n"], a["mean"], a["resolution"]) == (1000.0, 2000.0, 500.0, 213, 1000.0, 0.5)
     assert a["m"] == [0.1, 0.25, -5.0] and a["r"] == [0.5, 0.4]
     assert a["fault"] == "m[0] + 0.2 (gate), m[0] stuck"  # 213 = 10 * 20 + 13, inside the stuck range 200..259
     assert wcet.flag_names(a["flags"]) == "fallback, rejected, sensor fault"  # 73 = 1 + 8 + 64
