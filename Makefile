@@ -24,7 +24,7 @@ help:
 	@echo "make embedded flash/RAM of the C controller library on a Cortex-M4 (docs/embedding.md)"
 	@echo "make embedded-deps  install the Cortex-M4 toolchain, QEMU, valgrind and cppcheck (Debian, as root)"
 	@echo "make misra    MISRA C:2012 check of the controller C, summary per rule (docs/misra.md, ~2 min)"
-	@echo "make wcet     instructions of every controller step on the emulated Cortex-M4, with faults (docs/embedding.md, ~10 min)"
+	@echo "make wcet     instructions of every controller step on the emulated Cortex-M4, with faults (docs/embedding.md, ~10 min per model)"
 	@echo "make wheel    sdist and a manylinux wheel in dist/ (python -m build, auditwheel repair)"
 	@echo "make matrix   the wheel on Python 3.10-3.13 with a smoke set (nox; docs/matrix.md, ~5 min)"
 	@echo "make docs     the API reference and docs/ pages as HTML in build/docs/ (Sphinx, warnings are errors)"
