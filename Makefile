@@ -8,7 +8,7 @@ CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
 .PHONY: all venv codegen test demo bench bench-deps example clean help report compare embedded embedded-deps faults soak mutation rig-realtime \
-        identify-study wheel matrix docs docs-deps bound remedy
+        identify-study wheel matrix docs docs-deps bound remedy misra wcet
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
@@ -26,7 +26,9 @@ help:
 	@echo "make soak     10^6-sample soak runs of both controllers, object mode and fused C (~2 min)"
 	@echo "make rig-realtime  the rig tests paced against the wall clock (real time, restarts, slow PLC): on a quiet machine"
 	@echo "make embedded flash/RAM of the C controller library on a Cortex-M4 (docs/embedding.md)"
-	@echo "make embedded-deps  install the Cortex-M4 toolchain, QEMU and valgrind (Debian, as root)"
+	@echo "make embedded-deps  install the Cortex-M4 toolchain, QEMU, valgrind and cppcheck (Debian, as root)"
+	@echo "make misra    MISRA C:2012 check of the controller C, summary per rule (docs/misra.md, ~2 min)"
+	@echo "make wcet     instructions of every controller step on the emulated Cortex-M4, with faults (docs/embedding.md, ~10 min per model)"
 	@echo "make wheel    sdist and a manylinux wheel in dist/ (python -m build, auditwheel repair)"
 	@echo "make matrix   the wheel on Python 3.10-3.13 with a smoke set (nox; docs/matrix.md, ~5 min)"
 	@echo "make docs     the API reference and docs/ pages as HTML in build/docs/ (Sphinx, warnings are errors)"
@@ -102,11 +104,12 @@ example: build/tts_example
 	./build/tts_example
 
 # The Cortex-M4 cross toolchain (with newlib), QEMU for the emulated target, valgrind
-# (tests/test_embedded.py). Installed with apt-get when missing and possible; never
-# fails: without them the Cortex-M tests skip and say why.
-EMBEDDED_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind
+# (tests/test_embedded.py), cppcheck with its MISRA addon (make misra). Installed with apt-get
+# when missing and possible; never fails: without them the Cortex-M and MISRA tests skip and say why.
+EMBEDDED_PKGS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind cppcheck
 embedded-deps:
 	@if command -v arm-none-eabi-gcc >/dev/null && command -v qemu-system-arm >/dev/null && command -v valgrind >/dev/null \
+	    && command -v cppcheck >/dev/null \
 	    && arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -print-file-name=librdimon.a | grep -q /; then \
 	  echo "embedded-deps: toolchain present"; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
@@ -116,6 +119,23 @@ embedded-deps:
 	else \
 	  echo "embedded-deps: WARNING: not root or no apt-get; install $(EMBEDDED_PKGS) to run the Cortex-M4 tests"; \
 	fi
+
+# cppcheck's MISRA addon over embedded/rkctl_ctrl.c and every shipped model's <model>_ctrl.c
+# (tools/misra.py); fails on a Required/Mandatory finding without a deviation in docs/misra.md.
+# MISRA_RULE_TEXTS=<file>: your copy of the rule texts (cppcheck's --rule-texts format).
+# Not part of `make test` (~1 min of cppcheck per generated file); tests/test_misra.py runs the library's part.
+misra: $(STAMP)
+	$(PY) tools/misra.py --out build/misra/summary.md $(if $(MISRA_RULE_TEXTS),--rule-texts $(MISRA_RULE_TEXTS))
+
+# The measured part of the WCET argument (docs/embedding.md, "Worst-case execution time"): every
+# sample of every shipped case, both controllers, both precisions, replayed and again with faults
+# injected, on QEMU's Cortex-M4 with -icount (bench/wcet.py), and the minimal firmware's flash, RAM
+# and painted stack (make -C embedded m4-min). Tables in build/wcet/. Not part of `make test`.
+WCET_MODELS ?= tts quadruple_tank
+wcet: $(STAMP) embedded-deps
+	@mkdir -p build/wcet
+	@for m in $(WCET_MODELS); do $(PY) -m bench.wcet --model $$m --out build/wcet/$$m.md || exit 1; done
+	$(MAKE) -s -C embedded m4-min BUILD=$(CURDIR)/build/embedded | tee build/wcet/min_firmware.txt
 
 embedded: embedded-deps
 	@if command -v arm-none-eabi-gcc >/dev/null; then \
