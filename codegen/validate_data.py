@@ -185,11 +185,12 @@ def check_scenarios(plant: Plant, theta: Sequence[str]) -> None:
         if "settle_s" in d and not (_is_number(d["settle_s"]) and d["settle_s"] > 0):
             raise PlantError(f"{where}.settle_s: settling window must be a finite number > 0 [s], got {d['settle_s']!r}")
         bands = _mapping(d.get("bands", {}), f"{where}.bands")
-        for out, band in bands.items():
-            if out not in outputs:
-                raise PlantError(f"{where}.bands: unknown output {out!r} (outputs: {', '.join(outputs)})")
-            if not (_is_number(band) and band > 0):
-                raise PlantError(f"{where}.bands.{out}: settling band must be a finite number > 0 [{outputs[out].unit}], got {band!r}")
+        for key, what in (("bands", "settling band"), ("recovery_bands", "recovery band")):
+            for out, band in _mapping(d.get(key, {}), f"{where}.{key}").items():
+                if out not in outputs:
+                    raise PlantError(f"{where}.{key}: unknown output {out!r} (outputs: {', '.join(outputs)})")
+                if not (_is_number(band) and band > 0):
+                    raise PlantError(f"{where}.{key}.{out}: {what} must be a finite number > 0 [{outputs[out].unit}], got {band!r}")
         for q in plant.outputs:
             if q.name not in bands and not (math.isfinite(q.hi - q.lo) and q.hi > q.lo):
                 raise PlantError(f"{where}.bands.{q.name}: output {q.name} has no finite range, so its settling band must be declared [{q.unit}]")

@@ -246,11 +246,27 @@ def test_fault_response_by_hand():
     e[19] = 0.008
     out = fault_response(t, r, r - e[:, None], 5.0, [11.0], tol=5e-3, settle=3.0)
     assert out["recovery_s"] is None and out["end_error"] == pytest.approx(0.008, abs=1e-12)
-    out = fault_response(t, r, r, 5.0, [], tol=5e-3)
+    out = fault_response(t, r, r, 5.0, [], tol=5e-3, settle=3.0)
     assert out["never_left"] and out["recovery_s"] == 0.0 and out["max_error"] == 0.0
     e[:] = 0
     e[10] = 0.01  # just before the window: next checked sample is 14 (upper bound)
     assert fault_response(t, r, r - e[:, None], 5.0, [11.0], tol=5e-3, settle=3.0)["recovery_s"] == 9.0
+
+
+def test_fault_response_bands_per_output_in_their_units():
+    """Two outputs in different units, each with its own band: an error of 0.5 (rad) inside a 1-rad band is no
+    excursion while 0.002 (m) outside a 1-mm band is; the maxima are reported per output."""
+    t = np.arange(10.0) * 0.01  # Ts = 0.01 s
+    r = np.zeros((10, 2))
+    y = np.zeros((10, 2))
+    y[:, 1] = 0.5  # rad, within ±1 rad throughout
+    y[4, 0] = 0.002  # m, outside ±1 mm at sample 4 only
+    out = fault_response(t, r, y, 0.02, [], tol=[1e-3, 1.0], settle=0.05)
+    assert out["recovery_s"] == pytest.approx(0.03) and not out["never_left"]  # back at sample 5: 0.05 - 0.02 s
+    assert out["max_error_by_output"] == [0.002, 0.5] and out["end_error_by_output"] == [0.0, 0.5]
+    assert fault_response(t, r, y, 0.02, [], tol=[1e-3, 0.4], settle=0.05)["recovery_s"] is None  # the rad band now binds
+    with pytest.raises(ValueError, match=r"no checked sample after the fault at 0.02 s \(each set-point change is followed by a 0.1 s settling window"):
+        fault_response(t, r, y, 0.02, [0.0], tol=[1e-3, 1.0], settle=0.1)
 
 
 def test_report_writes_table_figures_and_json(kernels, tmp_path, cache_dir):

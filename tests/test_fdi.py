@@ -188,7 +188,7 @@ def test_a_model_mismatch_is_not_a_sensor_fault():
 # --------------------------------------------------------------------------- the three-tank targets
 def _truth_recovery(res, t_fault):
     d = res.data
-    return fault_response(d["t"], d["r"], d["y"], t_fault, res.scenario.changes, tol=5e-3)
+    return fault_response(d["t"], d["r"], d["y"], t_fault, res.scenario.changes, tol=5e-3, settle=res.scenario.settle_window_s)
 
 
 @pytest.mark.parametrize("fault", ["bias_h2", "stuck_h2"])

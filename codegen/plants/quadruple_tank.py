@@ -176,6 +176,7 @@ SCENARIOS = {
         "description": "steps of the lower-tank levels around P- (x0: exact steady state at v = (3, 3) V)",
         "index": "eq45",  # relative to r and u_max (both > 0 here), as for the paper's plant
         "steps": 1600,
+        "settle_s": 60.0,  # settling window after each set-point change [s]
         "x0": _X0,
         "u_init": list(V0),
         "reference": {

@@ -113,6 +113,8 @@ SCENARIOS = {
         "description": "The benchmark of docs/assumptions.md: alternating level steps inside the feasible wedge",
         "paper": True,  # the paper's benchmark: rkctl reproduce numbers figures and tables as the paper does
         "steps": 1200,
+        "settle_s": 60.0,  # settling window after each set-point change [s] (docs/assumptions.md)
+        "recovery_bands": {"y1": 5e-3, "y2": 5e-3},  # a fault study's "back within" band: 5 mm [m]
         "x0": _X0,
         "u_init": _U0,
         "reference": {

@@ -29,6 +29,15 @@ plant-specific:
    v = Kc e + I,  u = clip(v),  I ← I + Kc Ts/τI · e + Ts/Tt · (u − v)
    (back-calculation anti-windup, tracking time Tt = τI by default). The
    integrator starts bumpless: the first command equals u[−1].
+5. **Checks, else a refusal.** SIMC assumes a stable, monotone, first-order
+   like loop. The baseline refuses with a one-line reason (a ValueError) when
+   the linearisation is not stable (an integrating or oscillating plant),
+   when the FOPDT model misses a loop's linear step response by more than
+   :data:`FIT_LIMIT` of its gain (a lightly damped or inverse response), or
+   when the tuned decentralised PI, run on the plant's own linear MIMO model,
+   is unstable or overshoots a reference step by more than
+   :data:`OVERSHOOT_LIMIT` (loops that interact). :meth:`PIGains.describe`
+   says how the gains were found and checked.
 
 **Which output the PI sees.** The controlled outputs are taken as
 g(x̂[n], u[n−1]) from the RK-EKF estimate, the same information the RK
@@ -59,7 +68,12 @@ from rkctl.settings import Settings
 from rkctl.settings.consumers import settings_of, uses_settings
 from rkctl.baselines.symbolic import symbolic_model
 
-__all__ = ["FOPDT", "PIGains", "fit_fopdt", "linearise", "simc_tuning", "PIController"]
+__all__ = ["FOPDT", "PIGains", "fit_fopdt", "linearise", "linear_closed_loop", "simc_tuning", "PIController", "FIT_LIMIT", "OVERSHOOT_LIMIT"]
+
+#: Largest miss of the FOPDT model on a loop's linear step response, relative to its gain [-], for the SIMC rule to apply.
+FIT_LIMIT = 0.15
+#: Largest overshoot of a reference step of the tuned PI on the linear model [-] before the baseline refuses.
+OVERSHOOT_LIMIT = 0.5
 
 
 @dataclass(frozen=True)
@@ -74,11 +88,17 @@ class FOPDT:
         Time constant τ [s].
     delay : float
         Dead time θ [s] (without the hold's Ts/2).
+    fit_error : float
+        Largest |linear step response − this model's| over the fit, relative to the gain [-].
+    overshoot : float
+        Largest step response above the gain, relative to the gain [-] (0 for a monotone one).
     """
 
     gain: float
     tau: float
     delay: float
+    fit_error: float = 0.0
+    overshoot: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -99,6 +119,9 @@ class PIGains:
         The fitted model of each loop.
     rga : ndarray (nu, nu)
         Steady-state relative gain array of the linearised plant.
+    closed_loop_radius, closed_loop_overshoot : float
+        Spectral radius [-] and worst overshoot of a unit reference step [-] of the PI on the linear model
+        (:func:`linear_closed_loop`).
     """
 
     Kc: tuple[float, ...]
@@ -107,6 +130,13 @@ class PIGains:
     tau_c: tuple[float, ...]
     models: tuple[FOPDT, ...]
     rga: np.ndarray
+    closed_loop_radius: float = 0.0
+    closed_loop_overshoot: float = 0.0
+
+    def describe(self) -> str:
+        """One line: how the gains were found and checked."""
+        return (f"SIMC from FOPDT fits (worst fit error {100 * max(m.fit_error for m in self.models):.0f} % of the gain), "
+                f"linear closed-loop check: spectral radius {self.closed_loop_radius:.4f}, overshoot {100 * self.closed_loop_overshoot:.0f} %")
 
 
 def linearise(kernels: Kernels, x0: Sequence[float], u0: Sequence[float], theta0: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -156,7 +186,39 @@ def fit_fopdt(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, i: int
     t1, t2 = _interp_time(t, y, 0.353 * gain), _interp_time(t, y, 0.853 * gain)
     tau = 0.67 * (t2 - t1)
     delay = max(0.0, 1.3 * t1 - 0.29 * t2)
-    return FOPDT(gain, tau, delay)
+    model = np.where(t > delay, gain * (1.0 - np.exp(-(t - delay) / tau)), 0.0) if tau > 0 else np.full_like(t, gain)
+    fit, over = float(np.max(np.abs(y - model)) / gain), max(0.0, float(y.max() / gain - 1.0))
+    if fit > FIT_LIMIT:
+        raise ValueError(f"kernels: loop output {i + 1} <- input {j + 1} is not a first-order process (the FOPDT model misses its step response "
+                         f"by {100 * fit:.0f} % of the gain, overshoot {100 * over:.0f} %): the SIMC PI baseline does not apply to this plant")
+    return FOPDT(gain, tau, delay, fit, over)
+
+
+def linear_closed_loop(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, Kc: Sequence[float], ki: Sequence[float]
+                       ) -> tuple[float, float]:
+    """(spectral radius, worst overshoot) of the decentralised PI on the linear model, bounds ignored.
+
+    The sampled loop u = Kc e + I, I ← I + ki e, e = r − y, y = C x + D u, x⁺ = A x + B u, with a unit step of each
+    reference in turn: the overshoot is the largest (y_i − 1) of the stepped output, relative to the step [-]
+    (inf when the loop is unstable).
+    """
+    nx, nu = A.shape[0], len(Kc)
+    Kd, kid = np.diag(Kc), np.diag(ki)
+    M = np.linalg.inv(np.eye(nu) + Kd @ D)  # u = M (Kc (r − C x) + I)
+    Acl = np.block([[A - B @ M @ Kd @ C, B @ M], [-kid @ (C - D @ M @ Kd @ C), np.eye(nu) - kid @ D @ M]])
+    rho = float(np.max(np.abs(np.linalg.eigvals(Acl))))
+    if not rho < 1.0:
+        return rho, math.inf
+    Br = np.vstack([B @ M @ Kd, kid @ (np.eye(nu) - D @ M @ Kd)])
+    n = int(min(200000, math.ceil(12.0 / -math.log(rho)))) + 10 if rho > 0 else 10
+    worst = 0.0
+    for q in range(nu):
+        z, r = np.zeros(nx + nu), np.eye(nu)[q]
+        for _ in range(n):
+            z = Acl @ z + Br @ r
+            u = M @ (Kd @ (r - C @ z[:nx]) + z[nx:])
+            worst = max(worst, float((C[q] @ z[:nx] + D[q] @ u) - 1.0))
+    return rho, worst
 
 
 def simc_tuning(
@@ -211,7 +273,12 @@ def simc_tuning(
     nx = A.shape[0]
     G = C @ np.linalg.solve(np.eye(nx) - A, B) + D
     rga = G * np.linalg.inv(G).T
-    return PIGains(tuple(Kc), tuple(ti), tuple(tt), tuple(float(v) for v in tc), models, rga)
+    rho, over = linear_closed_loop(A, B, C, D, Kc, [kc * Ts / t for kc, t in zip(Kc, ti)])
+    if not rho < 1.0 or over > OVERSHOOT_LIMIT:
+        what = f"unstable (spectral radius {rho:.4g})" if not rho < 1.0 else f"overshoots a reference step by {100 * over:.0f} %"
+        raise ValueError(f"kernels: the SIMC PI tuned for model '{kernels.model}' is {what} on the plant's own linearisation (the loops "
+                         f"interact: RGA diagonal {', '.join(f'{v:.2f}' for v in np.diag(rga))}); the PI baseline does not apply to this plant")
+    return PIGains(tuple(Kc), tuple(ti), tuple(tt), tuple(float(v) for v in tc), models, rga, rho, over)
 
 
 @uses_settings("pi")

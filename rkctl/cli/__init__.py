@@ -6,6 +6,7 @@ exit status 2, never a traceback.
 
 from __future__ import annotations
 
+import shlex
 import signal
 import sys
 import threading
@@ -40,6 +41,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _terminate) if threading.current_thread() is threading.main_thread() else None
     try:
         args = parser().parse_args(argv)
+        args.command_line = " ".join(["rkctl", *(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))])  # for provenance
         if args.command is None:
             raise CliError(f"a command is required: {', '.join(COMMANDS)} (see rkctl --help)")
         return COMMANDS[args.command].main(args)

@@ -44,4 +44,10 @@ def main(args: argparse.Namespace) -> int:
     plant = load_plant(args.plant)
     out = generate(plant, root, theta=args.theta, eps=args.eps, kmax=args.kmax, parameters=values, parameters_source=where)
     print(f"codegen: wrote {out}")
+    stem = Path(args.plant).stem
+    if Path(args.plant).suffix == ".py" and stem != plant.name:  # the folder is named after Plant(name=...), not after the file
+        print(f"codegen: note: the folder is named after the plant's name {plant.name!r} (Plant(name=...)), not the file {Path(args.plant).name!r}: "
+              f"run it with --plant {out}")
+    else:
+        print(f"codegen: run it with --plant {out}")
     return 0

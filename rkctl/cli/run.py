@@ -33,7 +33,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--input", default=None, help="open-loop: the input schedule to play (CSV with t, u.<input> and units, e.g. from rkctl excite)")
     p.add_argument("--true-param", action="append", default=[], metavar="NAME=VALUE",
                    help="built-in simulator: a true-plant parameter [its unit], over the case's (repeatable)")
-    p.add_argument("--out", default=None, help="output folder (default: results/run-<controller>-<case>)")
+    p.add_argument("--out", default=None, help="output folder (default: results/<plant>-<controller>-<case>[-<fault>]-<mode>-<run id>, "
+                   "a new one for every run)")
     p.add_argument("--mode", choices=list(RUN_MODES), default="object",
                    help="object: the RKEKF/RKEstimator/controller objects (default); traced: the same on traced Python; fused: the "
                         "generated C step (the whole loop in C where it can); fused-python: the C step in the Python loop; same results")
@@ -76,6 +77,23 @@ def input_steps(args: argparse.Namespace, steps: int | None) -> int | None:
     return len(read_schedule(args.input, man.signals("inputs"), man.Ts))
 
 
+def default_out(args: argparse.Namespace) -> str:
+    """A new folder for this run: ``results/<plant>-<controller>-<case>[-<fault>]-<mode>-<run id>``, the run id the
+    UTC start time (``20261222-083012``, then ``-2``, ``-3`` ... if that folder already exists): two runs never share one."""
+    import time
+
+    from rkctl.model.store import load_manifest
+
+    parts = [load_manifest(args.model).model, args.controller, args.case, *([args.fault] if args.fault else []),
+             "fmu" if args.plant_fmu else args.mode, time.strftime("%Y%m%d-%H%M%S", time.gmtime())]
+    base = Path("results") / "-".join(parts)
+    folder, n = base, 1
+    while folder.exists():
+        n += 1
+        folder = base.with_name(f"{base.name}-{n}")
+    return str(folder)
+
+
 def parse_true_params(items: list[str]) -> dict[str, float]:
     """``NAME=VALUE`` items of ``--true-param`` as a mapping [parameter units]."""
     out: dict[str, float] = {}
@@ -106,7 +124,7 @@ def main(args: argparse.Namespace) -> int:
     true_params = parse_true_params(args.true_param)
     if true_params and args.plant_fmu is not None:
         raise CliError("--true-param: sets the built-in simulator's parameters, not an FMU's")
-    out = check_writable_dir(args.out or f"results/run-{args.controller}-{args.case}" + (f"-{args.fault}" if args.fault else ""), "--out")
+    out = check_writable_dir(args.out or default_out(args), "--out")
     if args.fmu_map is not None and args.plant_fmu is None:
         raise CliError("--fmu-map: a mapping file is for --plant-fmu")
     true_plant = None  # an FMU: a true plant, the case's sensors in front of it
@@ -124,6 +142,7 @@ def main(args: argparse.Namespace) -> int:
         if true_plant is not None:
             true_plant.close()
     s = res.summary
+    s["command"] = getattr(args, "command_line", "")
     if true_plant is not None:
         s["plant_notes"] = list(true_plant.notes)  # e.g. an FMU that runs from its own initial state
         for note in true_plant.notes:

@@ -154,11 +154,15 @@ def main(args: argparse.Namespace) -> int:
     res = execute(points, out, args, workers)
     print(f"sweep: {len(points)} runs in {res.chunks} chunks ({res.executed} run, {res.chunks - res.executed} cached), "
           f"{res.wall_s:.1f} s, {res.engine} -> {out}/results.csv")
+    from rkctl.studies.sweep_summary import failure_lines
+
+    for line in failure_lines(res.rows):  # what failed comes first: a median hides the bad runs
+        print(f"  {line}")
     for ctrl in spec.controllers:
         js = [r["J"] for r in res.rows if r["controller"] == ctrl and r["J"] is not None]
         if js:
             print(f"  {ctrl:9s} median J = {np.median(js):.4f} (min {min(js):.4f}, max {max(js):.4f}); "
-                  f"stable {sum(r['stable'] for r in res.rows if r['controller'] == ctrl)}/{len(js)}")
+                  f"stable {sum(r['stable'] for r in res.rows if r['controller'] == ctrl)}/{sum(r['controller'] == ctrl for r in res.rows)}")
     return 0
 
 
@@ -178,7 +182,9 @@ def execute(points: list, out: Any, args: argparse.Namespace, workers: int | Non
         from rkctl.studies.sweep_plots import write_plots
 
         written += write_plots(res.rows, out)
-    info = {"runs": len(points), "chunks": res.chunks,
+    from rkctl.studies.sweep_summary import failure_lines
+
+    info = {"runs": len(points), "failures": failure_lines(res.rows), "chunks": res.chunks,
             "executed_chunks": res.executed, "wall_s": res.wall_s, "workers": workers, "engine": res.engine, "scheduler": args.scheduler,
             "files": [p.name for p in written]}
     write_text(out / "sweep.json", json.dumps(info, indent=1) + "\n")

@@ -35,7 +35,7 @@ def main(args: argparse.Namespace) -> int:
     from rkctl.control.registry import spec
     from rkctl.model.store import load_manifest
     from rkctl.studies.sweep import grid_points
-    from rkctl.studies.tune import region, suggestion, tune_spec, write_tune_outputs
+    from rkctl.studies.tune import edge_notes, region, suggestion, tune_spec, write_tune_outputs
 
     spec(args.controller)
     man = load_manifest(args.model)
@@ -60,4 +60,6 @@ def main(args: argparse.Namespace) -> int:
         return 1
     print(f"  suggested: K = {best.K}, iterations = {best.iterations}, lambda x {best.lam_scale:g}"
           + (f", y_scale = {best.y_scale}" if best.y_scale is not None else "") + f" (median J {best.median_J:.4f}) -> {out}/suggested_tuning.py")
+    for note in edge_notes(best, cands):
+        print(f"  note: {note}")
     return 0

@@ -58,9 +58,10 @@ def summarize(rec: Mapping[str, np.ndarray], kernels: Any, scenario: Any, settin
     k, sc = kernels, scenario
     scales = run_index_scales(k, sc)
     lead = float(settings.horizon) * k.Ts  # a controller with preview moves K samples before a step
-    err = tracking_after_steps(rec["t"], rec["r"], rec["y"], sc.changes, settle=sc.settle_s, lead=lead)
+    settle, tail = sc.settle_window_s, sc.steady_window_s
+    err = tracking_after_steps(rec["t"], rec["r"], rec["y"], sc.changes, settle=settle, tail=tail, lead=lead)
     names = [s.name for s in k.outputs]
-    per_output = output_metrics(rec["t"], rec["r"], rec["y"], names, [sc.bands[n] for n in names], settle=sc.settle_s, lead=lead)
+    per_output = output_metrics(rec["t"], rec["r"], rec["y"], names, [sc.bands[n] for n in names], settle=settle, tail=tail, lead=lead)
     steps = step_metrics(rec["t"], rec["r"], rec["y"], names, [sc.bands[n] for n in names], lead=lead)  # rise, peak, overshoot [%]
     one_unit = len({s.unit for s in k.outputs}) == 1
     th_err = rec["theta_hat"] - rec["theta_true"]
@@ -74,7 +75,8 @@ def summarize(rec: Mapping[str, np.ndarray], kernels: Any, scenario: Any, settin
         "theta_rmse": [float(v) for v in np.sqrt(np.mean(th_err**2, axis=0))],
         # per output, in its own unit and relative to its step (any plant)
         "outputs": {n: {**m, **steps[n], "unit": s.unit, "band": sc.bands[n]} for (n, m), s in zip(per_output.items(), k.outputs)},
-        "settle_window_s": sc.settle_s,
+        "settle_window_s": settle,
+        "steady_window_s": tail,
         "preview_lead_s": lead,
         # one figure over all outputs: only where they share a unit (else None; see "outputs")
         "worst_error_after_settle": err["worst_error_after_settle"] if one_unit else None,

@@ -112,7 +112,8 @@ def output_metrics(
     - settling time: from t_c until |y_q − r_new| stays within ``band`` [s];
       None when it never does within the window;
     - overshoot: largest (y_q − r_new)·sign(Δ) as a fraction of |Δ| [-] (0 if none);
-    - steady-state error: |mean(r_q − y_q)| over the window's last ``tail`` s;
+    - steady-state error: |mean(r_q − y_q)| over the window's last ``tail`` s
+      (never before ``settle`` s after the step);
     - worst error after settling: max |r_q − y_q| from t_c + ``settle`` on.
 
     Per output the worst over its steps is reported: ``settling_time_s``,
@@ -173,7 +174,7 @@ def _step_measures(t: np.ndarray, r: np.ndarray, y: np.ndarray, i: int, win: sli
         ts = None
     out: dict[str, Any] = {"settling_time_s": ts, "overshoot": float(((y[win] - r[i]) * np.sign(step)).max()) / abs(step)}
     increasing = isinstance(win, slice)  # a slice of the increasing time axis (_window_of)
-    tail_e = _from(tw, e, end_t - tail, increasing)
+    tail_e = _from(tw, e, max(end_t - tail, t[i] + settle), increasing)  # the tail of the settled part only
     if tail_e.size:
         ss = abs(float(mean0(tail_e)))
         out["steady_state_error"], out["steady_state_error_rel"] = ss, ss / abs(step)

@@ -128,6 +128,20 @@ def _shared(kernels: Kernels, cache_dir: str | Path | None) -> dict[Any, Any]:
     return shared
 
 
+def provenance(kernels: Kernels) -> dict[str, str]:
+    """What a result came from: the model's name, folder and content hash, and the versions of rkctl, the
+    CasADi that generated the model, Python and NumPy."""
+    import platform
+
+    import numpy as np
+
+    from rkctl import __version__
+
+    man = kernels.manifest
+    return {"model": kernels.model, "model_folder": str(man.directory), "content_hash": man.content_hash, "rkctl": __version__,
+            "casadi": man.casadi_version, "python": platform.python_version(), "numpy": np.__version__}
+
+
 def result_of(run: ResolvedRun, traj: Trajectory, *, engine: str) -> RunResult:
     """The result of a driven run (all its samples, or those before a stop), summarised.
 
@@ -149,7 +163,7 @@ def result_of(run: ResolvedRun, traj: Trajectory, *, engine: str) -> RunResult:
     else:
         summary = {"model": run.kernels.model, "controller": cfg.controller, "case": cfg.case}
     summary.update(complete=complete, samples=done, fault=run.fault.to_dict() if run.fault is not None else None, mode=cfg.mode,
-                   engine=engine)
+                   engine=engine, provenance=provenance(run.kernels))
     if traj.stopped:  # why the plant ended the run early
         summary["stopped"] = traj.stopped
     return RunResult(cfg, run.settings, run.kernels, sc, traj, summary)

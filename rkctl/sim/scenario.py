@@ -124,10 +124,16 @@ class Scenario:
         and θ (only where those cannot be 0), or the scaled index of any plant
         (:func:`rkctl.metrics.performance_index`). Default: eq. (45) for the
         paper's scenario, else scaled.
-    settle_s : float
-        Settling window after a reference step [s] (worst error after it).
+    settle_s : float or None
+        Settling window after a reference step [s] (worst error after it), as
+        declared; None: derived (:attr:`settle_window_s`).
     bands : dict
         Settling band per output [output units] (default: 1 % of its declared range).
+    Ts : float or None
+        Sample time [s] (the end of the run for the derived windows).
+    recovery_bands : dict
+        Band per output a fault study counts as recovered [output units]
+        (default: ``bands``).
     """
 
     name: str
@@ -139,8 +145,32 @@ class Scenario:
     cases: dict[str, Case]
     description: str = ""
     index: str = "scaled"
-    settle_s: float = 60.0
+    settle_s: float | None = None
     bands: Mapping[str, float] = field(default_factory=dict)
+    Ts: float | None = None
+    recovery_bands: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def settle_window_s(self) -> float:
+        """Settling window after each reference change [s]: as declared, else half the shortest
+        interval between successive changes (the run's start and end included), so that every
+        interval keeps checked samples whatever the plant's time scale (docs/assumptions.md)."""
+        if self.settle_s is not None:
+            return float(self.settle_s)
+        end = self.steps * self.Ts if self.Ts else max([*self.changes, 0.0]) * 2.0 or 1.0
+        edges = [0.0, *sorted(self.changes), end]
+        gaps = [b - a for a, b in zip(edges[:-1], edges[1:]) if b > a]
+        return 0.5 * min(gaps) if gaps else 0.5 * end
+
+    @property
+    def steady_window_s(self) -> float:
+        """Averaging window of the steady-state error at the end of each settled interval [s]:
+        a third of :attr:`settle_window_s` (20 s for the paper's 60 s)."""
+        return self.settle_window_s / 3.0
+
+    def recovery_band(self, output: str) -> float:
+        """Recovery band of ``output`` in a fault study [output units] (default: its settling band)."""
+        return float(self.recovery_bands.get(output, self.bands[output]))
 
     def preview(self, n: int, K: int) -> list[float]:
         """r[n+1..n+K] flattened k-major (held after the last sample)."""
@@ -228,8 +258,10 @@ def scenario_from_manifest(manifest: Manifest, name: str | None = None) -> Scena
     raw_cases = d.get("cases") or [{"name": "nominal"}]
     cases = {c["name"]: Case.from_dict(c["name"], c) for c in raw_cases}
     bands = {s.name: float(d.get("bands", {}).get(s.name, 0.01 * (s.hi - s.lo))) for s in outputs}
+    settle = float(d["settle_s"]) if d.get("settle_s") is not None else None
+    recovery = {q: float(v) for q, v in d.get("recovery_bands", {}).items()}
     return Scenario(name, steps, [float(v) for v in d["x0"]], [float(v) for v in d["u_init"]], ref, changes, cases, str(d.get("description", "")),
-                    index, float(d.get("settle_s", 60.0)), bands)
+                    index, settle, bands, float(manifest.Ts), recovery)
 
 
 def reference_from_csv(path: str | os.PathLike, manifest: Manifest, steps: int | None = None, *, index: str = "scaled",

@@ -19,7 +19,7 @@ from rkctl.control.registry import label
 from rkctl.studies.axes import display_scale
 from rkctl.studies.figure_index import write_index
 from rkctl.studies.plots import save_figure
-from rkctl.studies.results import error_scale
+from rkctl.studies.results import error_scale, unit_scale
 import numpy as np  # noqa: E402
 
 from rkctl.model.kernels import Kernels  # noqa: E402
@@ -30,10 +30,13 @@ from rkctl.studies.results import write_summary_json, write_trajectory_csv  # no
 from rkctl.runner import RunConfig, RunResult, run_closed_loop  # noqa: E402
 from rkctl.sim.scenario import scenario_from_manifest  # noqa: E402
 
-__all__ = ["COMPARED", "compare", "run_comparison", "comparison_table2", "comparison_parts", "comparison_table3", "plot_comparison"]
+__all__ = ["COMPARED", "BASELINES", "compare", "run_comparison", "comparison_table2", "comparison_parts", "comparison_table3", "plot_comparison",
+           "baseline_notes"]
 
 #: Controllers compared, in table order.
 COMPARED = ("narma-l2", "gpc", "pi", "nmpc")
+#: The baselines: they may refuse a plant they do not apply to (:func:`run_comparison`).
+BASELINES = ("pi", "nmpc")
 _PAPER_COL = {"narma-l2": 0, "gpc": 1}
 #: Line styles: the three model-based controllers nearly coincide, so they differ in dash and width.
 _STYLE = {"narma-l2": dict(lw=2.2, ls="-"), "gpc": dict(lw=1.4, ls="--"), "nmpc": dict(lw=1.0, ls=":"), "pi": dict(lw=1.0, ls="-")}
@@ -48,17 +51,44 @@ def run_comparison(
     seed: int = 0,
     settings: Mapping[str, Any] | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    refused: dict[str, str] | None = None,
 ) -> dict[tuple[str, str], RunResult]:
-    """Closed-loop runs of ``controllers`` on ``cases`` (default: all of the default scenario)."""
+    """Closed-loop runs of ``controllers`` on ``cases`` (default: all of the default scenario).
+
+    A baseline (:data:`BASELINES`) that does not apply to the plant refuses when it is built (the PI on a
+    plant that is not a stable first-order-like process, :mod:`rkctl.baselines.pi`): its reason goes into
+    ``refused`` (controller -> one line) and it has no runs; any other error propagates.
+    """
     sc = scenario_from_manifest(kernels.manifest)
     cases = list(cases) if cases is not None else list(sc.cases)
     out: dict[tuple[str, str], RunResult] = {}
+    why: dict[str, str] = {} if refused is None else refused
     for case in cases:
         for ctrl in controllers:
+            if ctrl in why:
+                continue
             cb = (lambda n, N, c=ctrl, cs=case: progress(f"{c} {cs}", n, N)) if progress else None
             cfg = RunConfig(model=kernels.model, controller=ctrl, case=case, steps=steps, seed=seed, settings=dict(settings or {}))
-            out[(ctrl, case)] = run_closed_loop(cfg, kernels=kernels, progress=cb)
+            try:
+                out[(ctrl, case)] = run_closed_loop(cfg, kernels=kernels, progress=cb)
+            except ValueError as exc:
+                if ctrl not in BASELINES:
+                    raise
+                why[ctrl] = " ".join(str(exc).split())
     return out
+
+
+def baseline_notes(results: Mapping[tuple[str, str], RunResult], refused: Mapping[str, str]) -> str:
+    """Markdown lines: how the PI was tuned and checked, and every baseline that refused, with its reason."""
+    lines = []
+    if any(c == "pi" for c, _ in results):
+        from rkctl.baselines.pi import simc_tuning
+
+        res = next(r for (c, _), r in results.items() if c == "pi")
+        sc = res.scenario
+        lines.append(f"- {label('pi')}: " + simc_tuning(res.kernels, sc.x0, sc.u_init, res.settings.theta0, tau_c=res.settings.pi_tau_c).describe() + ".")
+    lines += [f"- {label(c)}: **refused**: {why}" for c, why in refused.items()]
+    return "\n".join(lines) + ("\n" if lines else "")
 
 
 def _ctrls(results: Mapping[tuple[str, str], RunResult]) -> list[str]:
@@ -98,18 +128,26 @@ def comparison_table2(results: Mapping[tuple[str, str], RunResult], cases: Seque
 def comparison_parts(results: Mapping[tuple[str, str], RunResult], cases: Sequence[str]) -> str:
     """Markdown: parts of J, settling error (mm for levels in m) and θ̂ RMSE per controller and case."""
     first = next(iter(results.values()))
-    es, eu = error_scale(first.kernels)
-    settle = f"{first.scenario.settle_s:g}"
+    k = first.kernels
+    es, eu = error_scale(k)
+    one = len({s.unit for s in k.outputs}) == 1
+    settle = f"{first.scenario.settle_window_s:g}"
+    unit = f" [{eu}]" if one else " (per output)"
     lines = [
-        f"| case | controller | J_track | J_du | J_theta | worst error {settle} s after a step [{eu}] | steady-state error [{eu}] | input at a bound [%] | θ̂ RMSE |",
+        f"| case | controller | J_track | J_du | J_theta | worst error {settle} s after a step{unit} | steady-state error{unit} | input at a bound [%] | θ̂ RMSE |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
+
+    def err(s: Mapping[str, Any], key: str, digits: int) -> str:
+        if one:
+            return f"{es * s[key]:.{digits}f}"
+        return ", ".join(f"{n} {unit_scale(o['unit'])[0] * o[key]:.3g} {unit_scale(o['unit'])[1]}" for n, o in s["outputs"].items())
     for case in cases:
         for ctrl in _ctrls(results):
             s = results[(ctrl, case)].summary
             lines.append(
                 f"| {case} | {label(ctrl)} | {s['J_track']:.4f} | {s['J_du']:.4f} | {s['J_theta']:.4f} | "
-                f"{es * s['worst_error_after_settle']:.2f} | {es * s['steady_state_error']:.3f} | "
+                f"{err(s, 'worst_error_after_settle', 2)} | {err(s, 'steady_state_error', 3)} | "
                 f"{100 * float(np.mean(s['saturated_fraction'])):.1f} | {np.mean(s['theta_rmse']):.4f} |"
             )
     return "\n".join(lines) + "\n"
@@ -176,23 +214,27 @@ def compare(
     sc = scenario_from_manifest(k.manifest)
     cases = list(sc.cases)
     paper = k.model == "tts" and sc.name == "TTS-A"
-    results = run_comparison(k, steps=steps, seed=seed, progress=progress)
+    refused: dict[str, str] = {}
+    results = run_comparison(k, steps=steps, seed=seed, progress=progress, refused=refused)
+    index = next(iter(results.values())).summary["index"]
+    index_name = "index J (eq. 45)" if index == "eq45" else "scaled index J (docs/metrics.md)"
     for (ctrl, case), res in results.items():
         write_trajectory_csv(res, out / f"{ctrl}_{case}.csv")
         write_summary_json(res.summary, out / f"{ctrl}_{case}.json")
         if ctrl in ("pi", "nmpc"):
             plot_tracking(res, out / f"{ctrl}_{case}_tracking.png")
     for case in cases:
-        plot_comparison([results[(c, case)] for c in COMPARED], out / f"compare_{case}.png")
+        plot_comparison([results[(c, case)] for c in COMPARED if (c, case) in results], out / f"compare_{case}.png")
     text = [
         f"# Comparison: model `{k.model}`, scenario {sc.name}",
         "",
         "Written by `rkctl compare`; every number was measured in this run. Same loop, same EKF and",
         "estimator, same λ and horizon for the three model-based controllers.",
         "",
-        "## Table 2 with baselines: index J (eq. 45)",
+        f"## Table 2 with baselines: {index_name}",
         "",
         comparison_table2(results, cases, paper),
+        baseline_notes(results, refused),
         "## Parts of J and settling",
         "",
         comparison_parts(results, cases),

@@ -1,4 +1,4 @@
-"""Figure of one fault for the fault benchmark (:mod:`rkctl.studies.fault_report`): levels, errors, inputs, âz13."""
+"""Figure of one fault for the fault benchmark (:mod:`rkctl.studies.fault_report`): outputs, errors, inputs, the first θ̂."""
 
 from __future__ import annotations
 
@@ -7,11 +7,12 @@ from typing import Any, Sequence
 
 from rkctl.control.registry import label
 from rkctl.studies.plots import save_figure
+from rkctl.studies.results import unit_scale
 
 __all__ = ["plot_fault"]
 
 
-def plot_fault(runs: Sequence[Any], baseline: Sequence[Any], path: str | Path, *, tol: float, scale: float, unit: str) -> Path:
+def plot_fault(runs: Sequence[Any], baseline: Sequence[Any], path: str | Path, *, bands: Sequence[float]) -> Path:
     """Outputs, errors, inputs and θ̂ of one fault for each controller, with the fault-free run.
 
     Parameters
@@ -20,10 +21,9 @@ def plot_fault(runs: Sequence[Any], baseline: Sequence[Any], path: str | Path, *
         The faulted runs (one per controller) and the fault-free run(s) (:mod:`rkctl.studies.fault_report`).
     path : path
         PNG file to write.
-    tol : float
-        Recovery band [output units], drawn around zero error.
-    scale, unit : float, str
-        Errors are drawn as ``scale`` × error in ``unit`` (e.g. 1000, "mm").
+    bands : sequence of float (ny,)
+        Recovery band of each output [output units], drawn around zero error;
+        errors of outputs in m are drawn in mm, others in their own unit.
     """
     import matplotlib.pyplot as plt
 
@@ -41,24 +41,25 @@ def plot_fault(runs: Sequence[Any], baseline: Sequence[Any], path: str | Path, *
             lab, st = f"{lab}, FDI off", {**st, "alpha": 0.55, "color": "tab:red" if fr.controller == "narma-l2" else "tab:orange"}
         for j in range(min(2, k.ny)):
             axes[0][j].plot(d["t"], d["y"][:, j], label=lab, **st)
-            axes[1][j].plot(d["t"], scale * (d["r"][:, j] - d["y"][:, j]), label=lab, **st)
+            axes[1][j].plot(d["t"], unit_scale(k.outputs[j].unit)[0] * (d["r"][:, j] - d["y"][:, j]), label=lab, **st)
         for j in range(min(2, k.nu)):
             axes[2][0].plot(d["t"], d["u"][:, j], label=f"{k.inputs[j].name}, {lab}", **st)
         axes[2][1].plot(d["t"], d["theta_hat"][:, 0], label=f"estimate, {lab}", **st)
     d0 = runs[0].result.data
     for j in range(min(2, k.ny)):
         s = k.outputs[j]
+        scale, unit = unit_scale(s.unit)
         axes[0][j].plot(d0["t"], d0["r"][:, j], "k:", lw=1.0, label="reference")
         if f.is_sensor_fault and f.target == k.measurements[j].name:
             axes[0][j].plot(d0["t"], d0["m"][:, j], ".", ms=1.5, color="tab:red", alpha=0.5, label="measured (faulty)")
         axes[0][j].set_ylabel(f"{s.name} [{s.unit}]")
         axes[0][j].set_title(f"({'ab'[j]}) {s.name}: {s.description}", fontsize=9)
-        axes[1][j].axhspan(-scale * tol, scale * tol, color="tab:green", alpha=0.12, label=f"±{scale * tol:g} {unit}")
+        axes[1][j].axhspan(-scale * bands[j], scale * bands[j], color="tab:green", alpha=0.12, label=f"±{scale * bands[j]:g} {unit}")
         axes[1][j].set_ylabel(f"r{j + 1} − {s.name} [{unit}]")
         axes[1][j].set_title(f"({'cd'[j]}) tracking error of {s.name}", fontsize=9)
     axes[2][0].axhline(k.inputs[0].hi, color="r", lw=0.6, ls=":")
     axes[2][0].set_ylabel(f"u [{k.inputs[0].unit}]")
-    axes[2][0].set_title("(e) pump flows", fontsize=9)
+    axes[2][0].set_title("(e) inputs", fontsize=9)
     p = k.theta_info[0]
     axes[2][1].plot(d0["t"], d0["theta_true"][:, 0], "k:", lw=1.0, label=f"true {p.name}")
     axes[2][1].set_ylabel(f"{p.name} [{p.unit}]")

@@ -7,18 +7,22 @@ writes the table between the markers ``<!-- fault-table:begin -->`` and
 ``<!-- fault-table:end -->`` of the document, and the figures next to it.
 Every number in the table comes from that run.
 
-Measures (output units; levels in m are printed in mm):
+Measures, each output in its own unit (levels in m are printed in mm); the
+windows and bands are the scenario's, so they hold for any plant and Ts:
 
-- J of eq. (45) over the whole run (y = true levels).
-- Maximum error: max over outputs of |r − y| at the *checked* samples, i.e.
-  from the fault onset t_f on, leaving out the ``settle`` = 60 s after each
-  set-point change (a set-point transient is not a fault effect; the same
+- J of the scenario's index over the whole run (y = true outputs).
+- Maximum error per output: max |r_q − y_q| at the *checked* samples, i.e.
+  from the fault onset t_f on, leaving out the scenario's settling window
+  (:attr:`rkctl.sim.scenario.Scenario.settle_window_s`, 60 s for TTS-A) after
+  each set-point change (a set-point transient is not a fault effect; the same
   convention as :func:`rkctl.metrics.tracking_after_steps`).
-- Back within ``tol`` (5 mm by default): the time from t_f to the first checked
-  sample after the last checked sample with an error above ``tol``; "not recovered" when the
-  last checked sample is still above; 0 when the error never left the band.
-  When the last excursion runs into a set-point change, the next checked
-  sample is 60 s after that change, so the time is an upper bound.
+- Back within the band (the scenario's recovery band per output,
+  :meth:`rkctl.sim.scenario.Scenario.recovery_band`, 5 mm for TTS-A): the time
+  from t_f to the first checked sample after the last checked sample where
+  some output is outside its band; "not recovered" when the last checked
+  sample is still outside; 0 when no output ever left its band. When the last
+  excursion runs into a set-point change, the next checked sample is one
+  settling window after that change, so the time is an upper bound.
 
 Accommodation check: for every parameter or actuator fault whose parameter is
 not in the model's θ, the same run is repeated with kernels generated for
@@ -46,17 +50,17 @@ from rkctl.settings import FDI_OFF
 from rkctl.record import Trajectory
 from rkctl.runner import ResolvedRun, RunConfig, RunResult, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
-from rkctl.studies.results import error_scale
+from rkctl.studies.results import error_scale, unit_scale
 
-__all__ = ["fault_response", "FaultRun", "run_fault_benchmark", "extended_theta_runs", "fault_table", "write_fault_report", "fault_run_row", "TOL", "SETTLE"]
+__all__ = ["fault_response", "FaultRun", "run_fault_benchmark", "extended_theta_runs", "fault_table", "write_fault_report", "fault_run_row",
+           "recovery_bands"]
 
-TOL = 5e-3  #: default recovery band [output units](5 mm for tank levels)
-SETTLE = 60.0  #: samples this long after a set-point change are not checked [s]
 BEGIN, END = "<!-- fault-table:begin -->", "<!-- fault-table:end -->"
 
 
 def fault_response(
-    t: np.ndarray, r: np.ndarray, y: np.ndarray, t_fault: float, changes: Sequence[float], *, tol: float = TOL, settle: float = SETTLE
+    t: np.ndarray, r: np.ndarray, y: np.ndarray, t_fault: float, changes: Sequence[float], *, tol: float | Sequence[float], settle: float,
+    lead: float = 0.0,
 ) -> dict[str, Any]:
     """Maximum error and time back within ``tol`` after a fault at ``t_fault`` [s].
 
@@ -70,24 +74,36 @@ def fault_response(
         Fault onset [s].
     changes : sequence of float
         Set-point change times [s]; the ``settle`` s after each are not checked.
+    tol : float or sequence of float (ny,)
+        Recovery band, one for all outputs or one per output [output units].
+    settle : float
+        Settling window after each change [s].
+    lead : float
+        Samples this long before each change are not checked either [s]: a controller with a K-sample
+        preview moves the outputs from (K − 1)·Ts before a step (0 for K = 1).
 
     Returns
     -------
     dict
-        ``max_error`` [output units], ``recovery_s`` (float, or None when not
-        recovered), ``never_left`` (bool), ``end_error`` (error at the last
-        checked sample).
+        ``max_error`` (over outputs) and ``max_error_by_output`` (one per
+        output) [output units], ``recovery_s`` (float, or None when not
+        recovered), ``never_left`` (bool), ``end_error`` and
+        ``end_error_by_output`` (error at the last checked sample).
     """
     t = np.asarray(t, float)
-    e = np.max(np.abs(np.asarray(r, float) - np.asarray(y, float)), axis=1)
+    err = np.abs(np.asarray(r, float) - np.asarray(y, float))
+    band = np.broadcast_to(np.asarray(tol, float), err.shape[1:])
     checked = t >= t_fault
     for c in changes:
-        checked &= ~((t >= c) & (t < c + settle))
+        checked &= ~((t >= c - lead - 1e-9) & (t < c + settle)) if lead > 0 else ~((t >= c) & (t < c + settle))
     idx = np.flatnonzero(checked)
     if idx.size == 0:
-        raise ValueError(f"t_fault: no checked sample after the fault at {t_fault} s")
-    bad = idx[e[idx] > tol]
-    out = {"max_error": float(e[idx].max()), "end_error": float(e[idx[-1]]), "never_left": bad.size == 0}
+        raise ValueError(f"t_fault: no checked sample after the fault at {t_fault} s (each set-point change is followed by a "
+                         f"{settle:g} s settling window that is not checked; changes at {', '.join(f'{c:g}' for c in changes) or 'none'} s)")
+    e = err.max(axis=1)
+    bad = idx[np.any(err[idx] > band, axis=1)]
+    out = {"max_error": float(e[idx].max()), "end_error": float(e[idx[-1]]), "never_left": bad.size == 0,
+           "max_error_by_output": err[idx].max(axis=0).tolist(), "end_error_by_output": err[idx[-1]].tolist()}
     if bad.size == 0:
         out["recovery_s"] = 0.0
     elif bad[-1] == idx[-1]:
@@ -117,13 +133,21 @@ class FaultRun:
         return name if self.fdi else f"{name}, FDI off"
 
 
-def _measure(res: RunResult, fault: Fault | None, t_fault: float, n_theta: int | None = None, tol: float = TOL) -> tuple[float, float, dict[str, Any]]:
+def recovery_bands(kernels: Kernels, scenario: Any) -> list[float]:
+    """The scenario's recovery band of each output, in the model's output order [output units]."""
+    return [scenario.recovery_band(s.name) for s in kernels.outputs]
+
+
+def _measure(res: RunResult, fault: Fault | None, t_fault: float, n_theta: int | None = None) -> tuple[float, float, dict[str, Any]]:
     d = res.data
     th = slice(0, n_theta)
     sc = run_index_scales(res.kernels, res.scenario)  # the scenario's index, over the first n_theta parameters
     sc = replace(sc, theta=sc.theta[th] if sc.theta else None, theta_range=sc.theta_range[th] if sc.theta_range else None)
     J = performance_index(d["r"], d["y"], d["u"], sc, d["theta_true"][:, th], d["theta_hat"][:, th])
-    return J["J"], J["J_theta"], fault_response(d["t"], d["r"], d["y"], t_fault, res.scenario.changes, tol=tol)
+    sc0 = res.scenario
+    lead = (int(res.settings.horizon) - 1) * res.kernels.Ts  # the first sample a K-sample preview moves: (K - 1)·Ts early
+    return J["J"], J["J_theta"], fault_response(d["t"], d["r"], d["y"], t_fault, sc0.changes, tol=recovery_bands(res.kernels, sc0),
+                                                 settle=sc0.settle_window_s, lead=lead)
 
 
 def run_fault_benchmark(
@@ -136,7 +160,6 @@ def run_fault_benchmark(
     kernels: Kernels | None = None,
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
-    tol: float = TOL,
     workers: int = 0,
 ) -> list[FaultRun]:
     """Baseline and every declared fault (or ``faults``) for each controller, in ``case`` (default: the scenario's first).
@@ -162,7 +185,7 @@ def run_fault_benchmark(
                 todo.append((f"{name or 'baseline'} / {ctrl}" + ("" if fdi else " / FDI off"), cfg, (f, ctrl, fdi)))
     runs = []
     for (f, ctrl, fdi), res in zip((w for _, _, w in todo), _sweep_runs(k, todo, workers, cache_dir, progress)):
-        J, Jt, resp = _measure(res, f, f.time if f else onset, tol=tol)
+        J, Jt, resp = _measure(res, f, f.time if f else onset)
         runs.append(FaultRun(f, ctrl, res, J, Jt, resp, fdi=fdi))
     return runs
 
@@ -226,7 +249,6 @@ def extended_theta_runs(
     work_dir: str | Path,
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
-    tol: float = TOL,
     workers: int = 0,
 ) -> list[FaultRun]:
     """Parameter/actuator faults outside θ, rerun with kernels generated for θ + the faulted parameter.
@@ -259,27 +281,51 @@ def extended_theta_runs(
         with np.errstate(divide="ignore", invalid="ignore"):  # the run's own J divides by a true S_leak = 0
             results = _sweep_runs(kx, todo, workers, cache_dir, progress)
         for (_, _, ctrl), res in zip(todo, results):
-            J, Jt, resp = _measure(res, f, f.time, n_theta=len(base_theta), tol=tol)
+            J, Jt, resp = _measure(res, f, f.time, n_theta=len(base_theta))
             runs.append(FaultRun(f, ctrl, res, J, Jt, resp, theta=", ".join(theta)))
     return runs
 
 
 # --------------------------------------------------------------------------- table
-def _recovery(resp: dict[str, Any], f: float, unit: str) -> str:
+def _errors(k: Kernels, resp: dict[str, Any], key: str) -> str:
+    """An error of the response in the outputs' units: one number where they share a unit, else one per output."""
+    units = {s.unit for s in k.outputs}
+    if len(units) == 1:
+        return f"{unit_scale(units.pop())[0] * resp[key]:.1f}"
+    return ", ".join(f"{s.name} {unit_scale(s.unit)[0] * v:.3g} {unit_scale(s.unit)[1]}" for s, v in zip(k.outputs, resp[f"{key}_by_output"]))
+
+
+def _band_text(k: Kernels, bands: Sequence[float]) -> str:
+    """"5 mm" where every output shares a unit and a band, else one per output."""
+    if len({s.unit for s in k.outputs}) == 1 and len(set(bands)) == 1:
+        f, unit = unit_scale(k.outputs[0].unit)
+        return f"{f * bands[0]:g} {unit}"
+    return ", ".join(f"{s.name} {unit_scale(s.unit)[0] * b:g} {unit_scale(s.unit)[1]}" for s, b in zip(k.outputs, bands))
+
+
+def _r_units(k: Kernels) -> str:
+    """The unit of R: the measurements' unit squared (one per measurement where they differ)."""
+    units = list(dict.fromkeys(f"{m.unit}^2" for m in k.measurements))
+    return ", ".join(units)
+
+
+def _recovery(k: Kernels, resp: dict[str, Any]) -> str:
     if resp["never_left"]:
         return "0 (never left)"
     if resp["recovery_s"] is None:
-        return f"not recovered ({f * resp['end_error']:.1f} {unit} at the end)"
+        one = len({s.unit for s in k.outputs}) == 1
+        return f"not recovered ({_errors(k, resp, 'end_error')}{' ' + error_scale(k)[1] if one else ''} at the end)"
     return f"{resp['recovery_s']:.0f} s"
 
 
-def fault_table(runs: Sequence[FaultRun], *, extended: bool = False, tol: float = TOL) -> str:
-    """Markdown table of the runs (one row per fault and controller)."""
+def fault_table(runs: Sequence[FaultRun], *, extended: bool = False) -> str:
+    """Markdown table of the runs (one row per fault and controller), errors in the outputs' units."""
     k = runs[0].result.kernels
     th = k.theta_info[0]
-    f, unit = error_scale(k)
+    one = len({s.unit for s in k.outputs}) == 1
+    band = _band_text(k, recovery_bands(k, runs[0].result.scenario))
     head = ["fault", "kind", "controller"] + (["estimated θ"] if extended else [])
-    head += ["J", "J_θ", f"max error [{unit}]", f"back within {f * tol:g} {unit}", f"final {th.name} estimate (true)",
+    head += ["J", "J_θ", f"max error [{error_scale(k)[1]}]" if one else "max error", f"back within {band}", f"final {th.name} estimate (true)",
              "final estimate of the faulted parameter (true)" if extended else "inputs at a bound [%]"]
     head += [] if extended else ["sensor FDI (from onset)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -288,7 +334,7 @@ def fault_table(runs: Sequence[FaultRun], *, extended: bool = False, tol: float 
         row = [fr.label, fr.fault.kind if fr.fault else "-", label(fr.controller)]
         if extended:
             row.append(fr.theta)
-        row += [f"{fr.J:.3f}", f"{fr.J_theta:.3f}", f"{f * fr.response['max_error']:.1f}", _recovery(fr.response, f, unit),
+        row += [f"{fr.J:.3f}", f"{fr.J_theta:.3f}", _errors(k, fr.response, "max_error"), _recovery(k, fr.response),
                 f"{d['theta_hat'][-1, 0]:.3f} ({d['theta_true'][-1, 0]:.3f})"]
         if extended:
             j = fr.result.kernels.theta_names.index(fr.fault.target)
@@ -349,8 +395,6 @@ def write_fault_report(
     k = load(model, cache_dir=cache_dir)
     cases = list(cases) if cases else list(scenario_from_manifest(k.manifest).cases)
     fig_dir = doc.parent / "faults"
-    tol = TOL
-    scale, unit = error_scale(k)
     parts, every = [], []
     with tempfile.TemporaryDirectory(prefix="rkctl-faults-") as tmp:
         for case in cases:
@@ -362,12 +406,12 @@ def write_fault_report(
             figures = []
             for f in dict.fromkeys(fr.fault.name for fr in runs if fr.fault):
                 mine = [fr for fr in runs if fr.fault and fr.fault.name == f]
-                figures.append(plot_fault(mine, base, fig_dir / f"{case}-{f}.png", tol=tol, scale=scale, unit=unit))
+                figures.append(plot_fault(mine, base, fig_dir / f"{case}-{f}.png", bands=recovery_bands(k, mine[0].result.scenario)))
             sc = runs[0].result.scenario
             R = ", ".join(f"{v:.3g}" for v in dict.fromkeys(np.atleast_1d(np.asarray(runs[0].result.settings["R"], float)).tolist()))
             onset = sorted({fr.fault.time for fr in runs if fr.fault})
             parts += [
-                f"### Case `{case}`: {sc.case(case).description}; EKF R = {R} [m^2]",
+                f"### Case `{case}`: {sc.case(case).description}; EKF R = {R} [{_r_units(k)}]",
                 "",
                 f"Scenario {sc.name}, {sc.steps} samples, fault onset t = {', '.join(f'{v:.0f}' for v in onset)} s.",
                 "",
@@ -379,11 +423,12 @@ def write_fault_report(
             if ext:
                 parts += [f"Parameter and actuator faults with the faulted parameter added to θ (case `{case}`; J counts only "
                           f"{', '.join(k.theta_names)}, as above):", "", fault_table(ext, extended=True), ""]
-    f, unit = error_scale(k)
+    sc = scenario_from_manifest(k.manifest)
+    bands = recovery_bands(k, sc)
     cmd = " ".join(["rkctl faults", *(f"--case {c}" for c in cases), f"--doc {doc.as_posix()}"])
     head = (f"Generated by `make faults` (`{cmd}`). Max error and recovery over the samples from "
-            f"the fault onset on, without the {SETTLE:.0f} s after each set-point change; band ±{f * TOL:g} {unit}.")
+            f"the fault onset on, without the {sc.settle_window_s:g} s after each set-point change; band ±{_band_text(k, bands)}.")
     write_text(doc, _replace_block(text, "\n".join([head, "", *parts])))
     rows = [{"case": fr.result.config.case, **_json_row(fr)} for fr in every]
-    write_text(fig_dir / "faults.json", json.dumps({"model": k.model, "tol": TOL, "settle_s": SETTLE, "runs": rows}, indent=1, allow_nan=False) + "\n")
+    write_text(fig_dir / "faults.json", json.dumps({"model": k.model, "tol": bands, "settle_s": sc.settle_window_s, "runs": rows}, indent=1, allow_nan=False) + "\n")
     return every

@@ -14,7 +14,7 @@ from rkctl.atomic import atomic_path, write_text
 from rkctl.record import csv_columns
 from rkctl.runner import RunResult
 
-__all__ = ["trajectory_columns", "write_trajectory_csv", "write_summary_json", "read_trajectory_csv", "error_scale"]
+__all__ = ["unit_scale", "trajectory_columns", "write_trajectory_csv", "write_summary_json", "read_trajectory_csv", "error_scale"]
 
 
 def error_scale(kernels: Any) -> tuple[float, str]:
@@ -26,9 +26,14 @@ def error_scale(kernels: Any) -> tuple[float, str]:
         The model (its output units decide).
     """
     units = {s.unit for s in kernels.outputs}
-    if units == {"m"}:
-        return 1e3, "mm"
-    return 1.0, units.pop() if len(units) == 1 else "output units"
+    if len(units) == 1:
+        return unit_scale(units.pop())
+    return 1.0, "output units"
+
+
+def unit_scale(unit: str) -> tuple[float, str]:
+    """(factor, unit) to print an error of a signal in ``unit``: mm for m, else the unit itself."""
+    return (1e3, "mm") if unit == "m" else (1.0, unit)
 
 
 def trajectory_columns(result: RunResult) -> dict[str, tuple[np.ndarray, str, str]]:

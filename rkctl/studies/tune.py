@@ -4,7 +4,9 @@ A grid point is *good* when, for every seed, the loop is stable (J and the
 trajectory finite, no fallback sample) and every output settles within its
 band after every set-point step (:func:`rkctl.metrics.output_metrics`, via
 :func:`rkctl.studies.sweep_table.sweep_row`). The good points are the region;
-the suggestion is the good point of least median J, written as a
+the suggestion is the good point best on the stated criteria (:data:`CRITERIA`:
+tracking, settling, moves and robustness over the seeds, each ranked over the
+good points, the least sum of ranks wins; ties by median J), written as a
 ``SETTINGS = {...}`` dict (the plant's declared settings with K, iterations, λ and
 ``y_scale`` replaced) that can be pasted into the plant file and passes
 :meth:`rkctl.settings.Settings.resolve`.
@@ -25,9 +27,18 @@ from rkctl.model.manifest import Manifest
 from rkctl.settings import Settings
 from rkctl.studies.sweep_grid import SweepSpec
 
-__all__ = ["tune_spec", "Candidate", "region", "suggestion", "suggested_tuning", "suggested_tuning_text", "region_table", "write_tune_outputs", "KEYS"]
+__all__ = ["tune_spec", "Candidate", "region", "suggestion", "suggested_tuning", "suggested_tuning_text", "region_table", "write_tune_outputs", "KEYS",
+           "CRITERIA", "edge_notes"]
 
 KEYS = ("K", "iterations", "lam_scale", "set:y_scale")  #: the columns that make one candidate tuning
+
+#: What the suggestion ranks on, each the smaller the better: (attribute of :class:`Candidate`, what it measures).
+CRITERIA = (
+    ("median_J_track", "tracking: median J_track over the seeds"),
+    ("worst_settling_s", "settling: slowest settling time over seeds, outputs and steps [s]"),
+    ("median_J_du", "moves: median J_du over the seeds"),
+    ("J_spread", "robustness: largest J over the seeds / median J"),
+)
 
 
 def tune_spec(manifest: Manifest, *, model: str, controller: str = "narma-l2", case: str | None = None,
@@ -92,6 +103,12 @@ class Candidate:
         Every seed stable / every seed settled within the bands.
     runs : int
         Number of runs (seeds).
+    median_J_track, median_J_du : float or None
+        Median tracking and input-move parts of J over the seeds [-].
+    worst_settling_s : float or None
+        Slowest settling time over seeds, outputs and steps [s] (None: some run never settles).
+    J_spread : float or None
+        Largest J over the seeds / median J [-] (1 for one seed).
     """
 
     K: int
@@ -102,6 +119,10 @@ class Candidate:
     stable: bool
     settled: bool
     runs: int
+    median_J_track: float | None = None
+    median_J_du: float | None = None
+    worst_settling_s: float | None = None
+    J_spread: float | None = None
 
     @property
     def good(self) -> bool:
@@ -122,14 +143,34 @@ def region(rows: Sequence[Mapping[str, Any]]) -> list[Candidate]:
         groups.setdefault(tuple(r.get(k) for k in KEYS), []).append(r)
     out = []
     for (K, it, ls, ys), rs in groups.items():
-        js = [float(r["J"]) for r in rs if r["J"] is not None and math.isfinite(float(r["J"]))]
+        js = _finite(rs, "J")
+        settle = [r.get("settling_time_s") for r in rs]
         out.append(Candidate(int(K), int(it), float(ls), json.loads(ys) if ys else None, float(np.median(js)) if js else None,
-                             all(r["stable"] for r in rs), all(r["settled"] for r in rs), len(rs)))
+                             all(r["stable"] for r in rs), all(r["settled"] for r in rs), len(rs),
+                             _median(_finite(rs, "J_track")), _median(_finite(rs, "J_du")),
+                             None if any(v is None for v in settle) else max(float(v) for v in settle),
+                             max(js) / float(np.median(js)) if js and float(np.median(js)) > 0 else None))
     return out
 
 
+def _finite(rows: Sequence[Mapping[str, Any]], key: str) -> list[float]:
+    return [float(r[key]) for r in rows if r.get(key) is not None and math.isfinite(float(r[key]))]
+
+
+def _median(v: Sequence[float]) -> float | None:
+    return float(np.median(v)) if v else None
+
+
+def _ranks(values: Sequence[float | None]) -> list[float]:
+    """Rank of each value, 0 = best (smallest); ties share their mean rank; None ranks last."""
+    key = [math.inf if v is None else v for v in values]
+    order = sorted(key)
+    return [order.index(v) + (order.count(v) - 1) / 2 for v in key]
+
+
 def suggestion(cands: Sequence[Candidate]) -> Candidate | None:
-    """The good candidate of least median J (ties: smaller K, fewer iterations, first in grid order), or None.
+    """The good candidate of least sum of ranks over :data:`CRITERIA` (ties: least median J, smaller K, fewer
+    iterations, first in grid order), or None. An unstable or unsettled candidate is never suggested.
 
     Parameters
     ----------
@@ -137,7 +178,34 @@ def suggestion(cands: Sequence[Candidate]) -> Candidate | None:
         From :func:`region`.
     """
     good = [c for c in cands if c.good and c.median_J is not None]
-    return min(good, key=lambda c: (c.median_J, c.K, c.iterations)) if good else None
+    if not good:
+        return None
+    total = [sum(col) for col in zip(*(_ranks([getattr(c, name) for c in good]) for name, _ in CRITERIA))]
+    return min(zip(total, good), key=lambda tc: (tc[0], tc[1].median_J, tc[1].K, tc[1].iterations))[1]
+
+
+def edge_notes(best: Candidate, cands: Sequence[Candidate]) -> list[str]:
+    """Where ``best`` lies on the edge of the grid that was tried, one line per axis, with how to extend it.
+
+    An axis with one value tried is not an edge (nothing was compared); K at 1 and one
+    iteration are the smallest possible and not reported.
+    """
+    axes = (("K", "--horizon", 1), ("iterations", "--iterations", 1), ("lam_scale", "--lam-scale", None))
+    notes = []
+    for name, flag, floor in axes:
+        tried = sorted({getattr(c, name) for c in cands})
+        v = getattr(best, name)
+        if len(tried) < 2 or tried[0] < v < tried[-1]:
+            continue
+        if v == tried[-1]:
+            nxt = v * 2 if isinstance(v, float) else max(v + 1, 2 * v)
+            notes.append(f"{name} = {v:g} is the largest tried: the best may lie beyond the grid; extend it, e.g. {flag} "
+                         f"{','.join(f'{t:g}' for t in tried[-2:])},{nxt:g}")
+        elif v != floor:
+            nxt = v / 2 if isinstance(v, float) else max(1, v // 2)
+            notes.append(f"{name} = {v:g} is the smallest tried: the best may lie beyond the grid; extend it, e.g. {flag} "
+                         f"{nxt:g},{','.join(f'{t:g}' for t in tried[:2])}")
+    return notes
 
 
 def suggested_tuning(manifest: Manifest, best: Candidate) -> dict[str, Any]:
@@ -168,8 +236,9 @@ def suggested_tuning_text(manifest: Manifest, best: Candidate, cands: Sequence[C
     good = sum(c.good for c in cands)
     info = manifest.controller
     lines = [f"# Suggested tuning for {manifest.model}, found by `{command}`:",
-             f"# {good} of {len(cands)} candidates stable and settled within the bands; this one has the least median J "
-             f"({best.median_J:.6g}).",
+             f"# {good} of {len(cands)} candidates stable and settled within the bands; this one ranks best on "
+             f"{', '.join(name for name, _ in CRITERIA)} (median J {best.median_J:.6g}).",
+             *(f"# Note: {n}." for n in edge_notes(best, cands)),
              "# Paste it as the plant file's settings (Plant(settings=...)) and regenerate (make codegen)."]
     if info is not None and (best.K, best.iterations) != (info.horizon, info.iterations):
         lines.append(f"# The fused C step is generated for K and iterations: regenerating makes it K = {best.K}, {best.iterations} iteration(s).")
@@ -198,13 +267,17 @@ def region_table(cands: Sequence[Candidate], best: Candidate | None) -> str:
     best : Candidate or None
         The suggestion.
     """
-    lines = ["| K | iterations | λ scale | y_scale | median J | stable | settled | region |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| K | iterations | λ scale | y_scale | median J | median J_track | slowest settling [s] | median J_du | J max/median "
+             "| stable | settled | region |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def num(v: float | None, f: str) -> str:
+        return "-" if v is None else format(v, f)
     for c in cands:
         ys = "plant's" if c.y_scale is None else ", ".join(f"{v:g}" for v in c.y_scale)
-        mj = "-" if c.median_J is None else f"{c.median_J:.4f}"
         mark = "**suggested**" if c == best else ("yes" if c.good else "no")
-        lines.append(f"| {c.K} | {c.iterations} | {c.lam_scale:g} | {ys} | {mj} | {'yes' if c.stable else 'no'} | "
-                     f"{'yes' if c.settled else 'no'} | {mark} |")
+        lines.append(f"| {c.K} | {c.iterations} | {c.lam_scale:g} | {ys} | {num(c.median_J, '.4f')} | {num(c.median_J_track, '.4f')} | "
+                     f"{num(c.worst_settling_s, '.4g')} | {num(c.median_J_du, '.3g')} | {num(c.J_spread, '.3f')} | "
+                     f"{'yes' if c.stable else 'no'} | {'yes' if c.settled else 'no'} | {mark} |")
     return "\n".join(lines) + "\n"
 
 
@@ -225,7 +298,10 @@ def write_tune_outputs(folder: str | Path, manifest: Manifest, cands: Sequence[C
     folder = Path(folder)
     best = suggestion(cands)
     head = f"# Tuning region of {manifest.model}\n\nBy `{command}`. A candidate is in the region when every seed's run is stable " \
-           "(finite, no fallback) and settles within the bands after every step.\n\n"
+           "(finite, no fallback) and settles within the bands after every step; the suggestion ranks best on: " \
+           + "; ".join(what for _, what in CRITERIA) + " (the least sum of ranks).\n\n"
+    if best is not None:
+        head += "".join(f"Note: {n}.\n\n" for n in edge_notes(best, cands))
     out = [write_text(folder / "region.md", head + region_table(cands, best))]
     if best is not None:
         out.append(write_text(folder / "suggested_tuning.py", suggested_tuning_text(manifest, best, cands, command)))
