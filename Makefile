@@ -47,8 +47,10 @@ codegen: $(STAMP)
 	$(PY) -m rkctl.codegen --out generated
 	$(PY) -m rkctl.settings docs/settings.md
 
+# Two pytest workers (pytest-xdist), one test file per worker at a time: the suite's files are independent
+# (each builds its models into its own temporary cache), and on two cores this halves the wall time
 test: $(STAMP)
-	$(PY) -m pytest -q -m "not realtime"
+	$(PY) -m pytest -q -n 2 --dist loadfile -m "not realtime"
 
 # The rig's wall-clock tests (real-time pacing, a server killed and restarted, a slow PLC): timing, so on a quiet machine
 rig-realtime: $(STAMP)
