@@ -290,8 +290,9 @@ def rate_table(rt: dict[str, Any], title: str) -> str:
 
 
 def write_rates(path: str | Path, raw: dict[str, Any]) -> None:
-    """The raw outcomes and rates as JSON (atomic), with a markdown table beside it (``.md``)."""
+    """The rates and what was run as JSON (atomic), every run's outcome beside it (``.runs.json``), and the table (``.md``)."""
     p = Path(path)
-    write_text(p, json.dumps(raw, indent=1, default=float) + "\n")
+    write_text(p, json.dumps({k: v for k, v in raw.items() if k not in ("faulty", "clean")}, indent=1, default=float) + "\n")
+    write_text(p.with_suffix(".runs.json"), json.dumps({"faulty": raw["faulty"], "clean": raw["clean"]}, default=float) + "\n")
     write_text(p.with_suffix(".md"), rate_table(raw["rates"], f"{raw['model']}, family seed {raw['family_seed']}"))
 
