@@ -241,7 +241,7 @@ def test_closed_loop_with_random_references(kernels, tmp_path_factory, rows, con
         t += max(1, round(dt))
     path.write_text("\n".join(lines) + "\n")
     values = [v for _, r1, r2 in rows for v in (r1, r2)]
-    ok = all(math.isfinite(v) and 0 < v <= 0.6 for v in values)
+    ok = all(math.isfinite(v) and 0.6e-6 <= v <= 0.6 for v in values)  # eq. 45: r >= a millionth of the 0.6 m range
     inj = Injector({}, kernels.Ts)
     cfg = RunConfig(controller=controller, case="noise", reference_file=str(path), steps=int(t) + 30)
     if not ok:

@@ -106,10 +106,11 @@ def test_resumable_a_rerun_executes_no_chunk_and_a_changed_config_is_not_reused(
     doc["config"]["points"][0]["config"]["seed"] = 99
     (cache / f"{key}.json").write_text(json.dumps(doc))
     assert run_sweep(small_grid, cache=cache, workers=0, chunk_size=3, progress=False, cache_dir=cache_dir).executed == 1
-    # and an interrupted sweep (only some chunks on disk) runs the rest only
-    for f in sorted(cache.glob("*.json"))[:2]:
-        f.unlink()
-    assert run_sweep(small_grid, cache=cache, workers=0, chunk_size=3, progress=False, cache_dir=cache_dir).executed >= 1
+    # and an interrupted sweep (two of its three chunks lost) runs exactly those again; the longer grid's files stay
+    man_hash = load_manifest("tts").content_hash
+    for i in (0, 3):
+        (cache / f"{chunk_key(small_grid[i:i + 3], sweep_row, man_hash)[0]}.json").unlink()
+    assert run_sweep(small_grid, cache=cache, workers=0, chunk_size=3, progress=False, cache_dir=cache_dir).executed == 2
 
 
 @pytest.mark.parametrize(

@@ -34,9 +34,10 @@ plant-specific:
    the linearisation is not stable (an integrating or oscillating plant),
    when the FOPDT model misses a loop's linear step response by more than
    :data:`FIT_LIMIT` of its gain (a lightly damped or inverse response), or
-   when the tuned decentralised PI, run on the plant's own linear MIMO model,
-   is unstable or overshoots a reference step by more than
-   :data:`OVERSHOOT_LIMIT` (loops that interact). :meth:`PIGains.describe`
+   when the PI tuned by the default rule, run on the plant's own linear MIMO
+   model, is unstable or overshoots a reference step by more than
+   :data:`OVERSHOOT_LIMIT` (loops that interact). A τc the user gives is run
+   as asked (SIMC's tight τc = θ_e is unstable on the linear TTS model). :meth:`PIGains.describe`
    says how the gains were found and checked.
 
 **Which output the PI sees.** The controlled outputs are taken as
@@ -274,7 +275,7 @@ def simc_tuning(
     G = C @ np.linalg.solve(np.eye(nx) - A, B) + D
     rga = G * np.linalg.inv(G).T
     rho, over = linear_closed_loop(A, B, C, D, Kc, [kc * Ts / t for kc, t in zip(Kc, ti)])
-    if not rho < 1.0 or over > OVERSHOOT_LIMIT:
+    if tau_c is None and (not rho < 1.0 or over > OVERSHOOT_LIMIT):  # a τc given by the user is run as asked (describe() says how it fares)
         what = f"unstable (spectral radius {rho:.4g})" if not rho < 1.0 else f"overshoots a reference step by {100 * over:.0f} %"
         raise ValueError(f"kernels: the SIMC PI tuned for model '{kernels.model}' is {what} on the plant's own linearisation (the loops "
                          f"interact: RGA diagonal {', '.join(f'{v:.2f}' for v in np.diag(rga))}); the PI baseline does not apply to this plant")

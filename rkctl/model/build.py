@@ -314,6 +314,7 @@ def build_libraries(manifest: "Manifest", groups: Sequence[str], cache_dir: Path
     workers = max(1, min(len(order), os.cpu_count() or 1))
     say = progress or (lambda line: None)
     t0 = time.perf_counter()
+    (Path(cache_dir) if cache_dir is not None else cache_root()).mkdir(parents=True, exist_ok=True)  # an unusable cache fails before the progress line
     say(f"compiling {manifest.model}: {len(order)} source groups ({', '.join(order)}) on {workers} cores, once (then cached) ...")
     out: dict[str, Path] = {}
     with ThreadPoolExecutor(max_workers=workers) as pool:

@@ -40,3 +40,8 @@ def __getattr__(name: str) -> Any:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     value = globals()[name] = getattr(importlib.import_module(_FACE[name]), name)
     return value
+
+
+def __dir__() -> list[str]:
+    """The module's names and the face's lazy ones (PEP 562): what ``dir()``, autodoc and completion see."""
+    return sorted({*globals(), *__all__})

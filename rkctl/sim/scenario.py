@@ -200,15 +200,22 @@ class Scenario:
         return replace(self, name=name, steps=len(reference), reference=reference, changes=changes)
 
 
+#: Smallest reference of the eq. 45 index, as a fraction of the output's declared range [-].
+EQ45_FLOOR = 1e-6
+
+
 def _check_reference(ref: np.ndarray, outputs: list[Any], what: str, *, positive: bool) -> None:
     if not np.all(np.isfinite(ref)):
         raise ValueError(f"{what}: reference values must be finite")
-    if positive and np.any(ref <= 0):
-        i, j = np.argwhere(ref <= 0)[0]
-        raise ValueError(
-            f"{what}: reference {outputs[j].name} = {ref[i, j]} [{outputs[j].unit}] at sample {i} must be > 0 "
-            "(the index J of eq. 45 divides by r)"
-        )
+    if positive:  # eq. 45 divides by r: a reference must be > 0, and not so small that (r - y)/r overflows
+        floor = np.array([EQ45_FLOOR * (s.hi - s.lo) if math.isfinite(s.hi - s.lo) else 0.0 for s in outputs])
+        bad = (ref <= 0) | (ref < floor)
+        if np.any(bad):
+            i, j = np.argwhere(bad)[0]
+            raise ValueError(
+                f"{what}: reference {outputs[j].name} = {ref[i, j]} [{outputs[j].unit}] at sample {i} must be > 0 and >= {floor[j]:g} "
+                f"{outputs[j].unit}, a millionth of the output's range (the index J of eq. 45 divides by r)"
+            )
     for j, s in enumerate(outputs):  # a set point the output can never reach (a level above the tank) is a typo
         bad = np.flatnonzero((ref[:, j] < s.lo) | (ref[:, j] > s.hi))
         if bad.size:
