@@ -148,10 +148,12 @@ def _python_script_lines(kernels, sc, st, m, r, mask, controller, cache_dir):
 
 
 EXPECTED_INIT = {
-    "Q_nan": -10, "Q_indefinite": -10, "Q_asymmetric": -10, "R_zero": -11, "P0_indefinite": -12, "x0_inf": -13,
+    "Q_nan": -10, "Q_indefinite": -10, "Q_asymmetric": -10, "R_zero": -11, "R_negative": -11, "R_nan": -11, "R_inf": -11,
+    "P0_indefinite": -12, "P0_nan": -12, "x0_inf": -13,
     "theta_bounds": -14, "theta0_out": -15, "u_bounds": -16, "u_init_out": -17, "meas_range": -18, "gate_negative": -19,
-    "mu_zero": -20, "mu_big": -20, "delta_negative": -21, "hold_tol_nan": -22, "lam_zero": -23, "y_scale_zero": -24,
-    "du_max_nan": -25, "fdi_k_negative": -26, "fdi_k_inf": -26, "fdi_h_zero": -27, "fdi_h_nan": -27, "fdi_h_inf": 0,
+    "mu_zero": -20, "mu_big": -20, "delta_negative": -21, "hold_tol_nan": -22, "lam_zero": -23, "lam_negative": -23, "lam_inf": -23,
+    "y_scale_zero": -24, "y_scale_negative": -24, "du_max_nan": -25, "du_max_negative": -25, "theta_hi_nan": -14, "u_hi_inf": -16,
+    "gate_nan": -19, "delta_inf": -21, "fdi_k_negative": -26, "fdi_k_inf": -26, "fdi_h_zero": -27, "fdi_h_nan": -27, "fdi_h_inf": 0,
     "fdi_flat_fraction": -28, "fdi_flat_off": 0, "fdi_dropout_zero": -29, "fdi_bias_samples_big": -30, "fdi_recover_nan": -31,
     "good": 0,
 }
@@ -183,7 +185,7 @@ def test_c_api_behaves_as_python_on_bad_inputs(kernels, build, cache_dir, contro
     u = got[:, 1:1 + kernels.nu]
     assert np.all(np.isfinite(u)) and np.all(u >= np.asarray(kernels.u_lo)) and np.all(u <= np.asarray(kernels.u_hi))
     # the same invalid settings are refused by the Python runtime too
-    bad = [{"Q": [[1e-8, 0, 0], [0, -1e-8, 0], [0, 0, 1e-8]]}, {"R": [0.0, 1e-8, 1e-8]}, {"P0": -1e-6}, {"mu": 0.0},
+    bad = [{"Q": [[1e-8, 0, 0], [0, -1e-8, 0], [0, 0, 1e-8]]}, {"R": [0.0, 1e-8, 1e-8]}, {"R": [-1e-8, 1e-8, 1e-8]}, {"P0": -1e-6}, {"mu": 0.0},
            {"mu": 1.5}, {"lam": [0.0, 1.0]}, {"gate_sigma": -1.0}, {"delta": -1.0}, {"theta0": [99.0]},
            {"fdi_k": -1.0}, {"fdi_k": math.inf}, {"fdi_h": 0.0}, {"fdi_h": math.nan}, {"fdi_flat": 2.5}, {"fdi_dropout": 0},
            {"fdi_bias_samples": 2e9}, {"fdi_recover": math.nan}]

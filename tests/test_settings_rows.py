@@ -20,6 +20,7 @@ from rkctl.cli.common import setting_assignment
 from rkctl.control.base import PredictiveController
 from rkctl.control.narma_l2 import NarmaL2Controller
 from rkctl.estimation import RKEKF, RKEstimator, SensorMonitor
+from rkctl.model.store import load_manifest
 from rkctl.settings import C_FIELDS, P_BLOCKS, ROWS, SETTINGS, Settings
 from rkctl.settings.targets import c_values, flat_entries, markdown_table, pack_p
 from rkctl.sim.scenario import scenario_from_manifest
@@ -209,3 +210,174 @@ def test_the_docs_table_is_the_rows():
     assert table == markdown_table(), "docs/settings.md is stale: regenerate its table from rkctl.settings.targets.markdown_table()"
     for r in ROWS:
         assert f"| `{r.name}` |" in table
+
+
+# --------------------------------------------------------------------------- every invalid value, every entry
+_CHECK_MANY = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "tts_ctrl.h"
+int main(void) {   /* each stdin line: "i v [i v ...]", entries set on the defaults: prints the check's code */
+  char line[4096];
+  while (fgets(line, sizeof line, stdin)) {
+    tts_ctrl_params p;
+    char *s = line, *end;
+    tts_ctrl_default_params(&p);
+    for (;;) {
+      long i = strtol(s, &end, 10);
+      if (end == s) break;
+      s = end;
+      *tts_ctrl_params_entry(&p, (int)i) = strtod(s, &end);
+      s = end;
+    }
+    printf("%d\n", tts_ctrl_check_params(&p));
+  }
+  return 0;
+}
+"""
+
+_INF, _NAN = math.inf, math.nan
+
+
+def _down(v: float) -> float:
+    return math.nextafter(v, -math.inf)
+
+
+def _up(v: float) -> float:
+    return math.nextafter(v, math.inf)
+
+
+def _cases_for(e, vals: dict[str, list[float]], n: int) -> tuple[list[float], list[float]]:
+    """(invalid, valid) values of entry ``e`` alone, written from the rows' documented meaning (C_CHECKS), not from the generator."""
+    kind, _, arg = e.row.c.kind.partition(":")
+    f, _, g = arg.partition(":")
+    if kind == "cov":
+        if e.index % (n + 1) == 0:  # a diagonal entry of a diagonal default: > 0 and finite
+            return [0.0, -1e-300, -1.0, _NAN, _INF, -_INF], [1e-300, 1e300]
+        return [_NAN, _INF], []  # an off-diagonal entry alone: finite (asymmetry: its own test below)
+    if kind in ("ge", "finite_ge", "within"):
+        lo, own = vals[f][e.index], vals[e.row.name][e.index]  # (an upper bound's own default: theta0 and u_init lie below it)
+        if kind == "ge":
+            return [_down(lo), -_INF, _NAN], [own, _INF]
+        if kind == "finite_ge":
+            return [_down(lo), _NAN, _INF, -_INF], [own, 1e300]
+        hi = vals[g][e.index]
+        return [_down(lo), _up(hi), _NAN, _INF, -_INF], [lo, hi]
+    return {
+        "pos": ([0.0, -0.0, -1e-300, -1.0, _NAN, _INF, -_INF], [1e-300, 1e300]),
+        "nonneg": ([-1e-300, -1.0, _NAN, _INF, -_INF], [0.0, 1e300]),
+        "unit": ([0.0, -1e-300, _up(1.0), 2.0, _NAN, _INF, -_INF], [1.0, 1e-300, 0.5]),
+        "gate": ([-1e-300, -1.0, _NAN, _INF, -_INF], [0.0, 1e-300, 1e300]),
+        "rate": ([0.0, -1e-300, -1.0, _NAN, -_INF], [1e-300, _INF]),
+        "finite": ([_NAN, _INF, -_INF], [-1e300]),
+        "count0": ([-1.0, 0.5, 2.5, 1e9 + 1, _NAN, _INF, -_INF], [0.0, 1.0, 1e9]),
+        "count1": ([0.0, -1.0, 0.5, 2.5, 1e9 + 1, _NAN, _INF, -_INF], [1.0, 2.0, 1e9]),
+        "none": ([], []),
+    }[kind]
+
+
+def _pair_cases(e, vals: dict[str, list[float]]) -> list[float]:
+    """The lower field of a pair (kind ``none``, or ``finite`` for u_lo): above its upper field, or NaN, is the pair's error."""
+    upper = {"theta_lo": "theta_hi", "meas_lo": "meas_hi", "u_lo": "u_hi"}.get(e.row.name)
+    return [] if upper is None else [_up(vals[upper][e.index]), _NAN]
+
+
+@pytest.fixture(scope="module")
+def check_many(cc, tmp_path_factory):
+    d = tmp_path_factory.mktemp("check_many")
+    (d / "c.c").write_text(_CHECK_MANY)
+    gen = GENERATED / "tts"
+    subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", f"-I{gen}", str(d / "c.c"), str(gen / "tts_ctrl.c"),
+                    "-lm", "-o", str(d / "check")], check=True)
+
+    def run(lines: list[list[tuple[int, float]]]) -> list[int]:
+        text = "".join(" ".join(f"{i} {v!r}" for i, v in ln) + "\n" for ln in lines)
+        out = subprocess.run([str(d / "check")], input=text, capture_output=True, text=True, check=True).stdout.split()
+        return [int(c) for c in out]
+    return run
+
+
+def _python_value(e, base: Settings, bad: float):
+    vals = c_values(base)[e.row.name]
+    vals[e.index] = bad
+    if e.row.shape == "states2":
+        n = len(base.signals.states)
+        return np.array(vals).reshape(n, n, order="F")
+    return vals if len(vals) > 1 else vals[0]
+
+
+def test_every_invalid_value_of_every_c_entry_returns_its_fields_code(check_many, base):
+    """Each entry of the C struct alone set to each kind of invalid value (zero, negative, NaN, ±inf, a fraction, one ulp past a
+    bound) gets its own field's error code from <model>_ctrl_check_params, and each valid edge (0 where allowed, inf where
+    allowed, exactly at a bound) gets 0. The setting rows' Python checks refuse every invalid value with a message naming the
+    setting and saying what is wrong, never a later, unrelated check (e.g. the variance's numerically safe range)."""
+    vals = c_values(base)
+    n = len(base.signals.states)
+    lines, want, where = [], [], []
+    for i, e in enumerate(flat_entries(base.signals)):
+        bad, good = _cases_for(e, vals, n)
+        pair = _pair_cases(e, vals)
+        code = e.row.c.code
+        if pair:
+            code = next(r.c.code for r in C_FIELDS if r.c_error == e.row.c_error and r.c.kind != "none")
+        for v in bad + pair:
+            lines.append([(i, v)]), want.append(code), where.append((e.label, v))
+        for v in good:
+            lines.append([(i, v)]), want.append(0), where.append((e.label, v))
+        if e.row.kind == "setting":
+            for v in bad + pair:
+                if e.row.name == "gate_sigma" and v == 0:
+                    continue
+                with pytest.raises(ValueError) as exc:
+                    base.replace(**{e.row.name: _python_value(e, base, v)})
+                msg = str(exc.value)
+                assert re.match(rf"^(settings: )?(theta_lo, )?{e.row.name}\b", msg) and "numerically safe range" not in msg, (e.label, v, msg)
+    got = check_many(lines)
+    wrong = [(w, g, c) for w, g, c in zip(where, got, want) if g != c]
+    assert not wrong, wrong[:10]
+    assert len(got) > 300  # every entry, every kind of value
+
+
+def test_a_negative_measurement_variance_is_refused_for_its_sign():
+    """R < 0 (any size, also inside the numerically safe range in magnitude) fails on its sign, with R's own message."""
+    st = Settings.resolve(load_manifest("tts"))
+    for bad in (-1e-4, [-1e-4, 1e-4, 1e-4], [1e-4, 1e-4, -1e-300], -1e6, [[1e-4, 0, 0], [0, -1e-4, 0], [0, 0, 1e-4]]):
+        with pytest.raises(ValueError, match=r"^R: variances must be finite and > 0 \[m\^2\], got") as exc:
+            st.replace(R=bad)
+        assert "safe range" not in str(exc.value)
+
+
+def test_the_covariance_checks_want_symmetry_and_positive_definiteness(check_many, base):
+    """Q and P0 in C: an asymmetric pair (beyond 1e-12 relative) and a symmetric indefinite pair are refused, each with the
+    field's code; a pair symmetric to within 1e-13 and a positive definite pair are accepted (as the Python check does)."""
+    n = len(base.signals.states)
+    idx = {r.name: i for i, r in reversed(list(enumerate(e.row for e in flat_entries(base.signals))))}
+    vals = c_values(base)
+    for name in ("Q", "P0"):
+        a = np.array(vals[name]).reshape(n, n, order="F")
+        o = idx[name]
+        ij, ji = o + 1 * n + 0, o + 0 * n + 1  # entries (0, 1) and (1, 0), column-major
+        big = 1.0001 * math.sqrt(a[0, 0] * a[1, 1])  # |a01| > sqrt(a00 a11): indefinite
+        ok = 0.5 * math.sqrt(a[0, 0] * a[1, 1])
+        lines = [[(ij, ok), (ji, ok * (1 + 1e-9))], [(ij, big), (ji, big)], [(ij, ok), (ji, ok * (1 + 1e-14))], [(ij, ok), (ji, ok)]]
+        code = next(r.c.code for r in C_FIELDS if r.name == name)
+        assert check_many(lines) == [code, code, 0, 0], name
+        asym, indef = a.copy(), a.copy()
+        asym[0, 1], asym[1, 0] = ok, ok * (1 + 1e-9)
+        indef[0, 1] = indef[1, 0] = big
+        with pytest.raises(ValueError, match=f"^{name}: covariance must be symmetric"):
+            base.replace(**{name: asym})
+        with pytest.raises(ValueError, match=f"^{name}: covariance must be positive definite"):
+            base.replace(**{name: indef})
+
+
+def test_every_c_error_has_its_own_code():
+    """One code per error name, < -3 (the library's own are -1..-3), and only a pair of bounds shares one."""
+    by_name: dict[str, set[int]] = {}
+    for r in C_FIELDS:
+        by_name.setdefault(r.c_error, set()).add(r.c.code)
+    assert all(len(c) == 1 for c in by_name.values()), by_name
+    codes = [next(iter(c)) for c in by_name.values()]
+    assert len(set(codes)) == len(codes) and max(codes) < -3
+    shared = {k for k in by_name if sum(r.c_error == k for r in C_FIELDS) > 1}
+    assert shared == {"RKCTL_ERR_MEAS_RANGE", "RKCTL_ERR_THETA_BOUNDS", "RKCTL_ERR_U_BOUNDS"}

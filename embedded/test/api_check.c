@@ -39,6 +39,10 @@ static void invalid_settings(const params_t *good) {
   p = *good; p.Q[1] = p.Q[0]; p.Q[RKCTL_NX] = 0; try_init("Q_asymmetric", &p);
 #endif
   p = *good; p.R[0] = 0; try_init("R_zero", &p);
+  p = *good; p.R[0] = -p.R[0]; try_init("R_negative", &p);
+  p = *good; p.R[RKCTL_NM - 1] = (casadi_real)NAN; try_init("R_nan", &p);
+  p = *good; p.R[0] = (casadi_real)INFINITY; try_init("R_inf", &p);
+  p = *good; p.P0[0] = (casadi_real)NAN; try_init("P0_nan", &p);
   p = *good; p.P0[0] = -1; try_init("P0_indefinite", &p);
   p = *good; p.x0[0] = (casadi_real)INFINITY; try_init("x0_inf", &p);
   p = *good; p.theta_lo[0] = p.theta_hi[0] + 1; try_init("theta_bounds", &p);
@@ -52,8 +56,16 @@ static void invalid_settings(const params_t *good) {
   p = *good; p.delta = -1; try_init("delta_negative", &p);
   p = *good; p.hold_tol = (casadi_real)NAN; try_init("hold_tol_nan", &p);
   p = *good; p.lam[0] = 0; try_init("lam_zero", &p);
+  p = *good; p.lam[RKCTL_NU - 1] = -1; try_init("lam_negative", &p);
+  p = *good; p.lam[0] = (casadi_real)INFINITY; try_init("lam_inf", &p);
   p = *good; p.y_scale[0] = 0; try_init("y_scale_zero", &p);
+  p = *good; p.y_scale[RKCTL_NY - 1] = -1; try_init("y_scale_negative", &p);
   p = *good; p.du_max[0] = (casadi_real)NAN; try_init("du_max_nan", &p);
+  p = *good; p.du_max[0] = -1; try_init("du_max_negative", &p);
+  p = *good; p.theta_hi[0] = (casadi_real)NAN; try_init("theta_hi_nan", &p);
+  p = *good; p.u_hi[0] = (casadi_real)INFINITY; try_init("u_hi_inf", &p);
+  p = *good; p.gate_sigma = (casadi_real)NAN; try_init("gate_nan", &p);
+  p = *good; p.delta = (casadi_real)INFINITY; try_init("delta_inf", &p);
   p = *good; p.fdi_k = -1; try_init("fdi_k_negative", &p);
   p = *good; p.fdi_k = (casadi_real)INFINITY; try_init("fdi_k_inf", &p);
   p = *good; p.fdi_h = 0; try_init("fdi_h_zero", &p);
