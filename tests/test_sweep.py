@@ -19,7 +19,7 @@ from rkctl.cli import main  # noqa: E402
 from rkctl.model.store import load_manifest  # noqa: E402
 from rkctl.runner import RunConfig, run_closed_loop  # noqa: E402
 from rkctl.settings import Settings  # noqa: E402
-from rkctl.studies.sweep import SweepSpec, chunk_key, grid_points, run_chunk, run_sweep  # noqa: E402
+from rkctl.studies.sweep import Point, SweepSpec, chunk_key, grid_points, run_chunk, run_sweep  # noqa: E402
 from rkctl.studies.sweep_table import read_csv, sweep_row  # noqa: E402
 
 STEPS = 300
@@ -94,6 +94,69 @@ def test_resumable_a_rerun_executes_no_chunk_and_a_changed_config_is_not_reused(
     for f in sorted(cache.glob("*.json"))[:2]:
         f.unlink()
     assert run_sweep(small_grid, cache=cache, workers=0, chunk_size=3, progress=False, cache_dir=cache_dir).executed >= 1
+
+
+def _other_row(res):  # a second row function: another name, so another key
+    return sweep_row(res)
+
+
+def test_the_chunk_key_changes_with_each_field_that_changes_a_result_alone(tmp_path):
+    """Every field of a point's RunConfig, its true-plant parameters, axes and index, the reference file's content (same
+    path), the row function and the model's hash: each changed alone gives another key (the cache never reuses a row of
+    another run); the same chunk gives the same key. A RunConfig field added without a variation here fails the test."""
+    import dataclasses
+
+    ref = tmp_path / "ref.csv"
+    ref.write_text("t,h1,h2\n0,0.1,0.1\n100,0.2,0.15\n")
+    base = RunConfig(model="tts", controller="narma-l2", case="noise", scenario="TTS-A", reference_file=str(ref), steps=50, seed=3,
+                     settings={"mu": 0.5, "fdi_h": float("inf")}, fault="bias_h2", fault_time=10.0, mode="fused")
+    point = Point(2, base, {"az13": 0.5}, {"seed": 3})
+    key0 = chunk_key([point], sweep_row, "hash-a")[0]
+    assert chunk_key([Point(2, RunConfig(**base.as_dict()), {"az13": 0.5}, {"seed": 3})], sweep_row, "hash-a")[0] == key0
+    (tmp_path / "other.csv").write_text(ref.read_text())
+    config_changes = {
+        "model": "quadruple_tank", "controller": "gpc", "case": "nominal", "scenario": "TTS-B", "reference_file": str(tmp_path / "other.csv"),
+        "steps": 51, "seed": 4, "settings": {"mu": 0.25, "fdi_h": float("inf")}, "fault": "stuck_h2", "fault_time": 11.0, "mode": "object",
+    }
+    assert set(config_changes) == {f.name for f in dataclasses.fields(RunConfig)}
+    changed = {f"config.{k}": [dataclasses.replace(point, config=dataclasses.replace(base, **{k: v}))] for k, v in config_changes.items()}
+    changed["config.settings (one more)"] = [dataclasses.replace(point, config=dataclasses.replace(base, settings={**base.settings, "delta": 0.0}))]
+    changed["config.reference_file None"] = [dataclasses.replace(point, config=dataclasses.replace(base, reference_file=None))]
+    changed["params"] = [dataclasses.replace(point, params={"az13": 0.51})]
+    changed["axes"] = [dataclasses.replace(point, axes={"seed": 4})]
+    changed["index"] = [dataclasses.replace(point, index=3)]
+    keys = {name: chunk_key(pts, sweep_row, "hash-a")[0] for name, pts in changed.items()}
+    keys["measure"] = chunk_key([point], _other_row, "hash-a")[0]
+    keys["model hash"] = chunk_key([point], sweep_row, "hash-b")[0]
+    ref.write_text("t,h1,h2\n0,0.1,0.1\n100,0.2,0.16\n")  # the same file, one value changed
+    keys["reference file content"] = chunk_key([point], sweep_row, "hash-a")[0]
+    same = [name for name, k in keys.items() if k == key0]
+    assert not same, f"the key ignores {same}"
+    assert len(set(keys.values())) == len(keys)
+
+
+def test_the_chunk_key_changes_with_each_axis_and_the_fixed_tuning_of_a_grid():
+    """A SweepSpec changed in one field (axes, steps, mode, the fixed settings of every run, setting axes) gives other keys."""
+    import dataclasses
+
+    from rkctl.studies.sweep_grid import SweepSpec as Spec
+
+    base = Spec(steps=20, settings={"mu": 0.5})
+    changes = {"model": "quadruple_tank", "controllers": ("gpc",), "cases": ("noise",), "faults": ("bias_h2",), "seeds": (1,),
+               "lam_scales": (2.0,), "horizons": (2,), "iterations": (2,), "params": {"az13": (0.9,)}, "theta0_scales": (0.9,),
+               "steps": 21, "mode": "object", "settings": {"mu": 0.25}, "setting_axes": {"delta": (0.0,)}}
+    # scenario: TTS-A is the model's only one (None means it: the same runs, which may share a key)
+    assert set(changes) | {"scenario"} == {f.name for f in dataclasses.fields(Spec)}
+
+    def key(spec):
+        return chunk_key(grid_points(spec), sweep_row, "h")[0]
+
+    k0 = key(base)
+    assert key(Spec(steps=20, settings={"mu": 0.5})) == k0
+    for name, v in changes.items():
+        assert key(dataclasses.replace(base, **{name: v})) != k0, name
+    for fixed in ({"mu": 0.5, "gate_sigma": 3.0}, {"mu": 0.5, "fdi_h": float("inf")}, {"mu": 0.5, "R": [1e-4, 1e-4, 2e-4]}):
+        assert key(dataclasses.replace(base, settings=fixed)) != k0, fixed
 
 
 @pytest.mark.parametrize(

@@ -9,8 +9,9 @@ initial-estimate scale × faults × cases × controllers (:class:`SweepSpec`).
 
 :func:`run_sweep` groups the points into chunks of ``chunk_size``; each
 chunk's rows are cached as ``<cache>/<key>.json``, ``key`` = SHA-256 of the
-chunk's canonical JSON (every point's configuration, the row function, the
-model's content hash), written atomically as soon as the chunk finishes, so
+chunk's canonical JSON (every point's configuration with the SHA-256 of its
+reference file's content, the row function, the model's content hash, the
+rkctl version), written atomically as soon as the chunk finishes, so
 a re-run (after Ctrl-C, or with more points) runs only what is missing, and a
 changed configuration never reuses a stale chunk. The chunks run
 in-process (``workers=0``), on a ``distributed.LocalCluster`` of ``workers``
@@ -44,7 +45,7 @@ __all__ = ["Point", "SweepSpec", "SweepResult", "grid_points", "point_mode", "ch
 
 #: What to install when Dask distributed is missing (one line).
 INSTALL_HINT = "Dask distributed is needed for --workers/--scheduler: pip install 'rkctl[sweep]' (or: pip install 'dask[distributed]')"
-_FORMAT = 1  #: version of the cached chunk format; part of every key
+_FORMAT = 2  #: version of the cached chunk format; part of every key (2: reference files by content, rkctl version)
 
 
 @dataclass
@@ -70,7 +71,11 @@ class SweepResult:
 
 
 def chunk_key(points: Sequence[Point], measure: Callable[..., dict[str, Any]], content_hash: str) -> tuple[str, str]:
-    """(SHA-256 hex key, canonical JSON) of a chunk: its points, the row function and the model's content hash.
+    """(SHA-256 hex key, canonical JSON) of a chunk: everything a row depends on.
+
+    Every point's configuration (:meth:`Point.to_dict`: all fields of its :class:`rkctl.runner.RunConfig`, the true-plant
+    parameters, the axes, the index), the content of each point's reference file (its SHA-256: the same path with other
+    values is another run), the row function, the model's content hash and the rkctl version.
 
     Parameters
     ----------
@@ -81,11 +86,23 @@ def chunk_key(points: Sequence[Point], measure: Callable[..., dict[str, Any]], c
     content_hash : str
         The model's manifest content hash.
     """
-    doc = {"format": _FORMAT, "measure": f"{measure.__module__}.{measure.__qualname__}", "model_hash": content_hash,
-           "points": [p.to_dict() for p in points]}
+    from rkctl import __version__
+
+    doc = {"format": _FORMAT, "rkctl": __version__, "measure": f"{measure.__module__}.{measure.__qualname__}", "model_hash": content_hash,
+           "points": [p.to_dict() for p in points], "reference_files": [_file_hash(p.config.reference_file) for p in points]}
     # settings may be infinite (fdi_h = inf turns the CUSUM off): JSON's Infinity, deterministic like the rest
     text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(text.encode()).hexdigest(), text
+
+
+def _file_hash(path: str | None) -> str | None:
+    """SHA-256 of a reference file's bytes (None: no file; ``"unreadable"``: the run will say why)."""
+    if path is None:
+        return None
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return "unreadable"
 
 
 def run_chunk(model: str, points: Sequence[Point], measure: Callable[..., dict[str, Any]] = sweep_row,
