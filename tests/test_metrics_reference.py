@@ -1,0 +1,269 @@
+"""rkctl.metrics against hand-worked examples and the formulas written out here, not against rkctl's own helpers.
+
+Every expected number below is worked out by hand from the definitions in the
+docstrings (eq. 45 for J, the settling band, the preview lead K·Ts) or by a
+plain loop over the samples; none is computed by the function under test.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from rkctl.metrics import performance_index
+from rkctl.metrics.index import IndexScales, index_scales
+from rkctl.metrics.tracking import output_metrics, timing_stats, tracking_after_steps
+
+# ------------------------------------------------------------------ a hand-worked step response
+# Ts = 1 s, 30 samples. r: 1 until t = 10, 2 until t = 20, then 1.5. Band 0.05, settle 5 s, tail 3 s, lead 2 s.
+T = np.arange(30.0)
+R = np.r_[np.full(10, 1.0), np.full(10, 2.0), np.full(10, 1.5)][:, None]
+Y = np.r_[np.full(10, 1.0),
+          [1.0, 1.5, 1.9, 2.2, 2.04, 1.97, 2.01, 2.0, 2.0, 2.0],  # e = r - y: 1, .5, .1, -.2 outside the band; then inside
+          [2.0, 1.8, 1.6, 1.46, 1.52, 1.5, 1.5, 1.5, 1.5, 1.5]][:, None]  # e: -.5, -.3, -.1 outside; .04 inside
+
+
+def _metrics(y=Y, lead=2.0):
+    return output_metrics(T, R, y, ["h"], [0.05], settle=5.0, lead=lead, tail=3.0)["h"]
+
+
+def test_settling_time_is_the_first_sample_after_the_last_one_outside_the_band():
+    """Step 1 (at t = 10): outside the band at t = 10..13, inside from 14 on: 4 s (not 3 s, the last sample outside).
+    Step 2 (at t = 20): outside at 20..22: 3 s. The worst over the steps: 4 s."""
+    m = _metrics()
+    assert m["settling_time_s"] == 4.0
+    assert m["steps"] == 2
+    y = Y.copy()
+    y[10:14] = 2.0  # step 1 inside at once: 0 s; step 2 still 3 s
+    assert _metrics(y)["settling_time_s"] == 3.0
+    y = Y.copy()
+    y[27, 0] = 1.4  # step 2 outside again at t = 27, the last sample of its window [20, 28): it never settles
+    assert _metrics(y)["settling_time_s"] is None
+
+
+def test_overshoot_steady_state_and_worst_error_by_hand():
+    """Step 1: overshoot (2.2 - 2)/1 = 0.2; steady state over [15, 18): |mean(.03, -.01, 0)| = 0.02/3; worst after
+    t = 15: 0.03. Step 2 (down by 0.5): overshoot (1.5 - 1.46)/0.5 = 0.08, steady state 0. The worst of both."""
+    m = _metrics()
+    assert m["overshoot"] == pytest.approx(0.2, abs=1e-12)
+    assert m["steady_state_error"] == pytest.approx(0.02 / 3, abs=1e-12)
+    assert m["steady_state_error_rel"] == pytest.approx(0.02 / 3, abs=1e-12)  # relative to the step of 1
+    assert m["worst_error_after_settle"] == pytest.approx(0.03, abs=1e-12)
+    assert m["worst_error_after_settle_rel"] == pytest.approx(0.03, abs=1e-12)
+    y = Y.copy()
+    y[10:20] = 2.0  # step 1 perfect: step 2's overshoot and errors are the worst
+    y[25:28, 0] = [1.49, 1.52, 1.5]
+    m = _metrics(y)
+    assert m["overshoot"] == pytest.approx(0.04 / 0.5, abs=1e-12)
+    assert m["steady_state_error"] == pytest.approx(0.01 / 3, abs=1e-12)
+    assert m["steady_state_error_rel"] == pytest.approx(0.01 / 3 / 0.5, abs=1e-12)
+    assert m["worst_error_after_settle"] == pytest.approx(0.02, abs=1e-12)
+    assert m["worst_error_after_settle_rel"] == pytest.approx(0.04, abs=1e-12)
+
+
+def test_the_preview_lead_cuts_each_window_before_the_next_step():
+    """Window of step 1: [10, 20 - lead). A deviation outside the band at t = 19, 18 or 17 (a controller with preview
+    moving early) is seen only where the window reaches it; at the window's last sample the step never settles."""
+    y = Y.copy()
+    y[19, 0] = 2.3
+    assert [_metrics(y, lead)["settling_time_s"] for lead in (2.0, 1.0, 0.0)] == [4.0, 4.0, None]
+    y = Y.copy()
+    y[18, 0] = 2.3
+    assert [_metrics(y, lead)["settling_time_s"] for lead in (2.0, 1.0, 0.0)] == [4.0, None, 9.0]  # lead 0: settled from t = 19
+    y = Y.copy()
+    y[17, 0] = 2.3
+    assert [_metrics(y, lead)["settling_time_s"] for lead in (3.0, 2.0, 0.0)] == [4.0, None, 8.0]
+
+
+def test_tracking_after_steps_by_hand():
+    """Windows [settle, first change - lead), [c + settle, next change - lead): [5, 8), [15, 18), [25, 28).
+    Worst |e| = 0.03 (t = 15); steady state = the largest |mean e| over each window's last 3 s = 0.02/3 (t = 15..17),
+    relative to |mean r| = 2 there."""
+    got = tracking_after_steps(T, R, Y, [10.0, 20.0], settle=5.0, tail=3.0, lead=2.0)
+    assert got["worst_error_after_settle"] == pytest.approx(0.03, abs=1e-12)
+    assert got["steady_state_error"] == pytest.approx(0.02 / 3, abs=1e-12)
+    assert got["steady_state_error_rel"] == pytest.approx(0.02 / 3 / 2.0, abs=1e-12)
+    y = Y.copy()
+    y[18, 0] = 5.0  # inside [c + settle, next - lead) only without the lead
+    assert tracking_after_steps(T, R, y, [10.0, 20.0], settle=5.0, tail=3.0, lead=2.0)["worst_error_after_settle"] == pytest.approx(0.03)
+    assert tracking_after_steps(T, R, y, [10.0, 20.0], settle=5.0, tail=3.0, lead=1.0)["worst_error_after_settle"] == pytest.approx(3.0)
+    y = Y.copy()
+    y[14, 0] = 5.0  # t = 14 < 10 + settle: not counted
+    assert tracking_after_steps(T, R, y, [10.0, 20.0], settle=5.0, tail=3.0, lead=2.0)["worst_error_after_settle"] == pytest.approx(0.03)
+    y[29, 0] = 1.6  # the last window [25, 30 - 2) ends before t = 29
+    assert tracking_after_steps(T, R, y, [10.0, 20.0], settle=5.0, tail=3.0, lead=2.0)["worst_error_after_settle"] == pytest.approx(0.03)
+    assert tracking_after_steps(T, R, y, [10.0, 20.0], settle=5.0, tail=3.0, lead=0.0)["worst_error_after_settle"] == pytest.approx(0.1)
+
+
+def test_timing_stats_by_hand():
+    """Median, 99th percentile (linear between order statistics), max, and max after the first sample [µs]."""
+    t = np.r_[500.0, np.arange(1.0, 100.0)]  # the first sample is slow (the library loads), then 1..99
+    got = timing_stats(t)
+    s = np.sort(t)
+    pos = 0.99 * (len(s) - 1)  # 98.01: between the 99th and 100th order statistics
+    assert got["t_ctrl_median_us"] == 50.5
+    assert got["t_ctrl_p99_us"] == pytest.approx(s[98] + (pos - 98) * (s[99] - s[98]), rel=1e-12)
+    assert got["t_ctrl_max_us"] == 500.0 and got["t_ctrl_max_after_first_us"] == 99.0
+    assert timing_stats(np.array([7.0]))["t_ctrl_max_after_first_us"] == 7.0
+
+
+# ------------------------------------------------------------------ index J, eq. (45), written out as loops
+def _eq45(r, y, u, u_max, tt, th, start=2, known=None, scales=None):
+    """J of eq. (45) by plain loops (the docstring's definition): tracking and θ terms over the known samples n >= start,
+    the move term over all n >= start; a true θ of 0 relative to its range; ``scales`` = (y, u, theta) of the scaled index."""
+    N, ny = r.shape
+    track = du = theta = 0.0
+    n_track = n_theta = 0
+    for n in range(start, N):
+        for j in range(u.shape[1]):
+            du += ((u[n, j] - u[n - 1, j]) / (u_max[j] if scales is None else scales[1][j])) ** 2
+        if known is not None and not known[n]:
+            continue
+        n_track += 1
+        for q in range(ny):
+            d = r[n, q] if scales is None else scales[0][q]
+            track += ((r[n, q] - y[n, q]) / d) ** 2
+        if known is not None and not np.all(np.isfinite(tt[n])):
+            continue
+        n_theta += 1
+        for j in range(tt.shape[1]):
+            d = tt[n, j] if scales is None else scales[2][j]
+            if scales is None and d == 0:
+                d = 0.5  # the declared range used below
+            theta += ((tt[n, j] - th[n, j]) / d) ** 2
+    if known is not None:
+        track = track if n_track else math.nan
+        theta = theta if n_theta else math.nan
+    return {"J_track": track, "J_du": du, "J_theta": theta}
+
+
+@pytest.fixture(scope="module")
+def run_arrays():
+    rng = np.random.default_rng(11)
+    N = 40
+    r = 0.2 + 0.1 * rng.random((N, 2))
+    y = r + 0.01 * rng.normal(size=(N, 2))
+    u = 1e-4 * rng.random((N, 2))
+    tt = np.c_[np.full(N, 0.5), np.r_[np.zeros(10), np.full(N - 10, 0.2)]]  # the second parameter is 0 at first (a leak)
+    th = tt + 0.05 * rng.normal(size=(N, 2))
+    return r, y, u, tt, th
+
+
+def test_J_is_eq45_written_out(run_arrays):
+    r, y, u, tt, th = run_arrays
+    u_max = (1e-4, 2e-4)
+    sc = IndexScales("eq45", u_max, theta_range=(1.0, 0.5))
+    for start in (1, 2, 5):
+        want = _eq45(r, y, u, u_max, tt, th, start)
+        got = performance_index(r, y, u, sc, tt, th, start=start)
+        for key, v in want.items():
+            assert got[key] == pytest.approx(v, rel=1e-12), (start, key)
+        assert got["J"] == pytest.approx(sum(want.values()), rel=1e-12)
+    # the plain u_max form (no parameter of true value 0)
+    tt1 = np.full_like(tt, 0.5)
+    want = _eq45(r, y, u, u_max, tt1, th)
+    assert performance_index(r, y, u, u_max, tt1, th)["J"] == pytest.approx(sum(want.values()), rel=1e-12)
+
+
+def test_the_scaled_J_divides_by_the_declared_scales(run_arrays):
+    r, y, u, tt, th = run_arrays
+    scales = ((0.5, 2.0), (1e-3, 4e-3), (1.5, 0.75))
+    sc = IndexScales("scaled", scales[1], scales[0], scales[2])
+    want = _eq45(r, y, u, None, tt, th, 2, scales=scales)
+    got = performance_index(r, y, u, sc, tt, th)
+    for key, v in want.items():
+        assert got[key] == pytest.approx(v, rel=1e-12), key
+
+
+def test_J_over_the_known_samples_of_a_rig(run_arrays):
+    """Known truth at every sample but 3, 7..9 and 30 (a gap): the tracking and θ terms over the known samples n >= 2
+    only, the moves over all. Samples 0 and 1 are known and still not counted (the sum starts at n = 2), sample 2 is
+    counted; θ unknown (NaN) at 12 leaves that sample out of the θ term only."""
+    r, y, u, tt, th = run_arrays
+    sc = IndexScales("eq45", (1e-4, 2e-4), theta_range=(1.0, 0.5))
+    known = np.ones(len(r), bool)
+    known[[3, 7, 8, 9, 30]] = False
+    y = y.copy()
+    y[~known] = np.nan
+    tt = tt.copy()
+    tt[12] = np.nan
+    want = _eq45(r, y, u, (1e-4, 2e-4), tt, th, 2, known)
+    got = performance_index(r, y, u, sc, tt, th, start=2, known=known)
+    for key, v in want.items():
+        assert got[key] == pytest.approx(v, rel=1e-12), key
+    assert got["J"] == pytest.approx(sum(want.values()), rel=1e-12)
+    # by hand, the tracking term of the first counted samples: sample 2 counts, 0 and 1 do not
+    only = np.zeros(len(r), bool)
+    only[2] = True
+    one = performance_index(r, np.where(only[:, None], y, np.nan), u, sc, tt, th, start=2, known=only)
+    assert one["J_track"] == pytest.approx(float(np.sum(((r[2] - y[2]) / r[2]) ** 2)), rel=1e-12)
+    first = np.zeros(len(r), bool)
+    first[:2] = True  # known only before the sum starts: nothing counted
+    none = performance_index(r, y, u, sc, tt, th, start=2, known=first)
+    assert math.isnan(none["J_track"]) and math.isnan(none["J_theta"]) and none["J"] == pytest.approx(want["J_du"], rel=1e-12)
+
+
+def test_J_refuses_a_zero_divisor_and_a_non_finite_result(run_arrays):
+    r, y, u, tt, th = run_arrays
+    with pytest.raises(ValueError, match="^r: eq. \\(45\\) divides by the reference"):
+        performance_index(np.zeros_like(r), y, u, (1e-4, 1e-4), np.full_like(tt, 0.5), th)
+    with pytest.raises(ValueError, match="^theta: eq. \\(45\\) divides by the true parameter"):
+        performance_index(r, y, u, (1e-4, 1e-4), np.zeros_like(tt), th)
+    y = y.copy()
+    y[5, 0] = np.nan
+    with pytest.raises(ValueError, match="^J: the index is not finite"):
+        performance_index(r, y, u, (1e-4, 1e-4), np.full_like(tt, 0.5), th)
+
+
+def test_index_scales_by_hand():
+    sig = lambda name, lo, hi: SimpleNamespace(name=name, unit="m", lo=lo, hi=hi)  # noqa: E731
+    outs, ins = [sig("y1", 0.0, 0.6), sig("y2", -1.0, 1.0)], [sig("u1", 0.0, 1e-4), sig("u2", 1e-5, 3e-4)]
+    th = [sig("a", 0.1, 0.9), sig("b", 0.0, math.inf)]
+    eq = index_scales("eq45", outs, ins, th)
+    assert eq.kind == "eq45" and eq.u == (1e-4, 3e-4) and eq.y is None and eq.theta is None
+    assert eq.theta_range[0] == pytest.approx(0.8) and math.isnan(eq.theta_range[1])  # an unbounded range: none
+    sc = index_scales("scaled", outs, ins, [sig("a", 0.1, 0.9)])
+    assert sc.kind == "scaled" and sc.y == (0.6, 2.0) and sc.u == pytest.approx((1e-4, 2.9e-4)) and sc.theta == pytest.approx((0.8,))
+    assert index_scales("scaled", outs, ins, [sig("a", 0.1, 0.9)], y_scale=[0.1, 0.2]).y == (0.1, 0.2)
+    with pytest.raises(ValueError, match="u_max = 0.0"):
+        index_scales("eq45", outs, [sig("u1", -1.0, 0.0)], th)
+    with pytest.raises(ValueError, match="finite range of output y1"):
+        index_scales("scaled", [sig("y1", 0.0, math.inf)], ins, [])
+    with pytest.raises(ValueError, match="finite range of parameter b"):
+        index_scales("scaled", outs, ins, th)
+    with pytest.raises(ValueError, match="index must be 'eq45' or 'scaled'"):
+        index_scales("eq44", outs, ins, th)
+
+
+# ------------------------------------------------------------------ the summary of a run
+def test_the_summary_lead_is_K_samples(kernels):
+    """A controller with preview K moves K samples before a step: the lead is K·Ts (here K = 3), and the per-output
+    windows of the summary end K·Ts before each next step."""
+    from rkctl.runner import RunConfig, run_closed_loop
+
+    res = run_closed_loop(RunConfig(controller="narma-l2", case="nominal", steps=30, settings={"horizon": 3}, mode="object"), kernels=kernels)
+    assert res.summary["preview_lead_s"] == 3 * kernels.Ts
+    assert res.summary["settings"]["horizon"] == 3
+
+
+def test_known_J_of_a_rig_run_over_the_known_samples(kernels):
+    """rkctl.rig.connect.known_J: a run whose true outputs are missing (NaN) at some samples; J over the others (n >= 2)."""
+    from rkctl.rig.connect import known_J
+    from rkctl.runner import RunConfig, run_closed_loop
+
+    res = run_closed_loop(RunConfig(controller="narma-l2", case="nominal", steps=40, mode="fused"), kernels=kernels)
+    d = {k: np.array(v, copy=True) for k, v in res.data.items()}
+    gone = [1, 2, 17, 18, 39]
+    d["y"][gone] = np.nan
+    got = known_J(SimpleNamespace(data=d, kernels=res.kernels, scenario=res.scenario))
+    known = np.all(np.isfinite(d["y"]), axis=1)
+    u_max = [s.hi for s in kernels.inputs]
+    want = _eq45(d["r"], d["y"], d["u"], u_max, d["theta_true"], d["theta_hat"], 2, known)
+    assert got["samples"] == 40 - 2 - 4  # samples 2..39 but 2, 17, 18, 39
+    for key, v in want.items():
+        assert got[key] == pytest.approx(v, rel=1e-12), key
+    d["y"][2:] = np.nan
+    assert known_J(SimpleNamespace(data=d, kernels=res.kernels, scenario=res.scenario)) is None
