@@ -14,10 +14,11 @@ import sys
 import numpy as np
 import pytest
 
-from rkctl.algebra.fdi import BIAS, DROPOUT, HEALTHY, MEMORY, STATES as STATES_, STUCK, initial_memory, memory_size, monitor_step
+from rkctl.algebra.fdi import BIAS, DROPOUT, GLOBAL, HEALTHY, MEMORY, STATES as STATES_, STUCK, initial_memory, memory_size, monitor_step
+from rkctl.algebra.fdi import SETTINGS as FDI_SETTINGS
 from rkctl.algebra.ops import FLOAT
 from rkctl.runner import RunConfig, run_closed_loop
-from rkctl.settings import FDI_OFF
+from rkctl.settings import FDI_OFF, row
 from rkctl.studies.fault_report import fault_response
 
 M = len(MEMORY)
@@ -175,6 +176,132 @@ def test_a_model_mismatch_is_not_a_sensor_fault():
     assert all(o[2][0] == HEALTHY and o[2][M] == HEALTHY for o in out[n_m:])  # dismissed, none isolated again
     assert all(o[1] == [1.0, 1.0] for o in out[n_m:])  # both used as measured
     assert len(initial_memory(2)) == memory_size(2) == 2 * M + 2
+
+
+# --------------------------------------------------------------------------- the rules at the rows' defaults, exact samples
+def _defaults(**over):
+    """The FDI settings block at the settings rows' defaults, in the order of rkctl.algebra.fdi.SETTINGS (ε: double)."""
+    return [float(over.get(n, EPS if n == "eps" else row("fdi_" + n).default)) for n in FDI_SETTINGS]
+
+
+#: Samples without any alarm after which the model-mismatch flag clears, at the defaults (docs: 10·fdi_recover = 300).
+QUIET = 300
+
+
+def _alternating(n, d):
+    """±d, alternating: a reading that never repeats (never stuck) and whose mean over an even count is 0."""
+    return d * (1.0 - 2.0 * (np.arange(n) % 2))
+
+
+@pytest.mark.parametrize("k", [1.0, 0.5])
+@pytest.mark.parametrize("inside", [True, False])
+def test_an_offset_within_the_detectable_shift_is_cleared(k, inside):
+    """An offset estimated as |b̂| <= 2k√s (the smallest shift the CUSUM is tuned to detect) is no fault: the channel is
+    healthy again the sample the estimate completes; 0.5 % above, it is kept and corrected. s = hPh + R = 2·0.25·2 + 1.25."""
+    H, P, R = 2.0, 0.25, 1.25
+    s = H * P * H + R
+    thr = 2.0 * k * math.sqrt(s)  # 3.0 (k = 1) or 1.5 (k = 0.5)
+    b = thr * (0.995 if inside else 1.005)
+    N, onset = 300, 20
+    z = _alternating(N, 0.05) + np.where(np.arange(N) >= onset, b, 0.0)
+    n0, _ = page_cusum(z / math.sqrt(s), k, 40.0)
+    st_ = _defaults(k=k)
+    out = _run([[v] for v in z], [[0.0]] * N, H=(H,), P=(P,), R=(R,), settings=st_)
+    st = [o[2][0] for o in out]
+    nb = int(row("fdi_bias_samples").default)
+    assert st.index(BIAS) == n0 and all(v == BIAS for v in st[n0:n0 + nb - 1])
+    assert all(o[1] == [0.0] for o in out[n0:n0 + nb - 1])  # excluded while the offset is estimated
+    done = n0 + nb - 1
+    b_hat = float(np.mean(z[n0:n0 + nb]))
+    assert b_hat == pytest.approx(b, rel=1e-12)
+    if inside:
+        assert st[done] == HEALTHY and out[done][1] == [1.0] and out[done][0] == [z[done]]  # used as measured
+    else:
+        assert st[done] == BIAS and out[done][1] == [1.0] and out[done][0][0] == pytest.approx(z[done] - b_hat, rel=1e-12)
+
+
+def test_the_mismatch_flag_clears_after_the_quiet_period_at_the_defaults():
+    """Both channels alarm on the same sample (a process fault): the mismatch flag is set there; it clears exactly QUIET
+    samples after the last alarm of any channel, and an alarm of one channel meanwhile starts the quiet period again.
+    No offset is isolated while it is set."""
+    N = 520
+    z = np.c_[0.2 + _alternating(N, 0.01), 0.3 + _alternating(N, 0.01)]
+    z[10:21] += 5.0  # 11 samples of 5 sigma on both: the CUSUM (+4 per sample) passes h = 40 on the 11th
+    z[150:161, 0] += 5.0  # later one channel alone
+    a0, _ = page_cusum((z[:, 0] - 0.2)[:100], 1.0, 40.0)
+    a1, _ = page_cusum((z[:, 1] - 0.3)[:100], 1.0, 40.0)
+    assert a0 == a1 == 20
+    out = _run(z.tolist(), [[0.2, 0.3]] * N, H=(1.0, 0.0, 0.0, 1.0), P=(0.0,) * 4, R=(1.0, 1.0), settings=_defaults(), n=2, nm=2)
+    flag = [o[2][2 * M + GLOBAL.index("mismatch")] for o in out]
+    assert flag[19] == 0.0 and flag[20] == 1.0
+    last = 160  # the single channel's alarm (page_cusum from its restart at 21: 11 samples of +4 from 150)
+    assert page_cusum((z[21:, 0] - 0.2), 1.0, 40.0)[0] + 21 == last
+    assert all(v == 1.0 for v in flag[20:last + QUIET]), flag.index(0.0, 20)
+    assert all(v == 0.0 for v in flag[last + QUIET:])
+    assert all(o[2][0] == HEALTHY and o[2][M] == HEALTHY for o in out)  # dismissed as the model's, never a sensor's
+    # without the second alarm the flag clears QUIET samples after the first
+    z2 = z.copy()
+    z2[150:161, 0] -= 5.0
+    out2 = _run(z2.tolist(), [[0.2, 0.3]] * N, H=(1.0, 0.0, 0.0, 1.0), P=(0.0,) * 4, R=(1.0, 1.0), settings=_defaults(), n=2, nm=2)
+    flag2 = [o[2][2 * M + GLOBAL.index("mismatch")] for o in out2]
+    assert flag2[20 + QUIET - 1] == 1.0 and flag2[20 + QUIET] == 0.0
+
+
+def _drift_sample(res, s, first=3):
+    """The growing-residual rule of the docstring, written out: the first window sample j (1-based) from which the mean
+    of samples first+1..j differs from the mean of the first ``first`` by more than √(b̄²/4 + 16 s (1/first + 1/n₂)),
+    b̄ the mean of samples 1..j, n₂ = j − first >= 3 (from the sixth sample on for first = 3); None if never."""
+    res = np.asarray(res, float)
+    for j in range(first + 3, len(res) + 1):
+        a, b2 = res[:first], res[first:j]
+        bm = float(np.mean(res[:j]))
+        if (np.mean(b2) - np.mean(a)) ** 2 > bm * bm / 4 + 16 * s * (1 / first + 1 / len(b2)):
+            return j
+    return None
+
+
+def test_the_growing_residual_rule_compares_the_first_three_samples_with_the_rest():
+    """An offset of 6 sigma whose residual jumps to 16 sigma after the window's third sample: dismissed as the model's
+    (healthy, mismatch flag set) on the sample the rule written out here says (the sixth); with a first window of two or
+    four samples the rule would fire on another sample."""
+    N = 120
+    z = _alternating(N, 0.01)
+    z[10:] += 6.0
+    n0, _ = page_cusum(z, 1.0, 40.0)  # e = 6: +5 per sample, past 40 on the 9th (n = 18)
+    z[n0 + 3:] += 10.0
+    window = z[n0:n0 + int(row("fdi_bias_samples").default)]
+    j = _drift_sample(window, 1.0)
+    assert j == 6 and {_drift_sample(window, 1.0, 2), _drift_sample(window, 1.0, 4)} == {5, 7}
+    out = _run([[v] for v in z], [[0.0]] * N, settings=_defaults())
+    st = [o[2][0] for o in out]
+    assert st.index(BIAS) == n0
+    assert st[n0:n0 + j - 1] == [BIAS] * (j - 1) and st[n0 + j - 1] == HEALTHY
+    assert out[n0 + j - 2][2][M + GLOBAL.index("mismatch")] == 0.0 and out[n0 + j - 1][2][M + GLOBAL.index("mismatch")] == 1.0
+    # a constant offset (no jump) is kept through the window
+    z2 = _alternating(N, 0.01)
+    z2[10:] += 6.0
+    assert _drift_sample(z2[n0:n0 + 30], 1.0) is None
+    out2 = _run([[v] for v in z2], [[0.0]] * N, settings=_defaults())
+    assert all(o[2][0] == BIAS for o in out2[n0:n0 + 40])
+
+
+def test_a_stuck_channel_keeps_no_cusum_memory():
+    """A channel frozen 3 sigma away from the model for 60 samples accumulates no CUSUM evidence while it is excluded:
+    readings 1.5 sigma off afterwards (no alarm within 30 samples from zero: +0.5 per sample) clear it after exactly
+    fdi_recover = 30 samples, as from a fresh start."""
+    rng = np.random.default_rng(3)
+    N = 200
+    z = list(0.1 + 0.001 * rng.normal(size=N))
+    for n in range(50, 120):
+        z[n] = 0.1 + 0.003  # frozen, 3 sigma off
+    for n in range(120, N):
+        z[n] = 0.1 + 0.0015 + 0.0002 * (1 - 2 * (n % 2))  # changing, 1.5 ± 0.2 sigma off
+    out = _run([[v] for v in z], [[0.1]] * N, R=(1e-6,), settings=_defaults())
+    st = [o[2][0] for o in out]
+    assert st[59] == HEALTHY and st[60] == STUCK  # 10 unchanged readings: 51..60
+    n_rec = int(row("fdi_recover").default)
+    assert st[120 + n_rec - 2] == STUCK and st[120 + n_rec - 1] == HEALTHY
+    assert all(o[1] == [0.0] for o in out[60:120 + n_rec - 1]) and out[120 + n_rec - 1][1] == [1.0]
 
 
 # --------------------------------------------------------------------------- the three-tank targets
