@@ -1,4 +1,9 @@
-"""Mutation check of the EKF tests: known-wrong EKFs that the suite must reject.
+"""Mutation check of the tests: known-wrong rules of the loop that the suite must reject.
+
+The EKF, the sensor FDI, the safe command, the Gauss-Newton correction,
+NARMA-L2's candidate, the parameter estimator (rkctl/algebra/, traced into the
+objects and the fused C), the C library's settings checks (codegen/params_c.py)
+and the metrics (rkctl/metrics/).
 
 Each mutant is a textual patch (old -> new) of the package sources. For each,
 this script copies the repository (tracked and untracked-but-not-ignored
@@ -47,6 +52,18 @@ class Mutant:
     what: str
     patches: tuple[tuple[str, str], ...]  # (old, new), each old unique in the sources
     tests: tuple[str, ...] = TESTS
+    regenerate: bool = True  # False: pure Python outside the traced algebra and the generator (the metrics)
+
+
+#: pytest arguments of the mutants of each area (the unmutated copy must pass each first)
+FDI = ("tests/test_fdi.py", "-k", "not three_tank and not no_false_alarm")
+RULES = ("tests/test_algebra_rules.py", "tests/test_objective.py", "tests/test_estimation.py")
+C_CHECKS = ("tests/test_settings_rows.py",)
+METRICS = ("tests/test_metrics_reference.py",)
+
+
+def _m(name: str, what: str, old: str, new: str, tests: tuple[str, ...], regenerate: bool = True) -> Mutant:
+    return Mutant(name, what, ((old, new),), tests, regenerate)
 
 
 MUTANTS = (
@@ -122,13 +139,13 @@ MUTANTS = (
     Mutant(
         "fdi-s-without-P",
         "FDI: innovation variance s = R_i, the h P hᵀ term dropped",
-        (("            s = s + hv[r] * pr", "            s = s + 0.0 * hv[r] * pr"),),
+        (("        s = s + hv[r] * pr", "        s = s + 0.0 * hv[r] * pr"),),
         tests=("tests/test_fdi.py",),
     ),
     Mutant(
         "fdi-bias-not-corrected",
         "FDI: a biased channel is used again uncorrected (z instead of z − b̂)",
-        (("z_used.append(z[i] - ops.if_else(now_bias * (cnt2 >= n_bias), b2, 0.0))", "z_used.append(z[i])"),),
+        (("m_used = mi - ops.if_else(now_bias * (cnt2 >= n_bias), b2, 0.0)", "m_used = mi"),),
         tests=("tests/test_fdi.py",),
     ),
     Mutant(
@@ -137,6 +154,88 @@ MUTANTS = (
         (("    sensor_ok = mismatch1 < 0.5", "    sensor_ok = True"),),
         tests=("tests/test_fdi.py",),
     ),
+    # -- sensor FDI rules at the defaults (rkctl/algebra/fdi.py; tests/test_fdi.py, exact samples)
+    _m("fdi-clear-threshold", "FDI: an offset is cleared within 2.05·k·√s instead of 2·k·√s",
+       "b1 * b1 <= 4.0 * k * k * s", "b1 * b1 <= 4.2 * k * k * s", FDI),
+    _m("fdi-clear-k-not-squared", "FDI: the clearing threshold uses k instead of k²", "b1 * b1 <= 4.0 * k * k * s", "b1 * b1 <= 4.0 * k * s", FDI),
+    _m("fdi-quiet-period", "FDI: the mismatch flag clears after 9·recover quiet samples instead of 10·recover",
+       "quiet1 >= 10.0 * n_rec", "quiet1 >= 9.0 * n_rec", FDI),
+    _m("fdi-quiet-not-restarted", "FDI: an alarm does not restart the quiet period",
+       "ops.if_else(n_alarm > 0.5, 0.0, quiet + 1.0)", "quiet + 1.0", FDI),
+    _m("fdi-first-window", "FDI: the growing-residual rule's first window is 4 samples, not 3",
+       "half = take * (cnt1 <= 3.0)", "half = take * (cnt1 <= 4.0)", FDI),
+    _m("fdi-drift-not-dismissed", "FDI: a growing residual is not dismissed as the model's",
+       "dismissed = in_bias * (1 - sensor_ok) + drifted", "dismissed = in_bias * (1 - sensor_ok)", FDI),
+    _m("fdi-cusum-kept-while-lost", "FDI: the CUSUM memory is kept while a channel is stuck or dropped out",
+       "reset_g = entered + alarm * (1 - healthy) + (1 - good) * lost + alarm * (1 - sensor_ok)",
+       "reset_g = entered + alarm * (1 - healthy) + alarm * (1 - sensor_ok)", FDI),
+    _m("fdi-stuck-count", "FDI: stuck after flat + 1 unchanged readings", "(flat1 >= n_flat) * noisy", "(flat1 > n_flat) * noisy", FDI),
+    _m("fdi-dropout-count", "FDI: dropout after dropout + 1 missing values", "drop_now = miss1 >= n_drop", "drop_now = miss1 > n_drop", FDI),
+    _m("fdi-recover-count", "FDI: a lost channel clears after recover + 1 good samples",
+       "recovered = lost * (ok1 >= n_rec)", "recovered = lost * (ok1 > n_rec)", FDI),
+    _m("fdi-bias-window", "FDI: the offset is estimated over bias_samples + 1 samples",
+       "done = estimating * (cnt1 >= n_bias)", "done = estimating * (cnt1 > n_bias)", FDI),
+    _m("fdi-bias-mean", "FDI: the offset is the residual sum over bias_samples + 1",
+       "acc1 / ops.fmax(n_bias, 1.0)", "acc1 / ops.fmax(n_bias + 1.0, 1.0)", FDI),
+    _m("fdi-noisy-threshold", "FDI: a repeat counts as evidence from √R >= 10³ ulp instead of 10⁴",
+       "noisy = Ri >= 1e8 * (eps * zl1) * (eps * zl1)", "noisy = Ri >= 1e6 * (eps * zl1) * (eps * zl1)", FDI),
+    _m("fdi-stuck-at-bound", "FDI: a reading at its declared lower bound can be stuck", "(mi > lo) * (mi < hi)", "(mi >= lo) * (mi < hi)", FDI),
+    # -- the safe command, the correction, NARMA-L2's candidate, the estimator, the EKF's range (tests/test_algebra_rules.py ...)
+    _m("safe-fallback-lower-bound", "safe command: a non-finite command falls back to the lower bound, not clip(u[n−1])",
+       "ops.if_else(fin, u[j], ops.fmin(ops.fmax(u_prev[j], lo[j]), hi[j]))", "ops.if_else(fin, u[j], lo[j] + 0.0 * u_prev[j])", RULES),
+    _m("safe-fallback-unclipped", "safe command: the fallback u[n−1] is not clipped to the bounds",
+       "ops.if_else(fin, u[j], ops.fmin(ops.fmax(u_prev[j], lo[j]), hi[j]))", "ops.if_else(fin, u[j], u_prev[j])", RULES),
+    _m("clip-upper-only", "clip: only the upper bound is applied",
+       "return [ops.fmin(ops.fmax(u[j], lo[j]), hi[j]) for j in range(len(u))]", "return [ops.fmin(u[j], hi[j]) for j in range(len(u))]", RULES),
+    _m("gn-move-penalty-sign", "Gauss-Newton: the move penalty pulls away from u[n−1]",
+       "g[j] = g[j] - lam[j] * (u[j] - u_prev[j])", "g[j] = g[j] + lam[j] * (u[j] - u_prev[j])", RULES),
+    _m("gn-no-lambda", "Gauss-Newton: λ left out of the normal equations", "M[j * nu + j] = M[j * nu + j] + lam[j]", "M[j * nu + j] = M[j * nu + j]", RULES),
+    _m("rate-limit-lower-ignored", "correction: the rate limit does not narrow the lower bound",
+       "lo = [ops.fmax(lo[j], u_prev[j] - du_max[j]) for j in range(nu)]", "lo = [lo[j] for j in range(nu)]", RULES),
+    _m("rate-limit-upper-ignored", "correction: the rate limit does not narrow the upper bound",
+       "hi = [ops.fmin(hi[j], u_prev[j] + du_max[j]) for j in range(nu)]", "hi = [hi[j] for j in range(nu)]", RULES),
+    _m("gn-total-last-step", "correction: Σδu is the last step only", "total = [total[j] + du[j] for j in range(nu)]", "total = list(du)", RULES),
+    _m("narma-residual-sign", "NARMA-L2: b = f − r instead of r − f", "b = [r_next[i] - f[i] for i in range(ny)]", "b = [f[i] - r_next[i] for i in range(ny)]", RULES),
+    _m("narma-about-zero", "NARMA-L2: the step is added to 0, not to the Taylor point u0",
+       "return clip(ops, [u0[j] + step[j] for j in range(nu)], lo, hi), ok", "return clip(ops, [step[j] for j in range(nu)], lo, hi), ok", RULES),
+    _m("est-error-sign", "estimator: e = F − x̂ instead of x̂ − F", "e = [x_hat[i] - x_pred[i] for i in range(n)]", "e = [x_pred[i] - x_hat[i] for i in range(n)]", RULES),
+    _m("est-no-mu", "estimator: the step size μ left out", "ops.fmin(ops.fmax(theta[j] + mu * step[j], lo[j]), hi[j])",
+       "ops.fmin(ops.fmax(theta[j] + step[j], lo[j]), hi[j])", RULES),
+    _m("est-no-delta", "estimator: the regularisation δ left out", "M[j * nth + j] = ops.if_else(held[j], 1.0, M[j * nth + j] + delta)",
+       "M[j * nth + j] = ops.if_else(held[j], 1.0, M[j * nth + j])", RULES),
+    _m("est-never-held", "estimator: no parameter is ever held", "held = [M[j * nth + j] < hold_tol for j in range(nth)]",
+       "held = [M[j * nth + j] < 0.0 * hold_tol for j in range(nth)]", RULES),
+    _m("est-held-coupled", "estimator: a held parameter stays coupled to the others", "M[j * nth + k] = keep * (1 - held[k]) * M[j * nth + k]",
+       "M[j * nth + k] = M[j * nth + k]", RULES),
+    _m("est-nonfinite-clipped", "estimator: a non-finite step is clipped instead of leaving θ̂",
+       "out = [ops.if_else(ops.is_finite(step[j]), ", "out = [ops.if_else(True, ", RULES),
+    _m("ekf-range-exclusive", "EKF: a value at its plausible range's upper end is rejected",
+       "in_range = (zi >= lo[i]) * (zi <= hi[i])", "in_range = (zi >= lo[i]) * (zi < hi[i])", RULES),
+    # -- the C library's settings checks (codegen/params_c.py, written into <model>_ctrl.c; tests/test_settings_rows.py)
+    _m("c-pos-allows-zero", "C check: a variance/weight of 0 accepted", '"pos": f"isfinite({v}) && {v} > 0"', '"pos": f"isfinite({v}) && {v} >= 0"', C_CHECKS),
+    _m("c-pos-allows-inf", "C check: an infinite variance/weight accepted", '"pos": f"isfinite({v}) && {v} > 0"', '"pos": f"{v} > 0"', C_CHECKS),
+    _m("c-nonneg-allows-negative", "C check: delta, hold_tol, fdi_k may be slightly negative",
+       '"nonneg": f"isfinite({v}) && {v} >= 0"', '"nonneg": f"isfinite({v}) && {v} >= -1e-300"', C_CHECKS),
+    _m("c-unit-open", "C check: mu = 1 refused", '"unit": f"{v} > 0 && {v} <= 1"', '"unit": f"{v} > 0 && {v} < 1"', C_CHECKS),
+    _m("c-gate-allows-inf", "C check: an infinite gate accepted", '"gate": f"{v} == 0 || (isfinite({v}) && {v} > 0)"', '"gate": f"{v} == 0 || {v} > 0"', C_CHECKS),
+    _m("c-rate-allows-zero", "C check: a rate limit / CUSUM threshold of 0 accepted", '"rate": f"{v} > 0"', '"rate": f"{v} >= 0"', C_CHECKS),
+    _m("c-count-whole", "C check: a fractional count accepted", "return (casadi_real)(long)v == v;", "return 1;", C_CHECKS),
+    _m("c-count-max", "C check: counts up to 1e10 accepted", "v <= (casadi_real)1e9", "v <= (casadi_real)1e10", C_CHECKS),
+    _m("c-within-nan", "C check: theta0/u_init need not be finite", '"within": f"isfinite({v}) && params->{f}{idx} <= {v}', '"within": f"params->{f}{idx} <= {v}', C_CHECKS),
+    _m("c-bounds-lo-inf", "C check: u_lo may be infinite", '"finite_ge": f"isfinite({v}) && isfinite(params->{f}{idx}) && ', '"finite_ge": f"isfinite({v}) && ', C_CHECKS),
+    _m("c-cov-symmetry-loose", "C check: Q/P0 symmetric to 1e-6 instead of 1e-12", "> (casadi_real)1e-12 * ref) return 0;", "> (casadi_real)1e-6 * ref) return 0;", C_CHECKS),
+    _m("c-cov-semidefinite", "C check: a zero pivot (semidefinite Q/P0) accepted", "if (!(s > 0)) return 0;", "if (!(s >= 0)) return 0;", C_CHECKS),
+    _m("c-cov-finite", "C check: non-finite Q/P0 entries not refused first", "if (!isfinite(a[i])) return 0;", "if (0) return 0;", C_CHECKS),
+    # -- the metrics (rkctl/metrics/; tests/test_metrics_reference.py, hand-worked)
+    _m("metric-settle-early", "settling time one sample early (the last sample outside the band)",
+       "ts = float(tw[outside[-1] + 1] - t[i])", "ts = float(tw[outside[-1]] - t[i])", METRICS, False),
+    _m("metric-lead-K-minus-1", "the summary's preview lead (K − 1)·Ts instead of K·Ts",
+       "lead = float(settings.horizon) * k.Ts", "lead = float(settings.horizon - 1) * k.Ts", METRICS, False),
+    _m("metric-known-mask-early", "J over known samples: the mask starts at n = start − 1", "rows[:start] = False", "rows[:start - 1] = False", METRICS, False),
+    _m("metric-known-mask-late", "J over known samples: the mask starts at n = start + 1", "rows[:start] = False", "rows[:start + 1] = False", METRICS, False),
+    _m("metric-window-no-lead", "per-output windows not cut by the preview lead", "win = (t >= t[i]) & (t < end_t)", "win = (t >= t[i]) & (t < end_t + lead)", METRICS, False),
+    _m("metric-tracking-no-lead", "tracking_after_steps: windows not cut by the lead", "b = b - lead", "b = b", METRICS, False),
+    _m("metric-tracking-settle", "tracking_after_steps: the settle allowance left out", "win = (t >= a + settle) & (t < b)", "win = (t >= a) & (t < b)", METRICS, False),
     Mutant(
         "h-at-prior-state",
         "generated ekf_predict: predicted measurement h(x̂[n−1]) instead of h(x⁻)",
@@ -239,7 +338,7 @@ def run_one(m: Mutant | None, tests_override: tuple[str, ...] | None) -> dict:
         check_imports(dest)
         files = apply(dest, m) if m is not None else []
         tests = tests_override or (m.tests if m is not None else TESTS)
-        why = regenerate(dest)
+        why = regenerate(dest) if m is None or m.regenerate else None
         if why is not None:  # a mutant that breaks the generator is rejected before any test
             return {"mutant": m, "files": files, "passed": False, "failed": [why], "seconds": 0.0}
         passed, failed, dt = run_tests(dest, tests)
@@ -278,11 +377,15 @@ def main(argv: list[str] | None = None) -> int:
     tests = tuple(args.tests) if args.tests else None
 
     t0 = time.perf_counter()
-    base = run_one(None, tests)
-    if not base.get("passed"):
-        print("mutation: the unmutated tests fail in the copy, nothing to check:\n  " + "\n  ".join(base["failed"]), file=sys.stderr)
-        return 2
-    print(f"unmutated: {' '.join(tests or TESTS)} pass ({base['seconds']:.1f} s)")
+    sets = [tests] if tests else list(dict.fromkeys(m.tests for m in mutants))
+    with ThreadPoolExecutor(max(1, args.jobs)) as pool:
+        bases = list(pool.map(lambda ts: run_one(None, ts), sets))
+    for ts, base in zip(sets, bases):
+        if not base.get("passed"):
+            print(f"mutation: the unmutated tests ({' '.join(ts)}) fail in the copy, nothing to check:\n  " + "\n  ".join(base["failed"]),
+                  file=sys.stderr)
+            return 2
+        print(f"unmutated: {' '.join(ts)} pass ({base['seconds']:.1f} s)")
     with ThreadPoolExecutor(max(1, args.jobs)) as pool:
         results = list(pool.map(lambda m: run_one(m, tests), mutants))
 

@@ -1,0 +1,203 @@
+"""The keys and summaries of a study, by hand: a sweep's points, their canonical form and chunk key, the cache, the row and table.
+
+No closed loop runs here (tests/test_sweep.py runs them, on Dask too): the
+points come from the generated TTS manifest, the rows from stand-in results
+whose every number is written here.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from rkctl import __version__
+from rkctl.model.store import load_manifest
+from rkctl.runner import RunConfig
+from rkctl.settings import Settings
+from rkctl.studies.sweep import Point, SweepSpec, chunk_key, grid_points, point_mode, run_sweep
+from rkctl.studies.sweep_grid import plain
+from rkctl.studies.sweep_table import columns, read_csv, sweep_row, write_table
+
+
+@pytest.fixture(scope="module")
+def man():
+    return load_manifest("tts")
+
+
+# ------------------------------------------------------------------ points
+def test_grid_points_are_every_combination_in_order(man):
+    spec = SweepSpec(controllers=("narma-l2", "gpc"), cases=("nominal", "noise"), faults=(None, "bias_h2"), seeds=(3, 4),
+                     lam_scales=(0.5, 2.0), horizons=(None, 2), iterations=(None, 3), params={"az13": (0.9, 1.1)}, theta0_scales=(1.5,),
+                     steps=40, settings={"mu": 0.25}, setting_axes={"delta": (0.0, 1e-6)})
+    pts = grid_points(spec)
+    assert len(pts) == 2 * 2 * 2 * 2 * 2 * 2 * 2 * 2 * 2 and [p.index for p in pts] == list(range(len(pts)))
+    p0, p1 = pts[0], pts[1]
+    lam = Settings.resolve(man).lam
+    assert p0.config == RunConfig(model="tts", controller="narma-l2", case="nominal", steps=40, seed=3, fault=None, mode="fused",
+                                  settings={"mu": 0.25, "delta": 0.0, "lam": [v * 0.5 for v in lam], "theta0": [0.52 * 1.5]})
+    assert p0.params == {"az13": pytest.approx(0.52 * 0.9)}
+    assert p0.axes == {"controller": "narma-l2", "case": "nominal", "fault": "none", "seed": 3, "lam_scale": 0.5, "K": 1, "iterations": 1,
+                       "theta0_scale": 1.5, "param:az13": 0.9, "set:delta": "0.0"}
+    assert p1.config.seed == 4 and p1.axes["seed"] == 4  # seeds vary fastest
+    last = pts[-1]
+    assert last.axes == {"controller": "gpc", "case": "noise", "fault": "bias_h2", "seed": 4, "lam_scale": 2.0, "K": 2, "iterations": 3,
+                         "theta0_scale": 1.5, "param:az13": 1.1, "set:delta": "1e-06"}
+    assert last.config.settings["horizon"] == 2 and last.config.settings["iterations"] == 3 and last.config.mode == "object"
+    # the noise case's own settings are the base the scales apply to
+    noise_lam = Settings.resolve(man, man.scenarios["TTS-A"]["cases"][1].get("settings", {})).lam
+    assert [p for p in pts if p.config.case == "noise"][0].config.settings["lam"] == [v * 0.5 for v in noise_lam]
+
+
+def test_point_mode_is_fused_only_where_the_fused_step_was_generated_for_the_settings(man):
+    st = Settings.resolve(man)
+    assert point_mode(man, "narma-l2", st) == "fused" and point_mode(man, "gpc", st) == "fused"
+    assert point_mode(man, "narma-l2", st, "object") == "object"
+    assert point_mode(man, "narma-l2", st.replace(horizon=2)) == "object"
+    assert point_mode(man, "gpc", st.replace(iterations=2)) == "object"
+    assert point_mode(man, "narma-l2", st.replace(expand_about="previous")) == "object"
+    assert point_mode(man, "gpc", st.replace(expand_about="previous")) == "fused"  # GPC has no Taylor point
+    assert point_mode(man, "pi", st) == "object" and point_mode(man, "nmpc", st) == "object"
+
+
+@pytest.mark.parametrize("spec,msg", [
+    (SweepSpec(controllers=("lqr",)), r"controller"),
+    (SweepSpec(cases=("windy",)), r"^case: unknown case 'windy'"),
+    (SweepSpec(faults=(None, "nope", "x")), r"^fault: unknown fault\(s\) nope, x for tts \(known: bias_h2, clog13, dropout_h1, leak1, pump1, stuck_h2\)$"),
+    (SweepSpec(params={"zz": (1.0,)}), r"^param: tts has no parameter 'zz' \(known: az13, az32"),
+    (SweepSpec(params={"az13": (1.0, 0.0)}), r"^param: fractions of az13 must be > 0, got \[1.0, 0.0\]$"),
+    (SweepSpec(params={"az13": ()}), r"^param: fractions of az13 must be > 0, got \[\]$"),
+    (SweepSpec(lam_scales=(0.0,)), r"^lam-scale, theta0: scales must be > 0$"),
+    (SweepSpec(theta0_scales=(-1.0,)), r"^lam-scale, theta0: scales must be > 0$"),
+    (SweepSpec(horizons=(6,)), r"^K: prediction horizon must be an integer in 1..5 \[samples\] \(the generated kernels of 'tts'\), got 6$"),
+    (SweepSpec(settings={"mu": 2.0}), r"mu"),
+])
+def test_grid_points_refuse_a_bad_axis_before_any_run(spec, msg):
+    with pytest.raises(ValueError, match=msg):
+        grid_points(spec)
+
+
+def test_grid_points_allow_any_horizon_for_the_baselines():
+    (p,) = grid_points(SweepSpec(controllers=("nmpc",), horizons=(8,), steps=10))
+    assert p.config.settings["horizon"] == 8 and p.config.mode == "object"
+    assert grid_points(SweepSpec(seeds=(), steps=10)) == []  # an empty axis: no point
+
+
+# ------------------------------------------------------------------ the canonical form and the key
+def test_a_points_canonical_form_by_hand():
+    cfg = RunConfig(model="tts", case="noise", steps=50, seed=2, settings={"mu": np.float64(0.5), "R": np.array([1e-4, 2e-4, 3e-4]), "delta": 0},
+                    fault="leak1", mode="fused")
+    p = Point(7, cfg, {"az13": np.float32(0.5), "A": 1}, {"seed": np.int64(2), "v": (1, 2)})
+    assert p.to_dict() == {
+        "index": 7,
+        "config": {"model": "tts", "controller": "narma-l2", "case": "noise", "scenario": None, "reference_file": None, "steps": 50, "seed": 2,
+                   "settings": {"R": [1e-4, 2e-4, 3e-4], "delta": 0, "mu": 0.5}, "fault": "leak1", "fault_time": None, "mode": "fused"},
+        "params": {"A": 1.0, "az13": 0.5}, "axes": {"seed": 2, "v": [1, 2]}}
+    assert list(p.to_dict()["config"]["settings"]) == ["R", "delta", "mu"]  # sorted
+    assert list(p.to_dict()["params"]) == ["A", "az13"]
+    assert json.dumps(p.to_dict())  # JSON-ready
+
+
+def test_plain_by_hand():
+    assert plain(np.array([[1, 2], [3, 4]])) == [[1, 2], [3, 4]] and type(plain(np.float64(2.5))) is float
+    assert plain({1: np.int64(3), "b": (np.float32(0.5), [np.bool_(True)])}) == {"1": 3, "b": [0.5, [True]]}
+    assert plain("x") == "x" and plain(None) is None
+
+
+def test_the_chunk_key_is_the_sha256_of_the_canonical_json(tmp_path):
+    ref = tmp_path / "r.csv"
+    ref.write_bytes(b"t,r1,r2\n0,0.1,0.1\n")
+    pts = [Point(0, RunConfig(steps=10)), Point(1, RunConfig(steps=10, reference_file=str(ref))),
+           Point(2, RunConfig(steps=10, reference_file=str(tmp_path / "missing.csv")))]
+    key, text = chunk_key(pts, sweep_row, "abc")
+    assert key == hashlib.sha256(text.encode()).hexdigest()
+    doc = json.loads(text)
+    assert doc == {"format": 2, "rkctl": __version__, "measure": "rkctl.studies.sweep_table.sweep_row", "model_hash": "abc",
+                   "points": [p.to_dict() for p in pts],
+                   "reference_files": [None, hashlib.sha256(ref.read_bytes()).hexdigest(), "unreadable"]}
+    assert text == json.dumps(doc, sort_keys=True, separators=(",", ":"))  # canonical: sorted keys, no spaces
+    inf = chunk_key([Point(0, RunConfig(steps=10, settings={"fdi_h": math.inf}))], sweep_row, "abc")[1]
+    assert '"fdi_h":Infinity' in inf
+
+
+def test_a_cached_chunk_is_used_only_for_its_own_configuration(tmp_path):
+    """run_sweep reads a cached chunk (no run) when the file holds this chunk's configuration and a list of rows."""
+    from rkctl.studies import sweep as S
+
+    pts = [Point(0, RunConfig(steps=10))]
+    key, text = chunk_key(pts, sweep_row, load_manifest("tts").content_hash)
+    rows = [{"index": 0, "J": 1.5}]
+    cache = tmp_path / "c"
+    cache.mkdir()
+    assert S._read_cached(None, key, text) is None
+    assert S._read_cached(cache, key, text) is None  # missing
+    (cache / f"{key}.json").write_text("{not json")
+    assert S._read_cached(cache, key, text) is None
+    (cache / f"{key}.json").write_text(json.dumps({"config": json.loads(text), "rows": {"a": 1}}))
+    assert S._read_cached(cache, key, text) is None  # rows not a list
+    other = json.loads(text)
+    other["points"][0]["config"]["seed"] = 1
+    (cache / f"{key}.json").write_text(json.dumps({"config": other, "rows": rows}))
+    assert S._read_cached(cache, key, text) is None  # another configuration under this key
+    (cache / f"{key}.json").write_text(json.dumps({"key": key, "config": json.loads(text), "rows": rows}))
+    assert S._read_cached(cache, key, text) == rows
+    res = run_sweep(pts, cache=cache, progress=False)
+    assert res.rows == rows and (res.chunks, res.executed) == (1, 0)
+
+
+def test_run_sweep_refusals():
+    assert run_sweep([], progress=False).rows == []
+    with pytest.raises(ValueError, match=r"^chunk_size must be >= 1 and workers >= 0, got 0, 0$"):
+        run_sweep([Point(0, RunConfig(steps=10))], chunk_size=0, progress=False)
+    with pytest.raises(ValueError, match=r"^chunk_size must be >= 1 and workers >= 0, got 4, -1$"):
+        run_sweep([Point(0, RunConfig(steps=10))], workers=-1, progress=False)
+    with pytest.raises(ValueError, match=r"^points: one model per sweep, got \['quadruple_tank', 'tts'\]$"):
+        run_sweep([Point(0, RunConfig(steps=10)), Point(1, RunConfig(model="quadruple_tank", steps=10))], progress=False)
+
+
+# ------------------------------------------------------------------ the row of a run and the table
+def _result(J=2.5, settle=(30.0, 45.0), rel=(0.01, 0.03), fallback=0, y_nan=False, worst=0.004):
+    outs = {f"y{i}": {"settling_time_s": s, "worst_error_after_settle_rel": r} for i, (s, r) in enumerate(zip(settle, rel))}
+    y = np.ones((5, 2))
+    if y_nan:
+        y[3, 1] = np.nan
+    return SimpleNamespace(summary={"J": J, "J_track": 1.0, "J_du": 0.5, "J_theta": None if J is None else 1.0, "outputs": outs,
+                                    "worst_error_after_settle": worst, "fallback_samples": fallback, "t_ctrl_median_us": np.float64(12.5)},
+                           data={"y": y, "u": np.zeros((5, 2))})
+
+
+def test_the_row_of_a_run_by_hand():
+    row = sweep_row(_result())
+    assert row == {"J": 2.5, "J_track": 1.0, "J_du": 0.5, "J_theta": 1.0, "max_error": 0.004, "max_error_rel": 0.03, "settling_time_s": 45.0,
+                   "settled": True, "fallback_samples": 0, "stable": True, "t_median_us": 12.5}
+    assert type(row["t_median_us"]) is float
+    never = sweep_row(_result(settle=(30.0, None)))
+    assert never["settling_time_s"] is None and never["settled"] is False
+    assert sweep_row(_result(settle=(), rel=()))["settling_time_s"] == 0.0 and sweep_row(_result(settle=(), rel=()))["max_error_rel"] is None
+    assert sweep_row(_result(rel=(None, 0.02)))["max_error_rel"] == 0.02
+    assert sweep_row(_result(fallback=3))["stable"] is False and sweep_row(_result(fallback=3))["fallback_samples"] == 3
+    assert sweep_row(_result(y_nan=True))["stable"] is False
+    assert sweep_row(_result(J=math.inf))["stable"] is False
+    assert sweep_row(_result(worst=None))["max_error"] is None
+    none = sweep_row(_result(J=None))
+    assert none["J"] is None and none["J_theta"] is None and none["stable"] is False
+
+
+def test_the_table_round_trip(tmp_path):
+    rows = [{"index": 0, "J": 0.1 + 0.2, "ok": True, "name": "a"}, {"index": 1, "J": None, "extra": 3}]
+    assert columns(rows) == ["index", "J", "ok", "name", "extra"]
+    written = write_table(rows, tmp_path / "out")
+    assert written[0] == tmp_path / "out" / "results.csv"
+    text = (tmp_path / "out" / "results.csv").read_text()
+    assert text.splitlines() == ["index,J,ok,name,extra", "0,0.30000000000000004,True,a,", "1,,,,3"]  # floats to the bit, None empty
+    assert read_csv(written[0]) == [{"index": "0", "J": "0.30000000000000004", "ok": "True", "name": "a", "extra": ""},
+                                    {"index": "1", "J": "", "ok": "", "name": "", "extra": "3"}]
+    if len(written) > 1:  # pyarrow installed
+        import pyarrow.parquet as pq
+
+        t = pq.read_table(written[1]).to_pylist()
+        assert t == [{"index": 0, "J": 0.1 + 0.2, "ok": True, "name": "a", "extra": None}, {"index": 1, "J": None, "ok": None, "name": None, "extra": 3}]
