@@ -7,13 +7,14 @@ STAMP  := $(VENV)/.rkctl-installed
 CC     ?= cc
 STRICT := -std=c99 -Wall -Wextra -Werror -pedantic
 
-.PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps faults soak mutation \
+.PHONY: all venv codegen test demo bench example clean help report compare embedded embedded-deps faults soak mutation mutation-unbiased \
         wheel matrix docs docs-deps
 
 help:
 	@echo "make demo     run the paper's three cases for both controllers into results/"
 	@echo "make test     run the test suite"
-	@echo "make mutation check that the EKF tests reject known-wrong EKFs (docs/testing.md, ~3-4 min)"
+	@echo "make mutation check that the tests reject known-wrong rules: EKF, FDI, controllers, C checks, metrics (docs/testing.md)"
+	@echo "make mutation-unbiased  mutmut over the pure-Python modules, score per module into docs/testing.md"
 	@echo "make codegen  regenerate the C kernels in generated/"
 	@echo "make bench    measure kernels and controller steps into BENCHMARKS.md"
 	@echo "make compare  RK-NARMA-L2, RK-GPC, PI and NMPC on every case into results/compare/"
@@ -58,10 +59,22 @@ report: $(STAMP)
 faults: $(STAMP)
 	$(PY) -m rkctl faults --case nominal --case noise --doc docs/faults.md
 
-# known-wrong EKFs (tools/mutation.py), each patched into a temporary copy of the
-# repository; fails if the EKF tests pass on any of them. Not part of `make test`.
+# known-wrong rules (tools/mutation.py), each patched into a temporary copy of the
+# repository; fails if the tests pass on any of them. Not part of `make test`.
 mutation: $(STAMP)
 	$(PY) tools/mutation.py
+
+# The unbiased mutation run (tools/mutmut_run.py): mutmut (the mutation extra) generates every mutant of
+# the pure-Python modules (metrics, settings, sim/scenario, sim/faults, the study keys and summaries,
+# atomic), each group with the tests that cover it; equivalent survivors in tools/mutmut_equivalent.txt;
+# writes the score per module into docs/testing.md. Not part of `make test` (see docs/testing.md for its time).
+MUT_STAMP := $(VENV)/.rkctl-mutation-installed
+$(MUT_STAMP): $(STAMP) pyproject.toml
+	PYTHONWARNINGS="ignore:Editable installation" $(PY) -m pip install --quiet -e '.[test,mutation]'
+	@touch $(MUT_STAMP)
+
+mutation-unbiased: $(MUT_STAMP)
+	$(PY) tools/mutmut_run.py --doc docs/testing.md
 
 # The long soaks; `make test` runs the RK-NARMA-L2 ones (object mode and fused C).
 soak: $(STAMP)

@@ -267,3 +267,53 @@ def test_known_J_of_a_rig_run_over_the_known_samples(kernels):
         assert got[key] == pytest.approx(v, rel=1e-12), key
     d["y"][2:] = np.nan
     assert known_J(SimpleNamespace(data=d, kernels=res.kernels, scenario=res.scenario)) is None
+
+
+def test_every_field_of_a_run_summary_from_its_records(kernels):
+    """A noisy run with a dropout of m1: each field of the summary recomputed here from the recorded signals."""
+    from rkctl.algebra.decode import MEAS_REASONS
+    from rkctl.metrics.summary import summarize
+    from rkctl.runner import RunConfig, run_closed_loop
+
+    res = run_closed_loop(RunConfig(case="noise", fault="dropout_h1", fault_time=100.0, steps=300, seed=5, mode="fused"), kernels=kernels)
+    d, s = res.data, res.summary
+    want = _eq45(d["r"], d["y"], d["u"], [i.hi for i in kernels.inputs], d["theta_true"], d["theta_hat"])
+    for key, v in want.items():
+        assert s[key] == pytest.approx(v, rel=1e-12), key
+    assert s["J"] == pytest.approx(sum(want.values()), rel=1e-12) and s["index"] == "eq45"
+    assert s["share"] == [pytest.approx(float(np.mean(d["share"][:, j])), rel=1e-12) for j in range(2)]
+    assert s["share_mean"] == pytest.approx(float(np.mean(d["share"])), rel=1e-12)
+    assert s["t_ctrl_median_us"] == float(np.median(d["t_ctrl_us"])) and s["t_ctrl_max_us"] == float(np.max(d["t_ctrl_us"]))
+    assert s["theta_rmse"] == [pytest.approx(float(np.sqrt(np.mean((d["theta_hat"][:, 0] - d["theta_true"][:, 0]) ** 2))), rel=1e-12)]
+    assert s["saturated_fraction"] == [float(np.mean(d["saturated"][:, j])) for j in range(2)] and s["saturated_fraction"][0] > 0
+    assert s["ill_conditioned_samples"] == int(d["ill_conditioned"].sum()) and s["fallback_samples"] == int(d["fallback"].sum())
+    assert s["rejected_measurements"] == int((~d["accepted"]).sum()) == 59
+    assert s["rejected_by_reason"] == {why: int((d["meas_reason"] == i).sum()) for i, why in enumerate(MEAS_REASONS) if i}
+    assert s["rejected_by_reason"]["missing"] == 30 and "ok" not in s["rejected_by_reason"]
+    (ev,) = s["sensor_faults"]
+    assert (ev["channel"], ev["state"], ev["detected_s"]) == ("m1", "dropout", 102.0)  # onset at 100 s, the third missing value
+    names = [o.name for o in kernels.outputs]
+    assert list(s["outputs"]) == names
+    for q, n in enumerate(names):
+        o = s["outputs"][n]
+        assert o["unit"] == kernels.outputs[q].unit and o["band"] == res.scenario.bands[n] and "rise_time_s" in o and o["steps"] >= 1
+    assert s["settle_window_s"] == res.scenario.settle_s and s["preview_lead_s"] == kernels.Ts and s["output_units"] == ["m", "m"]
+    err = tracking_after_steps(d["t"], d["r"], d["y"], res.scenario.changes, settle=res.scenario.settle_s, lead=kernels.Ts)
+    assert (s["worst_error_after_settle"], s["steady_state_error"], s["steady_state_error_rel"]) == (
+        err["worst_error_after_settle"], err["steady_state_error"], err["steady_state_error_rel"])
+    assert (s["model"], s["controller"], s["case"], s["scenario"], s["steps"], s["seed"]) == ("tts", "narma-l2", "noise", "TTS-A", 300, 5)
+    assert (s["Ts"], s["eps"], s["theta_names"]) == (kernels.Ts, kernels.eps, ["az13"])
+    assert s["settings"] == res.settings.as_dict()
+    # a rig that reported its truth at some samples only: J undefined, and said so
+    rec = dict(d)
+    rec["truth"] = np.arange(300) % 2 == 0
+    u = summarize(rec, kernels, res.scenario, res.settings, controller="narma-l2", case="noise", seed=5)
+    assert (u["J"], u["J_track"], u["J_du"], u["J_theta"]) == (None, None, None, None)
+    assert u["J_undefined"] == "the plant reported its true outputs and parameters at 150 of 300 samples"
+    # outputs in different units: no figure over all outputs
+    mixed = SimpleNamespace(**{a: getattr(kernels, a) for a in ("model", "Ts", "eps", "inputs", "theta_info", "theta_names", "measurements",
+                                                                  "manifest")},
+                            outputs=[kernels.outputs[0], SimpleNamespace(name=kernels.outputs[1].name, unit="cm", lo=0.0, hi=60.0)])
+    m = summarize(d, mixed, res.scenario, res.settings, controller="narma-l2", case="noise", seed=5)
+    assert m["worst_error_after_settle"] is None and m["steady_state_error"] is None and m["steady_state_error_rel"] is None
+    assert m["output_units"] == ["m", "cm"]
