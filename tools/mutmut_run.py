@@ -49,9 +49,10 @@ class Group:
 
 
 GROUPS = (
-    Group("atomic", ("rkctl/atomic.py",), ("tests/test_outputs.py",)),
+    Group("atomic", ("rkctl/atomic.py",), ("tests/test_atomic.py", "tests/test_outputs.py::test_atomic_path_leaves_no_file_on_error",
+                                           "tests/test_outputs.py::test_atomic_path_keeps_the_old_file_on_interrupt")),
     Group("metrics", ("rkctl/metrics/index.py", "rkctl/metrics/tracking.py", "rkctl/metrics/summary.py"),
-          ("tests/test_metrics_reference.py", "tests/test_step_metrics.py")),
+          ("tests/test_metrics_reference.py",)),
     Group("settings", ("rkctl/settings/checks.py", "rkctl/settings/table.py", "rkctl/settings/resolved.py", "rkctl/settings/targets.py",
                        "rkctl/settings/signals.py", "rkctl/settings/consumers.py"),
           ("tests/test_settings_rows.py", "tests/test_settings_checks.py")),
