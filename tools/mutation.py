@@ -60,6 +60,7 @@ FDI = ("tests/test_fdi.py", "-k", "not three_tank and not no_false_alarm")
 RULES = ("tests/test_algebra_rules.py", "tests/test_objective.py", "tests/test_estimation.py")
 C_CHECKS = ("tests/test_settings_rows.py",)
 METRICS = ("tests/test_metrics_reference.py",)
+KEYS = ("tests/test_sweep.py", "tests/test_study_keys.py", "-k", "key or cached")
 
 
 def _m(name: str, what: str, old: str, new: str, tests: tuple[str, ...], regenerate: bool = True) -> Mutant:
@@ -213,6 +214,8 @@ MUTANTS = (
        "in_range = (zi >= lo[i]) * (zi <= hi[i])", "in_range = (zi >= lo[i]) * (zi < hi[i])", RULES),
     # -- the C library's settings checks (codegen/params_c.py, written into <model>_ctrl.c; tests/test_settings_rows.py)
     _m("c-pos-allows-zero", "C check: a variance/weight of 0 accepted", '"pos": f"isfinite({v}) && {v} > 0"', '"pos": f"isfinite({v}) && {v} >= 0"', C_CHECKS),
+    _m("c-pos-allows-negative", "C check: a negative variance/weight (R < 0) accepted at init", '"pos": f"isfinite({v}) && {v} > 0"',
+       '"pos": f"isfinite({v}) && {v} != 0"', C_CHECKS),
     _m("c-pos-allows-inf", "C check: an infinite variance/weight accepted", '"pos": f"isfinite({v}) && {v} > 0"', '"pos": f"{v} > 0"', C_CHECKS),
     _m("c-nonneg-allows-negative", "C check: delta, hold_tol, fdi_k may be slightly negative",
        '"nonneg": f"isfinite({v}) && {v} >= 0"', '"nonneg": f"isfinite({v}) && {v} >= -1e-300"', C_CHECKS),
@@ -236,6 +239,11 @@ MUTANTS = (
     _m("metric-window-no-lead", "per-output windows not cut by the preview lead", "win = (t >= t[i]) & (t < end_t)", "win = (t >= t[i]) & (t < end_t + lead)", METRICS, False),
     _m("metric-tracking-no-lead", "tracking_after_steps: windows not cut by the lead", "b = b - lead", "b = b", METRICS, False),
     _m("metric-tracking-settle", "tracking_after_steps: the settle allowance left out", "win = (t >= a + settle) & (t < b)", "win = (t >= a) & (t < b)", METRICS, False),
+    # -- the sweep's chunk key (rkctl/studies/; tests/test_sweep.py, tests/test_study_keys.py)
+    _m("key-ignores-settings", "chunk key: a point's settings (the sweep's fixed tuning) left out of its canonical form",
+       'cfg["settings"] = {k: plain(v) for k, v in sorted(dict(self.config.settings).items())}', 'cfg["settings"] = {}', KEYS, False),
+    _m("key-ignores-reference-content", "chunk key: a reference file by its path only, not its content",
+       ', "reference_files": [_file_hash(p.config.reference_file) for p in points]}', '}', KEYS, False),
     Mutant(
         "h-at-prior-state",
         "generated ekf_predict: predicted measurement h(x̂[n−1]) instead of h(x⁻)",
