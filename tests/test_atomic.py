@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import os
 import stat
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+import rkctl.atomic
 from rkctl.atomic import atomic_path, check_writable_dir, write_text
 
 
@@ -30,6 +33,22 @@ def test_write_text_writes_utf8_and_returns_the_path(tmp_path):
     write_text(str(tmp_path / "a.md"), "second\n")  # replaces, from a str path
     assert (tmp_path / "a.md").read_text() == "second\n"
     assert sorted(os.listdir(tmp_path)) == ["a.md"]
+
+
+def test_write_text_writes_utf8_under_an_ascii_locale_too(tmp_path):
+    """The bytes are UTF-8 whatever the locale: a second Python under the C locale (no coercion, UTF-8 mode off, so its
+    default encoding is ASCII) loads rkctl/atomic.py alone and writes the same text."""
+    text = "θ̂ — 5 µs\n"
+    write_text(tmp_path / "here.md", text)
+    code = ("import importlib.util, locale, sys; s = importlib.util.spec_from_file_location('rkctl.atomic', sys.argv[1]); "
+            "m = importlib.util.module_from_spec(s); s.loader.exec_module(m); print(locale.getpreferredencoding(False)); "
+            f"m.write_text(sys.argv[2], {ascii(text)})")
+    env = {**os.environ, "LC_ALL": "C", "LANG": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"}
+    out = subprocess.run([sys.executable, "-c", code, rkctl.atomic.__file__, str(tmp_path / "there.md")], env=env,
+                         capture_output=True, text=True, check=True).stdout.strip()
+    if out.replace("-", "").lower() == "utf8":
+        pytest.skip(f"the C locale's encoding is {out} here")
+    assert (tmp_path / "here.md").read_bytes() == (tmp_path / "there.md").read_bytes() == text.encode("utf-8")
 
 
 def test_an_error_keeps_the_old_file_and_removes_the_temporary_one(tmp_path):
