@@ -15,6 +15,7 @@ import pytest
 
 from rkctl.metrics import performance_index
 from rkctl.metrics.index import IndexScales, index_scales
+from rkctl.metrics.summary import run_index_scales
 from rkctl.metrics.tracking import output_metrics, timing_stats, tracking_after_steps
 
 # ------------------------------------------------------------------ a hand-worked step response
@@ -42,6 +43,43 @@ def test_settling_time_is_the_first_sample_after_the_last_one_outside_the_band()
     y = Y.copy()
     y[27, 0] = 1.4  # step 2 outside again at t = 27, the last sample of its window [20, 28): it never settles
     assert _metrics(y)["settling_time_s"] is None
+
+
+def test_a_response_on_the_band_is_inside_and_a_perfect_one_settles_at_once():
+    """y = r: every step settles at once (0 s, the worst too). An error of exactly the band (0.25 = 2 - 1.75, exact in
+    binary) is inside it; with half the band the same samples t = 10..12 are outside: 3 s."""
+    def ts(y, band):
+        return output_metrics(T, R, y, ["h"], [band], settle=5.0, lead=2.0, tail=3.0)["h"]["settling_time_s"]
+
+    assert ts(R.copy(), 0.05) == 0.0
+    y = R.copy()
+    y[10:13, 0] = 1.75
+    assert ts(y, 0.25) == 0.0
+    assert ts(y, 0.125) == 3.0
+
+
+def test_the_overshoot_of_a_step_right_after_another_is_relative_to_its_own_size():
+    """r: 1, then 2 at t = 10, then 3 at t = 11 (no lead): the second step is 3 - 2 = 1, not 3 - 1; y overshoots it by 0.2
+    at t = 12, so the worst overshoot is 0.2 (0.1 if divided by the two steps together)."""
+    r = np.r_[np.full(10, 1.0), [2.0], np.full(19, 3.0)][:, None]
+    y = r.copy()
+    y[12, 0] = 3.2
+    m = output_metrics(T, r, y, ["h"], [0.05], settle=5.0, lead=0.0, tail=3.0)["h"]
+    assert m["steps"] == 2 and m["overshoot"] == pytest.approx(0.2, abs=1e-12)
+
+
+def test_a_runs_index_scales_use_the_models_declared_output_scales():
+    """run_index_scales: the scenario's kind, the model's outputs and inputs, and the y_scale its manifest declares (the
+    scaled index then divides by it, not by the outputs' ranges); without one, the ranges."""
+    sig = lambda name, lo, hi: SimpleNamespace(name=name, unit="m", lo=lo, hi=hi)  # noqa: E731
+    def kernels(settings):
+        return SimpleNamespace(outputs=[sig("y1", 0.0, 0.6), sig("y2", -1.0, 1.0)], inputs=[sig("u1", 0.0, 1e-4)],
+                               theta_info=[sig("a", 0.1, 0.9)], manifest=SimpleNamespace(settings=settings))
+    sc = run_index_scales(kernels({"y_scale": [0.1, 0.2]}), SimpleNamespace(index="scaled"))
+    assert sc.kind == "scaled" and sc.y == (0.1, 0.2) and sc.u == pytest.approx((1e-4,)) and sc.theta == pytest.approx((0.8,))
+    assert run_index_scales(kernels({}), SimpleNamespace(index="scaled")).y == (0.6, 2.0)
+    eq = run_index_scales(kernels({"y_scale": [0.1, 0.2]}), SimpleNamespace(index="eq45"))
+    assert eq.kind == "eq45" and eq.u == (1e-4,) and eq.y is None
 
 
 def test_overshoot_steady_state_and_worst_error_by_hand():
