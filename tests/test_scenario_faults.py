@@ -297,3 +297,29 @@ def test_fault_lookup_and_onset_refusals():
         f.with_time(-1.0)
     assert f.with_time(0).time == 0.0 and f.with_time(7).fraction == 0.4
     assert parse_fault("ok", {"kind": "sensor_stuck", "channel": "m1", "duration": math.inf}, _manifest()).duration == math.inf
+
+
+def test_fault_edges_by_hand():
+    """The ends of each rule: a parameter's value may sit on either end of its declared range; the onset may not be
+    negative; a dropout ends at time + duration (exclusive); a ramp shorter than a second is still a ramp, and it ends
+    exactly on the target (1.0 + (0.1 - 1.0) * 1 is not 0.1 in binary); a sensor fault keeps its description and has no
+    bias; a declared fault keeps its name; every unknown key is named."""
+    m = _manifest()
+    for v in (0.1, 1.0):
+        assert parse_fault("a", {"kind": "parameter", "parameter": "az13", "value": v}, m).value == v
+    with pytest.raises(ValueError, match=r"^fault 'a': time: must be >= 0.0 \[s\], got -1.0$"):
+        parse_fault("a", {"kind": "sensor_dropout", "channel": "m1", "time": -1}, m)
+    d = parse_fault("d", {"kind": "sensor_dropout", "channel": "m1", "time": 5.0, "duration": 2.0, "description": "cable"}, m)
+    assert d.description == "cable" and d.bias == 0.0 and d.to_dict()["bias"] == 0.0
+    (drop,) = d.sensor_faults(MEAS)
+    v = [0.1, 0.2, 0.3]
+    assert math.isnan(drop(6.9, v)[0]) and drop(7.0, v) == v
+    nominal = {"az13": 0.5, "k1": 1.0}
+    short = parse_fault("p", {"kind": "actuator", "parameter": "k1", "value": 0.5, "time": 10.0, "ramp": 0.5}, m)
+    k = short.plant_params({}, nominal)["k1"]
+    assert (k(10.0), k(10.25), k(10.5)) == (1.0, 0.75, 0.5)
+    long = parse_fault("p", {"kind": "actuator", "parameter": "k1", "value": 0.1, "time": 10.0, "ramp": 4.0}, m)
+    assert long.plant_params({}, nominal)["k1"](14.0) == 0.1
+    assert fault_from_manifest(_manifest(faults=FAULTS), "clog").name == "clog"
+    with pytest.raises(ValueError, match=r"^fault 'a': unknown key\(s\) bias, ramp for kind 'sensor_dropout'"):
+        parse_fault("a", {"kind": "sensor_dropout", "channel": "m1", "bias": 1.0, "ramp": 2.0}, m)
