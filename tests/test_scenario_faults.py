@@ -113,6 +113,36 @@ def test_preview_steps_and_cases():
     assert (other.name, other.steps, other.changes, other.x0) == ("A:f.csv", 5, [2.0], sc.x0)
 
 
+
+def test_a_reference_whose_last_rows_differ_is_held_from_its_last_row():
+    """with_reference keeps the given array; past its end the preview and with_steps hold the last row, not the one
+    before it."""
+    sc = scenario_from_manifest(_manifest({"A": SC}))
+    ref = np.array([[0.2, 0.3], [0.25, 0.3], [0.3, 0.35]])
+    other = sc.with_reference(ref, [2.0], "A:f.csv")
+    np.testing.assert_array_equal(other.reference, ref)
+    assert other.preview(1, 3) == [0.3, 0.35] * 3 and other.preview(0, 2) == [0.25, 0.3, 0.3, 0.35]
+    np.testing.assert_array_equal(other.with_steps(5).reference, np.r_[ref, [[0.3, 0.35]] * 2])
+
+
+@pytest.mark.parametrize("spec,msg", [
+    ({"sine": {"offset": "x", "amplitude": 1, "omega": 1}}, r"\(offset must be a finite number \[parameter unit\], got 'x'\)$"),
+    ({"sine": {"offset": 1, "amplitude": "x", "omega": 1}}, r"\(amplitude must be a finite number \[parameter unit\], got 'x'\)$"),
+    ({"sine": {"offset": 1, "amplitude": 1, "omega": "x"}}, r"\(omega must be a finite number \[rad/s\], got 'x'\)$"),
+    ({"step": {"before": "x", "after": 1, "time": 1}}, r"\(before must be a finite number \[parameter unit\], got 'x'\)$"),
+    ({"step": {"before": 1, "after": "x", "time": 1}}, r"\(after must be a finite number \[parameter unit\], got 'x'\)$"),
+    ({"step": {"before": 1, "after": 1, "time": "x"}}, r"\(time must be a finite number \[s\], got 'x'\)$"),
+    ({"ramp": {"from": "x", "to": 1, "start": 0, "end": 1}}, r"\(from must be a finite number \[parameter unit\], got 'x'\)$"),
+    ({"ramp": {"from": 1, "to": "x", "start": 0, "end": 1}}, r"\(to must be a finite number \[parameter unit\], got 'x'\)$"),
+    ({"ramp": {"from": 1, "to": 1, "start": "x", "end": 1}}, r"\(start must be a finite number \[s\], got 'x'\)$"),
+    ({"ramp": {"from": 1, "to": 1, "start": 0, "end": "x"}}, r"\(end must be a finite number \[s\], got 'x'\)$"),
+])
+def test_each_field_of_a_parameter_function_is_refused_with_its_unit(spec, msg):
+    with pytest.raises(ValueError, match=r"^true_params.az13: malformed '" + next(iter(spec)) + "' specification " + msg):
+        param_function("az13", spec)
+    with pytest.raises(ValueError, match=r"^true_params.az13: malformed"):  # a case names the parameter too
+        Case("c", true_params={"az13": spec}).param_functions()
+
 @pytest.mark.parametrize("change,msg", [
     ({"steps": 2}, r"^scenario A: steps must be an integer >= 3 \[samples\], got 2$"),
     ({"steps": True}, r"^scenario A: steps must be an integer >= 3 \[samples\], got True$"),
