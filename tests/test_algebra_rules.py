@@ -123,9 +123,11 @@ def test_corrected_input_is_the_clipped_minimiser_within_the_rate_limited_bounds
     lo, hi = list(u_prev - 0.1 * du_max), list(u_prev + 0.1 * du_max)  # the bounds tighter than the rate limit
     u, _ = corrected_input(FLOAT, kern, x, th, list(u_prev), list(u_prev), list(r), list(lam), K, 1, lo, hi, ny, nu, du_max=list(du_max))
     np.testing.assert_allclose(u, np.where(opt > u_prev, hi, lo), rtol=1e-12)
-    u, _ = corrected_input(FLOAT, kern, x, th, [0.0, 0.0], list(u_prev), list(r), list(lam), K, 3, [-9.0] * 2, [9.0] * 2, ny, nu,
-                           du_max=[INF, INF])
+    u, total = corrected_input(FLOAT, kern, x, th, [0.0, 0.0], list(u_prev), list(r), list(lam), K, 3, [-9.0] * 2, [9.0] * 2, ny, nu,
+                               du_max=[INF, INF])
     np.testing.assert_allclose(u, opt, rtol=1e-10)  # from another start, more iterations: the same minimiser
+    # Σδu over the three iterations: the first reaches the minimiser, the next two add about nothing (not the last step alone)
+    np.testing.assert_allclose(total, opt - 0.0, rtol=1e-10)
 
 
 # ------------------------------------------------------------------ the RK parameter estimator (eq. 29-33)
