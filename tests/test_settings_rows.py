@@ -338,6 +338,16 @@ def test_every_invalid_value_of_every_c_entry_returns_its_fields_code(check_many
     assert len(got) > 300  # every entry, every kind of value
 
 
+def test_an_infinite_theta0_is_refused_within_infinite_parameter_bounds(check_many, base):
+    """theta_lo/theta_hi may be infinite (theta_hi >= theta_lo is their only check), so theta0's 'within' check must ask for a
+    finite theta0 itself: theta0 = ±inf between -inf and +inf gets theta0's own code; a finite theta0 there is valid."""
+    at = {(e.row.name, e.index): i for i, e in enumerate(flat_entries(base.signals))}
+    code = next(r.c.code for r in C_FIELDS if r.name == "theta0")
+    wide = [(at[("theta_lo", 0)], -_INF), (at[("theta_hi", 0)], _INF)]
+    got = check_many([wide + [(at[("theta0", 0)], _INF)], wide + [(at[("theta0", 0)], -_INF)], wide + [(at[("theta0", 0)], 1e300)], wide])
+    assert got == [code, code, 0, 0]
+
+
 def test_a_negative_measurement_variance_is_refused_for_its_sign():
     """R < 0 (any size, also inside the numerically safe range in magnitude) fails on its sign, with R's own message."""
     st = Settings.resolve(load_manifest("tts"))

@@ -225,7 +225,9 @@ MUTANTS = (
     _m("c-count-whole", "C check: a fractional count accepted", "return (casadi_real)(long)v == v;", "return 1;", C_CHECKS),
     _m("c-count-max", "C check: counts up to 1e10 accepted", "v <= (casadi_real)1e9", "v <= (casadi_real)1e10", C_CHECKS),
     _m("c-within-nan", "C check: theta0/u_init need not be finite", '"within": f"isfinite({v}) && params->{f}{idx} <= {v}', '"within": f"params->{f}{idx} <= {v}', C_CHECKS),
-    _m("c-bounds-lo-inf", "C check: u_lo may be infinite", '"finite_ge": f"isfinite({v}) && isfinite(params->{f}{idx}) && ', '"finite_ge": f"isfinite({v}) && ', C_CHECKS),
+    # (u_lo's own check is "finite" and comes first, so the isfinite(u_lo) of u_hi's pair check is redundant: no mutant there)
+    _m("c-bounds-order", "C check: u_hi below u_lo accepted", '"finite_ge": f"isfinite({v}) && isfinite(params->{f}{idx}) && params->{f}{idx} <= {v}"',
+       '"finite_ge": f"isfinite({v}) && isfinite(params->{f}{idx})"', C_CHECKS),
     _m("c-cov-symmetry-loose", "C check: Q/P0 symmetric to 1e-6 instead of 1e-12", "> (casadi_real)1e-12 * ref) return 0;", "> (casadi_real)1e-6 * ref) return 0;", C_CHECKS),
     _m("c-cov-semidefinite", "C check: a zero pivot (semidefinite Q/P0) accepted", "if (!(s > 0)) return 0;", "if (!(s >= 0)) return 0;", C_CHECKS),
     _m("c-cov-finite", "C check: non-finite Q/P0 entries not refused first", "if (!isfinite(a[i])) return 0;", "if (0) return 0;", C_CHECKS),
