@@ -78,8 +78,7 @@ MUTANTS = (
         "sequential update: every channel's P h and s use the prior P, not P after channels < i",
         (
             ("x_prior = list(x)", "x_prior = list(x)\n    P_prior = list(P)"),
-            ("s_ = P[r * n] * h[0]", "s_ = P_prior[r * n] * h[0]"),
-            ("s_ = s_ + P[r * n + c] * h[c]", "s_ = s_ + P_prior[r * n + c] * h[c]"),
+            ("b = _times(P, h, n)", "b = _times(P_prior, h, n)"),  # b = P h (and so s) from the prior P
         ),
     ),
     Mutant(
