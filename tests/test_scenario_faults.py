@@ -84,10 +84,13 @@ def test_a_declared_scenario_by_hand():
     want = np.array([[0.2, 0.3], [0.2, 0.3], [0.25, 0.3], [0.25, 0.3]] + [[0.25, 0.4]] * 6)
     np.testing.assert_array_equal(sc.reference, want)
     assert sc.changes == [4.0, 8.0] and list(sc.cases) == ["nominal", "noise"]
-    assert sc.index == "scaled" and sc.settle_s == 60.0 and sc.bands == {"y1": pytest.approx(0.006), "y2": pytest.approx(0.006)}
+    assert sc.index == "scaled" and sc.bands == {"y1": pytest.approx(0.006), "y2": pytest.approx(0.006)}
+    # no settle_s declared: half the shortest interval of 0, 4, 8 s and the end at 10 samples x 2 s = 20 s
+    assert sc.settle_s is None and sc.settle_window_s == 2.0 and sc.steady_window_s == pytest.approx(2.0 / 3.0)
     assert sc.description == ""
     b = scenario_from_manifest(_manifest({"A": SC, "B": {**SC, "index": "eq45", "settle_s": 30, "bands": {"y2": 0.02}, "description": "b"}}), "B")
     assert (b.index, b.settle_s, b.bands["y2"], b.bands["y1"], b.description) == ("eq45", 30.0, 0.02, pytest.approx(0.006), "b")
+    assert b.settle_window_s == 30.0 and b.recovery_band("y2") == 0.02  # declared; the recovery band defaults to the band
     assert scenario_from_manifest(_manifest({"A": SC, "P": {**SC, "paper": True}}), "P").index == "eq45"
     assert scenario_from_manifest(_manifest({"A": SC, "B": SC}, default="B")).name == "B"
     only = scenario_from_manifest(_manifest({"A": {k: v for k, v in SC.items() if k != "cases"}}))
@@ -154,7 +157,8 @@ def test_each_field_of_a_parameter_function_is_refused_with_its_unit(spec, msg):
     ({"reference": {"initial": [0.2, 0.7]}}, r"^scenario A: reference y2 = 0.7 \[m\] at sample 0 lies outside the output's range \[0.0, 0.6\]$"),
     ({"reference": {"initial": [0.2, -0.1]}}, r"^scenario A: reference y2 = -0.1 \[m\] at sample 0 lies outside"),
     ({"index": "eq45", "reference": {"initial": [0.2, 0.3], "changes": [[6.0, "y1", 0.0]]}},
-     r"^scenario A: reference y1 = 0.0 \[m\] at sample 3 must be > 0 \(the index J of eq. 45 divides by r\)$"),
+     r"^scenario A: reference y1 = 0.0 \[m\] at sample 3 must be > 0 and >= 6e-07 m, a millionth of the output's range "
+     r"\(the index J of eq. 45 divides by r\)$"),
     ({"reference": {"initial": [0.2, math.nan]}}, r"^scenario A: reference values must be finite$"),
 ])
 def test_scenario_refusals(change, msg):

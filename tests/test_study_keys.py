@@ -95,7 +95,8 @@ def test_a_points_canonical_form_by_hand():
     assert p.to_dict() == {
         "index": 7,
         "config": {"model": "tts", "controller": "narma-l2", "case": "noise", "scenario": None, "reference_file": None, "steps": 50, "seed": 2,
-                   "settings": {"R": [1e-4, 2e-4, 3e-4], "delta": 0, "mu": 0.5}, "fault": "leak1", "fault_time": None, "mode": "fused"},
+                   "settings": {"R": [1e-4, 2e-4, 3e-4], "delta": 0, "mu": 0.5}, "fault": "leak1", "fault_time": None, "mode": "fused",
+                   "input_file": None},
         "params": {"A": 1.0, "az13": 0.5}, "axes": {"seed": 2, "v": [1, 2]}}
     assert list(p.to_dict()["config"]["settings"]) == ["R", "delta", "mu"]  # sorted
     assert list(p.to_dict()["params"]) == ["A", "az13"]
@@ -118,7 +119,7 @@ def test_the_chunk_key_is_the_sha256_of_the_canonical_json(tmp_path):
     doc = json.loads(text)
     assert doc == {"format": 2, "rkctl": __version__, "measure": "rkctl.studies.sweep_table.sweep_row", "model_hash": "abc",
                    "points": [p.to_dict() for p in pts],
-                   "reference_files": [None, hashlib.sha256(ref.read_bytes()).hexdigest(), "unreadable"]}
+                   "reference_files": [None, hashlib.sha256(ref.read_bytes()).hexdigest(), "unreadable"], "input_files": [None, None, None]}
     assert text == json.dumps(doc, sort_keys=True, separators=(",", ":"))  # canonical: sorted keys, no spaces
     inf = chunk_key([Point(0, RunConfig(steps=10, settings={"fdi_h": math.inf}))], sweep_row, "abc")[1]
     assert '"fdi_h":Infinity' in inf

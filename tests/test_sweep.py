@@ -135,8 +135,18 @@ def test_the_chunk_key_changes_with_each_field_that_changes_a_result_alone(tmp_p
         "model": "quadruple_tank", "controller": "gpc", "case": "nominal", "scenario": "TTS-B", "reference_file": str(tmp_path / "other.csv"),
         "steps": 51, "seed": 4, "settings": {"mu": 0.25, "fdi_h": float("inf")}, "fault": "stuck_h2", "fault_time": 11.0, "mode": "object",
     }
-    assert set(config_changes) == {f.name for f in dataclasses.fields(RunConfig)}
+    assert set(config_changes) | {"input_file"} == {f.name for f in dataclasses.fields(RunConfig)}
     changed = {f"config.{k}": [dataclasses.replace(point, config=dataclasses.replace(base, **{k: v}))] for k, v in config_changes.items()}
+    # an input schedule goes only with the open-loop controller: its path and its content change the key
+    sched = tmp_path / "u.csv"
+    sched.write_text("t,u.u1,u.u2\ns,m^3/s,m^3/s\n0,1e-5,1e-5\n")
+    open_loop = dataclasses.replace(point, config=dataclasses.replace(base, controller="open-loop", mode="object", input_file=str(sched)))
+    key_ol = chunk_key([open_loop], sweep_row, "hash-a")[0]
+    (tmp_path / "u2.csv").write_text(sched.read_text())
+    changed["config.input_file"] = [dataclasses.replace(open_loop, config=dataclasses.replace(open_loop.config, input_file=str(tmp_path / "u2.csv")))]
+    assert chunk_key(changed["config.input_file"], sweep_row, "hash-a")[0] != key_ol
+    sched.write_text("t,u.u1,u.u2\ns,m^3/s,m^3/s\n0,2e-5,1e-5\n")
+    assert chunk_key([open_loop], sweep_row, "hash-a")[0] != key_ol  # the same file, one value changed
     changed["config.settings (one more)"] = [dataclasses.replace(point, config=dataclasses.replace(base, settings={**base.settings, "delta": 0.0}))]
     changed["config.reference_file None"] = [dataclasses.replace(point, config=dataclasses.replace(base, reference_file=None))]
     changed["params"] = [dataclasses.replace(point, params={"az13": 0.51})]

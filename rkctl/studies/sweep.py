@@ -86,8 +86,8 @@ def chunk_key(points: Sequence[Point], measure: Callable[..., dict[str, Any]], c
     """(SHA-256 hex key, canonical JSON) of a chunk: everything a row depends on.
 
     Every point's configuration (:meth:`Point.to_dict`: all fields of its :class:`rkctl.runner.RunConfig`, the true-plant
-    parameters, the axes, the index), the content of each point's reference file (its SHA-256: the same path with other
-    values is another run), the row function, the model's content hash and the rkctl version.
+    parameters, the axes, the index), the content of each point's reference file and open-loop input file (their SHA-256:
+    the same path with other values is another run), the row function, the model's content hash and the rkctl version.
 
     Parameters
     ----------
@@ -101,14 +101,15 @@ def chunk_key(points: Sequence[Point], measure: Callable[..., dict[str, Any]], c
     from rkctl import __version__
 
     doc = {"format": _FORMAT, "rkctl": __version__, "measure": f"{measure.__module__}.{measure.__qualname__}", "model_hash": content_hash,
-           "points": [p.to_dict() for p in points], "reference_files": [_file_hash(p.config.reference_file) for p in points]}
+           "points": [p.to_dict() for p in points], "reference_files": [_file_hash(p.config.reference_file) for p in points],
+           "input_files": [_file_hash(p.config.input_file) for p in points]}
     # settings may be infinite (fdi_h = inf turns the CUSUM off): JSON's Infinity, deterministic like the rest
     text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(text.encode()).hexdigest(), text
 
 
 def _file_hash(path: str | None) -> str | None:
-    """SHA-256 of a reference file's bytes (None: no file; ``"unreadable"``: the run will say why)."""
+    """SHA-256 of a reference or input file's bytes (None: no file; ``"unreadable"``: the run will say why)."""
     if path is None:
         return None
     try:
