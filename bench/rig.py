@@ -48,8 +48,8 @@ def run() -> str:
                     plant.write(u)
             finally:
                 plant.close(write_safe=False)
-            read = [v for v in plant.timing["read_ms"][100:]]
-            write = [v for v in plant.timing["write_ms"][100:]]
+            read = [float(v) for v in plant.timing.rows["read_ms"][100:]]
+            write = [float(v) for v in plant.timing.rows["write_ms"][100:]]
             rt = [a + b for a, b in zip(read, write)]
             # 2. the same with the controller in the loop (RK-NARMA-L2, object mode)
             run_ls = run_connected(RunConfig(model="tts", controller="narma-l2", steps=SAMPLES), ep, options=RigOptions(reset=True))
