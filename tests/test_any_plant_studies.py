@@ -218,3 +218,22 @@ def test_codegen_names_the_folder_when_the_file_name_differs(tmp_path, capsys):
     assert main(["codegen", str(src), "--out", str(tmp_path / "gen")]) == 0
     out = capsys.readouterr().out
     assert "named after the plant's name 'belt_drive'" in out and f"--plant {tmp_path / 'gen' / 'belt_drive'}" in out
+
+
+def test_cli_tune_on_the_belt_drive_suggests_a_settled_candidate_and_names_the_edges(belt, tmp_path, capsys):
+    out = tmp_path / "tune"
+    rc = main(["tune", "--plant", str(belt.manifest.directory), "--horizon", "3,5", "--lam-scale", "1,100", "--iterations", "1",
+               "--workers", "0", "--out", str(out), "--quiet"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    rows = read_csv(out / "results.csv")
+    assert any(r["settled"] != "True" for r in rows)  # lambda x 100 never settles here: in the grid, never suggested
+    ns: dict = {}
+    exec((out / "suggested_tuning.py").read_text(), ns)
+    best = ns["SETTINGS"]
+    suggested = [r for r in rows if int(r["K"]) == best["horizon"] and float(r["lam_scale"]) == 1.0]
+    assert suggested and all(r["settled"] == "True" for r in suggested)
+    assert "the model's kmax" in printed  # K = 5 = kmax: growing K needs a model generated for more
+    assert "lam_scale = 1 is the smallest tried" in printed and "--lam-scale 0.5,1,100" in printed
+    region = (out / "region.md").read_text()
+    assert "slowest settling [s]" in region and "Note: K = 5 is the largest tried and the model's kmax" in region

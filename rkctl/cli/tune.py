@@ -60,6 +60,6 @@ def main(args: argparse.Namespace) -> int:
         return 1
     print(f"  suggested: K = {best.K}, iterations = {best.iterations}, lambda x {best.lam_scale:g}"
           + (f", y_scale = {best.y_scale}" if best.y_scale is not None else "") + f" (median J {best.median_J:.4f}) -> {out}/suggested_tuning.py")
-    for note in edge_notes(best, cands):
+    for note in edge_notes(best, cands, man.kmax):
         print(f"  note: {note}")
     return 0

@@ -184,11 +184,12 @@ def suggestion(cands: Sequence[Candidate]) -> Candidate | None:
     return min(zip(total, good), key=lambda tc: (tc[0], tc[1].median_J, tc[1].K, tc[1].iterations))[1]
 
 
-def edge_notes(best: Candidate, cands: Sequence[Candidate]) -> list[str]:
+def edge_notes(best: Candidate, cands: Sequence[Candidate], kmax: int | None = None) -> list[str]:
     """Where ``best`` lies on the edge of the grid that was tried, one line per axis, with how to extend it.
 
     An axis with one value tried is not an edge (nothing was compared); K at 1 and one
-    iteration are the smallest possible and not reported.
+    iteration are the smallest possible and not reported; K at the model's ``kmax`` can only
+    grow with a model generated for a larger kmax.
     """
     axes = (("K", "--horizon", 1), ("iterations", "--iterations", 1), ("lam_scale", "--lam-scale", None))
     notes = []
@@ -197,7 +198,10 @@ def edge_notes(best: Candidate, cands: Sequence[Candidate]) -> list[str]:
         v = getattr(best, name)
         if len(tried) < 2 or tried[0] < v < tried[-1]:
             continue
-        if v == tried[-1]:
+        if name == "K" and kmax is not None and v == tried[-1] >= kmax:
+            notes.append(f"K = {v} is the largest tried and the model's kmax: the best may lie beyond it; generate the model with a larger "
+                         f"kmax (rkctl codegen --kmax, or Plant(kmax=...)) to try more")
+        elif v == tried[-1]:
             nxt = v * 2 if isinstance(v, float) else max(v + 1, 2 * v)
             notes.append(f"{name} = {v:g} is the largest tried: the best may lie beyond the grid; extend it, e.g. {flag} "
                          f"{','.join(f'{t:g}' for t in tried[-2:])},{nxt:g}")
@@ -238,7 +242,7 @@ def suggested_tuning_text(manifest: Manifest, best: Candidate, cands: Sequence[C
     lines = [f"# Suggested tuning for {manifest.model}, found by `{command}`:",
              f"# {good} of {len(cands)} candidates stable and settled within the bands; this one ranks best on "
              f"{', '.join(name for name, _ in CRITERIA)} (median J {best.median_J:.6g}).",
-             *(f"# Note: {n}." for n in edge_notes(best, cands)),
+             *(f"# Note: {n}." for n in edge_notes(best, cands, manifest.kmax)),
              "# Paste it as the plant file's settings (Plant(settings=...)) and regenerate (make codegen)."]
     if info is not None and (best.K, best.iterations) != (info.horizon, info.iterations):
         lines.append(f"# The fused C step is generated for K and iterations: regenerating makes it K = {best.K}, {best.iterations} iteration(s).")
@@ -301,7 +305,7 @@ def write_tune_outputs(folder: str | Path, manifest: Manifest, cands: Sequence[C
            "(finite, no fallback) and settles within the bands after every step; the suggestion ranks best on: " \
            + "; ".join(what for _, what in CRITERIA) + " (the least sum of ranks).\n\n"
     if best is not None:
-        head += "".join(f"Note: {n}.\n\n" for n in edge_notes(best, cands))
+        head += "".join(f"Note: {n}.\n\n" for n in edge_notes(best, cands, manifest.kmax))
     out = [write_text(folder / "region.md", head + region_table(cands, best))]
     if best is not None:
         out.append(write_text(folder / "suggested_tuning.py", suggested_tuning_text(manifest, best, cands, command)))
