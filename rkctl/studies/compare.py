@@ -19,7 +19,7 @@ from rkctl.control.registry import label
 from rkctl.studies.axes import display_scale
 from rkctl.studies.figure_index import write_index
 from rkctl.studies.plots import save_figure
-from rkctl.studies.results import error_scale, unit_scale
+from rkctl.studies.results import error_scale, per_output_text
 import numpy as np  # noqa: E402
 
 from rkctl.model.kernels import Kernels  # noqa: E402
@@ -141,7 +141,8 @@ def comparison_parts(results: Mapping[tuple[str, str], RunResult], cases: Sequen
     def err(s: Mapping[str, Any], key: str, digits: int) -> str:
         if one:
             return f"{es * s[key]:.{digits}f}"
-        return ", ".join(f"{n} {unit_scale(o['unit'])[0] * o[key]:.3g} {unit_scale(o['unit'])[1]}" for n, o in s["outputs"].items())
+        outs = s["outputs"]
+        return per_output_text(list(outs), [o["unit"] for o in outs.values()], [o[key] for o in outs.values()])
     for case in cases:
         for ctrl in _ctrls(results):
             s = results[(ctrl, case)].summary

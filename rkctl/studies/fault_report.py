@@ -50,7 +50,7 @@ from rkctl.settings import FDI_OFF
 from rkctl.record import Trajectory
 from rkctl.runner import ResolvedRun, RunConfig, RunResult, run_index_scales
 from rkctl.sim.scenario import scenario_from_manifest
-from rkctl.studies.results import error_scale, unit_scale
+from rkctl.studies.results import error_scale, per_output_text, unit_scale
 
 __all__ = ["fault_response", "FaultRun", "run_fault_benchmark", "extended_theta_runs", "fault_table", "write_fault_report", "fault_run_row",
            "recovery_bands"]
@@ -95,7 +95,8 @@ def fault_response(
     band = np.broadcast_to(np.asarray(tol, float), err.shape[1:])
     checked = t >= t_fault
     for c in changes:
-        checked &= ~((t >= c - lead - 1e-9) & (t < c + settle)) if lead > 0 else ~((t >= c) & (t < c + settle))
+        start = c - lead - 1e-9 if lead > 0 else c  # the preview's first moved sample, with a float margin
+        checked &= ~((t >= start) & (t < c + settle))
     idx = np.flatnonzero(checked)
     if idx.size == 0:
         raise ValueError(f"t_fault: no checked sample after the fault at {t_fault} s (each set-point change is followed by a "
@@ -292,7 +293,7 @@ def _errors(k: Kernels, resp: dict[str, Any], key: str) -> str:
     units = {s.unit for s in k.outputs}
     if len(units) == 1:
         return f"{unit_scale(units.pop())[0] * resp[key]:.1f}"
-    return ", ".join(f"{s.name} {unit_scale(s.unit)[0] * v:.3g} {unit_scale(s.unit)[1]}" for s, v in zip(k.outputs, resp[f"{key}_by_output"]))
+    return per_output_text([s.name for s in k.outputs], [s.unit for s in k.outputs], resp[f"{key}_by_output"])
 
 
 def _band_text(k: Kernels, bands: Sequence[float]) -> str:
@@ -300,7 +301,7 @@ def _band_text(k: Kernels, bands: Sequence[float]) -> str:
     if len({s.unit for s in k.outputs}) == 1 and len(set(bands)) == 1:
         f, unit = unit_scale(k.outputs[0].unit)
         return f"{f * bands[0]:g} {unit}"
-    return ", ".join(f"{s.name} {unit_scale(s.unit)[0] * b:g} {unit_scale(s.unit)[1]}" for s, b in zip(k.outputs, bands))
+    return per_output_text([s.name for s in k.outputs], [s.unit for s in k.outputs], bands, "g")
 
 
 def _r_units(k: Kernels) -> str:

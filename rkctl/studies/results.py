@@ -6,7 +6,7 @@ import csv
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -14,7 +14,7 @@ from rkctl.atomic import atomic_path, write_text
 from rkctl.record import csv_columns
 from rkctl.runner import RunResult
 
-__all__ = ["unit_scale", "trajectory_columns", "write_trajectory_csv", "write_summary_json", "read_trajectory_csv", "error_scale"]
+__all__ = ["unit_scale", "per_output_text", "trajectory_columns", "write_trajectory_csv", "write_summary_json", "read_trajectory_csv", "error_scale"]
 
 
 def error_scale(kernels: Any) -> tuple[float, str]:
@@ -34,6 +34,11 @@ def error_scale(kernels: Any) -> tuple[float, str]:
 def unit_scale(unit: str) -> tuple[float, str]:
     """(factor, unit) to print an error of a signal in ``unit``: mm for m, else the unit itself."""
     return (1e3, "mm") if unit == "m" else (1.0, unit)
+
+
+def per_output_text(names: Sequence[str], units: Sequence[str], values: Sequence[float], fmt: str = ".3g") -> str:
+    """``"y_x 12.4 mm, y_phi 0.194 rad"``: each value in its output's unit (:func:`unit_scale`: m printed in mm)."""
+    return ", ".join(f"{n} {format(unit_scale(u)[0] * v, fmt)} {unit_scale(u)[1]}" for n, u, v in zip(names, units, values))
 
 
 def trajectory_columns(result: RunResult) -> dict[str, tuple[np.ndarray, str, str]]:
