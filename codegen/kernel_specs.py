@@ -296,7 +296,9 @@ def plant_kernel(plant: Plant, n_sub: int) -> Kernel:
 
     All parameters are inputs, so they may vary with time (e.g. az13(t)); states
     are clipped to their declared bounds after every RK4 sub-step (tank levels
-    never below 0).
+    never below 0); the second output counts, per state, the sub-steps at which
+    the clip changed the state, so a run can report a simulator that held a
+    state at a bound instead of hiding it.
     """
     x = ca.SX.sym("x", plant.nx)
     u = ca.SX.sym("u", plant.nu)
@@ -305,7 +307,11 @@ def plant_kernel(plant: Plant, n_sub: int) -> Kernel:
     lo = ca.DM([s.lo for s in plant.states])
     hi = ca.DM([s.hi for s in plant.states])
 
+    clipped = ca.SX.zeros(plant.nx)
+
     def clip(z: ca.SX) -> ca.SX:
+        nonlocal clipped
+        clipped = clipped + ca.logic_or(z < lo, z > hi)  # 1 where the bound changed the sub-step's state
         return ca.fmin(ca.fmax(z, lo), hi)
 
     xn = rk4_substeps(lambda xx, uu: plant.f(xx, uu, pd, 0.0), x, u, plant.Ts, n_sub, clip)
@@ -315,12 +321,14 @@ def plant_kernel(plant: Plant, n_sub: int) -> Kernel:
         Port("u", plant.nu, 1, uu, "input held on [t_n, t_n + Ts)"),
         Port("p", len(plant.parameters), 1, ", ".join(q.unit for q in plant.parameters), "all parameters (" + ", ".join(q.name for q in plant.parameters) + ")"),
     )
-    outs = (Port("x_next", plant.nx, 1, ux, "true state at t_n + Ts"),)
-    f = ca.Function(f"{plant.name}_plant_step", [x, u, p], [xn], [q.name for q in ins], [q.name for q in outs])
+    outs = (Port("x_next", plant.nx, 1, ux, "true state at t_n + Ts"),
+            Port("clipped", plant.nx, 1, "-", f"RK4 sub-steps (of {n_sub}) at which each state was clipped to its bounds"))
+    f = ca.Function(f"{plant.name}_plant_step", [x, u, p], [xn, clipped], [q.name for q in ins], [q.name for q in outs])
     return Kernel(
         "plant_step",
         f,
         ins,
         outs,
-        f"True plant over one sample: exact ODE (eps = 0), {n_sub} RK4 sub-steps, states clipped to their bounds.",
+        f"True plant over one sample: exact ODE (eps = 0), {n_sub} RK4 sub-steps, states clipped to their bounds "
+        "(and how often).",
     )

@@ -101,6 +101,8 @@ SIGNALS: tuple[Signal, ...] = (
     Signal("sensor_state", "meas", "-", "sensor FDI state (0 healthy, 1 bias, 2 stuck, 3 dropout) of", "decoded", "i"),
     Signal("sensor_bias", "meas", "", "offset corrected by the sensor FDI on", "decoded"),
     Signal("t_ctrl_us", "scalar", "us", "controller step time"),
+    Signal("clipped", "states", "-", "simulation sub-steps over the sample at which the simulator clipped to its bounds:",
+           csv=False),
     Signal("accepted", "meas", "-", "the update used the measurement", "decoded", "b", csv=False),
     Signal("saturated", "inputs", "-", "input at a bound", "decoded", "b", csv=False),
     Signal("held", "theta", "-", "estimate held (unobservable)", "decoded", "b", csv=False),

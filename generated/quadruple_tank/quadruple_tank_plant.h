@@ -22,11 +22,12 @@
  *   f_SZ_ARG/f_SZ_RES pointers, iw/w of f_SZ_IW/f_SZ_W elements, mem = 0.
  *   Returns 0 on success. A NULL res[i] skips that output.
  *
- * quadruple_tank_plant_step: True plant over one sample: exact ODE (eps = 0), 40 RK4 sub-steps, states clipped to their bounds.
+ * quadruple_tank_plant_step: True plant over one sample: exact ODE (eps = 0), 40 RK4 sub-steps, states clipped to their bounds (and how often).
  *   arg[0] x        4x1    [cm]  true state at t_n
  *   arg[1] u        2x1    [V]  input held on [t_n, t_n + Ts)
  *   arg[2] p        13x1    [cm^2, cm^2, cm^2, cm^2, cm^2, cm^2, cm^2, cm^2, cm^3/(V s), cm^3/(V s), -, -, cm/s^2]  all parameters (A1, A2, A3, A4, a1, a2, a3, a4, k1, k2, gamma1, gamma2, g)
  *   res[0] x_next   4x1    [cm]  true state at t_n + Ts
+ *   res[1] clipped  4x1    [-]  RK4 sub-steps (of 40) at which each state was clipped to its bounds
  *
  * quadruple_tank_plant_output: True outputs and noise-free measurements.
  *   arg[0] x        4x1    [cm]  true state
@@ -70,7 +71,7 @@ const casadi_int* quadruple_tank_plant_step_sparsity_out(casadi_int i);
 int quadruple_tank_plant_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadruple_tank_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define quadruple_tank_plant_step_SZ_ARG 3
-#define quadruple_tank_plant_step_SZ_RES 1
+#define quadruple_tank_plant_step_SZ_RES 2
 #define quadruple_tank_plant_step_SZ_IW 0
 #define quadruple_tank_plant_step_SZ_W 0
 int quadruple_tank_plant_output(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

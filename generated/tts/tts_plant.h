@@ -22,11 +22,12 @@
  *   f_SZ_ARG/f_SZ_RES pointers, iw/w of f_SZ_IW/f_SZ_W elements, mem = 0.
  *   Returns 0 on success. A NULL res[i] skips that output.
  *
- * tts_plant_step: True plant over one sample: exact ODE (eps = 0), 40 RK4 sub-steps, states clipped to their bounds.
+ * tts_plant_step: True plant over one sample: exact ODE (eps = 0), 40 RK4 sub-steps, states clipped to their bounds (and how often).
  *   arg[0] x        3x1    [m]  true state at t_n
  *   arg[1] u        2x1    [m^3/s]  input held on [t_n, t_n + Ts)
  *   arg[2] p        11x1    [-, -, -, -, -, m^2, m^2, m/s^2, m^2, -, -]  all parameters (az13, az32, az10, az20, az30, A, Sn, g, S_leak, k_p1, k_p2)
  *   res[0] x_next   3x1    [m]  true state at t_n + Ts
+ *   res[1] clipped  3x1    [-]  RK4 sub-steps (of 40) at which each state was clipped to its bounds
  *
  * tts_plant_output: True outputs and noise-free measurements.
  *   arg[0] x        3x1    [m]  true state
@@ -70,7 +71,7 @@ const casadi_int* tts_plant_step_sparsity_out(casadi_int i);
 int tts_plant_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int tts_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define tts_plant_step_SZ_ARG 3
-#define tts_plant_step_SZ_RES 1
+#define tts_plant_step_SZ_RES 2
 #define tts_plant_step_SZ_IW 0
 #define tts_plant_step_SZ_W 0
 int tts_plant_output(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -147,6 +147,11 @@ def main(args: argparse.Namespace) -> int:
         s["plant_notes"] = list(true_plant.notes)  # e.g. an FMU that runs from its own initial state
         for note in true_plant.notes:
             print(f"rkctl: note: {note}; the estimate starts from the first readings", file=sys.stderr)
+    held = {name: n for name, n in (s.get("clipped") or {}).items() if n}
+    if held:  # the simulator held a state at a declared bound: the run is not the ODE's
+        print("rkctl: warning: the simulator clipped " + ", ".join(f"{name} in {n} samples" for name, n in held.items())
+              + " to the declared state bounds (summary.json \"clipped\"; widen the bounds in the plant file if they are not physical)",
+              file=sys.stderr)
     if res.data["t"].size:
         write_trajectory_csv(res, out / "trajectory.csv")
     write_summary_json(s, out / "summary.json")

@@ -89,7 +89,7 @@ class CompiledModel:
         self.offsets = np.concatenate([[0], np.cumsum(ctrl.nnz_out)]).astype(np.int64)
         nx, nu = kernels.nx, kernels.nu
         ports = (self._step.names_in, self._step.names_out, self._output.names_in, self._output.names_out)
-        if ports != (["x", "u", "p"], ["x_next"], ["x", "u"], ["y", "m"]):  # the order engine.c calls them in
+        if ports != (["x", "u", "p"], ["x_next", "clipped"], ["x", "u"], ["y", "m"]):  # the order engine.c calls them in
             raise RuntimeError(f"{kernels.model}: unexpected plant function ports {ports}; regenerate the model")
         if list(self._step.nnz_in[:2]) != [nx, nu] or list(self._output.nnz_out) != [kernels.ny, kernels.nm]:
             raise RuntimeError(f"{kernels.model}: plant functions do not match the manifest's signals; regenerate the model")

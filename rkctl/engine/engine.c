@@ -68,6 +68,7 @@ typedef struct {
     double *out;                   /* 2 x (sum of nnz_out): the controller's outputs, alternating */
     rk_int current;                /* the half holding the last outputs */
     double *rec_x, *rec_y, *rec_m_true, *rec_m;
+    double *rec_clip;              /* steps x nx: sub-steps at which the plant step clipped each state, or NULL */
     double *const *rec_out;        /* per control output: steps x nnz, or NULL */
     double *rec_t_ctrl;            /* steps [us], or NULL: not timed */
     rk_int done, error, error_sample;
@@ -152,7 +153,7 @@ static void rk_run_one(const rk_model *md, rk_run *r, const double **arg, double
             uc[i] = md->u_hi[i] < v ? md->u_hi[i] : v;
         }
         arg[0] = r->x; arg[1] = uc; arg[2] = r->params + n * np;
-        res[0] = xn;
+        res[0] = xn; res[1] = r->rec_clip ? r->rec_clip + n * nx : 0;
         if (md->plant_step.eval(arg, res, iw, w, 0)) { r->error = RK_EVAL_FAILED; r->error_sample = n; return; }
         memcpy(r->x, xn, (size_t)nx * sizeof(double));
         memcpy(r->u_held, u, (size_t)nu * sizeof(double));

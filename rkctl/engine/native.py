@@ -64,7 +64,7 @@ class RkRun(ctypes.Structure):
                 ("fault_start", _vp), ("fault_end", _vp), ("fault_bias", _vp),
                 ("data", _vp),
                 ("x", _vp), ("u_held", _vp), ("held", _vp), ("has_held", _vp), ("out", _vp), ("current", _int),
-                ("rec_x", _vp), ("rec_y", _vp), ("rec_m_true", _vp), ("rec_m", _vp),
+                ("rec_x", _vp), ("rec_y", _vp), ("rec_m_true", _vp), ("rec_m", _vp), ("rec_clip", _vp),
                 ("rec_out", _vp), ("rec_t_ctrl", _vp),
                 ("done", _int), ("error", _int), ("error_sample", _int)]
 

@@ -162,7 +162,7 @@ class LoopRun:
         self.struct = RkRun(0, 0, N, _ptr(self._params), _ptr(self._noise), _ptr(self._noisy), _ptr(self._t),
                             len(f["kind"]), _ptr(f["kind"]), _ptr(f["channel"]), _ptr(f["start"]), _ptr(f["end"]), _ptr(f["bias"]),
                             ctypes.addressof(self._data_ptrs), _ptr(self._x), _ptr(self._u_held), _ptr(f["held"]), _ptr(f["has_held"]), _ptr(self._out), 0,
-                            _ptr(tr.array("x")), _ptr(tr.array("y")), _ptr(tr.array("m_true")), _ptr(tr.array("m")),
+                            _ptr(tr.array("x")), _ptr(tr.array("y")), _ptr(tr.array("m_true")), _ptr(tr.array("m")), _ptr(tr.array("clipped")),
                             ctypes.addressof(self._rec_ptrs), _ptr(tr.array("t_ctrl_us")) if timed else None, 0, 0, 0)
 
     @property

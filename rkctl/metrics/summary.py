@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -11,7 +11,7 @@ from rkctl.metrics.index import IndexScales, index_scales, performance_index
 from rkctl.analysis.step_response import step_metrics
 from rkctl.metrics.tracking import output_metrics, timing_stats, tracking_after_steps
 
-__all__ = ["run_index_scales", "summarize"]
+__all__ = ["run_index_scales", "summarize", "clipped_samples"]
 
 
 def run_index_scales(kernels: Any, scenario: Any) -> IndexScales:
@@ -86,6 +86,8 @@ def summarize(rec: Mapping[str, np.ndarray], kernels: Any, scenario: Any, settin
         "saturated_fraction": [float(v) for v in rec["saturated"].mean(axis=0)],
         "ill_conditioned_samples": int(rec["ill_conditioned"].sum()),
         "fallback_samples": int(rec["fallback"].sum()),
+        # samples in which the simulator held a state at its declared bound (None: the plant does not say)
+        "clipped": clipped_samples(rec["clipped"], [s.name for s in k.states]),
         "rejected_measurements": int((~rec["accepted"]).sum()),
         "rejected_by_reason": {why: int((reasons == i).sum()) for i, why in enumerate(MEAS_REASONS) if i},
         # sensor FDI: every episode with its channel, kind, detection and clearing times [s]
@@ -101,3 +103,25 @@ def summarize(rec: Mapping[str, np.ndarray], kernels: Any, scenario: Any, settin
         "theta_names": list(k.theta_names),
         "settings": settings.as_dict(),
     }
+
+
+def clipped_samples(clipped: np.ndarray, names: Sequence[str]) -> dict[str, int] | None:
+    """Per state, the samples in which the true plant's simulator clipped it to its declared bounds.
+
+    Parameters
+    ----------
+    clipped : ndarray, shape (N, nx)
+        Sub-steps per sample at which each state was clipped (signal ``clipped``; NaN: not reported).
+    names : sequence of str
+        The states' names.
+
+    Returns
+    -------
+    dict or None
+        State name -> samples with at least one clipped sub-step; None when the plant
+        reports no clipping at all (a rig, an FMU written elsewhere).
+    """
+    c = np.asarray(clipped, dtype=float)
+    if c.size == 0 or bool(np.isnan(c).all()):
+        return None
+    return {name: int(np.count_nonzero(c[:, i] > 0)) for i, name in enumerate(names)}

@@ -66,7 +66,7 @@ def _samples(tr: Trajectory, plant: PlantIO, loop: ClosedLoop, run: ResolvedRun,
     """Read, step, record, write: every sample, counting the recorded ones in ``tr.done``."""
     sc, K = run.scenario, loop.K
     a = {name: tr.array(name) for name in ("y", "m_true", "m", "u", "ustar", "du", "x_hat", "x", "theta_hat", "theta_true",
-                                           "t_ctrl_us", "status", "fdi_mem", "P")}
+                                           "t_ctrl_us", "status", "fdi_mem", "P", "clipped")}
     N = tr.steps
     for n in range(N):
         rd = plant.read()
@@ -85,6 +85,9 @@ def _samples(tr: Trajectory, plant: PlantIO, loop: ClosedLoop, run: ResolvedRun,
         a["P"][n] = loop.P
         tr.done = n + 1
         applied = plant.write(u)
+        clipped = getattr(plant, "clipped", None)  # a simulated plant says where it held a state at a bound
+        if clipped is not None:
+            a["clipped"][n] = clipped
         if applied is not None:  # the plant applied another command (a rig's watchdog fallback): record it, predict with it
             a["u"][n] = applied
             loop.override_command(applied)

@@ -104,8 +104,10 @@ class PlantIO(Protocol):
 class TruePlant(Protocol):
     """What a true-plant model needs for a closed loop: the case's parameters and initial state, outputs, a held input.
 
-    Optionally also ``x`` (the true state [state units], or None) and
-    ``parameter(name, t)`` (a parameter's value at t [s]), which the run records.
+    Optionally also ``x`` (the true state [state units], or None),
+    ``parameter(name, t)`` (a parameter's value at t [s]) and ``clipped`` (per
+    state, the simulation sub-steps of the last write at which a state was held
+    at a bound), which the run records.
 
     Attributes
     ----------
@@ -177,6 +179,11 @@ class SensedPlant:
         """Apply ``u`` [input units] and advance one sample; returns what the plant's ``write`` returns."""
         return self.plant.write(u)
 
+    @property
+    def clipped(self) -> Sequence[float] | None:
+        """Per state, how often the true plant's simulator clipped it in the last write (None: the plant does not say)."""
+        return getattr(self.plant, "clipped", None)
+
     def close(self) -> None:
         """Close the plant."""
         self.plant.close()
@@ -199,6 +206,11 @@ class _SimulatorTruth:
     def x(self) -> list[float]:
         """True state [state units]."""
         return self.simulator.state
+
+    @property
+    def clipped(self) -> list[float]:
+        """Per state, the RK4 sub-steps of the last write at which the simulator clipped it to its bounds."""
+        return self.simulator.clipped
 
     def read(self) -> tuple[list[float], list[float]]:
         """(y, m_true) at the current state with the held command (direct feedthrough included)."""

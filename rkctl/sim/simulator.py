@@ -55,6 +55,12 @@ class PlantSimulator:
         True state at :attr:`t`.
     t : float
         Current time [s].
+    clipped : list of float
+        Per state, the RK4 sub-steps of the last :meth:`make_step` at which the
+        simulator clipped it to its declared bounds (0 for every state before
+        the first step). A state the ODE would take past a bound (a tank below
+        empty, a velocity beyond its declared range) is held there; runs count
+        the samples where it happened (``summary["clipped"]``).
     """
 
     def __init__(
@@ -79,6 +85,7 @@ class PlantSimulator:
         self.parameter_names = [p.name for p in self.manifest.parameters]
         self._params: dict[str, ParamValue] = plant_parameters(self.manifest, params)
         self._x = initial_state(self.manifest, x0)
+        self.clipped: list[float] = [0.0] * self.nx
         t = float(t0) if isinstance(t0, (int, float)) and not isinstance(t0, bool) else math.nan
         if not math.isfinite(t):
             raise ValueError(f"t0: time of x0 must be a finite number [s], got {t0!r}")
@@ -133,7 +140,8 @@ class PlantSimulator:
         if len(uu) != self.nu:
             raise ValueError(f"u: expected {self.nu} inputs, got {len(uu)}")
         p = self.params_at(self.t + 0.5 * self.Ts)
-        self._x = self._step(*self._x, *uu, *p)
+        out = self._step(*self._x, *uu, *p)
+        self._x, self.clipped = out[: self.nx], out[self.nx:]
         self.t += self.Ts
         return self._x
 

@@ -50,6 +50,7 @@ static int plant_step(const double *x, const double *u, const double *p, double 
   arg[1] = u;
   arg[2] = p;
   res[0] = x_next;
+  res[1] = 0; /* the clip counts: not an FMU output */
   return PLANT_STEP(arg, res, iw, w, 0);
 }
 
