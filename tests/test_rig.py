@@ -24,6 +24,7 @@ import pytest
 pytest.importorskip("asyncua")
 
 from rkctl.cli import main  # noqa: E402
+from rkctl.cli.connect import start_note  # noqa: E402
 from rkctl.model.store import load_manifest  # noqa: E402
 from rkctl.plant import PlantError  # noqa: E402
 from rkctl.rig.quality import classify  # noqa: E402
@@ -155,6 +156,19 @@ def test_lockstep_equals_rkctl_run(lockstep, ctrl):
     timing = (tmp / f"rig-{ctrl}" / "timing.csv").read_text().splitlines()
     assert timing[0].split(",")[:7] == ["n", "release_s", "start_late_ms", "read_ms", "compute_ms", "write_ms", "cycle_ms"]
     assert len(timing) == STEPS + 1
+
+
+def test_connect_says_whether_the_plant_started_from_its_start(lockstep):
+    """The first run meets a fresh server (sample 0), the second resets it, the third (mapped) neither: the server had
+    advanced STEPS samples under the gpc run, and the summary and the note say the run started from where that left it."""
+    tmp, _ = lockstep
+    first, reset, mapped = (_summary(tmp / name)["rig"]["start"] for name in ("rig-narma-l2", "rig-gpc", "mapped"))
+    assert first == {"reset": False, "server_sample": 0, "from_start": True}
+    assert reset == {"reset": True, "server_sample": 0, "from_start": True}
+    assert mapped == {"reset": False, "server_sample": STEPS, "from_start": False}
+    assert start_note(first) == start_note(reset) == ""
+    assert start_note(mapped).startswith(f"the plant was not reset: it had run {STEPS} samples before this run")
+    assert "nothing tells" in start_note({"reset": False, "server_sample": None, "from_start": None})
 
 
 def test_a_mapping_file_names_the_nodes(lockstep):

@@ -152,6 +152,9 @@ def _connect(args: argparse.Namespace) -> int:
         J = f"J = {rig['J_known']['J']:.4f} over the {rig['J_known']['samples']} samples with known outputs"
     else:
         J = "J = n/a (no true outputs were read)"
+    note = start_note(rig["start"])
+    if note:
+        print(f"rkctl: note: {note}", file=sys.stderr)
     for change in rig["plant_changes"]:
         print(f"rkctl: warning: the plant changed under the run at sample {change['sample']}: {change['why']}", file=sys.stderr)
     print(
@@ -161,3 +164,19 @@ def _connect(args: argparse.Namespace) -> int:
         f"cycle median {cyc['median'] or 0:.2f} ms, p99 {cyc['p99'] or 0:.2f} ms -> {out}"
     )
     return 0
+
+
+def start_note(start: dict) -> str:
+    """One line on where the run started when it was not a plant at its sample 0 (empty when it was).
+
+    Parameters
+    ----------
+    start : dict
+        ``summary["rig"]["start"]`` (:meth:`rkctl.rig.plant.OpcUaPlant.start`).
+    """
+    if start["from_start"] is False:
+        return (f"the plant was not reset: it had run {start['server_sample']} samples before this run and started from "
+                "wherever they left it (--reset starts a plant-server at sample 0)")
+    if start["from_start"] is None:
+        return "the server has no sample counter: nothing tells whether the plant started from its initial state"
+    return ""

@@ -111,6 +111,7 @@ class OpcUaPlant:
         self.timing = TimingLog()
         self.stopped_reason: str | None = None
         self.safe_written = False
+        self.first_server_sample: int | None = None  # the server's sample counter at this run's first reading
         self._closed = False
         self._last_log = 0.0
         self._cur: dict[str, Any] = {}
@@ -250,6 +251,8 @@ class OpcUaPlant:
                     self.stats.repeated_samples += 1
                 cur["server_sample"] = k
                 self.watch.counter(self._n, k)
+                if self._n == 0 and self.first_server_sample is None:
+                    self.first_server_sample = k
         why = self.watch.reading(self._n, m)
         if why is not None:
             cur["restart"] = why
@@ -415,6 +418,17 @@ class OpcUaPlant:
         """Per-sample timing of the first ``samples`` samples, as columns (:data:`rkctl.rig.timing.TIMING_COLUMNS`)."""
         return self.timing.columns(samples)
 
+    def start(self) -> dict[str, Any]:
+        """Where the run started: reset asked for, the server's sample counter at the first reading, and so from its start.
+
+        ``from_start`` is True when the plant was at its sample 0 (a fresh or a reset plant-server), False when it had
+        run before (its state is wherever that left it: a second ``rkctl connect`` without ``--reset``), None when the
+        server has no sample counter (a PLC: nothing tells).
+        """
+        k = self.first_server_sample
+        return {"reset": bool(self.options.reset), "server_sample": k,
+                "from_start": (k == 0) if k is not None else (True if self.options.reset else None)}
+
     def summary(self, samples: int) -> dict[str, Any]:
         """The rig section of ``summary.json``: mode, deadline misses, gaps, reconnects, latencies [ms]."""
         self.stats.reconnects = self.link.reconnects
@@ -435,6 +449,7 @@ class OpcUaPlant:
             **self.timing.figures(samples, self.stats),
             **self.watch.summary(samples),
             "safe_input_written": self.safe_written,
+            "start": self.start(),
             "stopped": self.stopped_reason,
             "events": self.stats.events[:200],
         }
