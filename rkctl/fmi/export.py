@@ -1,10 +1,12 @@
-"""Export a generated model as two FMI 2.0 co-simulation FMUs: the true plant and a controller.
+"""Export a generated model as two co-simulation FMUs (FMI 2.0 or 3.0): the true plant and a controller.
 
 ``export_fmus("tts", "out")`` writes ``out/tts_plant.fmu`` and
-``out/tts_narma_l2.fmu``. Each FMU holds ``modelDescription.xml``,
-``binaries/<platform>/<modelIdentifier>.so`` (built here) and ``sources/``: every
-C file it was built from, with the FMI headers. The binary is compiled from
-exactly those ``sources/`` by one command (listed in ``SourceFiles``)::
+``out/tts_narma_l2.fmu`` (``fmi_version=3``: the same FMUs in FMI 3.0). Each FMU
+holds ``modelDescription.xml``, ``binaries/<platform>/<modelIdentifier>.so``
+(built here; the platform is ``linux64`` in FMI 2.0, ``x86_64-linux`` in FMI 3.0)
+and ``sources/``: every C file it was built from, with the FMI headers. The
+binary is compiled from exactly those ``sources/`` by one command (the files
+listed in ``SourceFiles``, FMI 2.0, or ``sources/buildDescription.xml``, FMI 3.0)::
 
     cc -std=c99 -O2 -fPIC -shared -I sources sources/fmu_common.c ... -o tts_plant.so -lm
 
@@ -33,10 +35,12 @@ from rkctl.model.build import CompilerNotFoundError
 from rkctl.model.build import cache_root
 from rkctl.model.manifest import Manifest
 from rkctl.model.store import load_manifest
+from rkctl.fmi.model_description import build_description
 from rkctl.fmi.model_description import config_header
 from rkctl.fmi.model_description import fmu_guid
 from rkctl.fmi.model_description import model_description
 from rkctl.fmi.specs import CONTROLLER_KEYS
+from rkctl.fmi.specs import FMI_VERSIONS
 from rkctl.fmi.specs import controller_spec
 from rkctl.fmi.specs import plant_spec
 from rkctl.fmi.variables import FmuSpec
@@ -48,13 +52,19 @@ WARNINGS: tuple[str, ...] = ("-Wall", "-Wextra", "-Werror", "-pedantic")
 GENERATION_TOOL = f"rkctl {__version__}"
 
 
-def fmi_platform() -> tuple[str, str]:
-    """(FMI 2.0 binaries folder, shared library suffix) of this machine."""
+def fmi_platform(fmi_version: int = 2) -> tuple[str, str]:
+    """(binaries folder of FMI ``fmi_version``, shared library suffix) of this machine.
+
+    Parameters
+    ----------
+    fmi_version : {2, 3}
+    """
     machine = platform.machine().lower()
     if sys.platform.startswith("linux") and machine in ("x86_64", "amd64"):
-        return "linux64", ".so"
+        return ("x86_64-linux" if fmi_version == 3 else "linux64"), ".so"
     if sys.platform == "darwin":
-        return "darwin64", ".dylib"
+        arch = "aarch64" if machine in ("arm64", "aarch64") else "x86_64"
+        return (f"{arch}-darwin" if fmi_version == 3 else "darwin64"), ".dylib"
     raise RuntimeError(
         f"FMU export builds binaries for linux64 and darwin64 only (this is {sys.platform}/{machine}); "
         "export on one of those and rebuild the binary from the FMU's sources/ (docs/fmi.md)"
@@ -114,10 +124,12 @@ def build_fmu(spec: FmuSpec, out_dir: Path, *, cc: list[str], cache: Path | None
     cache : Path, optional
         Binary cache folder (None: always compile).
     """
-    folder, suffix = fmi_platform()
+    folder, suffix = fmi_platform(spec.fmi_version)
     sources = {name: Path(path).read_bytes() for name, path in spec.sources.items()}
     guid = fmu_guid(spec, sources, GENERATION_TOOL)
     sources["fmu_config.h"] = config_header(spec, guid).encode()
+    if spec.fmi_version == 3:
+        sources["buildDescription.xml"] = build_description(spec).encode()
     stage = Path(tempfile.mkdtemp(prefix=f".{spec.identifier}-", dir=out_dir))
     try:
         (stage / "modelDescription.xml").write_text(model_description(spec, guid, GENERATION_TOOL))
@@ -160,7 +172,7 @@ def export_fmus(
     cache_dir: str | os.PathLike | None = None,
     use_cache: bool = True,
 ) -> list[Path]:
-    """Write ``<model>_plant.fmu`` and ``<model>_<controller>.fmu`` (FMI 2.0 co-simulation).
+    """Write ``<model>_plant.fmu`` and ``<model>_<controller>.fmu`` (FMI 2.0 or 3.0 co-simulation).
 
     Parameters
     ----------
@@ -169,8 +181,8 @@ def export_fmus(
     out_dir : path
         Where the FMUs go (created if missing).
     controller : {"narma-l2", "gpc"}
-    fmi_version : int
-        2 (FMI 3.0 is not implemented).
+    fmi_version : {2, 3}
+        FMI 2.0 or FMI 3.0 (the same variables, units, parameters and C kernels; docs/fmi.md).
     cc : str, optional
         C compiler command, may carry arguments (default ``$CC``, else cc/gcc/clang).
     cache_dir : path, optional
@@ -191,16 +203,16 @@ def export_fmus(
         Unknown model, controller or FMI version.
     rkctl.model.build.CompilerNotFoundError, rkctl.model.build.BuildError
     """
-    if fmi_version != 2:
-        raise ValueError(f"fmi_version: only FMI 2.0 co-simulation is implemented, got {fmi_version!r}")
+    if fmi_version not in FMI_VERSIONS or isinstance(fmi_version, bool):
+        raise ValueError(f"fmi_version: expected {' or '.join(map(str, FMI_VERSIONS))}, got {fmi_version!r}")
     if controller not in CONTROLLER_KEYS:
         raise ValueError(f"controller: expected one of {', '.join(CONTROLLER_KEYS)}, got {controller!r}")
     man = model if isinstance(model, Manifest) else load_manifest(model)
     man.verify()  # stale or hand-edited generated C is never exported
-    fmi_platform()
+    fmi_platform(fmi_version)
     argv = compiler_command(cc)
     root = Path(cache_dir) if cache_dir is not None else cache_root()
-    specs = [plant_spec(man), controller_spec(man, controller, cache_dir=root)]
+    specs = [plant_spec(man, fmi_version), controller_spec(man, controller, cache_dir=root, fmi_version=fmi_version)]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     cache = root / "fmi" if use_cache else None

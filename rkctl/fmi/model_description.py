@@ -1,9 +1,10 @@
-"""modelDescription.xml, fmu_config.h and the GUID of one FMU (FMI 2.0 co-simulation).
+"""modelDescription.xml, fmu_config.h and the GUID of one FMU (FMI 2.0 or 3.0 co-simulation).
 
 The GUID is a hash of everything that goes into the FMU (the XML and the
 configuration header without the GUID, and every source file), so the same
 export gives the same GUID and a changed model, setting or wrapper a new one;
-the binary checks it in ``fmi2Instantiate``.
+the binary checks it in ``fmi2Instantiate`` / ``fmi3InstantiateCoSimulation``
+(where FMI 3.0 calls it the instantiationToken).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from rkctl.fmi.variables import c_double
 from rkctl.fmi.variables import fmi_unit
 from rkctl.fmi.variables import xml_double
 
-__all__ = ["model_description", "config_header", "fmu_guid", "default_stop_time", "LOG_CATEGORIES", "FMPY_MAX_INTERVALS"]
+__all__ = ["model_description", "build_description", "config_header", "TYPE_NAMES", "fmu_guid", "default_stop_time", "LOG_CATEGORIES", "FMPY_MAX_INTERVALS"]
 
 #: Log categories (the logger's ``category`` argument): errors and warnings are always reported.
 LOG_CATEGORIES = {
@@ -34,8 +35,31 @@ def _bool(v: bool) -> str:
     return "true" if v else "false"
 
 
+#: FMI version -> the names of the two variable types (rkctl's Real and Integer).
+TYPE_NAMES = {2: {"Real": "Real", "Integer": "Integer"}, 3: {"Real": "Float64", "Integer": "Int32"}}
+
+# Co-simulation capabilities, all false: neither FMU takes any step size (the plant whole multiples of Ts, the
+# controller Ts itself), interpolates inputs, has output derivatives, state get/set, derivatives or, in FMI 3.0,
+# event mode, clocks or intermediate updates.
+_CS_FALSE = {
+    2: ("needsExecutionTool", "canHandleVariableCommunicationStepSize", "canInterpolateInputs", "canRunAsynchronuously",
+        "canBeInstantiatedOnlyOncePerProcess", "canNotUseMemoryManagementFunctions", "canGetAndSetFMUstate",
+        "canSerializeFMUstate", "providesDirectionalDerivative"),
+    3: ("needsExecutionTool", "canBeInstantiatedOnlyOncePerProcess", "canGetAndSetFMUState", "canSerializeFMUState",
+        "providesDirectionalDerivative", "providesAdjointDerivatives", "providesPerElementDependencies",
+        "canHandleVariableCommunicationStepSize", "providesIntermediateUpdate", "mightReturnEarlyFromDoStep",
+        "canReturnEarlyAfterIntermediateUpdate", "hasEventMode", "providesEvaluateDiscreteStates"),
+}
+
+
 def model_description(spec: FmuSpec, guid: str, generation_tool: str) -> str:
-    """The ``modelDescription.xml`` text of ``spec``.
+    """The ``modelDescription.xml`` text of ``spec``, in its FMI version (``spec.fmi_version``).
+
+    The variables, units, start values and dependencies are the same in both
+    versions; FMI 3.0 names the types Float64/Int32, gives each variable a value
+    reference unique across types, adds the independent variable ``time``
+    (value reference 0), calls the GUID the instantiationToken and lists the
+    sources in ``sources/buildDescription.xml`` (:func:`build_description`).
 
     Parameters
     ----------
@@ -45,22 +69,19 @@ def model_description(spec: FmuSpec, guid: str, generation_tool: str) -> str:
     generation_tool : str
         E.g. ``"rkctl 0.1.0"``.
     """
+    v3 = spec.fmi_version == 3
     root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "2.0", "modelName": spec.identifier, "guid": guid, "description": spec.description,
-        "generationTool": generation_tool, "variableNamingConvention": "structured", "numberOfEventIndicators": "0",
+        "fmiVersion": f"{spec.fmi_version}.0", "modelName": spec.identifier, ("instantiationToken" if v3 else "guid"): guid,
+        "description": spec.description, "generationTool": generation_tool, "variableNamingConvention": "structured",
+        **({} if v3 else {"numberOfEventIndicators": "0"}),
     })
-    cs = ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": spec.identifier, "needsExecutionTool": "false",
-        # neither FMU takes any step size: the plant whole multiples of Ts, the controller Ts itself
-        "canHandleVariableCommunicationStepSize": "false", "canInterpolateInputs": "false",
-        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
-        "canNotUseMemoryManagementFunctions": "false", "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false",
-        "providesDirectionalDerivative": "false",
-    })
-    files = ET.SubElement(cs, "SourceFiles")
-    for name in spec.compile:
-        ET.SubElement(files, "File", {"name": name})
-    units = sorted({u for u in (fmi_unit(v.unit) for v in spec.variables) if u})
+    cs = ET.SubElement(root, "CoSimulation", {"modelIdentifier": spec.identifier, **{k: "false" for k in _CS_FALSE[spec.fmi_version]},
+                                              "maxOutputDerivativeOrder": "0"})
+    if not v3:
+        files = ET.SubElement(cs, "SourceFiles")
+        for name in spec.compile:
+            ET.SubElement(files, "File", {"name": name})
+    units = sorted({u for u in (fmi_unit(v.unit) for v in spec.variables) if u} | ({"s"} if v3 else set()))  # time [s]
     if units:
         ud = ET.SubElement(root, "UnitDefinitions")
         for u in units:
@@ -72,15 +93,24 @@ def model_description(spec: FmuSpec, guid: str, generation_tool: str) -> str:
     for name, text in LOG_CATEGORIES.items():
         ET.SubElement(cats, "Category", {"name": name, "description": text})
     ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": xml_double(default_stop_time(spec)), "stepSize": xml_double(spec.Ts)})
-    mv = ET.SubElement(root, "ModelVariables")
+    _variables(ET.SubElement(root, "ModelVariables"), spec)
+    _structure(ET.SubElement(root, "ModelStructure"), spec)
+    ET.indent(root, "  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _variables(mv: ET.Element, spec: FmuSpec) -> None:
+    """The ModelVariables: FMI 2.0 ScalarVariable with a type child, FMI 3.0 one element per variable named by its type."""
+    v3 = spec.fmi_version == 3
     vrs = spec.value_references()
-    index = {v.name: i + 1 for i, v in enumerate(spec.variables)}
+    if v3:
+        ET.SubElement(mv, "Float64", {"name": "time", "valueReference": "0", "description": "simulation time", "causality": "independent",
+                                      "variability": "continuous", "unit": "s"})
     for v in spec.variables:
         attrs = {"name": v.name, "valueReference": str(vrs[v.name]), "description": v.description,
                  "causality": v.causality, "variability": v.variability}
         if v.initial is not None:
             attrs["initial"] = v.initial
-        sv = ET.SubElement(mv, "ScalarVariable", attrs)
         t: dict[str, str] = {}
         if v.type == "Real" and fmi_unit(v.unit):
             t["unit"] = str(fmi_unit(v.unit))
@@ -90,19 +120,40 @@ def model_description(spec: FmuSpec, guid: str, generation_tool: str) -> str:
             t["min"] = xml_double(v.lo)
         if v.hi is not None:
             t["max"] = xml_double(v.hi)
-        ET.SubElement(sv, v.type, t)
-    ms = ET.SubElement(root, "ModelStructure")
+        if v3:
+            ET.SubElement(mv, TYPE_NAMES[3][v.type], {**attrs, **t})
+        else:
+            ET.SubElement(ET.SubElement(mv, "ScalarVariable", attrs), v.type, t)
+
+
+def _structure(ms: ET.Element, spec: FmuSpec) -> None:
+    """The ModelStructure: the outputs, their dependencies and the initial unknowns (FMI 2.0 by index, FMI 3.0 by value reference)."""
     outs = [v for v in spec.variables if v.causality == "output"]
-    if outs:
-        o = ET.SubElement(ms, "Outputs")
-        for v in outs:
-            a = {"index": str(index[v.name])}
-            if v.depends is not None:
-                a["dependencies"] = " ".join(str(index[n]) for n in v.depends)
-            ET.SubElement(o, "Unknown", a)
-        iu = ET.SubElement(ms, "InitialUnknowns")
-        for v in outs:  # at initialisation they depend on the parameters and inputs (all)
-            ET.SubElement(iu, "Unknown", {"index": str(index[v.name])})
+    if spec.fmi_version == 3:
+        vrs = spec.value_references()
+        ref = {v.name: str(vrs[v.name]) for v in spec.variables}
+        key, output, initial = "valueReference", (lambda: ET.SubElement(ms, "Output")), (lambda: ET.SubElement(ms, "InitialUnknown"))
+    else:
+        ref = {v.name: str(i + 1) for i, v in enumerate(spec.variables)}
+        o = ET.SubElement(ms, "Outputs") if outs else None
+        iu = ET.SubElement(ms, "InitialUnknowns") if outs else None
+        key, output, initial = "index", (lambda: ET.SubElement(o, "Unknown")), (lambda: ET.SubElement(iu, "Unknown"))
+    for v in outs:
+        el = output()
+        el.set(key, ref[v.name])
+        if v.depends is not None:
+            el.set("dependencies", " ".join(ref[n] for n in v.depends))
+    for v in outs:  # at initialisation they depend on the parameters and inputs (all)
+        initial().set(key, ref[v.name])
+
+
+def build_description(spec: FmuSpec) -> str:
+    """``sources/buildDescription.xml`` (FMI 3.0): the C files to compile, in ``spec.compile`` order."""
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    bc = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": spec.identifier})
+    fs = ET.SubElement(bc, "SourceFileSet", {"language": "C99"})
+    for name in spec.compile:
+        ET.SubElement(fs, "SourceFile", {"name": name})
     ET.indent(root, "  ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
@@ -123,7 +174,7 @@ def default_stop_time(spec: FmuSpec) -> float:
 
 def config_header(spec: FmuSpec, guid: str) -> str:
     """``fmu_config.h``: what binds ``rkctl/fmi/c/fmu_common.c`` and the model wrapper to ``spec``."""
-    vrs = spec.value_references()
+    index, base = spec.type_index(), spec.type_base()
     reals, ints = spec.of_type("Real"), spec.of_type("Integer")
 
     def arr(items: list[str]) -> str:
@@ -137,10 +188,13 @@ def config_header(spec: FmuSpec, guid: str) -> str:
         "",
         "#include <math.h> /* INFINITY, NAN */",
         "",
+        f"#define FMU_FMI_VERSION {spec.fmi_version} /* the FMI API compiled in: fmu_fmi{spec.fmi_version}.c */",
         f'#define FMU_MODEL_IDENTIFIER "{spec.identifier}"',
         f'#define FMU_GUID "{guid}"',
         f"#define FMU_TS {c_double(spec.Ts)} /* sample time [s] */",
-        f"#define FMU_MAX_SAMPLES_PER_STEP {spec.max_samples} /* samples per fmi2DoStep: 0 = any whole number */",
+        f"#define FMU_MAX_SAMPLES_PER_STEP {spec.max_samples} /* samples per DoStep: 0 = any whole number */",
+        f"#define FMU_REAL_BASE {base['Real']} /* value reference of the first {TYPE_NAMES[spec.fmi_version]['Real']} */",
+        f"#define FMU_INT_BASE {base['Integer']} /* value reference of the first {TYPE_NAMES[spec.fmi_version]['Integer']} */",
         f"#define FMU_NR {len(reals)}",
         f"#define FMU_NI {len(ints)}",
         f"#define FMU_NI_ALLOC {max(1, len(ints))}",
@@ -152,8 +206,8 @@ def config_header(spec: FmuSpec, guid: str) -> str:
         f"#define FMU_INT_KIND {arr([str(v.c_kind) for v in ints] or ['4'])}",
         f"#define FMU_INT_NAMES {arr([f'{chr(34)}{v.name}{chr(34)}' for v in ints] or [chr(34) * 2])}",
         "",
-        "/* First value reference of each group of variables. */",
-        *(f"#define FMU_VR_{g} {vrs[name]} /* {name} */" for g, name in spec.groups.items()),
+        "/* Index (into its type's array) of the first variable of each group. */",
+        *(f"#define FMU_VR_{g} {index[name]} /* {name} */" for g, name in spec.groups.items()),
         "",
         "/* Model binding. */",
         *(f"#define {k} {v}" for k, v in spec.config.items()),
@@ -169,6 +223,8 @@ def fmu_guid(spec: FmuSpec, sources: Mapping[str, bytes], generation_tool: str) 
     h = hashlib.sha256()
     h.update(model_description(spec, _PLACEHOLDER, generation_tool).encode())
     h.update(config_header(spec, _PLACEHOLDER).encode())
+    if spec.fmi_version == 3:
+        h.update(build_description(spec).encode())
     for name in sorted(sources):
         h.update(b"\0" + name.encode() + b"\0" + sources[name])
     d = h.hexdigest().upper()

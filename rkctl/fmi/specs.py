@@ -27,7 +27,7 @@ from rkctl.fmi.variables import plain_names
 from rkctl.settings import C_FIELDS, ModelSignals
 from rkctl.settings.targets import FlatEntry, flat_entries
 
-__all__ = ["plant_spec", "controller_spec", "CONTROLLER_KEYS", "C_DIR", "EMBEDDED_DIR"]
+__all__ = ["plant_spec", "controller_spec", "CONTROLLER_KEYS", "C_DIR", "EMBEDDED_DIR", "FMI_VERSIONS", "HEADERS", "CORE"]
 
 #: Runtime controller name -> key of the fused step (manifest controller.functions) and FMU suffix.
 CONTROLLER_KEYS = {"narma-l2": "narma_l2", "gpc": "gpc"}
@@ -37,8 +37,21 @@ C_DIR = Path(__file__).resolve().parent / "c"
 EMBEDDED_DIR = resource_dir("embedded")  # the installed copy, else the checkout's
 
 
-_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-_CORE = ("fmu_common.c", "fmu_values.c", "fmu_stubs.c")  # the FMI functions, shared by both FMUs
+#: FMI versions the FMUs are exported in.
+FMI_VERSIONS = (2, 3)
+#: FMI version -> the standard headers (rkctl/fmi/c/fmiheaders/).
+HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+           3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+#: FMI version -> the C files of the FMI functions, shared by both FMUs: the core, then that version's API.
+CORE = {2: ("fmu_common.c", "fmu_values.c", "fmu_fmi2.c"), 3: ("fmu_common.c", "fmu_values.c", "fmu_fmi3.c", "fmu_fmi3_stubs.c")}
+
+
+def _core_sources(fmi_version: int) -> dict[str, Path]:
+    """The core's C files, fmu_common.h and the standard headers of ``fmi_version`` (file name in sources/ -> path)."""
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"fmi_version: expected one of {', '.join(map(str, FMI_VERSIONS))}, got {fmi_version!r}")
+    return {**{f: C_DIR / f for f in (*CORE[fmi_version], "fmu_common.h")},
+            **{h: C_DIR / "fmiheaders" / h for h in HEADERS[fmi_version]}}
 
 
 @dataclass(frozen=True)
@@ -68,8 +81,8 @@ def _unit(s: SignalInfo) -> str:
     return f" [{s.unit}]" if s.unit not in ("", "-") else ""
 
 
-def plant_spec(man: Manifest) -> FmuSpec:
-    """The plant FMU: ``<model>_plant.c`` with every parameter tunable and x0 fixed."""
+def plant_spec(man: Manifest, fmi_version: int = 2) -> FmuSpec:
+    """The plant FMU: ``<model>_plant.c`` with every parameter tunable and x0 fixed (FMI ``fmi_version``: 2 or 3)."""
     states, inputs = man.signals("states"), man.signals("inputs")
     outputs, meas = man.signals("outputs"), man.signals("measurements")
     params = man.parameters
@@ -102,8 +115,8 @@ def plant_spec(man: Manifest) -> FmuSpec:
     first = {"U": V[0].name, "Y": V[len(inputs)].name, "M": V[len(inputs) + len(outputs)].name,
              "P": V[len(inputs) + len(outputs) + len(meas)].name, "X0": f"x0.{states[0].name}", "X": f"x.{states[0].name}"}
     src = man.sources["plant"]
-    sources = {src["c"]: man.directory / src["c"], src["h"]: man.directory / src["h"],
-               **{f: C_DIR / f for f in (*_CORE, "fmu_common.h", "fmu_plant.c")}, **{h: C_DIR / "fmiheaders" / h for h in _HEADERS}}
+    sources = {src["c"]: man.directory / src["c"], src["h"]: man.directory / src["h"], **_core_sources(fmi_version),
+               "fmu_plant.c": C_DIR / "fmu_plant.c"}
     config = {
         "PLANT_HEADER": f'"{src["h"]}"', "PLANT_STEP": step, "PLANT_OUTPUT": output,
         **{f"PLANT_{f}_SZ_{w}": f"{sym}_SZ_{w}" for f, sym in (("STEP", step), ("OUTPUT", output)) for w in ("ARG", "RES", "IW", "W")},
@@ -117,12 +130,14 @@ def plant_spec(man: Manifest) -> FmuSpec:
                      f"{n_sub} RK4 sub-steps per sample of Ts = {man.Ts} s, states clipped to their bounds "
                      "(rkctl.sim.simulator.PlantSimulator). Communication steps: whole multiples of Ts."),
         variables=V, groups=first, config=config, sources=sources,
-        compile=[*_CORE, "fmu_plant.c", src["c"]], Ts=man.Ts, stop_time=st.stop_time, max_samples=0,
+        compile=[*CORE[fmi_version], "fmu_plant.c", src["c"]], Ts=man.Ts, stop_time=st.stop_time, max_samples=0,
+        fmi_version=fmi_version,
     )
 
 
-def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: str | Path | None = None) -> FmuSpec:
-    """The controller FMU: the fused ``controller`` step of ``<model>_ctrl.c`` in ``embedded/rkctl_ctrl.c``.
+def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: str | Path | None = None,
+                    fmi_version: int = 2) -> FmuSpec:
+    """The controller FMU: the fused ``controller`` step of ``<model>_ctrl.c`` in ``embedded/rkctl_ctrl.c`` (FMI ``fmi_version``).
 
     ``cache_dir`` is the rkctl library cache used to evaluate the plant once, for
     the measurements' start values (the noise-free measurement at the start state).
@@ -181,8 +196,7 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
     src = man.sources["controller"]
     sources = {src["c"]: man.directory / src["c"], src["h"]: man.directory / src["h"],
                "rkctl_ctrl.c": EMBEDDED_DIR / "rkctl_ctrl.c", "rkctl_ctrl.h": EMBEDDED_DIR / "rkctl_ctrl.h",
-               **{f: C_DIR / f for f in (*_CORE, "fmu_common.h", "fmu_controller.c", "fmu_ctrl_lib.c")},
-               **{h: C_DIR / "fmiheaders" / h for h in _HEADERS}}
+               **_core_sources(fmi_version), **{f: C_DIR / f for f in ("fmu_controller.c", "fmu_ctrl_lib.c")}}
     config = {"RKCTL_MODEL_HEADER": f'"{src["h"]}"', "FMU_CTRL_STEP": f"RKCTL_PREFIX({key}_step)",
               # parameter k of the FMU is entry FMU_PARAM_ENTRIES[k] of the settings struct (<model>_ctrl_params_entry)
               "FMU_N_PARAMS": str(len(entries)), "FMU_PARAM_ENTRIES": "{" + ", ".join(str(_flat_index(e, man)) for e in entries) + "}"}
@@ -193,8 +207,8 @@ def controller_spec(man: Manifest, controller: str = "narma-l2", *, cache_dir: s
                      f"Gauss-Newton correction (K = {K}), one sample of Ts = {man.Ts} s per communication step; "
                      "u[n] is computed from the inputs m[n], r[n+1..n+K] at the communication point."),
         variables=V, groups=groups, config=config, sources=sources,
-        compile=[*_CORE, "fmu_controller.c", "fmu_ctrl_lib.c", src["c"]], Ts=man.Ts, stop_time=st.stop_time,
-        max_samples=1,
+        compile=[*CORE[fmi_version], "fmu_controller.c", "fmu_ctrl_lib.c", src["c"]], Ts=man.Ts, stop_time=st.stop_time,
+        max_samples=1, fmi_version=fmi_version,
     )
 
 

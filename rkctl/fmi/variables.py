@@ -146,7 +146,9 @@ class FmuSpec:
     stop_time : float
         DefaultExperiment stopTime [s].
     max_samples : int
-        Samples per ``fmi2DoStep``: 0 for any whole number, 1 for exactly one.
+        Samples per ``DoStep``: 0 for any whole number, 1 for exactly one.
+    fmi_version : {2, 3}
+        The FMI version the FMU is built for (the variables are the same in both).
     """
 
     identifier: str
@@ -159,9 +161,10 @@ class FmuSpec:
     Ts: float
     stop_time: float
     max_samples: int
+    fmi_version: int = 2
 
-    def value_references(self) -> dict[str, int]:
-        """Variable name -> value reference (Real and Integer count separately)."""
+    def type_index(self) -> dict[str, int]:
+        """Variable name -> position among the variables of its type (the index into the C arrays)."""
         counters: Counter[str] = Counter()
         out = {}
         for v in self.variables:
@@ -172,6 +175,18 @@ class FmuSpec:
         if dup:
             raise ValueError(f"FMU {self.identifier}: duplicate variable names {', '.join(dup)}")
         return out
+
+    def type_base(self) -> dict[str, int]:
+        """Type -> value reference of its first variable: FMI 2.0 counts each type from 0; FMI 3.0 value references are
+        unique across types, 0 being the independent variable ``time``, then the Reals, then the Integers."""
+        if self.fmi_version == 2:
+            return {"Real": 0, "Integer": 0}
+        return {"Real": 1, "Integer": 1 + len(self.of_type("Real"))}
+
+    def value_references(self) -> dict[str, int]:
+        """Variable name -> value reference in this FMI version (:meth:`type_base` + :meth:`type_index`)."""
+        base = self.type_base()
+        return {v.name: base[v.type] + i for v, i in zip(self.variables, self.type_index().values())}
 
     def of_type(self, type_: str) -> list[Variable]:
         return [v for v in self.variables if v.type == type_]

@@ -1,8 +1,9 @@
 /*
- * rkctl FMU core: lifecycle, logging and fmi2DoStep (see fmu_common.h); the
- * getters and setters are in fmu_values.c, status queries and the functions of
- * capabilities this FMU does not have in fmu_stubs.c.
- * Hand-written; C99; builds warning-free with -std=c99 -Wall -Wextra -Werror -pedantic.
+ * rkctl FMU core: lifecycle, logging and the communication step (see
+ * fmu_common.h), for both FMI versions; the getters and setters are in
+ * fmu_values.c, the API functions of one FMI version in fmu_fmi2.c or
+ * fmu_fmi3.c. Hand-written; C99; builds warning-free with
+ * -std=c99 -Wall -Wextra -Werror -pedantic.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -11,26 +12,31 @@
 
 #include "fmu_common.h"
 
-static const fmi2Real REAL_START[FMU_NR] = FMU_REAL_START;
-static const fmi2Integer INT_START[FMU_NI_ALLOC] = FMU_INT_START;
+static const fmu_real REAL_START[FMU_NR] = FMU_REAL_START;
+static const fmu_int INT_START[FMU_NI_ALLOC] = FMU_INT_START;
 static const char *const MODE_NAME[] = {"instantiated", "initialization mode", "step mode", "terminated"};
 
-void fmu_log(const fmu_instance *c, fmi2Status status, const char *fmt, ...) {
+void fmu_log(const fmu_instance *c, fmu_status status, const char *fmt, ...) {
   char msg[768];
+  const char *category;
   va_list ap;
-  if (!c || !c->logger || (status == fmi2OK && !c->log_info)) return;
+  if (!c || !c->cb.logger || (status == FMU_OK && !c->log_info)) return;
   va_start(ap, fmt);
   vsnprintf(msg, sizeof msg, fmt, ap);
   va_end(ap);
-  c->logger(c->env, c->name, status,
-            status >= fmi2Error ? "logStatusError" : status == fmi2OK ? "logAll" : "logStatusWarning", "%s", msg);
+  category = status >= FMU_ERROR ? "logStatusError" : status == FMU_OK ? "logAll" : "logStatusWarning";
+#if FMU_FMI_VERSION == 3
+  c->cb.logger(c->cb.env, status, category, msg);
+#else
+  c->cb.logger(c->cb.env, c->name, status, category, "%s", msg);
+#endif
 }
 
 double fmu_time(const fmu_instance *c) { return c->t0 + (double)c->n * FMU_TS; }
 
-fmi2Status fmu_bad_mode(const fmu_instance *c, const char *fn) {
-  fmu_log(c, fmi2Error, "%s: not allowed when the instance is %s", fn, MODE_NAME[c->mode]);
-  return fmi2Error;
+fmu_status fmu_bad_mode(const fmu_instance *c, const char *fn) {
+  fmu_log(c, FMU_ERROR, "%s: not allowed when the instance is %s", fn, MODE_NAME[c->mode]);
+  return FMU_ERROR;
 }
 
 static void set_defaults(fmu_instance *c) {
@@ -45,168 +51,121 @@ static void set_defaults(fmu_instance *c) {
 
 /* ---- creation, destruction, set-up ------------------------------------------- */
 
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
-                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+fmu_instance *fmu_new(const fmu_env *cb, const char *name, const char *token, int logging_on) {
   fmu_instance *c;
   size_t len;
-  (void)fmuResourceLocation;
-  (void)visible;
-  if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
-  c = (fmu_instance *)functions->allocateMemory(1, sizeof(fmu_instance));
+  c = (fmu_instance *)cb->alloc(1, sizeof(fmu_instance));
   if (!c) return NULL;
-  c->logger = functions->logger;
-  c->alloc = functions->allocateMemory;
-  c->free = functions->freeMemory;
-  c->env = functions->componentEnvironment;
-  c->log_info = loggingOn ? 1 : 0;
-  if (!instanceName) instanceName = FMU_MODEL_IDENTIFIER;
-  len = strlen(instanceName);
-  c->name = (char *)c->alloc(len + 1, 1);
-  c->model = c->alloc(1, fmu_model_size());
+  c->cb = *cb;
+  c->log_info = logging_on ? 1 : 0;
+  if (!name) name = FMU_MODEL_IDENTIFIER;
+  len = strlen(name);
+  c->name = (char *)cb->alloc(len + 1, 1);
+  c->model = cb->alloc(1, fmu_model_size());
   if (!c->name || !c->model) {
-    if (c->name) c->free(c->name);
-    if (c->model) c->free(c->model);
-    c->free(c);
+    fmu_delete(c);
     return NULL;
   }
-  memcpy(c->name, instanceName, len + 1);
-  if (fmuType != fmi2CoSimulation) {
-    fmu_log(c, fmi2Error, "fmi2Instantiate: %s is a co-simulation FMU only (no model exchange)", FMU_MODEL_IDENTIFIER);
-    c->free(c->name);
-    c->free(c->model);
-    c->free(c);
-    return NULL;
-  }
-  if (!fmuGUID || strcmp(fmuGUID, FMU_GUID) != 0) {
-    fmu_log(c, fmi2Error, "fmi2Instantiate: GUID %s does not match this binary's %s (modelDescription.xml and binary "
-            "come from different exports)", fmuGUID ? fmuGUID : "(null)", FMU_GUID);
-    c->free(c->name);
-    c->free(c->model);
-    c->free(c);
+  memcpy(c->name, name, len + 1);
+  if (!token || strcmp(token, FMU_GUID) != 0) {
+    fmu_log(c, FMU_ERROR, "%s: %s %s does not match this binary's %s (modelDescription.xml and binary come from "
+            "different exports)", FMU_FMI_VERSION == 3 ? "fmi3InstantiateCoSimulation" : "fmi2Instantiate",
+            FMU_FMI_VERSION == 3 ? "instantiationToken" : "GUID", token ? token : "(null)", FMU_GUID);
+    fmu_delete(c);
     return NULL;
   }
   set_defaults(c);
-  fmu_log(c, fmi2OK, "fmi2Instantiate: %s", FMU_MODEL_IDENTIFIER);
+  fmu_log(c, FMU_OK, "instantiated %s", FMU_MODEL_IDENTIFIER);
   return c;
 }
 
-void fmi2FreeInstance(fmi2Component comp) {
-  fmu_instance *c = (fmu_instance *)comp;
-  fmi2CallbackFreeMemory release;
+void fmu_delete(fmu_instance *c) {
+  void (*release)(void *);
   if (!c) return;
-  release = c->free;
-  release(c->name);
-  release(c->model);
+  release = c->cb.free;
+  if (c->name) release(c->name);
+  if (c->model) release(c->model);
   release(c);
 }
 
-fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[]) {
-  fmu_instance *c = (fmu_instance *)comp;
+fmu_status fmu_debug_logging(fmu_instance *c, int logging_on, size_t n, const char *const categories[]) {
   size_t k;
-  FMU_CHECK(c, "fmi2SetDebugLogging");
-  for (k = 0; k < nCategories; ++k) {
+  for (k = 0; k < n; ++k) {
     const char *cat = categories ? categories[k] : NULL;
     if (!cat || (strcmp(cat, "logAll") && strcmp(cat, "logStatusWarning") && strcmp(cat, "logStatusError"))) {
-      fmu_log(c, fmi2Error, "fmi2SetDebugLogging: unknown log category %s (logAll, logStatusWarning, logStatusError)",
+      fmu_log(c, FMU_ERROR, "%s: unknown log category %s (logAll, logStatusWarning, logStatusError)", FMU_API("SetDebugLogging"),
               cat ? cat : "(null)");
-      return fmi2Error;
+      return FMU_ERROR;
     }
   }
-  c->log_info = loggingOn ? 1 : 0;
-  return fmi2OK;
+  c->log_info = logging_on ? 1 : 0;
+  return FMU_OK;
 }
 
-fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined, fmi2Real tolerance,
-                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-  fmu_instance *c = (fmu_instance *)comp;
-  (void)toleranceDefined;
-  (void)tolerance;
-  (void)stopTimeDefined;
-  (void)stopTime;
-  FMU_CHECK(c, "fmi2SetupExperiment");
-  if (c->mode != FMU_MODE_INSTANTIATED) return fmu_bad_mode(c, "fmi2SetupExperiment");
-  if (!isfinite(startTime)) {
-    fmu_log(c, fmi2Error, "fmi2SetupExperiment: start time must be finite [s], got %g", startTime);
-    return fmi2Error;
+fmu_status fmu_start_time(fmu_instance *c, const char *fn, double start_time) {
+  if (c->mode != FMU_MODE_INSTANTIATED) return fmu_bad_mode(c, fn);
+  if (!isfinite(start_time)) {
+    fmu_log(c, FMU_ERROR, "%s: start time must be finite [s], got %g", fn, start_time);
+    return FMU_ERROR;
   }
-  c->t0 = startTime;
-  return fmi2OK;
+  c->t0 = start_time;
+  return FMU_OK;
 }
 
-fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
-  fmu_instance *c = (fmu_instance *)comp;
-  FMU_CHECK(c, "fmi2EnterInitializationMode");
-  if (c->mode != FMU_MODE_INSTANTIATED) return fmu_bad_mode(c, "fmi2EnterInitializationMode");
+fmu_status fmu_enter_init(fmu_instance *c, const char *fn) {
+  if (c->mode != FMU_MODE_INSTANTIATED) return fmu_bad_mode(c, fn);
   c->mode = FMU_MODE_INIT;
   c->dirty = 1;
-  return fmi2OK;
+  return FMU_OK;
 }
 
-fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
-  fmu_instance *c = (fmu_instance *)comp;
-  fmi2Status st;
-  FMU_CHECK(c, "fmi2ExitInitializationMode");
-  if (c->mode != FMU_MODE_INIT) return fmu_bad_mode(c, "fmi2ExitInitializationMode");
+fmu_status fmu_exit_init(fmu_instance *c, const char *fn) {
+  fmu_status st;
+  if (c->mode != FMU_MODE_INIT) return fmu_bad_mode(c, fn);
   st = fmu_model_init(c);
-  if (st > fmi2Warning) return st; /* still in initialization mode: parameters may be corrected */
+  if (st > FMU_WARNING) return st; /* still in initialization mode: parameters may be corrected */
   c->mode = FMU_MODE_STEP;
   c->n = 0;
   c->dirty = 1;
   return st;
 }
 
-fmi2Status fmi2Terminate(fmi2Component comp) {
-  fmu_instance *c = (fmu_instance *)comp;
-  FMU_CHECK(c, "fmi2Terminate");
-  if (c->mode != FMU_MODE_STEP && c->mode != FMU_MODE_INIT) return fmu_bad_mode(c, "fmi2Terminate");
+fmu_status fmu_terminate(fmu_instance *c, const char *fn) {
+  if (c->mode != FMU_MODE_STEP && c->mode != FMU_MODE_INIT) return fmu_bad_mode(c, fn);
   c->mode = FMU_MODE_TERMINATED;
-  return fmi2OK;
+  return FMU_OK;
 }
 
-fmi2Status fmi2Reset(fmi2Component comp) {
-  fmu_instance *c = (fmu_instance *)comp;
-  FMU_CHECK(c, "fmi2Reset");
-  set_defaults(c);
-  return fmi2OK;
-}
+void fmu_reset(fmu_instance *c) { set_defaults(c); }
+
 /* ---- stepping ------------------------------------------------------------------ */
 
-fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
-                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-  fmu_instance *c = (fmu_instance *)comp;
+fmu_status fmu_do_step(fmu_instance *c, const char *fn, double t, double h) {
   double now, k_real, tol = 1e-6 * FMU_TS;
   unsigned long k;
-  fmi2Status st;
-  (void)noSetFMUStatePriorToCurrentPoint;
-  FMU_CHECK(c, "fmi2DoStep");
-  if (c->mode != FMU_MODE_STEP) return fmu_bad_mode(c, "fmi2DoStep");
+  fmu_status st;
+  if (c->mode != FMU_MODE_STEP) return fmu_bad_mode(c, fn);
   now = fmu_time(c);
-  if (!(fabs(currentCommunicationPoint - now) <= tol * (1.0 + fabs(now) / FMU_TS))) {
-    fmu_log(c, fmi2Error, "fmi2DoStep: currentCommunicationPoint = %.17g s, but the FMU is at t = %.17g s", currentCommunicationPoint, now);
-    return fmi2Error;
+  if (!(fabs(t - now) <= tol * (1.0 + fabs(now) / FMU_TS))) {
+    fmu_log(c, FMU_ERROR, "%s: currentCommunicationPoint = %.17g s, but the FMU is at t = %.17g s", fn, t, now);
+    return FMU_ERROR;
   }
-  k_real = floor(communicationStepSize / FMU_TS + 0.5);
-  if (!(k_real >= 1 && fabs(communicationStepSize - k_real * FMU_TS) <= tol * k_real && k_real <= 4294967295.0)) {
-    fmu_log(c, fmi2Error, "fmi2DoStep: communication step %.17g s is not %s of the sample time Ts = %.17g s",
-            communicationStepSize, FMU_MAX_SAMPLES_PER_STEP == 1 ? "exactly one" : "a whole positive multiple", FMU_TS);
-    return fmi2Error;
+  k_real = floor(h / FMU_TS + 0.5);
+  if (!(k_real >= 1 && fabs(h - k_real * FMU_TS) <= tol * k_real && k_real <= 4294967295.0)) {
+    fmu_log(c, FMU_ERROR, "%s: communication step %.17g s is not %s of the sample time Ts = %.17g s", fn, h,
+            FMU_MAX_SAMPLES_PER_STEP == 1 ? "exactly one" : "a whole positive multiple", FMU_TS);
+    return FMU_ERROR;
   }
   k = (unsigned long)k_real;
   if (FMU_MAX_SAMPLES_PER_STEP > 0 && k > FMU_MAX_SAMPLES_PER_STEP) {
-    fmu_log(c, fmi2Error, "fmi2DoStep: communication step %.17g s is %lu samples; this FMU takes one sample of Ts = %.17g s per step",
-            communicationStepSize, k, FMU_TS);
-    return fmi2Error;
+    fmu_log(c, FMU_ERROR, "%s: communication step %.17g s is %lu samples; this FMU takes one sample of Ts = %.17g s per step",
+            fn, h, k, FMU_TS);
+    return FMU_ERROR;
   }
   st = fmu_refresh(c);
-  if (st > fmi2Warning) return st;
+  if (st > FMU_WARNING) return st;
   st = fmu_model_step(c, k);
-  if (st > fmi2Warning) return st;
+  if (st > FMU_WARNING) return st;
   c->n += k;
   c->dirty = 1;
   return st;

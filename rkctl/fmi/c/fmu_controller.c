@@ -1,14 +1,14 @@
 /*
  * rkctl controller FMU: the static-memory controller library
  * (embedded/rkctl_ctrl.c around the generated fused step <model>_ctrl_*,
- * compiled in fmu_ctrl_lib.c) behind the FMI 2.0 co-simulation interface of
- * fmu_common.c. One controller sample per fmi2DoStep of exactly Ts:
+ * compiled in fmu_ctrl_lib.c) behind the FMI 2.0 or 3.0 co-simulation interface of
+ * fmu_common.c. One controller sample per DoStep of exactly Ts:
  *
  *   at t_n: outputs u[n], x_hat[n], theta_hat[n], flags, sensor[] = step(state, m[n], r[n+1..n+K])
- *           computed on the first fmi2Get* after the inputs changed (direct
+ *           computed on the first get after the inputs changed (direct
  *           feedthrough m, r -> u, as a sampled controller at t_n), on a copy
  *           of the state;
- *   fmi2DoStep(t_n, Ts): commits that step (the state moves to sample n+1).
+ *   DoStep(t_n, Ts): commits that step (the state moves to sample n+1).
  *
  * This is the order of rkctl.runner.run_closed_loop and embedded/test/closed_loop.c.
  * Parameters: P0, x0, theta0, u_init are fixed (they set the initial state);
@@ -43,60 +43,60 @@ static void load_params(const fmu_instance *c, params_t *p) {
 }
 
 /* ctrl_init on `into` with the current parameters; logs what is wrong. */
-static fmi2Status init_from_parameters(const fmu_instance *c, const char *fn, ctrl_t *into) {
+static fmu_status init_from_parameters(const fmu_instance *c, const char *fn, ctrl_t *into) {
   params_t p;
   int err;
   load_params(c, &p);
   err = RKCTL_PREFIX(ctrl_init)(into, &p);
-  if (err == 0) return fmi2OK;
+  if (err == 0) return FMU_OK;
   {
     const char *why = RKCTL_PREFIX(ctrl_param_error_text)(err);
-    fmu_log(c, fmi2Error, "%s: invalid controller settings: %s (%s)", fn, RKCTL_PREFIX(ctrl_error_name)(err), why ? why : "internal error");
+    fmu_log(c, FMU_ERROR, "%s: invalid controller settings: %s (%s)", fn, RKCTL_PREFIX(ctrl_error_name)(err), why ? why : "internal error");
   }
-  return fmi2Error;
+  return FMU_ERROR;
 }
 
-fmi2Status fmu_model_init(fmu_instance *c) {
+fmu_status fmu_model_init(fmu_instance *c) {
   ctrl_state *s = (ctrl_state *)c->model;
-  return init_from_parameters(c, "fmi2ExitInitializationMode", &s->ctrl);
+  return init_from_parameters(c, FMU_API("ExitInitializationMode"), &s->ctrl);
 }
 
-fmi2Status fmu_model_compute(fmu_instance *c) {
+fmu_status fmu_model_compute(fmu_instance *c) {
   ctrl_state *s = (ctrl_state *)c->model;
   casadi_real u[RKCTL_NU];
   int i, flags;
   if (c->mode == FMU_MODE_INIT) {
-    if (init_from_parameters(c, "fmi2GetReal", &s->tent) != fmi2OK) return fmi2Error;
+    if (init_from_parameters(c, FMU_GET_REAL, &s->tent) != FMU_OK) return FMU_ERROR;
   } else {
     s->tent = s->ctrl;
   }
   flags = FMU_CTRL_STEP(&s->tent, c->r + FMU_VR_MEAS, c->r + FMU_VR_REF, u);
   if (flags < 0) {
-    fmu_log(c, fmi2Error, "controller step failed: %s", RKCTL_PREFIX(ctrl_error_name)(flags));
-    return fmi2Error;
+    fmu_log(c, FMU_ERROR, "controller step failed: %s", RKCTL_PREFIX(ctrl_error_name)(flags));
+    return FMU_ERROR;
   }
   for (i = 0; i < RKCTL_NU; ++i) c->r[FMU_VR_U + i] = u[i];
   for (i = 0; i < RKCTL_NX; ++i) c->r[FMU_VR_X_HAT + i] = s->tent.x_hat[i];
   for (i = 0; i < RKCTL_NTHETA; ++i) c->r[FMU_VR_THETA_HAT + i] = s->tent.theta[i];
   c->i[FMU_VR_FLAGS] = flags;
-  for (i = 0; i < RKCTL_NM; ++i) c->i[FMU_VR_SENSOR + i] = (fmi2Integer)s->tent.last.sensor[i];
+  for (i = 0; i < RKCTL_NM; ++i) c->i[FMU_VR_SENSOR + i] = (fmu_int)s->tent.last.sensor[i];
   if (flags & RKCTL_FLAG_FALLBACK) {
-    fmu_log(c, fmi2Warning, "t = %.17g s: non-finite command replaced by the previous one (flags %d)", fmu_time(c), flags);
+    fmu_log(c, FMU_WARNING, "t = %.17g s: non-finite command replaced by the previous one (flags %d)", fmu_time(c), flags);
   }
-  return fmi2OK;
+  return FMU_OK;
 }
 
-fmi2Status fmu_model_step(fmu_instance *c, unsigned long k) {
+fmu_status fmu_model_step(fmu_instance *c, unsigned long k) {
   ctrl_state *s = (ctrl_state *)c->model;
   (void)k; /* always 1: FMU_MAX_SAMPLES_PER_STEP */
   s->ctrl = s->tent;
-  return fmi2OK;
+  return FMU_OK;
 }
 
-fmi2Status fmu_model_tune(fmu_instance *c) {
+fmu_status fmu_model_tune(fmu_instance *c) {
   ctrl_state *s = (ctrl_state *)c->model;
   ctrl_t check = s->ctrl; /* ctrl_init resets the state: run it on a copy, keep only the settings */
-  if (init_from_parameters(c, "fmi2SetReal", &check) != fmi2OK) return fmi2Error;
+  if (init_from_parameters(c, FMU_SET_REAL, &check) != FMU_OK) return FMU_ERROR;
   memcpy(s->ctrl.p, check.p, sizeof s->ctrl.p);
-  return fmi2OK;
+  return FMU_OK;
 }

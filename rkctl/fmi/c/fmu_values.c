@@ -1,5 +1,7 @@
 /*
- * rkctl FMU core: getting and setting variable values (see fmu_common.h).
+ * rkctl FMU core: getting and setting variable values (see fmu_common.h), for
+ * both FMI versions: value references arrive as the API got them and are
+ * mapped to the arrays here (FMU_REAL_BASE, FMU_INT_BASE).
  * Hand-written; C99.
  */
 #include <math.h>
@@ -15,47 +17,52 @@ static const char *const INT_NAME[FMU_NI_ALLOC] = FMU_INT_NAMES;
 
 const char *fmu_real_name(int vr) { return vr >= 0 && vr < FMU_NR ? REAL_NAME[vr] : "?"; }
 
-fmi2Status fmu_refresh(fmu_instance *c) {
-  fmi2Status st;
-  if (!c->dirty || (c->mode != FMU_MODE_INIT && c->mode != FMU_MODE_STEP)) return fmi2OK;
+fmu_status fmu_refresh(fmu_instance *c) {
+  fmu_status st;
+  if (!c->dirty || (c->mode != FMU_MODE_INIT && c->mode != FMU_MODE_STEP)) return FMU_OK;
   st = fmu_model_compute(c);
-  if (st <= fmi2Warning) c->dirty = 0;
+  if (st <= FMU_WARNING) c->dirty = 0;
   return st;
 }
 
-static int bad_vr(const fmu_instance *c, const char *fn, fmi2ValueReference vr, unsigned n, const char *type) {
-  if (vr < n) return 0;
-  fmu_log(c, fmi2Error, "%s: no %s variable has value reference %u", fn, type, (unsigned)vr);
-  return 1;
+/* The array index of value reference vr of a type whose references start at base, or -1 (logged). */
+static long index_of(const fmu_instance *c, const char *fn, fmu_vr vr, unsigned long base, unsigned long n, const char *type) {
+  if (vr >= base && vr - base < n) return (long)(vr - base);
+  if (FMU_FMI_VERSION == 3 && vr == 0) {
+    fmu_log(c, FMU_ERROR, "%s: value reference 0 is the independent variable time (a Float64)", fn);
+  } else {
+    fmu_log(c, FMU_ERROR, "%s: no %s variable has value reference %lu", fn, type, (unsigned long)vr);
+  }
+  return -1;
 }
 
-fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-  fmu_instance *c = (fmu_instance *)comp;
+fmu_status fmu_get_reals(fmu_instance *c, const char *fn, const fmu_vr vr[], size_t nvr, fmu_real value[]) {
   size_t k;
-  fmi2Status st = fmi2OK;
-  FMU_CHECK(c, "fmi2GetReal");
-  if (nvr > 0 && (!vr || !value)) return fmi2Error;
+  fmu_status st = FMU_OK;
+  if (nvr > 0 && (!vr || !value)) return FMU_ERROR;
   for (k = 0; k < nvr; ++k) {
-    if (bad_vr(c, "fmi2GetReal", vr[k], FMU_NR, "Real")) return fmi2Error;
-    if (REAL_KIND[vr[k]] == FMU_KIND_CALC) st = fmu_refresh(c);
-    if (st > fmi2Warning) return st;
+    long j;
+    if (FMU_FMI_VERSION == 3 && vr[k] == 0) continue; /* time */
+    j = index_of(c, fn, vr[k], FMU_REAL_BASE, FMU_NR, FMU_REAL_TYPE);
+    if (j < 0) return FMU_ERROR;
+    if (REAL_KIND[j] == FMU_KIND_CALC) st = fmu_refresh(c);
+    if (st > FMU_WARNING) return st;
   }
-  for (k = 0; k < nvr; ++k) value[k] = c->r[vr[k]];
+  for (k = 0; k < nvr; ++k) value[k] = (FMU_FMI_VERSION == 3 && vr[k] == 0) ? fmu_time(c) : c->r[vr[k] - FMU_REAL_BASE];
   return st;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-  fmu_instance *c = (fmu_instance *)comp;
+fmu_status fmu_get_ints(fmu_instance *c, const char *fn, const fmu_vr vr[], size_t nvr, fmu_int value[]) {
   size_t k;
-  fmi2Status st = fmi2OK;
-  FMU_CHECK(c, "fmi2GetInteger");
-  if (nvr > 0 && (!vr || !value)) return fmi2Error;
+  fmu_status st = FMU_OK;
+  if (nvr > 0 && (!vr || !value)) return FMU_ERROR;
   for (k = 0; k < nvr; ++k) {
-    if (bad_vr(c, "fmi2GetInteger", vr[k], FMU_NI, "Integer")) return fmi2Error;
-    if (INT_KIND[vr[k]] == FMU_KIND_CALC) st = fmu_refresh(c);
-    if (st > fmi2Warning) return st;
+    long j = index_of(c, fn, vr[k], FMU_INT_BASE, FMU_NI, FMU_INT_TYPE);
+    if (j < 0) return FMU_ERROR;
+    if (INT_KIND[j] == FMU_KIND_CALC) st = fmu_refresh(c);
+    if (st > FMU_WARNING) return st;
   }
-  for (k = 0; k < nvr; ++k) value[k] = c->i[vr[k]];
+  for (k = 0; k < nvr; ++k) value[k] = c->i[vr[k] - FMU_INT_BASE];
   return st;
 }
 
@@ -66,90 +73,65 @@ static int settable(const fmu_instance *c, const char *fn, int kind, const char 
     return 0;
   }
   if (kind == FMU_KIND_CALC || kind == FMU_KIND_CONST) {
-    fmu_log(c, fmi2Error, "%s: %s is %s and cannot be set", fn, name, kind == FMU_KIND_CALC ? "computed by the FMU" : "a constant");
+    fmu_log(c, FMU_ERROR, "%s: %s is %s and cannot be set", fn, name, kind == FMU_KIND_CALC ? "computed by the FMU" : "a constant");
     return 0;
   }
   if (kind == FMU_KIND_FIXED && c->mode == FMU_MODE_STEP) {
-    fmu_log(c, fmi2Error, "%s: %s is a fixed parameter: set it before fmi2ExitInitializationMode (or call fmi2Reset)", fn, name);
+    fmu_log(c, FMU_ERROR, "%s: %s is a fixed parameter: set it before %s (or call %s)", fn, name, FMU_API("ExitInitializationMode"),
+            FMU_API("Reset"));
     return 0;
   }
   return 1;
 }
 
-fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-  fmu_instance *c = (fmu_instance *)comp;
-  fmi2Real saved[FMU_NR];
+fmu_status fmu_set_reals(fmu_instance *c, const char *fn, const fmu_vr vr[], size_t nvr, const fmu_real value[]) {
+  fmu_real saved[FMU_NR];
   size_t k;
   int tuned = 0;
-  FMU_CHECK(c, "fmi2SetReal");
-  if (nvr > 0 && (!vr || !value)) return fmi2Error;
+  if (nvr > 0 && (!vr || !value)) return FMU_ERROR;
   for (k = 0; k < nvr; ++k) { /* check everything first: a failed call changes nothing */
-    if (bad_vr(c, "fmi2SetReal", vr[k], FMU_NR, "Real")) return fmi2Error;
-    if (!settable(c, "fmi2SetReal", REAL_KIND[vr[k]], REAL_NAME[vr[k]])) return fmi2Error;
-    if (REAL_FINITE[vr[k]] && !isfinite(value[k])) {
-      fmu_log(c, fmi2Error, "fmi2SetReal: %s must be a finite number, got %g", REAL_NAME[vr[k]], value[k]);
-      return fmi2Error;
+    long j = index_of(c, fn, vr[k], FMU_REAL_BASE, FMU_NR, FMU_REAL_TYPE);
+    if (j < 0) return FMU_ERROR;
+    if (!settable(c, fn, REAL_KIND[j], REAL_NAME[j])) return FMU_ERROR;
+    if (REAL_FINITE[j] && !isfinite(value[k])) {
+      fmu_log(c, FMU_ERROR, "%s: %s must be a finite number, got %g", fn, REAL_NAME[j], value[k]);
+      return FMU_ERROR;
     }
-    if (REAL_KIND[vr[k]] == FMU_KIND_TUNABLE && c->mode == FMU_MODE_STEP) tuned = 1;
+    if (REAL_KIND[j] == FMU_KIND_TUNABLE && c->mode == FMU_MODE_STEP) tuned = 1;
   }
   if (tuned) memcpy(saved, c->r, sizeof saved);
-  for (k = 0; k < nvr; ++k) c->r[vr[k]] = value[k];
+  for (k = 0; k < nvr; ++k) c->r[vr[k] - FMU_REAL_BASE] = value[k];
   if (tuned) {
-    fmi2Status st = fmu_model_tune(c);
-    if (st > fmi2Warning) {
+    fmu_status st = fmu_model_tune(c);
+    if (st > FMU_WARNING) {
       memcpy(c->r, saved, sizeof saved);
       return st;
     }
   }
   if (nvr > 0) c->dirty = 1;
-  return fmi2OK;
+  return FMU_OK;
 }
 
-fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-  fmu_instance *c = (fmu_instance *)comp;
+fmu_status fmu_set_ints(fmu_instance *c, const char *fn, const fmu_vr vr[], size_t nvr, const fmu_int value[]) {
   size_t k;
-  FMU_CHECK(c, "fmi2SetInteger");
-  if (nvr > 0 && (!vr || !value)) return fmi2Error;
+  if (nvr > 0 && (!vr || !value)) return FMU_ERROR;
   for (k = 0; k < nvr; ++k) {
-    if (bad_vr(c, "fmi2SetInteger", vr[k], FMU_NI, "Integer")) return fmi2Error;
-    if (!settable(c, "fmi2SetInteger", INT_KIND[vr[k]], INT_NAME[vr[k]])) return fmi2Error;
-    if (INT_KIND[vr[k]] != FMU_KIND_INPUT) { /* no Integer parameters */
-      fmu_log(c, fmi2Error, "fmi2SetInteger: %s cannot be set", INT_NAME[vr[k]]);
-      return fmi2Error;
+    long j = index_of(c, fn, vr[k], FMU_INT_BASE, FMU_NI, FMU_INT_TYPE);
+    if (j < 0) return FMU_ERROR;
+    if (!settable(c, fn, INT_KIND[j], INT_NAME[j])) return FMU_ERROR;
+    if (INT_KIND[j] != FMU_KIND_INPUT) { /* no Integer parameters */
+      fmu_log(c, FMU_ERROR, "%s: %s cannot be set", fn, INT_NAME[j]);
+      return FMU_ERROR;
     }
   }
-  for (k = 0; k < nvr; ++k) c->i[vr[k]] = value[k];
+  for (k = 0; k < nvr; ++k) c->i[vr[k] - FMU_INT_BASE] = value[k];
   if (nvr > 0) c->dirty = 1;
-  return fmi2OK;
+  return FMU_OK;
 }
 
-static fmi2Status no_variables(fmu_instance *c, const char *fn, size_t nvr, const char *type) {
+fmu_status fmu_no_variables(fmu_instance *c, const char *fn, size_t nvr, const char *type) {
   FMU_CHECK(c, fn);
-  if (nvr == 0) return fmi2OK;
-  fmu_log(c, fmi2Error, "%s: this FMU has no %s variables", fn, type);
-  return fmi2Error;
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-  (void)vr;
-  (void)value;
-  return no_variables((fmu_instance *)comp, "fmi2GetBoolean", nvr, "Boolean");
-}
-
-fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-  (void)vr;
-  (void)value;
-  return no_variables((fmu_instance *)comp, "fmi2GetString", nvr, "String");
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-  (void)vr;
-  (void)value;
-  return no_variables((fmu_instance *)comp, "fmi2SetBoolean", nvr, "Boolean");
-}
-
-fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-  (void)vr;
-  (void)value;
-  return no_variables((fmu_instance *)comp, "fmi2SetString", nvr, "String");
+  if (nvr == 0) return FMU_OK;
+  fmu_log(c, FMU_ERROR, "%s: this FMU has no %s variables", fn, type);
+  return FMU_ERROR;
 }
