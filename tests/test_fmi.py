@@ -369,7 +369,7 @@ def test_fmu_plant_bad_files_raise_one_line_value_errors(fmus, tmp_path):
 
     cases = {
         "missing variables": (fmus["tts_plant"], "quadruple_tank", "input v1 [V]: no FMU variable 'v1' or 'u.v1'"),
-        "FMI 3.0": (variant("v3.fmu", lambda f, d: d.replace(b'fmiVersion="2.0"', b'fmiVersion="3.0"')), "tts", "fmiVersion '3.0'"),
+        "FMI 4.0": (variant("v4.fmu", lambda f, d: d.replace(b'fmiVersion="2.0"', b'fmiVersion="4.0"')), "tts", "fmiVersion '4.0'"),
         "FMI 1.0": (variant("v1.fmu", lambda f, d: d.replace(b'fmiVersion="2.0"', b'fmiVersion="1.0"')), "tts", "fmiVersion '1.0'"),
     }
     trunc = tmp_path / "truncated.fmu"

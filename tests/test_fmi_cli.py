@@ -65,21 +65,25 @@ def test_bad_fmus_are_one_line_exit_2(fmus, tmp_path, capsys):
     corrupt.write_bytes((fmus / "tts_plant.fmu").read_bytes()[:2000])
     other = tmp_path / "other.fmu"  # an FMU with another plant's variables: the controller FMU
     other.write_bytes((fmus / "tts_narma_l2.fmu").read_bytes())
-    wrong = tmp_path / "fmi3.fmu"
+    wrong = tmp_path / "fmi4.fmu"
     with zipfile.ZipFile(fmus / "tts_plant.fmu") as src, zipfile.ZipFile(wrong, "w") as dst:
         for item in src.infolist():
             data = src.read(item)
             if item.filename == "modelDescription.xml":
-                data = data.replace(b'fmiVersion="2.0"', b'fmiVersion="3.0"')
+                data = data.replace(b'fmiVersion="2.0"', b'fmiVersion="4.0"')  # no such FMI version
             dst.writestr(item, data)
-    for fmu, words in ((corrupt, "ZIP"), (other, "output y1 [m]: no FMU variable"), (wrong, "3.0")):
+    for fmu, words in ((corrupt, "ZIP"), (other, "output y1 [m]: no FMU variable"), (wrong, "fmiVersion '4.0'")):
         capsys.readouterr()
         code = main(["run", "--controller", "gpc", "--case", "nominal", "--steps", "5", "--out", str(tmp_path / "o"), "--plant-fmu", str(fmu)])
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and err[0].startswith("rkctl: error:"), err
         assert words in err[0], err[0]
     assert main(["run", "--controller", "gpc", "--case", "nominal", "--fmu-map", "m.json"]) == 2
-    assert main(["fmu", "--plant", "tts", "--out", str(tmp_path / "f3"), "--fmi", "3"]) == 2
+    capsys.readouterr()
+    assert main(["fmu", "--plant", "tts", "--out", str(tmp_path / "f4"), "--fmi", "4"]) == 2  # FMI 2.0 and 3.0 only
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0] == "rkctl: error: argument --fmi: invalid choice: 4 (choose from 2, 3)", err
+    assert not (tmp_path / "f4").exists()
 
 
 def test_declared_capabilities_match_what_the_fmus_take(fmus, tmp_path):

@@ -42,7 +42,10 @@ from rkctl.fmi.units import conversion
 from rkctl.fmi.variables import GROUP_PREFIX
 from rkctl.fmi.variables import fmi_unit
 
-__all__ = ["GROUPS", "CANDIDATES", "Conversion", "load_mapping", "read_fmu", "match_variables"]
+__all__ = ["GROUPS", "CANDIDATES", "REAL_TYPES", "Conversion", "load_mapping", "read_fmu", "match_variables"]
+
+#: The FMU variable types a signal can be: FMI 2.0's Real and FMI 3.0's Float64.
+REAL_TYPES = ("Real", "Float64")
 
 #: Mapping group -> (manifest group, required, allowed FMU causalities).
 GROUPS = {
@@ -119,7 +122,7 @@ def _entry(value: Any, where: str) -> tuple[str, float | None, float | None, str
 
 
 def read_fmu(path: str | os.PathLike) -> Any:
-    """The model description of an FMI 2.0 co-simulation FMU with a binary for this platform.
+    """The model description of an FMI 2.0 or 3.0 co-simulation FMU with a binary for this platform.
 
     Raises one ``ValueError`` for a missing or corrupt file, another FMI
     version, no co-simulation interface or no binary for this platform.
@@ -141,8 +144,8 @@ def read_fmu(path: str | os.PathLike) -> Any:
             if zf.testzip() is not None:
                 raise ValueError(f"{where}: corrupt ZIP archive (a member fails its CRC check)")
             version = ET.fromstring(zf.read("modelDescription.xml")).get("fmiVersion")
-        if version != "2.0":
-            raise ValueError(f"{where}: fmiVersion {version!r}; FmuPlant runs FMI 2.0 co-simulation FMUs")
+        if version != "2.0" and not (version or "").startswith("3."):
+            raise ValueError(f"{where}: fmiVersion {version!r}; FmuPlant runs FMI 2.0 and 3.0 co-simulation FMUs")
         md = read_model_description(os.fspath(path), validate=False)
     except ValueError:
         raise
@@ -151,8 +154,9 @@ def read_fmu(path: str | os.PathLike) -> Any:
     except Exception as exc:  # FMPy raises plain Exceptions for XML it cannot read
         raise ValueError(f"{where}: unreadable modelDescription.xml ({' '.join(str(exc).split())})") from None
     if md.coSimulation is None:
-        raise ValueError(f"{where}: model exchange only; FmuPlant needs an FMI 2.0 co-simulation FMU")
-    lib = f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+        raise ValueError(f"{where}: no co-simulation interface; FmuPlant needs a co-simulation FMU (FMI 2.0 or 3.0)")
+    folder = fmpy.platform_tuple if version.startswith("3.") else fmpy.platform
+    lib = f"binaries/{folder}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
     if lib not in names:
         raise ValueError(f"{where}: no binary for this platform ({lib}); rebuild it from the FMU's sources/ (docs/fmi.md)")
     return md
@@ -197,8 +201,10 @@ def match_variables(md: Any, manifest: Manifest, mapping: Mapping[str, Any], use
             problem, conv = None, (1.0, 0.0)
             if var is None:
                 problem = f"{label}: no FMU variable {' or '.join(repr(n) for n in tried)}"
-            elif var.type != "Real" or var.causality not in causalities:
-                problem = f"{label}: FMU variable {var.name!r} is {var.causality} {var.type}, expected Real {' or '.join(causalities)}"
+            elif var.type not in REAL_TYPES or var.causality not in causalities or getattr(var, "dimensions", None):
+                shape = " array" if getattr(var, "dimensions", None) else ""
+                problem = (f"{label}: FMU variable {var.name!r} is {var.causality} {var.type}{shape}, "
+                           f"expected a scalar Real (Float64 in FMI 3.0) {' or '.join(causalities)}")
             else:
                 conv, problem = _conversion(entry, _unit(var), s.unit, ignore_units, label, var.name)
             if problem is not None:

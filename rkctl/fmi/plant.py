@@ -1,4 +1,4 @@
-"""An FMI 2.0 co-simulation FMU as the true plant of a closed loop (needs FMPy).
+"""A co-simulation FMU (FMI 2.0 or 3.0) as the true plant of a closed loop (needs FMPy).
 
 :class:`FmuPlant` has the runtime's plant interface: ``reset(x0)``, ``read()``
 for (y, m_true) at the current time, ``write(u)`` to apply u and advance one
@@ -25,6 +25,7 @@ from rkctl.fmi.archive import extract
 from rkctl.fmi.matching import load_mapping
 from rkctl.fmi.matching import match_variables
 from rkctl.fmi.matching import read_fmu
+from rkctl.fmi.slaves import open_slave
 
 __all__ = ["FmuPlant"]
 
@@ -35,6 +36,7 @@ def _fmpy() -> Any:
     try:
         import fmpy
         import fmpy.fmi2
+        import fmpy.fmi3
     except ImportError:
         raise ImportError("FmuPlant needs FMPy: pip install fmpy") from None
     return fmpy
@@ -48,7 +50,7 @@ def _number(value: object, what: str) -> float:
 
 
 class FmuPlant:
-    """The true plant simulated by an FMU (FMI 2.0 co-simulation, through FMPy's ``FMU2Slave``).
+    """The true plant simulated by an FMU (FMI 2.0 or 3.0 co-simulation, through FMPy's ``FMU2Slave`` or ``FMU3Slave``).
 
     Parameters
     ----------
@@ -69,14 +71,14 @@ class FmuPlant:
     Raises
     ------
     ValueError
-        Missing or corrupt file, not FMI 2.0 co-simulation, or variables that
+        Missing or corrupt file, not FMI 2.0 or 3.0 co-simulation, or variables that
         cannot be matched (one message naming all of them).
     """
 
     def __init__(self, path: str | os.PathLike, manifest: Manifest | str | os.PathLike, *, Ts: float,
                  mapping: str | os.PathLike | Mapping[str, Any] | None = None,
                  params: Mapping[str, ParamValue] | None = None, instance_name: str | None = None):
-        fmpy = _fmpy()
+        _fmpy()  # a clear ImportError without FMPy
         self.manifest = manifest if isinstance(manifest, Manifest) else load_manifest(manifest)
         self.Ts = _number(Ts, "Ts [s]")
         if self.Ts <= 0:
@@ -113,37 +115,15 @@ class FmuPlant:
         self._unzip = os.fspath(extract(self.path))
         self._cleanup = weakref.finalize(self, shutil.rmtree, self._unzip, True)  # also if close() is never called
         try:
-            self._callbacks = self._make_callbacks(fmpy)
-            self._fmu = fmpy.fmi2.FMU2Slave(guid=md.guid, unzipDirectory=self._unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                                            instanceName=instance_name or f"{self.manifest.model}_plant")
-            self._call("fmi2Instantiate", self._fmu.instantiate, callbacks=self._callbacks)
+            self._fmu = open_slave(md, self._unzip, instance_name or f"{self.manifest.model}_plant", self._log)
+            self._fn = self._fmu.names
+            self._call(self._fn["instantiate"], self._fmu.instantiate)
             self.reset(None)
         except BaseException:
             self.close()
             raise
 
     # -- FMI plumbing ------------------------------------------------------------------
-    def _make_callbacks(self, fmpy: Any) -> Any:
-        from ctypes import byref
-
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                               fmi2CallbackLoggerTYPE)
-
-        log = self._log  # not self: no reference cycle through the callback
-
-        def logger(env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
-            if status >= 1:  # warnings and errors, for the exception messages
-                log.append(message.decode("utf-8", "replace"))
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        from fmpy.logging import addLoggerProxy
-
-        addLoggerProxy(byref(cb))
-        return cb
-
     def _call(self, what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         """Call FMPy; an FMI error becomes a RuntimeError carrying the FMU's own messages."""
         from fmpy.fmi1 import FMICallException
@@ -155,7 +135,7 @@ class FmuPlant:
             detail = "; ".join(self._log) or str(exc)
             raise RuntimeError(f"FMU {self.path.name}: {what} failed at t = {self.t} s: {detail}") from None
         except Exception as exc:
-            if what == "fmi2Instantiate":  # FMPy raises a bare Exception; the FMU's log says why
+            if what == self._fn["instantiate"]:  # FMPy raises a bare Exception; the FMU's log says why
                 raise RuntimeError(f"FMU {self.path.name}: {what} failed: {'; '.join(self._log) or exc}") from None
             raise
 
@@ -171,11 +151,11 @@ class FmuPlant:
     def _set(self, group: str, values: Sequence[float]) -> None:
         vr, buf = self._buffers(group)
         buf[:] = [(v - b) / a for v, (a, b) in zip(values, self._conv[group])]
-        self._call("fmi2SetReal", self._fmu.fmi2SetReal, self._fmu.component, vr, len(vr), buf)
+        self._call(self._fn["set"], self._fmu.set, vr, buf, len(vr))
 
     def _get(self, group: str) -> list[float]:
         vr, buf = self._buffers(group)
-        self._call("fmi2GetReal", self._fmu.fmi2GetReal, self._fmu.component, vr, len(vr), buf)
+        self._call(self._fn["get"], self._fmu.get, vr, buf, len(vr))
         return [a * v + b for v, (a, b) in zip(buf[:], self._conv[group])]
 
     def _apply_params(self, t: float, *, callables_only: bool) -> None:
@@ -188,7 +168,7 @@ class FmuPlant:
             vrs.append(self._vr["parameters"][self._pindex[name]])
             vals.append((v - b) / a)
         if vrs:
-            self._call("fmi2SetReal", self._fmu.setReal, vrs, vals)
+            self._call(self._fn["set"], self._fmu.set_list, vrs, vals)
 
     # -- the plant protocol -------------------------------------------------------------
     @property
@@ -210,10 +190,10 @@ class FmuPlant:
         ``"x0"``) starts from its own initial state; :attr:`notes` says so.
         """
         if self._active:
-            self._call("fmi2Reset", self._fmu.reset)
+            self._call(self._fn["reset"], self._fmu.reset)
         self._active = False
         self._n = 0
-        self._call("fmi2SetupExperiment", self._fmu.setupExperiment, startTime=0.0)
+        self._call(self._fn["start"], self._fmu.start, 0.0)
         if x0 is not None:
             states = self.manifest.signals("states")
             if len(x0) != len(states):
@@ -232,8 +212,8 @@ class FmuPlant:
                 self._set("x0", vals)
         self._apply_params(0.0, callables_only=False)
         self._apply_params(0.5 * self.Ts, callables_only=True)
-        self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
-        self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+        self._call(self._fn["enter_init"], self._fmu.enter_init)
+        self._call(self._fn["exit_init"], self._fmu.exit_init)
         self._active = True
 
     def read(self) -> tuple[list[float], list[float]]:
@@ -260,7 +240,9 @@ class FmuPlant:
             uu.append(min(max(v, s.lo), s.hi))
         self._set("inputs", uu)
         self._apply_params(self.t + 0.5 * self.Ts, callables_only=True)
-        self._call("fmi2DoStep", self._fmu.fmi2DoStep, self._fmu.component, self.t, self.Ts, 1)
+        stop = self._call(self._fn["step"], self._fmu.step, self.t, self.Ts)
+        if stop is not None:
+            raise RuntimeError(f"FMU {self.path.name}: {self._fn['step']} at t = {self.t} s: {stop}")
         self._n += 1
 
     def parameter(self, name: str, t: float) -> float:
@@ -291,7 +273,7 @@ class FmuPlant:
         self._params[name] = value if callable(value) else _number(value, f"set_parameter: {name}")
         if self._active and not callable(value):
             a, b = self._conv["parameters"][self._pindex[name]]
-            self._call("fmi2SetReal", self._fmu.setReal, [var.valueReference], [(self._params[name] - b) / a])
+            self._call(self._fn["set"], self._fmu.set_list, [var.valueReference], [(self._params[name] - b) / a])
 
     def close(self) -> None:
         """Free the FMU instance and its unzipped files (idempotent)."""
@@ -302,10 +284,7 @@ class FmuPlant:
                     if self._active:
                         fmu.terminate()
                 finally:
-                    if getattr(fmu, "component", None) is not None:
-                        fmu.freeInstance()  # also unloads the library
-                    else:
-                        fmu.freeLibrary()
+                    fmu.free()  # also unloads the library
         finally:
             self._active = False
             cleanup = getattr(self, "_cleanup", None)
