@@ -124,6 +124,13 @@ def test_one_description_of_the_variables_serves_both_versions(fmus, which):
     assert float(read_model_description(str(fmus[which])).defaultExperiment.stepSize) == 1.0  # Ts, the fixed communication step
 
 
+def test_fmi3_export_is_deterministic(fmus, tmp_path, cache_dir):
+    again = export_fmus("tts", tmp_path, fmi_version=3, cache_dir=cache_dir)  # binaries from the cache
+    assert [p.read_bytes() for p in again] == [fmus["plant"].read_bytes(), fmus["ctrl"].read_bytes()]
+    tokens = {read_model_description(str(fmus[k])).guid for k in ("plant", "plant2", "ctrl", "ctrl2")}
+    assert len(tokens) == 4  # another version is another FMU: its own instantiationToken
+
+
 def _fmi3_api() -> set[str]:
     """Every function fmi3Functions.h declares (FMI3_Export fmi3XTYPE fmi3X;)."""
     return set(re.findall(r"FMI3_Export\s+fmi3\w+TYPE\s+(fmi3\w+);", (HEADERS / "fmi3Functions.h").read_text()))

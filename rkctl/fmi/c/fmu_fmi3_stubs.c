@@ -51,147 +51,168 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
 
 /* ---- types without variables ---------------------------------------------------- */
 
-fmi3Status fmi3GetFloat32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float32 values[], size_t nValues) {
+fmi3Status fmi3GetFloat32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                          fmi3Float32 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetFloat32", nValueReferences, "Float32");
 }
 
-fmi3Status fmi3SetFloat32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float32 values[], size_t nValues) {
+fmi3Status fmi3SetFloat32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                          const fmi3Float32 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetFloat32", nValueReferences, "Float32");
 }
 
-fmi3Status fmi3GetInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int8 values[], size_t nValues) {
+fmi3Status fmi3GetInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                       fmi3Int8 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetInt8", nValueReferences, "Int8");
 }
 
-fmi3Status fmi3SetInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int8 values[], size_t nValues) {
+fmi3Status fmi3SetInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                       const fmi3Int8 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetInt8", nValueReferences, "Int8");
 }
 
-fmi3Status fmi3GetUInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt8 values[], size_t nValues) {
+fmi3Status fmi3GetUInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        fmi3UInt8 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetUInt8", nValueReferences, "UInt8");
 }
 
-fmi3Status fmi3SetUInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt8 values[], size_t nValues) {
+fmi3Status fmi3SetUInt8(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        const fmi3UInt8 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetUInt8", nValueReferences, "UInt8");
 }
 
-fmi3Status fmi3GetInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int16 values[], size_t nValues) {
+fmi3Status fmi3GetInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        fmi3Int16 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetInt16", nValueReferences, "Int16");
 }
 
-fmi3Status fmi3SetInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int16 values[], size_t nValues) {
+fmi3Status fmi3SetInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        const fmi3Int16 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetInt16", nValueReferences, "Int16");
 }
 
-fmi3Status fmi3GetUInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt16 values[], size_t nValues) {
+fmi3Status fmi3GetUInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         fmi3UInt16 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetUInt16", nValueReferences, "UInt16");
 }
 
-fmi3Status fmi3SetUInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt16 values[], size_t nValues) {
+fmi3Status fmi3SetUInt16(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         const fmi3UInt16 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetUInt16", nValueReferences, "UInt16");
 }
 
-fmi3Status fmi3GetUInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt32 values[], size_t nValues) {
+fmi3Status fmi3GetUInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         fmi3UInt32 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetUInt32", nValueReferences, "UInt32");
 }
 
-fmi3Status fmi3SetUInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt32 values[], size_t nValues) {
+fmi3Status fmi3SetUInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         const fmi3UInt32 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetUInt32", nValueReferences, "UInt32");
 }
 
-fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int64 values[], size_t nValues) {
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        fmi3Int64 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetInt64", nValueReferences, "Int64");
 }
 
-fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int64 values[], size_t nValues) {
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        const fmi3Int64 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetInt64", nValueReferences, "Int64");
 }
 
-fmi3Status fmi3GetUInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 values[], size_t nValues) {
+fmi3Status fmi3GetUInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         fmi3UInt64 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetUInt64", nValueReferences, "UInt64");
 }
 
-fmi3Status fmi3SetUInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 values[], size_t nValues) {
+fmi3Status fmi3SetUInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         const fmi3UInt64 values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetUInt64", nValueReferences, "UInt64");
 }
 
-fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Boolean values[], size_t nValues) {
+fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                          fmi3Boolean values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetBoolean", nValueReferences, "Boolean");
 }
 
-fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Boolean values[], size_t nValues) {
+fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                          const fmi3Boolean values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetBoolean", nValueReferences, "Boolean");
 }
 
-fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3String values[], size_t nValues) {
+fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         fmi3String values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetString", nValueReferences, "String");
 }
 
-fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3String values[], size_t nValues) {
+fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         const fmi3String values[], size_t nValues) {
   (void)valueReferences;
   (void)values;
   (void)nValues;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetString", nValueReferences, "String");
 }
 
-fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues) {
+fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         size_t valueSizes[], fmi3Binary values[], size_t nValues) {
   (void)valueReferences;
   (void)valueSizes;
   (void)values;
@@ -199,7 +220,8 @@ fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueRe
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetBinary", nValueReferences, "Binary");
 }
 
-fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
+fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
   (void)valueReferences;
   (void)valueSizes;
   (void)values;
@@ -207,13 +229,15 @@ fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueRe
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetBinary", nValueReferences, "Binary");
 }
 
-fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Clock values[]) {
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        fmi3Clock values[]) {
   (void)valueReferences;
   (void)values;
   return fmu_no_variables((fmu_instance *)instance, "fmi3GetClock", nValueReferences, "Clock");
 }
 
-fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Clock values[]) {
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        const fmi3Clock values[]) {
   (void)valueReferences;
   (void)values;
   return fmu_no_variables((fmu_instance *)instance, "fmi3SetClock", nValueReferences, "Clock");
@@ -227,7 +251,10 @@ fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
   return unsupported(instance, "fmi3EnterEventMode", "hasEventMode");
 }
 
-fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean* discreteStatesNeedUpdate, fmi3Boolean* terminateSimulation, fmi3Boolean* nominalsOfContinuousStatesChanged, fmi3Boolean* valuesOfContinuousStatesChanged, fmi3Boolean* nextEventTimeDefined, fmi3Float64* nextEventTime) {
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean* discreteStatesNeedUpdate,
+                                    fmi3Boolean* terminateSimulation, fmi3Boolean* nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean* valuesOfContinuousStatesChanged, fmi3Boolean* nextEventTimeDefined,
+                                    fmi3Float64* nextEventTime) {
   (void)discreteStatesNeedUpdate;
   (void)terminateSimulation;
   (void)nominalsOfContinuousStatesChanged;
@@ -263,21 +290,25 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUSta
   return unsupported(instance, "fmi3SerializedFMUStateSize", "canSerializeFMUState");
 }
 
-fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
+                                 size_t size) {
   (void)FMUState;
   (void)serializedState;
   (void)size;
   return unsupported(instance, "fmi3SerializeFMUState", "canSerializeFMUState");
 }
 
-fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState* FMUState) {
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
+                                   fmi3FMUState* FMUState) {
   (void)serializedState;
   (void)size;
   (void)FMUState;
   return unsupported(instance, "fmi3DeserializeFMUState", "canSerializeFMUState");
 }
 
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
   (void)unknowns;
   (void)nUnknowns;
   (void)knowns;
@@ -289,7 +320,9 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
   return unsupported(instance, "fmi3GetDirectionalDerivative", "providesDirectionalDerivative");
 }
 
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
   (void)unknowns;
   (void)nUnknowns;
   (void)knowns;
@@ -301,13 +334,17 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
   return unsupported(instance, "fmi3GetAdjointDerivative", "providesAdjointDerivatives");
 }
 
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference, size_t* nDependencies) {
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
+                                               size_t* nDependencies) {
   (void)valueReference;
   (void)nDependencies;
   return unsupported(instance, "fmi3GetNumberOfVariableDependencies", "providesPerElementDependencies");
 }
 
-fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[], fmi3ValueReference independents[], size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[], size_t nDependencies) {
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
+                                       size_t nDependencies) {
   (void)dependent;
   (void)elementIndicesOfDependent;
   (void)independents;
@@ -322,7 +359,9 @@ fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
   return unsupported(instance, "fmi3EvaluateDiscreteStates", "providesEvaluateDiscreteStates");
 }
 
-fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues) {
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                    size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[],
+                                    size_t nValues) {
   (void)valueReferences;
   (void)nValueReferences;
   (void)orders;
@@ -341,7 +380,9 @@ fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
   return unsupported(instance, "fmi3ExitConfigurationMode", "structural parameters");
 }
 
-fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                  size_t nValueReferences, fmi3Float64 intervals[],
+                                  fmi3IntervalQualifier qualifiers[]) {
   (void)valueReferences;
   (void)nValueReferences;
   (void)intervals;
@@ -349,7 +390,9 @@ fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReferenc
   return unsupported(instance, "fmi3GetIntervalDecimal", "clocks");
 }
 
-fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]) {
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                   size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+                                   fmi3IntervalQualifier qualifiers[]) {
   (void)valueReferences;
   (void)nValueReferences;
   (void)counters;
@@ -358,14 +401,16 @@ fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReferen
   return unsupported(instance, "fmi3GetIntervalFraction", "clocks");
 }
 
-fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 shifts[]) {
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences, fmi3Float64 shifts[]) {
   (void)valueReferences;
   (void)nValueReferences;
   (void)shifts;
   return unsupported(instance, "fmi3GetShiftDecimal", "clocks");
 }
 
-fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
   (void)valueReferences;
   (void)nValueReferences;
   (void)counters;
@@ -373,14 +418,17 @@ fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference 
   return unsupported(instance, "fmi3GetShiftFraction", "clocks");
 }
 
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 intervals[]) {
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                  size_t nValueReferences, const fmi3Float64 intervals[]) {
   (void)valueReferences;
   (void)nValueReferences;
   (void)intervals;
   return unsupported(instance, "fmi3SetIntervalDecimal", "clocks");
 }
 
-fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                   size_t nValueReferences, const fmi3UInt64 counters[],
+                                   const fmi3UInt64 resolutions[]) {
   (void)valueReferences;
   (void)nValueReferences;
   (void)counters;
@@ -388,14 +436,16 @@ fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReferen
   return unsupported(instance, "fmi3SetIntervalFraction", "clocks");
 }
 
-fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 shifts[]) {
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences, const fmi3Float64 shifts[]) {
   (void)valueReferences;
   (void)nValueReferences;
   (void)shifts;
   return unsupported(instance, "fmi3SetShiftDecimal", "clocks");
 }
 
-fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
   (void)valueReferences;
   (void)nValueReferences;
   (void)counters;
@@ -408,7 +458,8 @@ fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
   return unsupported(instance, "fmi3EnterContinuousTimeMode", "ModelExchange");
 }
 
-fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean* enterEventMode, fmi3Boolean* terminateSimulation) {
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean* enterEventMode, fmi3Boolean* terminateSimulation) {
   (void)noSetFMUStatePriorToCurrentPoint;
   (void)enterEventMode;
   (void)terminateSimulation;
@@ -420,13 +471,15 @@ fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
   return unsupported(instance, "fmi3SetTime", "ModelExchange");
 }
 
-fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[], size_t nContinuousStates) {
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
+                                   size_t nContinuousStates) {
   (void)continuousStates;
   (void)nContinuousStates;
   return unsupported(instance, "fmi3SetContinuousStates", "ModelExchange");
 }
 
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates) {
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
+                                             size_t nContinuousStates) {
   (void)derivatives;
   (void)nContinuousStates;
   return unsupported(instance, "fmi3GetContinuousStateDerivatives", "ModelExchange");
@@ -460,7 +513,8 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t* nConti
   return unsupported(instance, "fmi3GetNumberOfContinuousStates", "ModelExchange");
 }
 
-fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime) {
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
+                                      fmi3Float64 activationTime) {
   (void)clockReference;
   (void)activationTime;
   return unsupported(instance, "fmi3ActivateModelPartition", "ScheduledExecution");
