@@ -39,7 +39,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                    help="object: the RKEKF/RKEstimator/controller objects (default); traced: the same on traced Python; fused: the "
                         "generated C step (the whole loop in C where it can); fused-python: the C step in the Python loop; same results")
     settings_arg(p)
-    p.add_argument("--plant-fmu", default=None, help="a co-simulation FMU (FMI 2.0) as the true plant instead of the built-in simulator")
+    p.add_argument("--plant-fmu", default=None, help="a co-simulation FMU (FMI 2.0 or 3.0) as the true plant instead of the built-in simulator")
     p.add_argument("--fmu-map", default=None, help="JSON mapping of model names to the FMU's variable names (docs/fmi.md)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress output")

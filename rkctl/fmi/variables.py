@@ -78,7 +78,7 @@ class Variable:
     lo, hi : float, optional
         ``min``/``max`` (infinite ones are left out).
     finite : bool
-        The FMU rejects non-finite values in ``fmi2SetReal``.
+        The FMU rejects non-finite values in ``fmi2SetReal`` / ``fmi3SetFloat64``.
     depends : tuple of str, optional
         For outputs: names of the inputs it depends on at a communication point
         (``()``: none, ``None``: all).
