@@ -54,11 +54,23 @@ def _collect_garbage():
 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory, cache_dir) -> dict[str, Path]:
-    """The FMI 3.0 plant and RK-NARMA-L2 FMUs of tts (binaries in the session's cache), and the FMI 2.0 pair beside them."""
-    out = tmp_path_factory.mktemp("fmus3")
-    v3 = export_fmus("tts", out / "v3", fmi_version=3, cache_dir=cache_dir)
-    v2 = export_fmus("tts", out / "v2", fmi_version=2, cache_dir=cache_dir)
-    return {"plant": v3[0], "ctrl": v3[1], "plant2": v2[0], "ctrl2": v2[1]}
+    """The FMI 3.0 plant and RK-NARMA-L2 FMUs of tts (binaries in the session's cache)."""
+    v3 = export_fmus("tts", tmp_path_factory.mktemp("fmus3"), fmi_version=3, cache_dir=cache_dir)
+    return {"plant": v3[0], "ctrl": v3[1]}
+
+
+def _fmi2_twin(which: str, folder: Path, cache_dir: Path) -> tuple[Path, str]:
+    """The FMI 2.0 modelDescription.xml of the same FMU (written as export_fmus would, no compile) and its GUID."""
+    from rkctl.fmi.export import GENERATION_TOOL
+    from rkctl.fmi.model_description import fmu_guid, model_description
+    from rkctl.fmi.specs import controller_spec, plant_spec
+
+    man = rkctl.load_manifest("tts")
+    spec = plant_spec(man, 2) if which == "plant" else controller_spec(man, "narma-l2", cache_dir=cache_dir, fmi_version=2)
+    guid = fmu_guid(spec, {n: Path(p).read_bytes() for n, p in spec.sources.items()}, GENERATION_TOOL)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "modelDescription.xml").write_text(model_description(spec, guid, GENERATION_TOOL))
+    return folder / "modelDescription.xml", guid
 
 
 class Slave3:
@@ -112,7 +124,7 @@ def test_fmpy_validates_the_fmi3_fmus_and_they_list_their_sources(fmus, which):
 
 
 @pytest.mark.parametrize("which", ["plant", "ctrl"])
-def test_one_description_of_the_variables_serves_both_versions(fmus, which):
+def test_one_description_of_the_variables_serves_both_versions(fmus, which, tmp_path, cache_dir):
     """Names, causality, variability, units, start values and bounds of FMI 2.0 and 3.0 agree; only the type names differ."""
     def table(path: Path) -> list[tuple]:
         md = read_model_description(str(path))
@@ -120,14 +132,17 @@ def test_one_description_of_the_variables_serves_both_versions(fmus, which):
         return [(v.name, kind.get(v.type, v.type), v.causality, v.variability, v.unit, v.start, v.min, v.max, v.initial)
                 for v in md.modelVariables if v.name != "time"]
 
-    assert table(fmus[which]) == table(fmus[which + "2"])
+    twin, _ = _fmi2_twin(which, tmp_path, cache_dir)
+    assert read_model_description(str(twin)).fmiVersion == "2.0"
+    assert table(fmus[which]) == table(twin)
     assert float(read_model_description(str(fmus[which])).defaultExperiment.stepSize) == 1.0  # Ts, the fixed communication step
 
 
 def test_fmi3_export_is_deterministic(fmus, tmp_path, cache_dir):
     again = export_fmus("tts", tmp_path, fmi_version=3, cache_dir=cache_dir)  # binaries from the cache
     assert [p.read_bytes() for p in again] == [fmus["plant"].read_bytes(), fmus["ctrl"].read_bytes()]
-    tokens = {read_model_description(str(fmus[k])).guid for k in ("plant", "plant2", "ctrl", "ctrl2")}
+    tokens = {read_model_description(str(fmus[k])).guid for k in ("plant", "ctrl")}
+    tokens |= {_fmi2_twin(k, tmp_path / k, cache_dir)[1] for k in ("plant", "ctrl")}
     assert len(tokens) == 4  # another version is another FMU: its own instantiationToken
 
 
