@@ -31,7 +31,8 @@ def plant_signals(plant: Plant, theta: Sequence[str], kmax: int) -> ModelSignals
         return tuple(SignalInfo(s.name, s.unit, s.lo, s.hi, s.description) for s in group)
 
     params = tuple(ParameterInfo(p.name, p.unit, p.lo, p.hi, p.description, float(p.value)) for p in (plant.parameter(n) for n in theta))
-    return ModelSignals(plant.name, info(plant.states), info(plant.inputs), info(plant.outputs), info(plant.measurements), params, kmax)
+    return ModelSignals(plant.name, info(plant.states), info(plant.inputs), info(plant.outputs), info(plant.measurements), params, kmax,
+                        float(plant.Ts))
 
 
 def declared_settings(plant: Plant, theta: Sequence[str]) -> dict[str, Any]:

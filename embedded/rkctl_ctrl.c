@@ -122,8 +122,9 @@ unsigned char RKCTL_PREFIX(ctrl_sensor_state)(const casadi_real *m) {
 /* The FDI let the EKF update use the channel: healthy, or biased with its offset
  * estimated over bias_samples samples (rkctl.estimation.fdi.channel_health). */
 int RKCTL_PREFIX(ctrl_sensor_used)(const casadi_real *m, unsigned char state, casadi_real bias_samples) {
-  return ((state == (unsigned char)RKCTL_SENSOR_HEALTHY)
-          || ((state == (unsigned char)RKCTL_SENSOR_BIAS) && (m[RKCTL_FDI_COUNT] >= bias_samples))) ? 1 : 0;
+  return (((state == (unsigned char)RKCTL_SENSOR_HEALTHY)
+           || ((state == (unsigned char)RKCTL_SENSOR_BIAS) && (m[RKCTL_FDI_COUNT] >= bias_samples)))
+          && !(m[RKCTL_FDI_GATED] > 0.5)) ? 1 : 0; /* a reading gated as an outlier is not used */
 }
 
 /* The step's arguments and results: the controller's own arrays. */

@@ -97,7 +97,9 @@ def test_host_closed_loop_matches_python(kernels, build, cases, runs):
 def _script(kernels, cache_dir):
     """Bad inputs: dropouts, inf, implausible values, masked channels, NaN and unreachable references."""
     sc = scenario_from_manifest(kernels.manifest)
-    st = Settings.resolve(kernels.manifest).replace(gate_sigma=3.0)
+    # the FDI's outlier gate off: it would exclude the implausible values first (reason "fdi"), and this script is
+    # about the EKF's own range and gate checks (the FDI's gate: tests/test_fdi.py)
+    st = Settings.resolve(kernels.manifest).replace(gate_sigma=3.0, fdi_gate=math.inf)
     rng = np.random.default_rng(11)
     N, nm = 150, kernels.nm
     m = np.asarray(sc.x0) + rng.normal(0, 0.01, (N, nm))
@@ -155,7 +157,8 @@ EXPECTED_INIT = {
     "y_scale_zero": -24, "y_scale_negative": -24, "du_max_nan": -25, "du_max_negative": -25, "theta_hi_nan": -14, "u_hi_inf": -16,
     "gate_nan": -19, "delta_inf": -21, "fdi_k_negative": -26, "fdi_k_inf": -26, "fdi_h_zero": -27, "fdi_h_nan": -27, "fdi_h_inf": 0,
     "fdi_flat_fraction": -28, "fdi_flat_off": 0, "fdi_dropout_zero": -29, "fdi_bias_samples_big": -30, "fdi_recover_nan": -31,
-    "fdi_quiet_zero": -32,
+    "fdi_quiet_zero": -32, "fdi_startup_fraction": -33,
+    "fdi_k_large_negative": -34, "fdi_h_large_zero": -35, "fdi_gate_nan": -36,
     "good": 0,
 }
 

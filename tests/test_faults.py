@@ -13,6 +13,7 @@ from rkctl.studies.fault_report import BEGIN, END, extended_theta_runs, fault_re
 from rkctl.sim.faults import Fault, SensorBias, SensorDropout, SensorStuck, declared_faults, fault_from_manifest, parse_fault
 from rkctl.runner import RunConfig, run_closed_loop
 from rkctl.sim.simulator import PlantSimulator
+from rkctl.settings import FDI_OFF
 from tests.reference_tts import AREA, GRAV, tts_rhs
 
 X0 = [0.29, 0.14, 0.14285482378199055]
@@ -168,8 +169,8 @@ def test_faults_act_in_the_loop_from_their_onset(runs):
     d = runs[("dropout_h1", "narma-l2", "FDI off")].result.data
     assert np.all(np.isnan(d["m"][150:180, 0])) and np.all(np.isfinite(d["m"][:150, 0])) and np.all(np.isfinite(d["m"][180:, 0]))
     assert not d["accepted"][150:180, 0].any() and d["accepted"][181:, 0].all()
-    d = runs[("dropout_h1", "narma-l2")].result.data  # with the FDI: used again after fdi_recover consistent readings
-    assert not d["accepted"][150:209, 0].any() and d["accepted"][209:, 0].all()
+    d = runs[("dropout_h1", "narma-l2")].result.data  # with the FDI: used again after fdi_dropout (3) consistent readings
+    assert not d["accepted"][150:182, 0].any() and d["accepted"][182:, 0].all()  # finite from 180: 180, 181, 182
     d = runs[("stuck_h2", "narma-l2")].result.data
     assert np.all(d["m"][n0:, 1] == d["m"][n0 - 1, 1]) and np.ptp(d["y"][n0:, 1]) > 0.05  # the sensor froze, the level did not
 
@@ -215,7 +216,7 @@ def test_faults_act_the_same_in_the_fused_mode(kernels, name):
 def test_the_benchmark_runs_on_the_sweep_engine_as_single_runs(kernels, runs):
     """run_fault_benchmark goes through rkctl.studies.sweep: the same arrays as rkctl run's run_closed_loop."""
     for key, cfg in ((("bias_h2", "gpc"), RunConfig(controller="gpc", fault="bias_h2")),
-                     (("stuck_h2", "narma-l2", "FDI off"), RunConfig(fault="stuck_h2", settings={"fdi_h": math.inf, "fdi_flat": 0, "fdi_dropout": 10**9}))):
+                     (("stuck_h2", "narma-l2", "FDI off"), RunConfig(fault="stuck_h2", settings=dict(FDI_OFF)))):
         ref = run_closed_loop(cfg, kernels=kernels)
         got = runs[key].result
         for name in ("y", "u", "theta_hat", "m", "sensor_state"):

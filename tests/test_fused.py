@@ -163,7 +163,9 @@ def test_fused_step_equals_object_step_on_bad_inputs(kernels, tts_setup, control
 def test_mask_skips_channels_as_in_object_mode(kernels, tts_setup):
     sc, st = tts_setup
     m = [0.291, 0.141, 0.143]
-    ekf, est, ctl, fused = _objects(kernels, "narma-l2", st, sc, m)
+    # readings held while the model moves: by the fifth sample m1 is 5 σ (σ = 0.1 mm) from the prediction, which
+    # the FDI's outlier gate would exclude; this test is about the caller's mask, so the gate is off
+    ekf, est, ctl, fused = _objects(kernels, "narma-l2", st, sc, m, fdi_gate=math.inf)
     fused.mask = [1, 0, 1]
     for n in range(5):
         if n:

@@ -35,7 +35,7 @@ MEAS_REASONS = ("ok", "missing", "range", "gate", "fdi")
 MEAS_OK, MEAS_MISSING, MEAS_RANGE, MEAS_GATE, MEAS_FDI = range(5)
 
 _M = len(MEMORY)
-_STATE, _BIAS, _COUNT = MEMORY.index("state"), MEMORY.index("bias"), MEMORY.index("count")
+_STATE, _BIAS, _COUNT, _GATED = MEMORY.index("state"), MEMORY.index("bias"), MEMORY.index("count"), MEMORY.index("gated")
 
 
 def measurement_reasons(flags: Any, mask: Any, used: Any, first: Any = False) -> np.ndarray:
@@ -102,8 +102,9 @@ def sensor_health(memory: Any, bias_samples: float, nm: int) -> tuple[np.ndarray
     """Each channel's FDI state code, corrected offset and use, from monitor memories.
 
     A channel is used when healthy, or biased with its offset estimated over
-    ``bias_samples`` samples (then corrected by it); a stuck or dropped-out
-    channel, or a biased one still being estimated, is not.
+    ``bias_samples`` samples (then corrected by it), and its reading was not
+    gated as an outlier; a stuck or dropped-out channel, or a biased one still
+    being estimated, is not.
 
     Parameters
     ----------
@@ -129,7 +130,7 @@ def sensor_health(memory: Any, bias_samples: float, nm: int) -> tuple[np.ndarray
     corrected = (codes == BIAS) & (ch[..., _COUNT] >= bias_samples)
     b = ch[..., _BIAS]
     offset = np.where(corrected & np.isfinite(b), b, 0.0)
-    return codes, offset, (codes == HEALTHY) | corrected
+    return codes, offset, ((codes == HEALTHY) | corrected) & ~(ch[..., _GATED] > 0.5)
 
 
 def status_fields(status: Any, nm: int, nth: int) -> dict[str, np.ndarray]:

@@ -11,28 +11,44 @@ It runs between the EKF prediction and the update of each sample, on the
 
     ν_i = m_i − b̂_i − h_i(x⁻),     s_i = h_iᵀ P⁻ h_i + R_i,     e_i = ν_i / √s_i
 
-- **Detection** — a two-sided CUSUM on e_i (Page 1954): g⁺ ← max(0, g⁺ + e − k),
-  g⁻ ← max(0, g⁻ − e − k), alarm when max(g⁺, g⁻) > h. k is the reference
-  value (half the smallest shift worth detecting) and h the threshold, both in
-  innovation standard deviations.
+- **Detection** — a bank of two two-sided CUSUMs on e_i (Page 1954):
+  g⁺ ← max(0, g⁺ + e − k), g⁻ ← max(0, g⁻ − e − k), alarm when max(g⁺, g⁻) > h,
+  for small persistent shifts (k, h), and the same with (k_large, h_large)
+  for large ones (found in a sample or two). k is the reference value (half
+  the shift aimed at) and h the threshold, in innovation standard deviations.
+- **Outlier gate** — a reading beyond ``gate`` innovation standard deviations
+  is not used for that sample and enters the CUSUMs clipped to ±gate (a spike
+  is not an offset); never two in a row, so a persistent shift is left to the
+  CUSUMs.
+- **Start-up** — for the first ``startup`` samples (after the start or a
+  reset) a channel whose declared noise exceeds the filter's prior
+  (R_i > h_iᵀP⁻h_i: x̂[0] from one noisy reading carries an error P⁻ does not
+  count) raises no CUSUM alarm and no model-based stuck verdict: the filter's
+  own transient is not a fault. Dropout, the gate and the model-free stuck
+  test stay on.
 - **Isolation** — *dropout*: ``dropout`` consecutive missing (non-finite)
   values; *stuck*: ``flat`` consecutive samples with a bit-for-bit unchanged
-  reading strictly inside its declared range, on a channel whose declared
-  noise √R is at least 10⁴ units in the last place of the working precision
-  (a sensor with that much noise never repeats itself; a noise-free reading
-  rounded to single precision may); *bias*: a CUSUM alarm on a reading that
-  is neither.
-- **Accommodation** — a stuck or dropped-out channel is excluded from the EKF
-  update until it has read ``recover`` consecutive changing values that agree
-  with the model (CUSUM quiet); on a bias alarm the channel is excluded while
+  reading strictly inside its declared range, that either stands away from
+  the model's prediction (|e| > 2 or a CUSUM alarm) or was as noisy as
+  declared before it froze (a moving mean over ``bias_samples`` of
+  (m[n] − m[n−1])²/2R at least 1/4: such a reading does not repeat by chance).
+  A reading that repeats because the plant is at rest, or is exact or
+  quantised, while it follows the model, is not stuck. *bias*: a CUSUM alarm
+  on a reading that is neither.
+- **Accommodation** — a stuck channel is excluded from the EKF update until
+  it has read ``recover`` consecutive changing values that agree with the
+  model (CUSUM quiet), a dropped-out one until ``dropout`` such values; on a bias alarm the channel is excluded while
   its offset b̂_i is estimated as the mean prior residual m_i − h_i(x⁻) over
-  ``bias_samples`` samples (when, from the window's sixth sample on, the mean
-  of the samples after the first three differs from theirs by more than
-  √(b̄²/4 + 16 s (1/3 + 1/n₂)), b̄ the mean so far, the residual grows: the
-  model is drifting away, not the sensor — see below) (a separate-bias, two-stage estimate: the other
+  ``bias_samples`` samples (a separate-bias, two-stage estimate: the other
   channels and the model carry the state meanwhile); then it is used again as
-  m_i − b̂_i. A new alarm on the corrected channel re-estimates b̂_i; an offset
-  within the detectable shift 2k√s_i is no fault and clears it.
+  m_i − b̂_i. When, from the window's sixth sample on, the mean of the samples
+  after the first three differs from theirs by more than
+  √(b̄²/100 + 16 s (1/3 + 1/n₂)) (b̄ the mean so far), the residual grows: the
+  model is drifting away, not the sensor (a process fault), and the offset is
+  dismissed, the mismatch flag set (below); a drifting *sensor* is told from
+  it only once its residual holds still. A new alarm on the
+  corrected channel re-estimates b̂_i; an estimate within both the detectable
+  shift 2k√s_i and two standard errors 2√(s_i/n) is no fault and clears it.
 - **Model mismatch is not a sensor fault** — a process fault (a leak, a
   clogged pipe, a weak pump) upsets one channel, then the others. An alarm
   while another channel alarms or is being treated for an offset sets the
@@ -60,20 +76,24 @@ STATES = ("healthy", "bias", "stuck", "dropout")
 HEALTHY, BIAS, STUCK, DROPOUT = 0, 1, 2, 3
 
 #: Memory entries per channel, in order.
-MEMORY = ("state", "g_pos", "g_neg", "flat", "z_last", "missing", "bias", "count", "acc", "ok", "count_first", "acc_first")
+MEMORY = ("state", "g_pos", "g_neg", "flat", "z_last", "missing", "bias", "count", "acc", "ok", "count_first", "acc_first",
+          "gl_pos", "gl_neg", "var", "var_start", "gated", "seen")
 
 #: The settings block, in order: CUSUM reference k [σ], threshold h [σ] (inf: no
 #: CUSUM), flat run for stuck [samples] (0: off), missing run for dropout
-#: [samples], samples to estimate an offset, good samples to clear a fault; then the
-#: working precision's relative resolution ε (machine epsilon, set by the runtime or
-#: the C library, not a tuning).
-SETTINGS = ("k", "h", "flat", "dropout", "bias_samples", "recover", "quiet", "eps")
+#: [samples], samples to estimate an offset, good samples to clear a fault, quiet
+#: samples that clear the mismatch flag, start-up period [samples], the large-shift
+#: CUSUM's k and h [σ], the outlier gate [σ] (inf: off); then the working
+#: precision's relative resolution ε (machine epsilon, set by the runtime or the C
+#: library, not a tuning).
+SETTINGS = ("k", "h", "flat", "dropout", "bias_samples", "recover", "quiet", "startup", "k_large", "h_large", "gate", "eps")
 
 _M = len(MEMORY)
 
 
-#: Memory entries shared by the channels, after theirs: model mismatch flag, samples without any alarm.
-GLOBAL = ("mismatch", "quiet")
+#: Memory entries shared by the channels, after theirs: model mismatch flag, samples without any alarm,
+#: samples seen (counted up to the start-up period, so it stays small).
+GLOBAL = ("mismatch", "quiet", "age")
 
 
 def memory_size(nm: int) -> int:
@@ -140,9 +160,12 @@ def monitor_step(
     memory : list
         The new memory (its ``state`` entries: :data:`STATES` codes).
     """
-    k, h, n_flat, n_drop, n_bias, n_rec, n_quiet, eps = settings
-    mismatch, quiet = memory[_M * nm], memory[_M * nm + 1]
-    ch = [_evidence(ops, memory[_M * i: _M * (i + 1)], m[i], m_pred[i], [H_cm[j * nm + i] for j in range(n)], P, R[i], k, h, n_bias, n)
+    k, h, n_flat, n_drop, n_bias, n_rec, n_quiet, n_start, k_l, h_l, gate, eps = settings
+    mismatch, quiet, age = memory[_M * nm], memory[_M * nm + 1], memory[_M * nm + 2]
+    warm = age >= n_start
+    age1 = ops.if_else(warm, age, age + 1.0)
+    tune = (k, h, k_l, h_l, gate, n_bias)
+    ch = [_evidence(ops, memory[_M * i: _M * (i + 1)], m[i], m_pred[i], [H_cm[j * nm + i] for j in range(n)], P, R[i], tune, n, warm)
           for i in range(nm)]  # pass 1: each channel's statistics and evidence
     # model mismatch, not a sensor: an alarm while another channel alarms or is being treated for an offset
     # (a process fault, e.g. a leak, upsets several channels in turn; a sensor fault only its own)
@@ -156,19 +179,20 @@ def monitor_step(
     m_used, mask, out = [], [], []
     any_drift: Scalar = 0.0
     for i in range(nm):  # pass 2: each channel's state
-        mi, keep, mem, drifted = _channel_state(ops, ch[i], m[i], lo[i], hi[i], R[i], sensor_ok, k, n_flat, n_drop, n_bias, n_rec, eps)
+        mi, keep, mem, drifted = _channel_state(ops, ch[i], m[i], lo[i], hi[i], sensor_ok, k, n_flat, n_drop, n_bias, n_rec)
         m_used.append(mi)
         mask.append(keep)
         out += mem
         any_drift = any_drift + drifted
-    out += [ops.if_else(any_drift, 1.0, mismatch1), quiet1]
+    out += [ops.if_else(any_drift, 1.0, mismatch1), quiet1, age1]
     return m_used, mask, out
 
 
 def _evidence(ops: Ops, mem: Sequence[Scalar], mi: Scalar, m_pred: Scalar, hv: Sequence[Scalar], P: Sequence[Scalar], Ri: Scalar,
-              k: Scalar, h: Scalar, n_bias: Scalar, n: int) -> tuple[Any, ...]:
+              tune: Sequence[Scalar], n: int, warm: Scalar) -> tuple[Any, ...]:
     """One channel's memory, prior residual, innovation variance and CUSUM alarm (the first pass of :func:`monitor_step`)."""
-    st, gp, gn, flat, z_last, miss, b, cnt, acc, ok, cnth, acch = mem
+    st, gp, gn, flat, z_last, miss, b, cnt, acc, ok, cnth, acch, glp, gln, var, var0, gated, seen = mem
+    k, h, k_l, h_l, gate, n_bias = tune
     s = Ri
     for r in range(n):
         pr = P[r * n] * hv[0]
@@ -182,26 +206,51 @@ def _evidence(ops: Ops, mem: Sequence[Scalar], mi: Scalar, m_pred: Scalar, hv: S
     in_bias = _is(st, BIAS)
     corrected = in_bias * (cnt >= n_bias)  # an estimated offset is being corrected
     e = (raw - ops.if_else(corrected, b, 0.0)) / sd
-    gp1 = ops.if_else(fin, ops.fmax(0.0, gp + e - k), gp)
-    gn1 = ops.if_else(fin, ops.fmax(0.0, gn - e - k), gn)
-    alarm = ops.fmax(gp1, gn1) > h
-    return st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm, cnth, acch
+    # start-up: a channel whose first reading is noisier than the filter's prior (R > hᵀP⁻h: x̂[0] carries an
+    # error of about √R that P⁻ does not count, and the filter's own transient looks like an offset) raises no
+    # alarm and isolates no stuck reading for the first n_start samples (dropout still counts)
+    live = fin * ((warm + (Ri <= s - Ri)) > 0.5)
+    # outlier gate: a reading beyond `gate` σ is not used, and enters the CUSUMs clipped to ±gate; never two in
+    # a row (the next reading is used whatever it is, so a channel the estimate has lost is not gated for good:
+    # a persistent shift is the CUSUMs' to judge)
+    ec = ops.fmin(gate, ops.fmax(-gate, e))
+    outlier = fin * ((e * e) > gate * gate) * (gated < 0.5)
+    # a CUSUM bank: (k, h) for small persistent shifts, (k_large, h_large) for large ones, two-sided each
+    gp1 = ops.if_else(live, ops.fmax(0.0, gp + ec - k), gp)
+    gn1 = ops.if_else(live, ops.fmax(0.0, gn - ec - k), gn)
+    glp1 = ops.if_else(live, ops.fmax(0.0, glp + ec - k_l), glp)
+    gln1 = ops.if_else(live, ops.fmax(0.0, gln - ec - k_l), gln)
+    alarm = (ops.fmax(gp1, gn1) > h) + (ops.fmax(glp1, gln1) > h_l) > 0.5
+    # the reading away from the model: beyond 2 innovation standard deviations, or a CUSUM alarms
+    away = live * (((e * e) > 4.0) + alarm > 0.5)
+    # how noisy the reading itself has been, whatever the model says: a moving mean over n_bias samples of
+    # (m[n] − m[n−1])² / 2R, about 1 for a reading with the declared noise, about 0 for an exact or quantised
+    # reading of a plant at rest (a model-free measure: neither the filter's transient nor a model error enters)
+    step = ops.if_else(seen, mi - z_last, 0.0)
+    var1 = ops.if_else(fin * seen, var + (step * step / (2.0 * Ri) - var) / ops.fmax(n_bias, 1.0), var)
+    seen1 = ops.if_else(fin, 1.0, seen)
+    return (st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm, cnth, acch, away,
+            glp1, gln1, var1, var0, live, outlier, seen1)
 
 
-def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: float, Ri: Scalar, sensor_ok: Scalar, k: Scalar,
-                   n_flat: Scalar, n_drop: Scalar, n_bias: Scalar, n_rec: Scalar, eps: Scalar) -> tuple[Scalar, Scalar, list[Scalar], Scalar]:
+def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: float, sensor_ok: Scalar, k: Scalar,
+                   n_flat: Scalar, n_drop: Scalar, n_bias: Scalar, n_rec: Scalar) -> tuple[Scalar, Scalar, list[Scalar], Scalar]:
     """One channel's new state, memory, measurement for the update and use (the second pass of :func:`monitor_step`)."""
-    st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm, cnth, acch = c
+    (st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm, cnth, acch, away,
+     glp1, gln1, var1, var0, live, outlier, seen1) = c
     # unchanged, bit for bit, and strictly inside the declared range (a level pinned at a bound, e.g. an
     # empty tank, is flat for a physical reason)
     same = fin * (mi <= z_last) * (mi >= z_last) * (mi > lo) * (mi < hi)
     flat1 = ops.if_else(same, flat + 1.0, 0.0)
     zl1 = ops.if_else(fin, mi, z_last)
     miss1 = ops.if_else(fin, 0.0, miss + 1.0)
-    # a repeat is evidence only where the declared noise dwarfs the working precision (√R ≥ 10⁴ ulp):
-    # a noisy value then never repeats, while a noise-free one rounded to float may
-    noisy = Ri >= 1e8 * (eps * zl1) * (eps * zl1)
-    stuck_now = (n_flat > 0.5) * (flat1 >= n_flat) * noisy
+    # frozen = the reading stops following the model while the model moves, or stops being noisy: a repeat
+    # alone is no evidence (a plant at rest, a noise-free or quantised reading repeats); unchanged for n_flat
+    # samples *and* either away from the model's prediction (|e| > 2, or a CUSUM alarms; not in the start-up
+    # period) or, before the run began, as noisy as declared (mean (Δm)²/2R ≥ 1/4 when the run began: such a
+    # reading does not repeat by chance; this one needs no model, so it holds in the start-up period too)
+    var01 = ops.if_else(flat1 > 1.5, var0, var1)  # the noise level when the run began
+    stuck_now = (n_flat > 0.5) * (flat1 >= n_flat) * fin * ((live * away + (var01 >= 0.25)) > 0.5)
     drop_now = miss1 >= n_drop
     healthy = _is(st, HEALTHY)
     lost = _is(st, STUCK) + _is(st, DROPOUT)  # excluded until it reads well again
@@ -209,7 +258,9 @@ def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: floa
     # recovery of a stuck or dropped-out channel: changing, finite, CUSUM quiet
     good = fin * (flat1 < 0.5) * (alarm < 0.5)
     ok1 = ops.if_else(good, ok + 1.0, 0.0)
-    recovered = lost * (ok1 >= n_rec)
+    # (a stuck one after n_rec; a dropped-out one after n_drop: a value that comes back is not suspect as a frozen
+    # one is, and an excluded channel costs the estimate)
+    recovered = _is(st, STUCK) * (ok1 >= n_rec) + _is(st, DROPOUT) * (ok1 >= n_drop)
 
     # bias: estimate (excluded) -> correct; an alarm while correcting re-estimates
     estimating = in_bias * (1 - corrected)
@@ -222,14 +273,19 @@ def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: floa
     cnth1 = ops.if_else(half, cnth + 1.0, ops.if_else(restart, 0.0, cnth))
     done = estimating * (cnt1 >= n_bias)
     b1 = ops.if_else(done, acc1 / ops.fmax(n_bias, 1.0), b)
-    cleared = done * (b1 * b1 <= 4.0 * k * k * s)  # within the detectable shift: no fault
+    # no fault: within the detectable shift 2k√s *and* within two standard errors of the window's mean,
+    # 2√(s/n) (a real offset of 2k√s or more is not cleared by the noise of its own estimate)
+    cleared = done * (b1 * b1 <= 4.0 * k * k * s) * (b1 * b1 * ops.fmax(n_bias, 1.0) <= 4.0 * s)
     # an offset is constant; a residual that grows over the window is the model drifting away (a process
-    # fault): from the sixth sample on, the mean of the samples after the first three against theirs
+    # fault, e.g. a leak the other channels cannot show while this one is excluded): from the sixth sample on,
+    # the mean of the samples after the first three against theirs, beyond 10 % of the mean and 4 standard
+    # errors. Dismissed, the mismatch flag set. (Keeping the channel excluded instead, as a drifting sensor
+    # would want, cost the declared process faults up to 90x in J: docs/faults.md)
     second = cnt1 - cnth1
     ready = estimating * (second >= 3.0)
     d = (acc1 - acch1) / ops.fmax(second, 1.0) - acch1 / ops.fmax(cnth1, 1.0)
     bm = acc1 / ops.fmax(cnt1, 1.0)
-    drifted = ready * (d * d > 0.25 * bm * bm + 16.0 * s * (1.0 / ops.fmax(cnth1, 1.0) + 1.0 / ops.fmax(second, 1.0)))
+    drifted = ready * (d * d > 0.01 * bm * bm + 16.0 * s * (1.0 / ops.fmax(cnth1, 1.0) + 1.0 / ops.fmax(second, 1.0)))
     dismissed = in_bias * (1 - sensor_ok) + drifted  # it was the model, not this sensor
 
     new_bias = healthy * alarm * sensor_ok
@@ -241,13 +297,19 @@ def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: floa
     reset_g = entered + alarm * (1 - healthy) + (1 - good) * lost + alarm * (1 - sensor_ok)
     gp2 = ops.if_else(reset_g, 0.0, gp1)
     gn2 = ops.if_else(reset_g, 0.0, gn1)
+    glp2 = ops.if_else(reset_g, 0.0, glp1)
+    gln2 = ops.if_else(reset_g, 0.0, gln1)
     fresh_bias = new_bias * now_bias  # the alarm sample is the first of the estimate
-    acc2 = ops.if_else(fresh_bias, raw, ops.if_else(now_bias, acc1, 0.0))
-    cnt2 = ops.if_else(fresh_bias, 1.0 * fin, ops.if_else(now_bias, cnt1, 0.0))
-    acch2 = ops.if_else(fresh_bias, raw, ops.if_else(now_bias, acch1, 0.0))  # the first three: as acc2, cnt2
-    cnth2 = ops.if_else(fresh_bias, 1.0 * fin, ops.if_else(now_bias, cnth1, 0.0))
+    keep_w = now_bias * (1 - drifted)  # the window goes on
+    acc2 = ops.if_else(fresh_bias, raw, ops.if_else(keep_w, acc1, 0.0))
+    cnt2 = ops.if_else(fresh_bias, 1.0 * fin, ops.if_else(keep_w, cnt1, 0.0))
+    acch2 = ops.if_else(fresh_bias, raw, ops.if_else(keep_w, acch1, 0.0))  # the first three: as acc2, cnt2
+    cnth2 = ops.if_else(fresh_bias, 1.0 * fin, ops.if_else(keep_w, cnth1, 0.0))
     b2 = ops.if_else(now_bias, b1, 0.0)
     ok2 = ops.if_else(entered, 0.0, ok1)
-    use = now_healthy + now_bias * (cnt2 >= n_bias)
+    # no gating against a model the monitor has found wrong (mismatch): every reading would be far from it
+    gated1 = outlier * sensor_ok
+    use = (now_healthy + now_bias * (cnt2 >= n_bias)) * (1 - gated1)
     m_used = mi - ops.if_else(now_bias * (cnt2 >= n_bias), b2, 0.0)
-    return m_used, ops.if_else(use, 1.0, 0.0), [st1, gp2, gn2, flat1, zl1, miss1, b2, cnt2, acc2, ok2, cnth2, acch2], drifted
+    return m_used, ops.if_else(use, 1.0, 0.0), [st1, gp2, gn2, flat1, zl1, miss1, b2, cnt2, acc2, ok2, cnth2, acch2,
+                                                glp2, gln2, var1, var01, gated1, seen1], drifted

@@ -25,9 +25,10 @@ from rkctl.settings.table import REQUIRED, SETTINGS, CheckContext
 
 __all__ = ["Settings", "FDI_OFF"]
 
-#: Overrides that turn the sensor FDI off (no CUSUM, no stuck or dropout isolation):
+#: Overrides that turn the sensor FDI off (no CUSUM, no outlier gate, no stuck or dropout isolation):
 #: the "FDI off" rows of docs/faults.md.
-FDI_OFF: Mapping[str, Any] = MappingProxyType({"fdi_h": math.inf, "fdi_flat": 0, "fdi_dropout": 10**9})
+FDI_OFF: Mapping[str, Any] = MappingProxyType({"fdi_h": math.inf, "fdi_h_large": math.inf, "fdi_gate": math.inf, "fdi_flat": 0,
+                                               "fdi_dropout": 10**9})
 
 
 #: Checked values by (model signals, the merged overrides' repr): a run of a configuration resolved before checks nothing again.

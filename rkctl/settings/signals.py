@@ -45,6 +45,8 @@ class ModelSignals:
         The uncertain parameters θ, in kernel order.
     kmax : int
         Largest prediction horizon with a generated kernel [samples].
+    Ts : float
+        Sample time [s] (windows declared in seconds become samples with it).
     """
 
     model: str
@@ -54,12 +56,14 @@ class ModelSignals:
     measurements: tuple[SignalInfo, ...]
     theta_info: tuple[ParameterInfo, ...]
     kmax: int
+    Ts: float = 1.0
 
     @classmethod
     def from_manifest(cls, manifest: Manifest) -> "ModelSignals":
         """The signals of a generated model."""
         return cls(manifest.model, manifest.signals("states"), manifest.signals("inputs"), manifest.signals("outputs"),
-                   manifest.signals("measurements"), manifest.theta_info, manifest.kmax)
+                   manifest.signals("measurements"), manifest.theta_info, manifest.kmax,
+                   float(manifest.Ts))
 
     def group(self, shape: str) -> tuple[SignalInfo, ...]:
         """The signals a setting of ``shape`` has one entry per (``states2``: per state, squared); none for a scalar."""

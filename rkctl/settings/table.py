@@ -198,6 +198,18 @@ def _fdi_sigma(name: str, allow_inf: bool) -> Callable[[Any, CheckContext], floa
     return _plain(ck.check_fdi_sigma, name, allow_inf=allow_inf)
 
 
+class _Seconds:
+    """A window's default declared in seconds: ``round(seconds / Ts)`` samples of the model (at least 1), so
+    the FDI's windows mean the same time on a plant sampled at 10 ms as at 1 s (the paper's Ts = 1 s: unchanged)."""
+
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+        self.text = f"{seconds:g} s / Ts"
+
+    def __call__(self, signals: ModelSignals) -> int:
+        return max(1, int(round(self.seconds / signals.Ts)))
+
+
 def _fdi_samples(name: str, minimum: int) -> Callable[[Any, CheckContext], int]:
     return _plain(ck.check_fdi_samples, name, minimum=minimum)
 
@@ -275,19 +287,37 @@ ROWS: tuple[Row, ...] = (
         "sensor FDI: CUSUM alarm threshold h, > 0 (inf: no CUSUM)", default=40.0,
         check=_fdi_sigma("fdi_h", True), uses=("monitor",), c=CCheck("rate", -27, "fdi_h must be > 0 (inf: no CUSUM)"), fmu="tunable"),
     Row("fdi_flat", "setting", "scalar", "samples", "sensor FDI: unchanged readings in a row that mark a channel stuck (0: off)",
-        default=10, check=_fdi_samples("fdi_flat", 0), uses=("monitor",), c=CCheck("count0", -28, f"fdi_flat must be {_SAMPLES} >= 0"),
+        default=_Seconds(10), check=_fdi_samples("fdi_flat", 0), uses=("monitor",), c=CCheck("count0", -28, f"fdi_flat must be {_SAMPLES} >= 0"),
         fmu="tunable"),
     Row("fdi_dropout", "setting", "scalar", "samples", "sensor FDI: missing values in a row that mark a dropout, >= 1",
-        default=3, check=_fdi_samples("fdi_dropout", 1), uses=("monitor",), c=CCheck("count1", -29, f"fdi_dropout must be {_SAMPLES} >= 1"),
+        default=_Seconds(3), check=_fdi_samples("fdi_dropout", 1), uses=("monitor",), c=CCheck("count1", -29, f"fdi_dropout must be {_SAMPLES} >= 1"),
         fmu="tunable"),
     Row("fdi_bias_samples", "setting", "scalar", "samples", "sensor FDI: samples over which an offset is estimated before it is corrected, >= 1",
-        default=30, check=_fdi_samples("fdi_bias_samples", 1), uses=("monitor",),
+        default=_Seconds(30), check=_fdi_samples("fdi_bias_samples", 1), uses=("monitor",),
         c=CCheck("count1", -30, f"fdi_bias_samples must be {_SAMPLES} >= 1"), fmu="tunable"),
-    Row("fdi_recover", "setting", "scalar", "samples", "sensor FDI: good samples in a row that clear a stuck or dropped-out channel, >= 1",
-        default=30, check=_fdi_samples("fdi_recover", 1), uses=("monitor",), c=CCheck("count1", -31, f"fdi_recover must be {_SAMPLES} >= 1"),
+    Row("fdi_recover", "setting", "scalar", "samples", "sensor FDI: good samples in a row that clear a stuck channel (a dropped-out one: fdi_dropout), >= 1",
+        default=_Seconds(30), check=_fdi_samples("fdi_recover", 1), uses=("monitor",), c=CCheck("count1", -31, f"fdi_recover must be {_SAMPLES} >= 1"),
         fmu="tunable"),
     Row("fdi_quiet", "setting", "scalar", "samples", "sensor FDI: quiet samples (no alarm anywhere) that clear the model-mismatch flag, >= 1",
-        default=300, check=_fdi_samples("fdi_quiet", 1), uses=("monitor",), c=CCheck("count1", -32, f"fdi_quiet must be {_SAMPLES} >= 1"),
+        default=_Seconds(300), check=_fdi_samples("fdi_quiet", 1), uses=("monitor",), c=CCheck("count1", -32, f"fdi_quiet must be {_SAMPLES} >= 1"),
+        fmu="tunable"),
+    Row("fdi_startup", "setting", "scalar", "samples",
+        "sensor FDI: samples from the start (or a reset) during which the filter's own transient raises no alarm on a channel noisier "
+        "than the prior (R > hᵀP⁻h): CUSUMs held at 0, no model-based stuck verdict (0: none)",
+        default=_Seconds(250), check=_fdi_samples("fdi_startup", 0), uses=("monitor",), c=CCheck("count0", -33, f"fdi_startup must be {_SAMPLES} >= 0"),
+        fmu="tunable"),
+    Row("fdi_k_large", "setting", "scalar", "innovation standard deviations",
+        "sensor FDI: reference value of the second CUSUM of the bank, for large shifts (about half of them), finite >= 0",
+        default=2.0, check=_fdi_sigma("fdi_k_large", False), uses=("monitor",), c=CCheck("nonneg", -34, "fdi_k_large must be finite and >= 0"),
+        fmu="tunable"),
+    Row("fdi_h_large", "setting", "scalar", "innovation standard deviations",
+        "sensor FDI: threshold of the large-shift CUSUM, > 0 (inf: off); 3.56 with k = 2 is 10^7 samples per channel between false "
+        "alarms (docs/faults.md)",
+        default=3.56, check=_fdi_sigma("fdi_h_large", True), uses=("monitor",), c=CCheck("rate", -35, "fdi_h_large must be > 0 (inf: off)"),
+        fmu="tunable"),
+    Row("fdi_gate", "setting", "scalar", "innovation standard deviations",
+        "sensor FDI: outlier gate: a reading beyond it is not used for that sample and enters the CUSUMs clipped to it, > 0 (inf: off)",
+        default=5.0, check=_fdi_sigma("fdi_gate", True), uses=("monitor",), c=CCheck("rate", -36, "fdi_gate must be > 0 (inf: off)"),
         fmu="tunable"),
     # -- baselines (rkctl.baselines)
     Row("pi_tau_c", "setting", "scalar", "s", "PI closed-loop time constant tau_c, scalar or one per loop (None: tau/10 of the fitted model)",
