@@ -35,7 +35,7 @@ from rkctl.model.manifest import FORMAT, MANIFEST_NAME, content_hash, dumps
 
 from .fused_trace import fused_kernels
 from .misra_c import misra_casadi
-from .fused_header import declared_settings, default_parameters, header_block, manifest_section, plant_signals
+from .fused_header import declared_settings, default_parameters, header_block, manifest_section, plant_signals, slowest_time_constant
 from .object_trace import manifest_section as objects_section, object_kernels
 from .params_c import params_header, params_source
 from .steps_sx import fused_settings
@@ -227,6 +227,7 @@ def _manifest(plant: Plant, theta: Sequence[str], eps: float, kmax: int, n_sub: 
         "parameters": [_param(q) for q in plant.parameters],
         "x_nominal": [float(v) for v in plant.x_nominal],
         "u_nominal": [float(v) for v in plant.u_nominal],
+        "slowest_s": slowest_time_constant(plant),
         "settings": declared_settings(plant, theta),
         # cases as a list: JSON objects are written with sorted keys, and the
         # declared order of cases is the order of the tables and figures

@@ -12,6 +12,7 @@ import math
 from typing import Any, Sequence
 
 from rkctl.algebra.fdi import GLOBAL as FDI_GLOBAL, MEMORY as FDI_MEMORY, STATES as FDI_STATES, memory_size as fdi_memory_size
+from rkctl.identify.schedule import operating_point, time_constants
 from rkctl.model.manifest import ParameterInfo, SignalInfo
 from rkctl.plant import Plant
 from rkctl.settings import C_FIELDS, ModelSignals, Settings
@@ -31,8 +32,16 @@ def plant_signals(plant: Plant, theta: Sequence[str], kmax: int) -> ModelSignals
         return tuple(SignalInfo(s.name, s.unit, s.lo, s.hi, s.description) for s in group)
 
     params = tuple(ParameterInfo(p.name, p.unit, p.lo, p.hi, p.description, float(p.value)) for p in (plant.parameter(n) for n in theta))
+    slowest = slowest_time_constant(plant)
     return ModelSignals(plant.name, info(plant.states), info(plant.inputs), info(plant.outputs), info(plant.measurements), params, kmax,
-                        float(plant.Ts))
+                        math.inf if slowest is None else slowest / float(plant.Ts))
+
+
+def slowest_time_constant(plant: Plant) -> float | None:
+    """The slowest stable time constant −1/Re(λ) of the linearised ODE at the default scenario's start (else the
+    nominal point), nominal parameters [s], to 6 digits; None when no mode is stable (the manifest's ``slowest_s``)."""
+    tau = time_constants(plant, *operating_point(plant))
+    return float(f"{max(tau):.6g}") if tau else None  # 6 digits: the same bytes whatever the LAPACK
 
 
 def declared_settings(plant: Plant, theta: Sequence[str]) -> dict[str, Any]:

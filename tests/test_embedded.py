@@ -157,7 +157,7 @@ EXPECTED_INIT = {
     "y_scale_zero": -24, "y_scale_negative": -24, "du_max_nan": -25, "du_max_negative": -25, "theta_hi_nan": -14, "u_hi_inf": -16,
     "gate_nan": -19, "delta_inf": -21, "fdi_k_negative": -26, "fdi_k_inf": -26, "fdi_h_zero": -27, "fdi_h_nan": -27, "fdi_h_inf": 0,
     "fdi_flat_fraction": -28, "fdi_flat_off": 0, "fdi_dropout_zero": -29, "fdi_bias_samples_big": -30, "fdi_recover_nan": -31,
-    "fdi_quiet_zero": -32, "fdi_startup_fraction": -33,
+    "fdi_quiet_zero": -32, "fdi_startup_zero": -33, "fdi_tau_zero": -37,
     "fdi_k_large_negative": -34, "fdi_h_large_zero": -35, "fdi_gate_nan": -36,
     "good": 0,
 }

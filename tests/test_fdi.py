@@ -24,8 +24,8 @@ from rkctl.studies.fault_report import fault_response
 
 M = len(MEMORY)
 EPS = sys.float_info.epsilon
-_BASE = {"k": 1.0, "h": 40.0, "flat": 10.0, "dropout": 3.0, "bias_samples": 30.0, "recover": 30.0, "quiet": 300.0, "startup": 0.0,
-         "k_large": 2.0, "h_large": math.inf, "gate": math.inf, "eps": EPS}
+_BASE = {"k": 1.0, "h": 40.0, "flat": 10.0, "dropout": 3.0, "bias_samples": 30.0, "recover": 30.0, "quiet": 300.0, "startup": math.inf,
+         "tau": math.inf, "k_large": 2.0, "h_large": math.inf, "gate": math.inf, "eps": EPS}
 
 
 def _set(**kw: float) -> list[float]:
@@ -161,16 +161,50 @@ def test_a_steady_or_quantised_reading_that_follows_the_model_is_not_stuck(eps):
     assert all(o[2][0] == HEALTHY for o in quant)
 
 
+def _start_up_end(R, p, tau, start):
+    """The first sample (0-based) judged after the start, written out: x̂[0]'s error √R shrinks per sample by the
+    update's share R/s (s = p + R) and by the plant's mode, 1/(1 + 1/τ); judged once √R·left <= start·√s."""
+    s, left = p + R, 1.0
+    for n in range(100000):
+        left *= (R / s) / (1.0 + 1.0 / tau)
+        if left * left * R <= start * start * s:
+            return n, 1.0 - left
+    return None, 1.0 - left
+
+
+@pytest.mark.parametrize("p, tau, end", [(0.25e-4, 40.0, 5), (0.0, 40.0, 56), (0.25e-4, math.inf, 5), (0.0, 10.0, 14)])
+def test_the_start_up_ends_when_the_initial_error_is_worked_off(p, tau, end):
+    """R = 1e-4, a prior hPh = p < R: a constant 1 σ residual raises the CUSUM (k = 0.25) only from the sample the
+    error left of x̂[0] falls under 0.25 σ: the filter's share (p = R/4: 1/5 per sample) and the plant's mode (τ samples)
+    each shorten it; `conv` holds 1 − the error left."""
+    R, N = 1e-4, 80
+    n_end, conv = _start_up_end(R, p, tau, 0.25)
+    # by hand, the bound √(0.0625 s/R) = 0.2795 (p = R/4) or 0.25 (p = 0): (0.8·40/41)^6 = 0.226 < 0.2795 < 0.290 = (0.8·40/41)^5;
+    # (40/41)^57 = 0.245 < 0.25 < 0.251 = (40/41)^56; 0.8^6 = 0.262 < 0.2795 < 0.328 = 0.8^5; (10/11)^15 = 0.239 < 0.25 < 0.263
+    assert n_end == end
+    sd = math.sqrt(p + R)
+    out = _run([[0.3 + sd]] * N, [[0.3]] * N, P=(p,), R=(R,), settings=_set(k=0.25, h=1e3, startup=0.25, tau=tau, flat=0.0))
+    g = [o[2][1] for o in out]
+    assert all(v == 0.0 for v in g[:n_end]) and g[n_end] == pytest.approx(0.75, rel=1e-12)
+    assert g[n_end + 1] == pytest.approx(1.5, rel=1e-12)
+    conv_n = [o[2][MEMORY.index("conv")] for o in out]
+    assert conv_n[n_end] == pytest.approx(conv, rel=1e-12)
+
+
 def test_no_alarm_from_the_start_up_transient():
-    """x̂[0] from one reading 5 σ off: the residual decays over 60 samples. With `startup` = 100 no alarm; without, a bias."""
-    N = 300
-    m_pred = [[0.2 - 0.05 * math.exp(-n / 12.0)] for n in range(N)]
+    """x̂[0] from one reading 1 σ off, worked off by the plant's mode (τ = 40 samples): without the start-up the
+    CUSUM (k = 0.25, h = 8) takes the transient for an offset; with it (ended at 0.25 σ, sample 56) none. A channel
+    whose prior already covers R (hPh >= R: the filter counts x̂[0]'s error) has no start-up: a 1 σ offset raises
+    its CUSUM from the first sample."""
+    N, R, tau = 300, 1e-4, 40.0
+    m_pred = [[0.2 - 0.01 * math.exp(-(n + 1) / tau)] for n in range(N)]
     z = [[0.2]] * N
-    held = _run(z, m_pred, R=(1e-4,), settings=_set(h=10.0, startup=100.0))
-    assert all(o[2][0] == HEALTHY for o in held) and all(o[2][1] == 0.0 for o in held[:99])
-    assert held[-1][2][memory_size(1) - 1] == 100.0  # the age counter stops at the start-up period
-    free = _run(z, m_pred, R=(1e-4,), settings=_set(h=10.0))
+    held = _run(z, m_pred, R=(R,), settings=_set(k=0.25, h=8.0, startup=0.25, tau=tau, flat=0.0))
+    assert all(o[2][0] == HEALTHY for o in held) and all(o[2][1] == 0.0 for o in held)
+    free = _run(z, m_pred, R=(R,), settings=_set(k=0.25, h=8.0, flat=0.0))
     assert BIAS in [o[2][0] for o in free]
+    covered = _run([[0.2 + math.sqrt(2 * R)]] * 5, [[0.2]] * 5, P=(R,), R=(R,), settings=_set(k=0.25, h=10.0, startup=0.25, tau=tau))
+    assert covered[0][2][1] == pytest.approx(0.75, rel=1e-12)
 
 
 def test_the_large_shift_cusum_of_the_bank_is_pages_cusum_on_the_clipped_innovation():
@@ -260,7 +294,7 @@ def test_a_model_mismatch_is_not_a_sensor_fault():
     assert first < n_m < first + 40
     assert all(o[2][0] == HEALTHY and o[2][M] == HEALTHY for o in out[n_m:])  # dismissed, none isolated again
     assert all(o[1] == [1.0, 1.0] for o in out[n_m:])  # both used as measured
-    assert len(initial_memory(2)) == memory_size(2) == 2 * M + 3
+    assert len(initial_memory(2)) == memory_size(2) == 2 * M + 2
     # with the outlier gate and the large-shift CUSUM on: the same verdict, and no reading is gated against the
     # model once it is found wrong, though the readings end 50 σ from it
     gated = _run(z, [[0.2, 0.3]] * N, H=(1.0, 0.0, 0.0, 1.0), P=(0.0, 0.0, 0.0, 0.0), R=(1e-4, 1e-4), n=2, nm=2,
@@ -273,7 +307,9 @@ def test_a_model_mismatch_is_not_a_sensor_fault():
 
 # --------------------------------------------------------------------------- the rules at the rows' defaults, exact samples
 def _defaults(**over):
-    """The FDI settings block at the settings rows' defaults, in the order of rkctl.algebra.fdi.SETTINGS (ε: double)."""
+    """The FDI settings block at the settings rows' defaults, in the order of rkctl.algebra.fdi.SETTINGS (ε: double),
+    but for the start-up (off: these exact samples have no start-up transient; it has its own tests above)."""
+    over = {"startup": math.inf, "tau": math.inf, **over}
     return [float(over.get(n, EPS if n == "eps" else row("fdi_" + n).default)) for n in FDI_SETTINGS]
 
 
@@ -286,22 +322,34 @@ def _alternating(n, d):
     return d * (1.0 - 2.0 * (np.arange(n) % 2))
 
 
-@pytest.mark.parametrize("k", [1.0, 0.5])
+def bank_first_alarm(e, k, h, k_l, h_l, gate):
+    """The first index where either CUSUM of the bank, Page's two-sided CUSUM with (k, h) and with (k_l, h_l), on the
+    innovation clipped to ±gate, passes its threshold (None if never)."""
+    e = np.clip(np.asarray(e, float), -gate, gate)
+    a, b = page_cusum(e, k, h)[0], page_cusum(e, k_l, h_l)[0]
+    return min(v for v in (a, b, math.inf) if v is not None)
+
+
+@pytest.mark.parametrize("k", [0.3, 0.15])
 @pytest.mark.parametrize("inside", [True, False])
 def test_an_offset_within_the_detectable_shift_is_cleared(k, inside):
-    """An offset estimated as |b̂| <= 2k√s (the smallest shift the CUSUM is tuned to detect) is no fault: the channel is
-    healthy again the sample the estimate completes; 0.5 % above, it is kept and corrected. s = hPh + R = 2·0.25·2 + 1.25."""
+    """An offset estimated within both the detectable shift 2k√s and two standard errors of its own estimate, 2√(s/n)
+    (n = fdi_bias_samples), is no fault: the channel is healthy again the sample the estimate completes; 0.5 % above the
+    smaller of the two, it is kept and corrected. s = hPh + R = 2·0.25·2 + 1.25. k = 0.3: the standard error binds
+    (2√(1/30) = 0.365 < 0.6); k = 0.15: the detectable shift (0.3 < 0.365)."""
     H, P, R = 2.0, 0.25, 1.25
     s = H * P * H + R
-    thr = 2.0 * k * math.sqrt(s)  # 3.0 (k = 1) or 1.5 (k = 0.5)
+    nb = int(row("fdi_bias_samples").default)
+    thr = min(2.0 * k * math.sqrt(s), 2.0 * math.sqrt(s / nb))
+    assert (thr < 2.0 * k * math.sqrt(s)) == (k == 0.3)
     b = thr * (0.995 if inside else 1.005)
-    N, onset = 300, 20
+    N, onset = 1000, 20
     z = _alternating(N, 0.05) + np.where(np.arange(N) >= onset, b, 0.0)
     n0, _ = page_cusum(z / math.sqrt(s), k, 40.0)
+    assert n0 == bank_first_alarm(z / math.sqrt(s), k, 40.0, 2.0, 3.56, 5.0)  # the large-shift CUSUM does not see it
     st_ = _defaults(k=k)
     out = _run([[v] for v in z], [[0.0]] * N, H=(H,), P=(P,), R=(R,), settings=st_)
     st = [o[2][0] for o in out]
-    nb = int(row("fdi_bias_samples").default)
     assert st.index(BIAS) == n0 and all(v == BIAS for v in st[n0:n0 + nb - 1])
     assert all(o[1] == [0.0] for o in out[n0:n0 + nb - 1])  # excluded while the offset is estimated
     done = n0 + nb - 1
@@ -316,77 +364,88 @@ def test_an_offset_within_the_detectable_shift_is_cleared(k, inside):
 def test_the_mismatch_flag_clears_after_the_quiet_period_at_the_defaults():
     """Both channels alarm on the same sample (a process fault): the mismatch flag is set there; it clears exactly QUIET
     samples after the last alarm of any channel, and an alarm of one channel meanwhile starts the quiet period again.
-    No offset is isolated while it is set."""
-    N = 520
+    No offset is isolated while it is set. Shifts of 1.5 σ: the small-shift CUSUM's (k = 1, h = 40), under the large-shift
+    CUSUM's reference (2 σ) and the gate (5 σ)."""
+    N = 700
     z = np.c_[0.2 + _alternating(N, 0.01), 0.3 + _alternating(N, 0.01)]
-    z[10:21] += 5.0  # 11 samples of 5 sigma on both: the CUSUM (+4 per sample) passes h = 40 on the 11th
-    z[150:161, 0] += 5.0  # later one channel alone
-    a0, _ = page_cusum((z[:, 0] - 0.2)[:100], 1.0, 40.0)
-    a1, _ = page_cusum((z[:, 1] - 0.3)[:100], 1.0, 40.0)
-    assert a0 == a1 == 20
+    a0, _ = page_cusum(np.r_[np.zeros(10), np.full(200, 1.5)] + _alternating(210, 0.01), 1.0, 40.0)
+    z[10:a0 + 1] += 1.5  # both, until they alarm (+0.5 per sample: about 80 samples)
+    a1, _ = page_cusum((z[:, 1] - 0.3)[:a0 + 1], 1.0, 40.0)
+    assert a1 == a0 == bank_first_alarm((z[:, 0] - 0.2)[:a0 + 1], 1.0, 40.0, 2.0, 3.56, 5.0)
+    late, _ = page_cusum(np.r_[np.full(200, 1.5)] + _alternating(200, 0.01), 1.0, 40.0)
+    z[200:200 + late + 1, 0] += 1.5  # later one channel alone, until it alarms
     out = _run(z.tolist(), [[0.2, 0.3]] * N, H=(1.0, 0.0, 0.0, 1.0), P=(0.0,) * 4, R=(1.0, 1.0), settings=_defaults(), n=2, nm=2)
     flag = [o[2][2 * M + GLOBAL.index("mismatch")] for o in out]
-    assert flag[19] == 0.0 and flag[20] == 1.0
-    last = 160  # the single channel's alarm (page_cusum from its restart at 21: 11 samples of +4 from 150)
-    assert page_cusum((z[21:, 0] - 0.2), 1.0, 40.0)[0] + 21 == last
-    assert all(v == 1.0 for v in flag[20:last + QUIET]), flag.index(0.0, 20)
+    assert flag[a0 - 1] == 0.0 and flag[a0] == 1.0
+    last = 200 + late  # the single channel's alarm (page_cusum from its restart after a0)
+    assert page_cusum((z[a0 + 1:, 0] - 0.2), 1.0, 40.0)[0] + a0 + 1 == last
+    assert all(v == 1.0 for v in flag[a0:last + QUIET]), flag.index(0.0, a0)
     assert all(v == 0.0 for v in flag[last + QUIET:])
     assert all(o[2][0] == HEALTHY and o[2][M] == HEALTHY for o in out)  # dismissed as the model's, never a sensor's
     # without the second alarm the flag clears QUIET samples after the first
     z2 = z.copy()
-    z2[150:161, 0] -= 5.0
+    z2[200:200 + late + 1, 0] -= 1.5
     out2 = _run(z2.tolist(), [[0.2, 0.3]] * N, H=(1.0, 0.0, 0.0, 1.0), P=(0.0,) * 4, R=(1.0, 1.0), settings=_defaults(), n=2, nm=2)
     flag2 = [o[2][2 * M + GLOBAL.index("mismatch")] for o in out2]
-    assert flag2[20 + QUIET - 1] == 1.0 and flag2[20 + QUIET] == 0.0
+    assert flag2[a0 + QUIET - 1] == 1.0 and flag2[a0 + QUIET] == 0.0
 
 
 def _drift_sample(res, s, first=3):
     """The growing-residual rule of the docstring, written out: the first window sample j (1-based) from which the mean
-    of samples first+1..j differs from the mean of the first ``first`` by more than √(b̄²/4 + 16 s (1/first + 1/n₂)),
+    of samples first+1..j differs from the mean of the first ``first`` by more than √(b̄²/100 + 16 s (1/first + 1/n₂)),
     b̄ the mean of samples 1..j, n₂ = j − first >= 3 (from the sixth sample on for first = 3); None if never."""
     res = np.asarray(res, float)
     for j in range(first + 3, len(res) + 1):
         a, b2 = res[:first], res[first:j]
         bm = float(np.mean(res[:j]))
-        if (np.mean(b2) - np.mean(a)) ** 2 > bm * bm / 4 + 16 * s * (1 / first + 1 / len(b2)):
+        if (np.mean(b2) - np.mean(a)) ** 2 > bm * bm / 100 + 16 * s * (1 / first + 1 / len(b2)):
             return j
     return None
 
 
-def test_the_growing_residual_rule_compares_the_first_three_samples_with_the_rest():
-    """An offset of 6 sigma whose residual jumps to 16 sigma after the window's third sample: dismissed as the model's
-    (healthy, mismatch flag set) on the sample the rule written out here says (the sixth); with a first window of two or
-    four samples the rule would fire on another sample."""
+@pytest.mark.parametrize("offset, jump, j_ref", [(6.0, 10.0, 6), (100.0, 12.0, 6), (100.0, 8.0, None)])
+def test_the_growing_residual_rule_compares_the_first_three_samples_with_the_rest(offset, jump, j_ref):
+    """An offset whose residual jumps after the window's third sample: dismissed as the model's (healthy, mismatch flag
+    set) on the sample the rule written out here says (the sixth); with a first window of two or four samples the rule
+    would fire on another sample. 100 σ + 12 σ (12 % of it) is a growth; 100 σ + 8 σ (8 %, < 10 %) is not: kept."""
     N = 120
     z = _alternating(N, 0.01)
-    z[10:] += 6.0
-    n0, _ = page_cusum(z, 1.0, 40.0)  # e = 6: +5 per sample, past 40 on the 9th (n = 18)
-    z[n0 + 3:] += 10.0
+    z[10:] += offset
+    n0 = bank_first_alarm(z, 1.0, 40.0, 2.0, 3.56, 5.0)  # clipped to 5 σ: the large-shift CUSUM's +3 twice
+    assert n0 == 11
+    z[n0 + 3:] += jump
     window = z[n0:n0 + int(row("fdi_bias_samples").default)]
     j = _drift_sample(window, 1.0)
-    assert j == 6 and {_drift_sample(window, 1.0, 2), _drift_sample(window, 1.0, 4)} == {5, 7}
+    assert j == j_ref
     out = _run([[v] for v in z], [[0.0]] * N, settings=_defaults())
     st = [o[2][0] for o in out]
     assert st.index(BIAS) == n0
+    if j is None:  # a constant offset after all: kept through the window
+        assert all(v == BIAS for v in st[n0:n0 + 40])
+        return
+    if offset == 6.0:  # the first three samples, not two or four
+        assert {_drift_sample(window, 1.0, 2), _drift_sample(window, 1.0, 4)} == {5, 7}
     assert st[n0:n0 + j - 1] == [BIAS] * (j - 1) and st[n0 + j - 1] == HEALTHY
     assert out[n0 + j - 2][2][M + GLOBAL.index("mismatch")] == 0.0 and out[n0 + j - 1][2][M + GLOBAL.index("mismatch")] == 1.0
     # a constant offset (no jump) is kept through the window
     z2 = _alternating(N, 0.01)
-    z2[10:] += 6.0
+    z2[10:] += offset
     assert _drift_sample(z2[n0:n0 + 30], 1.0) is None
     out2 = _run([[v] for v in z2], [[0.0]] * N, settings=_defaults())
     assert all(o[2][0] == BIAS for o in out2[n0:n0 + 40])
 
 
 def test_a_stuck_channel_keeps_no_cusum_memory():
-    """A channel frozen 3 sigma away from the model for 60 samples accumulates no CUSUM evidence while it is excluded:
+    """A channel frozen 2.2 sigma away from the model for 60 samples (+1.2 per sample: 72 > h = 40 if it were kept; the
+    large-shift CUSUM's +0.2 per sample stays under 3.56 until the 10 repeats mark it stuck) accumulates no CUSUM
+    evidence while it is excluded:
     readings 1.5 sigma off afterwards (no alarm within 30 samples from zero: +0.5 per sample) clear it after exactly
     fdi_recover = 30 samples, as from a fresh start."""
     rng = np.random.default_rng(3)
     N = 200
     z = list(0.1 + 0.001 * rng.normal(size=N))
     for n in range(50, 120):
-        z[n] = 0.1 + 0.003  # frozen, 3 sigma off
+        z[n] = 0.1 + 0.0022  # frozen, 2.2 sigma off
     for n in range(120, N):
         z[n] = 0.1 + 0.0015 + 0.0002 * (1 - 2 * (n % 2))  # changing, 1.5 ± 0.2 sigma off
     out = _run([[v] for v in z], [[0.1]] * N, R=(1e-6,), settings=_defaults())

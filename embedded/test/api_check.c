@@ -77,7 +77,8 @@ static void invalid_settings(const params_t *good) {
   p = *good; p.fdi_bias_samples = (casadi_real)2e9; try_init("fdi_bias_samples_big", &p);
   p = *good; p.fdi_recover = (casadi_real)NAN; try_init("fdi_recover_nan", &p);
   p = *good; p.fdi_quiet = 0; try_init("fdi_quiet_zero", &p);
-  p = *good; p.fdi_startup = 0.5; try_init("fdi_startup_fraction", &p);
+  p = *good; p.fdi_startup = 0; try_init("fdi_startup_zero", &p);
+  p = *good; p.fdi_tau = 0; try_init("fdi_tau_zero", &p);
   p = *good; p.fdi_k_large = -1; try_init("fdi_k_large_negative", &p);
   p = *good; p.fdi_h_large = 0; try_init("fdi_h_large_zero", &p);
   p = *good; p.fdi_gate = (casadi_real)NAN; try_init("fdi_gate_nan", &p);

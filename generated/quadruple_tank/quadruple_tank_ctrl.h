@@ -25,12 +25,12 @@
 #define QUADRUPLE_TANK_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define QUADRUPLE_TANK_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define QUADRUPLE_TANK_CTRL_TS 1.0 /* sample time [s] */
-#define QUADRUPLE_TANK_CTRL_NP 50 /* length of the settings vector p */
+#define QUADRUPLE_TANK_CTRL_NP 51 /* length of the settings vector p */
 #define QUADRUPLE_TANK_CTRL_NSTATUS 9 /* length of the status output */
-#define QUADRUPLE_TANK_CTRL_FDI_MEM 39 /* length of the sensor FDI memory fdi_prev / fdi_mem */
+#define QUADRUPLE_TANK_CTRL_FDI_MEM 40 /* length of the sensor FDI memory fdi_prev / fdi_mem */
 
-/* Sensor FDI memory: 18 entries per channel (channel i at 18*i), at these offsets, then 3 shared (mismatch, quiet, age) from 18*NM; the state code: 0 healthy, 1 bias, 2 stuck, 3 dropout. */
-#define QUADRUPLE_TANK_CTRL_FDI_STRIDE 18
+/* Sensor FDI memory: 19 entries per channel (channel i at 19*i), at these offsets, then 2 shared (mismatch, quiet) from 19*NM; the state code: 0 healthy, 1 bias, 2 stuck, 3 dropout. */
+#define QUADRUPLE_TANK_CTRL_FDI_STRIDE 19
 #define QUADRUPLE_TANK_CTRL_FDI_STATE 0
 #define QUADRUPLE_TANK_CTRL_FDI_G_POS 1
 #define QUADRUPLE_TANK_CTRL_FDI_G_NEG 2
@@ -49,6 +49,7 @@
 #define QUADRUPLE_TANK_CTRL_FDI_VAR_START 15
 #define QUADRUPLE_TANK_CTRL_FDI_GATED 16
 #define QUADRUPLE_TANK_CTRL_FDI_SEEN 17
+#define QUADRUPLE_TANK_CTRL_FDI_CONV 18
 
 /* Layout of the settings vector p (offset, then length): */
 #define QUADRUPLE_TANK_CTRL_P_Q 0 /* 16: EKF process noise covariance (symmetric) [(cm)^2] */
@@ -66,7 +67,7 @@
 #define QUADRUPLE_TANK_CTRL_P_U_HI 32 /* 2: input upper bounds [V] */
 #define QUADRUPLE_TANK_CTRL_P_W_Y 34 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(V)^2] */
 #define QUADRUPLE_TANK_CTRL_P_DU_MAX 36 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [V per sample] */
-#define QUADRUPLE_TANK_CTRL_P_FDI 38 /* 12: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], fdi_quiet [samples], fdi_startup [samples], fdi_k_large [innovation standard deviations], fdi_h_large [innovation standard deviations], fdi_gate [innovation standard deviations], then the machine epsilon of casadi_real (set by the library) [mixed] */
+#define QUADRUPLE_TANK_CTRL_P_FDI 38 /* 13: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], fdi_quiet [samples], fdi_startup [innovation standard deviations], fdi_tau [samples], fdi_k_large [innovation standard deviations], fdi_h_large [innovation standard deviations], fdi_gate [innovation standard deviations], then the machine epsilon of casadi_real (set by the library) [mixed] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED 0
@@ -115,6 +116,7 @@
 #define RKCTL_FDI_VAR_START QUADRUPLE_TANK_CTRL_FDI_VAR_START
 #define RKCTL_FDI_GATED QUADRUPLE_TANK_CTRL_FDI_GATED
 #define RKCTL_FDI_SEEN QUADRUPLE_TANK_CTRL_FDI_SEEN
+#define RKCTL_FDI_CONV QUADRUPLE_TANK_CTRL_FDI_CONV
 #define RKCTL_P_Q QUADRUPLE_TANK_CTRL_P_Q
 #define RKCTL_P_R QUADRUPLE_TANK_CTRL_P_R
 #define RKCTL_P_MEAS_LO QUADRUPLE_TANK_CTRL_P_MEAS_LO
@@ -144,6 +146,7 @@
 #define RKCTL_ERR_FDI_QUIET QUADRUPLE_TANK_CTRL_ERR_FDI_QUIET
 #define RKCTL_ERR_FDI_RECOVER QUADRUPLE_TANK_CTRL_ERR_FDI_RECOVER
 #define RKCTL_ERR_FDI_STARTUP QUADRUPLE_TANK_CTRL_ERR_FDI_STARTUP
+#define RKCTL_ERR_FDI_TAU QUADRUPLE_TANK_CTRL_ERR_FDI_TAU
 #define RKCTL_ERR_GATE QUADRUPLE_TANK_CTRL_ERR_GATE
 #define RKCTL_ERR_HOLD_TOL QUADRUPLE_TANK_CTRL_ERR_HOLD_TOL
 #define RKCTL_ERR_LAM QUADRUPLE_TANK_CTRL_ERR_LAM
@@ -186,9 +189,9 @@
  *   arg[4] m        2x1    [V]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        50x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        51x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
- *   arg[9] fdi_prev 39x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen; then mismatch, quiet, age
+ *   arg[9] fdi_prev 40x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen, conv; then mismatch, quiet
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
  *   res[1] P        4x4    [(cm)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [cm^2]  parameter estimate theta_hat[n]
@@ -196,7 +199,7 @@
  *   res[4] ustar    2x1    [V]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [V]  total Gauss-Newton correction (eq. 41)
  *   res[6] status   9x1    [-]  0/1 flags (status_names)
- *   res[7] fdi_mem  39x1    [mixed]  sensor FDI memory; per channel its state code first
+ *   res[7] fdi_mem  40x1    [mixed]  sensor FDI memory; per channel its state code first
  *
  * quadruple_tank_ctrl_gpc: RK-GPC, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from u[n-1] (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
  *   arg[0] x_prev   4x1    [cm]  x_hat[n-1] (at the first sample: the fallback initial estimate)
@@ -206,9 +209,9 @@
  *   arg[4] m        2x1    [V]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        50x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        51x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
- *   arg[9] fdi_prev 39x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen; then mismatch, quiet, age
+ *   arg[9] fdi_prev 40x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen, conv; then mismatch, quiet
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
  *   res[1] P        4x4    [(cm)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [cm^2]  parameter estimate theta_hat[n]
@@ -216,7 +219,7 @@
  *   res[4] ustar    2x1    [V]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [V]  total Gauss-Newton correction (eq. 41)
  *   res[6] status   9x1    [-]  0/1 flags (status_names)
- *   res[7] fdi_mem  39x1    [mixed]  sensor FDI memory; per channel its state code first
+ *   res[7] fdi_mem  40x1    [mixed]  sensor FDI memory; per channel its state code first
  *
  */
 
@@ -306,7 +309,8 @@ int quadruple_tank_ctrl_casadi_real_size(void);
 #define QUADRUPLE_TANK_CTRL_ERR_FDI_BIAS_SAMPLES (-30) /* fdi_bias_samples must be a whole number of samples >= 1 */
 #define QUADRUPLE_TANK_CTRL_ERR_FDI_RECOVER (-31) /* fdi_recover must be a whole number of samples >= 1 */
 #define QUADRUPLE_TANK_CTRL_ERR_FDI_QUIET (-32) /* fdi_quiet must be a whole number of samples >= 1 */
-#define QUADRUPLE_TANK_CTRL_ERR_FDI_STARTUP (-33) /* fdi_startup must be a whole number of samples >= 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_FDI_STARTUP (-33) /* fdi_startup must be > 0 (inf: no start-up) */
+#define QUADRUPLE_TANK_CTRL_ERR_FDI_TAU (-37) /* fdi_tau must be > 0 (inf: none) */
 #define QUADRUPLE_TANK_CTRL_ERR_FDI_K_LARGE (-34) /* fdi_k_large must be finite and >= 0 */
 #define QUADRUPLE_TANK_CTRL_ERR_FDI_H_LARGE (-35) /* fdi_h_large must be > 0 (inf: off) */
 #define QUADRUPLE_TANK_CTRL_ERR_FDI_GATE (-36) /* fdi_gate must be > 0 (inf: off) */
@@ -339,13 +343,14 @@ typedef struct {
   casadi_real fdi_bias_samples;                  /* sensor FDI: samples over which an offset is estimated before it is corrected, >= 1 [samples] */
   casadi_real fdi_recover;                       /* sensor FDI: good samples in a row that clear a stuck channel (a dropped-out one: fdi_dropout), >= 1 [samples] */
   casadi_real fdi_quiet;                         /* sensor FDI: quiet samples (no alarm anywhere) that clear the model-mismatch flag, >= 1 [samples] */
-  casadi_real fdi_startup;                       /* sensor FDI: samples from the start (or a reset) during which the filter's own transient raises no alarm on a channel noisier than the prior (R > hᵀP⁻h): CUSUMs held at 0, no model-based stuck verdict (0: none) [samples] */
+  casadi_real fdi_startup;                       /* sensor FDI: start-up: on a channel noisier than the filter's prior (R > hᵀP⁻h), no CUSUM alarm and no model-based stuck verdict until the filter has worked off the error of x̂[0] down to this many innovation standard deviations (the error decays by 1 − hᵀP⁻h/s per sample), > 0 (inf: no start-up) [innovation standard deviations] */
+  casadi_real fdi_tau;                           /* sensor FDI: start-up: the time constant over which the plant itself removes an error of x̂ (the slowest stable mode of the linearisation at the default scenario's start, in samples; inf: none, an integrating plant), > 0 [samples] */
   casadi_real fdi_k_large;                       /* sensor FDI: reference value of the second CUSUM of the bank, for large shifts (about half of them), finite >= 0 [innovation standard deviations] */
   casadi_real fdi_h_large;                       /* sensor FDI: threshold of the large-shift CUSUM, > 0 (inf: off); 3.56 with k = 2 is 10^7 samples per channel between false alarms (docs/faults.md) [innovation standard deviations] */
   casadi_real fdi_gate;                          /* sensor FDI: outlier gate: a reading beyond it is not used for that sample and enters the CUSUMs clipped to it, > 0 (inf: off) [innovation standard deviations] */
 } quadruple_tank_ctrl_params;
 
-#define QUADRUPLE_TANK_CTRL_PARAMS_N 72 /* entries of quadruple_tank_ctrl_params in flat order */
+#define QUADRUPLE_TANK_CTRL_PARAMS_N 73 /* entries of quadruple_tank_ctrl_params in flat order */
 
 /* Defaults: the plant's declared settings as the Python runtime resolves them (NAN: not declared, must be set). */
 #define QUADRUPLE_TANK_CTRL_DEFAULT_Q {1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06}
@@ -374,7 +379,8 @@ typedef struct {
 #define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_BIAS_SAMPLES {30.0}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_RECOVER {30.0}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_QUIET {300.0}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_STARTUP {250.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_STARTUP {0.25}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_TAU {90.6264}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_K_LARGE {2.0}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_H_LARGE {3.56}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_FDI_GATE {5.0}

@@ -31,15 +31,15 @@
  *   res[3] P_pred   4x4    [(cm)^2]  A P A' + Q
  *
  * quadruple_tank_obj_sensor_monitor: SensorMonitor.step: sensor FDI on the prior innovations (CUSUM, stuck, dropout; offset correction).
- *   arg[0] memory   39x1    [mixed]  sensor FDI memory; per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen; then mismatch, quiet, age
+ *   arg[0] memory   40x1    [mixed]  sensor FDI memory; per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen, conv; then mismatch, quiet
  *   arg[1] m        2x1    [V]  measurements m[n] (NaN: missing)
  *   arg[2] m_pred   2x1    [V]  h(x_pred)
  *   arg[3] P        4x4    [(cm)^2]  prior covariance P_pred
  *   arg[4] R        2x1    [(V)^2]  setting: measurement noise variances
- *   arg[5] fdi      12x1    [mixed]  setting: k, h, flat, dropout, bias_samples, recover, quiet, startup, k_large, h_large, gate, eps
+ *   arg[5] fdi      13x1    [mixed]  setting: k, h, flat, dropout, bias_samples, recover, quiet, startup, tau, k_large, h_large, gate, eps
  *   res[0] m_used   2x1    [V]  measurements for the update (offsets corrected)
  *   res[1] mask     2x1    [-]  1: use the channel
- *   res[2] memory_next 39x1    [mixed]  new monitor memory
+ *   res[2] memory_next 40x1    [mixed]  new monitor memory
  *
  * quadruple_tank_obj_ekf_update: RKEKF.update: sequential Joseph-form measurement update with range and gate checks (eq. 21).
  *   arg[0] x        4x1    [cm]  x_pred

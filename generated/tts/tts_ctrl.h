@@ -25,12 +25,12 @@
 #define TTS_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define TTS_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define TTS_CTRL_TS 1.0 /* sample time [s] */
-#define TTS_CTRL_NP 46 /* length of the settings vector p */
+#define TTS_CTRL_NP 47 /* length of the settings vector p */
 #define TTS_CTRL_NSTATUS 12 /* length of the status output */
-#define TTS_CTRL_FDI_MEM 57 /* length of the sensor FDI memory fdi_prev / fdi_mem */
+#define TTS_CTRL_FDI_MEM 59 /* length of the sensor FDI memory fdi_prev / fdi_mem */
 
-/* Sensor FDI memory: 18 entries per channel (channel i at 18*i), at these offsets, then 3 shared (mismatch, quiet, age) from 18*NM; the state code: 0 healthy, 1 bias, 2 stuck, 3 dropout. */
-#define TTS_CTRL_FDI_STRIDE 18
+/* Sensor FDI memory: 19 entries per channel (channel i at 19*i), at these offsets, then 2 shared (mismatch, quiet) from 19*NM; the state code: 0 healthy, 1 bias, 2 stuck, 3 dropout. */
+#define TTS_CTRL_FDI_STRIDE 19
 #define TTS_CTRL_FDI_STATE 0
 #define TTS_CTRL_FDI_G_POS 1
 #define TTS_CTRL_FDI_G_NEG 2
@@ -49,6 +49,7 @@
 #define TTS_CTRL_FDI_VAR_START 15
 #define TTS_CTRL_FDI_GATED 16
 #define TTS_CTRL_FDI_SEEN 17
+#define TTS_CTRL_FDI_CONV 18
 
 /* Layout of the settings vector p (offset, then length): */
 #define TTS_CTRL_P_Q 0 /* 9: EKF process noise covariance (symmetric) [(m)^2] */
@@ -66,7 +67,7 @@
 #define TTS_CTRL_P_U_HI 28 /* 2: input upper bounds [m^3/s] */
 #define TTS_CTRL_P_W_Y 30 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(m)^2] */
 #define TTS_CTRL_P_DU_MAX 32 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [m^3/s per sample] */
-#define TTS_CTRL_P_FDI 34 /* 12: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], fdi_quiet [samples], fdi_startup [samples], fdi_k_large [innovation standard deviations], fdi_h_large [innovation standard deviations], fdi_gate [innovation standard deviations], then the machine epsilon of casadi_real (set by the library) [mixed] */
+#define TTS_CTRL_P_FDI 34 /* 13: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], fdi_quiet [samples], fdi_startup [innovation standard deviations], fdi_tau [samples], fdi_k_large [innovation standard deviations], fdi_h_large [innovation standard deviations], fdi_gate [innovation standard deviations], then the machine epsilon of casadi_real (set by the library) [mixed] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define TTS_CTRL_S_ILL_CONDITIONED 0
@@ -118,6 +119,7 @@
 #define RKCTL_FDI_VAR_START TTS_CTRL_FDI_VAR_START
 #define RKCTL_FDI_GATED TTS_CTRL_FDI_GATED
 #define RKCTL_FDI_SEEN TTS_CTRL_FDI_SEEN
+#define RKCTL_FDI_CONV TTS_CTRL_FDI_CONV
 #define RKCTL_P_Q TTS_CTRL_P_Q
 #define RKCTL_P_R TTS_CTRL_P_R
 #define RKCTL_P_MEAS_LO TTS_CTRL_P_MEAS_LO
@@ -147,6 +149,7 @@
 #define RKCTL_ERR_FDI_QUIET TTS_CTRL_ERR_FDI_QUIET
 #define RKCTL_ERR_FDI_RECOVER TTS_CTRL_ERR_FDI_RECOVER
 #define RKCTL_ERR_FDI_STARTUP TTS_CTRL_ERR_FDI_STARTUP
+#define RKCTL_ERR_FDI_TAU TTS_CTRL_ERR_FDI_TAU
 #define RKCTL_ERR_GATE TTS_CTRL_ERR_GATE
 #define RKCTL_ERR_HOLD_TOL TTS_CTRL_ERR_HOLD_TOL
 #define RKCTL_ERR_LAM TTS_CTRL_ERR_LAM
@@ -189,9 +192,9 @@
  *   arg[4] m        3x1    [m]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        46x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        47x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
- *   arg[9] fdi_prev 57x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen; then mismatch, quiet, age
+ *   arg[9] fdi_prev 59x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen, conv; then mismatch, quiet
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
  *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [-]  parameter estimate theta_hat[n]
@@ -199,7 +202,7 @@
  *   res[4] ustar    2x1    [m^3/s]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [m^3/s]  total Gauss-Newton correction (eq. 41)
  *   res[6] status   12x1    [-]  0/1 flags (status_names)
- *   res[7] fdi_mem  57x1    [mixed]  sensor FDI memory; per channel its state code first
+ *   res[7] fdi_mem  59x1    [mixed]  sensor FDI memory; per channel its state code first
  *
  * tts_ctrl_gpc: RK-GPC, one whole sample step: EKF predict + update (eq. 20-28), estimator (eq. 29-33), Gauss-Newton correction from u[n-1] (eq. 37-42; K = 1, 1 iteration(s)), clipping, non-finite fallback to u[n-1].
  *   arg[0] x_prev   3x1    [m]  x_hat[n-1] (at the first sample: the fallback initial estimate)
@@ -209,9 +212,9 @@
  *   arg[4] m        3x1    [m]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        46x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        47x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
- *   arg[9] fdi_prev 57x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen; then mismatch, quiet, age
+ *   arg[9] fdi_prev 59x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen, conv; then mismatch, quiet
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
  *   res[1] P        3x3    [(m)^2]  EKF covariance P[n]
  *   res[2] theta    1x1    [-]  parameter estimate theta_hat[n]
@@ -219,7 +222,7 @@
  *   res[4] ustar    2x1    [m^3/s]  where the correction started: NARMA-L2 u* (clipped) or u[n-1] (GPC)
  *   res[5] du       2x1    [m^3/s]  total Gauss-Newton correction (eq. 41)
  *   res[6] status   12x1    [-]  0/1 flags (status_names)
- *   res[7] fdi_mem  57x1    [mixed]  sensor FDI memory; per channel its state code first
+ *   res[7] fdi_mem  59x1    [mixed]  sensor FDI memory; per channel its state code first
  *
  */
 
@@ -309,7 +312,8 @@ int tts_ctrl_casadi_real_size(void);
 #define TTS_CTRL_ERR_FDI_BIAS_SAMPLES (-30) /* fdi_bias_samples must be a whole number of samples >= 1 */
 #define TTS_CTRL_ERR_FDI_RECOVER (-31) /* fdi_recover must be a whole number of samples >= 1 */
 #define TTS_CTRL_ERR_FDI_QUIET (-32) /* fdi_quiet must be a whole number of samples >= 1 */
-#define TTS_CTRL_ERR_FDI_STARTUP (-33) /* fdi_startup must be a whole number of samples >= 0 */
+#define TTS_CTRL_ERR_FDI_STARTUP (-33) /* fdi_startup must be > 0 (inf: no start-up) */
+#define TTS_CTRL_ERR_FDI_TAU (-37) /* fdi_tau must be > 0 (inf: none) */
 #define TTS_CTRL_ERR_FDI_K_LARGE (-34) /* fdi_k_large must be finite and >= 0 */
 #define TTS_CTRL_ERR_FDI_H_LARGE (-35) /* fdi_h_large must be > 0 (inf: off) */
 #define TTS_CTRL_ERR_FDI_GATE (-36) /* fdi_gate must be > 0 (inf: off) */
@@ -342,13 +346,14 @@ typedef struct {
   casadi_real fdi_bias_samples;                  /* sensor FDI: samples over which an offset is estimated before it is corrected, >= 1 [samples] */
   casadi_real fdi_recover;                       /* sensor FDI: good samples in a row that clear a stuck channel (a dropped-out one: fdi_dropout), >= 1 [samples] */
   casadi_real fdi_quiet;                         /* sensor FDI: quiet samples (no alarm anywhere) that clear the model-mismatch flag, >= 1 [samples] */
-  casadi_real fdi_startup;                       /* sensor FDI: samples from the start (or a reset) during which the filter's own transient raises no alarm on a channel noisier than the prior (R > hᵀP⁻h): CUSUMs held at 0, no model-based stuck verdict (0: none) [samples] */
+  casadi_real fdi_startup;                       /* sensor FDI: start-up: on a channel noisier than the filter's prior (R > hᵀP⁻h), no CUSUM alarm and no model-based stuck verdict until the filter has worked off the error of x̂[0] down to this many innovation standard deviations (the error decays by 1 − hᵀP⁻h/s per sample), > 0 (inf: no start-up) [innovation standard deviations] */
+  casadi_real fdi_tau;                           /* sensor FDI: start-up: the time constant over which the plant itself removes an error of x̂ (the slowest stable mode of the linearisation at the default scenario's start, in samples; inf: none, an integrating plant), > 0 [samples] */
   casadi_real fdi_k_large;                       /* sensor FDI: reference value of the second CUSUM of the bank, for large shifts (about half of them), finite >= 0 [innovation standard deviations] */
   casadi_real fdi_h_large;                       /* sensor FDI: threshold of the large-shift CUSUM, > 0 (inf: off); 3.56 with k = 2 is 10^7 samples per channel between false alarms (docs/faults.md) [innovation standard deviations] */
   casadi_real fdi_gate;                          /* sensor FDI: outlier gate: a reading beyond it is not used for that sample and enters the CUSUMs clipped to it, > 0 (inf: off) [innovation standard deviations] */
 } tts_ctrl_params;
 
-#define TTS_CTRL_PARAMS_N 60 /* entries of tts_ctrl_params in flat order */
+#define TTS_CTRL_PARAMS_N 61 /* entries of tts_ctrl_params in flat order */
 
 /* Defaults: the plant's declared settings as the Python runtime resolves them (NAN: not declared, must be set). */
 #define TTS_CTRL_DEFAULT_Q {1e-08, 0.0, 0.0, 0.0, 1e-08, 0.0, 0.0, 0.0, 1e-08}
@@ -377,7 +382,8 @@ typedef struct {
 #define TTS_CTRL_DEFAULT_FDI_BIAS_SAMPLES {30.0}
 #define TTS_CTRL_DEFAULT_FDI_RECOVER {30.0}
 #define TTS_CTRL_DEFAULT_FDI_QUIET {300.0}
-#define TTS_CTRL_DEFAULT_FDI_STARTUP {250.0}
+#define TTS_CTRL_DEFAULT_FDI_STARTUP {0.25}
+#define TTS_CTRL_DEFAULT_FDI_TAU {178.402}
 #define TTS_CTRL_DEFAULT_FDI_K_LARGE {2.0}
 #define TTS_CTRL_DEFAULT_FDI_H_LARGE {3.56}
 #define TTS_CTRL_DEFAULT_FDI_GATE {5.0}

@@ -31,15 +31,15 @@
  *   res[3] P_pred   3x3    [(m)^2]  A P A' + Q
  *
  * tts_obj_sensor_monitor: SensorMonitor.step: sensor FDI on the prior innovations (CUSUM, stuck, dropout; offset correction).
- *   arg[0] memory   57x1    [mixed]  sensor FDI memory; per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen; then mismatch, quiet, age
+ *   arg[0] memory   59x1    [mixed]  sensor FDI memory; per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first, gl_pos, gl_neg, var, var_start, gated, seen, conv; then mismatch, quiet
  *   arg[1] m        3x1    [m]  measurements m[n] (NaN: missing)
  *   arg[2] m_pred   3x1    [m]  h(x_pred)
  *   arg[3] P        3x3    [(m)^2]  prior covariance P_pred
  *   arg[4] R        3x1    [(m)^2]  setting: measurement noise variances
- *   arg[5] fdi      12x1    [mixed]  setting: k, h, flat, dropout, bias_samples, recover, quiet, startup, k_large, h_large, gate, eps
+ *   arg[5] fdi      13x1    [mixed]  setting: k, h, flat, dropout, bias_samples, recover, quiet, startup, tau, k_large, h_large, gate, eps
  *   res[0] m_used   3x1    [m]  measurements for the update (offsets corrected)
  *   res[1] mask     3x1    [-]  1: use the channel
- *   res[2] memory_next 57x1    [mixed]  new monitor memory
+ *   res[2] memory_next 59x1    [mixed]  new monitor memory
  *
  * tts_obj_ekf_update: RKEKF.update: sequential Joseph-form measurement update with range and gate checks (eq. 21).
  *   arg[0] x        3x1    [m]  x_pred

@@ -20,12 +20,21 @@ It runs between the EKF prediction and the update of each sample, on the
   is not used for that sample and enters the CUSUMs clipped to ±gate (a spike
   is not an offset); never two in a row, so a persistent shift is left to the
   CUSUMs.
-- **Start-up** — for the first ``startup`` samples (after the start or a
-  reset) a channel whose declared noise exceeds the filter's prior
-  (R_i > h_iᵀP⁻h_i: x̂[0] from one noisy reading carries an error P⁻ does not
-  count) raises no CUSUM alarm and no model-based stuck verdict: the filter's
-  own transient is not a fault. Dropout, the gate and the model-free stuck
-  test stay on.
+- **Start-up** — after the start or a reset, a channel whose declared noise
+  exceeds the filter's prior (R_i > h_iᵀP⁻h_i: x̂[0] from one noisy reading
+  carries an error of about √R_i that P⁻ does not count) raises no CUSUM alarm
+  and no model-based stuck verdict until the filter has worked that error off:
+  each update removes the share g = h_iᵀP⁻h_i / s_i of the innovation from the
+  channel's predicted reading, and the plant's own slowest stable mode (time
+  constant ``tau`` samples, from the linearisation) shrinks what is left by
+  1/(1 + 1/τ) ≥ e^(−1/τ) per sample, so the error left is √R_i·∏(1 − g)/(1 + 1/τ);
+  the channel is judged once it is below ``startup`` innovation standard
+  deviations (memory ``conv`` = 1 − that product, 0 at the start). The length
+  follows the filter and the plant (P, Q, R, the poles and Ts), not a clock:
+  on the three-tank (τ = 178 samples, g ≈ 0.003) about τ·ln 4 ≈ 240 samples,
+  on a plant whose prior covers R (hᵀP⁻h ≥ R) none. Two multiplies per channel
+  and sample. Dropout, the gate and the model-free
+  stuck test stay on.
 - **Isolation** — *dropout*: ``dropout`` consecutive missing (non-finite)
   values; *stuck*: ``flat`` consecutive samples with a bit-for-bit unchanged
   reading strictly inside its declared range, that either stands away from
@@ -77,23 +86,23 @@ HEALTHY, BIAS, STUCK, DROPOUT = 0, 1, 2, 3
 
 #: Memory entries per channel, in order.
 MEMORY = ("state", "g_pos", "g_neg", "flat", "z_last", "missing", "bias", "count", "acc", "ok", "count_first", "acc_first",
-          "gl_pos", "gl_neg", "var", "var_start", "gated", "seen")
+          "gl_pos", "gl_neg", "var", "var_start", "gated", "seen", "conv")
 
 #: The settings block, in order: CUSUM reference k [σ], threshold h [σ] (inf: no
 #: CUSUM), flat run for stuck [samples] (0: off), missing run for dropout
 #: [samples], samples to estimate an offset, good samples to clear a fault, quiet
-#: samples that clear the mismatch flag, start-up period [samples], the large-shift
+#: samples that clear the mismatch flag, the start-up's end [σ] (inf: none), the plant's slowest time
+#: constant [samples] (inf: none), the large-shift
 #: CUSUM's k and h [σ], the outlier gate [σ] (inf: off); then the working
 #: precision's relative resolution ε (machine epsilon, set by the runtime or the C
 #: library, not a tuning).
-SETTINGS = ("k", "h", "flat", "dropout", "bias_samples", "recover", "quiet", "startup", "k_large", "h_large", "gate", "eps")
+SETTINGS = ("k", "h", "flat", "dropout", "bias_samples", "recover", "quiet", "startup", "tau", "k_large", "h_large", "gate", "eps")
 
 _M = len(MEMORY)
 
 
-#: Memory entries shared by the channels, after theirs: model mismatch flag, samples without any alarm,
-#: samples seen (counted up to the start-up period, so it stays small).
-GLOBAL = ("mismatch", "quiet", "age")
+#: Memory entries shared by the channels, after theirs: model mismatch flag, samples without any alarm.
+GLOBAL = ("mismatch", "quiet")
 
 
 def memory_size(nm: int) -> int:
@@ -160,12 +169,10 @@ def monitor_step(
     memory : list
         The new memory (its ``state`` entries: :data:`STATES` codes).
     """
-    k, h, n_flat, n_drop, n_bias, n_rec, n_quiet, n_start, k_l, h_l, gate, eps = settings
-    mismatch, quiet, age = memory[_M * nm], memory[_M * nm + 1], memory[_M * nm + 2]
-    warm = age >= n_start
-    age1 = ops.if_else(warm, age, age + 1.0)
-    tune = (k, h, k_l, h_l, gate, n_bias)
-    ch = [_evidence(ops, memory[_M * i: _M * (i + 1)], m[i], m_pred[i], [H_cm[j * nm + i] for j in range(n)], P, R[i], tune, n, warm)
+    k, h, n_flat, n_drop, n_bias, n_rec, n_quiet, start, tau, k_l, h_l, gate, eps = settings
+    mismatch, quiet = memory[_M * nm], memory[_M * nm + 1]
+    tune = (k, h, k_l, h_l, gate, n_bias, start, 1.0 / (1.0 + 1.0 / tau))
+    ch = [_evidence(ops, memory[_M * i: _M * (i + 1)], m[i], m_pred[i], [H_cm[j * nm + i] for j in range(n)], P, R[i], tune, n)
           for i in range(nm)]  # pass 1: each channel's statistics and evidence
     # model mismatch, not a sensor: an alarm while another channel alarms or is being treated for an offset
     # (a process fault, e.g. a leak, upsets several channels in turn; a sensor fault only its own)
@@ -184,15 +191,15 @@ def monitor_step(
         mask.append(keep)
         out += mem
         any_drift = any_drift + drifted
-    out += [ops.if_else(any_drift, 1.0, mismatch1), quiet1, age1]
+    out += [ops.if_else(any_drift, 1.0, mismatch1), quiet1]
     return m_used, mask, out
 
 
 def _evidence(ops: Ops, mem: Sequence[Scalar], mi: Scalar, m_pred: Scalar, hv: Sequence[Scalar], P: Sequence[Scalar], Ri: Scalar,
-              tune: Sequence[Scalar], n: int, warm: Scalar) -> tuple[Any, ...]:
+              tune: Sequence[Scalar], n: int) -> tuple[Any, ...]:
     """One channel's memory, prior residual, innovation variance and CUSUM alarm (the first pass of :func:`monitor_step`)."""
-    st, gp, gn, flat, z_last, miss, b, cnt, acc, ok, cnth, acch, glp, gln, var, var0, gated, seen = mem
-    k, h, k_l, h_l, gate, n_bias = tune
+    st, gp, gn, flat, z_last, miss, b, cnt, acc, ok, cnth, acch, glp, gln, var, var0, gated, seen, conv = mem
+    k, h, k_l, h_l, gate, n_bias, start, decay = tune
     s = Ri
     for r in range(n):
         pr = P[r * n] * hv[0]
@@ -208,7 +215,12 @@ def _evidence(ops: Ops, mem: Sequence[Scalar], mi: Scalar, m_pred: Scalar, hv: S
     e = (raw - ops.if_else(corrected, b, 0.0)) / sd
     # start-up: a channel whose first reading is noisier than the filter's prior (R > hᵀP⁻h: x̂[0] carries an
     # error of about √R that P⁻ does not count, and the filter's own transient looks like an offset) raises no
-    # alarm and isolates no stuck reading for the first n_start samples (dropout still counts)
+    # alarm and isolates no stuck reading until that error is worked off to `start` σ: each update takes the
+    # share g = hᵀP⁻h / s of the innovation into the prediction, and the plant's slowest mode shrinks what is
+    # left by 1/(1 + 1/τ) per sample (≥ e^(−1/τ): never faster than the mode), so √R·(1 − conv) is left, with
+    # conv = 1 − ∏ (1 − g)/(1 + 1/τ) (dropout still counts; a missing reading: only the plant's share)
+    conv1 = 1.0 - (1.0 - conv) * decay * ops.if_else(fin, Ri / s, 1.0)
+    warm = (1.0 - conv1) * (1.0 - conv1) * Ri <= start * start * s
     live = fin * ((warm + (Ri <= s - Ri)) > 0.5)
     # outlier gate: a reading beyond `gate` σ is not used, and enters the CUSUMs clipped to ±gate; never two in
     # a row (the next reading is used whatever it is, so a channel the estimate has lost is not gated for good:
@@ -230,14 +242,14 @@ def _evidence(ops: Ops, mem: Sequence[Scalar], mi: Scalar, m_pred: Scalar, hv: S
     var1 = ops.if_else(fin * seen, var + (step * step / (2.0 * Ri) - var) / ops.fmax(n_bias, 1.0), var)
     seen1 = ops.if_else(fin, 1.0, seen)
     return (st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm, cnth, acch, away,
-            glp1, gln1, var1, var0, live, outlier, seen1)
+            glp1, gln1, var1, var0, live, outlier, seen1, conv1)
 
 
 def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: float, sensor_ok: Scalar, k: Scalar,
                    n_flat: Scalar, n_drop: Scalar, n_bias: Scalar, n_rec: Scalar) -> tuple[Scalar, Scalar, list[Scalar], Scalar]:
     """One channel's new state, memory, measurement for the update and use (the second pass of :func:`monitor_step`)."""
     (st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm, cnth, acch, away,
-     glp1, gln1, var1, var0, live, outlier, seen1) = c
+     glp1, gln1, var1, var0, live, outlier, seen1, conv1) = c
     # unchanged, bit for bit, and strictly inside the declared range (a level pinned at a bound, e.g. an
     # empty tank, is flat for a physical reason)
     same = fin * (mi <= z_last) * (mi >= z_last) * (mi > lo) * (mi < hi)
@@ -312,4 +324,4 @@ def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: floa
     use = (now_healthy + now_bias * (cnt2 >= n_bias)) * (1 - gated1)
     m_used = mi - ops.if_else(now_bias * (cnt2 >= n_bias), b2, 0.0)
     return m_used, ops.if_else(use, 1.0, 0.0), [st1, gp2, gn2, flat1, zl1, miss1, b2, cnt2, acc2, ok2, cnth2, acch2,
-                                                glp2, gln2, var1, var01, gated1, seen1], drifted
+                                                glp2, gln2, var1, var01, gated1, seen1, conv1], drifted

@@ -342,6 +342,13 @@ class Manifest:
         return tuple(float(v) for v in self.document.get("x_nominal", ()))
 
     @property
+    def slowest_samples(self) -> float:
+        """The slowest stable time constant of the linearisation at the default scenario's start, in samples
+        (``slowest_s`` / Ts; inf when no mode is stable or the manifest predates it)."""
+        v = self.document.get("slowest_s")
+        return math.inf if v is None else float(v) / float(self.document["Ts"])
+
+    @property
     def u_nominal(self) -> tuple[float, ...]:
         """Nominal inputs [input units]."""
         return tuple(float(v) for v in self.document.get("u_nominal", ()))

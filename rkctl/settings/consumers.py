@@ -54,7 +54,7 @@ def settings_section(names: Sequence[str]) -> str:
              "(:mod:`rkctl.settings.table`); they override ``settings``:", ""]
     for n in names:
         r = SETTINGS[n]
-        default = getattr(r.default, "text", "from the model") if callable(r.default) else repr(r.default)
+        default = "from the model" if callable(r.default) else repr(r.default)
         lines.append(f"    - ``{n}`` [{r.unit.replace('{', '').replace('}', '')}]: {r.doc} (default {default}).")
     return "\n".join(lines) + "\n"
 

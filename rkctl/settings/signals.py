@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from typing import Sequence
@@ -45,8 +46,8 @@ class ModelSignals:
         The uncertain parameters θ, in kernel order.
     kmax : int
         Largest prediction horizon with a generated kernel [samples].
-    Ts : float
-        Sample time [s] (windows declared in seconds become samples with it).
+    slowest : float
+        The plant's slowest stable time constant at the default scenario's start [samples] (inf: none).
     """
 
     model: str
@@ -56,14 +57,13 @@ class ModelSignals:
     measurements: tuple[SignalInfo, ...]
     theta_info: tuple[ParameterInfo, ...]
     kmax: int
-    Ts: float = 1.0
+    slowest: float = math.inf
 
     @classmethod
     def from_manifest(cls, manifest: Manifest) -> "ModelSignals":
         """The signals of a generated model."""
         return cls(manifest.model, manifest.signals("states"), manifest.signals("inputs"), manifest.signals("outputs"),
-                   manifest.signals("measurements"), manifest.theta_info, manifest.kmax,
-                   float(manifest.Ts))
+                   manifest.signals("measurements"), manifest.theta_info, manifest.kmax, manifest.slowest_samples)
 
     def group(self, shape: str) -> tuple[SignalInfo, ...]:
         """The signals a setting of ``shape`` has one entry per (``states2``: per state, squared); none for a scalar."""

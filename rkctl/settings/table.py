@@ -198,18 +198,6 @@ def _fdi_sigma(name: str, allow_inf: bool) -> Callable[[Any, CheckContext], floa
     return _plain(ck.check_fdi_sigma, name, allow_inf=allow_inf)
 
 
-class _Seconds:
-    """A window's default declared in seconds: ``round(seconds / Ts)`` samples of the model (at least 1), so
-    the FDI's windows mean the same time on a plant sampled at 10 ms as at 1 s (the paper's Ts = 1 s: unchanged)."""
-
-    def __init__(self, seconds: float):
-        self.seconds = seconds
-        self.text = f"{seconds:g} s / Ts"
-
-    def __call__(self, signals: ModelSignals) -> int:
-        return max(1, int(round(self.seconds / signals.Ts)))
-
-
 def _fdi_samples(name: str, minimum: int) -> Callable[[Any, CheckContext], int]:
     return _plain(ck.check_fdi_samples, name, minimum=minimum)
 
@@ -287,25 +275,31 @@ ROWS: tuple[Row, ...] = (
         "sensor FDI: CUSUM alarm threshold h, > 0 (inf: no CUSUM)", default=40.0,
         check=_fdi_sigma("fdi_h", True), uses=("monitor",), c=CCheck("rate", -27, "fdi_h must be > 0 (inf: no CUSUM)"), fmu="tunable"),
     Row("fdi_flat", "setting", "scalar", "samples", "sensor FDI: unchanged readings in a row that mark a channel stuck (0: off)",
-        default=_Seconds(10), check=_fdi_samples("fdi_flat", 0), uses=("monitor",), c=CCheck("count0", -28, f"fdi_flat must be {_SAMPLES} >= 0"),
+        default=10, check=_fdi_samples("fdi_flat", 0), uses=("monitor",), c=CCheck("count0", -28, f"fdi_flat must be {_SAMPLES} >= 0"),
         fmu="tunable"),
     Row("fdi_dropout", "setting", "scalar", "samples", "sensor FDI: missing values in a row that mark a dropout, >= 1",
-        default=_Seconds(3), check=_fdi_samples("fdi_dropout", 1), uses=("monitor",), c=CCheck("count1", -29, f"fdi_dropout must be {_SAMPLES} >= 1"),
+        default=3, check=_fdi_samples("fdi_dropout", 1), uses=("monitor",), c=CCheck("count1", -29, f"fdi_dropout must be {_SAMPLES} >= 1"),
         fmu="tunable"),
     Row("fdi_bias_samples", "setting", "scalar", "samples", "sensor FDI: samples over which an offset is estimated before it is corrected, >= 1",
-        default=_Seconds(30), check=_fdi_samples("fdi_bias_samples", 1), uses=("monitor",),
+        default=30, check=_fdi_samples("fdi_bias_samples", 1), uses=("monitor",),
         c=CCheck("count1", -30, f"fdi_bias_samples must be {_SAMPLES} >= 1"), fmu="tunable"),
     Row("fdi_recover", "setting", "scalar", "samples", "sensor FDI: good samples in a row that clear a stuck channel (a dropped-out one: fdi_dropout), >= 1",
-        default=_Seconds(30), check=_fdi_samples("fdi_recover", 1), uses=("monitor",), c=CCheck("count1", -31, f"fdi_recover must be {_SAMPLES} >= 1"),
+        default=30, check=_fdi_samples("fdi_recover", 1), uses=("monitor",), c=CCheck("count1", -31, f"fdi_recover must be {_SAMPLES} >= 1"),
         fmu="tunable"),
     Row("fdi_quiet", "setting", "scalar", "samples", "sensor FDI: quiet samples (no alarm anywhere) that clear the model-mismatch flag, >= 1",
-        default=_Seconds(300), check=_fdi_samples("fdi_quiet", 1), uses=("monitor",), c=CCheck("count1", -32, f"fdi_quiet must be {_SAMPLES} >= 1"),
+        default=300, check=_fdi_samples("fdi_quiet", 1), uses=("monitor",), c=CCheck("count1", -32, f"fdi_quiet must be {_SAMPLES} >= 1"),
         fmu="tunable"),
-    Row("fdi_startup", "setting", "scalar", "samples",
-        "sensor FDI: samples from the start (or a reset) during which the filter's own transient raises no alarm on a channel noisier "
-        "than the prior (R > hᵀP⁻h): CUSUMs held at 0, no model-based stuck verdict (0: none)",
-        default=_Seconds(250), check=_fdi_samples("fdi_startup", 0), uses=("monitor",), c=CCheck("count0", -33, f"fdi_startup must be {_SAMPLES} >= 0"),
+    Row("fdi_startup", "setting", "scalar", "innovation standard deviations",
+        "sensor FDI: start-up: on a channel noisier than the filter's prior (R > hᵀP⁻h), no CUSUM alarm and no model-based "
+        "stuck verdict until the filter has worked off the error of x̂[0] down to this many innovation standard deviations "
+        "(the error decays by 1 − hᵀP⁻h/s per sample), > 0 (inf: no start-up)",
+        default=0.25, check=_fdi_sigma("fdi_startup", True), uses=("monitor",), c=CCheck("rate", -33, "fdi_startup must be > 0 (inf: no start-up)"),
         fmu="tunable"),
+    Row("fdi_tau", "setting", "scalar", "samples",
+        "sensor FDI: start-up: the time constant over which the plant itself removes an error of x̂ (the slowest stable mode "
+        "of the linearisation at the default scenario's start, in samples; inf: none, an integrating plant), > 0",
+        default=lambda signals: signals.slowest, check=_fdi_sigma("fdi_tau", True), uses=("monitor",),
+        c=CCheck("rate", -37, "fdi_tau must be > 0 (inf: none)"), fmu="tunable"),
     Row("fdi_k_large", "setting", "scalar", "innovation standard deviations",
         "sensor FDI: reference value of the second CUSUM of the bank, for large shifts (about half of them), finite >= 0",
         default=2.0, check=_fdi_sigma("fdi_k_large", False), uses=("monitor",), c=CCheck("nonneg", -34, "fdi_k_large must be finite and >= 0"),

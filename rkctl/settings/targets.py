@@ -184,7 +184,7 @@ def cli_keys() -> list[str]:
 
 def _default_text(r: Row) -> str:
     if callable(r.default):
-        return getattr(r.default, "text", "from the model")
+        return "from the model"
     if r.kind != "setting":
         return {"initial": "the scenario's", "plant": "the declared input bounds", "derived": "from range_margin"}[r.kind]
     return "required" if repr(r.default) == "REQUIRED" else repr(r.default)
