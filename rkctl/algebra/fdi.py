@@ -182,11 +182,14 @@ def monitor_step(
     quiet1 = ops.if_else(n_alarm > 0.5, 0.0, quiet + 1.0)
     mismatch1 = ops.if_else(conflict, 1.0, ops.if_else(quiet1 >= n_quiet, 0.0, mismatch))
     sensor_ok = mismatch1 < 0.5  # offsets are isolated only while the model agrees with the other channels
+    # an outlier is one channel's: several channels beyond the gate on the same sample are the process moving
+    # (a clog, a leak), and gating them would blind the update to it
+    lone = sum((c[24] for c in ch), 0.0) < 1.5
 
     m_used, mask, out = [], [], []
     any_drift: Scalar = 0.0
     for i in range(nm):  # pass 2: each channel's state
-        mi, keep, mem, drifted = _channel_state(ops, ch[i], m[i], lo[i], hi[i], sensor_ok, k, n_flat, n_drop, n_bias, n_rec)
+        mi, keep, mem, drifted = _channel_state(ops, ch[i], m[i], lo[i], hi[i], (sensor_ok, sensor_ok * lone), k, n_flat, n_drop, n_bias, n_rec)
         m_used.append(mi)
         mask.append(keep)
         out += mem
@@ -245,9 +248,11 @@ def _evidence(ops: Ops, mem: Sequence[Scalar], mi: Scalar, m_pred: Scalar, hv: S
             glp1, gln1, var1, var0, live, outlier, seen1, conv1)
 
 
-def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: float, sensor_ok: Scalar, k: Scalar,
+def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: float, ok: tuple[Scalar, Scalar], k: Scalar,
                    n_flat: Scalar, n_drop: Scalar, n_bias: Scalar, n_rec: Scalar) -> tuple[Scalar, Scalar, list[Scalar], Scalar]:
-    """One channel's new state, memory, measurement for the update and use (the second pass of :func:`monitor_step`)."""
+    """One channel's new state, memory, measurement for the update and use (the second pass of :func:`monitor_step`);
+    ``ok``: the model agrees (no mismatch), and that too with this channel the only one beyond the gate."""
+    sensor_ok, gate_ok = ok
     (st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm, cnth, acch, away,
      glp1, gln1, var1, var0, live, outlier, seen1, conv1) = c
     # unchanged, bit for bit, and strictly inside the declared range (a level pinned at a bound, e.g. an
@@ -319,8 +324,9 @@ def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: floa
     cnth2 = ops.if_else(fresh_bias, 1.0 * fin, ops.if_else(keep_w, cnth1, 0.0))
     b2 = ops.if_else(now_bias, b1, 0.0)
     ok2 = ops.if_else(entered, 0.0, ok1)
-    # no gating against a model the monitor has found wrong (mismatch): every reading would be far from it
-    gated1 = outlier * sensor_ok
+    # no gating against a model the monitor has found wrong (mismatch): every reading would be far from it;
+    # nor when other channels are beyond the gate too (the process moved)
+    gated1 = outlier * gate_ok
     use = (now_healthy + now_bias * (cnt2 >= n_bias)) * (1 - gated1)
     m_used = mi - ops.if_else(now_bias * (cnt2 >= n_bias), b2, 0.0)
     return m_used, ops.if_else(use, 1.0, 0.0), [st1, gp2, gn2, flat1, zl1, miss1, b2, cnt2, acc2, ok2, cnth2, acch2,

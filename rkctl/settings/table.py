@@ -293,7 +293,7 @@ ROWS: tuple[Row, ...] = (
         "sensor FDI: start-up: on a channel noisier than the filter's prior (R > hᵀP⁻h), no CUSUM alarm and no model-based "
         "stuck verdict until the filter has worked off the error of x̂[0] down to this many innovation standard deviations "
         "(the error decays by 1 − hᵀP⁻h/s per sample), > 0 (inf: no start-up)",
-        default=0.25, check=_fdi_sigma("fdi_startup", True), uses=("monitor",), c=CCheck("rate", -33, "fdi_startup must be > 0 (inf: no start-up)"),
+        default=0.15, check=_fdi_sigma("fdi_startup", True), uses=("monitor",), c=CCheck("rate", -33, "fdi_startup must be > 0 (inf: no start-up)"),
         fmu="tunable"),
     Row("fdi_tau", "setting", "scalar", "samples",
         "sensor FDI: start-up: the time constant over which the plant itself removes an error of x̂ (the slowest stable mode "
