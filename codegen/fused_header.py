@@ -11,8 +11,10 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
+import casadi as ca
+import numpy as np
+
 from rkctl.algebra.fdi import GLOBAL as FDI_GLOBAL, MEMORY as FDI_MEMORY, STATES as FDI_STATES, memory_size as fdi_memory_size
-from rkctl.identify.schedule import operating_point, time_constants
 from rkctl.model.manifest import ParameterInfo, SignalInfo
 from rkctl.plant import Plant
 from rkctl.settings import C_FIELDS, ModelSignals, Settings
@@ -40,7 +42,11 @@ def plant_signals(plant: Plant, theta: Sequence[str], kmax: int) -> ModelSignals
 def slowest_time_constant(plant: Plant) -> float | None:
     """The slowest stable time constant −1/Re(λ) of the linearised ODE at the default scenario's start (else the
     nominal point), nominal parameters [s], to 6 digits; None when no mode is stable (the manifest's ``slowest_s``)."""
-    tau = time_constants(plant, *operating_point(plant))
+    first = next(iter(plant.scenarios.values()), {})
+    x0, u0 = (first["x0"], first["u_init"]) if "x0" in first and "u_init" in first else (plant.x_nominal, plant.u_nominal)
+    x, u = ca.SX.sym("x", plant.nx), ca.SX.sym("u", plant.nu)
+    A = ca.Function("A", [x, u], [ca.jacobian(plant.f(x, u, dict(plant.nominal), plant.eps), x)])(x0, u0)
+    tau = [-1.0 / v.real for v in np.linalg.eigvals(np.array(A, dtype=float)) if v.real < 0]
     return float(f"{max(tau):.6g}") if tau else None  # 6 digits: the same bytes whatever the LAPACK
 
 

@@ -251,7 +251,7 @@ def _evidence(ops: Ops, mem: Sequence[Scalar], mi: Scalar, m_pred: Scalar, hv: S
 def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: float, ok: tuple[Scalar, Scalar], k: Scalar,
                    n_flat: Scalar, n_drop: Scalar, n_bias: Scalar, n_rec: Scalar) -> tuple[Scalar, Scalar, list[Scalar], Scalar]:
     """One channel's new state, memory, measurement for the update and use (the second pass of :func:`monitor_step`);
-    ``ok``: the model agrees (no mismatch), and that too with this channel the only one beyond the gate."""
+    ``ok``: the model agrees (no mismatch); that and no other channel beyond the gate."""
     sensor_ok, gate_ok = ok
     (st, b, cnt, acc, ok, flat, z_last, miss, s, fin, raw, in_bias, corrected, gp1, gn1, alarm, cnth, acch, away,
      glp1, gln1, var1, var0, live, outlier, seen1, conv1) = c
@@ -275,8 +275,7 @@ def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: floa
     # recovery of a stuck or dropped-out channel: changing, finite, CUSUM quiet
     good = fin * (flat1 < 0.5) * (alarm < 0.5)
     ok1 = ops.if_else(good, ok + 1.0, 0.0)
-    # (a stuck one after n_rec; a dropped-out one after n_drop: a value that comes back is not suspect as a frozen
-    # one is, and an excluded channel costs the estimate)
+    # (a stuck one after n_rec; a dropped-out one after n_drop: a value that comes back is not suspect as a frozen one)
     recovered = _is(st, STUCK) * (ok1 >= n_rec) + _is(st, DROPOUT) * (ok1 >= n_drop)
 
     # bias: estimate (excluded) -> correct; an alarm while correcting re-estimates
@@ -324,9 +323,7 @@ def _channel_state(ops: Ops, c: tuple[Any, ...], mi: Scalar, lo: float, hi: floa
     cnth2 = ops.if_else(fresh_bias, 1.0 * fin, ops.if_else(keep_w, cnth1, 0.0))
     b2 = ops.if_else(now_bias, b1, 0.0)
     ok2 = ops.if_else(entered, 0.0, ok1)
-    # no gating against a model the monitor has found wrong (mismatch): every reading would be far from it;
-    # nor when other channels are beyond the gate too (the process moved)
-    gated1 = outlier * gate_ok
+    gated1 = outlier * gate_ok  # not against a model found wrong (mismatch), nor with others beyond the gate too
     use = (now_healthy + now_bias * (cnt2 >= n_bias)) * (1 - gated1)
     m_used = mi - ops.if_else(now_bias * (cnt2 >= n_bias), b2, 0.0)
     return m_used, ops.if_else(use, 1.0, 0.0), [st1, gp2, gn2, flat1, zl1, miss1, b2, cnt2, acc2, ok2, cnth2, acch2,
