@@ -238,6 +238,22 @@ def test_a_spike_is_gated_for_its_sample_only():
     assert BIAS in [o[2][0] for o in plain]  # without the gate the large-shift CUSUM takes each spike for an offset
 
 
+def test_the_gate_excludes_one_reading_of_one_channel():
+    """gate = 5 σ: a lone 8 σ reading is excluded for its sample; two in a row, the second is used (a persistent shift is
+    the CUSUMs'); 8 σ on both channels on one sample is the process moving: neither is excluded."""
+    N, R = 40, 1e-4
+    z = np.c_[0.2 + _alternating(N, 0.001), 0.3 + _alternating(N, 0.001)]
+    z[10, 0] += 0.08  # one channel, one sample
+    z[20:22, 0] += 0.08  # one channel, two samples in a row
+    z[30, :] += 0.08  # both channels, one sample
+    out = _run(z.tolist(), [[0.2, 0.3]] * N, H=(1.0, 0.0, 0.0, 1.0), P=(0.0,) * 4, R=(R, R), n=2, nm=2,
+               settings=_set(h=math.inf, gate=5.0, flat=0.0))
+    used = [o[1] for o in out]
+    assert [n for n in range(N) if used[n] != [1.0, 1.0]] == [10, 20]
+    assert used[10] == used[20] == [0.0, 1.0] and used[21] == used[30] == [1.0, 1.0]
+    assert out[10][2][MEMORY.index("gated")] == 1.0 and out[21][2][MEMORY.index("gated")] == 0.0
+
+
 def test_a_noisy_reading_that_freezes_is_stuck_while_the_model_stands_still():
     """A channel as noisy as declared (mean e² ≈ 1) never repeats: 10 repeats are a frozen sensor even at rest."""
     rng = np.random.default_rng(14)
@@ -436,19 +452,19 @@ def test_the_growing_residual_rule_compares_the_first_three_samples_with_the_res
 
 
 def test_a_stuck_channel_keeps_no_cusum_memory():
-    """A channel frozen 2.2 sigma away from the model for 60 samples (+1.2 per sample: 72 > h = 40 if it were kept; the
-    large-shift CUSUM's +0.2 per sample stays under 3.56 until the 10 repeats mark it stuck) accumulates no CUSUM
-    evidence while it is excluded:
+    """A channel frozen 3 sigma away from the model for 60 samples accumulates no CUSUM evidence while it is excluded
+    (the large-shift CUSUM off: its alarms, +1 per sample past 3.56, would restart the small one every fourth sample
+    and hide what is kept):
     readings 1.5 sigma off afterwards (no alarm within 30 samples from zero: +0.5 per sample) clear it after exactly
     fdi_recover = 30 samples, as from a fresh start."""
     rng = np.random.default_rng(3)
     N = 200
     z = list(0.1 + 0.001 * rng.normal(size=N))
     for n in range(50, 120):
-        z[n] = 0.1 + 0.0022  # frozen, 2.2 sigma off
+        z[n] = 0.1 + 0.003  # frozen, 3 sigma off
     for n in range(120, N):
         z[n] = 0.1 + 0.0015 + 0.0002 * (1 - 2 * (n % 2))  # changing, 1.5 ± 0.2 sigma off
-    out = _run([[v] for v in z], [[0.1]] * N, R=(1e-6,), settings=_defaults())
+    out = _run([[v] for v in z], [[0.1]] * N, R=(1e-6,), settings=_defaults(h_large=math.inf))
     st = [o[2][0] for o in out]
     assert st[59] == HEALTHY and st[60] == STUCK  # 10 unchanged readings: 51..60
     n_rec = int(row("fdi_recover").default)
