@@ -14,7 +14,8 @@ sample, spikes single-sample offsets, a noisy stuck reading a held value plus
 single-sample offsets (the same bits in the Python loop).
 
 Rates (:func:`rates`): per kind and size, detection (the faulty channel leaves
-``healthy`` after the onset, or a spike is gated), correct channel (the first
+``healthy`` after the onset, or a spike is excluded by the EKF's or the FDI's
+gate), correct channel (the first
 channel flagged after the onset is the faulty one), correct kind, median and
 95th-percentile delay [samples], J/J₀ with the FDI on and off and the share of
 runs where the FDI makes J worse than off by more than 2 %; over the
@@ -32,6 +33,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from rkctl.algebra.decode import MEAS_FDI, MEAS_GATE
 from rkctl.atomic import write_text
 from rkctl.engine import run_loops
 from rkctl.model.store import load
@@ -47,7 +49,8 @@ __all__ = ["KINDS", "SIZES", "FaultSpec", "draw_family", "reference_sigma", "sen
 KINDS: dict[str, int | None] = {"bias": 1, "drift": 1, "stuck": 2, "stuck_noisy": 2, "spikes": None, "dropout": 3}
 #: Sizes drawn [reference σ] (bias, drift: the final offset; spikes: each spike's height).
 SIZES = (0.5, 1.0, 2.0, 4.0, 8.0)
-_GATE = 3  # meas_reason code: rejected by the EKF's innovation gate
+#: meas_reason codes of a reading excluded for its own sample: the EKF's innovation gate, the FDI (its outlier gate)
+_EXCLUDED = (MEAS_GATE, MEAS_FDI)
 
 
 @dataclass(frozen=True)
@@ -151,7 +154,7 @@ def _outcome(spec: FaultSpec | None, data: dict[str, np.ndarray], Ts: float) -> 
     n0 = int(round(spec.onset / Ts))
     after = flagged[n0:]
     if spec.kind == "spikes":
-        after = after | (np.asarray(data["meas_reason"])[n0:] == _GATE)
+        after = after | np.isin(np.asarray(data["meas_reason"])[n0:], _EXCLUDED)
     rows = np.flatnonzero(after.any(axis=1))
     hit = np.flatnonzero(after[:, spec.channel])
     first_ch = int(np.argmax(after[rows[0]])) if rows.size else -1
