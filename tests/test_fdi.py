@@ -191,26 +191,6 @@ def test_the_start_up_ends_when_the_initial_error_is_worked_off(p, tau, end):
     assert conv_n[n_end] == pytest.approx(conv, rel=1e-12)
 
 
-def test_a_large_offset_in_the_start_up_is_found_by_the_large_shift_cusum():
-    """In the start-up (R = 1e-4, P = 0, τ = 40: it ends at sample 56) the large-shift CUSUM (k = 2, h = 3.56, on e
-    clipped to the 5 σ gate) runs with its reference raised by 3·(error left of x̂[0]): a 6 σ offset from sample 20 is
-    found on the sample this reference written out gives (22); the small-shift CUSUM stays held."""
-    R, tau, N = 1e-4, 40.0, 60
-    e = np.r_[np.zeros(20), np.full(N - 20, 6.0)]
-    z = [[0.3 + v * math.sqrt(R)] for v in e]
-    g, left, ref = 0.0, 1.0, None
-    for n, v in enumerate(e):
-        left /= 1.0 + 1.0 / tau
-        g = max(0.0, g + min(v, 5.0) - 2.0 - 3.0 * left)
-        if g > 3.56:
-            ref = n
-            break
-    assert ref == 22
-    out = _run(z, [[0.3]] * N, R=(R,), settings=_set(k=0.25, h=40.0, startup=0.25, tau=tau, k_large=2.0, h_large=3.56, gate=5.0, flat=0.0))
-    st = [o[2][0] for o in out]
-    assert st.index(BIAS) == ref and all(o[2][1] == 0.0 for o in out[:ref])
-
-
 def test_no_alarm_from_the_start_up_transient():
     """x̂[0] from one reading 1 σ off, worked off by the plant's mode (τ = 40 samples): without the start-up the
     CUSUM (k = 0.25, h = 8) takes the transient for an offset; with it (ended at 0.25 σ, sample 56) none. A channel

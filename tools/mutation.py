@@ -192,8 +192,6 @@ MUTANTS = (
        "(1.0 - conv) * decay * ops.if_else", "(1.0 - conv) * ops.if_else", FDI),
     _m("fdi-startup-no-update-share", "FDI: the start-up ignores the update's share hᵀP⁻h/s",
        "decay * ops.if_else(fin, Ri / s, 1.0)", "decay", FDI),
-    _m("fdi-startup-no-allowance", "FDI: in the start-up the large-shift CUSUM runs at its plain reference (x̂[0]'s error not allowed for)",
-       "3.0 * (1.0 - conv1) * ops.sqrt(Ri / s)", "0.0 * (1.0 - conv1) * ops.sqrt(Ri / s)", FDI),
     _m("fdi-gate-not-lone", "FDI: a reading is gated even when another channel is beyond the gate on the same sample",
        "(sensor_ok, sensor_ok * lone)", "(sensor_ok, sensor_ok)", FDI),
     _m("fdi-gate-twice", "FDI: the gate excludes two readings in a row", "* (gated < 0.5)", "* (gated < 1.5)", FDI),

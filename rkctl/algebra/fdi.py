@@ -31,9 +31,6 @@ It runs between the EKF prediction and the update of each sample, on the
   the channel is judged once it is below ``startup`` innovation standard
   deviations (memory ``conv`` = 1 − that product, 0 at the start). The length
   follows the filter and the plant (P, Q, R, the poles and Ts), not a clock:
-  meanwhile the large-shift CUSUM alone judges the channel, its reference
-  raised by the bound 3√R_i·(1 − conv) of that error (a large offset in the
-  start-up is found, the transient is not);
   on the three-tank (τ = 178 samples, g ≈ 0.003) about τ·ln 4 ≈ 240 samples,
   on a plant whose prior covers R (hᵀP⁻h ≥ R) none. Two multiplies per channel
   and sample. Dropout, the gate and the model-free
@@ -227,11 +224,7 @@ def _evidence(ops: Ops, mem: Sequence[Scalar], mi: Scalar, m_pred: Scalar, hv: S
     # conv = 1 − ∏ (1 − g)/(1 + 1/τ) (dropout still counts; a missing reading: only the plant's share)
     conv1 = 1.0 - (1.0 - conv) * decay * ops.if_else(fin, Ri / s, 1.0)
     warm = (1.0 - conv1) * (1.0 - conv1) * Ri <= start * start * s
-    judged = (warm + (Ri <= s - Ri)) > 0.5
-    live = fin * judged
-    # meanwhile the large-shift CUSUM stays on with its reference raised by the bound of what is left of x̂[0]'s
-    # error (3 √R·(1 − conv), in innovation σ): a large offset in the start-up is still found, the transient is not
-    allow = ops.if_else(judged, 0.0, 3.0 * (1.0 - conv1) * ops.sqrt(Ri / s))
+    live = fin * ((warm + (Ri <= s - Ri)) > 0.5)
     # outlier gate: a reading beyond `gate` σ is not used, and enters the CUSUMs clipped to ±gate; never two in
     # a row (the next reading is used whatever it is, so a channel the estimate has lost is not gated for good:
     # a persistent shift is the CUSUMs' to judge)
@@ -240,8 +233,8 @@ def _evidence(ops: Ops, mem: Sequence[Scalar], mi: Scalar, m_pred: Scalar, hv: S
     # a CUSUM bank: (k, h) for small persistent shifts, (k_large, h_large) for large ones, two-sided each
     gp1 = ops.if_else(live, ops.fmax(0.0, gp + ec - k), gp)
     gn1 = ops.if_else(live, ops.fmax(0.0, gn - ec - k), gn)
-    glp1 = ops.if_else(fin, ops.fmax(0.0, glp + ec - k_l - allow), glp)
-    gln1 = ops.if_else(fin, ops.fmax(0.0, gln - ec - k_l - allow), gln)
+    glp1 = ops.if_else(live, ops.fmax(0.0, glp + ec - k_l), glp)
+    gln1 = ops.if_else(live, ops.fmax(0.0, gln - ec - k_l), gln)
     alarm = (ops.fmax(gp1, gn1) > h) + (ops.fmax(glp1, gln1) > h_l) > 0.5
     # the reading away from the model: beyond 2 innovation standard deviations, or a CUSUM alarms
     away = live * (((e * e) > 4.0) + alarm > 0.5)
