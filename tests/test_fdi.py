@@ -484,7 +484,7 @@ def test_three_tank_sensor_faults_are_detected_and_accommodated(case, fault):
     """Detection, true levels back within 5 mm within 120 s, J within 1.5x of the fault-free run (docs/faults.md).
 
     The faults start at 150 s. In the noise case that is inside the FDI's start-up (R = 9e-4 exceeds hᵀP⁻h: the
-    filter's own transient is not judged until x̂[0]'s error is worked off to fdi_startup = 0.15 σ, about 250 samples
+    filter's own transient is not judged until x̂[0]'s error is worked off to fdi_startup = 0.15 σ, about 290 samples
     with the update's share and the plant's τ = 178 s), where only a model-free test acts: the frozen reading, noisy
     before, is stuck within 60 s; the 2 cm offset (0.67 σ), partly absorbed by the filter meanwhile, waits for the
     start-up's end and is then found by the CUSUM (k = 0.25, h = 40) within 350 s of its onset (measured 304 s), and

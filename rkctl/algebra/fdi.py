@@ -31,7 +31,7 @@ It runs between the EKF prediction and the update of each sample, on the
   the channel is judged once it is below ``startup`` innovation standard
   deviations (memory ``conv`` = 1 − that product, 0 at the start). The length
   follows the filter and the plant (P, Q, R, the poles and Ts), not a clock:
-  on the three-tank (τ = 178 samples, g ≈ 0.003) about τ·ln 4 ≈ 240 samples,
+  on the three-tank (τ = 178 samples, g ≈ 0.001) about 290 samples (estimated),
   on a plant whose prior covers R (hᵀP⁻h ≥ R) none. Two multiplies per channel
   and sample. Dropout, the gate and the model-free
   stuck test stay on.
