@@ -55,7 +55,7 @@ def default_parameters(plant: Plant, theta: Sequence[str], kmax: int) -> dict[st
     declared = declared_settings(plant, theta)
     if "theta0" not in declared:
         declared["theta0"] = [float(plant.parameter(n).value) for n in theta]
-    t = Settings(plant_signals(plant, theta, kmax), **declared)
+    t = Settings.from_layers(plant_signals(plant, theta, kmax), declared)
     return c_values(t, [float(x) for x in plant.x_nominal], [float(u) for u in plant.u_nominal])
 
 

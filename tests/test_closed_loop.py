@@ -21,9 +21,14 @@ X0 = [0.29, 0.14, 0.14285482378199055]
 U0 = [0.751862559445808e-4, 0.1669449768027751e-4]
 
 
+PAPER = {"estimator": "paper"}
+
+
 @pytest.fixture(scope="module")
 def runs(kernels):
-    return {(c, case): run_closed_loop(RunConfig(controller=c, case=case), kernels=kernels) for c in ("narma-l2", "gpc") for case in CASES}
+    """The paper's cases under the paper's estimator (the reproduction's preset)."""
+    return {(c, case): run_closed_loop(RunConfig(controller=c, case=case, settings=PAPER), kernels=kernels) for c in ("narma-l2", "gpc")
+            for case in CASES}
 
 
 @pytest.mark.parametrize("ctrl", ["narma-l2", "gpc"])

@@ -217,7 +217,7 @@ def test_covariance_stays_symmetric_positive_definite(kernels, zs, gate):
 # --------------------------------------------------------------------------- estimator
 def test_estimator_step_matches_eq29(kernels):
     """One step equals θ − μ J0ᵀe/(J0ᵀJ0 + δ) with J0 = −∂F/∂θ, computed with numpy."""
-    est = RKEstimator(kernels, theta0=0.5, mu=0.5, delta=1e-7)
+    est = RKEstimator(kernels, theta0=0.5, mu=0.5, delta=1e-7, estimator="paper", x_scale=1.0, theta_scale=1.0)
     s = kernels.step_jacobians(X0, U0, 0.5)
     x_hat = s.x_next + np.array([1e-5, -2e-5, 3e-5])
     J0 = -s.dtheta[:, 0]
@@ -242,7 +242,7 @@ def test_estimator_multi_parameter_form(tmp_path):
 
     out = generate(load_plant("tts"), tmp_path / "gen", theta=["az13", "az32"], kmax=1)
     k = rkctl.load(out, cache_dir=tmp_path / "cache")
-    est = RKEstimator(k, theta0=[0.5, 0.5], mu=0.7, delta=1e-7)
+    est = RKEstimator(k, theta0=[0.5, 0.5], mu=0.7, delta=1e-7, x_scale=1.0, theta_scale=1.0)  # the paper's raw units
     s = k.step_jacobians(X0, U0, [0.5, 0.5])
     e = np.array([2e-5, -1e-5, 1e-5])
     P = s.dtheta

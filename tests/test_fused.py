@@ -45,9 +45,10 @@ def tts_setup(kernels):
 @pytest.mark.parametrize("controller", ["narma-l2", "gpc"])
 @pytest.mark.parametrize("case", ["nominal", "noise", "param"])
 def test_fused_runner_equals_object_runner(kernels, cache_dir, controller, case):
-    """Every logged signal of the fused mode equals the object mode, bit for bit, over all 1200 samples of TTS-A."""
-    a = run_closed_loop(RunConfig(controller=controller, case=case), kernels=kernels, cache_dir=cache_dir)
-    b = run_closed_loop(RunConfig(controller=controller, case=case, mode="fused"), kernels=kernels, cache_dir=cache_dir)
+    """Every logged signal of the fused mode equals the object mode, bit for bit, over all 1200 samples of TTS-A (the paper's estimator)."""
+    paper = {"estimator": "paper"}
+    a = run_closed_loop(RunConfig(controller=controller, case=case, settings=paper), kernels=kernels, cache_dir=cache_dir)
+    b = run_closed_loop(RunConfig(controller=controller, case=case, mode="fused", settings=paper), kernels=kernels, cache_dir=cache_dir)
     assert len(a.data["u"]) == len(b.data["u"]) == 1200
     assert set(a.data) == set(b.data)
     for key in ("u", "theta_hat", "x_hat", "ustar", "du", "x", "y", "m"):  # all of them except the timing
@@ -58,6 +59,16 @@ def test_fused_runner_equals_object_runner(kernels, cache_dir, controller, case)
     # the index reproduces what the object mode measured for TTS-A (README numbers)
     assert b.summary["J"] == pytest.approx({"narma-l2": {"nominal": 2.2490, "noise": 2.6319, "param": 3.5350},
                                            "gpc": {"nominal": 2.2543, "noise": 2.6361, "param": 3.5330}}[controller][case], abs=6e-4)
+
+
+@pytest.mark.slow
+def test_fused_runner_equals_object_runner_under_the_derived_estimator(kernels, cache_dir):
+    """The scale-free estimator (state and parameter scales not 1) is the same algebra in the fused C step, bit for bit."""
+    a = run_closed_loop(RunConfig(controller="narma-l2", case="noise", steps=300), kernels=kernels, cache_dir=cache_dir)
+    b = run_closed_loop(RunConfig(controller="narma-l2", case="noise", steps=300, mode="fused"), kernels=kernels, cache_dir=cache_dir)
+    assert a.summary["settings"]["estimator"] == "derived" and a.summary["settings"]["x_scale"] == [0.6] * 3
+    for key in ("u", "theta_hat", "x_hat"):
+        np.testing.assert_array_equal(b.data[key], a.data[key], err_msg=key)
 
 
 # ------------------------------------------------------------------ one step, adversarial inputs
@@ -236,8 +247,8 @@ def test_controller_group_is_in_the_manifest_and_hash(kernels):
     info = raw["controller"]
     assert set(info["functions"]) == {"narma_l2", "gpc"}
     assert info["horizon"] == 1 and info["iterations"] == 1 and info["expand_about"] == "zero"
-    # 30 + w_y (2) + du_max (2), then the sensor FDI block: one entry per setting of rkctl.algebra.fdi.SETTINGS (the last is ε)
-    assert sum(b["size"] for b in info["params"]) == 34 + len(FDI_SETTINGS)
+    # 30 + w_y (2) + du_max (2) + w_x (3) + theta_scale (1), then the sensor FDI block: one entry per setting of rkctl.algebra.fdi.SETTINGS (the last is ε)
+    assert sum(b["size"] for b in info["params"]) == 38 + len(FDI_SETTINGS)
     assert "tts_ctrl.c" in kernels.manifest.source_bytes()  # covered by the content hash
 
 

@@ -17,14 +17,15 @@ def test_settings_from_the_noise_case_by_hand(kernels):
     assert derived_settings(kernels, "param", "consistent, δ = δ₀ + σ²/σ_θ²")["delta"] == 1e-7  # no noise: the paper's δ
     assert derived_settings(kernels, "param", "consistent")["R"] == pytest.approx([1e-8] * 3)
     assert derived_settings(kernels, "noise", "consistent, θ held")["hold_tol"] > 1e20
-    assert derived_settings(kernels, "noise", "paper") == {}
+    assert derived_settings(kernels, "noise", "paper") == {"estimator": "paper"}  # the candidates sit on the paper's estimator
+    assert s["estimator"] == "paper" and derived_settings(kernels, "noise", "derived") == {"estimator": "derived"}
     with pytest.raises(ValueError, match="candidate"):
         derived_settings(kernels, "noise", "magic")
 
 
 def test_remedy_table_compares_with_the_paper_on_the_same_seeds():
-    res = {("paper", "noise"): {"worst": spread([0.010, 0.020]), "J": spread([2.0, 4.0])},
-           ("x", "noise"): {"worst": spread([0.005, 0.010]), "J": spread([1.0, 1.0])}}
+    res = {("paper", "noise"): {"worst": spread([0.010, 0.020]), "J": spread([2.0, 4.0]), "share": 1.0},
+           ("x", "noise"): {"worst": spread([0.005, 0.010]), "J": spread([1.0, 1.0]), "share": 0.5}}
     row = remedy_table(res).splitlines()[3]
-    # median 7.5 mm vs 15 mm: −50 %; p90 9.5 vs 19: −50 %; J p90/median 1
-    assert row == "| x | noise | 7.50 | -50 % | 9.50 | -50 % | 1.0000 | 1.0000 | 1.00 |"
+    # median 7.5 mm vs 15 mm: −50 %; p90 9.5 vs 19: −50 %; J p90/median 1; one run of two above 5 mm
+    assert row == "| x | noise | 7.50 | -50 % | 9.50 | -50 % | 1.0000 | 1.0000 | 1.00 | 50 % |"

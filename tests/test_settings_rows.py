@@ -38,6 +38,8 @@ def _other(row, st: Settings):
         return v + 1
     if row.name == "expand_about":
         return "previous"
+    if row.name == "estimator":
+        return "paper" if v == "derived" else "derived"
     if row.name == "range_margin":
         return 2 * v
     if row.name == "pi_tau_c":
@@ -69,7 +71,11 @@ def test_each_setting_reaches_python_and_its_consumers(kernels, base, name):
     row = SETTINGS[name]
     new = _other(row, base)
     st = base.replace(**{name: new})
-    assert st[name] != base[name] and Settings.resolve(kernels.manifest, {name: new}) == st  # resolved, checked, stored
+    assert st[name] != base[name]
+    if name == "estimator":  # a preset: resolving with it applies its values too (tests/test_estimator_scales.py)
+        assert Settings.resolve(kernels.manifest, {name: new})[name] == st[name]
+    else:
+        assert Settings.resolve(kernels.manifest, {name: new}) == st  # resolved, checked, stored
     sc = scenario_from_manifest(kernels.manifest)
     for who in row.uses:
         if who == "step":  # fixed in the generated steps: the manifest says what they were generated for

@@ -25,7 +25,7 @@
 #define QUADRUPLE_TANK_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define QUADRUPLE_TANK_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define QUADRUPLE_TANK_CTRL_TS 1.0 /* sample time [s] */
-#define QUADRUPLE_TANK_CTRL_NP 46 /* length of the settings vector p */
+#define QUADRUPLE_TANK_CTRL_NP 51 /* length of the settings vector p */
 #define QUADRUPLE_TANK_CTRL_NSTATUS 9 /* length of the status output */
 #define QUADRUPLE_TANK_CTRL_FDI_MEM 26 /* length of the sensor FDI memory fdi_prev / fdi_mem */
 
@@ -51,16 +51,18 @@
 #define QUADRUPLE_TANK_CTRL_P_MEAS_HI 20 /* 2: plausible measurement range, upper end [V] */
 #define QUADRUPLE_TANK_CTRL_P_GATE2 22 /* 1: squared innovation gate [standard deviations^2]; inf = no gate [-] */
 #define QUADRUPLE_TANK_CTRL_P_MU 23 /* 1: estimator step size in (0, 1] [-] */
-#define QUADRUPLE_TANK_CTRL_P_DELTA 24 /* 1: estimator regularisation of J0'J0 (>= 0) [(cm/cm^2)^2] */
-#define QUADRUPLE_TANK_CTRL_P_HOLD_TOL 25 /* 1: hold a parameter while (J0'J0)_jj is below this [(cm/cm^2)^2] */
+#define QUADRUPLE_TANK_CTRL_P_DELTA 24 /* 1: estimator regularisation of the scaled J0'J0 (>= 0) [-] */
+#define QUADRUPLE_TANK_CTRL_P_HOLD_TOL 25 /* 1: hold a parameter while the scaled (J0'J0)_jj is below this [-] */
 #define QUADRUPLE_TANK_CTRL_P_THETA_LO 26 /* 1: parameter estimate lower bounds [cm^2] */
 #define QUADRUPLE_TANK_CTRL_P_THETA_HI 27 /* 1: parameter estimate upper bounds [cm^2] */
-#define QUADRUPLE_TANK_CTRL_P_LAM 28 /* 2: move penalties lambda_r (> 0, eq. 37) [(V/V)^2] */
-#define QUADRUPLE_TANK_CTRL_P_U_LO 30 /* 2: input lower bounds (commands are clipped) [V] */
-#define QUADRUPLE_TANK_CTRL_P_U_HI 32 /* 2: input upper bounds [V] */
-#define QUADRUPLE_TANK_CTRL_P_W_Y 34 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(V)^2] */
-#define QUADRUPLE_TANK_CTRL_P_DU_MAX 36 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [V per sample] */
-#define QUADRUPLE_TANK_CTRL_P_FDI 38 /* 8: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], fdi_quiet [samples], then the machine epsilon of casadi_real (set by the library) [mixed] */
+#define QUADRUPLE_TANK_CTRL_P_W_X 28 /* 4: estimator state weights 1/x_scale^2 (1: the paper's raw units) [1/(cm)^2] */
+#define QUADRUPLE_TANK_CTRL_P_THETA_SCALE 32 /* 1: estimator parameter scales (1: the paper's raw units) [cm^2] */
+#define QUADRUPLE_TANK_CTRL_P_LAM 33 /* 2: move penalties lambda_r (> 0, eq. 37) [(V/V)^2] */
+#define QUADRUPLE_TANK_CTRL_P_U_LO 35 /* 2: input lower bounds (commands are clipped) [V] */
+#define QUADRUPLE_TANK_CTRL_P_U_HI 37 /* 2: input upper bounds [V] */
+#define QUADRUPLE_TANK_CTRL_P_W_Y 39 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(V)^2] */
+#define QUADRUPLE_TANK_CTRL_P_DU_MAX 41 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [V per sample] */
+#define QUADRUPLE_TANK_CTRL_P_FDI 43 /* 8: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], fdi_quiet [samples], then the machine epsilon of casadi_real (set by the library) [mixed] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED 0
@@ -113,6 +115,8 @@
 #define RKCTL_P_HOLD_TOL QUADRUPLE_TANK_CTRL_P_HOLD_TOL
 #define RKCTL_P_THETA_LO QUADRUPLE_TANK_CTRL_P_THETA_LO
 #define RKCTL_P_THETA_HI QUADRUPLE_TANK_CTRL_P_THETA_HI
+#define RKCTL_P_W_X QUADRUPLE_TANK_CTRL_P_W_X
+#define RKCTL_P_THETA_SCALE QUADRUPLE_TANK_CTRL_P_THETA_SCALE
 #define RKCTL_P_LAM QUADRUPLE_TANK_CTRL_P_LAM
 #define RKCTL_P_U_LO QUADRUPLE_TANK_CTRL_P_U_LO
 #define RKCTL_P_U_HI QUADRUPLE_TANK_CTRL_P_U_HI
@@ -138,9 +142,11 @@
 #define RKCTL_ERR_R QUADRUPLE_TANK_CTRL_ERR_R
 #define RKCTL_ERR_THETA0 QUADRUPLE_TANK_CTRL_ERR_THETA0
 #define RKCTL_ERR_THETA_BOUNDS QUADRUPLE_TANK_CTRL_ERR_THETA_BOUNDS
+#define RKCTL_ERR_THETA_SCALE QUADRUPLE_TANK_CTRL_ERR_THETA_SCALE
 #define RKCTL_ERR_U_BOUNDS QUADRUPLE_TANK_CTRL_ERR_U_BOUNDS
 #define RKCTL_ERR_U_INIT QUADRUPLE_TANK_CTRL_ERR_U_INIT
 #define RKCTL_ERR_X0 QUADRUPLE_TANK_CTRL_ERR_X0
+#define RKCTL_ERR_X_SCALE QUADRUPLE_TANK_CTRL_ERR_X_SCALE
 #define RKCTL_ERR_Y_SCALE QUADRUPLE_TANK_CTRL_ERR_Y_SCALE
 #define RKCTL_S_ILL_CONDITIONED QUADRUPLE_TANK_CTRL_S_ILL_CONDITIONED
 #define RKCTL_S_ALL_FINITE QUADRUPLE_TANK_CTRL_S_ALL_FINITE
@@ -170,7 +176,7 @@
  *   arg[4] m        2x1    [V]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        46x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        51x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   arg[9] fdi_prev 26x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
@@ -190,7 +196,7 @@
  *   arg[4] m        2x1    [V]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     2x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [V]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        46x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        51x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   arg[9] fdi_prev 26x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    4x1    [cm]  x_hat[n] after the EKF update
@@ -277,6 +283,8 @@ int quadruple_tank_ctrl_casadi_real_size(void);
 #define QUADRUPLE_TANK_CTRL_ERR_MU (-20) /* mu must be in (0, 1] */
 #define QUADRUPLE_TANK_CTRL_ERR_DELTA (-21) /* delta must be finite and >= 0 */
 #define QUADRUPLE_TANK_CTRL_ERR_HOLD_TOL (-22) /* hold_tol must be finite and >= 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_X_SCALE (-33) /* every x_scale must be finite and > 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_THETA_SCALE (-34) /* every theta_scale must be finite and > 0 */
 #define QUADRUPLE_TANK_CTRL_ERR_LAM (-23) /* every lam must be finite and > 0 */
 #define QUADRUPLE_TANK_CTRL_ERR_Y_SCALE (-24) /* every y_scale must be finite and > 0 */
 #define QUADRUPLE_TANK_CTRL_ERR_DU_MAX (-25) /* every du_max must be > 0 (inf: no limit) */
@@ -303,8 +311,10 @@ typedef struct {
   casadi_real theta_hi[QUADRUPLE_TANK_CTRL_NTHETA]; /* upper bounds of the parameter estimates (default: the declared ranges) [cm^2] */
   casadi_real theta0[QUADRUPLE_TANK_CTRL_NTHETA]; /* initial parameter estimate, within [theta_lo, theta_hi] [cm^2] */
   casadi_real mu;                                /* estimator step size, in (0, 1] [-] */
-  casadi_real delta;                             /* estimator regularisation of J0'J0, >= 0 [(cm/cm^2)^2] */
-  casadi_real hold_tol;                          /* hold a parameter while (J0'J0)_jj is below this (unobservable), >= 0 [(cm/cm^2)^2] */
+  casadi_real delta;                             /* estimator regularisation of the scaled J0'J0, >= 0 (raw (x/th)^2 when the scales are 1) [-] */
+  casadi_real hold_tol;                          /* hold a parameter while the scaled (J0'J0)_jj is below this (unobservable), >= 0 [-] */
+  casadi_real x_scale[QUADRUPLE_TANK_CTRL_NX];   /* estimator state scales: the error is taken in units of these (default: the declared ranges; 1: raw) [cm] */
+  casadi_real theta_scale[QUADRUPLE_TANK_CTRL_NTHETA]; /* estimator parameter scales: the step is taken in units of these (default: the declared ranges; 1: raw) [cm^2] */
   casadi_real lam[QUADRUPLE_TANK_CTRL_NU];       /* move penalties lambda_r of objective (37), one per input, > 0 [(V/V)^2] */
   casadi_real y_scale[QUADRUPLE_TANK_CTRL_NY];   /* output scales s_q of objective (37), weights 1/s_q^2 (default: 1 when the outputs share a unit, else their declared ranges) [V] */
   casadi_real du_max[QUADRUPLE_TANK_CTRL_NU];    /* input rate limits |u[n] - u[n-1]|, > 0 (inf: none) [V per sample] */
@@ -321,7 +331,7 @@ typedef struct {
   casadi_real fdi_quiet;                         /* sensor FDI: quiet samples (no alarm anywhere) that clear the model-mismatch flag, >= 1 [samples] */
 } quadruple_tank_ctrl_params;
 
-#define QUADRUPLE_TANK_CTRL_PARAMS_N 68 /* entries of quadruple_tank_ctrl_params in flat order */
+#define QUADRUPLE_TANK_CTRL_PARAMS_N 73 /* entries of quadruple_tank_ctrl_params in flat order */
 
 /* Defaults: the plant's declared settings as the Python runtime resolves them (NAN: not declared, must be set). */
 #define QUADRUPLE_TANK_CTRL_DEFAULT_Q {1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 0.0, 1e-06}
@@ -334,8 +344,10 @@ typedef struct {
 #define QUADRUPLE_TANK_CTRL_DEFAULT_THETA_HI {0.2}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_THETA0 {0.071}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_MU {0.5}
-#define QUADRUPLE_TANK_CTRL_DEFAULT_DELTA {1e-06}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_DELTA {1e-07}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_HOLD_TOL {1e-09}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_X_SCALE {20.0, 20.0, 20.0, 20.0}
+#define QUADRUPLE_TANK_CTRL_DEFAULT_THETA_SCALE {0.19}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_LAM {0.017326406250000002, 0.009863525390624997}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_Y_SCALE {1.0, 1.0}
 #define QUADRUPLE_TANK_CTRL_DEFAULT_DU_MAX {INFINITY, INFINITY}

@@ -1983,95 +1983,113 @@ CASADI_SYMBOL_EXPORT int quadruple_tank_obj_ekf_update_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* quadruple_tank_obj_estimator:(theta,x_hat[4],x_pred[4],dtheta[4],mu,delta,hold_tol,theta_lo,theta_hi)->(theta_next,held) */
+/* quadruple_tank_obj_estimator:(theta,x_hat[4],x_pred[4],dtheta[4],mu,delta,hold_tol,theta_lo,theta_hi,w_x[4],theta_scale)->(theta_next,held) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
-  a0=1.;
-  a1=arg[3]? arg[3][0] : 0;
-  a2=(a1*a1);
-  a3=arg[3]? arg[3][1] : 0;
-  a4=(a3*a3);
-  a2=(a2+a4);
-  a4=arg[3]? arg[3][2] : 0;
-  a5=(a4*a4);
-  a2=(a2+a5);
-  a5=arg[3]? arg[3][3] : 0;
-  a6=(a5*a5);
-  a2=(a2+a6);
-  a6=arg[6]? arg[6][0] : 0;
-  a6=(a2<a6);
-  a7=(a0-a6);
-  a8=arg[1]? arg[1][0] : 0;
-  a9=arg[2]? arg[2][0] : 0;
-  a8=(a8-a9);
-  a1=(a1*a8);
-  a8=arg[1]? arg[1][1] : 0;
-  a9=arg[2]? arg[2][1] : 0;
-  a8=(a8-a9);
-  a3=(a3*a8);
-  a1=(a1+a3);
-  a3=arg[1]? arg[1][2] : 0;
-  a8=arg[2]? arg[2][2] : 0;
-  a3=(a3-a8);
-  a4=(a4*a3);
-  a1=(a1+a4);
-  a4=arg[1]? arg[1][3] : 0;
-  a3=arg[2]? arg[2][3] : 0;
-  a4=(a4-a3);
-  a5=(a5*a4);
-  a1=(a1+a5);
-  a7=(a7*a1);
-  a1=(a6?a0:0);
-  a5=(!a6);
-  a4=arg[5]? arg[5][0] : 0;
-  a2=(a2+a4);
-  a5=(a5?a2:0);
-  a1=(a1+a5);
-  a5=0.;
-  a2=(a5<a1);
-  a4=(a2?a1:0);
-  a2=(!a2);
-  a2=(a2?a5:0);
-  a4=(a4+a2);
-  a2=1.0000000000000000e-14;
-  a4=(a4*a2);
-  a2=2.2250738585072014e-308;
-  a4=(a4+a2);
-  a2=(a1<a4);
-  a4=(a2?a4:0);
-  a2=(!a2);
-  a2=(a2?a1:0);
-  a4=(a4+a2);
-  a4=sqrt(a4);
-  a0=(a0/a4);
-  a7=(a7*a0);
-  a7=(a7*a0);
-  a0=casadi_fabs(a7);
-  a4=casadi_inf;
-  a0=(a0<a4);
-  a4=arg[8]? arg[8][0] : 0;
-  a2=arg[0]? arg[0][0] : 0;
-  a1=arg[4]? arg[4][0] : 0;
-  a1=(a1*a7);
-  a1=(a2+a1);
-  a7=arg[7]? arg[7][0] : 0;
-  a5=(a1<a7);
-  a7=(a5?a7:0);
-  a5=(!a5);
-  a5=(a5?a1:0);
-  a7=(a7+a5);
-  a5=(a4<a7);
-  a4=(a5?a4:0);
-  a5=(!a5);
-  a5=(a5?a7:0);
-  a4=(a4+a5);
-  a4=(a0?a4:0);
-  a0=(!a0);
-  a0=(a0?a2:0);
-  a4=(a4+a0);
-  if (res[0]!=0) res[0][0]=a4;
-  if (res[1]!=0) res[1][0]=a6;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[10]? arg[10][0] : 0;
+  a01=1.;
+  a02=(a00*a00);
+  a03=arg[9]? arg[9][0] : 0;
+  a04=arg[3]? arg[3][0] : 0;
+  a05=(a03*a04);
+  a05=(a05*a04);
+  a06=arg[9]? arg[9][1] : 0;
+  a07=arg[3]? arg[3][1] : 0;
+  a08=(a06*a07);
+  a08=(a08*a07);
+  a05=(a05+a08);
+  a08=arg[9]? arg[9][2] : 0;
+  a09=arg[3]? arg[3][2] : 0;
+  a10=(a08*a09);
+  a10=(a10*a09);
+  a05=(a05+a10);
+  a10=arg[9]? arg[9][3] : 0;
+  a11=arg[3]? arg[3][3] : 0;
+  a12=(a10*a11);
+  a12=(a12*a11);
+  a05=(a05+a12);
+  a02=(a02*a05);
+  a05=arg[6]? arg[6][0] : 0;
+  a05=(a02<a05);
+  a12=(a01-a05);
+  a13=arg[1]? arg[1][0] : 0;
+  a14=arg[2]? arg[2][0] : 0;
+  a13=(a13-a14);
+  a03=(a03*a13);
+  a04=(a04*a03);
+  a03=arg[1]? arg[1][1] : 0;
+  a13=arg[2]? arg[2][1] : 0;
+  a03=(a03-a13);
+  a06=(a06*a03);
+  a07=(a07*a06);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a06=arg[2]? arg[2][2] : 0;
+  a07=(a07-a06);
+  a08=(a08*a07);
+  a09=(a09*a08);
+  a04=(a04+a09);
+  a09=arg[1]? arg[1][3] : 0;
+  a08=arg[2]? arg[2][3] : 0;
+  a09=(a09-a08);
+  a10=(a10*a09);
+  a11=(a11*a10);
+  a04=(a04+a11);
+  a04=(a00*a04);
+  a12=(a12*a04);
+  a04=(a05?a01:0);
+  a11=(!a05);
+  a10=arg[5]? arg[5][0] : 0;
+  a02=(a02+a10);
+  a11=(a11?a02:0);
+  a04=(a04+a11);
+  a11=0.;
+  a02=(a11<a04);
+  a10=(a02?a04:0);
+  a02=(!a02);
+  a02=(a02?a11:0);
+  a10=(a10+a02);
+  a02=1.0000000000000000e-14;
+  a10=(a10*a02);
+  a02=2.2250738585072014e-308;
+  a10=(a10+a02);
+  a02=(a04<a10);
+  a10=(a02?a10:0);
+  a02=(!a02);
+  a02=(a02?a04:0);
+  a10=(a10+a02);
+  a10=sqrt(a10);
+  a01=(a01/a10);
+  a12=(a12*a01);
+  a12=(a12*a01);
+  a00=(a00*a12);
+  a12=casadi_fabs(a00);
+  a01=casadi_inf;
+  a12=(a12<a01);
+  a01=arg[8]? arg[8][0] : 0;
+  a10=arg[0]? arg[0][0] : 0;
+  a02=arg[4]? arg[4][0] : 0;
+  a02=(a02*a00);
+  a02=(a10+a02);
+  a00=arg[7]? arg[7][0] : 0;
+  a04=(a02<a00);
+  a00=(a04?a00:0);
+  a04=(!a04);
+  a04=(a04?a02:0);
+  a00=(a00+a04);
+  a04=(a01<a00);
+  a01=(a04?a01:0);
+  a04=(!a04);
+  a04=(a04?a00:0);
+  a01=(a01+a04);
+  a01=(a12?a01:0);
+  a12=(!a12);
+  a12=(a12?a10:0);
+  a01=(a01+a12);
+  if (res[0]!=0) res[0][0]=a01;
+  if (res[1]!=0) res[1][0]=a05;
   return 0;
 }
 
@@ -2093,7 +2111,7 @@ CASADI_SYMBOL_EXPORT void quadruple_tank_obj_estimator_incref(void) {
 CASADI_SYMBOL_EXPORT void quadruple_tank_obj_estimator_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int quadruple_tank_obj_estimator_n_in(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int quadruple_tank_obj_estimator_n_in(void) { return 11;}
 
 CASADI_SYMBOL_EXPORT casadi_int quadruple_tank_obj_estimator_n_out(void) { return 2;}
 
@@ -2114,6 +2132,8 @@ CASADI_SYMBOL_EXPORT const char* quadruple_tank_obj_estimator_name_in(casadi_int
     case 6: return "hold_tol";
     case 7: return "theta_lo";
     case 8: return "theta_hi";
+    case 9: return "w_x";
+    case 10: return "theta_scale";
     default: return 0;
   }
 }
@@ -2137,6 +2157,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* quadruple_tank_obj_estimator_sparsity_in(
     case 6: return casadi_s2;
     case 7: return casadi_s2;
     case 8: return casadi_s2;
+    case 9: return casadi_s0;
+    case 10: return casadi_s2;
     default: return 0;
   }
 }
@@ -2150,7 +2172,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* quadruple_tank_obj_estimator_sparsity_out
 }
 
 CASADI_SYMBOL_EXPORT int quadruple_tank_obj_estimator_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9;
+  if (sz_arg) *sz_arg = 11;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -2158,7 +2180,7 @@ CASADI_SYMBOL_EXPORT int quadruple_tank_obj_estimator_work(casadi_int *sz_arg, c
 }
 
 CASADI_SYMBOL_EXPORT int quadruple_tank_obj_estimator_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

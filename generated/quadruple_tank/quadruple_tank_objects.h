@@ -65,6 +65,8 @@
  *   arg[6] hold_tol 1x1    [(cm/cm^2)^2]  setting: hold threshold
  *   arg[7] theta_lo 1x1    [cm^2]  setting: lower bounds
  *   arg[8] theta_hi 1x1    [cm^2]  setting: upper bounds
+ *   arg[9] w_x      4x1    [1/(cm)^2]  setting: state weights 1/x_scale^2 (1: the paper's)
+ *   arg[10] theta_scale 1x1    [cm^2]  setting: parameter scales (1: the paper's)
  *   res[0] theta_next 1x1    [cm^2]  theta_hat[n]
  *   res[1] held     1x1    [-]  1: parameter held
  *
@@ -187,7 +189,7 @@ const casadi_int* quadruple_tank_obj_estimator_sparsity_in(casadi_int i);
 const casadi_int* quadruple_tank_obj_estimator_sparsity_out(casadi_int i);
 int quadruple_tank_obj_estimator_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadruple_tank_obj_estimator_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define quadruple_tank_obj_estimator_SZ_ARG 9
+#define quadruple_tank_obj_estimator_SZ_ARG 11
 #define quadruple_tank_obj_estimator_SZ_RES 2
 #define quadruple_tank_obj_estimator_SZ_IW 0
 #define quadruple_tank_obj_estimator_SZ_W 0

@@ -25,7 +25,7 @@
 #define TTS_CTRL_ITERATIONS 1 /* Gauss-Newton iterations per sample, fixed */
 #define TTS_CTRL_EXPAND_ABOUT_PREVIOUS 0 /* NARMA-L2 Taylor point: 0 = u[n] = 0 (eq. 5), 1 = u[n-1] */
 #define TTS_CTRL_TS 1.0 /* sample time [s] */
-#define TTS_CTRL_NP 42 /* length of the settings vector p */
+#define TTS_CTRL_NP 46 /* length of the settings vector p */
 #define TTS_CTRL_NSTATUS 12 /* length of the status output */
 #define TTS_CTRL_FDI_MEM 38 /* length of the sensor FDI memory fdi_prev / fdi_mem */
 
@@ -51,16 +51,18 @@
 #define TTS_CTRL_P_MEAS_HI 15 /* 3: plausible measurement range, upper end [m] */
 #define TTS_CTRL_P_GATE2 18 /* 1: squared innovation gate [standard deviations^2]; inf = no gate [-] */
 #define TTS_CTRL_P_MU 19 /* 1: estimator step size in (0, 1] [-] */
-#define TTS_CTRL_P_DELTA 20 /* 1: estimator regularisation of J0'J0 (>= 0) [(m/-)^2] */
-#define TTS_CTRL_P_HOLD_TOL 21 /* 1: hold a parameter while (J0'J0)_jj is below this [(m/-)^2] */
+#define TTS_CTRL_P_DELTA 20 /* 1: estimator regularisation of the scaled J0'J0 (>= 0) [-] */
+#define TTS_CTRL_P_HOLD_TOL 21 /* 1: hold a parameter while the scaled (J0'J0)_jj is below this [-] */
 #define TTS_CTRL_P_THETA_LO 22 /* 1: parameter estimate lower bounds [-] */
 #define TTS_CTRL_P_THETA_HI 23 /* 1: parameter estimate upper bounds [-] */
-#define TTS_CTRL_P_LAM 24 /* 2: move penalties lambda_r (> 0, eq. 37) [(m/(m^3/s))^2] */
-#define TTS_CTRL_P_U_LO 26 /* 2: input lower bounds (commands are clipped) [m^3/s] */
-#define TTS_CTRL_P_U_HI 28 /* 2: input upper bounds [m^3/s] */
-#define TTS_CTRL_P_W_Y 30 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(m)^2] */
-#define TTS_CTRL_P_DU_MAX 32 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [m^3/s per sample] */
-#define TTS_CTRL_P_FDI 34 /* 8: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], fdi_quiet [samples], then the machine epsilon of casadi_real (set by the library) [mixed] */
+#define TTS_CTRL_P_W_X 24 /* 3: estimator state weights 1/x_scale^2 (1: the paper's raw units) [1/(m)^2] */
+#define TTS_CTRL_P_THETA_SCALE 27 /* 1: estimator parameter scales (1: the paper's raw units) [-] */
+#define TTS_CTRL_P_LAM 28 /* 2: move penalties lambda_r (> 0, eq. 37) [(m/(m^3/s))^2] */
+#define TTS_CTRL_P_U_LO 30 /* 2: input lower bounds (commands are clipped) [m^3/s] */
+#define TTS_CTRL_P_U_HI 32 /* 2: input upper bounds [m^3/s] */
+#define TTS_CTRL_P_W_Y 34 /* 2: output weights 1/y_scale^2 of objective (37) (1: the paper's) [1/(m)^2] */
+#define TTS_CTRL_P_DU_MAX 36 /* 2: input rate limits |u[n] - u[n-1]| (inf: none), applied with the bounds [m^3/s per sample] */
+#define TTS_CTRL_P_FDI 38 /* 8: sensor FDI: fdi_k [innovation standard deviations], fdi_h [innovation standard deviations], fdi_flat [samples], fdi_dropout [samples], fdi_bias_samples [samples], fdi_recover [samples], fdi_quiet [samples], then the machine epsilon of casadi_real (set by the library) [mixed] */
 
 /* Layout of the status output (each entry 0 or 1): */
 #define TTS_CTRL_S_ILL_CONDITIONED 0
@@ -116,6 +118,8 @@
 #define RKCTL_P_HOLD_TOL TTS_CTRL_P_HOLD_TOL
 #define RKCTL_P_THETA_LO TTS_CTRL_P_THETA_LO
 #define RKCTL_P_THETA_HI TTS_CTRL_P_THETA_HI
+#define RKCTL_P_W_X TTS_CTRL_P_W_X
+#define RKCTL_P_THETA_SCALE TTS_CTRL_P_THETA_SCALE
 #define RKCTL_P_LAM TTS_CTRL_P_LAM
 #define RKCTL_P_U_LO TTS_CTRL_P_U_LO
 #define RKCTL_P_U_HI TTS_CTRL_P_U_HI
@@ -141,9 +145,11 @@
 #define RKCTL_ERR_R TTS_CTRL_ERR_R
 #define RKCTL_ERR_THETA0 TTS_CTRL_ERR_THETA0
 #define RKCTL_ERR_THETA_BOUNDS TTS_CTRL_ERR_THETA_BOUNDS
+#define RKCTL_ERR_THETA_SCALE TTS_CTRL_ERR_THETA_SCALE
 #define RKCTL_ERR_U_BOUNDS TTS_CTRL_ERR_U_BOUNDS
 #define RKCTL_ERR_U_INIT TTS_CTRL_ERR_U_INIT
 #define RKCTL_ERR_X0 TTS_CTRL_ERR_X0
+#define RKCTL_ERR_X_SCALE TTS_CTRL_ERR_X_SCALE
 #define RKCTL_ERR_Y_SCALE TTS_CTRL_ERR_Y_SCALE
 #define RKCTL_S_ILL_CONDITIONED TTS_CTRL_S_ILL_CONDITIONED
 #define RKCTL_S_ALL_FINITE TTS_CTRL_S_ALL_FINITE
@@ -173,7 +179,7 @@
  *   arg[4] m        3x1    [m]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        42x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        46x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   arg[9] fdi_prev 38x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
@@ -193,7 +199,7 @@
  *   arg[4] m        3x1    [m]  measurements m[n]; NaN or inf marks a missing value
  *   arg[5] mask     3x1    [-]  1 to use a measurement channel, 0 to skip it
  *   arg[6] r        2x1    [m]  reference preview r[n+1..n+K], k-major
- *   arg[7] p        42x1    [mixed]  settings vector (layout: manifest controller.params)
+ *   arg[7] p        46x1    [mixed]  settings vector (layout: manifest controller.params)
  *   arg[8] first    1x1    [-]  1 at the first sample (initial estimate, no EKF/estimator step), else 0
  *   arg[9] fdi_prev 38x1    [mixed]  sensor FDI memory after the last sample (zeros at the start); per channel state, g_pos, g_neg, flat, z_last, missing, bias, count, acc, ok, count_first, acc_first; then mismatch, quiet
  *   res[0] x_hat    3x1    [m]  x_hat[n] after the EKF update
@@ -280,6 +286,8 @@ int tts_ctrl_casadi_real_size(void);
 #define TTS_CTRL_ERR_MU (-20) /* mu must be in (0, 1] */
 #define TTS_CTRL_ERR_DELTA (-21) /* delta must be finite and >= 0 */
 #define TTS_CTRL_ERR_HOLD_TOL (-22) /* hold_tol must be finite and >= 0 */
+#define TTS_CTRL_ERR_X_SCALE (-33) /* every x_scale must be finite and > 0 */
+#define TTS_CTRL_ERR_THETA_SCALE (-34) /* every theta_scale must be finite and > 0 */
 #define TTS_CTRL_ERR_LAM (-23) /* every lam must be finite and > 0 */
 #define TTS_CTRL_ERR_Y_SCALE (-24) /* every y_scale must be finite and > 0 */
 #define TTS_CTRL_ERR_DU_MAX (-25) /* every du_max must be > 0 (inf: no limit) */
@@ -306,8 +314,10 @@ typedef struct {
   casadi_real theta_hi[TTS_CTRL_NTHETA];         /* upper bounds of the parameter estimates (default: the declared ranges) [-] */
   casadi_real theta0[TTS_CTRL_NTHETA];           /* initial parameter estimate, within [theta_lo, theta_hi] [-] */
   casadi_real mu;                                /* estimator step size, in (0, 1] [-] */
-  casadi_real delta;                             /* estimator regularisation of J0'J0, >= 0 [(m/-)^2] */
-  casadi_real hold_tol;                          /* hold a parameter while (J0'J0)_jj is below this (unobservable), >= 0 [(m/-)^2] */
+  casadi_real delta;                             /* estimator regularisation of the scaled J0'J0, >= 0 (raw (x/th)^2 when the scales are 1) [-] */
+  casadi_real hold_tol;                          /* hold a parameter while the scaled (J0'J0)_jj is below this (unobservable), >= 0 [-] */
+  casadi_real x_scale[TTS_CTRL_NX];              /* estimator state scales: the error is taken in units of these (default: the declared ranges; 1: raw) [m] */
+  casadi_real theta_scale[TTS_CTRL_NTHETA];      /* estimator parameter scales: the step is taken in units of these (default: the declared ranges; 1: raw) [-] */
   casadi_real lam[TTS_CTRL_NU];                  /* move penalties lambda_r of objective (37), one per input, > 0 [(m/(m^3/s))^2] */
   casadi_real y_scale[TTS_CTRL_NY];              /* output scales s_q of objective (37), weights 1/s_q^2 (default: 1 when the outputs share a unit, else their declared ranges) [m] */
   casadi_real du_max[TTS_CTRL_NU];               /* input rate limits |u[n] - u[n-1]|, > 0 (inf: none) [m^3/s per sample] */
@@ -324,12 +334,12 @@ typedef struct {
   casadi_real fdi_quiet;                         /* sensor FDI: quiet samples (no alarm anywhere) that clear the model-mismatch flag, >= 1 [samples] */
 } tts_ctrl_params;
 
-#define TTS_CTRL_PARAMS_N 56 /* entries of tts_ctrl_params in flat order */
+#define TTS_CTRL_PARAMS_N 60 /* entries of tts_ctrl_params in flat order */
 
 /* Defaults: the plant's declared settings as the Python runtime resolves them (NAN: not declared, must be set). */
 #define TTS_CTRL_DEFAULT_Q {1e-08, 0.0, 0.0, 0.0, 1e-08, 0.0, 0.0, 0.0, 1e-08}
-#define TTS_CTRL_DEFAULT_R {1e-08, 1e-08, 1e-08}
-#define TTS_CTRL_DEFAULT_P0 {1e-06, 0.0, 0.0, 0.0, 1e-06, 0.0, 0.0, 0.0, 1e-06}
+#define TTS_CTRL_DEFAULT_R {3.6000000000000004e-09, 3.6000000000000004e-09, 3.6000000000000004e-09}
+#define TTS_CTRL_DEFAULT_P0 {3.6000000000000004e-09, 0.0, 0.0, 0.0, 3.6000000000000004e-09, 0.0, 0.0, 0.0, 3.6000000000000004e-09}
 #define TTS_CTRL_DEFAULT_GATE_SIGMA {0.0}
 #define TTS_CTRL_DEFAULT_MEAS_LO {-0.15, -0.15, -0.15}
 #define TTS_CTRL_DEFAULT_MEAS_HI {0.75, 0.75, 0.75}
@@ -339,6 +349,8 @@ typedef struct {
 #define TTS_CTRL_DEFAULT_MU {0.5}
 #define TTS_CTRL_DEFAULT_DELTA {1e-07}
 #define TTS_CTRL_DEFAULT_HOLD_TOL {1e-09}
+#define TTS_CTRL_DEFAULT_X_SCALE {0.6, 0.6, 0.6}
+#define TTS_CTRL_DEFAULT_THETA_SCALE {1.45}
 #define TTS_CTRL_DEFAULT_LAM {42165.62658121099, 42165.62658121099}
 #define TTS_CTRL_DEFAULT_Y_SCALE {1.0, 1.0}
 #define TTS_CTRL_DEFAULT_DU_MAX {INFINITY, INFINITY}

@@ -2398,87 +2398,102 @@ CASADI_SYMBOL_EXPORT int tts_obj_ekf_update_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* tts_obj_estimator:(theta,x_hat[3],x_pred[3],dtheta[3],mu,delta,hold_tol,theta_lo,theta_hi)->(theta_next,held) */
+/* tts_obj_estimator:(theta,x_hat[3],x_pred[3],dtheta[3],mu,delta,hold_tol,theta_lo,theta_hi,w_x[3],theta_scale)->(theta_next,held) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=1.;
-  a1=arg[3]? arg[3][0] : 0;
-  a2=(a1*a1);
-  a3=arg[3]? arg[3][1] : 0;
-  a4=(a3*a3);
-  a2=(a2+a4);
-  a4=arg[3]? arg[3][2] : 0;
-  a5=(a4*a4);
-  a2=(a2+a5);
-  a5=arg[6]? arg[6][0] : 0;
-  a5=(a2<a5);
-  a6=(a0-a5);
-  a7=arg[1]? arg[1][0] : 0;
-  a8=arg[2]? arg[2][0] : 0;
-  a7=(a7-a8);
-  a1=(a1*a7);
-  a7=arg[1]? arg[1][1] : 0;
-  a8=arg[2]? arg[2][1] : 0;
-  a7=(a7-a8);
-  a3=(a3*a7);
-  a1=(a1+a3);
-  a3=arg[1]? arg[1][2] : 0;
-  a7=arg[2]? arg[2][2] : 0;
-  a3=(a3-a7);
-  a4=(a4*a3);
-  a1=(a1+a4);
-  a6=(a6*a1);
-  a1=(a5?a0:0);
-  a4=(!a5);
-  a3=arg[5]? arg[5][0] : 0;
-  a2=(a2+a3);
-  a4=(a4?a2:0);
-  a1=(a1+a4);
-  a4=0.;
-  a2=(a4<a1);
-  a3=(a2?a1:0);
-  a2=(!a2);
-  a2=(a2?a4:0);
-  a3=(a3+a2);
-  a2=1.0000000000000000e-14;
-  a3=(a3*a2);
-  a2=2.2250738585072014e-308;
-  a3=(a3+a2);
-  a2=(a1<a3);
-  a3=(a2?a3:0);
-  a2=(!a2);
-  a2=(a2?a1:0);
-  a3=(a3+a2);
-  a3=sqrt(a3);
-  a0=(a0/a3);
-  a6=(a6*a0);
-  a6=(a6*a0);
-  a0=casadi_fabs(a6);
-  a3=casadi_inf;
-  a0=(a0<a3);
-  a3=arg[8]? arg[8][0] : 0;
-  a2=arg[0]? arg[0][0] : 0;
-  a1=arg[4]? arg[4][0] : 0;
-  a1=(a1*a6);
-  a1=(a2+a1);
-  a6=arg[7]? arg[7][0] : 0;
-  a4=(a1<a6);
-  a6=(a4?a6:0);
-  a4=(!a4);
-  a4=(a4?a1:0);
-  a6=(a6+a4);
-  a4=(a3<a6);
-  a3=(a4?a3:0);
-  a4=(!a4);
-  a4=(a4?a6:0);
-  a3=(a3+a4);
-  a3=(a0?a3:0);
-  a0=(!a0);
-  a0=(a0?a2:0);
-  a3=(a3+a0);
-  if (res[0]!=0) res[0][0]=a3;
-  if (res[1]!=0) res[1][0]=a5;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[10]? arg[10][0] : 0;
+  a01=1.;
+  a02=(a00*a00);
+  a03=arg[9]? arg[9][0] : 0;
+  a04=arg[3]? arg[3][0] : 0;
+  a05=(a03*a04);
+  a05=(a05*a04);
+  a06=arg[9]? arg[9][1] : 0;
+  a07=arg[3]? arg[3][1] : 0;
+  a08=(a06*a07);
+  a08=(a08*a07);
+  a05=(a05+a08);
+  a08=arg[9]? arg[9][2] : 0;
+  a09=arg[3]? arg[3][2] : 0;
+  a10=(a08*a09);
+  a10=(a10*a09);
+  a05=(a05+a10);
+  a02=(a02*a05);
+  a05=arg[6]? arg[6][0] : 0;
+  a05=(a02<a05);
+  a10=(a01-a05);
+  a11=arg[1]? arg[1][0] : 0;
+  a12=arg[2]? arg[2][0] : 0;
+  a11=(a11-a12);
+  a03=(a03*a11);
+  a04=(a04*a03);
+  a03=arg[1]? arg[1][1] : 0;
+  a11=arg[2]? arg[2][1] : 0;
+  a03=(a03-a11);
+  a06=(a06*a03);
+  a07=(a07*a06);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a06=arg[2]? arg[2][2] : 0;
+  a07=(a07-a06);
+  a08=(a08*a07);
+  a09=(a09*a08);
+  a04=(a04+a09);
+  a04=(a00*a04);
+  a10=(a10*a04);
+  a04=(a05?a01:0);
+  a09=(!a05);
+  a08=arg[5]? arg[5][0] : 0;
+  a02=(a02+a08);
+  a09=(a09?a02:0);
+  a04=(a04+a09);
+  a09=0.;
+  a02=(a09<a04);
+  a08=(a02?a04:0);
+  a02=(!a02);
+  a02=(a02?a09:0);
+  a08=(a08+a02);
+  a02=1.0000000000000000e-14;
+  a08=(a08*a02);
+  a02=2.2250738585072014e-308;
+  a08=(a08+a02);
+  a02=(a04<a08);
+  a08=(a02?a08:0);
+  a02=(!a02);
+  a02=(a02?a04:0);
+  a08=(a08+a02);
+  a08=sqrt(a08);
+  a01=(a01/a08);
+  a10=(a10*a01);
+  a10=(a10*a01);
+  a00=(a00*a10);
+  a10=casadi_fabs(a00);
+  a01=casadi_inf;
+  a10=(a10<a01);
+  a01=arg[8]? arg[8][0] : 0;
+  a08=arg[0]? arg[0][0] : 0;
+  a02=arg[4]? arg[4][0] : 0;
+  a02=(a02*a00);
+  a02=(a08+a02);
+  a00=arg[7]? arg[7][0] : 0;
+  a04=(a02<a00);
+  a00=(a04?a00:0);
+  a04=(!a04);
+  a04=(a04?a02:0);
+  a00=(a00+a04);
+  a04=(a01<a00);
+  a01=(a04?a01:0);
+  a04=(!a04);
+  a04=(a04?a00:0);
+  a01=(a01+a04);
+  a01=(a10?a01:0);
+  a10=(!a10);
+  a10=(a10?a08:0);
+  a01=(a01+a10);
+  if (res[0]!=0) res[0][0]=a01;
+  if (res[1]!=0) res[1][0]=a05;
   return 0;
 }
 
@@ -2500,7 +2515,7 @@ CASADI_SYMBOL_EXPORT void tts_obj_estimator_incref(void) {
 CASADI_SYMBOL_EXPORT void tts_obj_estimator_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int tts_obj_estimator_n_in(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int tts_obj_estimator_n_in(void) { return 11;}
 
 CASADI_SYMBOL_EXPORT casadi_int tts_obj_estimator_n_out(void) { return 2;}
 
@@ -2521,6 +2536,8 @@ CASADI_SYMBOL_EXPORT const char* tts_obj_estimator_name_in(casadi_int i) {
     case 6: return "hold_tol";
     case 7: return "theta_lo";
     case 8: return "theta_hi";
+    case 9: return "w_x";
+    case 10: return "theta_scale";
     default: return 0;
   }
 }
@@ -2544,6 +2561,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* tts_obj_estimator_sparsity_in(casadi_int 
     case 6: return casadi_s2;
     case 7: return casadi_s2;
     case 8: return casadi_s2;
+    case 9: return casadi_s0;
+    case 10: return casadi_s2;
     default: return 0;
   }
 }
@@ -2557,7 +2576,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* tts_obj_estimator_sparsity_out(casadi_int
 }
 
 CASADI_SYMBOL_EXPORT int tts_obj_estimator_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9;
+  if (sz_arg) *sz_arg = 11;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -2565,7 +2584,7 @@ CASADI_SYMBOL_EXPORT int tts_obj_estimator_work(casadi_int *sz_arg, casadi_int* 
 }
 
 CASADI_SYMBOL_EXPORT int tts_obj_estimator_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -237,7 +237,7 @@ def _ekf_update(ctx: StepContext, v: Values) -> Values:
 def _estimator(ctx: StepContext, v: Values) -> Values:
     d = ctx.dims
     new, held = estimator_update(ctx.ops, v["theta"], v["x_hat"], v["x_pred"], v["dtheta"], v["mu"][0], v["delta"][0], v["hold_tol"][0],
-                                 v["theta_lo"], v["theta_hi"], d.nx, d.nth)
+                                 v["theta_lo"], v["theta_hi"], d.nx, d.nth, v["w_x"], v["theta_scale"])
     return {"theta_next": new, "held": held}
 
 
@@ -322,6 +322,8 @@ _STEPS = (
         Port("hold_tol", "1", unit="({x/th})^2", doc="setting: hold threshold", setting=True),
         Port("theta_lo", "nth", unit=_TH, doc="setting: lower bounds", setting=True),
         Port("theta_hi", "nth", unit=_TH, doc="setting: upper bounds", setting=True),
+        Port("w_x", "nx", unit="1/({x})^2", doc="setting: state weights 1/x_scale^2 (1: the paper's)", setting=True),
+        Port("theta_scale", "nth", unit=_TH, doc="setting: parameter scales (1: the paper's)", setting=True),
     ), (Port("theta_next", "nth", unit=_TH, doc="theta_hat[n]"), Port("held", "nth", doc="1: parameter held")), _estimator),
     Step("narma_l2", "NarmaL2Controller.make_step",
          "start at the NARMA-L2 candidate u* (eq. 5-10), Gauss-Newton correction, clipping, fallback (eq. 37-42).",
@@ -439,7 +441,7 @@ def fused_body(ctx: StepContext, controller: str, v: Values, p: Mapping[str, lis
     upd = STEPS["ekf_update"].body(ctx, {"x": pred["x_pred"], "P": pred["P_pred"], "m_pred": pred["m_pred"], **H, "m": mon["m_used"],
                                          "mask": use, "R": p["R"], "meas_lo": p["meas_lo"], "meas_hi": p["meas_hi"], "gate2": p["gate2"]})
     est = STEPS["estimator"].body(ctx, {"theta": v["theta_prev"], "x_hat": upd["x_hat"], "x_pred": pred["x_pred"], "dtheta": pred["dtheta"],
-                                        **{k: p[k] for k in ("mu", "delta", "hold_tol", "theta_lo", "theta_hi")}})
+                                        **{k: p[k] for k in ("mu", "delta", "hold_tol", "theta_lo", "theta_hi", "w_x", "theta_scale")}})
     # the first sample: the initial estimate, no EKF or estimator step
     first = v["first"][0]
     x0 = x_init(v["m"], v["x_prev"])

@@ -74,7 +74,7 @@ class ResolvedRun:
             sc = sc.with_reference(ref, changes, f"{sc.name}:{Path(config.reference_file).name}")
         elif config.steps is not None:
             sc = sc.with_steps(config.steps)
-        st = Settings.resolve(man, case.settings, config.settings, names=("case settings", "settings"))
+        st = Settings.resolve(man, config.settings, names=("settings",), case=case)
         fault = fault_from_manifest(man, config.fault, time=config.fault_time) if config.fault is not None else None
         params = {**case.param_functions(), **(plant_params or {})}
         extra = tuple(sensor_faults)

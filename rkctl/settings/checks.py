@@ -275,6 +275,31 @@ def check_output_scales(value: object, outputs: Sequence[SignalInfo]) -> list[fl
     return [float(v) for v in arr]
 
 
+def spans(signals: Sequence[Any]) -> list[float]:
+    """Declared ranges hi − lo per signal or parameter, 1 where a range is not finite and > 0 [their units]."""
+    return [_span(s) for s in signals]
+
+
+def check_scales(value: object, signals: Sequence[Any], name: str) -> list[float]:
+    """One finite value > 0 per signal or parameter (scalar: the same for all) [their units]."""
+    n = len(signals)
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).tolist()
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected {n} scales, one each for " + ", ".join(f"{s.name} [{s.unit}]" for s in signals) + f", got {value!r}") from None
+    for v, s in zip(arr, signals):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name}: scale of {s.name} must be finite and > 0 [{s.unit}], got {v}")
+    return [float(v) for v in arr]
+
+
+def check_choice(value: object, name: str, choices: Sequence[str]) -> str:
+    """One of ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"{name}: expected one of {', '.join(choices)}, got {value!r}")
+    return value
+
+
 def check_rate_limits(value: object, inputs: Sequence[SignalInfo]) -> list[float]:
     """du_max: one value > 0 per input, inf or None for none (scalar: the same for all) [input units per sample]."""
     n = len(inputs)

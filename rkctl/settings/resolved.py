@@ -21,7 +21,8 @@ from typing import Any, Mapping, Sequence
 from rkctl.model.manifest import Manifest
 from rkctl.settings.checks import plausible_range
 from rkctl.settings.signals import ModelSignals
-from rkctl.settings.table import REQUIRED, SETTINGS, CheckContext
+from rkctl.settings.presets import estimator_preset
+from rkctl.settings.table import ESTIMATORS, REQUIRED, SETTINGS, CheckContext
 
 __all__ = ["Settings", "FDI_OFF"]
 
@@ -52,6 +53,17 @@ def _memo_key(signals: ModelSignals, merged: Mapping[str, Any]) -> tuple[ModelSi
     except TypeError:
         return None
     return signals, repr(merged)
+
+
+def _preset_layer(signals: ModelSignals, layers: Sequence[Any], case: Any) -> dict[str, Any]:
+    """The estimator preset's values: the last ``estimator`` any layer gives (else the row's default), on the case's noise."""
+    name = SETTINGS["estimator"].default
+    for src in layers:
+        if isinstance(src, Mapping) and src.get("estimator") is not None:
+            name = src["estimator"]
+    if name not in ESTIMATORS:
+        return {}  # the row's check names the bad value
+    return estimator_preset(name, signals, None if case is None else case.noise_std)
 
 
 class Settings:
@@ -91,8 +103,8 @@ class Settings:
 
     # -- construction -----------------------------------------------------------
     @classmethod
-    def resolve(cls, manifest: Manifest, *layers: Mapping[str, Any], names: Sequence[str] = ()) -> "Settings":
-        """Defaults, the manifest's declared settings, then each of ``layers`` in order.
+    def resolve(cls, manifest: Manifest, *layers: Mapping[str, Any], names: Sequence[str] = (), case: Any = None) -> "Settings":
+        """Defaults, the manifest's declared settings, the case's, the estimator preset, then each of ``layers`` in order.
 
         Parameters
         ----------
@@ -103,20 +115,27 @@ class Settings:
             (except where None is a value, ``gate_sigma``: no gate).
         names : sequence of str, optional
             What each layer is called in error messages (default "settings").
+        case : Case, optional
+            The scenario's case (:class:`rkctl.sim.scenario.Case`): its settings, and its
+            declared sensor noise for the estimator preset (:mod:`rkctl.settings.presets`).
 
         Raises
         ------
         ValueError
             Unknown setting or a value its check refuses.
         """
-        return cls.from_layers(ModelSignals.from_manifest(manifest), manifest.settings, *layers, names=names)
+        return cls.from_layers(ModelSignals.from_manifest(manifest), manifest.settings, *layers, names=names, case=case)
 
     @classmethod
-    def from_layers(cls, signals: ModelSignals, declared: Mapping[str, Any], *layers: Mapping[str, Any], names: Sequence[str] = ()) -> "Settings":
+    def from_layers(cls, signals: ModelSignals, declared: Mapping[str, Any], *layers: Mapping[str, Any], names: Sequence[str] = (),
+                    case: Any = None) -> "Settings":
         """As :meth:`resolve`, from a model's signals and its declared settings."""
+        base = [declared] if case is None else [declared, case.settings]
+        srcs = (*base, _preset_layer(signals, (*base, *layers), case), *layers)
+        labels = ("plant settings", *(["case settings"] if case is not None else []), "estimator preset", *names)
         merged: dict[str, Any] = {}
-        for i, src in enumerate((declared, *layers)):
-            what = "plant settings" if i == 0 else (names[i - 1] if i - 1 < len(names) else "settings")
+        for i, src in enumerate(srcs):
+            what = labels[i] if i < len(labels) else "settings"
             if not isinstance(src, Mapping):
                 raise ValueError(f"{what}: expected a mapping of setting names to values, got {type(src).__name__}")
             for key, value in src.items():

@@ -39,7 +39,10 @@ import rkctl.settings.checks as ck
 from rkctl.algebra.fdi import SETTINGS as FDI_SETTINGS
 from rkctl.settings.signals import SHAPES, ModelSignals
 
-__all__ = ["REQUIRED", "Row", "CCheck", "CheckContext", "ROWS", "SETTINGS", "C_FIELDS", "PBlock", "P_BLOCKS", "row",
+#: The estimator presets (:mod:`rkctl.settings.presets`).
+ESTIMATORS = ("derived", "paper")
+
+__all__ = ["ESTIMATORS", "REQUIRED", "Row", "CCheck", "CheckContext", "ROWS", "SETTINGS", "C_FIELDS", "PBlock", "P_BLOCKS", "row",
            "FDI_ROWS", "KINDS", "CONSUMERS", "C_CHECKS", "P_PACKS"]
 
 
@@ -233,14 +236,24 @@ ROWS: tuple[Row, ...] = (
     Row("theta0", "setting", "theta", "{th}", "initial parameter estimate, within [theta_lo, theta_hi]",
         check=_theta0, uses=("estimator", "pi"), c=CCheck("within:theta_lo:theta_hi", -15, "theta0 must be finite and within [theta_lo, theta_hi]"),
         fmu="fixed"),
+    Row("estimator", "setting", "scalar", "-",
+        "estimator preset: 'derived' (scale-free; R, P0 and delta from the declared noise and ranges) or 'paper' "
+        "(the paper's eq. 29 on raw units with the plant's values: the reproduction)", default="derived",
+        check=_plain(ck.check_choice, "estimator", ESTIMATORS), uses=("ekf", "estimator")),
     Row("mu", "setting", "scalar", "-", "estimator step size, in (0, 1]", default=0.5, check=_plain(ck.check_step_size),
         uses=("estimator",), c=CCheck("unit", -20, "mu must be in (0, 1]"), fmu="tunable"),
-    Row("delta", "setting", "scalar", "({x/th})^2", "estimator regularisation of J0'J0, >= 0", default=1e-7,
-        check=_plain(ck.check_nonnegative, "delta", "(state unit/theta unit)^2", "regularisation"), uses=("estimator",),
+    Row("delta", "setting", "scalar", "-", "estimator regularisation of the scaled J0'J0, >= 0 (raw (x/th)^2 when the scales are 1)",
+        default=1e-7, check=_plain(ck.check_nonnegative, "delta", "-", "regularisation"), uses=("estimator",),
         c=CCheck("nonneg", -21, "delta must be finite and >= 0"), fmu="tunable"),
-    Row("hold_tol", "setting", "scalar", "({x/th})^2", "hold a parameter while (J0'J0)_jj is below this (unobservable), >= 0",
-        default=1e-9, check=_plain(ck.check_nonnegative, "hold_tol", "(state unit/theta unit)^2", ""), uses=("estimator",),
+    Row("hold_tol", "setting", "scalar", "-", "hold a parameter while the scaled (J0'J0)_jj is below this (unobservable), >= 0",
+        default=1e-9, check=_plain(ck.check_nonnegative, "hold_tol", "-", ""), uses=("estimator",),
         c=CCheck("nonneg", -22, "hold_tol must be finite and >= 0"), fmu="tunable"),
+    Row("x_scale", "setting", "states", "{x}", "estimator state scales: the error is taken in units of these (default: the declared ranges; 1: raw)",
+        default=lambda s: ck.spans(s.states), check=lambda v, cx: ck.check_scales(v, cx.signals.states, "x_scale"), uses=("estimator",),
+        c=CCheck("pos", -33, "every x_scale must be finite and > 0"), fmu="tunable"),
+    Row("theta_scale", "setting", "theta", "{th}", "estimator parameter scales: the step is taken in units of these (default: the declared ranges; 1: raw)",
+        default=lambda s: ck.spans(s.theta_info), check=lambda v, cx: ck.check_scales(v, cx.signals.theta_info, "theta_scale"),
+        uses=("estimator",), c=CCheck("pos", -34, "every theta_scale must be finite and > 0"), fmu="tunable"),
     # -- RK-NARMA-L2 / RK-GPC (eq. 5-10, 37-42)
     Row("horizon", "setting", "scalar", "samples", "prediction horizon K, >= 1 (fixed in the generated steps)", default=1,
         check=_plain(ck.check_horizon_any), uses=("controller", "step", "nmpc")),
@@ -370,10 +383,12 @@ P_BLOCKS: tuple[PBlock, ...] = (
     _copy("meas_hi", "{m}", "plausible measurement range, upper end"),
     PBlock("gate2", ("gate_sigma",), "gate2", "-", "squared innovation gate [standard deviations^2]; inf = no gate"),
     _copy("mu", "-", "estimator step size in (0, 1]"),
-    _copy("delta", "({x/th})^2", "estimator regularisation of J0'J0 (>= 0)"),
-    _copy("hold_tol", "({x/th})^2", "hold a parameter while (J0'J0)_jj is below this"),
+    _copy("delta", "-", "estimator regularisation of the scaled J0'J0 (>= 0)"),
+    _copy("hold_tol", "-", "hold a parameter while the scaled (J0'J0)_jj is below this"),
     _copy("theta_lo", "{th}", "parameter estimate lower bounds"),
     _copy("theta_hi", "{th}", "parameter estimate upper bounds"),
+    PBlock("w_x", ("x_scale",), "inv_square", "1/({x})^2", "estimator state weights 1/x_scale^2 (1: the paper's raw units)"),
+    _copy("theta_scale", "{th}", "estimator parameter scales (1: the paper's raw units)"),
     _copy("lam", "({y/u})^2", "move penalties lambda_r (> 0, eq. 37)"),
     _copy("u_lo", "{u}", "input lower bounds (commands are clipped)"),
     _copy("u_hi", "{u}", "input upper bounds"),

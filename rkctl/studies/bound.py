@@ -32,6 +32,7 @@ import numpy as np
 from rkctl.analysis.smoother import kalman_pass, pcrb, rts_smooth
 from rkctl.model.kernels import Kernels
 from rkctl.sim.scenario import scenario_from_manifest
+from rkctl.settings.presets import PAPER
 from rkctl.studies.families import run_family, spread
 
 __all__ = ["windows", "seed_bound", "estimation_bound", "bound_table", "nis_table", "main", "FLOOR_STD"]
@@ -109,7 +110,7 @@ def estimation_bound(kernels: Kernels, seeds: Sequence[int], *, case: str = "noi
     seeds : sequence of int
         Measurement-noise seeds.
     case, controller : str
-        The closed loop that makes the records (the paper's algorithm unless ``settings`` change it).
+        The closed loop that makes the records (the paper's algorithm, ``estimator="paper"``, unless ``settings`` change it).
     steps : int, optional
         Samples per run.
     floor_std : float
@@ -122,7 +123,7 @@ def estimation_bound(kernels: Kernels, seeds: Sequence[int], *, case: str = "noi
     sc = scenario_from_manifest(kernels.manifest)
     std = sc.case(case).noise_std
     noise_var = [max(float(std.get(s.name, 0.0)), floor_std) ** 2 for s in kernels.measurements]
-    runs = run_family(kernels, seeds, [case], [controller], steps=steps, settings=settings, threads=threads, trajectories=True)
+    runs = run_family(kernels, seeds, [case], [controller], steps=steps, settings={**PAPER, **(settings or {})}, threads=threads, trajectories=True)
     rows = []
     for r in runs[(controller, case)]:
         w = windows(r.data["t"], sc.changes, sc.settle_s, r.summary["preview_lead_s"])

@@ -16,9 +16,15 @@ declares (``noise_std``) and a stated floor for a channel without noise:
   a random-walk θ under correction noise of variance σ²); without noise it is
   the paper's δ₀.
 
-None is the reproduction's default (the paper's algorithm stays bit for bit);
-:func:`remedy_study` measures each over the same seeds as the paper's
-algorithm, on the same statistics as the issue's targets.
+- ``derived``: the estimator preset ``estimator="derived"``
+  (:mod:`rkctl.settings.presets`), the users' default: the last candidate
+  made scale-free (error and step in units of the declared ranges, the floor
+  a fraction of each channel's span, σ_θ a fraction of θ's range).
+
+The reproduction keeps the paper's algorithm bit for bit (``estimator="paper"``);
+:func:`remedy_study` measures each candidate over the same seeds as the paper's
+algorithm, per controller, on the issue's statistics (median and p90 of the
+worst error after settling, J's median and p90, the share above 5 mm).
 """
 
 from __future__ import annotations
@@ -28,27 +34,30 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from rkctl.model.kernels import Kernels
+from rkctl.settings.presets import FLOOR as PRESET_FLOOR, PAPER, SIGMA_THETA as PRESET_SIGMA_THETA
 from rkctl.settings.table import row
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.studies.bound import FLOOR_STD
-from rkctl.studies.families import run_family, spread
+from rkctl.studies.families import THRESHOLD, run_family, share_above, spread
 
 __all__ = ["derived_settings", "remedy_study", "remedy_table", "CANDIDATES", "SIGMA_THETA"]
 
 #: Per-sample standard deviation of the θ step assumed by the regularised candidate [parameter units].
 SIGMA_THETA = 0.3
-CANDIDATES = ("paper", "consistent", "consistent, θ held", "consistent, δ = δ₀ + σ²/σ_θ²")
+CANDIDATES = ("paper", "consistent", "consistent, θ held", "consistent, δ = δ₀ + σ²/σ_θ²", "derived")
 
 
 def derived_settings(k: Kernels, case: str, candidate: str, floor_std: float = FLOOR_STD) -> dict[str, Any]:
-    """The settings of ``candidate`` for ``case`` (empty for ``"paper"``)."""
+    """The settings of ``candidate`` for ``case``: the paper's estimator with the candidate's overrides, or the derived preset."""
     if candidate == "paper":
-        return {}
+        return dict(PAPER)
+    if candidate == "derived":
+        return {"estimator": "derived"}
     c = scenario_from_manifest(k.manifest).case(case)
     std = c.noise_std
     R = [max(float(std.get(s.name, 0.0)), floor_std) ** 2 for s in k.measurements]
     noise_var = max([float(v) ** 2 for v in std.values()] or [0.0])  # the noise the case declares (0 without)
-    out: dict[str, Any] = {"R": R}
+    out: dict[str, Any] = {**PAPER, "R": R}
     if k.nm == k.nx:
         out["P0"] = [R[i] if i == j else 0.0 for i in range(k.nx) for j in range(k.nx)]
     if candidate == "consistent, θ held":
@@ -64,27 +73,54 @@ def derived_settings(k: Kernels, case: str, candidate: str, floor_std: float = F
 
 def remedy_study(k: Kernels, seeds: Sequence[int], cases: Sequence[str] = ("noise", "param"), controller: str = "narma-l2",
                  candidates: Sequence[str] = CANDIDATES, threads: int = 1) -> dict[tuple[str, str], dict[str, Any]]:
-    """(candidate, case) → spreads of the worst error after settling and of J over ``seeds``."""
+    """(candidate, case) → spreads of the worst error after settling and of J over ``seeds``, the share above 5 mm, θ̂'s range."""
     out = {}
     for cand in candidates:
         for case in cases:
             runs = run_family(k, seeds, [case], [controller], settings=derived_settings(k, case, cand), threads=threads)[(controller, case)]
-            out[(cand, case)] = {"worst": spread([r.summary["worst_error_after_settle"] for r in runs]),
-                                 "J": spread([r.summary["J"] for r in runs]), "settings": derived_settings(k, case, cand)}
+            worst = [r.summary["worst_error_after_settle"] for r in runs]
+            out[(cand, case)] = {"worst": spread(worst), "J": spread([r.summary["J"] for r in runs]),
+                                 "share": share_above(worst, THRESHOLD), "settings": derived_settings(k, case, cand)}
     return out
 
 
 def remedy_table(res: Mapping[tuple[str, str], Mapping[str, Any]], scale: float = 1e3, unit: str = "mm") -> str:
     """Markdown: per candidate and case the worst error's median and p90 (and against the paper's), J's median, p90 and p90/median."""
-    lines = [f"| candidate | case | worst median [{unit}] | vs paper | worst p90 [{unit}] | vs paper | J median | J p90 | J p90 / median |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [f"| candidate | case | worst median [{unit}] | vs paper | worst p90 [{unit}] | vs paper | J median | J p90 | J p90 / median "
+             f"| > {scale * THRESHOLD:g} {unit} |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for (cand, case), r in res.items():
         p = res.get(("paper", case), r)
         w, J = r["worst"], r["J"]
         rel = [100 * (w[q] - p["worst"][q]) / p["worst"][q] for q in ("median", "p90")]
         lines.append(f"| {cand} | {case} | {scale * w['median']:.2f} | {rel[0]:+.0f} % | {scale * w['p90']:.2f} | {rel[1]:+.0f} % | "
-                     f"{J['median']:.4f} | {J['p90']:.4f} | {J['p90'] / J['median']:.2f} |")
+                     f"{J['median']:.4f} | {J['p90']:.4f} | {J['p90'] / J['median']:.2f} | {100 * r.get('share', float('nan')):.0f} % |")
     return "\n".join(lines) + "\n"
+
+
+def resolved(k: Kernels, case: str) -> dict[str, Any]:
+    """The estimator settings the derived preset resolves to for ``case`` (x_scale, theta_scale, R, P0 diagonal, mu, delta, hold_tol)."""
+    from rkctl.settings import Settings
+
+    st = Settings.resolve(k.manifest, case=scenario_from_manifest(k.manifest).case(case))
+    out = {n: st[n] for n in ("x_scale", "theta_scale", "R", "mu", "delta", "hold_tol")}
+    out["P0 diagonal"] = [st.P0[i * k.nx + i] for i in range(k.nx)]
+    return out
+
+
+def preset_study(k: Kernels, seeds: Sequence[int], cases: Sequence[str] = ("nominal", "noise", "param"),
+                 controllers: Sequence[str] = ("narma-l2", "gpc"), threads: int = 1) -> dict[str, dict[tuple[str, str], dict[str, Any]]]:
+    """controller → (preset, case) → the statistics of :func:`remedy_study`, for the presets ``paper`` and ``derived``."""
+    return {c: remedy_study(k, seeds, cases, c, ("paper", "derived"), threads) for c in controllers}
+
+
+def preset_table(res: Mapping[str, Mapping[tuple[str, str], Mapping[str, Any]]], scale: float = 1e3, unit: str = "mm") -> str:
+    """Markdown: per controller, case and preset the statistics of :func:`remedy_table` (before: paper, after: derived)."""
+    head, rows = None, []
+    for ctrl, r in res.items():
+        lines = remedy_table(r, scale, unit).splitlines()
+        head = lines[:2]
+        rows += [f"| {ctrl} " + ln for ln in lines[2:]]
+    return "\n".join([f"| controller {head[0]}", f"|---{head[1]}", *rows]) + "\n"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -103,11 +139,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     k = load(args.model)
     t0 = time.perf_counter()
     res = remedy_study(k, range(args.seeds), threads=2)
+    presets = preset_study(k, range(args.seeds), threads=2)
     settings = "\n".join(f"- {c}, {cs}: `{r['settings']}`" for (c, cs), r in res.items() if c != "paper")
-    text = (f"# Estimator settings from the sensor noise: RK-NARMA-L2 over seeds 0-{args.seeds - 1}\n\n"
+    derived = "\n".join(f"- {cs}: `{ {key: v for key, v in resolved(k, cs).items()} }`" for cs in ("nominal", "noise", "param"))
+    text = (f"# Estimator settings from the sensor noise over seeds 0-{args.seeds - 1}\n\n"
             f"Written by `make remedy` (`python -m rkctl.studies.remedy`, {time.perf_counter() - t0:.0f} s). "
-            f"Floor for an exact channel: {FLOOR_STD:g}; σ_θ = {SIGMA_THETA:g}. See docs/reproduction.md section 1.3.\n\n"
-            + remedy_table(res) + "\nSettings per candidate and case:\n\n" + settings + "\n")
+            f"Floor for an exact channel: {FLOOR_STD:g}; σ_θ = {SIGMA_THETA:g}; the derived preset: floor {PRESET_FLOOR:g} of each channel's "
+            f"span, σ_θ {PRESET_SIGMA_THETA:g} of θ's range (rkctl.settings.presets). See docs/reproduction.md section 1.3.\n\n"
+            + remedy_table(res) + "\nSettings per candidate and case:\n\n" + settings + "\n\n"
+            "## The estimator presets: paper (before) and derived (after, the users' default), both controllers\n\n"
+            + preset_table(presets) + "\nWhat `estimator = \"derived\"` resolves to on this model, per case:\n\n" + derived + "\n")
     write_text(args.out, text)
     print(f"{args.out}: {len(res)} rows")
     return 0

@@ -28,6 +28,7 @@ from rkctl.model.kernels import Kernels
 from rkctl.studies.results import error_scale
 from rkctl.atomic import write_text
 from rkctl.studies.plots import plot_share, plot_tracking
+from rkctl.settings.presets import PAPER
 from rkctl.studies.report_families import bound_section, families_section, remedy_section
 from rkctl.studies.report_plots import plot_chatter as _plot_chatter, plot_mechanism as _plot_mechanism
 from rkctl.studies.reproduce import PAPER_TABLE2, PAPER_TABLE3
@@ -153,7 +154,7 @@ def _comparison(c: _Context) -> None:
     k, cfg, cases, fig_dir, v, say, paper, first, es = (
         c.k, c.cfg, c.cases, c.fig_dir, c.v, c.say, c.paper, c.first, c.scale)
     say("comparison")
-    comp = c.comp = run_comparison(k, controllers=COMPARED, cases=cases, steps=cfg.steps, seed=cfg.seed)
+    comp = c.comp = run_comparison(k, controllers=COMPARED, cases=cases, steps=cfg.steps, seed=cfg.seed, settings=PAPER)
     v["table2"] = comparison_table2(comp, cases, paper)
     v["parts"] = comparison_parts(comp, cases)
     v["table3"] = comparison_table3(comp, cases, paper)
@@ -224,7 +225,8 @@ def _grid(c: _Context) -> None:
     """The K × λ × iterations grid: NARMA-L2 vs GPC gaps, chatter and settling along K and λ."""
     k, cfg, cases, fig_dir, v, say, es = c.k, c.cfg, c.cases, c.fig_dir, c.v, c.say, c.scale
     say("grid")
-    grid = run_grid(k, replace(cfg.grid, cases=tuple(cases), steps=cfg.steps, seed=cfg.seed), progress=say)
+    grid = run_grid(k, replace(cfg.grid, cases=tuple(cases), steps=cfg.steps, seed=cfg.seed, extra_settings={**PAPER, **cfg.grid.extra_settings}),
+                    progress=say)
     v["grid_runs"] = str(len(grid))
     v["grid_K"] = ", ".join(str(x) for x in cfg.grid.horizons)
     v["grid_lam"] = ", ".join(f"{x:g}" for x in cfg.grid.lam_factors)
@@ -282,7 +284,7 @@ def _mechanism(c: _Context) -> None:
     for case in cases:
         for K in cfg.mechanism_horizons:
             res = comp[("narma-l2", case)] if K == 1 else run_closed_loop(
-                RunConfig(model=k.model, controller="narma-l2", case=case, steps=cfg.steps, seed=cfg.seed, settings={"horizon": K}), kernels=k)
+                RunConfig(model=k.model, controller="narma-l2", case=case, steps=cfg.steps, seed=cfg.seed, settings={**PAPER, "horizon": K}), kernels=k)
             m = gn_mechanism(res)
             mech[(case, K)] = summarize_mechanism(m)
             if case == first and K == cfg.mechanism_horizons[0]:
@@ -310,7 +312,7 @@ def _ablations(c: _Context) -> None:
         abl_rows.append({**row_of(comp[("narma-l2", case)]), "variant": "RK-NARMA-L2 (as specified)"})
         for a in cfg.ablations:
             ctrl, tuning = (a, {}) if a != "narma-l2-previous" else ("narma-l2", {"expand_about": "previous"})
-            res = run_closed_loop(RunConfig(model=k.model, controller=ctrl, case=case, steps=cfg.steps, seed=cfg.seed, settings=tuning), kernels=k)
+            res = run_closed_loop(RunConfig(model=k.model, controller=ctrl, case=case, steps=cfg.steps, seed=cfg.seed, settings={**PAPER, **tuning}), kernels=k)
             abl_rows.append({**row_of(res), "variant": {"narma-l2-uncorrected": "no correction term: u = clip(u*)",
                                                        "narma-l2-unclipped": "correction from the unclipped u*",
                                                        "narma-l2-previous": "u* expanded about u[n−1]"}.get(a, a)})
@@ -329,7 +331,7 @@ def _nmpc_horizons(c: _Context) -> None:
     for case in [c for c in cfg.nmpc_cases if c in cases]:
         for K in cfg.nmpc_horizons:
             res = comp[("nmpc", case)] if K == 1 else run_closed_loop(
-                RunConfig(model=k.model, controller="nmpc", case=case, steps=cfg.steps, seed=cfg.seed, settings={"horizon": K}), kernels=k)
+                RunConfig(model=k.model, controller="nmpc", case=case, steps=cfg.steps, seed=cfg.seed, settings={**PAPER, "horizon": K}), kernels=k)
             nm_rows.append({**row_of(res), "variant": f"NMPC K = {K}"})
             v[f"nmpcK.{case}.{K}.J"] = _f(res.summary["J"])
             v[f"nmpcK.{case}.{K}.tmed"] = f"{res.summary['t_ctrl_median_us'] / 1e3:.2f}"
@@ -354,12 +356,12 @@ def _pi_variants(c: _Context) -> None:
         tcs = [(m.delay + 0.5 * k.Ts) if ratio == 0 else ratio * m.tau for m in tun0.models]
         label = "SIMC tight: τc = θ + Ts/2" if ratio == 0 else f"τc = τ/{1 / ratio:g}" + (" (default)" if abs(ratio - 0.1) < 1e-12 else "")
         for case in cases:
-            res = run_closed_loop(RunConfig(model=k.model, controller="pi", case=case, steps=cfg.steps, seed=cfg.seed, settings={"pi_tau_c": tcs}), kernels=k)
+            res = run_closed_loop(RunConfig(model=k.model, controller="pi", case=case, steps=cfg.steps, seed=cfg.seed, settings={**PAPER, "pi_tau_c": tcs}), kernels=k)
             pi_rows.append({**row_of(res), "variant": f"{label} ({', '.join(f'{t:.1f}' for t in tcs)} s)"})
             v[f"pi.{ratio:g}.{case}.J"] = _f(res.summary["J"])
             v[f"pi.{ratio:g}.{case}.settle"] = f"{es * res.summary['worst_error_after_settle']:.2f}"
     if "noise" in cases:
-        res = run_closed_loop(RunConfig(model=k.model, controller="pi", case="noise", steps=cfg.steps, seed=cfg.seed, settings={"R": [1e-12] * k.nm}), kernels=k)
+        res = run_closed_loop(RunConfig(model=k.model, controller="pi", case="noise", steps=cfg.steps, seed=cfg.seed, settings={**PAPER, "R": [1e-12] * k.nm}), kernels=k)
         pi_rows.append({**row_of(res), "variant": "default τc, raw measurement (EKF R = 1e-12 m², x̂ ≈ y)"})
         v["pi_raw.noise.J"], v["pi_raw.noise.J_track"], v["pi_raw.noise.J_du"] = _f(res.summary["J"]), _f(res.summary["J_track"]), _f(res.summary["J_du"])
         v["pi_raw.noise.settle"] = f"{es * res.summary['worst_error_after_settle']:.2f}"

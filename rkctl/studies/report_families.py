@@ -14,6 +14,7 @@ import numpy as np
 
 from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.studies.bound import bound_table, estimation_bound, nis_table
+from rkctl.settings.presets import PAPER
 from rkctl.studies.families import family_note, family_stats, family_table, run_family, spread
 from rkctl.studies.plots import save_figure
 from rkctl.studies.remedy import CANDIDATES, SIGMA_THETA, remedy_study, remedy_table
@@ -26,7 +27,7 @@ def families_section(c: Any) -> None:
     """Table 2 over ``cfg.family_seeds`` noise seeds, per case and controller (seed 0 from the comparison)."""
     n = c.cfg.family_seeds
     c.say("families")
-    fam = run_family(c.k, range(n), c.cases, PAPER_CONTROLLERS, steps=c.cfg.steps, threads=2)
+    fam = run_family(c.k, range(n), c.cases, PAPER_CONTROLLERS, steps=c.cfg.steps, settings=PAPER, threads=2)
     seed0 = {key: c.comp[key].summary for key in fam}
     c.v["family_seeds"] = str(n)
     c.v["family_note"] = family_note(fam, c.cases, PAPER_CONTROLLERS)

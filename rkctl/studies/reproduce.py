@@ -9,6 +9,7 @@ from rkctl.atomic import write_text
 from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
+from rkctl.settings.presets import PAPER
 from rkctl.studies.figure_index import write_index
 from rkctl.studies.plots import plot_share, plot_times, plot_tracking
 from rkctl.studies.results import write_summary_json, write_trajectory_csv
@@ -141,6 +142,8 @@ def reproduce(
     benchmark (``"paper": True`` in the scenario, as the three-tank TTS-A
     does); for any other scenario ``<controller>_<case>_{tracking,share}.png``
     and ``<controller>_times.png``. Nothing here depends on the plant's name.
+    Every run uses the paper's estimator (``estimator="paper"``) unless
+    ``settings`` names another.
 
     With ``family_seeds`` > 0, every case and controller also runs over the
     noise seeds 0 .. family_seeds − 1 in the C loop
@@ -149,6 +152,7 @@ def reproduce(
     error after settling above 5 mm) and ``family.json`` its numbers.
     """
     k = kernels if kernels is not None else load(model)
+    settings = {**PAPER, **(settings or {})}  # the reproduction: the paper's estimator unless the caller names another
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sc = scenario_from_manifest(k.manifest)

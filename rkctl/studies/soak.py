@@ -206,7 +206,7 @@ def soak(
     man = k.manifest
     sc = scenario_from_manifest(man)
     cs = sc.case(case or _noisy_case(sc))
-    st = Settings.resolve(man, cs.settings, names=("case settings",))
+    st = Settings.resolve(man, case=cs)
     sim = PlantSimulator(man, sc.x0, params=cs.param_functions(), cache_dir=cache_dir)
     sensors = Sensors(k.measurements, cs.noise_std, seed=seed)
     ref = sc.reference.tolist()

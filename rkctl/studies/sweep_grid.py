@@ -169,13 +169,13 @@ def grid_points(spec: SweepSpec) -> list[Point]:
     points = []
     for i, (ctrl, case, fault, K, it, ls, ts, fracs, tvals, seed) in enumerate(axes):
         fixed = {**spec.settings, **dict(zip(tnames, tvals))}
-        base = Settings.resolve(man, sc.case(case).settings, fixed, names=("case settings", "settings"))
+        base = Settings.resolve(man, fixed, names=("settings",), case=sc.case(case))
         over = {**fixed, "lam": [float(v) * ls for v in base.lam], "theta0": [float(v) * ts for v in base.theta0]}
         if K is not None:
             over["horizon"] = int(K)
         if it is not None:
             over["iterations"] = int(it)
-        st = Settings.resolve(man, sc.case(case).settings, over, names=("case settings", "sweep"))
+        st = Settings.resolve(man, over, names=("sweep",), case=sc.case(case))
         if st.horizon > man.kmax and ctrl not in _ANY_HORIZON:  # checked here too, so that it fails before any run
             raise ValueError(f"K: prediction horizon must be an integer in 1..{man.kmax} [samples] (the generated kernels of "
                              f"'{man.model}'), got {st.horizon}")
