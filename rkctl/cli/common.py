@@ -111,6 +111,21 @@ def settings_arg(p: argparse.ArgumentParser) -> None:
                    help="a setting for this run, e.g. --set mu=0.2 --set R=[1e-6,1e-6,1e-6] (repeatable; docs/settings.md)")
 
 
+def estimator_arg(p: argparse.ArgumentParser) -> None:
+    """``--estimator {derived,paper}``: the estimator preset (rkctl.settings.presets; default: derived, the paper's for the reproduction)."""
+    from rkctl.settings.table import ESTIMATORS
+
+    p.add_argument("--estimator", choices=list(ESTIMATORS), default=None,
+                   help="estimator preset: derived (scale-free, R, P0 and delta from the declared noise and ranges; the default) or "
+                        "paper (the paper's eq. 29 on raw units with the plant's values, as make demo and make report run)")
+
+
+def estimator_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """``{"estimator": ...}`` when ``--estimator`` was given, else nothing (the settings' default)."""
+    name = getattr(args, "estimator", None)
+    return {} if name is None else {"estimator": name}
+
+
 def model_arg(p: argparse.ArgumentParser) -> None:
     """``--model`` / ``--plant``: a generated model name or folder."""
     p.add_argument("--model", "--plant", dest="model", default="tts", help="generated model name or folder (default: tts)")
@@ -132,7 +147,8 @@ def run_study(args: argparse.Namespace, study: Any) -> int:
     from rkctl.atomic import check_writable_dir
 
     check_writable_dir(args.out, "--out")
-    res = study(args.model, args.out, steps=args.steps, seed=args.seed, progress=Progress(args.quiet))
+    extra = {"settings": estimator_settings(args)} if estimator_settings(args) else {}
+    res = study(args.model, args.out, steps=args.steps, seed=args.seed, progress=Progress(args.quiet), **extra)
     for (ctrl, case), r in res.items():
         t = r.summary["t_ctrl_median_us"]
         print(f"{ctrl:9s} {case:8s} J = {r.summary['J']:.4f}  median step " + (f"{t / 1e3:.3f} ms" if t >= 1e3 else f"{t:.1f} us"))

@@ -10,7 +10,7 @@ from typing import Any
 from rkctl.control.registry import CONTROLLERS
 from rkctl.runner.config import RUN_MODES
 from rkctl.atomic import check_writable_dir
-from rkctl.cli.common import CliError, Progress, model_arg, positive_int, nonneg_int, nonneg_float, settings_arg
+from rkctl.cli.common import CliError, Progress, estimator_arg, estimator_settings, model_arg, positive_int, nonneg_int, nonneg_float, settings_arg
 
 __all__ = ["add_parser", "main"]
 
@@ -39,6 +39,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                    help="object: the RKEKF/RKEstimator/controller objects (default); traced: the same on traced Python; fused: the "
                         "generated C step (the whole loop in C where it can); fused-python: the C step in the Python loop; same results")
     settings_arg(p)
+    estimator_arg(p)
     p.add_argument("--plant-fmu", default=None, help="a co-simulation FMU (FMI 2.0) as the true plant instead of the built-in simulator")
     p.add_argument("--fmu-map", default=None, help="JSON mapping of model names to the FMU's variable names (docs/fmi.md)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -48,7 +49,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def setting_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The settings given on the command line: ``--set KEY=VALUE``, and the shortcuts ``--horizon``, ``--iterations``, ``--lam``."""
-    out: dict[str, Any] = dict(getattr(args, "settings", []) or [])
+    out: dict[str, Any] = {**estimator_settings(args), **dict(getattr(args, "settings", []) or [])}
     if getattr(args, "horizon", None) is not None:
         out["horizon"] = args.horizon
     if getattr(args, "iterations", None) is not None:

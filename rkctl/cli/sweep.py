@@ -11,7 +11,7 @@ import json
 from typing import Any, Callable
 
 from rkctl.atomic import check_writable_dir, write_text
-from rkctl.cli.common import CliError, model_arg, nonneg_int, positive_int
+from rkctl.cli.common import CliError, estimator_arg, estimator_settings, model_arg, nonneg_int, positive_int
 
 __all__ = ["add_parser", "main", "add_cluster_args", "check_cluster", "int_list", "float_list", "param_axis", "name_list", "optional_ints"]
 
@@ -127,6 +127,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--steps", type=positive_int, default=None, help="samples per run (default: the scenario's)")
     p.add_argument("--mode", choices=["fused", "object"], default="fused",
                    help="fused (default): the generated C step where it was generated for the run's K and iterations, else object")
+    estimator_arg(p)
     p.add_argument("--fresh", action="store_true", help="ignore cached chunks (they are overwritten)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     add_cluster_args(p)
@@ -148,7 +149,7 @@ def main(args: argparse.Namespace) -> int:
         model=args.model, controllers=args.controller, cases=args.case or (_first_case(args.model, args.scenario),),
         faults=tuple(None if f == "none" else f for f in args.fault), seeds=args.seeds, lam_scales=args.lam_scale,
         horizons=optional_ints(args.horizon), iterations=optional_ints(args.iterations), params=params, theta0_scales=args.theta0,
-        steps=args.steps, mode=args.mode, scenario=args.scenario,
+        steps=args.steps, mode=args.mode, scenario=args.scenario, settings=estimator_settings(args),
     )
     points = grid_points(spec)
     res = execute(points, out, args, workers)

@@ -207,8 +207,9 @@ def compare(
     seed: int = 0,
     kernels: Kernels | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    settings: Mapping[str, Any] | None = None,
 ) -> dict[tuple[str, str], RunResult]:
-    """Run :data:`COMPARED` on every case and write trajectories, tables and figures into ``out``."""
+    """Run :data:`COMPARED` on every case (with ``settings``, e.g. the estimator preset) and write trajectories, tables and figures into ``out``."""
     k = kernels if kernels is not None else load(model)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -216,7 +217,7 @@ def compare(
     cases = list(sc.cases)
     paper = k.model == "tts" and sc.name == "TTS-A"
     refused: dict[str, str] = {}
-    results = run_comparison(k, steps=steps, seed=seed, progress=progress, refused=refused)
+    results = run_comparison(k, steps=steps, seed=seed, progress=progress, refused=refused, settings=settings)
     index = next(iter(results.values())).summary["index"]
     index_name = "index J (eq. 45)" if index == "eq45" else "scaled index J (docs/metrics.md)"
     for (ctrl, case), res in results.items():

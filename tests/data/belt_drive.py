@@ -61,7 +61,7 @@ PLANT = Plant(
     x_nominal=X0,
     u_nominal=U0,
     settings={"lam": [1e-8, 1e-6], "horizon": 5, "Q": [1e-10, 1e-8, 1e-8, 1e-6], "R": [1e-8, 1e-6], "P0": [1e-8, 1e-6, 1e-6, 1e-4],
-              "theta0": [2.0], "mu": 0.1, "delta": 1e-7},
+              "theta0": [2.0]},  # mu, delta: the scale-free defaults (no hand tuning)
     scenarios={
         "moves": {
             "description": "position moves 2 s apart, one output at a time, signed",
