@@ -10,8 +10,9 @@ plant's declared settings and the case's, below the caller's (``--set``,
 - ``"derived"`` (the users' default): scale-free. The estimator's error and step
   are taken in units of the declared state and parameter ranges (``x_scale``,
   ``theta_scale``), so μ, δ and ``hold_tol`` are dimensionless; the EKF's noise
-  model follows the case's declared sensor noise: R_i = max(σ_i, FLOOR·span_i)²
-  (an exact channel gets the stated floor, not a tuned value), P0 = diag(R)
+  model follows the case's declared sensor noise: R_i = σ_i² where the case
+  declares noise on channel i, else the plant's R_i but at most (FLOOR·span_i)²
+  (an exact channel is trusted at least to the stated floor, not to a tuned value), P0 = diag(R)
   where every state is measured directly (the first measurement's covariance),
   and δ = δ₀ + max_i (σ_i/span_i)² / SIGMA_THETA² (the MAP step of a random-walk
   θ, a per-sample step of SIGMA_THETA of its range, under correction noise of
@@ -22,6 +23,8 @@ from __future__ import annotations
 
 from types import MappingProxyType
 from typing import Any, Mapping
+
+import numpy as np
 
 from rkctl.settings.checks import spans
 from rkctl.settings.signals import ModelSignals
@@ -40,7 +43,7 @@ SIGMA_THETA = 0.2
 PRESET_KEYS = ("x_scale", "theta_scale", "R", "P0", "delta")
 
 
-def estimator_preset(name: str, signals: ModelSignals, noise_std: Mapping[str, float] | None = None) -> dict[str, Any]:
+def estimator_preset(name: str, signals: ModelSignals, noise_std: Mapping[str, float] | None = None, declared_R: Any = None) -> dict[str, Any]:
     """The settings preset ``name`` gives a model whose case declares ``noise_std`` (channel -> σ [channel unit]).
 
     Parameters
@@ -51,6 +54,8 @@ def estimator_preset(name: str, signals: ModelSignals, noise_std: Mapping[str, f
         The model.
     noise_std : mapping, optional
         The case's sensor noise (None or missing channels: none).
+    declared_R : float or sequence, optional
+        The plant's (and the case's) R [channel unit²] (None: none declared).
     """
     nx, nth = len(signals.states), len(signals.theta_info)
     if name == "paper":
@@ -60,7 +65,9 @@ def estimator_preset(name: str, signals: ModelSignals, noise_std: Mapping[str, f
     meas = signals.measurements
     span_m = spans(meas)
     std = [abs(float((noise_std or {}).get(m.name, 0.0))) for m in meas]
-    R = [max(s, FLOOR * sp) ** 2 for s, sp in zip(std, span_m)]
+    floor2 = [(FLOOR * sp) ** 2 for sp in span_m]
+    given = floor2 if declared_R is None else np.broadcast_to(np.asarray(declared_R, dtype=float), (len(meas),)).tolist()
+    R = [s * s if s > 0 else min(float(g), f) for s, g, f in zip(std, given, floor2)]
     worst = max([(s / sp) ** 2 for s, sp in zip(std, span_m)] or [0.0])
     out: dict[str, Any] = {"x_scale": spans(signals.states), "theta_scale": spans(signals.theta_info), "R": R,
                            "delta": float(row("delta").default) + worst / SIGMA_THETA**2}

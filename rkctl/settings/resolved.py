@@ -55,15 +55,22 @@ def _memo_key(signals: ModelSignals, merged: Mapping[str, Any]) -> tuple[ModelSi
     return signals, repr(merged)
 
 
-def _preset_layer(signals: ModelSignals, layers: Sequence[Any], case: Any) -> dict[str, Any]:
-    """The estimator preset's values: the last ``estimator`` any layer gives (else the row's default), on the case's noise."""
-    name = SETTINGS["estimator"].default
-    for src in layers:
+def _preset_layer(signals: ModelSignals, base: Sequence[Any], callers: Sequence[Any], case: Any) -> dict[str, Any]:
+    """The estimator preset's values: the last ``estimator`` any layer gives (else the row's default), on the case's noise
+    and the R of ``base`` (the plant's and the case's settings)."""
+    name, R = SETTINGS["estimator"].default, None
+    for src in (*base, *callers):
         if isinstance(src, Mapping) and src.get("estimator") is not None:
             name = src["estimator"]
+    for src in base:
+        if isinstance(src, Mapping) and src.get("R") is not None:
+            R = src["R"]
     if name not in ESTIMATORS:
         return {}  # the row's check names the bad value
-    return estimator_preset(name, signals, None if case is None else case.noise_std)
+    try:
+        return estimator_preset(name, signals, None if case is None else case.noise_std, R)
+    except (TypeError, ValueError):  # a declared R of the wrong shape: the row's check names it
+        return estimator_preset(name, signals, None if case is None else case.noise_std)
 
 
 class Settings:
@@ -131,7 +138,7 @@ class Settings:
                     case: Any = None) -> "Settings":
         """As :meth:`resolve`, from a model's signals and its declared settings."""
         base = [declared] if case is None else [declared, case.settings]
-        srcs = (*base, _preset_layer(signals, (*base, *layers), case), *layers)
+        srcs = (*base, _preset_layer(signals, base, layers, case), *layers)
         labels = ("plant settings", *(["case settings"] if case is not None else []), "estimator preset", *names)
         merged: dict[str, Any] = {}
         for i, src in enumerate(srcs):

@@ -21,6 +21,7 @@ _CTRL = "(?P<ctrl>" + "|".join(re.escape(c) for c in sorted(CONTROLLERS, key=len
 _TRACK = "outputs with their references, control inputs with their bounds, correction terms δu (and θ̂ when θ varies)"
 _SHARE = "control task share of the correction's start (u* or u[n−1]) and of δu in each command [%]"
 _TIMES = "computation time of each controller step, one panel per case [µs]"
+_BANDS = "over the noise seeds, median and 10-90 % band: the index J up to each time, θ̂ and the state estimation error max |x − x̂|"
 _SWEEP = {
     "j_distribution": "Sweep: index J of every run, one box per controller (and case)",
     "robustness_map": "Sweep: median J over the true-plant parameter error × case (noise level), per controller",
@@ -56,7 +57,7 @@ def caption(name: str) -> str:
         ctrl, rest = m["ctrl"], m["rest"]
         if rest == "times":
             return f"{_who(ctrl)}: {_TIMES}"
-        for suffix, what in (("_share", _SHARE), ("_tracking", _TRACK)):
+        for suffix, what in (("_share", _SHARE), ("_tracking", _TRACK), ("_bands", _BANDS)):
             if rest.endswith(suffix):
                 return f"{_who(ctrl, rest[: -len(suffix)])}: {what}"
     m = re.fullmatch(r"compare_(?P<case>.+)", stem)

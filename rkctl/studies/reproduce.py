@@ -116,9 +116,30 @@ def _family_section(k: Kernels, results: dict[tuple[str, str], RunResult], cases
     scale, unit = error_scale(k)
     seed0 = {key: r.summary for key, r in results.items()}
     write_summary_json({f"{c}_{cs}": family_stats(v) for (c, cs), v in fam.items()}, out / "family.json")
+    bands = _family_bands(k, cases, steps, seeds, settings, out, scale)
     return [f"## Table 2 over {seeds} noise seeds", "", family_note(fam, cases, PAPER_CONTROLLERS),
             family_table(fam, seed0, cases, PAPER_CONTROLLERS, paper=PAPER_TABLE2 if paper else None, scale=scale, unit=unit),
-            "Table 3 (step times) is a property of the machine, not of the seed: it is not repeated over seeds.", ""]
+            "Table 3 (step times) is a property of the machine, not of the seed: it is not repeated over seeds.", "",
+            *bands]
+
+
+def _family_bands(k: Kernels, cases: list[str], steps: int | None, seeds: int, settings: dict[str, Any] | None, out: Path,
+                  scale: float) -> list[str]:
+    """``<controller>_<case>_bands.png`` for each case with sensor noise (where seeds differ): J, θ̂, x − x̂ as bands; lines of tables.md."""
+    from rkctl.studies.families import run_family
+    from rkctl.studies.report_families import plot_family_bands
+
+    sc = scenario_from_manifest(k.manifest)
+    noisy = [c for c in cases if any(v > 0 for v in sc.case(c).noise_std.values())]
+    if not noisy:
+        return []
+    fam = run_family(k, range(seeds), noisy, PAPER_CONTROLLERS, steps=steps, settings=settings, threads=2, trajectories=True)
+    names = []
+    for (ctrl, case), runs in fam.items():
+        plot_family_bands(k, sc, runs, out / f"{ctrl}_{case}_bands.png", scale)
+        names.append(f"[{ctrl}_{case}_bands.png]({ctrl}_{case}_bands.png)")
+    return [f"The spread over the {seeds} seeds of the cases with sensor noise (J up to each time, θ̂, max |x − x̂|: median and "
+            f"10-90 % band): {', '.join(names)}.", ""]
 
 
 def reproduce(
