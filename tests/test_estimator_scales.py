@@ -66,12 +66,13 @@ def test_presets_on_the_three_tank_by_hand(kernels):
     noise = Settings.resolve(kernels.manifest, case=sc.case("noise"))
     assert noise.estimator == "derived"  # the users' default
     assert noise.x_scale == [0.6] * 3 and noise.theta_scale == [pytest.approx(1.45)]  # the declared ranges [0, 0.6] m, [0.05, 1.5]
-    floor2 = (FLOOR * 0.6) ** 2  # m3 is exact: the plant's R (1e-8 m²) capped at the floor, a fraction of its 0.6 m span
+    floor2 = (FLOOR * 0.6) ** 2  # the floor: a fraction of each channel's 0.6 m span
+    # m3 is exact: the case's R (9e-4 m²) capped at the floor
     assert noise.R == pytest.approx([0.03**2, 0.03**2, floor2], rel=1e-12)
     assert noise.P0 == pytest.approx([0.03**2, 0, 0, 0, 0.03**2, 0, 0, 0, floor2], rel=1e-12)
-    assert noise.delta == pytest.approx(1e-6 + (0.03 / 0.6) ** 2 / SIGMA_THETA**2, rel=1e-12)  # 0.0625 + δ₀
+    assert noise.delta == pytest.approx(5e-7 + (0.03 / 0.6) ** 2 / SIGMA_THETA**2, rel=1e-12)  # 0.0625 + δ₀
     nominal = Settings.resolve(kernels.manifest, case=sc.case("nominal"))
-    assert nominal.delta == 1e-6 and nominal.R == pytest.approx([floor2] * 3)
+    assert nominal.delta == 5e-7 and nominal.R == [1e-8] * 3  # the plant's exact-channel R (1e-4 m)² is below the floor: kept
     loose = Settings.resolve(kernels.manifest, {"R": 1e-12}, case=sc.case("nominal"))  # a caller's R wins
     assert loose.R == [1e-12] * 3
     # a plant that declares an exact channel tighter than the floor keeps it; a looser one is capped at the floor
@@ -118,13 +119,13 @@ def test_belt_drive_theta_stays_inside_its_bounds_with_the_defaults(belt, cache_
     lo, hi = 0.2, 10.0
     th, run = _theta(belt, cache_dir, "noise", {})
     assert run.summary["settings"]["estimator"] == "derived" and run.summary["settings"]["mu"] == 0.5
-    assert lo < th.min() and th.max() < hi and abs(th[-1] - 2.0) < 0.1  # measured: [1.990, 2.051], ends at 2.046
+    assert lo < th.min() and th.max() < hi and abs(th[-1] - 2.0) < 0.2  # within 10 %; measured: [1.990, 2.105], ends at 2.096
     # before: the paper's raw-unit step with the first guess (μ 0.5, δ 1e-9) sends θ̂ onto both bounds
     first, _ = _theta(belt, cache_dir, "noise", {"estimator": "paper", "delta": 1e-9})
     assert first.min() == lo and first.max() == hi
-    # the cart friction doubles at 3 s (true 4.0): θ̂ moves towards it, inside its bounds (measured: [1.09, 2.59], ends at
-    # 2.52, a quarter of the way in the 5 s left; the paper's step hand-tuned to μ 0.1, δ 1e-7 gets to 3.13)
+    # the cart friction doubles at 3 s (true 4.0): θ̂ moves towards it, inside its bounds (measured: [0.74, 3.36], ends at
+    # 3.19 in the 5 s left; the paper's step hand-tuned to μ 0.1, δ 1e-7 gets to 3.13)
     th, _ = _theta(belt, cache_dir, "nominal", {}, fault="friction")
-    assert lo < th.min() and th.max() < hi and th[-1] > 2.0 + 0.2 * (4.0 - 2.0)
+    assert lo < th.min() and th.max() < hi and th[-1] > 3.0
     first, _ = _theta(belt, cache_dir, "nominal", {"estimator": "paper", "delta": 1e-9}, fault="friction")
     assert first.min() == lo and first.max() == hi

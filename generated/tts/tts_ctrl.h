@@ -338,8 +338,8 @@ typedef struct {
 
 /* Defaults: the plant's declared settings as the Python runtime resolves them (NAN: not declared, must be set). */
 #define TTS_CTRL_DEFAULT_Q {1e-08, 0.0, 0.0, 0.0, 1e-08, 0.0, 0.0, 0.0, 1e-08}
-#define TTS_CTRL_DEFAULT_R {3.6000000000000004e-09, 3.6000000000000004e-09, 3.6000000000000004e-09}
-#define TTS_CTRL_DEFAULT_P0 {3.6000000000000004e-09, 0.0, 0.0, 0.0, 3.6000000000000004e-09, 0.0, 0.0, 0.0, 3.6000000000000004e-09}
+#define TTS_CTRL_DEFAULT_R {1e-08, 1e-08, 1e-08}
+#define TTS_CTRL_DEFAULT_P0 {1e-08, 0.0, 0.0, 0.0, 1e-08, 0.0, 0.0, 0.0, 1e-08}
 #define TTS_CTRL_DEFAULT_GATE_SIGMA {0.0}
 #define TTS_CTRL_DEFAULT_MEAS_LO {-0.15, -0.15, -0.15}
 #define TTS_CTRL_DEFAULT_MEAS_HI {0.75, 0.75, 0.75}
@@ -347,7 +347,7 @@ typedef struct {
 #define TTS_CTRL_DEFAULT_THETA_HI {1.5}
 #define TTS_CTRL_DEFAULT_THETA0 {0.52}
 #define TTS_CTRL_DEFAULT_MU {0.5}
-#define TTS_CTRL_DEFAULT_DELTA {1e-06}
+#define TTS_CTRL_DEFAULT_DELTA {5e-07}
 #define TTS_CTRL_DEFAULT_HOLD_TOL {1e-09}
 #define TTS_CTRL_DEFAULT_X_SCALE {0.6, 0.6, 0.6}
 #define TTS_CTRL_DEFAULT_THETA_SCALE {1.45}

@@ -36,7 +36,7 @@ __all__ = ["estimator_preset", "ESTIMATORS", "FLOOR", "SIGMA_THETA", "PRESET_KEY
 PAPER: Mapping[str, Any] = MappingProxyType({"estimator": "paper"})
 
 #: Noise floor of a channel without declared noise, a fraction of its declared span [-].
-FLOOR = 1e-4
+FLOOR = 2e-4
 #: Per-sample standard deviation of the θ step assumed by δ, a fraction of θ's declared range [-].
 SIGMA_THETA = 0.2
 #: The settings a preset may set.

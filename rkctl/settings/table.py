@@ -243,7 +243,7 @@ ROWS: tuple[Row, ...] = (
     Row("mu", "setting", "scalar", "-", "estimator step size, in (0, 1]", default=0.5, check=_plain(ck.check_step_size),
         uses=("estimator",), c=CCheck("unit", -20, "mu must be in (0, 1]"), fmu="tunable"),
     Row("delta", "setting", "scalar", "-", "estimator regularisation of the scaled J0'J0, >= 0 (raw (x/th)^2 when the scales are 1)",
-        default=1e-6, check=_plain(ck.check_nonnegative, "delta", "-", "regularisation"), uses=("estimator",),
+        default=5e-7, check=_plain(ck.check_nonnegative, "delta", "-", "regularisation"), uses=("estimator",),
         c=CCheck("nonneg", -21, "delta must be finite and >= 0"), fmu="tunable"),
     Row("hold_tol", "setting", "scalar", "-", "hold a parameter while the scaled (J0'J0)_jj is below this (unobservable), >= 0",
         default=1e-9, check=_plain(ck.check_nonnegative, "hold_tol", "-", ""), uses=("estimator",),
