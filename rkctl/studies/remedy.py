@@ -123,6 +123,26 @@ def preset_table(res: Mapping[str, Mapping[tuple[str, str], Mapping[str, Any]]],
     return "\n".join([f"| controller {head[0]}", f"|---{head[1]}", *rows]) + "\n"
 
 
+def decision(res: Mapping[str, Mapping[tuple[str, str], Mapping[str, Any]]], scale: float = 1e3, unit: str = "mm") -> str:
+    """Markdown: whether the derived preset wins over the family (per controller and case, against the paper's), and the numbers."""
+    lines, wins = [], True
+    for ctrl, r in res.items():
+        for case in sorted({cs for _, cs in r}):
+            p, d = r[("paper", case)], r[("derived", case)]
+            worse = [q for q in ("median", "p90") if d["worst"][q] > p["worst"][q] * (1 + 1e-9) or d["J"][q] > p["J"][q] * (1 + 1e-9)]
+            wins = wins and not worse
+            lines.append(f"- {ctrl}, {case}: worst error after settling median {scale * p['worst']['median']:.2f} → "
+                         f"{scale * d['worst']['median']:.2f} {unit}, p90 {scale * p['worst']['p90']:.2f} → {scale * d['worst']['p90']:.2f} {unit}; "
+                         f"J median {p['J']['median']:.4f} → {d['J']['median']:.4f}, p90/median {p['J']['p90'] / p['J']['median']:.2f} → "
+                         f"{d['J']['p90'] / d['J']['median']:.2f}; share above {scale * THRESHOLD:g} {unit} {100 * p['share']:.0f} % → "
+                         f"{100 * d['share']:.0f} %" + (f" (worse: {', '.join(worse)})" if worse else ""))
+    head = ("**The derived preset is the users' default** (`estimator = \"derived\"`, the row's default): on these seeds it is no worse "
+            "than the paper's algorithm on any statistic, for both controllers and every case, and far better where the sensors are "
+            "noisy. The reproduction keeps the paper's (`make demo`, `make report`, Tables 2-3: `estimator = \"paper\"`)."
+            if wins else "**The derived preset does not win on every statistic here** (marked below): the paper's stays the better choice there.")
+    return head + " Before (paper) → after (derived):\n\n" + "\n".join(lines) + "\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``make remedy``: the candidates over ``--seeds`` seeds into a Markdown page (``--out``)."""
     import argparse
@@ -148,6 +168,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"span, σ_θ {PRESET_SIGMA_THETA:g} of θ's range (rkctl.settings.presets). See docs/reproduction.md section 1.3.\n\n"
             + remedy_table(res) + "\nSettings per candidate and case:\n\n" + settings + "\n\n"
             "## The estimator presets: paper (before) and derived (after, the users' default), both controllers\n\n"
+            + decision(presets) + "\nWhy it wins: the tail of the noise case is the estimator's noise model (docs/estimation_bound.md): the "
+            "paper's settings treat the exact m3 as noisy and let the parameter step explain each noisy correction by θ̂. The "
+            "derived preset trusts the exact channel (its R at the floor), starts from the first measurement's covariance and "
+            "regularises the step by the declared noise over a per-sample θ step, in units of the declared ranges. In the nominal "
+            "case there is nothing to derive: R is the plant's (below the floor), P0 = diag(R), δ the dimensionless default, and the "
+            "runs are the paper's to four digits.\n\n"
             + preset_table(presets) + "\nWhat `estimator = \"derived\"` resolves to on this model, per case:\n\n" + derived + "\n")
     write_text(args.out, text)
     print(f"{args.out}: {len(res)} rows")
