@@ -321,9 +321,10 @@ def _truth_recovery(res, t_fault):
 @pytest.mark.parametrize("case", ["nominal", "noise"])
 def test_three_tank_sensor_faults_are_detected_and_accommodated(case, fault):
     """Detection, true levels back within 5 mm within 120 s, J within 1.5x of the fault-free run (docs/faults.md)."""
-    base = run_closed_loop(RunConfig(case=case, mode="fused"))
-    res = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused"))
-    off = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused", settings=dict(FDI_OFF)))
+    paper = {"estimator": "paper"}  # docs/faults.md's numbers: the paper's estimator
+    base = run_closed_loop(RunConfig(case=case, mode="fused", settings=paper))
+    res = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused", settings=paper))
+    off = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused", settings={**paper, **FDI_OFF}))
     t_f = res.summary["fault"]["time"]
     ev = res.summary["sensor_faults"]
     assert [e["channel"] for e in ev] == ["m2"] and ev[0]["state"] == fault.split("_")[0]

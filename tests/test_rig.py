@@ -582,7 +582,7 @@ def test_runner_records_the_applied_command_and_a_stopped_plant(kernels, cache_d
     from rkctl.loop import ClosedLoop
     from rkctl.settings import Settings
 
-    loop = ClosedLoop(kernels, "narma-l2", Settings.resolve(man, {}), x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
+    loop = ClosedLoop(kernels, "narma-l2", Settings.resolve(man, {"estimator": "paper"}), x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
     inner = run.simulated_plant(cache_dir)
     for n in range(7):
         rd = inner.read()
@@ -605,7 +605,7 @@ def test_a_restart_starts_the_estimate_again_alike_in_object_and_fused_mode(kern
 
     man = kernels.manifest
     sc = scenario_from_manifest(man)
-    loops = {mode: ClosedLoop(kernels, "narma-l2", Settings.resolve(man, {}), x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
+    loops = {mode: ClosedLoop(kernels, "narma-l2", Settings.resolve(man, {"estimator": "paper"}), x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
              for mode in ("object", "fused")}
     out = {}
     for mode, loop in loops.items():

@@ -81,7 +81,7 @@ def test_report_numbers_come_from_the_run(kernels, tiny_report):
     # Table 2: J per controller equals an independent run of the same configuration
     for label, ctrl, col in (("RK-NARMA-L2", "narma-l2", 1), ("RK-GPC", "gpc", 1), ("PI (SIMC, decentralised)", "pi", 1)):
         cells = _row(text, label, "## 1. Table 2")
-        ref = run_closed_loop(RunConfig(controller=ctrl, case="nominal", steps=STEPS), kernels=kernels).summary["J"]
+        ref = run_closed_loop(RunConfig(controller=ctrl, case="nominal", steps=STEPS, settings={"estimator": "paper"}), kernels=kernels).summary["J"]
         assert float(cells[col]) == pytest.approx(ref, abs=5e-5)
     # a study-grid row (noise, K = 2, λ x 10, 3 iterations) against its own independent run
     lam = [10 * v for v in kernels.manifest.settings["lam"]]
@@ -89,7 +89,7 @@ def test_report_numbers_come_from_the_run(kernels, tiny_report):
     line = next(l for l in body.splitlines() if re.match(r"\| 2 \| 10 \| 3 \|", l))
     cells = [c.strip() for c in line.strip("|").split("|")]
     for ctrl, col in (("narma-l2", 3), ("gpc", 4)):
-        r = run_closed_loop(RunConfig(controller=ctrl, case="noise", steps=STEPS, settings={"horizon": 2, "iterations": 3, "lam": lam}), kernels=kernels)
+        r = run_closed_loop(RunConfig(controller=ctrl, case="noise", steps=STEPS, settings={"estimator": "paper", "horizon": 2, "iterations": 3, "lam": lam}), kernels=kernels)
         assert float(cells[col]) == pytest.approx(r.summary["J"], abs=5e-5)
         assert float(cells[10].split("/")[col - 3]) == pytest.approx(row_of(r)["chatter"], abs=5e-4)
     # narrative values are the rendered ones

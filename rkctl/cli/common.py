@@ -111,11 +111,18 @@ def settings_arg(p: argparse.ArgumentParser) -> None:
                    help="a setting for this run, e.g. --set mu=0.2 --set R=[1e-6,1e-6,1e-6] (repeatable; docs/settings.md)")
 
 
-def estimator_arg(p: argparse.ArgumentParser) -> None:
-    """``--estimator {derived,paper}``: the estimator preset (rkctl.settings.presets; default: derived, the paper's for the reproduction)."""
+def estimator_name(text: str) -> str:
+    """An estimator preset's name (:data:`rkctl.settings.table.ESTIMATORS`; read when parsing, so the parser stays light)."""
     from rkctl.settings.table import ESTIMATORS
 
-    p.add_argument("--estimator", choices=list(ESTIMATORS), default=None,
+    if text not in ESTIMATORS:
+        raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (choose from {', '.join(repr(e) for e in ESTIMATORS)})")
+    return text
+
+
+def estimator_arg(p: argparse.ArgumentParser) -> None:
+    """``--estimator {derived,paper}``: the estimator preset (rkctl.settings.presets; default: derived, the paper's for the reproduction)."""
+    p.add_argument("--estimator", type=estimator_name, default=None, metavar="{derived,paper}",
                    help="estimator preset: derived (scale-free, R, P0 and delta from the declared noise and ranges; the default) or "
                         "paper (the paper's eq. 29 on raw units with the plant's values, as make demo and make report run)")
 

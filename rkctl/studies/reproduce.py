@@ -127,7 +127,7 @@ def _family_bands(k: Kernels, cases: list[str], steps: int | None, seeds: int, s
                   scale: float) -> list[str]:
     """``<controller>_<case>_bands.png`` for each case with sensor noise (where seeds differ): J, θ̂, x − x̂ as bands; lines of tables.md."""
     from rkctl.studies.families import run_family
-    from rkctl.studies.report_families import plot_family_bands
+    from rkctl.studies.bands import plot_family_bands
 
     sc = scenario_from_manifest(k.manifest)
     noisy = [c for c in cases if any(v > 0 for v in sc.case(c).noise_std.values())]
@@ -160,17 +160,14 @@ def reproduce(
     (every figure with its caption, linked from ``tables.md``), and PNG
     figures: ``fig04``-``fig14`` in the paper's numbering, with the paper's
     numbers beside ours, when the plant declares its scenario as the paper's
-    benchmark (``"paper": True`` in the scenario, as the three-tank TTS-A
-    does); for any other scenario ``<controller>_<case>_{tracking,share}.png``
-    and ``<controller>_times.png``. Nothing here depends on the plant's name.
-    Every run uses the paper's estimator (``estimator="paper"``) unless
-    ``settings`` names another.
+    benchmark (``"paper": True``, as TTS-A does); else ``<controller>_<case>_{tracking,share}.png``
+    and ``<controller>_times.png``. The paper's estimator unless ``settings`` names another.
 
     With ``family_seeds`` > 0, every case and controller also runs over the
     noise seeds 0 .. family_seeds − 1 in the C loop
     (:mod:`rkctl.studies.families`): ``tables.md`` gains Table 2 as a
-    distribution (median [IQR], 90th percentile, share of runs with a worst
-    error after settling above 5 mm) and ``family.json`` its numbers.
+    distribution (median [IQR], 90th percentile, share above 5 mm), ``family.json``
+    its numbers and ``<controller>_<case>_bands.png`` the noisy cases' spread.
     """
     k = kernels if kernels is not None else load(model)
     settings = {**PAPER, **(settings or {})}  # the reproduction: the paper's estimator unless the caller names another

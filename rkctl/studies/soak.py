@@ -49,6 +49,7 @@ from rkctl.control.registry import FUSED
 from rkctl.loop import ClosedLoop
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
+from rkctl.settings.presets import PAPER
 from rkctl.settings import Settings
 from rkctl.sim.scenario import scenario_from_manifest
 from rkctl.sim.sensors import Sensors
@@ -206,7 +207,7 @@ def soak(
     man = k.manifest
     sc = scenario_from_manifest(man)
     cs = sc.case(case or _noisy_case(sc))
-    st = Settings.resolve(man, case=cs)
+    st = Settings.resolve(man, PAPER, names=("settings",), case=cs)  # the paper's estimator, as docs/faults.md measured it
     sim = PlantSimulator(man, sc.x0, params=cs.param_functions(), cache_dir=cache_dir)
     sensors = Sensors(k.measurements, cs.noise_std, seed=seed)
     ref = sc.reference.tolist()
