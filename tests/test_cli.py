@@ -126,7 +126,9 @@ def test_reproduce_writes_tables_and_figures(tmp_path):
     assert "[index.md](index.md)" in tables  # every figure, with its caption
     index = (out / "index.md").read_text()
     pngs = sorted(p.name for p in out.glob("*.png"))
-    assert len(pngs) == 14 and re.findall(r"^## (\S+\.png)$", index, re.M) == pngs
+    # Figs. 4-14 and the noise case's bands over the seeds, one per controller
+    assert len(pngs) == 16 and {"narma-l2_noise_bands.png", "gpc_noise_bands.png"} <= set(pngs)
+    assert re.findall(r"^## (\S+\.png)$", index, re.M) == pngs
     assert all(f"]({name})" in index for name in pngs)
 
 
