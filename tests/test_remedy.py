@@ -29,3 +29,16 @@ def test_remedy_table_compares_with_the_paper_on_the_same_seeds():
     row = remedy_table(res).splitlines()[3]
     # median 7.5 mm vs 15 mm: −50 %; p90 9.5 vs 19: −50 %; J p90/median 1; one run of two above 5 mm
     assert row == "| x | noise | 7.50 | -50 % | 9.50 | -50 % | 1.0000 | 1.0000 | 1.00 | 50 % |"
+
+
+def test_decision_names_a_statistic_the_derived_preset_makes_worse():
+    from rkctl.studies.remedy import decision
+
+    p = {"worst": spread([0.010, 0.020]), "J": spread([2.0, 4.0]), "share": 1.0}
+    better = {"worst": spread([0.005, 0.010]), "J": spread([1.0, 1.0]), "share": 0.5}
+    same = {"worst": spread([0.010, 0.020]), "J": spread([2.0, 4.0 * (1 + 1e-7)]), "share": 1.0}  # alike to five digits
+    worse = {"worst": spread([0.010, 0.030]), "J": spread([2.0, 4.0]), "share": 1.0}
+    text = decision({"narma-l2": {("paper", "noise"): p, ("derived", "noise"): better, ("paper", "nominal"): p, ("derived", "nominal"): same}})
+    assert text.startswith("**The derived preset is the users' default**") and "share above 5 mm 100 % → 50 %" in text
+    text = decision({"gpc": {("paper", "noise"): p, ("derived", "noise"): worse}})
+    assert text.startswith("**The derived preset does not win") and "(worse: worst median, worst p90)" in text  # median 20 vs 15 mm, p90 28 vs 19 mm

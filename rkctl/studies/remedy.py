@@ -123,13 +123,16 @@ def preset_table(res: Mapping[str, Mapping[tuple[str, str], Mapping[str, Any]]],
     return "\n".join([f"| controller {head[0]}", f"|---{head[1]}", *rows]) + "\n"
 
 
-def decision(res: Mapping[str, Mapping[tuple[str, str], Mapping[str, Any]]], scale: float = 1e3, unit: str = "mm") -> str:
-    """Markdown: whether the derived preset wins over the family (per controller and case, against the paper's), and the numbers."""
+def decision(res: Mapping[str, Mapping[tuple[str, str], Mapping[str, Any]]], scale: float = 1e3, unit: str = "mm", rtol: float = 1e-5) -> str:
+    """Markdown: whether the derived preset wins over the family (per controller and case, against the paper's), and the numbers.
+
+    A statistic is worse when it exceeds the paper's by more than ``rtol`` (relative): five digits alike count as equal.
+    """
     lines, wins = [], True
     for ctrl, r in res.items():
         for case in sorted({cs for _, cs in r}):
             p, d = r[("paper", case)], r[("derived", case)]
-            worse = [q for q in ("median", "p90") if d["worst"][q] > p["worst"][q] * (1 + 1e-9) or d["J"][q] > p["J"][q] * (1 + 1e-9)]
+            worse = [f"{s} {q}" for s in ("worst", "J") for q in ("median", "p90") if d[s][q] > p[s][q] * (1 + rtol)]
             wins = wins and not worse
             lines.append(f"- {ctrl}, {case}: worst error after settling median {scale * p['worst']['median']:.2f} → "
                          f"{scale * d['worst']['median']:.2f} {unit}, p90 {scale * p['worst']['p90']:.2f} → {scale * d['worst']['p90']:.2f} {unit}; "
@@ -137,7 +140,7 @@ def decision(res: Mapping[str, Mapping[tuple[str, str], Mapping[str, Any]]], sca
                          f"{d['J']['p90'] / d['J']['median']:.2f}; share above {scale * THRESHOLD:g} {unit} {100 * p['share']:.0f} % → "
                          f"{100 * d['share']:.0f} %" + (f" (worse: {', '.join(worse)})" if worse else ""))
     head = ("**The derived preset is the users' default** (`estimator = \"derived\"`, the row's default): on these seeds it is no worse "
-            "than the paper's algorithm on any statistic, for both controllers and every case, and far better where the sensors are "
+            f"than the paper's algorithm on any statistic (beyond a relative {rtol:g}), for both controllers and every case, and far better where the sensors are "
             "noisy. The reproduction keeps the paper's (`make demo`, `make report`, Tables 2-3: `estimator = \"paper\"`)."
             if wins else "**The derived preset does not win on every statistic here** (marked below): the paper's stays the better choice there.")
     return head + " Before (paper) → after (derived):\n\n" + "\n".join(lines) + "\n"
