@@ -490,9 +490,10 @@ def test_three_tank_sensor_faults_are_detected_and_accommodated(case, fault):
     start-up's end and is then found by the CUSUM (k = 0.25, h = 40) within 350 s of its onset (measured 304 s), and
     the levels are back within 5 mm 120 s after its detection (measured 111 s).
     """
-    base = run_closed_loop(RunConfig(case=case, mode="fused"))
-    res = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused"))
-    off = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused", settings=dict(FDI_OFF)))
+    paper = {"estimator": "paper"}  # docs/faults.md's numbers: the paper's estimator
+    base = run_closed_loop(RunConfig(case=case, mode="fused", settings=paper))
+    res = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused", settings=paper))
+    off = run_closed_loop(RunConfig(case=case, fault=fault, mode="fused", settings={**paper, **FDI_OFF}))
     t_f = res.summary["fault"]["time"]
     ev = res.summary["sensor_faults"]
     assert [e["channel"] for e in ev] == ["m2"] and ev[0]["state"] == fault.split("_")[0]

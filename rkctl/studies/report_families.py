@@ -14,9 +14,10 @@ import numpy as np
 
 from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.studies.bound import bound_table, estimation_bound, nis_table
+from rkctl.settings.presets import PAPER
 from rkctl.studies.families import family_note, family_stats, family_table, run_family, spread
-from rkctl.studies.plots import save_figure
-from rkctl.studies.remedy import CANDIDATES, SIGMA_THETA, remedy_study, remedy_table
+from rkctl.studies.bands import plot_bands
+from rkctl.studies.remedy import SIGMA_THETA, remedy_study, remedy_table, resolved
 from rkctl.studies.reproduce import PAPER_TABLE2
 
 __all__ = ["families_section", "bound_section", "remedy_section", "plot_bound_bands"]
@@ -26,7 +27,7 @@ def families_section(c: Any) -> None:
     """Table 2 over ``cfg.family_seeds`` noise seeds, per case and controller (seed 0 from the comparison)."""
     n = c.cfg.family_seeds
     c.say("families")
-    fam = run_family(c.k, range(n), c.cases, PAPER_CONTROLLERS, steps=c.cfg.steps, threads=2)
+    fam = run_family(c.k, range(n), c.cases, PAPER_CONTROLLERS, steps=c.cfg.steps, settings=PAPER, threads=2)
     seed0 = {key: c.comp[key].summary for key in fam}
     c.v["family_seeds"] = str(n)
     c.v["family_note"] = family_note(fam, c.cases, PAPER_CONTROLLERS)
@@ -66,42 +67,26 @@ def remedy_section(c: Any) -> None:
     res = remedy_study(c.k, range(c.cfg.bound_seeds), cases=cases, threads=2)
     c.v["remedy_table"] = remedy_table(res, scale=c.scale)
     c.v["remedy_sigma_theta"] = f"{SIGMA_THETA:g}"
-    best = CANDIDATES[-1]
+    best = "derived"  # the users' default (rkctl.settings.presets)
     for case in cases:
         for q in ("median", "p90"):
             p, r = res[("paper", case)]["worst"][q], res[(best, case)]["worst"][q]
             c.v[f"remedy.{case}.{q}"] = f"{100 * (p - r) / p:.0f} %"
         c.v[f"remedy.{case}.Jratio"] = f"{res[(best, case)]['J']['p90'] / res[(best, case)]['J']['median']:.2f}"
-        c.v[f"remedy.{case}.delta"] = f"{res[(best, case)]['settings']['delta']:.2g}"
+        c.v[f"remedy.{case}.delta"] = f"{resolved(c.k, case)['delta']:.2g}"
         c.v[f"remedy.{case}.worst_diff"] = f"{res[(best, case)]['worst']['median'] - res[('paper', case)]['worst']['median']:+.1e}"
         c.v[f"remedy.{case}.J_paper"] = f"{res[('paper', case)]['J']['median']:.4f}"
         c.v[f"remedy.{case}.J"] = f"{res[(best, case)]['J']['median']:.4f}"
 
 
-def _band(ax: Any, t: np.ndarray, series: np.ndarray, color: str, name: str) -> None:
-    lo, med, hi = np.percentile(series, [10, 50, 90], axis=0)
-    ax.fill_between(t, lo, hi, color=color, alpha=0.25, lw=0)
-    ax.plot(t, med, color=color, lw=1, label=f"{name}: median, 10-90 % band")
-
-
 def plot_bound_bands(b: Mapping[str, Any], path: Path, scale: float = 1e3) -> None:
     """(a) max over states |x − x̂| of the RK-EKF and of the consistent filter, (b) θ̂: median and 10-90 % band over the seeds."""
-    import matplotlib.pyplot as plt
-
     rows = b["rows"]
-    t = rows[0]["series"]["t"]
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True)
-    _band(axes[0], t, scale * np.array([r["series"]["ekf"] for r in rows]), "tab:red", "RK-EKF (the paper's)")
-    _band(axes[0], t, scale * np.array([r["series"]["consistent"] for r in rows]), "tab:blue", "consistent filter (offline)")
-    axes[0].set_yscale("log")
-    axes[0].set_ylabel("max |x − x̂| [mm]" if scale == 1e3 else "max |x − x̂|")
-    axes[0].set_title(f"(a) {b['case']} case, {len(rows)} seeds: state estimation error", fontsize=9)
-    _band(axes[1], t, np.array([r["series"]["theta_hat"] for r in rows]), "tab:green", "θ̂ of the closed loop")
-    axes[1].set_ylabel("θ̂ (first)")
-    axes[1].set_xlabel("time [s]")
-    axes[1].set_title("(b) the parameter estimate over the same seeds", fontsize=9)
-    for ax in axes:
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=100)
+    plot_bands(rows[0]["series"]["t"], [
+        {"title": f"(a) {b['case']} case, {len(rows)} seeds: state estimation error", "log": True,
+         "ylabel": "max |x − x̂| [mm]" if scale == 1e3 else "max |x − x̂|",
+         "bands": [(scale * np.array([r["series"]["ekf"] for r in rows]), "tab:red", "RK-EKF (the paper's)"),
+                   (scale * np.array([r["series"]["consistent"] for r in rows]), "tab:blue", "consistent filter (offline)")]},
+        {"title": "(b) the parameter estimate over the same seeds", "ylabel": "θ̂ (first)",
+         "bands": [(np.array([r["series"]["theta_hat"] for r in rows]), "tab:green", "θ̂ of the closed loop")]},
+    ], path)

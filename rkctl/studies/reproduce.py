@@ -9,6 +9,7 @@ from rkctl.atomic import write_text
 from rkctl.control.registry import PAPER_CONTROLLERS
 from rkctl.model.kernels import Kernels
 from rkctl.model.store import load
+from rkctl.settings.presets import PAPER
 from rkctl.studies.figure_index import write_index
 from rkctl.studies.plots import plot_share, plot_times, plot_tracking
 from rkctl.studies.results import write_summary_json, write_trajectory_csv
@@ -115,9 +116,30 @@ def _family_section(k: Kernels, results: dict[tuple[str, str], RunResult], cases
     scale, unit = error_scale(k)
     seed0 = {key: r.summary for key, r in results.items()}
     write_summary_json({f"{c}_{cs}": family_stats(v) for (c, cs), v in fam.items()}, out / "family.json")
+    bands = _family_bands(k, cases, steps, seeds, settings, out, scale)
     return [f"## Table 2 over {seeds} noise seeds", "", family_note(fam, cases, PAPER_CONTROLLERS),
             family_table(fam, seed0, cases, PAPER_CONTROLLERS, paper=PAPER_TABLE2 if paper else None, scale=scale, unit=unit),
-            "Table 3 (step times) is a property of the machine, not of the seed: it is not repeated over seeds.", ""]
+            "Table 3 (step times) is a property of the machine, not of the seed: it is not repeated over seeds.", "",
+            *bands]
+
+
+def _family_bands(k: Kernels, cases: list[str], steps: int | None, seeds: int, settings: dict[str, Any] | None, out: Path,
+                  scale: float) -> list[str]:
+    """``<controller>_<case>_bands.png`` for each case with sensor noise (where seeds differ): J, θ̂, x − x̂ as bands; lines of tables.md."""
+    from rkctl.studies.families import run_family
+    from rkctl.studies.bands import plot_family_bands
+
+    sc = scenario_from_manifest(k.manifest)
+    noisy = [c for c in cases if any(v > 0 for v in sc.case(c).noise_std.values())]
+    if not noisy:
+        return []
+    fam = run_family(k, range(seeds), noisy, PAPER_CONTROLLERS, steps=steps, settings=settings, threads=2, trajectories=True)
+    names = []
+    for (ctrl, case), runs in fam.items():
+        plot_family_bands(k, sc, runs, out / f"{ctrl}_{case}_bands.png", scale)
+        names.append(f"[{ctrl}_{case}_bands.png]({ctrl}_{case}_bands.png)")
+    return [f"The spread over the {seeds} seeds of the cases with sensor noise (J up to each time, θ̂, max |x − x̂|: median and "
+            f"10-90 % band): {', '.join(names)}.", ""]
 
 
 def reproduce(
@@ -138,17 +160,17 @@ def reproduce(
     (every figure with its caption, linked from ``tables.md``), and PNG
     figures: ``fig04``-``fig14`` in the paper's numbering, with the paper's
     numbers beside ours, when the plant declares its scenario as the paper's
-    benchmark (``"paper": True`` in the scenario, as the three-tank TTS-A
-    does); for any other scenario ``<controller>_<case>_{tracking,share}.png``
-    and ``<controller>_times.png``. Nothing here depends on the plant's name.
+    benchmark (``"paper": True``, as TTS-A does); else ``<controller>_<case>_{tracking,share}.png``
+    and ``<controller>_times.png``. The paper's estimator unless ``settings`` names another.
 
     With ``family_seeds`` > 0, every case and controller also runs over the
     noise seeds 0 .. family_seeds − 1 in the C loop
     (:mod:`rkctl.studies.families`): ``tables.md`` gains Table 2 as a
-    distribution (median [IQR], 90th percentile, share of runs with a worst
-    error after settling above 5 mm) and ``family.json`` its numbers.
+    distribution (median [IQR], 90th percentile, share above 5 mm), ``family.json``
+    its numbers and ``<controller>_<case>_bands.png`` the noisy cases' spread.
     """
     k = kernels if kernels is not None else load(model)
+    settings = {**PAPER, **(settings or {})}  # the reproduction: the paper's estimator unless the caller names another
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sc = scenario_from_manifest(k.manifest)
