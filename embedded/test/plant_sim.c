@@ -18,6 +18,7 @@ int plant_sim_step(const double *x, const double *u, const double *p, double *x_
   arg[1] = u;
   arg[2] = p;
   res[0] = x_next;
+  res[1] = 0; /* the clip counts: not needed here */
   return PLANT_STEP(arg, res, iw, w, 0);
 }
 

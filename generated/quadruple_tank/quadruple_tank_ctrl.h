@@ -302,8 +302,8 @@ int quadruple_tank_ctrl_casadi_real_size(void);
 #define QUADRUPLE_TANK_CTRL_ERR_MU (-20) /* mu must be in (0, 1] */
 #define QUADRUPLE_TANK_CTRL_ERR_DELTA (-21) /* delta must be finite and >= 0 */
 #define QUADRUPLE_TANK_CTRL_ERR_HOLD_TOL (-22) /* hold_tol must be finite and >= 0 */
-#define QUADRUPLE_TANK_CTRL_ERR_X_SCALE (-33) /* every x_scale must be finite and > 0 */
-#define QUADRUPLE_TANK_CTRL_ERR_THETA_SCALE (-34) /* every theta_scale must be finite and > 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_X_SCALE (-38) /* every x_scale must be finite and > 0 */
+#define QUADRUPLE_TANK_CTRL_ERR_THETA_SCALE (-39) /* every theta_scale must be finite and > 0 */
 #define QUADRUPLE_TANK_CTRL_ERR_LAM (-23) /* every lam must be finite and > 0 */
 #define QUADRUPLE_TANK_CTRL_ERR_Y_SCALE (-24) /* every y_scale must be finite and > 0 */
 #define QUADRUPLE_TANK_CTRL_ERR_DU_MAX (-25) /* every du_max must be > 0 (inf: no limit) */

@@ -250,10 +250,10 @@ ROWS: tuple[Row, ...] = (
         c=CCheck("nonneg", -22, "hold_tol must be finite and >= 0"), fmu="tunable"),
     Row("x_scale", "setting", "states", "{x}", "estimator state scales: the error is taken in units of these (default: the declared ranges; 1: raw)",
         default=lambda s: ck.spans(s.states), check=lambda v, cx: ck.check_scales(v, cx.signals.states, "x_scale"), uses=("estimator",),
-        c=CCheck("pos", -33, "every x_scale must be finite and > 0"), fmu="tunable"),
+        c=CCheck("pos", -38, "every x_scale must be finite and > 0"), fmu="tunable"),
     Row("theta_scale", "setting", "theta", "{th}", "estimator parameter scales: the step is taken in units of these (default: the declared ranges; 1: raw)",
         default=lambda s: ck.spans(s.theta_info), check=lambda v, cx: ck.check_scales(v, cx.signals.theta_info, "theta_scale"),
-        uses=("estimator",), c=CCheck("pos", -34, "every theta_scale must be finite and > 0"), fmu="tunable"),
+        uses=("estimator",), c=CCheck("pos", -39, "every theta_scale must be finite and > 0"), fmu="tunable"),
     # -- RK-NARMA-L2 / RK-GPC (eq. 5-10, 37-42)
     Row("horizon", "setting", "scalar", "samples", "prediction horizon K, >= 1 (fixed in the generated steps)", default=1,
         check=_plain(ck.check_horizon_any), uses=("controller", "step", "nmpc")),
