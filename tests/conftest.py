@@ -45,8 +45,14 @@ _use_this_checkouts_codegen()
 
 @pytest.fixture(scope="session")
 def cache_dir(tmp_path_factory) -> Path:
-    """A fresh library cache, so the tests exercise a real build."""
-    return tmp_path_factory.mktemp("rkctl-cache")
+    """A fresh library cache, so the tests exercise a real build.
+
+    ``$RKCTL_TEST_CACHE_DIR`` names a kept cache instead: the unbiased mutation run
+    (tools/mutmut_run.py) runs a test session per mutant of pure-Python modules, which
+    do not change the C sources the cache is keyed by, so its sessions share one build.
+    """
+    kept = os.environ.get("RKCTL_TEST_CACHE_DIR")
+    return Path(kept) if kept else tmp_path_factory.mktemp("rkctl-cache")
 
 
 @pytest.fixture(scope="session")

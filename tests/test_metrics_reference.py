@@ -277,43 +277,50 @@ def test_index_scales_by_hand():
 
 
 # ------------------------------------------------------------------ the summary of a run
-def test_the_summary_lead_is_K_samples(kernels):
-    """A controller with preview K moves K samples before a step: the lead is K·Ts (here K = 3), and the per-output
-    windows of the summary end K·Ts before each next step."""
+@pytest.fixture(scope="module")
+def noisy(kernels):
+    """One recorded closed loop for the summary's tests: noise, a dropout of m1 from 100 s, 300 samples, the C loop."""
     from rkctl.runner import RunConfig, run_closed_loop
 
-    res = run_closed_loop(RunConfig(controller="narma-l2", case="nominal", steps=30, settings={"horizon": 3}, mode="object"), kernels=kernels)
-    assert res.summary["preview_lead_s"] == 3 * kernels.Ts
-    assert res.summary["settings"]["horizon"] == 3
+    return run_closed_loop(RunConfig(case="noise", fault="dropout_h1", fault_time=100.0, steps=300, seed=5, mode="fused"), kernels=kernels)
 
 
-def test_known_J_of_a_rig_run_over_the_known_samples(kernels):
+def test_the_summary_lead_is_K_samples(kernels, noisy):
+    """A controller with preview K moves K samples before a step: the lead is K·Ts (here K = 3), the summary of the
+    recorded run under settings with horizon 3."""
+    from rkctl.metrics.summary import summarize
+    from rkctl.settings import Settings
+
+    st = Settings.resolve(kernels.manifest, {"horizon": 3})
+    s = summarize(noisy.data, kernels, noisy.scenario, st, controller="narma-l2", case="noise", seed=5)
+    assert s["preview_lead_s"] == 3 * kernels.Ts
+    assert s["settings"]["horizon"] == 3
+
+
+def test_known_J_of_a_rig_run_over_the_known_samples(kernels, noisy):
     """rkctl.rig.connect.known_J: a run whose true outputs are missing (NaN) at some samples; J over the others (n >= 2)."""
     from rkctl.rig.connect import known_J
-    from rkctl.runner import RunConfig, run_closed_loop
 
-    res = run_closed_loop(RunConfig(controller="narma-l2", case="nominal", steps=40, mode="fused"), kernels=kernels)
-    d = {k: np.array(v, copy=True) for k, v in res.data.items()}
-    gone = [1, 2, 17, 18, 39]
+    d = {k: np.array(v, copy=True) for k, v in noisy.data.items()}
+    gone = [1, 2, 17, 18, 299]
     d["y"][gone] = np.nan
-    got = known_J(SimpleNamespace(data=d, kernels=res.kernels, scenario=res.scenario))
+    got = known_J(SimpleNamespace(data=d, kernels=noisy.kernels, scenario=noisy.scenario))
     known = np.all(np.isfinite(d["y"]), axis=1)
     u_max = [s.hi for s in kernels.inputs]
     want = _eq45(d["r"], d["y"], d["u"], u_max, d["theta_true"], d["theta_hat"], 2, known)
-    assert got["samples"] == 40 - 2 - 4  # samples 2..39 but 2, 17, 18, 39
+    assert got["samples"] == 300 - 2 - 4  # samples 2..299 but 2, 17, 18, 299
     for key, v in want.items():
         assert got[key] == pytest.approx(v, rel=1e-12), key
     d["y"][2:] = np.nan
-    assert known_J(SimpleNamespace(data=d, kernels=res.kernels, scenario=res.scenario)) is None
+    assert known_J(SimpleNamespace(data=d, kernels=noisy.kernels, scenario=noisy.scenario)) is None
 
 
-def test_every_field_of_a_run_summary_from_its_records(kernels):
+def test_every_field_of_a_run_summary_from_its_records(kernels, noisy):
     """A noisy run with a dropout of m1: each field of the summary recomputed here from the recorded signals."""
     from rkctl.algebra.decode import MEAS_REASONS
     from rkctl.metrics.summary import summarize
-    from rkctl.runner import RunConfig, run_closed_loop
 
-    res = run_closed_loop(RunConfig(case="noise", fault="dropout_h1", fault_time=100.0, steps=300, seed=5, mode="fused"), kernels=kernels)
+    res = noisy
     d, s = res.data, res.summary
     want = _eq45(d["r"], d["y"], d["u"], [i.hi for i in kernels.inputs], d["theta_true"], d["theta_hat"])
     for key, v in want.items():
@@ -342,6 +349,8 @@ def test_every_field_of_a_run_summary_from_its_records(kernels):
     assert (s["model"], s["controller"], s["case"], s["scenario"], s["steps"], s["seed"]) == ("tts", "narma-l2", "noise", "TTS-A", 300, 5)
     assert (s["Ts"], s["eps"], s["theta_names"]) == (kernels.Ts, kernels.eps, ["az13"])
     assert s["settings"] == res.settings.as_dict()
+    states = [x.name for x in kernels.states]
+    assert s["clipped"] == {n: sum(1 for c in d["clipped"][:, i] if c > 0) for i, n in enumerate(states)}
     # a rig that reported its truth at some samples only: J undefined, and said so
     rec = dict(d)
     rec["truth"] = np.arange(300) % 2 == 0
@@ -350,8 +359,19 @@ def test_every_field_of_a_run_summary_from_its_records(kernels):
     assert u["J_undefined"] == "the plant reported its true outputs and parameters at 150 of 300 samples"
     # outputs in different units: no figure over all outputs
     mixed = SimpleNamespace(**{a: getattr(kernels, a) for a in ("model", "Ts", "eps", "inputs", "theta_info", "theta_names", "measurements",
-                                                                  "manifest")},
+                                                                  "states", "manifest")},
                             outputs=[kernels.outputs[0], SimpleNamespace(name=kernels.outputs[1].name, unit="cm", lo=0.0, hi=60.0)])
     m = summarize(d, mixed, res.scenario, res.settings, controller="narma-l2", case="noise", seed=5)
     assert m["worst_error_after_settle"] is None and m["steady_state_error"] is None and m["steady_state_error_rel"] is None
     assert m["output_units"] == ["m", "cm"]
+
+
+def test_clipped_samples_by_hand():
+    """Samples with at least one clipped sub-step, per state; None when the plant reports nothing (all NaN) or no samples."""
+    from rkctl.metrics.summary import clipped_samples
+
+    c = np.array([[0.0, 4.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.5, 0.0], [2.0, 3.0, 0.0]])
+    assert clipped_samples(c, ["a", "b", "c"]) == {"a": 2, "b": 3, "c": 0}
+    assert clipped_samples(np.full((5, 2), np.nan), ["a", "b"]) is None
+    assert clipped_samples(np.zeros((0, 2)), ["a", "b"]) is None
+    assert clipped_samples([[np.nan, 1.0], [np.nan, 0.0]], ["a", "b"]) == {"a": 0, "b": 1}  # a list, NaN in one state only

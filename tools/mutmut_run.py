@@ -97,7 +97,8 @@ def run_group(g: Group, jobs: int) -> tuple[dict[str, str], float]:
     base = (REPO / "pyproject.toml").read_text()
     (dest / "pyproject.toml").write_text(base + _config(g))
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST", "RKCTL_"))}
-    env.update(RKCTL_CACHE_DIR=str(dest / ".cache"), PYTHONDONTWRITEBYTECODE="1")
+    # one library cache for the group (the tests' too: a mutant of these modules does not change the C it is keyed by)
+    env.update(RKCTL_CACHE_DIR=str(dest / ".cache"), RKCTL_TEST_CACHE_DIR=str(dest / ".cache"), PYTHONDONTWRITEBYTECODE="1")
     mutmut = str(Path(sys.executable).parent / "mutmut")
     t0 = time.perf_counter()
     proc = subprocess.run([mutmut, "run", "--max-children", str(jobs)], cwd=dest, env=env, capture_output=True, text=True)
