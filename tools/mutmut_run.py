@@ -24,7 +24,7 @@ below ``--target`` (90 %), 2 when mutmut itself fails.
 from __future__ import annotations
 
 import argparse
-import json
+import ast
 import os
 import re
 import shutil
@@ -36,7 +36,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 EQUIVALENT = REPO / "tools" / "mutmut_equivalent.txt"
-ALSO_COPY = ["codegen", "generated", "embedded", "examples"]
+ALSO_COPY = ["codegen", "generated", "embedded", "examples", "docs"]  # docs: the settings table test reads docs/settings.md
 BEGIN, END = "<!-- mutmut-scores -->", "<!-- /mutmut-scores -->"
 
 
@@ -45,7 +45,7 @@ class Group:
     name: str
     modules: tuple[str, ...]  # files to mutate (globs of mutmut's only_mutate)
     tests: tuple[str, ...]  # the tests that cover them (pytest arguments)
-    skip: tuple[str, ...] = ()  # regexes of lines not mutated (mutmut's do_not_mutate_patterns; a def line skips its function)
+    skip: tuple[str, ...] = ()  # top-level functions of its modules not mutated (other tests' subject)
 
 
 GROUPS = (
@@ -62,20 +62,39 @@ GROUPS = (
     Group("study", ("rkctl/studies/sweep_grid.py", "rkctl/studies/sweep_table.py", "rkctl/studies/sweep.py"),
           ("tests/test_study_keys.py", "tests/test_sweep.py::test_the_chunk_key_changes_with_each_field_that_changes_a_result_alone",
            "tests/test_sweep.py::test_the_chunk_key_changes_with_each_axis_and_the_fixed_tuning_of_a_grid"),
-          (r"^def run_chunk\(", r"^def _run_distributed\(")),
+          ("run_chunk", "_run_distributed")),
 )
 
 
-def _copy(dest: Path) -> None:
+def _unmutated(text: str, skip: tuple[str, ...]) -> str:
+    """``text`` with each top-level function named in ``skip`` between mutmut's ``no mutate start``/``end`` pragmas.
+
+    (mutmut's do_not_mutate_patterns only spare the lines they match, not a whole function.)
+    """
+    tree = ast.parse(text)
+    lines = text.splitlines(keepends=True)
+    spans = sorted(((min([n.lineno] + [d.lineno for d in n.decorator_list]), n.end_lineno) for n in tree.body
+                    if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n.name in skip), reverse=True)
+    for first, last in spans:
+        lines[last:last] = ["# pragma: no mutate end\n"]
+        lines[first - 1:first - 1] = ["# pragma: no mutate start\n"]
+    return "".join(lines)
+
+
+def _copy(dest: Path, g: Group | None = None) -> None:
     out = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO, capture_output=True,
                          check=True).stdout.decode()
     keep = {p.relative_to(dest).as_posix() for p in dest.rglob("*") if p.is_file()} if dest.exists() else set()
     for f in (f for f in out.split("\0") if f and (REPO / f).is_file()):
         target = dest / f
-        if f in keep and target.read_bytes() == (REPO / f).read_bytes():
+        data = (REPO / f).read_bytes()
+        if g is not None and g.skip and f in g.modules:
+            data = _unmutated(data.decode(), g.skip).encode()
+        if f in keep and target.read_bytes() == data:
             continue  # unchanged: mutmut keeps its results for it
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(REPO / f, target)
+        target.write_bytes(data)
 
 
 def _config(g: Group) -> str:
@@ -86,14 +105,13 @@ def _config(g: Group) -> str:
             f"only_mutate = {arr(g.modules)}\n"
             f"also_copy = {arr(ALSO_COPY)}\n"
             f"pytest_add_cli_args_test_selection = {arr(g.tests)}\n"
-            f"pytest_add_cli_args = {arr(['-p', 'no:cacheprovider', '-q', '-x'])}\n"
-            + (f"do_not_mutate_patterns = [{', '.join(json.dumps(p) for p in g.skip)}]\n" if g.skip else ""))
+            f"pytest_add_cli_args = {arr(['-p', 'no:cacheprovider', '-q', '-x'])}\n")
 
 
 def run_group(g: Group, jobs: int) -> tuple[dict[str, str], float]:
     """Run mutmut for one group; returns (mutant name -> status, seconds)."""
     dest = REPO / "build" / "mutmut" / g.name
-    _copy(dest)
+    _copy(dest, g)
     base = (REPO / "pyproject.toml").read_text()
     (dest / "pyproject.toml").write_text(base + _config(g))
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST", "RKCTL_"))}
