@@ -150,6 +150,62 @@ def test_a_cached_chunk_is_used_only_for_its_own_configuration(tmp_path):
     assert res.rows == rows and (res.chunks, res.executed) == (1, 0)
 
 
+def test_the_automatic_worker_count_by_hand(monkeypatch):
+    """workers=None: a cluster only on two cores or more, with Dask distributed, and when the rest of the sweep
+    (chunks left x the first chunk's time) spread over the cores saves more than the cluster's start (3 s):
+    rest·(1 − 1/cores) > 3 s. 4 cores: 4 s of rest saves exactly 3 s (in-process), 4.4 s saves 3.3 s (cluster)."""
+    import importlib.util
+
+    from rkctl.studies import sweep as S
+
+    real = importlib.util.find_spec
+    dask = {"here": True}
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: (real(name, *a) if dask["here"] else None) if name == "distributed"
+                        else real(name, *a))
+    monkeypatch.setattr(S.os, "cpu_count", lambda: 4)
+    assert S._auto_workers(8, 0.5) == (0, "in-process (the rest estimated at 4.0 s here; a 4-worker cluster takes ~3 s to start)")
+    if real("distributed") is not None:
+        assert S._auto_workers(11, 0.4) == (4, "4 workers (the rest estimated at 4.4 s here, ~4.1 s with the cluster's start-up)")
+        assert S._auto_workers(100, 1.0) == (4, "4 workers (the rest estimated at 100.0 s here, ~28.0 s with the cluster's start-up)")
+    dask["here"] = False
+    assert S._auto_workers(11, 0.4) == (0, "in-process (the rest estimated at 4.4 s here would go faster on 4 workers: pip install 'rkctl[sweep]')")
+    dask["here"] = True
+    for cores in (1, None):  # one core, or a count the system cannot tell (then 1): never a cluster
+        monkeypatch.setattr(S.os, "cpu_count", lambda c=cores: c)
+        assert S._auto_workers(1000, 10.0) == (0, "in-process (the rest estimated at 10000.0 s here; a 1-worker cluster takes ~3 s to start)")
+    monkeypatch.setattr(S.os, "cpu_count", lambda: 2)  # 2 cores: 6 s of rest saves exactly 3 s, 6.2 s saves 3.1 s
+    assert S._auto_workers(6, 1.0)[0] == 0 and S._auto_workers(31, 0.2) == (2, "2 workers (the rest estimated at 6.2 s here, ~6.1 s with the cluster's start-up)")
+
+
+def test_an_empty_sweep_and_the_chunk_key_of_the_kernels_given(tmp_path):
+    """No points: no chunk, nothing run, no time. Kernels given: the chunks are keyed by their manifest's content
+    (a model regenerated in memory), not by the generated model of that name: a chunk cached under that content is
+    read (no run), one keyed by the generated model's content is not."""
+    res = run_sweep([])
+    assert (res.rows, res.chunks, res.executed, res.wall_s, res.engine) == ([], 0, 0, 0.0, "")
+    assert type(res.chunks) is int and type(res.executed) is int and type(res.wall_s) is float
+    pts = [Point(0, RunConfig(steps=10))]
+    key, text = chunk_key(pts, sweep_row, "content-of-the-kernels-given")
+    cache = tmp_path / "c"
+    cache.mkdir()
+    rows = [{"index": 0, "J": 2.5}]
+    (cache / f"{key}.json").write_text(json.dumps({"key": key, "config": json.loads(text), "rows": rows}))
+    given = SimpleNamespace(manifest=SimpleNamespace(content_hash="content-of-the-kernels-given"))  # never run: every chunk is cached
+    got = run_sweep(pts, cache=cache, kernels=given, progress=False)
+    assert got.rows == rows and (got.chunks, got.executed) == (1, 0)
+
+
+def test_a_sweep_shows_its_progress_unless_told_not_to(kernels, cache_dir, capsys):
+    """The default: one line on stderr when the chunks start (not a terminal), one when they are done."""
+    pts = [Point(0, RunConfig(steps=10))]
+    res = run_sweep(pts, kernels=kernels, cache_dir=cache_dir)
+    assert res.executed == 1 and len(res.rows) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == "  sweep: running (1 chunks)" and err[1].startswith("  sweep: 1/1 chunks done in ")
+    run_sweep(pts, kernels=kernels, cache_dir=cache_dir, progress=False)
+    assert capsys.readouterr().err == ""
+
+
 def test_run_sweep_refusals():
     assert run_sweep([], progress=False).rows == []
     with pytest.raises(ValueError, match=r"^chunk_size must be >= 1 and workers >= 0, got 0, 0$"):
@@ -189,16 +245,21 @@ def test_the_row_of_a_run_by_hand():
 
 
 def test_the_table_round_trip(tmp_path):
-    rows = [{"index": 0, "J": 0.1 + 0.2, "ok": True, "name": "a"}, {"index": 1, "J": None, "extra": 3}]
+    rows = [{"index": 0, "J": 0.1 + 0.2, "ok": True, "name": "a"}, {"index": 1, "J": None, "extra": 3},
+            {"index": 2, "name": 'two\r\nlines, "quoted"'}]  # a cell with a comma, quotes and a CRLF comes back as it was
     assert columns(rows) == ["index", "J", "ok", "name", "extra"]
-    written = write_table(rows, tmp_path / "out")
-    assert written[0] == tmp_path / "out" / "results.csv"
-    text = (tmp_path / "out" / "results.csv").read_text()
-    assert text.splitlines() == ["index,J,ok,name,extra", "0,0.30000000000000004,True,a,", "1,,,,3"]  # floats to the bit, None empty
+    out = tmp_path / "out"
+    written = write_table(rows, out)
+    assert written[0] == out / "results.csv"
+    text = (out / "results.csv").read_bytes().decode()  # the bytes: each row ends in a bare LF
+    assert text == 'index,J,ok,name,extra\n0,0.30000000000000004,True,a,\n1,,,,3\n2,,,"two\r\nlines, ""quoted""",\n'  # floats to the bit
     assert read_csv(written[0]) == [{"index": "0", "J": "0.30000000000000004", "ok": "True", "name": "a", "extra": ""},
-                                    {"index": "1", "J": "", "ok": "", "name": "", "extra": "3"}]
+                                    {"index": "1", "J": "", "ok": "", "name": "", "extra": "3"},
+                                    {"index": "2", "J": "", "ok": "", "name": 'two\r\nlines, "quoted"', "extra": ""}]
     if len(written) > 1:  # pyarrow installed
         import pyarrow.parquet as pq
 
-        t = pq.read_table(written[1]).to_pylist()
-        assert t == [{"index": 0, "J": 0.1 + 0.2, "ok": True, "name": "a", "extra": None}, {"index": 1, "J": None, "ok": None, "name": None, "extra": 3}]
+        assert written == [out / "results.csv", out / "results.parquet"]
+        t = pq.read_table(out / "results.parquet").to_pylist()
+        assert t == [{"index": 0, "J": 0.1 + 0.2, "ok": True, "name": "a", "extra": None}, {"index": 1, "J": None, "ok": None, "name": None, "extra": 3},
+                     {"index": 2, "J": None, "ok": None, "name": 'two\r\nlines, "quoted"', "extra": None}]
