@@ -1,8 +1,9 @@
 """The keys and summaries of a study, by hand: a sweep's points, their canonical form and chunk key, the cache, the row and table.
 
-No closed loop runs here (tests/test_sweep.py runs them, on Dask too): the
-points come from the generated TTS manifest, the rows from stand-in results
-whose every number is written here.
+The points come from the generated TTS manifest, the rows from stand-in results
+whose every number is written here; the few closed loops are of 3 or 10 samples
+in this process, the distributed runner a stand-in (tests/test_sweep.py runs
+real sweeps, on Dask too).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import pytest
 
 from rkctl import __version__
 from rkctl.model.store import load_manifest
-from rkctl.runner import RunConfig
+from rkctl.runner import RunConfig, run_closed_loop
 from rkctl.settings import Settings
 from rkctl.studies.sweep import Point, SweepSpec, chunk_key, grid_points, point_mode, run_sweep
 from rkctl.studies.sweep_grid import plain
@@ -204,6 +205,55 @@ def test_a_sweep_shows_its_progress_unless_told_not_to(kernels, cache_dir, capsy
     assert err[0] == "  sweep: running (1 chunks)" and err[1].startswith("  sweep: 1/1 chunks done in ")
     run_sweep(pts, kernels=kernels, cache_dir=cache_dir, progress=False)
     assert capsys.readouterr().err == ""
+
+
+def _three(steps=3):
+    return grid_points(SweepSpec(cases=("nominal",), seeds=(1, 2, 3), steps=steps))
+
+
+def test_a_sweep_in_process_caches_each_chunk_and_reports_it(kernels, cache_dir, tmp_path):
+    """Three 3-sample runs in chunks of two: each chunk's rows once to on_rows (in completion order) and into its cache
+    file (key, configuration, rows); the rows are the runs' own (a direct run gives the same J), sorted by index; a
+    rerun reads both files and runs nothing."""
+    pts, cache, seen = _three(), tmp_path / "chunks", []
+    res = run_sweep(pts, cache=cache, workers=0, chunk_size=2, progress=False, on_rows=seen.append, cache_dir=cache_dir, kernels=kernels)
+    assert (res.chunks, res.executed, res.engine) == (2, 2, "in-process") and res.wall_s > 0
+    assert [r["index"] for r in res.rows] == [0, 1, 2] and [[r["index"] for r in c] for c in seen] == [[0, 1], [2]]
+    for p, row in zip(pts, res.rows):
+        assert row["J"] == run_closed_loop(p.config, kernels=kernels).summary["J"] and row["mode"] == p.config.mode == "fused"
+    for chunk, rows in zip((pts[:2], pts[2:]), seen):
+        key, text = chunk_key(chunk, sweep_row, kernels.manifest.content_hash)
+        assert json.loads((cache / f"{key}.json").read_text()) == {"key": key, "config": json.loads(text), "rows": rows}
+    again = run_sweep(pts, cache=cache, workers=0, chunk_size=2, progress=False, on_rows=seen.append, cache_dir=cache_dir, kernels=kernels)
+    assert (again.executed, again.rows, len(seen)) == (0, res.rows, 2)  # nothing ran, nothing new reported
+
+
+def test_a_sweep_hands_its_chunks_to_the_cluster_or_scheduler_asked_for(cache_dir, monkeypatch):
+    """workers >= 1 or a scheduler: every chunk goes to the distributed runner (here a stand-in that returns one row per
+    point) with the model, row function, library cache, worker count, scheduler and dashboard asked for; workers=None
+    runs the first chunk here and gives the rest to the count the rule chose."""
+    from rkctl.studies import sweep as S
+
+    calls = []
+
+    def fake(todo, model, measure, lib, workers, scheduler, finished, dashboard):
+        calls.append((len(todo), model, measure, lib, workers, scheduler, dashboard))
+        for key, text, c in todo:
+            finished(key, text, [{"index": p.index, "J": 1.0} for p in c])
+
+    monkeypatch.setattr(S, "_run_distributed", fake)
+    pts = _three()
+    res = run_sweep(pts, workers=2, chunk_size=2, progress=False, cache_dir=cache_dir, dashboard=":8799")
+    assert calls == [(2, "tts", sweep_row, str(cache_dir), 2, None, ":8799")] and res.engine == "2 workers"
+    assert (res.chunks, res.executed, [r["index"] for r in res.rows]) == (2, 2, [0, 1, 2])
+    calls.clear()
+    res = run_sweep(pts, scheduler="tcp://10.0.0.1:8786", chunk_size=2, progress=False)
+    assert calls == [(2, "tts", sweep_row, None, 0, "tcp://10.0.0.1:8786", None)] and res.engine == "scheduler tcp://10.0.0.1:8786"
+    calls.clear()
+    monkeypatch.setattr(S, "_auto_workers", lambda left, chunk_s: (3, f"3 workers for {left} chunk(s) after {chunk_s > 0}"))
+    res = run_sweep(pts, workers=None, chunk_size=2, progress=False, cache_dir=cache_dir)
+    assert calls == [(1, "tts", sweep_row, str(cache_dir), 3, None, None)] and res.engine == "3 workers for 1 chunk(s) after True"
+    assert [r["index"] for r in res.rows] == [0, 1, 2] and res.rows[0]["mode"] == "fused" and res.rows[2] == {"index": 2, "J": 1.0}
 
 
 def test_run_sweep_refusals():

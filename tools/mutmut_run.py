@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import json
 import os
 import re
 import shutil
@@ -125,7 +126,50 @@ def run_group(g: Group, jobs: int) -> tuple[dict[str, str], float]:
     if proc.returncode:
         raise RuntimeError(f"mutmut run failed for {g.name} (log: {dest / 'mutmut-run.log'}): {(proc.stderr or proc.stdout)[-600:]}")
     res = subprocess.run([mutmut, "results", "--all", "true"], cwd=dest, env=env, capture_output=True, text=True, check=True).stdout
-    return dict(re.findall(r"^\s*(\S+): (.+?)\s*$", res, re.M)), dt
+    status = dict(re.findall(r"^\s*(\S+): (.+?)\s*$", res, re.M))
+    t1 = time.perf_counter()
+    status.update(run_fresh(g, dest, env, [n for n, st in status.items() if st == "no tests"], jobs))
+    return status, dt + time.perf_counter() - t1
+
+
+def run_fresh(g: Group, dest: Path, env: dict[str, str], names: list[str], jobs: int) -> dict[str, str]:
+    """The mutants mutmut attributes no test to, each against all the group's tests in a fresh process.
+
+    mutmut runs a mutant in a child forked from a process that has imported the
+    modules already, and attributes to a function only the tests that call it;
+    code that runs at import (the settings table's rows, checked and laid out
+    when ``rkctl.settings`` is imported) is then never tested. A fresh
+    interpreter with ``MUTANT_UNDER_TEST`` set imports the mutant. A mutant no
+    test reaches at all survives here too. Results are kept in
+    ``fresh-results.json`` beside mutmut's: a killed mutant is run again only
+    when its module's mutated source changed, a survivor on every run.
+    """
+    import hashlib
+    from concurrent.futures import ThreadPoolExecutor
+
+    store = dest / "fresh-results.json"
+    done = json.loads(store.read_text()) if store.exists() else {}
+
+    def source_hash(name: str) -> str:
+        return hashlib.sha256((dest / "mutants" / (module_of(name).replace(".", "/") + ".py")).read_bytes()).hexdigest()
+
+    def one(name: str) -> tuple[str, str]:
+        h = source_hash(name)
+        if done.get(name, {}).get("source") == h and done[name]["status"] != "survived":
+            return name, done[name]["status"]
+        try:
+            rc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *g.tests], cwd=dest / "mutants",
+                                env={**env, "MUTANT_UNDER_TEST": name}, capture_output=True, timeout=600).returncode
+            st = "survived" if rc == 0 else "killed"
+        except subprocess.TimeoutExpired:
+            st = "timeout"
+        done[name] = {"source": h, "status": st}
+        return name, st
+
+    with ThreadPoolExecutor(max(1, jobs)) as pool:
+        out = dict(pool.map(one, names))
+    store.write_text(json.dumps(done, indent=1, sort_keys=True) + "\n")
+    return out
 
 
 def module_of(mutant: str) -> str:
