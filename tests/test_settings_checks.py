@@ -205,3 +205,25 @@ def test_baseline_settings():
     for bad in (0, -1e-8, INF, True, "1e-8"):
         with pytest.raises(ValueError, match=r"^nmpc_tol: IPOPT tolerance must be finite and > 0 \[-\], got"):
             ck.check_nmpc_tol(bad)
+
+
+# ------------------------------------------------------------------ edges of the checks, by hand
+def test_check_edges_by_hand():
+    sig = lambda name, unit, lo=0.0, hi=1.0: SimpleNamespace(name=name, unit=unit, lo=lo, hi=hi)  # noqa: E731
+    assert ck.common_unit([sig("h1", "m")], "state") == "m"  # one signal: its unit
+    assert ck.common_unit([sig("h1", "m"), sig("T", "K")], "state") == "state units"
+    # one output, or outputs in one unit: no weighting; mixed units: the declared ranges, NaN where none is finite
+    assert ck.default_output_scales([sig("y", "m", 0.0, 0.6)]) == [1.0]
+    got = ck.default_output_scales([sig("y", "m", 0.0, 0.6), sig("T", "K", -1.5e308, 1.5e308), sig("p", "bar", 1.0, 1.0)])
+    assert got[0] == 0.6 and math.isnan(got[1]) and math.isnan(got[2])  # a span past the largest float is not finite
+    # the PI's time constant: any positive value (0.5 s too), refused with the one-line message when not a number
+    assert ck.check_pi_tau_c(0.5) == 0.5 and ck.check_pi_tau_c([0.5, 2.0]) == [0.5, 2.0]
+    for bad in ([1.0, None], 0.0, -1.0, True):
+        with pytest.raises(ValueError, match=r"^pi_tau_c: closed-loop time constant\(s\) must be finite and > 0 \[s\], got "):
+            ck.check_pi_tau_c(bad)
+    # x̂[0]: messages name x0 and the states
+    states = [sig("h1", "m", 0.0, 0.6), sig("h2", "m", 0.0, 0.6), sig("h3", "m", 0.0, 0.6)]
+    with pytest.raises(ValueError, match=r"^x0: expected shape \(3,\) \(h1, h2, h3 \[m\]\), got shape \(1,\)$"):
+        ck.check_initial_estimate([1.0], states, 0.1)
+    with pytest.raises(ValueError, match=r"^x0: non-finite value nan in h2 \[m\]$"):
+        ck.check_initial_estimate([0.1, math.nan, 0.2], states, 0.1)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 import re
 import subprocess
+import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -22,6 +24,7 @@ from rkctl.control.narma_l2 import NarmaL2Controller
 from rkctl.estimation import RKEKF, RKEstimator, SensorMonitor
 from rkctl.model.store import load_manifest
 from rkctl.settings import C_FIELDS, P_BLOCKS, ROWS, SETTINGS, Settings
+from rkctl.settings.table import FDI_ROWS
 from rkctl.settings.targets import c_values, flat_entries, markdown_table, pack_p
 from rkctl.sim.scenario import scenario_from_manifest
 from tests.conftest import GENERATED, REPO
@@ -407,3 +410,79 @@ def test_every_c_error_has_its_own_code():
     assert len(set(codes)) == len(codes) and max(codes) < -3
     shared = {k for k in by_name if sum(r.c_error == k for r in C_FIELDS) > 1}
     assert shared == {"RKCTL_ERR_MEAS_RANGE", "RKCTL_ERR_THETA_BOUNDS", "RKCTL_ERR_U_BOUNDS"}
+
+
+# ------------------------------------------------------------------ the Settings object itself, by hand
+def test_settings_built_directly_from_values(kernels, base):
+    """Settings(signals, **values): the resolved values give an equal object; a required row left out has no value
+    (the one-line message on use) and the rows after it are still set; a row left out whose default is computed
+    from the model takes it (θ bounds: the declared ranges, here 0.05..1.5); unknown names are refused, the first one named."""
+    from rkctl.settings.signals import ModelSignals
+    from rkctl.settings.table import REQUIRED, row
+
+    sig = ModelSignals.from_manifest(kernels.manifest)
+    d = base.as_dict()
+    assert Settings(sig, **d) == base
+    st = Settings(sig, **{k: v for k, v in d.items() if k != "lam"})
+    with pytest.raises(ValueError, match=r"^settings: model 'tts' declares no lam and none was given; pass lam=\.\.\.$"):
+        st.lam  # noqa: B018
+    later = list(SETTINGS)[list(SETTINGS).index("lam") + 1:]
+    assert later and all(st[k] == d[k] for k in later)
+    own = Settings(sig, **{k: v for k, v in d.items() if k not in ("theta_lo", "theta_hi")})
+    assert (own.theta_lo, own.theta_hi) == ([0.05], [1.5])
+    known = ", ".join(SETTINGS)
+    with pytest.raises(ValueError, match=r"^settings: unknown setting 'nope' \(known: " + re.escape(known) + r"\)$"):
+        Settings(sig, **d, nope=1, also=2)
+    with pytest.raises(ValueError, match=r"^unknown setting 'nope' \(known: " + re.escape(known) + r"\)$"):
+        row("nope")
+    assert repr(REQUIRED) == "REQUIRED"
+
+
+def test_settings_read_as_copies_and_compare_by_model_and_value(kernels, base):
+    from rkctl.settings.consumers import settings_of
+
+    lam = base.lam
+    lam.append(1.0)
+    base.as_dict()["lam"].append(2.0)
+    assert base.lam == base["lam"] == [42165.62658121099] * 2  # what a caller does to a list it read stays with it
+    with pytest.raises(AttributeError, match="^not_a_setting$"):
+        base.not_a_setting  # noqa: B018
+    assert not hasattr(base, "not_a_setting")
+    quad = Settings.resolve(load_manifest("quadruple_tank"))
+    assert base != quad and base != SimpleNamespace(signals=base.signals, as_dict=base.as_dict)
+    # the settings an object is built with
+    man = kernels.manifest
+    assert settings_of(man, None, {"mu": 0.25}).mu == 0.25 and settings_of(man, None, {}) == base
+    assert settings_of(man, base, {"mu": 0.25}).mu == 0.25 and settings_of(man, base, {}) == base
+    with pytest.raises(ValueError, match=r"^settings: unknown setting 'nope' "):
+        settings_of(man, None, {"nope": 1})
+    with pytest.raises(ValueError, match=r"^settings: expected an rkctl.settings.Settings \(Settings.resolve\(manifest, \.\.\.\)\), got dict$"):
+        settings_of(man, {"mu": 0.25}, {})
+
+
+def test_the_p_blocks_by_hand(kernels, base):
+    """p from the struct's fields as the C library packs it: Q symmetrized (an asymmetric one here), the gate squared
+    (none: inf; 0 gates nothing through: inf too), the output weights 1/y_scale², the FDI block ending in the working
+    precision's epsilon; each block's length in the layout is its packed length."""
+    from rkctl.settings.targets import p_blocks, p_layout
+
+    fields = {k: v if not any(map(math.isnan, v)) else [0.0] * len(v) for k, v in c_values(base).items()}
+    q = np.arange(1.0, 10.0).reshape(3, 3)
+    fields["Q"] = list(q.ravel())
+    layout = {b["name"]: b for b in p_layout(base.signals)}
+
+    def block(f, name, eps=None):
+        p = pack_p(base.signals, f) if eps is None else pack_p(base.signals, f, eps)
+        b = layout[name]
+        return p[b["offset"]:b["offset"] + b["size"]], len(p)
+
+    got, n = block(fields, "Q")
+    assert got == list((0.5 * (q + q.T)).ravel())
+    assert n == sum(b["size"] for b in layout.values()) and n == sum(len(v) for v in p_blocks(base).values())
+    assert all(layout[name]["size"] == len(v) for name, v in p_blocks(base).items())
+    for g, want in ((3.0, 9.0), (0.5, 0.25), (0.0, math.inf), (math.inf, math.inf)):
+        assert block({**fields, "gate_sigma": [g]}, "gate2")[0] == [want], g
+    assert block({**fields, "y_scale": [0.5, 2.0]}, "w_y")[0] == [4.0, 0.25]
+    fdi = block(fields, "fdi")[0]
+    assert fdi[-1] == sys.float_info.epsilon and block(fields, "fdi", 1e-7)[0][-1] == 1e-7
+    assert fdi[:-1] == [v for f in FDI_ROWS for v in fields[f]]
