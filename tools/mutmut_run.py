@@ -31,6 +31,7 @@ import re
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -163,13 +164,14 @@ def run_fresh(g: Group, dest: Path, env: dict[str, str], names: list[str], jobs:
             st = "survived" if rc == 0 else "killed"
         except subprocess.TimeoutExpired:
             st = "timeout"
-        done[name] = {"source": h, "status": st}
+        with lock:  # saved as it goes: a run stopped part-way keeps what it tested
+            done[name] = {"source": h, "status": st}
+            store.write_text(json.dumps(done, indent=1, sort_keys=True) + "\n")
         return name, st
 
+    lock = threading.Lock()
     with ThreadPoolExecutor(max(1, jobs)) as pool:
-        out = dict(pool.map(one, names))
-    store.write_text(json.dumps(done, indent=1, sort_keys=True) + "\n")
-    return out
+        return dict(pool.map(one, names))
 
 
 def module_of(mutant: str) -> str:
