@@ -74,6 +74,11 @@ def test_point_mode_is_fused_only_where_the_fused_step_was_generated_for_the_set
     (SweepSpec(params={"az13": ()}), r"^param: fractions of az13 must be > 0, got \[\]$"),
     (SweepSpec(lam_scales=(0.0,)), r"^lam-scale, theta0: scales must be > 0$"),
     (SweepSpec(theta0_scales=(-1.0,)), r"^lam-scale, theta0: scales must be > 0$"),
+    (SweepSpec(theta0_scales=(0.0,)), r"^lam-scale, theta0: scales must be > 0$"),
+    (SweepSpec(lam_scales=()), r"^lam-scale, theta0: scales must be > 0$"),  # no scale at all: no run either
+    (SweepSpec(theta0_scales=()), r"^lam-scale, theta0: scales must be > 0$"),
+    (SweepSpec(scenario="no-such"), r"^scenario: unknown scenario 'no-such' \(model 'tts' has TTS-A\)$"),
+    (SweepSpec(model="quadruple_tank", faults=("leak",)), r"^fault: unknown fault\(s\) leak for quadruple_tank \(known: none\)$"),
     (SweepSpec(horizons=(6,)), r"^K: prediction horizon must be an integer in 1..5 \[samples\] \(the generated kernels of 'tts'\), got 6$"),
     (SweepSpec(settings={"mu": 2.0}), r"mu"),
 ])
