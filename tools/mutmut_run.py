@@ -110,27 +110,36 @@ def _config(g: Group) -> str:
             f"pytest_add_cli_args = {arr(['-p', 'no:cacheprovider', '-q', '-x'])}\n")
 
 
-def run_group(g: Group, jobs: int) -> tuple[dict[str, str], float]:
-    """Run mutmut for one group; returns (mutant name -> status, seconds)."""
+def run_group(g: Group, jobs: int, fresh_only: bool = False) -> tuple[dict[str, str], float]:
+    """Run mutmut for one group; returns (mutant name -> status, seconds).
+
+    ``fresh_only``: no mutmut run; the survivors of the last one (and the mutants it left with no test) against
+    the tests as they are now, each in a fresh process (after tests were added for them: mutmut itself would
+    re-test every function those test files reach).
+    """
     dest = REPO / "build" / "mutmut" / g.name
-    _copy(dest, g)
-    base = (REPO / "pyproject.toml").read_text()
-    (dest / "pyproject.toml").write_text(base + _config(g))
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST", "RKCTL_"))}
     # one library cache for the group (the tests' too: a mutant of these modules does not change the C it is keyed by)
     env.update(RKCTL_CACHE_DIR=str(dest / ".cache"), RKCTL_TEST_CACHE_DIR=str(dest / ".cache"), PYTHONDONTWRITEBYTECODE="1")
     mutmut = str(Path(sys.executable).parent / "mutmut")
     t0 = time.perf_counter()
-    proc = subprocess.run([mutmut, "run", "--max-children", str(jobs)], cwd=dest, env=env, capture_output=True, text=True)
-    dt = time.perf_counter() - t0
-    (dest / "mutmut-run.log").write_text(proc.stdout + proc.stderr)
-    if proc.returncode:
-        raise RuntimeError(f"mutmut run failed for {g.name} (log: {dest / 'mutmut-run.log'}): {(proc.stderr or proc.stdout)[-600:]}")
+    if fresh_only:
+        for sub in (dest, dest / "mutants"):
+            shutil.copytree(REPO / "tests", sub / "tests", dirs_exist_ok=True, ignore=shutil.ignore_patterns("__pycache__"))
+    else:
+        _copy(dest, g)
+        base = (REPO / "pyproject.toml").read_text()
+        (dest / "pyproject.toml").write_text(base + _config(g))
+        proc = subprocess.run([mutmut, "run", "--max-children", str(jobs)], cwd=dest, env=env, capture_output=True, text=True)
+        (dest / "mutmut-run.log").write_text(proc.stdout + proc.stderr)
+        if proc.returncode:
+            raise RuntimeError(f"mutmut run failed for {g.name} (log: {dest / 'mutmut-run.log'}): {(proc.stderr or proc.stdout)[-600:]}")
     res = subprocess.run([mutmut, "results", "--all", "true"], cwd=dest, env=env, capture_output=True, text=True, check=True).stdout
     status = dict(re.findall(r"^\s*(\S+): (.+?)\s*$", res, re.M))
-    t1 = time.perf_counter()
-    status.update(run_fresh(g, dest, env, [n for n, st in status.items() if st == "no tests"], jobs))
-    return status, dt + time.perf_counter() - t1
+    alive = ("no tests", "survived") if fresh_only else ("no tests",)
+    equiv = equivalents()
+    status.update(run_fresh(g, dest, env, [n for n, st in status.items() if st in alive and n not in equiv], jobs))
+    return status, time.perf_counter() - t0
 
 
 def run_fresh(g: Group, dest: Path, env: dict[str, str], names: list[str], jobs: int) -> dict[str, str]:
@@ -220,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="mutants tested in parallel (default 2)")
     ap.add_argument("--target", type=float, default=90.0, help="minimum score per module [%%] (default 90)")
     ap.add_argument("--doc", help="write the score table into this markdown file, between the mutmut-scores markers")
+    ap.add_argument("--fresh-only", action="store_true",
+                    help="no mutmut run: re-test the last run's survivors against the current tests, each in a fresh process")
     args = ap.parse_args(argv)
     groups = [g for g in GROUPS if not args.groups or g.name in args.groups]
     if args.list:
@@ -232,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     owner: dict[str, str] = {}
     for g in groups:
         try:
-            st, dt = run_group(g, args.jobs)
+            st, dt = run_group(g, args.jobs, args.fresh_only)
         except RuntimeError as exc:
             print(f"mutmut_run: {exc}", file=sys.stderr)
             return 2
