@@ -295,6 +295,32 @@ def test_the_summary_lead_is_K_samples(kernels, noisy):
     s = summarize(noisy.data, kernels, noisy.scenario, st, controller="narma-l2", case="noise", seed=5)
     assert s["preview_lead_s"] == 3 * kernels.Ts
     assert s["settings"]["horizon"] == 3
+    # the same records read as of a plant sampled every 2 s: K = 3 samples lead by 6 s (not 3 / 2)
+    slow = SimpleNamespace(**{a: getattr(kernels, a) for a in ("model", "eps", "inputs", "outputs", "theta_info", "theta_names", "measurements",
+                                                                 "states", "manifest")}, Ts=2.0)
+    assert summarize(noisy.data, slow, noisy.scenario, st, controller="narma-l2", case="noise", seed=5)["preview_lead_s"] == 6.0
+
+
+def test_the_summary_uses_its_scenarios_windows(kernels, noisy):
+    """A scenario declaring a 30 s settling window (its steady-state window then 10 s, not the 60 s and 20 s of TTS-A):
+    the summary's figures over all outputs and per output are those of that window."""
+    from dataclasses import replace
+
+    from rkctl.metrics.summary import summarize
+
+    d, sc = noisy.data, replace(noisy.scenario, settle_s=30.0)
+    assert (sc.settle_window_s, sc.steady_window_s) == (30.0, 10.0)
+    s = summarize(d, kernels, sc, noisy.settings, controller="narma-l2", case="noise", seed=5)
+    err = tracking_after_steps(d["t"], d["r"], d["y"], sc.changes, settle=30.0, tail=10.0, lead=kernels.Ts)
+    assert (s["settle_window_s"], s["steady_window_s"]) == (30.0, 10.0)
+    assert (s["worst_error_after_settle"], s["steady_state_error"], s["steady_state_error_rel"]) == (
+        err["worst_error_after_settle"], err["steady_state_error"], err["steady_state_error_rel"])
+    names = [o.name for o in kernels.outputs]
+    per = output_metrics(d["t"], d["r"], d["y"], names, [sc.bands[n] for n in names], settle=30.0, tail=10.0, lead=kernels.Ts)
+    for n in names:
+        assert {k: s["outputs"][n][k] for k in per[n]} == per[n], n
+    # and they differ from the 60 s / 20 s ones, so the window is what is checked here
+    assert s["steady_state_error"] != noisy.summary["steady_state_error"]
 
 
 def test_known_J_of_a_rig_run_over_the_known_samples(kernels, noisy):
