@@ -401,3 +401,88 @@ def test_clipped_samples_by_hand():
     assert clipped_samples(np.full((5, 2), np.nan), ["a", "b"]) is None
     assert clipped_samples(np.zeros((0, 2)), ["a", "b"]) is None
     assert clipped_samples([[np.nan, 1.0], [np.nan, 0.0]], ["a", "b"]) == {"a": 0, "b": 1}  # a list, NaN in one state only
+    assert clipped_samples([[2.0]], ["a"]) == {"a": 1}  # one sample of one state
+
+
+# ------------------------------------------------------------------ the windows' ends and defaults, by hand
+def _step_at_100():
+    """Ts = 1 s, 200 samples, r: 1 then 2 from t = 100. y = r but for e = r − y of −0.5 at t = 60 (just settled after
+    t = 0), −0.3 at t = 160 (just settled after the step), −0.02 at t = 179 and −0.04 at t = 180 (the last 20 s start
+    at 180: the end of the run is t[-1] + Ts = 200)."""
+    t = np.arange(200.0)
+    r = np.where(t < 100, 1.0, 2.0)[:, None]
+    y = r.copy()
+    y[60], y[160], y[179], y[180] = 1.5, 2.3, 2.02, 2.04
+    return t, r, y
+
+
+def test_tracking_after_steps_defaults_and_the_ends_of_its_windows_by_hand():
+    """Defaults settle 60 s, tail 20 s. Worst: 0.5 (t = 60). Steady: over t = 180..199, |mean e| = 0.04 / 20 = 0.002,
+    relative to |mean r| = 2: 0.001. The first window starts at t = 0 + 60."""
+    t, r, y = _step_at_100()
+    got = tracking_after_steps(t, r, y, [100.0])
+    assert got == pytest.approx({"worst_error_after_settle": 0.5, "steady_state_error": 0.002, "steady_state_error_rel": 0.001}, rel=1e-12)
+    # Ts = 0.5 s, 8 samples, no change, settle 0, tail 1 s: the run ends at 3.5 + 0.5 = 4 s, the tail is t = 3.0 and 3.5
+    t = np.arange(8) * 0.5
+    r, y = np.ones((8, 1)), np.ones((8, 1))
+    y[6] = 0.9
+    got = tracking_after_steps(t, r, y, [], settle=0.0, tail=1.0)
+    assert got == pytest.approx({"worst_error_after_settle": 0.1, "steady_state_error": 0.05, "steady_state_error_rel": 0.05}, rel=1e-12)
+    # two samples 0.5 s apart, tail 0.5 s: the run ends at 1.0 s, the tail is the second sample
+    got = tracking_after_steps(np.array([0.0, 0.5]), np.ones((2, 1)), np.array([[1.0], [0.9]]), [], settle=0.0, tail=0.5)
+    assert got["steady_state_error"] == pytest.approx(0.1, rel=1e-12)
+    # one sample: the run is taken to last 1 s, so the tail of 1 s holds it
+    got = tracking_after_steps(np.array([0.0]), np.array([[1.0]]), np.array([[0.8]]), [], settle=0.0, tail=1.0)
+    assert got == pytest.approx({"worst_error_after_settle": 0.2, "steady_state_error": 0.2, "steady_state_error_rel": 0.2}, rel=1e-12)
+
+
+def test_a_zero_reference_gives_an_infinite_or_no_relative_error_without_a_warning():
+    import warnings
+
+    t = np.arange(5.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        off = tracking_after_steps(t, np.zeros((5, 1)), np.full((5, 1), 0.1), [], settle=0.0, tail=2.0)
+        on = tracking_after_steps(t, np.zeros((5, 1)), np.zeros((5, 1)), [], settle=0.0, tail=2.0)
+    assert off["steady_state_error"] == pytest.approx(0.1) and off["steady_state_error_rel"] == math.inf
+    assert on == {"worst_error_after_settle": 0.0, "steady_state_error": 0.0, "steady_state_error_rel": 0.0}  # 0 / 0: not counted
+
+
+def test_single_precision_records_are_measured_in_double():
+    """float32 records give exactly the figures of the same values in float64 (not float32 sums)."""
+    rng = np.random.default_rng(3)
+    t, r, y = _step_at_100()
+    y32 = (y + 0.01 * rng.normal(size=y.shape)).astype(np.float32)
+    r32 = (r * (1 + 0.001 * rng.normal(size=r.shape))).astype(np.float32)
+    want = tracking_after_steps(t, r32.astype(float), y32.astype(float), [100.0])
+    assert tracking_after_steps(t, r32, y32, [100.0]) == want
+    for a, b in ((r32, y32.astype(float)), (r32.astype(float), y32)):
+        assert tracking_after_steps(t, a, b, [100.0]) == want
+    m = output_metrics(t, r32.astype(float), y32.astype(float), ["h"], [0.05], settle=60.0, lead=0.0)
+    assert output_metrics(t, r32, y32, ["h"], [0.05], settle=60.0, lead=0.0) == m
+    assert output_metrics(t, r32, y32.astype(float), ["h"], [0.05], settle=60.0, lead=0.0) == m
+    assert output_metrics(t, r32.astype(float), y32, ["h"], [0.05], settle=60.0, lead=0.0) == m
+
+
+def test_output_metrics_default_tail_and_the_end_of_the_last_window_by_hand():
+    """The step at t = 100 (1 -> 2): the default tail 20 s averages t = 180..199: |mean e| = 0.04 / 20 = 0.002 of a
+    step of 1. Ts = 0.5 s: the last window ends at t[-1] + 0.5; one sample: no step at all."""
+    t, r, y = _step_at_100()
+    y[60] = 1.0  # before the step: not part of it
+    m = output_metrics(t, r, y, ["h"], [0.05], settle=60.0, lead=0.0)["h"]
+    assert m["steady_state_error"] == pytest.approx(0.002, rel=1e-12) and m["steady_state_error_rel"] == pytest.approx(0.002, rel=1e-12)
+    assert m["worst_error_after_settle"] == pytest.approx(0.3, rel=1e-12) and m["steps"] == 1
+    # Ts = 0.5 s: a step at t = 1.0, e = 0.1 at t = 4.0; the window ends at 4.5 + 0.5 = 5.0, its last 1 s is t = 4.0, 4.5
+    t = np.arange(10) * 0.5
+    r = np.where(t < 1.0, 0.0, 1.0)[:, None]
+    y = r.copy()
+    y[8] = 0.9
+    m = output_metrics(t, r, y, ["h"], [0.05], settle=0.0, lead=0.0, tail=1.0)["h"]
+    assert m["steady_state_error"] == pytest.approx(0.05, rel=1e-12)
+    # two samples 0.5 s apart, a step at the second: its window ends at 1.0 s, the last 0.5 s holds it
+    m = output_metrics(np.array([0.0, 0.5]), np.array([[0.0], [1.0]]), np.array([[0.0], [0.9]]), ["h"], [0.05], settle=0.0, lead=0.0,
+                       tail=0.5)["h"]
+    assert m["steady_state_error"] == pytest.approx(0.1, rel=1e-12) and m["steps"] == 1
+    none = output_metrics(np.array([0.0]), np.array([[1.0]]), np.array([[1.0]]), ["h"], [0.05], settle=0.0, lead=0.0)
+    assert none == {"h": {"steps": 0, "settling_time_s": 0.0, "overshoot": 0.0, "steady_state_error": 0.0, "steady_state_error_rel": 0.0,
+                          "worst_error_after_settle": 0.0, "worst_error_after_settle_rel": 0.0}}
