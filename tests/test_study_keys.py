@@ -49,6 +49,7 @@ def test_grid_points_are_every_combination_in_order(man):
     assert last.axes == {"controller": "gpc", "case": "noise", "fault": "bias_h2", "seed": 4, "lam_scale": 2.0, "K": 2, "iterations": 3,
                          "theta0_scale": 1.5, "param:az13": 1.1, "set:delta": "1e-06"}
     assert last.config.settings["horizon"] == 2 and last.config.settings["iterations"] == 3 and last.config.mode == "object"
+    assert (last.config.controller, last.config.fault, last.config.scenario) == ("gpc", "bias_h2", None)
     # the noise case's own settings are the base the scales apply to
     noise_lam = Settings.resolve(man, man.scenarios["TTS-A"]["cases"][1].get("settings", {})).lam
     assert [p for p in pts if p.config.case == "noise"][0].config.settings["lam"] == [v * 0.5 for v in noise_lam]
@@ -85,6 +86,16 @@ def test_point_mode_is_fused_only_where_the_fused_step_was_generated_for_the_set
 def test_grid_points_refuse_a_bad_axis_before_any_run(spec, msg):
     with pytest.raises(ValueError, match=msg):
         grid_points(spec)
+
+
+def test_grid_points_carry_the_model_scenario_and_fixed_settings():
+    (p,) = grid_points(SweepSpec(scenario="TTS-A", settings={"lam": [1.0, 2.0]}, lam_scales=(3.0,), horizons=(5,)))
+    assert p.config.scenario == "TTS-A" and p.config.settings["lam"] == [3.0, 6.0]  # the scale applies to the fixed lam
+    assert p.axes["K"] == 5 and p.config.settings["horizon"] == 5  # K = kmax is allowed
+    q = grid_points(SweepSpec(model="quadruple_tank"))[0]
+    assert q.config.model == "quadruple_tank"
+    with pytest.raises(ValueError, match=r"^settings: unknown setting 'nope' "):
+        grid_points(SweepSpec(settings={"nope": 1}))
 
 
 def test_grid_points_allow_any_horizon_for_the_baselines():
@@ -201,7 +212,7 @@ def test_an_empty_sweep_and_the_chunk_key_of_the_kernels_given(tmp_path):
     assert got.rows == rows and (got.chunks, got.executed) == (1, 0)
 
 
-def test_a_sweep_shows_its_progress_unless_told_not_to(kernels, cache_dir, capsys):
+def test_a_sweep_shows_its_progress_unless_told_not_to(kernels, cache_dir, capsys, tmp_path):
     """The default: one line on stderr when the chunks start (not a terminal), one when they are done."""
     pts = [Point(0, RunConfig(steps=10))]
     res = run_sweep(pts, kernels=kernels, cache_dir=cache_dir)
@@ -210,6 +221,11 @@ def test_a_sweep_shows_its_progress_unless_told_not_to(kernels, cache_dir, capsy
     assert err[0] == "  sweep: running (1 chunks)" and err[1].startswith("  sweep: 1/1 chunks done in ")
     run_sweep(pts, kernels=kernels, cache_dir=cache_dir, progress=False)
     assert capsys.readouterr().err == ""
+    two, cache = [Point(0, RunConfig(steps=10)), Point(1, RunConfig(steps=10, seed=2))], tmp_path / "c"
+    run_sweep(two[:1], cache=cache, kernels=kernels, cache_dir=cache_dir, progress=False)  # the first chunk, cached
+    run_sweep(two, cache=cache, chunk_size=1, kernels=kernels, cache_dir=cache_dir)
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == "  sweep: running (2 chunks, 1 done before)" and err[1].startswith("  sweep: 2/2 chunks done in ")
 
 
 def _three(steps=3):
@@ -231,6 +247,31 @@ def test_a_sweep_in_process_caches_each_chunk_and_reports_it(kernels, cache_dir,
         assert json.loads((cache / f"{key}.json").read_text()) == {"key": key, "config": json.loads(text), "rows": rows}
     again = run_sweep(pts, cache=cache, workers=0, chunk_size=2, progress=False, on_rows=seen.append, cache_dir=cache_dir, kernels=kernels)
     assert (again.executed, again.rows, len(seen)) == (0, res.rows, 2)  # nothing ran, nothing new reported
+
+
+def _nan_row(res):
+    return {"J": math.nan, "worst": math.inf}
+
+
+def test_a_chunk_of_non_finite_rows_is_cached_and_the_kernels_given_are_used(kernels, cache_dir, tmp_path, monkeypatch):
+    """A row function may give NaN and inf (an unstable run): the chunk file holds them (JSON's NaN/Infinity) and a
+    rerun reads them back; with kernels given, workers=None runs the first chunk on them (no load)."""
+    from rkctl.studies import sweep as S
+
+    pts, cache = _three(), tmp_path / "chunks"
+    res = run_sweep(pts[:1], cache=cache, measure=_nan_row, workers=0, progress=False, kernels=kernels, cache_dir=cache_dir)
+    assert math.isnan(res.rows[0]["J"]) and res.rows[0]["worst"] == math.inf
+    (f,) = cache.glob("*.json")
+    assert '"J": NaN' in f.read_text() and '"worst": Infinity' in f.read_text()
+    again = run_sweep(pts[:1], cache=cache, measure=_nan_row, workers=0, progress=False, kernels=kernels, cache_dir=cache_dir)
+    assert again.executed == 0 and math.isnan(again.rows[0]["J"])
+
+    def no_load(*a, **kw):
+        raise AssertionError("the kernels were given")
+
+    monkeypatch.setattr(S, "load", no_load)
+    got = run_sweep(pts, workers=None, chunk_size=3, progress=False, kernels=kernels, cache_dir=cache_dir)
+    assert got.executed == 1 and [r["index"] for r in got.rows] == [0, 1, 2]
 
 
 def test_a_sweep_hands_its_chunks_to_the_cluster_or_scheduler_asked_for(cache_dir, monkeypatch):
