@@ -486,3 +486,21 @@ def test_output_metrics_default_tail_and_the_end_of_the_last_window_by_hand():
     none = output_metrics(np.array([0.0]), np.array([[1.0]]), np.array([[1.0]]), ["h"], [0.05], settle=0.0, lead=0.0)
     assert none == {"h": {"steps": 0, "settling_time_s": 0.0, "overshoot": 0.0, "steady_state_error": 0.0, "steady_state_error_rel": 0.0,
                           "worst_error_after_settle": 0.0, "worst_error_after_settle_rel": 0.0}}
+
+
+def test_steps_are_counted_per_output_and_a_repeated_time_stamp_keeps_its_samples():
+    """h1 steps at t = 10; h2 makes a one-sample pulse at t = 20 (up, and down again at 21): h1 has 1 step, h2 has 2
+    (the change of one output is no step of the other). Then a time axis with t = 3 twice (a rig's repeated stamp):
+    the step at t = 2, settle 3 s: e = 0.2 at t = 5 is the first error counted after settling."""
+    t = np.arange(30.0)
+    r = np.ones((30, 2))
+    r[10:, 0] = 2.0
+    r[20, 1] = 2.0
+    m = output_metrics(t, r, r.copy(), ["h1", "h2"], [0.05, 0.05], settle=5.0, lead=0.0)
+    assert (m["h1"]["steps"], m["h2"]["steps"]) == (1, 2)
+    t = np.array([0.0, 1.0, 2.0, 3.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0])
+    r = np.where(np.arange(10) < 2, 0.0, 1.0)[:, None]
+    y = r.copy()
+    y[6] = 0.8
+    m = output_metrics(t, r, y, ["h"], [0.05], settle=3.0, lead=0.0, tail=2.0)["h"]
+    assert m["worst_error_after_settle"] == pytest.approx(0.2, rel=1e-12) and m["steps"] == 1
