@@ -8,6 +8,7 @@ plain loop over the samples; none is computed by the function under test.
 from __future__ import annotations
 
 import math
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -504,3 +505,37 @@ def test_steps_are_counted_per_output_and_a_repeated_time_stamp_keeps_its_sample
     y[6] = 0.8
     m = output_metrics(t, r, y, ["h"], [0.05], settle=3.0, lead=0.0, tail=2.0)["h"]
     assert m["worst_error_after_settle"] == pytest.approx(0.2, rel=1e-12) and m["steps"] == 1
+
+
+def test_a_repeated_time_stamp_leaves_the_windows_by_hand():
+    """The run of _step_at_100 with the sample at t = 50 logged twice (a rig's repeated stamp: the axis no longer
+    strictly increases, the windows are masks of lo <= t < hi): every figure is the hand-worked one."""
+    t, r, y = _step_at_100()
+    t, r, y = np.insert(t, 51, 50.0), np.insert(r, 51, r[50], axis=0), np.insert(y, 51, y[50], axis=0)
+    got = tracking_after_steps(t, r, y, [100.0])
+    assert got == pytest.approx({"worst_error_after_settle": 0.5, "steady_state_error": 0.002, "steady_state_error_rel": 0.001}, rel=1e-12)
+
+
+def test_index_scales_edges_and_messages_by_hand():
+    sig = lambda name, lo, hi: SimpleNamespace(name=name, unit="m", lo=lo, hi=hi)  # noqa: E731
+    outs, ins = [sig("y1", 0.0, 0.6)], [sig("u1", 0.0, 1e-4)]
+    for args, msg in ((("scaled", [sig("y1", 0.0, math.inf)], ins, []), "output y1 [m] (declare its bounds or tuning y_scale)"),
+                      (("scaled", [sig("y1", 0.5, 0.5)], ins, []), "output y1 [m] (declare its bounds or tuning y_scale)"),  # no range
+                      (("scaled", outs, [sig("u1", 0.0, math.inf)], []), "input u1 [m] (declare its bounds)"),
+                      (("scaled", outs, ins, [sig("b", 0.0, math.inf)]), "parameter b [m] (declare its bounds)")):
+        with pytest.raises(ValueError, match=r"^J: the scaled index needs a finite range of " + re.escape(msg) + "$"):
+            index_scales(*args)
+    # eq. 45's θ ranges (for a true θ of 0): none for a point range or one past the largest float
+    eq = index_scales("eq45", outs, ins, [sig("a", 0.3, 0.3), sig("b", -1.5e308, 1.5e308), sig("c", 0.1, 0.5)])
+    assert math.isnan(eq.theta_range[0]) and math.isnan(eq.theta_range[1]) and eq.theta_range[2] == pytest.approx(0.4)
+
+
+def test_J_of_single_precision_records_is_computed_in_double(run_arrays):
+    r, y, u, tt, th = run_arrays
+    sc = IndexScales("eq45", (1e-4, 2e-4), theta_range=(1.0, 0.5))
+    args = [a.astype(np.float32) for a in (r, y, u, tt, th)]
+    d = [a.astype(float) for a in args]
+    want = performance_index(d[0], d[1], d[2], sc, d[3], d[4])
+    for i in range(5):  # each record alone in single precision
+        m = [a if j == i else a.astype(float) for j, a in enumerate(args)]
+        assert performance_index(m[0], m[1], m[2], sc, m[3], m[4]) == want, i
