@@ -539,3 +539,12 @@ def test_J_of_single_precision_records_is_computed_in_double(run_arrays):
     for i in range(5):  # each record alone in single precision
         m = [a if j == i else a.astype(float) for j, a in enumerate(args)]
         assert performance_index(m[0], m[1], m[2], sc, m[3], m[4]) == want, i
+
+
+def test_timing_stats_after_the_first_sample_and_in_double_by_hand():
+    assert timing_stats([100.0, 7.0, 3.0])["t_ctrl_max_after_first_us"] == 7.0  # the second sample counts
+    assert timing_stats([100.0, 7.0])["t_ctrl_max_after_first_us"] == 7.0
+    assert timing_stats([5.0])["t_ctrl_max_after_first_us"] == 5.0
+    t32 = np.array([10.1, 50.0, 9.0, 10.2], dtype=np.float32)  # float32 records: the median (10.1 + 10.2) / 2 in double
+    assert timing_stats(t32) == timing_stats(t32.astype(float))
+    assert timing_stats(t32)["t_ctrl_median_us"] == (float(np.float32(10.1)) + float(np.float32(10.2))) / 2
