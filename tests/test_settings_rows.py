@@ -491,3 +491,33 @@ def test_the_p_blocks_by_hand(kernels, base):
     fdi = block(fields, "fdi")[0]
     assert fdi[-1] == sys.float_info.epsilon and block(fields, "fdi", 1e-7)[0][-1] == 1e-7
     assert fdi[:-1] == [v for f in FDI_ROWS for v in fields[f]]
+
+
+def test_layers_are_named_in_refusals_and_resolved_per_model(kernels):
+    """Settings.from_layers / resolve: the plant's declared settings are "plant settings", each layer after them the
+    name given for it, or "settings" past the names; the same overrides on another model resolve for that model."""
+    from rkctl.settings.signals import ModelSignals
+
+    sig, man = ModelSignals.from_manifest(kernels.manifest), kernels.manifest
+    with pytest.raises(ValueError, match=r"^plant settings: unknown setting 'nope' \(known: "):
+        Settings.from_layers(sig, {"nope": 1})
+    with pytest.raises(ValueError, match=r"^cli: unknown setting 'nope' \(known: "):
+        Settings.resolve(man, {}, {"nope": 1}, names=("case", "cli"))
+    with pytest.raises(ValueError, match=r"^settings: unknown setting 'nope' \(known: " + re.escape(", ".join(SETTINGS)) + r"\)$"):
+        Settings.resolve(man, {}, {"nope": 1}, names=("case",))
+    with pytest.raises(ValueError, match=r"^case: expected a mapping of setting names to values, got list$"):
+        Settings.resolve(man, [("mu", 0.5)], names=("case",))
+    quad = ModelSignals.from_manifest(load_manifest("quadruple_tank"))
+    a, b = Settings.from_layers(sig, {}, {"mu": 0.25}), Settings.from_layers(quad, {}, {"mu": 0.25})  # the same layers
+    assert a.theta_lo == [t.lo for t in sig.theta_info] == [0.05] and b.theta_lo == [t.lo for t in quad.theta_info] != a.theta_lo
+    assert b.signals.model == "quadruple_tank" and b.mu == 0.25
+
+
+def test_flat_entries_and_the_p_layout_name_their_units(kernels, base):
+    from rkctl.settings.targets import p_layout
+
+    units = {e.label: e.unit for e in flat_entries(base.signals)}
+    assert units["Q[1,2]"] == "(m)^2" and units["R.m1"] == "(m)^2" and units["mu"] == "-"
+    assert units["gate_sigma"] == "innovation standard deviations"
+    first = p_layout(base.signals)[0]
+    assert first == {"name": "Q", "offset": 0, "size": 9, "unit": "(m)^2", "description": "EKF process noise covariance (symmetric)"}
