@@ -236,9 +236,12 @@ def test_a_sweep_in_process_caches_each_chunk_and_reports_it(kernels, cache_dir,
     """Three 3-sample runs in chunks of two: each chunk's rows once to on_rows (in completion order) and into its cache
     file (key, configuration, rows); the rows are the runs' own (a direct run gives the same J), sorted by index; a
     rerun reads both files and runs nothing."""
+    import time
+
     pts, cache, seen = _three(), tmp_path / "chunks", []
+    t0 = time.perf_counter()
     res = run_sweep(pts, cache=cache, workers=0, chunk_size=2, progress=False, on_rows=seen.append, cache_dir=cache_dir, kernels=kernels)
-    assert (res.chunks, res.executed, res.engine) == (2, 2, "in-process") and res.wall_s > 0
+    assert (res.chunks, res.executed, res.engine) == (2, 2, "in-process") and 0 < res.wall_s <= time.perf_counter() - t0
     assert [r["index"] for r in res.rows] == [0, 1, 2] and [[r["index"] for r in c] for c in seen] == [[0, 1], [2]]
     for p, row in zip(pts, res.rows):
         assert row["J"] == run_closed_loop(p.config, kernels=kernels).summary["J"] and row["mode"] == p.config.mode == "fused"
@@ -269,9 +272,15 @@ def test_a_chunk_of_non_finite_rows_is_cached_and_the_kernels_given_are_used(ker
     def no_load(*a, **kw):
         raise AssertionError("the kernels were given")
 
+    # workers=0 without kernels: loaded once here, by model name, from the library cache given
+    fresh = run_sweep(pts[:1], workers=0, progress=False, cache_dir=cache_dir)
+    assert fresh.rows[0]["J"] == run_closed_loop(pts[0].config, kernels=kernels).summary["J"]
     monkeypatch.setattr(S, "load", no_load)
-    got = run_sweep(pts, workers=None, chunk_size=3, progress=False, kernels=kernels, cache_dir=cache_dir)
+    other = tmp_path / "other"
+    got = run_sweep(pts, cache=other, workers=None, chunk_size=3, progress=False, kernels=kernels, cache_dir=cache_dir)
     assert got.executed == 1 and [r["index"] for r in got.rows] == [0, 1, 2]
+    key, text = chunk_key(pts, sweep_row, kernels.manifest.content_hash)  # workers=None's first chunk is cached too
+    assert json.loads((other / f"{key}.json").read_text()) == {"key": key, "config": json.loads(text), "rows": got.rows}
 
 
 def test_a_sweep_hands_its_chunks_to_the_cluster_or_scheduler_asked_for(cache_dir, monkeypatch):
@@ -296,8 +305,8 @@ def test_a_sweep_hands_its_chunks_to_the_cluster_or_scheduler_asked_for(cache_di
     res = run_sweep(pts, scheduler="tcp://10.0.0.1:8786", chunk_size=2, progress=False)
     assert calls == [(2, "tts", sweep_row, None, 0, "tcp://10.0.0.1:8786", None)] and res.engine == "scheduler tcp://10.0.0.1:8786"
     calls.clear()
-    monkeypatch.setattr(S, "_auto_workers", lambda left, chunk_s: (3, f"3 workers for {left} chunk(s) after {chunk_s > 0}"))
-    res = run_sweep(pts, workers=None, chunk_size=2, progress=False, cache_dir=cache_dir)
+    monkeypatch.setattr(S, "_auto_workers", lambda left, chunk_s: (3, f"3 workers for {left} chunk(s) after {0 < chunk_s < 60}"))
+    res = run_sweep(pts, workers=None, chunk_size=2, progress=False, cache_dir=cache_dir)  # the first chunk's own time, seconds
     assert calls == [(1, "tts", sweep_row, str(cache_dir), 3, None, None)] and res.engine == "3 workers for 1 chunk(s) after True"
     assert [r["index"] for r in res.rows] == [0, 1, 2] and res.rows[0]["mode"] == "fused" and res.rows[2] == {"index": 2, "J": 1.0}
 
