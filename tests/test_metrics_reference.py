@@ -514,6 +514,25 @@ def test_a_repeated_time_stamp_leaves_the_windows_by_hand():
     t, r, y = np.insert(t, 51, 50.0), np.insert(r, 51, r[50], axis=0), np.insert(y, 51, y[50], axis=0)
     got = tracking_after_steps(t, r, y, [100.0])
     assert got == pytest.approx({"worst_error_after_settle": 0.5, "steady_state_error": 0.002, "steady_state_error_rel": 0.001}, rel=1e-12)
+    y[101] = 1.0  # the step's first sample (e = 1): in the second interval's settling, not the end of the first window
+    assert tracking_after_steps(t, r, y, [100.0]) == got
+    # a second change declared at 150: the intervals after 100 are shorter than the settling: no window, nothing counted
+    assert tracking_after_steps(t, r, y, [100.0, 150.0]) == {"worst_error_after_settle": 0.5, "steady_state_error": 0.0,
+                                                             "steady_state_error_rel": 0.0}
+
+
+def test_a_run_that_does_not_start_at_zero_and_a_short_interval_by_hand():
+    """_step_at_100 1000 s later (t = 1000..1199, the change at 1100): the same figures (Ts from t[1] − t[0]). A next
+    change at 170 (70 s after the step, settle 60 s): the steady window is t = 160..169 only, not 20 s before 170."""
+    t, r, y = _step_at_100()
+    want = {"worst_error_after_settle": 0.5, "steady_state_error": 0.002, "steady_state_error_rel": 0.001}
+    assert tracking_after_steps(t + 1000.0, r, y, [1100.0], settle=60.0, tail=20.0) == pytest.approx(want, rel=1e-12)
+    m = output_metrics(t + 1000.0, r, y, ["h"], [0.05], settle=60.0, lead=0.0)["h"]
+    assert m["steady_state_error"] == pytest.approx(0.002, rel=1e-12)
+    y = r.copy()
+    y[155] = 2.04  # 55 s after the step: before the window
+    got = tracking_after_steps(t, r, y, [100.0, 170.0], settle=60.0, tail=20.0)
+    assert got["steady_state_error"] == 0.0 and got["worst_error_after_settle"] == 0.0
 
 
 def test_index_scales_edges_and_messages_by_hand():
