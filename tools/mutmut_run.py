@@ -24,19 +24,21 @@ below ``--target`` (90 %), 2 when mutmut itself fails.
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import os
 import re
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 EQUIVALENT = REPO / "tools" / "mutmut_equivalent.txt"
-ALSO_COPY = ["codegen", "generated", "embedded", "examples"]
+ALSO_COPY = ["codegen", "generated", "embedded", "examples", "docs"]  # docs: the settings table test reads docs/settings.md
 BEGIN, END = "<!-- mutmut-scores -->", "<!-- /mutmut-scores -->"
 
 
@@ -45,7 +47,7 @@ class Group:
     name: str
     modules: tuple[str, ...]  # files to mutate (globs of mutmut's only_mutate)
     tests: tuple[str, ...]  # the tests that cover them (pytest arguments)
-    skip: tuple[str, ...] = ()  # regexes of lines not mutated (mutmut's do_not_mutate_patterns; a def line skips its function)
+    skip: tuple[str, ...] = ()  # top-level functions of its modules not mutated (other tests' subject)
 
 
 GROUPS = (
@@ -62,20 +64,39 @@ GROUPS = (
     Group("study", ("rkctl/studies/sweep_grid.py", "rkctl/studies/sweep_table.py", "rkctl/studies/sweep.py"),
           ("tests/test_study_keys.py", "tests/test_sweep.py::test_the_chunk_key_changes_with_each_field_that_changes_a_result_alone",
            "tests/test_sweep.py::test_the_chunk_key_changes_with_each_axis_and_the_fixed_tuning_of_a_grid"),
-          (r"^def run_chunk\(", r"^def _run_distributed\(")),
+          ("run_chunk", "_run_distributed")),
 )
 
 
-def _copy(dest: Path) -> None:
+def _unmutated(text: str, skip: tuple[str, ...]) -> str:
+    """``text`` with each top-level function named in ``skip`` between mutmut's ``no mutate start``/``end`` pragmas.
+
+    (mutmut's do_not_mutate_patterns only spare the lines they match, not a whole function.)
+    """
+    tree = ast.parse(text)
+    lines = text.splitlines(keepends=True)
+    spans = sorted(((min([n.lineno] + [d.lineno for d in n.decorator_list]), n.end_lineno) for n in tree.body
+                    if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n.name in skip), reverse=True)
+    for first, last in spans:
+        lines[last:last] = ["# pragma: no mutate end\n"]
+        lines[first - 1:first - 1] = ["# pragma: no mutate start\n"]
+    return "".join(lines)
+
+
+def _copy(dest: Path, g: Group | None = None) -> None:
     out = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO, capture_output=True,
                          check=True).stdout.decode()
     keep = {p.relative_to(dest).as_posix() for p in dest.rglob("*") if p.is_file()} if dest.exists() else set()
     for f in (f for f in out.split("\0") if f and (REPO / f).is_file()):
         target = dest / f
-        if f in keep and target.read_bytes() == (REPO / f).read_bytes():
+        data = (REPO / f).read_bytes()
+        if g is not None and g.skip and f in g.modules:
+            data = _unmutated(data.decode(), g.skip).encode()
+        if f in keep and target.read_bytes() == data:
             continue  # unchanged: mutmut keeps its results for it
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(REPO / f, target)
+        target.write_bytes(data)
 
 
 def _config(g: Group) -> str:
@@ -86,27 +107,80 @@ def _config(g: Group) -> str:
             f"only_mutate = {arr(g.modules)}\n"
             f"also_copy = {arr(ALSO_COPY)}\n"
             f"pytest_add_cli_args_test_selection = {arr(g.tests)}\n"
-            f"pytest_add_cli_args = {arr(['-p', 'no:cacheprovider', '-q', '-x'])}\n"
-            + (f"do_not_mutate_patterns = [{', '.join(json.dumps(p) for p in g.skip)}]\n" if g.skip else ""))
+            f"pytest_add_cli_args = {arr(['-p', 'no:cacheprovider', '-q', '-x'])}\n")
 
 
-def run_group(g: Group, jobs: int) -> tuple[dict[str, str], float]:
-    """Run mutmut for one group; returns (mutant name -> status, seconds)."""
+def run_group(g: Group, jobs: int, fresh_only: bool = False) -> tuple[dict[str, str], float]:
+    """Run mutmut for one group; returns (mutant name -> status, seconds).
+
+    ``fresh_only``: no mutmut run; the survivors of the last one (and the mutants it left with no test) against
+    the tests as they are now, each in a fresh process (after tests were added for them: mutmut itself would
+    re-test every function those test files reach).
+    """
     dest = REPO / "build" / "mutmut" / g.name
-    _copy(dest)
-    base = (REPO / "pyproject.toml").read_text()
-    (dest / "pyproject.toml").write_text(base + _config(g))
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST", "RKCTL_"))}
-    env.update(RKCTL_CACHE_DIR=str(dest / ".cache"), PYTHONDONTWRITEBYTECODE="1")
+    # one library cache for the group (the tests' too: a mutant of these modules does not change the C it is keyed by)
+    env.update(RKCTL_CACHE_DIR=str(dest / ".cache"), RKCTL_TEST_CACHE_DIR=str(dest / ".cache"), PYTHONDONTWRITEBYTECODE="1")
     mutmut = str(Path(sys.executable).parent / "mutmut")
     t0 = time.perf_counter()
-    proc = subprocess.run([mutmut, "run", "--max-children", str(jobs)], cwd=dest, env=env, capture_output=True, text=True)
-    dt = time.perf_counter() - t0
-    (dest / "mutmut-run.log").write_text(proc.stdout + proc.stderr)
-    if proc.returncode:
-        raise RuntimeError(f"mutmut run failed for {g.name} (log: {dest / 'mutmut-run.log'}): {(proc.stderr or proc.stdout)[-600:]}")
+    if fresh_only:
+        for sub in (dest, dest / "mutants"):
+            shutil.copytree(REPO / "tests", sub / "tests", dirs_exist_ok=True, ignore=shutil.ignore_patterns("__pycache__"))
+    else:
+        _copy(dest, g)
+        base = (REPO / "pyproject.toml").read_text()
+        (dest / "pyproject.toml").write_text(base + _config(g))
+        proc = subprocess.run([mutmut, "run", "--max-children", str(jobs)], cwd=dest, env=env, capture_output=True, text=True)
+        (dest / "mutmut-run.log").write_text(proc.stdout + proc.stderr)
+        if proc.returncode:
+            raise RuntimeError(f"mutmut run failed for {g.name} (log: {dest / 'mutmut-run.log'}): {(proc.stderr or proc.stdout)[-600:]}")
     res = subprocess.run([mutmut, "results", "--all", "true"], cwd=dest, env=env, capture_output=True, text=True, check=True).stdout
-    return dict(re.findall(r"^\s*(\S+): (.+?)\s*$", res, re.M)), dt
+    status = dict(re.findall(r"^\s*(\S+): (.+?)\s*$", res, re.M))
+    alive = ("no tests", "survived") if fresh_only else ("no tests",)
+    equiv = equivalents()
+    status.update(run_fresh(g, dest, env, [n for n, st in status.items() if st in alive and n not in equiv], jobs))
+    return status, time.perf_counter() - t0
+
+
+def run_fresh(g: Group, dest: Path, env: dict[str, str], names: list[str], jobs: int) -> dict[str, str]:
+    """The mutants mutmut attributes no test to, each against all the group's tests in a fresh process.
+
+    mutmut runs a mutant in a child forked from a process that has imported the
+    modules already, and attributes to a function only the tests that call it;
+    code that runs at import (the settings table's rows, checked and laid out
+    when ``rkctl.settings`` is imported) is then never tested. A fresh
+    interpreter with ``MUTANT_UNDER_TEST`` set imports the mutant. A mutant no
+    test reaches at all survives here too. Results are kept in
+    ``fresh-results.json`` beside mutmut's: a killed mutant is run again only
+    when its module's mutated source changed, a survivor on every run.
+    """
+    import hashlib
+    from concurrent.futures import ThreadPoolExecutor
+
+    store = dest / "fresh-results.json"
+    done = json.loads(store.read_text()) if store.exists() else {}
+
+    def source_hash(name: str) -> str:
+        return hashlib.sha256((dest / "mutants" / (module_of(name).replace(".", "/") + ".py")).read_bytes()).hexdigest()
+
+    def one(name: str) -> tuple[str, str]:
+        h = source_hash(name)
+        if done.get(name, {}).get("source") == h and done[name]["status"] != "survived":
+            return name, done[name]["status"]
+        try:
+            rc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *g.tests], cwd=dest / "mutants",
+                                env={**env, "MUTANT_UNDER_TEST": name}, capture_output=True, timeout=600).returncode
+            st = "survived" if rc == 0 else "killed"
+        except subprocess.TimeoutExpired:
+            st = "timeout"
+        with lock:  # saved as it goes: a run stopped part-way keeps what it tested
+            done[name] = {"source": h, "status": st}
+            store.write_text(json.dumps(done, indent=1, sort_keys=True) + "\n")
+        return name, st
+
+    lock = threading.Lock()
+    with ThreadPoolExecutor(max(1, jobs)) as pool:
+        return dict(pool.map(one, names))
 
 
 def module_of(mutant: str) -> str:
@@ -155,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="mutants tested in parallel (default 2)")
     ap.add_argument("--target", type=float, default=90.0, help="minimum score per module [%%] (default 90)")
     ap.add_argument("--doc", help="write the score table into this markdown file, between the mutmut-scores markers")
+    ap.add_argument("--fresh-only", action="store_true",
+                    help="no mutmut run: re-test the last run's survivors against the current tests, each in a fresh process")
     args = ap.parse_args(argv)
     groups = [g for g in GROUPS if not args.groups or g.name in args.groups]
     if args.list:
@@ -167,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     owner: dict[str, str] = {}
     for g in groups:
         try:
-            st, dt = run_group(g, args.jobs)
+            st, dt = run_group(g, args.jobs, args.fresh_only)
         except RuntimeError as exc:
             print(f"mutmut_run: {exc}", file=sys.stderr)
             return 2
