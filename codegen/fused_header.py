@@ -43,7 +43,8 @@ def slowest_time_constant(plant: Plant) -> float | None:
     """The slowest stable time constant −1/Re(λ) of the linearised ODE at the default scenario's start (else the
     nominal point), nominal parameters [s], to 6 digits; None when no mode is stable (the manifest's ``slowest_s``)."""
     first = next(iter(plant.scenarios.values()), {})
-    x0, u0 = (first["x0"], first["u_init"]) if "x0" in first and "u_init" in first else (plant.x_nominal, plant.u_nominal)
+    fits = len(first.get("x0", ())) == plant.nx and len(first.get("u_init", ())) == plant.nu  # else validation names it
+    x0, u0 = (first["x0"], first["u_init"]) if fits else (plant.x_nominal, plant.u_nominal)
     x, u = ca.SX.sym("x", plant.nx), ca.SX.sym("u", plant.nu)
     A = ca.Function("A", [x, u], [ca.jacobian(plant.f(x, u, dict(plant.nominal), plant.eps), x)])(x0, u0)
     tau = [-1.0 / v.real for v in np.linalg.eigvals(np.array(A, dtype=float)) if v.real < 0]

@@ -25,7 +25,7 @@ extensions = ["sphinx.ext.autodoc", "numpydoc", "myst_parser"]
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
 # reproduction.template.md is the template rkctl report fills into reproduction.md; faults/ and figures/ hold images
-exclude_patterns = ["reproduction.template.md", "faults/*.json", "faults/fdi_rates_*.md", "_build"]
+exclude_patterns = ["reproduction.template.md", "faults/*.json", "faults/fdi_rates_*.md", "faults/fdi_soak_*.md", "_build"]
 
 # optional parts whose libraries the docs extra does not bring: their modules import without them here
 autodoc_mock_imports = ["asyncua", "fmpy", "distributed", "control"]

@@ -46,7 +46,7 @@ def test_the_controllers_fall_back_to_exactly_the_previous_command(kernels):
     from rkctl.sim.scenario import scenario_from_manifest
 
     sc = scenario_from_manifest(kernels.manifest)
-    st = Settings.resolve(kernels.manifest)
+    st = Settings.resolve(kernels.manifest, {"estimator": "paper"})  # a new command each finite sample (derived: saturated twice)
     m0 = [float(v) for v in sc.x0]
     u_init = [0.6 * hi for hi in kernels.u_hi]
     fused = FusedController(kernels, "narma-l2", settings=st, x0=sc.x0, u_init=u_init)

@@ -359,7 +359,7 @@ def test_every_field_of_a_run_summary_from_its_records(kernels, noisy):
     assert s["theta_rmse"] == [pytest.approx(float(np.sqrt(np.mean((d["theta_hat"][:, 0] - d["theta_true"][:, 0]) ** 2))), rel=1e-12)]
     assert s["saturated_fraction"] == [float(np.mean(d["saturated"][:, j])) for j in range(2)] and s["saturated_fraction"][0] > 0
     assert s["ill_conditioned_samples"] == int(d["ill_conditioned"].sum()) and s["fallback_samples"] == int(d["fallback"].sum())
-    assert s["rejected_measurements"] == int((~d["accepted"]).sum()) == 59
+    assert s["rejected_measurements"] == int((~d["accepted"]).sum()) == 32  # 30 missing, then 2 until fdi_dropout = 3 consistent readings
     assert s["rejected_by_reason"] == {why: int((d["meas_reason"] == i).sum()) for i, why in enumerate(MEAS_REASONS) if i}
     assert s["rejected_by_reason"]["missing"] == 30 and "ok" not in s["rejected_by_reason"]
     (ev,) = s["sensor_faults"]

@@ -594,9 +594,8 @@ def test_runner_records_the_applied_command_and_a_stopped_plant(kernels, cache_d
     assert np.all(u[2] == 0.0) and np.all(u[5] == 0.0) and np.all(u[1] > 0)
     # the loop predicted with the applied command: the same run with the override replayed by hand agrees
     from rkctl.loop import ClosedLoop
-    from rkctl.settings import Settings
 
-    loop = ClosedLoop(kernels, "narma-l2", Settings.resolve(man, {"estimator": "paper"}), x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)
+    loop = ClosedLoop(kernels, "narma-l2", run.settings, x0=sc.x0, u_init=sc.u_init, mode=mode, cache_dir=cache_dir)  # the run's own
     inner = run.simulated_plant(cache_dir)
     for n in range(7):
         rd = inner.read()

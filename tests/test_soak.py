@@ -80,7 +80,7 @@ def test_fused_soak_equals_object_soak(kernels, controller):
 
 def test_soak_matches_the_runner_over_one_period(kernels):
     """Same objects, same loop: over the scenario's length the soak sees the runner's trajectory."""
-    res = run_closed_loop(RunConfig(controller="narma-l2", case="noise"), kernels=kernels)
+    res = run_closed_loop(RunConfig(controller="narma-l2", case="noise", settings={"estimator": "paper"}), kernels=kernels)
     rep = soak(kernels=kernels, controller="narma-l2", case="noise", samples=len(res.data["t"]), trace_window=0, eig_every=1)
     d = res.data
     assert rep.max_abs_error == pytest.approx(float(np.max(np.abs(d["r"] - d["y"]))), rel=0, abs=0)
