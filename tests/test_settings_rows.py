@@ -437,8 +437,8 @@ def test_settings_built_directly_from_values(kernels, base):
     assert "lam" not in st and "mu" in st and "nope" not in st and st.keys() == [k for k in SETTINGS if k != "lam"]
     assert st.missing() == ["lam"] and base.missing() == [] and base.keys() == list(SETTINGS)
     r = repr(base)
-    assert r.startswith("Settings('tts', Q=[1e-08, 0.0, 0.0, 0.0, 1e-08, 0.0, 0.0, 0.0, 1e-08], R=[1e-08, 1e-08, 1e-08], P0=[1e-06, ")
-    assert r.endswith(", fdi_quiet=300, pi_tau_c=None, nmpc_tol=None)") and "lam=" not in repr(st)
+    assert r.startswith("Settings('tts', Q=[1e-08, 0.0, 0.0, 0.0, 1e-08, 0.0, 0.0, 0.0, 1e-08], R=[1e-08, 1e-08, 1e-08], P0=[1e-08, ")  # derived: P0 = diag R
+    assert r.endswith(", fdi_gate=5.0, pi_tau_c=None, nmpc_tol=None)") and "lam=" not in repr(st)
     own = Settings(sig, **{k: v for k, v in d.items() if k not in ("theta_lo", "theta_hi")})
     assert (own.theta_lo, own.theta_hi) == ([0.05], [1.5])
     known = ", ".join(SETTINGS)
