@@ -109,31 +109,34 @@ def _family_section(k: Kernels, results: dict[tuple[str, str], RunResult], cases
     from rkctl.studies.families import family_note, family_stats, family_table, run_family
     from rkctl.studies.results import error_scale
 
+    sc = scenario_from_manifest(k.manifest)
+    noisy = [c for c in cases if any(v > 0 for v in sc.case(c).noise_std.values())]  # where seeds differ: kept for the bands
     try:
-        fam = run_family(k, range(seeds), cases, PAPER_CONTROLLERS, steps=steps, settings=settings, threads=2)
+        got = {}
+        for group, keep in ((noisy, True), ([c for c in cases if c not in noisy], False)):
+            if group:
+                got.update(run_family(k, range(seeds), group, PAPER_CONTROLLERS, steps=steps, settings=settings, threads=2,
+                                      trajectories=keep))
     except ValueError as exc:  # a run the C loop cannot make (rkctl.batch says which): the seed-0 tables stand alone
         return [f"## Table 2 over {seeds} noise seeds", "", f"Not run: {exc}", ""]
+    fam = {(c, cs): got[(c, cs)] for c in PAPER_CONTROLLERS for cs in cases}  # run_family's order
     scale, unit = error_scale(k)
     seed0 = {key: r.summary for key, r in results.items()}
     write_summary_json({f"{c}_{cs}": family_stats(v) for (c, cs), v in fam.items()}, out / "family.json")
-    bands = _family_bands(k, cases, steps, seeds, settings, out, scale)
+    bands = _family_bands(k, sc, {key: v for key, v in fam.items() if key[1] in noisy}, seeds, out, scale)
     return [f"## Table 2 over {seeds} noise seeds", "", family_note(fam, cases, PAPER_CONTROLLERS),
             family_table(fam, seed0, cases, PAPER_CONTROLLERS, paper=PAPER_TABLE2 if paper else None, scale=scale, unit=unit),
             "Table 3 (step times) is a property of the machine, not of the seed: it is not repeated over seeds.", "",
             *bands]
 
 
-def _family_bands(k: Kernels, cases: list[str], steps: int | None, seeds: int, settings: dict[str, Any] | None, out: Path,
-                  scale: float) -> list[str]:
-    """``<controller>_<case>_bands.png`` for each case with sensor noise (where seeds differ): J, θ̂, x − x̂ as bands; lines of tables.md."""
-    from rkctl.studies.families import run_family
+def _family_bands(k: Kernels, sc: Any, fam: dict[tuple[str, str], list[Any]], seeds: int, out: Path, scale: float) -> list[str]:
+    """``<controller>_<case>_bands.png`` for each family of a case with sensor noise (runs with their trajectories):
+    J, θ̂, x − x̂ as bands; lines of tables.md."""
     from rkctl.studies.bands import plot_family_bands
 
-    sc = scenario_from_manifest(k.manifest)
-    noisy = [c for c in cases if any(v > 0 for v in sc.case(c).noise_std.values())]
-    if not noisy:
+    if not fam:
         return []
-    fam = run_family(k, range(seeds), noisy, PAPER_CONTROLLERS, steps=steps, settings=settings, threads=2, trajectories=True)
     names = []
     for (ctrl, case), runs in fam.items():
         plot_family_bands(k, sc, runs, out / f"{ctrl}_{case}_bands.png", scale)
