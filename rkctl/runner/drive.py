@@ -68,6 +68,7 @@ def _samples(tr: Trajectory, plant: PlantIO, loop: ClosedLoop, run: ResolvedRun,
     a = {name: tr.array(name) for name in ("y", "m_true", "m", "u", "ustar", "du", "x_hat", "x", "theta_hat", "theta_true",
                                            "t_ctrl_us", "status", "fdi_mem", "P", "clipped")}
     N = tr.steps
+    says_clipped = getattr(plant, "clipped", None) is not None  # a simulated plant says where it held a state at a bound
     for n in range(N):
         rd = plant.read()
         if rd.restart:  # after a gap, a restarted or reset plant: the estimate starts again from this reading
@@ -85,9 +86,8 @@ def _samples(tr: Trajectory, plant: PlantIO, loop: ClosedLoop, run: ResolvedRun,
         a["P"][n] = loop.P
         tr.done = n + 1
         applied = plant.write(u)
-        clipped = getattr(plant, "clipped", None)  # a simulated plant says where it held a state at a bound
-        if clipped is not None:
-            a["clipped"][n] = clipped
+        if says_clipped:
+            a["clipped"][n] = plant.clipped
         if applied is not None:  # the plant applied another command (a rig's watchdog fallback): record it, predict with it
             a["u"][n] = applied
             loop.override_command(applied)
